@@ -1,0 +1,308 @@
+"""EnvMap: texels plus a parameterization, looked up over whole arrays of directions.
+
+Storage: every mip level of every face is padded by the parameterization's border
+(see ``Parameterization.pad``) and all of them live in one flat Dr.Jit array, so that
+a lookup whose level differs per lane is still a handful of gathers. Lookups:
+
+* ``nearest``: the texel whose centre is nearest in map space;
+* ``bilinear``: seamless over cube edges, octahedral folds and the lat-long seam;
+  no texel outside a disc (sphere, paraboloid) darkens it, since those hold the
+  values of their valid neighbours (or, for the paraboloid, of the other face);
+* ``mipmap``: trilinear over a chain built by solid-angle-weighted averaging, at the
+  level where one texel covers the given footprint (a solid angle in sr).
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Union
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+from . import param as params
+from .errors import InputError
+from .param.base import Parameterization, dilate_invalid
+
+FILTERS = ("nearest", "bilinear", "mipmap")
+
+
+class EnvMap:
+    """An environment map: ``texels`` (faces, H, W, 3) float32 in ``param``'s layout.
+
+    Parameters
+    ----------
+    param : str or Parameterization
+        The parameterization (a registry name or instance).
+    texels : numpy.ndarray
+        Linear RGB radiance, shape ``param.shape(N)`` + (3,), finite and >= 0.
+    to_world : mitsuba.ScalarTransform4f, optional
+        Map frame to world frame (a rotation), as Mitsuba emitters take it.
+    """
+
+    def __init__(self, param: Union[str, Parameterization], texels: np.ndarray, to_world=None):
+        self.param = params.get(param) if isinstance(param, str) else param
+        texels = np.ascontiguousarray(texels, dtype=np.float32)
+        if texels.ndim != 4 or texels.shape[-1] != 3:
+            raise InputError(f"{self.param.name}: texels must have shape (faces, H, W, 3), got {texels.shape}")
+        n = texels.shape[1]
+        if texels.shape[:3] != self.param.shape(n):
+            raise InputError(f"{self.param.name}: texels of shape {texels.shape[:3]} do not fit; "
+                             f"resolution {n} needs {self.param.shape(n)}")
+        self.param.check_resolution(n)
+        self.texels = texels
+        self.resolution = n
+        self.to_world = mi.ScalarTransform4f() if to_world is None else mi.ScalarTransform4f(to_world)
+        self._world_to_map = _jit_rotation(self.to_world.inverse())
+        self._levels = [texels]  # the mip chain, once a mipmap lookup asked for it
+        self._mip_built = False
+        self._data = None  # padded Dr.Jit storage, made on the first lookup
+
+    # ----------------------------------------------------------- properties
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return self.texels.shape[:3]
+
+    @property
+    def texel_count(self) -> int:
+        """Stored texels (the unused corners of disc layouts included)."""
+        return int(np.prod(self.shape))
+
+    def solid_angles(self) -> np.ndarray:
+        """Exact texel solid angles, (faces, H, W) float64."""
+        return self.param.texel_solid_angles(self.resolution)
+
+    def power(self) -> np.ndarray:
+        """∫ L dω over the sphere per channel, from the texels (sum of texel x solid angle)."""
+        return np.einsum("fhwc,fhw->c", self.texels.astype(np.float64), self.solid_angles())
+
+    def mip_chain(self) -> list[np.ndarray]:
+        """The texel arrays of every mip level, finest first (built on first use)."""
+        if not self._mip_built:
+            self._levels = build_mip_chain(self.param, self.texels)
+            self._mip_built = True
+            self._data = None
+        return self._levels
+
+    # -------------------------------------------------------------- storage
+    def _upload(self):
+        """Pad every level and put them, one after the other, into one flat Dr.Jit array."""
+        levels = self._levels
+        padded = [self.param.pad(level) for level in levels]
+        self._level_shape = [lvl.shape[1:3] for lvl in levels]
+        self._padded_shape = [p.shape[1:3] for p in padded]
+        offsets = np.cumsum([0] + [p.size // 3 for p in padded])[:-1]
+        self._level_offset = [int(o) for o in offsets]
+        self._data = mi.Float(np.concatenate([p.ravel() for p in padded]))
+        # per-level tables, gathered by the per-lane level of mip-mapped lookups
+        self._tab_offset = mi.UInt32(offsets.astype(np.uint32))
+        self._tab_h = mi.UInt32(np.array([s[0] for s in self._level_shape], dtype=np.uint32))
+        self._tab_w = mi.UInt32(np.array([s[1] for s in self._level_shape], dtype=np.uint32))
+
+    def _level_dims(self, level):
+        """(h, w, padded h, padded w, offset) of a level: ints, or per-lane arrays."""
+        if isinstance(level, int):
+            h, w = self._level_shape[level]
+            hp, wp = self._padded_shape[level]
+            return h, w, hp, wp, self._level_offset[level]
+        top, bottom, left, right = self.param.padding
+        h = dr.gather(mi.UInt32, self._tab_h, level)
+        w = dr.gather(mi.UInt32, self._tab_w, level)
+        offset = dr.gather(mi.UInt32, self._tab_offset, level)
+        return h, w, h + top + bottom, w + left + right, offset
+
+    def _nearest(self, face, uv, level=0):
+        h, w, hp, wp, offset = self._level_dims(level)
+        xy = self.param.padded_texel(uv, (h, w))
+        x = mi.UInt32(dr.clip(dr.round(xy.x), 0.0, mi.Float(wp - 1)))
+        y = mi.UInt32(dr.clip(dr.round(xy.y), 0.0, mi.Float(hp - 1)))
+        return dr.gather(mi.Color3f, self._data, offset + (face * hp + y) * wp + x)
+
+    def _bilinear(self, face, uv, level=0):
+        h, w, hp, wp, offset = self._level_dims(level)
+        xy = self.param.padded_texel(uv, (h, w))
+        x0 = dr.clip(dr.floor(xy.x), 0.0, mi.Float(wp - 2))
+        y0 = dr.clip(dr.floor(xy.y), 0.0, mi.Float(hp - 2))
+        fx, fy = xy.x - x0, xy.y - y0
+        i00 = offset + (face * hp + mi.UInt32(y0)) * wp + mi.UInt32(x0)
+        v00 = dr.gather(mi.Color3f, self._data, i00)
+        v10 = dr.gather(mi.Color3f, self._data, i00 + 1)
+        v01 = dr.gather(mi.Color3f, self._data, i00 + wp)
+        v11 = dr.gather(mi.Color3f, self._data, i00 + wp + 1)
+        return dr.lerp(dr.lerp(v00, v10, fx), dr.lerp(v01, v11, fx), fy)
+
+    # -------------------------------------------------------------- lookups
+    def lookup(self, d: mi.Vector3f, filter: str = "bilinear", footprint=None) -> mi.Color3f:
+        """Radiance in map-frame directions ``d`` (unit vectors).
+
+        Parameters
+        ----------
+        d : mi.Vector3f
+            Unit directions in the map frame.
+        filter : {'nearest', 'bilinear', 'mipmap'}
+        footprint : mi.Float, optional
+            Solid angle (sr) that one lookup stands for; required by ``mipmap``.
+
+        Returns
+        -------
+        mi.Color3f
+            Linear RGB radiance, >= 0.
+        """
+        face, uv = self.param.direction_to_map(d)
+        return self.lookup_map(face, uv, filter, footprint)
+
+    def lookup_map(self, face, uv, filter="bilinear", footprint=None):
+        """Like :meth:`lookup`, at texture coordinates ``(face, uv)``."""
+        if filter == "mipmap":
+            self.mip_chain()
+        if self._data is None:
+            self._upload()
+        if filter == "nearest":
+            return self._nearest(face, uv)
+        if filter == "bilinear":
+            return self._bilinear(face, uv)
+        if filter != "mipmap":
+            raise InputError(f"unknown filter {filter!r}; choose one of: {', '.join(FILTERS)}")
+        if footprint is None:
+            raise InputError("the mipmap filter needs a footprint (solid angle per lookup)")
+        levels = self._levels
+        h0, w0 = self._level_shape[0]
+        # level-0 texel solid angle at this point; one level up quadruples it
+        texel_omega = dr.maximum(self.param.jacobian(face, uv), 1e-6) / (h0 * w0)
+        lod = 0.5 * dr.log2(dr.maximum(mi.Float(footprint), 1e-20) / texel_omega)
+        lod = dr.clip(lod, 0.0, len(levels) - 1.0)
+        lo = mi.UInt32(dr.floor(lod))
+        hi = dr.minimum(lo + 1, len(levels) - 1)
+        t = lod - mi.Float(lo)
+        return dr.lerp(self._bilinear(face, uv, lo), self._bilinear(face, uv, hi), t)
+
+    def eval(self, d_world: mi.Vector3f, filter: str = "bilinear", footprint=None) -> mi.Color3f:
+        """Radiance arriving from world-space directions ``d_world`` (see :meth:`lookup`)."""
+        d = d_world if self._world_to_map is None else self._world_to_map @ d_world
+        return self.lookup(d, filter, footprint)
+
+    def __call__(self, d_world: mi.Vector3f) -> mi.Color3f:
+        return self.eval(d_world)
+
+    def __repr__(self):
+        return (f"EnvMap[{self.param.name}, resolution={self.resolution}, shape={self.shape}, "
+                f"texels={self.texel_count}]")
+
+
+def _jit_rotation(transform: "mi.ScalarTransform4f"):
+    """The transform as an opaque JIT transform, or None for the identity (no work)."""
+    if np.allclose(np.array(transform.matrix), np.eye(4), rtol=0.0, atol=0.0):
+        return None
+    t = mi.Transform4f(transform)
+    dr.make_opaque(t)
+    return t
+
+
+# ------------------------------------------------------------------ mipmaps
+def build_mip_chain(param: Parameterization, texels: np.ndarray) -> list[np.ndarray]:
+    """Levels finest first, each the solid-angle-weighted average of the level below,
+    down to a face edge of 1 (or the first odd edge)."""
+    levels = [texels]
+    n = texels.shape[1]
+    while n % 2 == 0 and n > param.min_mip_resolution:
+        levels.append(param.downsample(levels[-1]).astype(np.float32))
+        n //= 2
+    return levels
+
+
+# -------------------------------------------------------------------- bake
+Source = Union[EnvMap, Callable, "mi.Emitter"]
+
+
+def source_function(source) -> Callable[[mi.Vector3f], mi.Color3f]:
+    """A Dr.Jit function world direction -> radiance for an EnvMap, a callable or a Mitsuba emitter."""
+    if isinstance(source, EnvMap):
+        return source.eval
+    if isinstance(source, mi.Emitter):
+        def emitter_radiance(d):
+            si = dr.zeros(mi.SurfaceInteraction3f, dr.width(d))
+            si.wi = -d
+            return mi.Color3f(source.eval(si))
+        return emitter_radiance
+    if callable(source):
+        return source
+    raise InputError(f"cannot bake from {type(source).__name__}: give an EnvMap, a Mitsuba "
+                     "emitter or a function of direction")
+
+
+def bake(source, param: Union[str, Parameterization], resolution: int, samples: int = 4,
+         to_world=None) -> EnvMap:
+    """Resample ``source`` into ``param`` at ``resolution`` with an area filter.
+
+    Each texel averages ``samples x samples`` stratified samples over its area
+    (the centres of a regular grid of strata), weighted by the solid angle each
+    stands for (the Jacobian) and by the valid-region mask, so that the sum of texel
+    value times exact texel solid angle approximates ∫ L dω.
+
+    Parameters
+    ----------
+    source : EnvMap, callable or mitsuba.Emitter
+        Radiance by world direction; a callable takes and returns Dr.Jit arrays
+        (mi.Vector3f -> mi.Color3f); an emitter is evaluated as an environment.
+    param : str or Parameterization
+    resolution : int
+        Face edge N (lat-long: N rows, 2N columns).
+    samples : int
+        Samples per texel along each axis (>= 1).
+    to_world : mitsuba.ScalarTransform4f, optional
+        The new map's frame.
+
+    Returns
+    -------
+    EnvMap
+    """
+    p = params.get(param) if isinstance(param, str) else param
+    try:
+        p.check_resolution(resolution)
+    except ValueError as e:
+        raise InputError(str(e)) from None
+    if int(samples) != samples or samples < 1:
+        raise InputError(f"samples must be an integer >= 1, got {samples}")
+    radiance = source_function(source)
+    frame = mi.ScalarTransform4f() if to_world is None else mi.ScalarTransform4f(to_world)
+    faces, h, w = p.shape(resolution)
+    ub, vb = p.texel_bounds((h, w))
+
+    idx = dr.arange(mi.UInt32, faces * h * w)
+    face = idx // (h * w)
+    row = (idx // w) % h
+    col = idx % w
+    u0 = dr.gather(mi.Float, mi.Float(ub[:-1]), col)
+    du = dr.gather(mi.Float, mi.Float(np.diff(ub)), col)
+    v0 = dr.gather(mi.Float, mi.Float(vb[:-1]), row)
+    dv = dr.gather(mi.Float, mi.Float(np.diff(vb)), row)
+    inv_s = 1.0 / samples
+    to_world_jit = _jit_rotation(frame)
+
+    def row_of_strata(b, acc, weight):
+        # one symbolic iteration per row of strata, the row itself unrolled: the
+        # independent lookups of a row overlap their gathers
+        v = v0 + (mi.Float(b) + 0.5) * inv_s * dv
+        for a in range(samples):
+            uv = mi.Point2f(u0 + (a + 0.5) * inv_s * du, v)
+            wgt = p.jacobian(face, uv)
+            d = p.map_to_direction(face, uv)
+            d = d if to_world_jit is None else to_world_jit @ d
+            acc = acc + radiance(d) * wgt
+            weight = weight + wgt
+        return b + 1, acc, weight
+
+    _, acc, weight = dr.while_loop(
+        state=(mi.UInt32(0), dr.zeros(mi.Color3f, dr.width(idx)), dr.zeros(mi.Float, dr.width(idx))),
+        cond=lambda b, acc, weight: b < samples,
+        body=row_of_strata)
+    value = dr.select(weight > 0.0, acc * dr.rcp(weight), 0.0)
+    dr.eval(value, weight)  # one kernel for all outputs
+    texels = np.array(value).T.astype(np.float32).reshape(faces, h, w, 3)
+    if p.has_invalid_texels:
+        # a rim texel that holds a sliver of the disc but none of the samples takes its
+        # neighbours' value rather than black; texels off the disc stay 0
+        covered = np.array(weight > 0.0).reshape(faces, h, w)
+        texels = dilate_invalid(texels, covered, iterations=1)
+        texels[~p.texel_valid(resolution)] = 0.0
+    return EnvMap(p, texels, to_world=frame)

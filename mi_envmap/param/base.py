@@ -1,0 +1,182 @@
+"""The interface every parameterization implements, and the texel-grid helpers they share.
+
+A parameterization maps unit directions of its *map frame* to texture coordinates
+``(face, u, v)`` and back. Conventions shared by all of them:
+
+* ``u`` runs along image columns (left to right) and ``v`` along image rows (top
+  to bottom), both in ``[0, 1]``; a face of ``height x width`` texels stores row 0
+  first, as image files do.
+* ``face`` is an integer in ``0 .. face_count - 1``.
+* ``jacobian(face, uv)`` is the solid angle per unit ``(u, v)`` area, ``dω/(du dv)``,
+  in steradians; it is 0 outside the valid region.
+* Texel solid angles are exact integrals of that Jacobian over each texel (and its
+  valid part), computed in float64 so that they sum to 4π to float64 precision.
+
+Direction arrays are Dr.Jit arrays of the active Mitsuba variant (``mi.Vector3f``);
+the functions are whole-array and branch-free, so they run in every JIT variant and,
+one direction at a time, in ``scalar_rgb``.
+"""
+
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+
+class Parameterization:
+    """Base class: one instance per parameterization, registered by name.
+
+    Subclasses implement :meth:`direction_to_map`, :meth:`map_to_direction`,
+    :meth:`jacobian`, :meth:`texel_solid_angles` and :meth:`pad`; the rest has
+    defaults that fit a grid whose texel ``(i, j)`` covers
+    ``[i/W, (i+1)/W] x [j/H, (j+1)/H]``.
+    """
+
+    #: Registry name, as used by the CLI, the XML plugins and file headers.
+    name: str = ""
+    #: Number of faces (1, 2 or 6).
+    face_count: int = 1
+    #: File layouts this parameterization can be stored in; the first is the default.
+    layouts: tuple[str, ...] = ()
+    #: One line for ``--help`` and reports.
+    description: str = ""
+    #: Whether some texels of a face lie outside the valid region (disc layouts).
+    has_invalid_texels: bool = False
+    #: Face labels, in face order.
+    face_names: tuple[str, ...] = ("",)
+
+    # ------------------------------------------------------------------ sizes
+    def face_shape(self, resolution: int) -> tuple[int, int]:
+        """Shape ``(height, width)`` of one face for resolution N (the face edge)."""
+        return (resolution, resolution)
+
+    def shape(self, resolution: int) -> tuple[int, int, int]:
+        """Shape ``(faces, height, width)`` of the texel array at resolution N."""
+        return (self.face_count, *self.face_shape(resolution))
+
+    def texel_count(self, resolution: int) -> int:
+        """Total stored texels at resolution N (unused corners of discs included)."""
+        return int(np.prod(self.shape(resolution)))
+
+    def resolution_for_texel_count(self, texels: int) -> int:
+        """The resolution N whose stored texel count is nearest to ``texels`` (N >= 2, even)."""
+        per_n2 = self.texel_count(2) / 4.0
+        n = max(2, int(round(np.sqrt(texels / per_n2) / 2.0)) * 2)
+        return n
+
+    def check_resolution(self, resolution: int) -> None:
+        """Raise ``ValueError`` unless N is a usable face edge for this parameterization."""
+        if int(resolution) != resolution or resolution < 2:
+            raise ValueError(f"{self.name}: resolution must be an integer >= 2, got {resolution}")
+
+    # ------------------------------------------------------- continuous maps
+    def direction_to_map(self, d: mi.Vector3f) -> tuple[mi.UInt32, mi.Point2f]:
+        """Map unit directions (map frame) to ``(face, uv)``, uv in [0, 1]^2."""
+        raise NotImplementedError
+
+    def map_to_direction(self, face: mi.UInt32, uv: mi.Point2f) -> mi.Vector3f:
+        """Map ``(face, uv)`` to unit directions; the exact inverse on the valid region."""
+        raise NotImplementedError
+
+    def jacobian(self, face: mi.UInt32, uv: mi.Point2f) -> mi.Float:
+        """Solid angle per unit uv area, dω/(du dv) (sr); 0 outside the valid region."""
+        raise NotImplementedError
+
+    def valid(self, face: mi.UInt32, uv: mi.Point2f) -> mi.Bool:
+        """Mask of the texture coordinates that belong to the sphere's image."""
+        return dr.full(mi.Bool, True, dr.width(uv))
+
+    # ------------------------------------------------------------ texel grid
+    def uv_to_texel(self, uv: mi.Point2f, shape: tuple[int, int]) -> mi.Point2f:
+        """Continuous texel coordinates of uv on an unpadded face of ``shape`` (H, W):
+        texel ``(i, j)`` has its centre at ``(i, j)``."""
+        return mi.Point2f(uv.x * shape[1] - 0.5, uv.y * shape[0] - 0.5)
+
+    def texel_bounds(self, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+        """Texel edges in u (W + 1 values) and v (H + 1 values), float64."""
+        h, w = shape
+        return np.linspace(0.0, 1.0, w + 1), np.linspace(0.0, 1.0, h + 1)
+
+    def texel_centers_uv(self, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+        """uv of the texel centres as two (H, W) float64 arrays."""
+        h, w = shape
+        u = (np.arange(w) + 0.5) / w
+        v = (np.arange(h) + 0.5) / h
+        return np.meshgrid(u, v)
+
+    def texel_solid_angles(self, resolution: int) -> np.ndarray:
+        """Exact solid angle of every texel (its valid part), shape (faces, H, W), float64."""
+        raise NotImplementedError
+
+    def texel_valid(self, resolution: int) -> np.ndarray:
+        """Texels that hold some part of the sphere (solid angle > 0), (faces, H, W) bool."""
+        return np.ones(self.shape(resolution), dtype=bool)
+
+    def texel_wholly_valid(self, resolution: int) -> np.ndarray:
+        """Texels that lie wholly inside the valid region, shape (faces, H, W), bool."""
+        return self.texel_valid(resolution)
+
+    # --------------------------------------------------------------- mipmaps
+    #: The coarsest face edge a mip chain goes down to.
+    min_mip_resolution: int = 1
+
+    def downsample(self, texels: np.ndarray) -> np.ndarray:
+        """One mip level up: each texel of the (F, H/2, W/2, C) result is the
+        solid-angle-weighted mean of the 2 x 2 texels below it (H, W even)."""
+        f, h, w, c = texels.shape
+        omega = self.texel_solid_angles(h)
+        weight = omega.reshape(f, h // 2, 2, w // 2, 2).sum(axis=(2, 4))
+        total = (texels * omega[..., None]).reshape(f, h // 2, 2, w // 2, 2, c).sum(axis=(2, 4))
+        return np.where(weight[..., None] > 0, total / np.maximum(weight, 1e-300)[..., None], 0.0)
+
+    # --------------------------------------------------------------- padding
+    #: Border texels added on each side of a face for seamless bilinear lookups:
+    #: ``(top, bottom, left, right)``.
+    padding: tuple[int, int, int, int] = (1, 1, 1, 1)
+
+    def padded_texel(self, uv: mi.Point2f, shape: tuple[int, int]) -> mi.Point2f:
+        """Continuous texel coordinates of uv in the padded face storage."""
+        xy = self.uv_to_texel(uv, shape)
+        top, _, left, _ = self.padding
+        return mi.Point2f(xy.x + left, xy.y + top)
+
+    def pad(self, texels: np.ndarray) -> np.ndarray:
+        """Add the border texels: ``(F, H, W, C) -> (F, H + top + bottom, W + left + right, C)``,
+        filled so that bilinear lookups are continuous across every seam."""
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        return f"<Parameterization {self.name}>"
+
+
+def dilate_invalid(texels: np.ndarray, valid: np.ndarray, iterations: int = 2) -> np.ndarray:
+    """Fill invalid texels from the mean of their valid 8-neighbours, ``iterations`` rings deep.
+
+    ``texels`` is (F, H, W, C), ``valid`` (F, H, W). Texels farther than ``iterations``
+    rings from the valid region keep their values. Returns a new array.
+    """
+    out = texels.astype(np.float64, copy=True)
+    known = valid.copy()
+    for _ in range(iterations):
+        acc = np.zeros_like(out)
+        cnt = np.zeros(known.shape, dtype=np.float64)
+        padded = np.pad(out * known[..., None], ((0, 0), (1, 1), (1, 1), (0, 0)))
+        kpad = np.pad(known.astype(np.float64), ((0, 0), (1, 1), (1, 1)))
+        h, w = known.shape[1:]
+        for dy in (0, 1, 2):
+            for dx in (0, 1, 2):
+                acc += padded[:, dy:dy + h, dx:dx + w]
+                cnt += kpad[:, dy:dy + h, dx:dx + w]
+        fill = (~known) & (cnt > 0)
+        out[fill] = acc[fill] / cnt[fill][:, None]
+        known = known | fill
+    return out.astype(texels.dtype)
+
+
+def select_chain(index, values):
+    """``values[index]`` for a Dr.Jit integer array and a short list of Dr.Jit values."""
+    result = values[-1]
+    for k in range(len(values) - 2, -1, -1):
+        result = dr.select(index == k, values[k], result)
+    return result

@@ -1,0 +1,59 @@
+"""Exact integrals over the part of a square texel that lies inside the unit disc.
+
+The sphere map and each face of the dual paraboloid store the sphere on the unit disc
+of a plane with a radially symmetric solid-angle density j(r). With
+G(ρ) = ∫_0^ρ j(r) r dr, the solid angle of a region star-shaped from the origin is
+∫ G(ρ_max(φ)) dφ, and along a straight edge x = p (0 <= φ <= t) this integral has a
+closed form ``edge(p, t)``. A texel's value then follows by inclusion-exclusion over
+the four origin-anchored rectangles of its corners. All float64 numpy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _quadrant_integral(a, b, edge, g1):
+    """∫ j dA over [0, a] x [0, b] ∩ unit disc, for a, b >= 0.
+
+    ``edge(p, t)`` is ∫_0^t G(p / cos φ) dφ and ``g1`` is G(1).
+    """
+    a = np.minimum(a, 1.0)
+    b = np.minimum(b, 1.0)
+    corner_inside = a * a + b * b <= 1.0
+    # corner inside: split at the corner's angle
+    phi_c = np.arctan2(b, a)
+    inside = edge(a, phi_c) + edge(b, np.pi / 2 - phi_c)
+    # corner outside: edge x = a up to the circle, the arc, then edge y = b
+    alpha = np.arccos(a)
+    beta = np.arcsin(b)
+    outside = edge(a, alpha) + g1 * (beta - alpha) + edge(b, np.pi / 2 - beta)
+    return np.where(corner_inside, inside, outside)
+
+
+def _signed_corner_integral(x, y, edge, g1):
+    """Signed integral over the rectangle spanned by the origin and (x, y), inside the disc."""
+    return np.sign(x) * np.sign(y) * _quadrant_integral(np.abs(x), np.abs(y), edge, g1)
+
+
+def rectangle_disc_integral(x0, x1, y0, y1, edge, g1):
+    """∫ j dA over [x0, x1] x [y0, y1] ∩ unit disc (arrays broadcast), float64."""
+    return (_signed_corner_integral(x1, y1, edge, g1) - _signed_corner_integral(x0, y1, edge, g1)
+            - _signed_corner_integral(x1, y0, edge, g1) + _signed_corner_integral(x0, y0, edge, g1))
+
+
+def texel_disc_integrals(n: int, edge, g1) -> np.ndarray:
+    """The integral for every texel of an N x N face whose square [0,1]^2 holds the disc
+    (x = 2u - 1, y = 1 - 2v); shape (N, N), rows top to bottom."""
+    xs = np.linspace(-1.0, 1.0, n + 1)
+    ys = np.linspace(1.0, -1.0, n + 1)  # row 0 at the top: y decreasing
+    x0, x1 = xs[None, :-1], xs[None, 1:]
+    y1, y0 = ys[:-1, None], ys[1:, None]
+    return rectangle_disc_integral(x0, x1, y0, y1, edge, g1)
+
+
+def texels_wholly_in_disc(n: int) -> np.ndarray:
+    """Texels all of whose corners lie inside the unit disc, (N, N) bool."""
+    e = np.linspace(-1.0, 1.0, n + 1)
+    far = np.maximum(np.abs(e[:-1]), np.abs(e[1:]))  # farthest corner coordinate per column/row
+    return far[None, :] ** 2 + far[:, None] ** 2 <= 1.0

@@ -1,0 +1,78 @@
+"""Equal-area octahedral map (Clarberg 2008, "Fast equal-area mapping of the (hemi)sphere
+using SIMD"), the map pbrt-v4 uses for its environment lights.
+
+Map frame: +Y is the pole; square coordinates (p, q) = (2u - 1, 2v - 1) run along
+the map frame's x and z. With a = |p|, b = |q| and the signed distance s = 1 - a - b
+to the inner diamond's edge, r = 1 - |s| is the radius of the concentric ring and
+
+    φ = π/4 ((b - a) / r + 1)   (in the quadrant),   y = sgn(s) (1 - r²),
+    (x, z) = r sqrt(2 - r²) (sgn p cos φ, sgn q sin φ).
+
+The upper hemisphere fills the inner diamond and the lower folds out into the corners,
+with the same border fold as the octahedral map (texel (-1, j) is texel (0, N-1-j)).
+Every texel of an N x N map covers exactly 4π / N² sr: dω = 4π du dv.
+
+The inverse uses r = sqrt((x² + z²) / (1 + |y|)) rather than sqrt(1 - |y|), which loses
+half of float32's digits next to the poles.
+"""
+
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+from .base import Parameterization
+from .octahedral import square_fold_pad
+
+
+def direction_to_equiarea(d: mi.Vector3f) -> mi.Point2f:
+    """Unit directions (map frame, +Y pole) -> uv in [0, 1]^2."""
+    ax, az = dr.abs(d.x), dr.abs(d.z)
+    r = dr.sqrt((dr.square(d.x) + dr.square(d.z)) * dr.rcp(1.0 + dr.abs(d.y)))
+    phi = dr.atan2(az, ax)  # [0, π/2]
+    b = r * phi * (2.0 / dr.pi)
+    a = r - b
+    lower = d.y < 0.0
+    a, b = dr.select(lower, 1.0 - b, a), dr.select(lower, 1.0 - a, b)
+    p = dr.select(d.x >= 0.0, a, -a)
+    q = dr.select(d.z >= 0.0, b, -b)
+    return mi.Point2f(0.5 * (p + 1.0), 0.5 * (q + 1.0))
+
+
+def equiarea_to_direction(uv: mi.Point2f) -> mi.Vector3f:
+    """uv in [0, 1]^2 -> unit directions."""
+    p, q = 2.0 * uv.x - 1.0, 2.0 * uv.y - 1.0
+    a, b = dr.abs(p), dr.abs(q)
+    s = 1.0 - (a + b)
+    r = 1.0 - dr.abs(s)
+    phi = dr.select(r > 0.0, ((b - a) * dr.rcp(r) + 1.0) * (dr.pi / 4.0), dr.pi / 4.0)
+    y = dr.select(s >= 0.0, 1.0 - dr.square(r), dr.square(r) - 1.0)
+    sin_phi, cos_phi = dr.sincos(phi)
+    k = r * dr.safe_sqrt(2.0 - dr.square(r))
+    x = dr.select(p >= 0.0, k * cos_phi, -k * cos_phi)
+    z = dr.select(q >= 0.0, k * sin_phi, -k * sin_phi)
+    return mi.Vector3f(x, y, z)
+
+
+class EquiArea(Parameterization):
+    name = "equiarea"
+    face_count = 1
+    layouts = ("square",)
+    description = "equal-area octahedral map, Clarberg 2008 / pbrt-v4 (N x N)"
+    face_names = ("equiarea",)
+
+    def direction_to_map(self, d):
+        return dr.zeros(mi.UInt32, dr.width(d)), direction_to_equiarea(d)
+
+    def map_to_direction(self, face, uv):
+        return equiarea_to_direction(uv)
+
+    def jacobian(self, face, uv):
+        return dr.full(mi.Float, 4.0 * dr.pi, dr.width(uv))
+
+    def texel_solid_angles(self, resolution):
+        return np.full(self.shape(resolution), 4.0 * np.pi / resolution ** 2)
+
+    def pad(self, texels):
+        return square_fold_pad(texels)

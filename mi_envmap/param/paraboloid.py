@@ -1,0 +1,120 @@
+"""Dual paraboloid map (Heidrich & Seidel 1998): two discs, front (+Z) and back (-Z).
+
+Map frame: face 0 (front) holds z >= 0, face 1 (back) z < 0. A direction d of face f
+lands on the paraboloid's image plane at
+
+    front: (x, y) = ( d_x, d_y) / (1 + d_z),      back: (x, y) = (-d_x, d_y) / (1 - d_z),
+
+inside the unit disc (radius tan(θ/2), θ from the face's axis); u = (x + 1)/2,
+v = (1 - y)/2. Each face is the view from the centre looking along its axis with +Y
+up, so the back face is not mirrored; the two rims meet on the z = 0 circle.
+Beyond the rim the same formulas continue into the other hemisphere, which is what
+fills the border texels outside each disc: bilinear lookups stay continuous across
+the equator. Jacobian: dω/(dx dy) = 4 / (1 + r²)², so dω = 16 / (1 + r²)² du dv;
+the density ratio over a face is 4 (centre vs rim).
+"""
+
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+from .base import Parameterization, dilate_invalid
+from .disc import texel_disc_integrals, texels_wholly_in_disc
+
+
+def direction_to_paraboloid(d: mi.Vector3f) -> tuple[mi.UInt32, mi.Point2f]:
+    """Unit directions (map frame) -> (face, uv); face 0 for z >= 0, face 1 for z < 0."""
+    back = d.z < 0.0
+    inv = dr.rcp(1.0 + dr.abs(d.z))
+    x = dr.select(back, -d.x, d.x) * inv
+    y = d.y * inv
+    return dr.select(back, mi.UInt32(1), mi.UInt32(0)), mi.Point2f(0.5 * (x + 1.0), 0.5 * (1.0 - y))
+
+
+def paraboloid_to_direction(face: mi.UInt32, uv: mi.Point2f) -> mi.Vector3f:
+    """(face, uv) -> unit directions; outside the disc the formula continues past the rim."""
+    x = 2.0 * uv.x - 1.0
+    y = 1.0 - 2.0 * uv.y
+    r2 = dr.square(x) + dr.square(y)
+    inv = dr.rcp(1.0 + r2)
+    back = face == 1
+    dz = (1.0 - r2) * inv
+    return mi.Vector3f(dr.select(back, -2.0 * x, 2.0 * x) * inv, 2.0 * y * inv, dr.select(back, -dz, dz))
+
+
+def paraboloid_valid(uv: mi.Point2f) -> mi.Bool:
+    """Inside the unit disc (rim included)."""
+    return dr.square(2.0 * uv.x - 1.0) + dr.square(2.0 * uv.y - 1.0) <= 1.0
+
+
+def paraboloid_edge_integral(p, t):
+    """∫_0^t G(p / cos φ) dφ for G(ρ) = 2ρ² / (1 + ρ²) (density 4 / (1 + r²)²)."""
+    q = np.sqrt(1.0 + p * p)
+    return (2.0 * p / q) * np.arctan(p * np.tan(t) / q)
+
+
+class DualParaboloid(Parameterization):
+    name = "paraboloid"
+    face_count = 2
+    layouts = ("side-by-side", "faces")
+    description = "dual paraboloid, Heidrich & Seidel 1998 (2 x N x N discs)"
+    has_invalid_texels = True
+    face_names = ("front", "back")
+
+    def direction_to_map(self, d):
+        return direction_to_paraboloid(d)
+
+    def map_to_direction(self, face, uv):
+        return paraboloid_to_direction(face, uv)
+
+    def jacobian(self, face, uv):
+        r2 = dr.square(2.0 * uv.x - 1.0) + dr.square(2.0 * uv.y - 1.0)
+        return dr.select(r2 <= 1.0, 16.0 * dr.square(dr.rcp(1.0 + r2)), 0.0)
+
+    def valid(self, face, uv):
+        return paraboloid_valid(uv)
+
+    def texel_solid_angles(self, resolution):
+        face = texel_disc_integrals(resolution, paraboloid_edge_integral, 1.0)
+        return np.stack([face, face])
+
+    def texel_valid(self, resolution):
+        return self.texel_solid_angles(resolution) > 0.0
+
+    def texel_wholly_valid(self, resolution):
+        return np.broadcast_to(texels_wholly_in_disc(resolution), self.shape(resolution)).copy()
+
+    def pad(self, texels):
+        """Border and outside-disc texels take the other face's value in their direction."""
+        n = texels.shape[1]
+        valid = np.pad(self.texel_valid(n), ((0, 0), (1, 1), (1, 1)))
+        own = dilate_invalid(np.pad(texels, ((0, 0), (1, 1), (1, 1), (0, 0))), valid, iterations=2)
+        # texel centres of the padded faces, continued past the rim into the other hemisphere
+        c = (np.arange(-1, n + 1) + 0.5) / n
+        u, v = np.meshgrid(c, c)
+        x, y = 2.0 * u - 1.0, 1.0 - 2.0 * v
+        r2 = x * x + y * y
+        outside = r2 > 1.0
+        # the other face sees that direction at (-x, y) / r²: the inversion in the unit
+        # circle, mirrored since the faces look in opposite directions
+        xo, yo = -x / np.maximum(r2, 1e-12), y / np.maximum(r2, 1e-12)
+        out = own.copy()
+        for f in (0, 1):
+            other = own[1 - f]
+            vals = _bilinear_numpy(other, (xo + 1.0) * 0.5 * n + 0.5, (1.0 - yo) * 0.5 * n + 0.5)
+            out[f][outside] = vals[outside]
+        return out
+
+
+def _bilinear_numpy(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Bilinear sample of a face (H, W, C) at texel coordinates (texel i centred at i)."""
+    h, w = img.shape[:2]
+    x = np.clip(x, 0.0, w - 1.0)
+    y = np.clip(y, 0.0, h - 1.0)
+    x0 = np.minimum(np.floor(x).astype(int), w - 2)
+    y0 = np.minimum(np.floor(y).astype(int), h - 2)
+    fx, fy = (x - x0)[..., None], (y - y0)[..., None]
+    return ((img[y0, x0] * (1 - fx) + img[y0, x0 + 1] * fx) * (1 - fy)
+            + (img[y0 + 1, x0] * (1 - fx) + img[y0 + 1, x0 + 1] * fx) * fy)

@@ -1,0 +1,96 @@
+"""OpenGL sphere map (the image of a mirror ball seen from far away).
+
+Map frame: the viewer looks down -Z at the ball, +Y is up in the image and +X to the
+right. For a unit direction r (the reflected direction),
+
+    m = sqrt(r_x² + r_y² + (r_z + 1)²) = 2 cos(θ/2),  θ = angle between r and +Z,
+    s = r_x / (2m) + 1/2,   t = r_y / (2m) + 1/2,
+
+(GL_SPHERE_MAP). Files store the top row first, so ``u = s`` and ``v = 1 - t``.
+The disc radius of r is sin(θ/2): this is Lambert's azimuthal equal-area projection,
+so the Jacobian is constant, dω = 16 du dv, inside the disc of radius 1/2 around
+(1/2, 1/2); 78.5 % (π/4) of the texels are used.
+
+The singular direction: r = (0, 0, -1), straight behind the ball, maps to the whole
+rim. ``direction_to_sphere`` sends it (and any r whose m underflows) to the rim point
+(1/2, 1) - the bottom of the disc - so it stays inside [0, 1]²; ``sphere_to_direction``
+of any rim point returns (0, 0, -1). Near the rim float32 cannot resolve directions
+finer than about sqrt(8 · 2^-24) ≈ 7e-4 rad within ~1 degree of the singular direction,
+the round-trip tests exempt that cap.
+"""
+
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+from .base import Parameterization, dilate_invalid
+from .disc import texel_disc_integrals, texels_wholly_in_disc
+
+
+def direction_to_sphere(d: mi.Vector3f) -> mi.Point2f:
+    """Unit directions (map frame) -> uv in the disc of radius 1/2 around (1/2, 1/2)."""
+    # m² = 2 (1 + r_z) for unit r; the sum of squares keeps precision where r_z ~ -1
+    m = dr.sqrt(dr.square(d.x) + dr.square(d.y) + dr.square(d.z + 1.0))
+    singular = m < 1e-30
+    inv_2m = dr.select(singular, 0.0, 0.5 * dr.rcp(m))
+    s = d.x * inv_2m + 0.5
+    t = dr.select(singular, 0.0, d.y * inv_2m + 0.5)
+    return mi.Point2f(s, 1.0 - t)
+
+
+def sphere_to_direction(uv: mi.Point2f) -> mi.Vector3f:
+    """uv in the disc -> unit directions; points on or outside the rim give (0, 0, -1)."""
+    x = 2.0 * uv.x - 1.0
+    y = 1.0 - 2.0 * uv.y
+    rho2 = dr.minimum(dr.square(x) + dr.square(y), 1.0)
+    # disc radius ρ = sin(θ/2): r = (2 x cos(θ/2), 2 y cos(θ/2), 1 - 2 ρ²)
+    k = 2.0 * dr.safe_sqrt(1.0 - rho2)
+    return mi.Vector3f(k * x, k * y, 1.0 - 2.0 * rho2)
+
+
+def sphere_valid(uv: mi.Point2f) -> mi.Bool:
+    """Inside the disc (rim included)."""
+    return dr.square(2.0 * uv.x - 1.0) + dr.square(2.0 * uv.y - 1.0) <= 1.0
+
+
+def sphere_edge_integral(p, t):
+    """∫_0^t G(p / cos φ) dφ for G(ρ) = 2ρ² (density 4 per unit disc area)."""
+    return 2.0 * p * p * np.tan(t)
+
+
+class SphereMap(Parameterization):
+    name = "sphere"
+    face_count = 1
+    layouts = ("disc", "mirror-ball")
+    description = "OpenGL sphere map / mirror ball (N x N disc)"
+    has_invalid_texels = True
+    face_names = ("sphere",)
+
+    def direction_to_map(self, d):
+        return dr.zeros(mi.UInt32, dr.width(d)), direction_to_sphere(d)
+
+    def map_to_direction(self, face, uv):
+        return sphere_to_direction(uv)
+
+    def jacobian(self, face, uv):
+        return dr.select(sphere_valid(uv), 16.0, 0.0)
+
+    def valid(self, face, uv):
+        return sphere_valid(uv)
+
+    def texel_solid_angles(self, resolution):
+        return texel_disc_integrals(resolution, sphere_edge_integral, 2.0)[None]
+
+    def texel_valid(self, resolution):
+        return self.texel_solid_angles(resolution) > 0.0
+
+    def texel_wholly_valid(self, resolution):
+        return texels_wholly_in_disc(resolution)[None]
+
+    def pad(self, texels):
+        n = texels.shape[1]
+        valid = np.pad(self.texel_valid(n), ((0, 0), (1, 1), (1, 1)))
+        padded = np.pad(texels, ((0, 0), (1, 1), (1, 1), (0, 0)))
+        return dilate_invalid(padded, valid, iterations=2)
