@@ -1,0 +1,148 @@
+"""Built-in environments and the parser of source specifications.
+
+A *source* is what ``convert``, the emitter plugins' ``source`` parameter and
+``compare`` accept: a map file in any parameterization, or one of
+
+* ``builtin:test`` - the procedural test environment (:func:`test_environment`);
+* ``builtin:sunsky`` - Mitsuba's ``sunsky`` emitter with its zenith turned to +Y;
+  options as ``builtin:sunsky?elevation=30&azimuth=60&turbidity=3`` (degrees).
+
+Directions here are world directions, +Y up. An azimuth φ (degrees) and an
+elevation ε name the direction (sin φ cos ε, sin ε, -cos φ cos ε), the lat-long
+map's own convention: φ = 0 looks down -Z, u = φ / 360 in a lat-long map.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from urllib.parse import parse_qsl
+
+import drjit as dr
+import mitsuba as mi
+
+from .errors import InputError
+
+#: Names accepted after ``builtin:``, with a line each for ``--help``.
+BUILTINS = {
+    "test": "procedural sky, sun disc, checker band and zone-plate ground (fine detail for aliasing)",
+    "sunsky": "Mitsuba's sunsky emitter, zenith +Y; options elevation, azimuth (deg), turbidity",
+}
+
+#: The test environment's features (world frame, +Y up), for tests and the README.
+TEST_SUN_ELEVATION = 40.0
+TEST_SUN_AZIMUTH = 120.0
+TEST_SUN_RADIUS = 2.0  # degrees
+TEST_SUN_RADIANCE = (200.0, 180.0, 150.0)
+TEST_CHECKER_CELLS = 64  # around the horizon: 32 cycles per turn
+TEST_CHECKER_BAND = (5.0, 25.0)  # elevation range, degrees, 4 rows of 5 degrees
+TEST_ZONE_PLATE_K = 40.0  # ground: cos(k θ²), θ the angle from the nadir (rad)
+
+
+def direction_from_angles(azimuth_deg: float, elevation_deg: float) -> tuple[float, float, float]:
+    """World direction (+Y up) for an azimuth and an elevation in degrees (module docstring)."""
+    a, e = math.radians(azimuth_deg), math.radians(elevation_deg)
+    return (math.sin(a) * math.cos(e), math.sin(e), -math.cos(a) * math.cos(e))
+
+
+def test_environment(d: mi.Vector3f) -> mi.Color3f:
+    """The procedural test environment: radiance for unit world directions (+Y up).
+
+    * sky (y >= 0): a gradient from a warm horizon to a blue zenith, times a checker
+      band between 5 and 25 degrees of elevation (64 cells around, 4 rows);
+    * a sun disc of 2 degrees radius at azimuth 120, elevation 40, radiance 200;
+    * ground (y < 0): a zone plate cos(40 θ²) around the nadir, whose angular
+      frequency rises towards the horizon (about 20 cycles per radian there).
+
+    Domain: unit vectors. Range: linear RGB in [0, 200].
+    """
+    y = dr.clip(d.y, -1.0, 1.0)
+    elevation = dr.atan2(y, dr.sqrt(dr.square(d.x) + dr.square(d.z)))
+    horizon = mi.Color3f(1.0, 0.9, 0.75)
+    zenith = mi.Color3f(0.2, 0.4, 1.0)
+    sky = dr.lerp(horizon, zenith, dr.sqrt(dr.maximum(y, 0.0))) * 1.5
+    # checker band of known angular frequency
+    azimuth = dr.atan2(d.x, -d.z)
+    lo, hi = (math.radians(b) for b in TEST_CHECKER_BAND)
+    in_band = (elevation >= lo) & (elevation < hi)
+    cell_u = mi.Int32(dr.floor(azimuth * (TEST_CHECKER_CELLS / dr.two_pi) + TEST_CHECKER_CELLS))
+    cell_v = mi.Int32(dr.floor((elevation - lo) / math.radians(5.0)))
+    dark = ((cell_u + cell_v) & 1) == 1
+    sky = dr.select(in_band & dark, sky * 0.15, sky)
+    # sun disc
+    sun = mi.Vector3f(*direction_from_angles(TEST_SUN_AZIMUTH, TEST_SUN_ELEVATION))
+    in_sun = dr.dot(d, sun) >= math.cos(math.radians(TEST_SUN_RADIUS))
+    sky = dr.select(in_sun, mi.Color3f(*TEST_SUN_RADIANCE), sky)
+    # zone-plate ground
+    nadir_angle = dr.atan2(dr.sqrt(dr.square(d.x) + dr.square(d.z)), -y)
+    ground = mi.Color3f(0.35, 0.3, 0.25) * (0.55 + 0.45 * dr.cos(TEST_ZONE_PLATE_K * dr.square(nadir_angle)))
+    return dr.select(y >= 0.0, sky, ground)
+
+
+def sunsky_emitter(elevation: float = 30.0, azimuth: float = 60.0, turbidity: float = 3.0):
+    """Mitsuba's ``sunsky`` emitter with its zenith turned from +Z to +Y (world +Y up).
+
+    Parameters are in degrees; turbidity in [1, 10] (Mitsuba's range).
+    """
+    if not 1.0 <= turbidity <= 10.0:
+        raise InputError(f"builtin:sunsky: turbidity must lie in [1, 10], got {turbidity}")
+    if not -90.0 <= elevation <= 90.0:
+        raise InputError(f"builtin:sunsky: elevation must lie in [-90, 90] degrees, got {elevation}")
+    return mi.load_dict({
+        "type": "sunsky",
+        # sunsky's zenith is +Z of its frame; this rotation sends it to +Y
+        "to_world": mi.ScalarTransform4f().rotate([1, 0, 0], -90),
+        "sun_direction": list(direction_from_angles(azimuth, elevation)),
+        "turbidity": float(turbidity),
+    })
+
+
+def parse_builtin(spec: str):
+    """``builtin:NAME[?key=value&...]`` -> the source object (a function or an emitter)."""
+    body = spec[len("builtin:"):]
+    name, _, query = body.partition("?")
+    options = dict(parse_qsl(query, keep_blank_values=True, strict_parsing=False)) if query else {}
+    if name == "test":
+        if options:
+            raise InputError(f"{spec}: builtin:test takes no options")
+        return test_environment
+    if name == "sunsky":
+        allowed = {"elevation", "azimuth", "turbidity"}
+        unknown = set(options) - allowed
+        if unknown:
+            raise InputError(f"{spec}: unknown option(s) {', '.join(sorted(unknown))}; "
+                             f"builtin:sunsky takes {', '.join(sorted(allowed))}")
+        try:
+            values = {k: float(v) for k, v in options.items()}
+        except ValueError:
+            raise InputError(f"{spec}: option values must be numbers") from None
+        return sunsky_emitter(**values)
+    raise InputError(f"unknown builtin source {spec!r}; choose one of: "
+                     + ", ".join(f"builtin:{n}" for n in BUILTINS))
+
+
+def is_builtin(spec) -> bool:
+    return isinstance(spec, str) and spec.startswith("builtin:")
+
+
+def load_source(spec, param: str | None = None, layout: str | None = None):
+    """A source specification -> an object :func:`mi_envmap.envmap.bake` accepts.
+
+    Parameters
+    ----------
+    spec : str or os.PathLike
+        ``builtin:...`` or the path of a map file (any parameterization and layout the
+        files module reads).
+    param, layout : str, optional
+        Parameterization and layout of a file that does not record them.
+
+    Returns
+    -------
+    EnvMap, callable or mitsuba.Emitter
+    """
+    if is_builtin(spec):
+        return parse_builtin(spec)
+    from . import io
+    from .envmap import EnvMap
+    mf = io.read_map(os.fspath(spec), param=param, layout=layout)
+    return EnvMap(mf.param, mf.texels)
