@@ -49,7 +49,12 @@ def texel_disc_integrals(n: int, edge, g1) -> np.ndarray:
     ys = np.linspace(1.0, -1.0, n + 1)  # row 0 at the top: y decreasing
     x0, x1 = xs[None, :-1], xs[None, 1:]
     y1, y0 = ys[:-1, None], ys[1:, None]
-    return rectangle_disc_integral(x0, x1, y0, y1, edge, g1)
+    integral = rectangle_disc_integral(x0, x1, y0, y1, edge, g1)
+    # texels that miss the disc are exactly 0 (inclusion-exclusion leaves round-off there)
+    nearest_x = np.clip(0.0, x0, x1)
+    nearest_y = np.clip(0.0, y0, y1)
+    touches = nearest_x ** 2 + nearest_y ** 2 < 1.0
+    return np.where(touches, np.maximum(integral, 0.0), 0.0)
 
 
 def texels_wholly_in_disc(n: int) -> np.ndarray:

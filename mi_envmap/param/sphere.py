@@ -14,9 +14,10 @@ so the Jacobian is constant, dω = 16 du dv, inside the disc of radius 1/2 aroun
 The singular direction: r = (0, 0, -1), straight behind the ball, maps to the whole
 rim. ``direction_to_sphere`` sends it (and any r whose m underflows) to the rim point
 (1/2, 1) - the bottom of the disc - so it stays inside [0, 1]²; ``sphere_to_direction``
-of any rim point returns (0, 0, -1). Near the rim float32 cannot resolve directions
-finer than about sqrt(8 · 2^-24) ≈ 7e-4 rad within ~1 degree of the singular direction,
-the round-trip tests exempt that cap.
+of any rim point returns (0, 0, -1). Next to that direction float32 uv cannot resolve
+directions: at angle ε from it the disc radius is 1 - ε²/8, and one float32 step of u
+there (6e-8) is 4.8e-7 / ε rad. The round trip's error is at most about 1.1e-6 / ε rad
+(measured), below 1e-5 rad beyond 6 degrees; the tests hold it to that bound.
 """
 
 from __future__ import annotations
