@@ -9,8 +9,10 @@ inside the unit disc (radius tan(θ/2), θ from the face's axis); u = (x + 1)/2,
 v = (1 - y)/2. Each face is the view from the centre looking along its axis with +Y
 up, so the back face is not mirrored; the two rims meet on the z = 0 circle.
 Beyond the rim the same formulas continue into the other hemisphere, which is what
-fills the border texels outside each disc: bilinear lookups stay continuous across
-the equator. Jacobian: dω/(dx dy) = 4 / (1 + r²)², so dω = 16 / (1 + r²)² du dv;
+fills the texels outside each disc: a bilinear lookup next to the rim interpolates
+towards what lies beyond it on the sphere, never towards black. The two discs' texel
+grids do not line up along the equator, though, so the two reconstructions still
+differ there by up to about one texel step: the dual paraboloid's seam. Jacobian: dω/(dx dy) = 4 / (1 + r²)², so dω = 16 / (1 + r²)² du dv;
 the density ratio over a face is 4 (centre vs rim).
 """
 
