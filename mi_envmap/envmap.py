@@ -214,10 +214,13 @@ def build_mip_chain(param: Parameterization, texels: np.ndarray) -> list[np.ndar
 Source = Union[EnvMap, Callable, "mi.Emitter"]
 
 
-def source_function(source) -> Callable[[mi.Vector3f], mi.Color3f]:
-    """A Dr.Jit function world direction -> radiance for an EnvMap, a callable or a Mitsuba emitter."""
+def source_function(source, filter: str = "bilinear") -> Callable[[mi.Vector3f], mi.Color3f]:
+    """A Dr.Jit function world direction -> radiance for an EnvMap (looked up with
+    ``filter``: nearest or bilinear), a callable or a Mitsuba emitter."""
     if isinstance(source, EnvMap):
-        return source.eval
+        if filter not in ("nearest", "bilinear"):
+            raise InputError(f"unknown source filter {filter!r}; choose nearest or bilinear")
+        return lambda d: source.eval(d, filter)
     if isinstance(source, mi.Emitter):
         def emitter_radiance(d):
             si = dr.zeros(mi.SurfaceInteraction3f, dr.width(d))
@@ -231,7 +234,7 @@ def source_function(source) -> Callable[[mi.Vector3f], mi.Color3f]:
 
 
 def bake(source, param: Union[str, Parameterization], resolution: int, samples: int = 4,
-         to_world=None) -> EnvMap:
+         to_world=None, filter: str = "bilinear") -> EnvMap:
     """Resample ``source`` into ``param`` at ``resolution`` with an area filter.
 
     Each texel averages ``samples x samples`` stratified samples over its area
@@ -251,6 +254,8 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
         Samples per texel along each axis (>= 1).
     to_world : mitsuba.ScalarTransform4f, optional
         The new map's frame.
+    filter : {'bilinear', 'nearest'}
+        How an EnvMap source is looked up at each sample.
 
     Returns
     -------
@@ -263,7 +268,7 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
         raise InputError(str(e)) from None
     if int(samples) != samples or samples < 1:
         raise InputError(f"samples must be an integer >= 1, got {samples}")
-    radiance = source_function(source)
+    radiance = source_function(source, filter)
     frame = mi.ScalarTransform4f() if to_world is None else mi.ScalarTransform4f(to_world)
     faces, h, w = p.shape(resolution)
     ub, vb = p.texel_bounds((h, w))

@@ -96,6 +96,26 @@ def test_2b_area_filter_keeps_the_power_of_a_small_bright_disc():
     assert abs(point / exact - 1) > 0.1
 
 
+def test_2c_bake_from_mitsuba_emitters():
+    """Mitsuba's own emitters are sources: `constant` bakes to its value, `envmap` to
+    what our lat-long lookup of the same image gives."""
+    const = bake(mi.load_dict({"type": "constant", "radiance": {"type": "rgb", "value": [0.5, 1.0, 2.0]}}),
+                 "octahedral", 8, samples=2)
+    assert np.allclose(const.texels, [0.5, 1.0, 2.0], rtol=1e-5)
+    img = np.random.default_rng(5).uniform(0.1, 2.0, size=(16, 32, 3)).astype(np.float32)
+    via_mitsuba = bake(mi.load_dict({"type": "envmap", "bitmap": mi.Bitmap(img)}), "cube", 8, samples=2)
+    via_ours = bake(EnvMap("latlong", img[None]), "cube", 8, samples=2)
+    assert np.allclose(via_mitsuba.texels, via_ours.texels, rtol=1e-3)
+
+
+def test_2d_nearest_source_filter_copies_texels_at_equal_grids():
+    """Baking a map into its own parameterization and resolution with one sample per
+    texel and a nearest lookup of the source gives the texels back (to float32 rounding)."""
+    env = random_map("cube", 16)
+    again = bake(env, "cube", 16, samples=1, filter="nearest")
+    assert np.allclose(again.texels, env.texels, rtol=1e-6, atol=0)
+
+
 # 3. baking, then looking up at texel centres, gives the texels back -----------------------------
 @pytest.mark.parametrize("name", NAMES)
 @pytest.mark.parametrize("filter", ["nearest", "bilinear"])
