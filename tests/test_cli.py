@@ -1,0 +1,290 @@
+"""What the command line proves: analyze's figures and JSON schema, convert end to end,
+heatmap files, and that every mistake is one line on stderr with exit status 2."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mi_envmap import cli, heatmap
+from mi_envmap import io as mio
+from mi_envmap.errors import InputError
+from mi_envmap.param import PARAMETERIZATIONS, get
+
+NAMES = list(PARAMETERIZATIONS)
+ROOT = Path(__file__).resolve().parents[1]
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def run_cli(capsys, *argv):
+    """``mi-envmap ARGV`` in this process: (status, stdout, stderr)."""
+    status = cli.main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def run_process(*argv, env=None):
+    """``python -m mi_envmap ARGV`` in a fresh process."""
+    full_env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    full_env.update(env or {})
+    return subprocess.run([sys.executable, "-m", "mi_envmap", *map(str, argv)], capture_output=True,
+                          text=True, cwd=ROOT, env=full_env, timeout=120)
+
+
+def assert_one_error_line(status, err, pattern=None):
+    assert status == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("mi-envmap: error: "), err
+    assert "Traceback" not in err
+    if pattern:
+        assert re.search(pattern, lines[0]), lines[0]
+
+
+# -------------------------------------------------------- 1: analyze
+def test_1_analyze_json_at_512_has_the_published_figures(capsys):
+    status, out, err = run_cli(capsys, "analyze", "--res", 512, "--json")
+    assert status == 0, err
+    data = json.loads(out)  # the whole of stdout is one JSON object
+    assert list(data) == NAMES
+    for name, figures in data.items():
+        assert set(figures) == set(cli.JSON_KEYS), name
+        assert figures["resolution"] == 512
+        assert figures["texel_count"] == get(name).texel_count(512)
+    three_sqrt3 = 3 * math.sqrt(3)
+    assert data["cube"]["solid_angle_max_over_min"] == pytest.approx(three_sqrt3, rel=0.02)
+    assert data["octahedral"]["solid_angle_max_over_min"] == pytest.approx(three_sqrt3, rel=0.02)
+    assert data["paraboloid"]["solid_angle_max_over_min"] == pytest.approx(4.0, rel=0.02)
+    assert data["equiarea"]["solid_angle_max_over_min"] <= 1.01
+    assert data["sphere"]["solid_angle_max_over_min"] <= 1.01
+    assert data["sphere"]["anisotropy_max"] > 50
+    assert data["latlong"]["anisotropy_max"] is None  # unbounded: JSON has no infinity
+    for name in NAMES:
+        usage = math.pi / 4 if name in ("sphere", "paraboloid") else 1.0
+        assert data[name]["texel_usage"] == pytest.approx(usage, rel=1e-9)
+
+
+def test_1b_analyze_table_names_every_parameterization(capsys):
+    status, out, err = run_cli(capsys, "analyze", "--res", 16, "--params", "cube", "sphere")
+    assert status == 0, err
+    assert "cube" in out and "sphere" in out and "latlong" not in out
+    from mi_envmap.analysis import analyze
+
+    cube = analyze("cube", 16)
+    row = next(line for line in out.splitlines() if " cube " in line)
+    assert f"{cube.solid_angle_max_over_min:.4f}" in row and f"{cube.anisotropy_max:.2f}" in row
+    assert err == ""
+
+
+def test_1c_analyze_json_alone_on_stdout_of_a_real_process():
+    result = run_process("analyze", "--res", 8, "--params", "equiarea", "--json")
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout)["equiarea"]["texel_count"] == 64
+
+
+def test_1d_analyze_writes_heatmaps(capsys, tmp_path):
+    status, out, err = run_cli(capsys, "analyze", "--res", 16, "--params", "cube", "latlong", "sphere",
+                               "--out", tmp_path)
+    assert status == 0, err
+    for name, image_shape in (("cube", (48, 64)), ("latlong", (16, 32)), ("sphere", (16, 16))):
+        for quantity in ("solid_angle", "anisotropy"):
+            for view, shape in (("", image_shape), ("_sphere", (cli.VIEW_ROWS, 2 * cli.VIEW_ROWS))):
+                png = tmp_path / f"{name}_{quantity}{view}.png"
+                assert png.read_bytes()[:8] == PNG_MAGIC
+                raw = mio.read_image(png.with_suffix(".exr"))
+                assert raw.shape == (*shape, 3), png
+    # raw values: the cube's solid angles on its cross, empty cells NaN
+    raw = mio.read_image(tmp_path / "cube_solid_angle.exr")[..., 0]
+    omega = get("cube").texel_solid_angles(16)
+    np.testing.assert_allclose(raw[16:32, 16:32], omega[4], rtol=1e-6)  # +Z in the centre
+    assert np.all(np.isnan(raw[:16, :16]))
+    # the sphere map's off-disc corners are masked, its lat-long pole rows of anisotropy inf
+    assert np.isnan(mio.read_image(tmp_path / "sphere_anisotropy.exr")[0, 0, 0])
+    assert np.all(np.isinf(mio.read_image(tmp_path / "latlong_anisotropy.exr")[0, :, 0]))
+    assert not list(tmp_path.glob(".*tmp*"))
+
+
+# -------------------------------------------------------- 2: convert
+@pytest.mark.parametrize("to, layout, files", [
+    ("cube", None, ["env.exr"]),
+    ("cube", "strip", ["env.exr"]),
+    ("paraboloid", "faces", ["env_front.exr", "env_back.exr"]),
+    ("sphere", None, ["env.exr"]),
+    ("latlong", None, ["env.exr"]),
+])
+def test_2_convert_builtin_end_to_end(capsys, tmp_path, to, layout, files):
+    n = 16
+    argv = ["convert", "builtin:test", tmp_path / "env.exr", "--to", to, "--res", n, "--samples", 2]
+    if layout:
+        argv += ["--layout", layout]
+    status, out, err = run_cli(capsys, *argv)
+    assert status == 0, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(files)
+    m = mio.read_map(tmp_path / files[0])
+    assert m.param == to and m.layout == (layout or mio.layouts_for(to)[0])
+    assert m.texels.shape == (*get(to).shape(n), 3)
+    texels = get(to).texel_count(n)
+    assert f"texels: {texels} " in out
+    power = [float(x) for x in re.search(r"RGB\): (\S+) (\S+) (\S+)", out).groups()]
+    expected = np.einsum("fhwc,fhw->c", m.texels.astype(np.float64), get(to).texel_solid_angles(n))
+    np.testing.assert_allclose(power, expected, rtol=1e-5)
+
+
+def test_2b_convert_a_file_with_options(capsys, tmp_path):
+    # a foreign square file (no header) needs --in-param; the nearest source filter at
+    # equal grids copies the texels
+    n = 16
+    status, _, err = run_cli(capsys, "convert", "builtin:test", tmp_path / "oct.exr", "--to", "octahedral",
+                             "--res", n)
+    assert status == 0, err
+    source = mio.read_map(tmp_path / "oct.exr").texels
+    mio.write_image(tmp_path / "foreign.exr", source[0])
+    status, _, err = run_cli(capsys, "convert", tmp_path / "foreign.exr", tmp_path / "copy.exr",
+                             "--to", "octahedral", "--res", n, "--in-param", "octahedral",
+                             "--filter", "nearest", "--samples", 1)
+    assert status == 0, err
+    np.testing.assert_allclose(mio.read_map(tmp_path / "copy.exr").texels, source, rtol=1e-6)
+    status, _, err = run_cli(capsys, "convert", tmp_path / "foreign.exr", tmp_path / "copy2.exr",
+                             "--to", "cube", "--res", 8)
+    assert_one_error_line(status, err, "octahedral|param|square")  # a square file says nothing
+
+
+def test_2c_convert_sunsky(capsys, tmp_path):
+    status, out, err = run_cli(capsys, "convert", "builtin:sunsky?elevation=45&turbidity=4",
+                               tmp_path / "sky.exr", "--to", "equiarea", "--res", 16)
+    assert status == 0, err
+    texels = mio.read_map(tmp_path / "sky.exr").texels
+    assert texels.max() > 0
+
+
+# ----------------------------------------------------- 3: error paths
+ERRORS = [
+    (["convert", "builtin:test", "{out}", "--to", "globe", "--res", "8"], r"choose from .*latlong.*equiarea"),
+    (["convert", "builtin:test", "{out}", "--to", "cube", "--res", "0"], r"--res.*>= 1"),
+    (["convert", "builtin:test", "{out}", "--to", "cube", "--res", "big"], r"--res.*whole number"),
+    (["convert", "builtin:test", "{out}", "--to", "octahedral", "--res", "9"], r"even"),
+    (["convert", "builtin:test", "{out}", "--to", "cube", "--res", "8", "--samples", "0"], r"--samples"),
+    (["convert", "{missing}", "{out}", "--to", "cube", "--res", "8"], r"no such file"),
+    (["convert", "builtin:test", "{dir}/env.jpg", "--to", "cube", "--res", "8"], r"\.jpg.*\.exr"),
+    (["convert", "builtin:test", "{out}", "--to", "cube", "--res", "8", "--layout", "disc"], r"cross-h"),
+    (["convert", "builtin:moon", "{out}", "--to", "cube", "--res", "8"], r"builtin:test"),
+    (["convert", "builtin:sunsky?turbidity=40", "{out}", "--to", "cube", "--res", "8"], r"turbidity"),
+    (["convert", "builtin:test", "{out}", "--to", "cube", "--res", "8", "--in-param", "cube"], r"map file"),
+    (["convert", "builtin:test", "{out}", "--to", "cube", "--res", "8", "--filter", "cubic"], r"nearest"),
+    (["convert", "builtin:test", "{out}", "--res", "8"], r"--to"),
+    (["analyze", "--params", "globe"], r"choose from .*octahedral"),
+    (["analyze", "--res", "1", "--params", "cube"], r">= 2"),
+    (["--variant", "nope", "analyze"], r"variant 'nope'.*llvm_ad_rgb"),
+    (["frobnicate"], r"invalid choice"),
+    ([], r"required"),
+]
+
+
+@pytest.mark.parametrize("argv, pattern", ERRORS, ids=[" ".join(a[:1] + a[3:5]) or "none" for a, _ in ERRORS])
+def test_3_every_mistake_is_one_line_and_status_2(capsys, tmp_path, argv, pattern):
+    out = tmp_path / "out.exr"
+    argv = [a.format(out=out, dir=tmp_path, missing=tmp_path / "missing.exr") for a in argv]
+    status, stdout, err = run_cli(capsys, *argv)
+    assert_one_error_line(status, err, pattern)
+    assert list(tmp_path.iterdir()) == []  # no output, no temporary file
+
+
+def test_3b_variant_from_the_environment(capsys, monkeypatch):
+    monkeypatch.setenv("MI_ENVMAP_VARIANT", "nope")
+    status, _, err = run_cli(capsys, "analyze", "--res", 4)
+    assert_one_error_line(status, err, "nope")
+
+
+def test_3c_an_error_inside_a_kernel_is_shown_by_its_cause(capsys, tmp_path, monkeypatch):
+    import mi_envmap.sources
+
+    def broken_source(d):
+        raise InputError("the source is broken here")
+
+    monkeypatch.setattr(mi_envmap.sources, "load_source", lambda spec, **kw: broken_source)
+    status, _, err = run_cli(capsys, "convert", "builtin:test", tmp_path / "x.exr", "--to", "cube", "--res", 4)
+    assert_one_error_line(status, err, "the source is broken here$")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_3d_a_bug_is_one_line_with_status_1(capsys, monkeypatch):
+    def bug(args):
+        raise ZeroDivisionError("oops")
+
+    monkeypatch.setattr(cli, "cmd_analyze", bug)
+    status = cli.main(["analyze"])
+    err = capsys.readouterr().err
+    assert status == 1 and err.count("\n") == 1 and "ZeroDivisionError: oops" in err
+
+
+def test_3e_a_real_process_prints_no_traceback(tmp_path):
+    result = run_process("convert", tmp_path / "missing.exr", tmp_path / "out.exr", "--to", "cube",
+                         "--res", 8)
+    assert_one_error_line(result.returncode, result.stderr, "no such file")
+    assert result.stdout == ""
+
+
+# -------------------------------------------------------- 4: heatmaps
+def test_4_save_heatmap_writes_png_and_raw_exr(tmp_path):
+    values = np.outer(np.linspace(1, 100, 30), np.ones(40))
+    values[0, 0] = np.inf
+    mask = np.ones_like(values, dtype=bool)
+    mask[5:10, 5:10] = False
+    files = heatmap.save_heatmap(tmp_path / "h.png", values, "A title", "units", log=True, mask=mask,
+                                 cmap="magma")
+    assert files == [tmp_path / "h.png", tmp_path / "h.exr"]
+    assert (tmp_path / "h.png").read_bytes()[:8] == PNG_MAGIC
+    raw = mio.read_image(tmp_path / "h.exr")[..., 0]
+    assert np.all(np.isnan(raw[5:10, 5:10]))
+    np.testing.assert_allclose(raw[mask & np.isfinite(values)], values[mask & np.isfinite(values)], rtol=1e-6)
+    assert np.isinf(raw[0, 0])
+    from PIL import Image
+
+    with Image.open(tmp_path / "h.png") as im:
+        assert im.size[0] > 400
+    heatmap.save_heatmap(tmp_path / "flat.png", np.full((4, 4), 3.0), "flat", "sr", exr=False)
+    assert not (tmp_path / "flat.exr").exists() and (tmp_path / "flat.png").exists()
+    with pytest.raises(ValueError):
+        heatmap.save_heatmap(tmp_path / "bad.png", np.zeros(5), "t", "u")
+
+
+def test_4b_texel_layout_follows_the_file_layout():
+    n = 4
+    p = get("cube")
+    values = np.broadcast_to(np.arange(6.0)[:, None, None], p.shape(n))
+    image, keep, labels = heatmap.layout_texels(p, values)
+    (cross,) = mio.pack_layout("cube", "cross-h", np.repeat(values[..., None] + 1.0, 3, axis=-1))
+    np.testing.assert_array_equal(image[keep], cross[..., 0][keep] - 1.0)
+    assert keep.sum() == 6 * n * n
+    assert [t for _, _, t in labels] == list(p.face_names)
+    image, keep, labels = heatmap.layout_texels("paraboloid", np.ones((2, n, n)))
+    assert image.shape == (n, 2 * n) and keep.all() and len(labels) == 2
+    with pytest.raises(ValueError):
+        heatmap.layout_texels("cube", np.ones((1, n, n)))
+
+
+# ------------------------------------------------------------ 5: demo
+@pytest.mark.slow
+def test_5_demo_writes_everything_under_out_quickly(capsys, tmp_path):
+    start = time.perf_counter()
+    status, out, err = run_cli(capsys, "demo", "--out", tmp_path / "demo")
+    elapsed = time.perf_counter() - start
+    assert status == 0, err
+    assert elapsed < 60.0
+    for name in NAMES:
+        m = mio.read_map(tmp_path / "demo" / "maps" / f"{name}.exr")
+        assert abs(m.texels[..., 0].size - cli.DEMO_TEXELS) / cli.DEMO_TEXELS < 0.02
+        assert (tmp_path / "demo" / "maps" / f"{name}.png").exists()
+        assert (tmp_path / "demo" / "analysis" / f"{name}_anisotropy_sphere.png").exists()
+    summary = json.loads((tmp_path / "demo" / "analysis" / "analysis.json").read_text())
+    assert list(summary) == NAMES
+    assert str(tmp_path / "demo") in out
