@@ -37,8 +37,6 @@ class Parameterization:
     name: str = ""
     #: Number of faces (1, 2 or 6).
     face_count: int = 1
-    #: File layouts this parameterization can be stored in; the first is the default.
-    layouts: tuple[str, ...] = ()
     #: One line for ``--help`` and reports.
     description: str = ""
     #: Whether some texels of a face lie outside the valid region (disc layouts).

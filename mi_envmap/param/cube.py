@@ -99,7 +99,6 @@ def _face_rectangle_solid_angle(a0, a1, b0, b1):
 class CubeMap(Parameterization):
     name = "cube"
     face_count = 6
-    layouts = ("cross-h", "cross-v", "strip", "faces")
     description = "cube map, OpenGL face order and orientation (6 x N x N)"
     face_names = FACE_NAMES
 

@@ -58,7 +58,6 @@ def equiarea_to_direction(uv: mi.Point2f) -> mi.Vector3f:
 class EquiArea(Parameterization):
     name = "equiarea"
     face_count = 1
-    layouts = ("square",)
     description = "equal-area octahedral map, Clarberg 2008 / pbrt-v4 (N x N)"
     face_names = ("equiarea",)
 

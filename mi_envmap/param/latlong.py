@@ -47,7 +47,6 @@ def latlong_jacobian(uv: mi.Point2f) -> mi.Float:
 class LatLong(Parameterization):
     name = "latlong"
     face_count = 1
-    layouts = ("latlong",)
     description = "latitude-longitude, Mitsuba's envmap convention (2N x N)"
     face_names = ("latlong",)
     # one copy of column 0 on the right; rows sit on the poles and need no border

@@ -122,7 +122,6 @@ def square_fold_pad(texels: np.ndarray) -> np.ndarray:
 class Octahedral(Parameterization):
     name = "octahedral"
     face_count = 1
-    layouts = ("square",)
     description = "octahedral map, Engelhardt & Dachsbacher 2008 (N x N)"
     face_names = ("octahedral",)
     min_mip_resolution = 2

@@ -60,7 +60,6 @@ def paraboloid_edge_integral(p, t):
 class DualParaboloid(Parameterization):
     name = "paraboloid"
     face_count = 2
-    layouts = ("side-by-side", "faces")
     description = "dual paraboloid, Heidrich & Seidel 1998 (2 x N x N discs)"
     has_invalid_texels = True
     face_names = ("front", "back")

@@ -64,7 +64,6 @@ def sphere_edge_integral(p, t):
 class SphereMap(Parameterization):
     name = "sphere"
     face_count = 1
-    layouts = ("disc", "mirror-ball")
     description = "OpenGL sphere map / mirror ball (N x N disc)"
     has_invalid_texels = True
     face_names = ("sphere",)
