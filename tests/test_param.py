@@ -258,3 +258,30 @@ def test_5b_property_map_round_trip(name, u, v, f):
     assert angle_between(to_np(d), to_np(d2))[0] < 1e-5
     if name != "latlong" or 0.01 < v < 0.99:
         assert np.hypot(uv2.x[0] - u, uv2.y[0] - v) < 2e-5 or f2[0] != f
+
+
+# 6. seam distances -------------------------------------------------------------------------
+SEAMS = {
+    "latlong": [[0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.3, -0.9]],
+    "sphere": [[0.0, 0.0, -1.0]],
+    "paraboloid": [[1.0, 0.0, 0.0], [0.6, 0.8, 0.0]],
+    "cube": [[1.0, 1.0, 0.2], [0.3, -1.0, 1.0], [1.0, 1.0, 1.0]],
+    "octahedral": [[0.0, -0.5, 0.8], [0.7, -0.3, 0.0], [0.0, -1.0, 0.0]],
+    "equiarea": [[0.0, -0.5, 0.8], [0.7, -0.3, 0.0], [0.0, -1.0, 0.0]],
+}
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_6_seam_distance_is_zero_on_seams_and_1_lipschitz(name):
+    p = get(name)
+    on = np.array(SEAMS[name], dtype=np.float64)
+    on /= np.linalg.norm(on, axis=1, keepdims=True)
+    assert np.array(p.seam_distance(to_vec(on))).max() < 1e-6
+    a = random_directions(20000, seed=9)
+    b = a + np.random.default_rng(10).normal(scale=0.01, size=a.shape)
+    b /= np.linalg.norm(b, axis=1, keepdims=True)
+    da, db = (np.array(p.seam_distance(to_vec(x)), dtype=np.float64) for x in (a, b))
+    assert da.min() >= 0.0
+    assert np.all(np.abs(da - db) <= angle_between(a, b) + 1e-5)
+    # somewhere on the sphere it is large: the seams are thin
+    assert da.max() > 0.3

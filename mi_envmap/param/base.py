@@ -85,6 +85,11 @@ class Parameterization:
         """Mask of the texture coordinates that belong to the sphere's image."""
         return dr.full(mi.Bool, True, dr.width(uv))
 
+    def seam_distance(self, d: mi.Vector3f) -> mi.Float:
+        """Angular distance (rad) from unit map-frame directions to the nearest seam or
+        singularity of the parameterization (where its lookups are most likely wrong)."""
+        raise NotImplementedError
+
     # ------------------------------------------------------------ texel grid
     def uv_to_texel(self, uv: mi.Point2f, shape: tuple[int, int]) -> mi.Point2f:
         """Continuous texel coordinates of uv on an unpadded face of ``shape`` (H, W):

@@ -111,6 +111,13 @@ class CubeMap(Parameterization):
     def jacobian(self, face, uv):
         return cube_jacobian(uv)
 
+    def seam_distance(self, d):
+        """The cube's edges: the nearest is the plane |major| = |second largest| component."""
+        ax, ay, az = dr.abs(d.x), dr.abs(d.y), dr.abs(d.z)
+        major = dr.maximum(ax, dr.maximum(ay, az))
+        second = ax + ay + az - major - dr.minimum(ax, dr.minimum(ay, az))
+        return dr.safe_asin((major - second) * (1.0 / np.sqrt(2.0)))
+
     def texel_solid_angles(self, resolution):
         e = np.linspace(-1.0, 1.0, resolution + 1)
         face = _face_rectangle_solid_angle(e[None, :-1], e[None, 1:], e[:-1, None], e[1:, None])

@@ -23,7 +23,7 @@ import mitsuba as mi
 import numpy as np
 
 from .base import Parameterization
-from .octahedral import square_fold_pad
+from .octahedral import square_fold_pad, square_fold_seam_distance
 
 
 def direction_to_equiarea(d: mi.Vector3f) -> mi.Point2f:
@@ -72,6 +72,9 @@ class EquiArea(Parameterization):
 
     def texel_solid_angles(self, resolution):
         return np.full(self.shape(resolution), 4.0 * np.pi / resolution ** 2)
+
+    def seam_distance(self, d):
+        return square_fold_seam_distance(d)
 
     def pad(self, texels):
         return square_fold_pad(texels)

@@ -68,6 +68,13 @@ class LatLong(Parameterization):
     def jacobian(self, face, uv):
         return latlong_jacobian(uv)
 
+    def seam_distance(self, d):
+        """The poles and the u = 0 meridian (x = 0, z < 0)."""
+        theta = dr.atan2(dr.sqrt(dr.square(d.x) + dr.square(d.z)), d.y)
+        to_pole = dr.minimum(theta, dr.pi - theta)
+        to_meridian = dr.select(d.z < 0.0, dr.safe_asin(dr.abs(d.x)), dr.inf)
+        return dr.minimum(to_pole, to_meridian)
+
     def uv_to_texel(self, uv, shape):
         h, w = shape
         x = uv.x * w - 0.5

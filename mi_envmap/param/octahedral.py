@@ -119,6 +119,16 @@ def square_fold_pad(texels: np.ndarray) -> np.ndarray:
     return out
 
 
+def square_fold_seam_distance(d: mi.Vector3f) -> mi.Float:
+    """Octahedral and equal-area maps: their square's edges are the lower half-circles
+    x = 0 and z = 0 (y < 0), folded onto themselves; every corner is the -Y pole."""
+    ax, az = dr.abs(d.x), dr.abs(d.z)
+    below = dr.minimum(dr.safe_asin(ax), dr.safe_asin(az))
+    # from the upper hemisphere the nearest points of those half-circles lie on the equator
+    above = dr.minimum(dr.safe_acos(ax), dr.safe_acos(az))
+    return dr.select(d.y < 0.0, below, above)
+
+
 class Octahedral(Parameterization):
     name = "octahedral"
     face_count = 1
@@ -144,6 +154,9 @@ class Octahedral(Parameterization):
     def texel_solid_angles(self, resolution):
         self.check_resolution(resolution)
         return octahedral_texel_solid_angles(resolution)[None]
+
+    def seam_distance(self, d):
+        return square_fold_seam_distance(d)
 
     def pad(self, texels):
         return square_fold_pad(texels)

@@ -77,6 +77,10 @@ class DualParaboloid(Parameterization):
     def valid(self, face, uv):
         return paraboloid_valid(uv)
 
+    def seam_distance(self, d):
+        """The rims, where the two discs meet (the z = 0 circle)."""
+        return dr.safe_asin(dr.abs(d.z))
+
     def texel_solid_angles(self, resolution):
         face = texel_disc_integrals(resolution, paraboloid_edge_integral, 1.0)
         return np.stack([face, face])

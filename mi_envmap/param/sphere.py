@@ -80,6 +80,10 @@ class SphereMap(Parameterization):
     def valid(self, face, uv):
         return sphere_valid(uv)
 
+    def seam_distance(self, d):
+        """The singular direction (0, 0, -1), behind the ball."""
+        return dr.atan2(dr.sqrt(dr.square(d.x) + dr.square(d.y)), -d.z)
+
     def texel_solid_angles(self, resolution):
         return texel_disc_integrals(resolution, sphere_edge_integral, 2.0)[None]
 
