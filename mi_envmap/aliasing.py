@@ -1,0 +1,388 @@
+"""Aliasing measures: raster aliasing, temporal flicker, direction-space error.
+
+Pure functions on arrays; the renders they take are made elsewhere (``compare``).
+Images are linear RGB float arrays ``(H, W, 3)``; ``N`` is the number of pixels, ``c``
+runs over the three channels, and every "RMS" is the root of a mean over pixels and
+channels.
+
+**(a) Raster aliasing** (:func:`raster_aliasing`). A render with one sample per pixel
+at the pixel centres ``C`` (what a rasterizer computes) against the supersampled
+render ``S`` of the same configuration (the pixel's area average)::
+
+    A = sqrt( (1 / 3N) sum_{p,c} (C - S)^2 )          (image units)
+    A_rel = A / sqrt( (1 / 3N) sum_{p,c} S^2 )         (dimensionless)
+    map[p] = sqrt( (1 / 3) sum_c (C - S)^2 )
+
+Geometric aliasing (silhouettes) is common to every configuration, the ground truth
+included; the ground truth's own ``A`` is the baseline to read a configuration's
+against.
+
+**(b) Temporal flicker** (:func:`temporal_flicker`). Over ``K >= 2`` frames
+``f_0 .. f_{K-1}`` of a slowly rotating environment (all rendered with the same seed,
+so that noise does not flicker)::
+
+    F = (1 / (K - 1)) sum_{k=0}^{K-2} sqrt( (1 / 3N) sum_{p,c} (f_{k+1} - f_k)^2 )
+    map[p] = sqrt( (1 / 3(K - 1)) sum_k sum_c (f_{k+1} - f_k)^2[p] )
+
+The smooth motion of the reflection changes the frames of the ground truth as well;
+:func:`flicker_excess` is the configuration's flicker minus the ground truth's,
+``F(config) - F(truth)`` (the figure the issue asks for; it can be negative, for a
+blurrier map than the truth). :func:`error_flicker` is the flicker of the error
+sequence ``e_k = config_k - truth_k``, ``F(e)``: the motion common to both cancels
+exactly, a constant bias counts zero, and the result is never negative.
+
+**(c) Direction-space error** (:func:`direction_space_error`). The map's values
+``m(d_i)`` against the exact radiance ``L(d_i)`` at directions ``d_i`` uniform over the
+sphere (or any directions with solid-angle weights ``w_i``)::
+
+    E = sqrt( sum_i w_i (1 / 3) sum_c (m - L)^2 / sum_i w_i )   (image units)
+    E_rel = E / sqrt( sum_i w_i (1 / 3) sum_c L^2 / sum_i w_i )
+
+With uniform directions (``w_i = 1``) ``E^2`` is the Monte Carlo estimate of
+``(1 / 4 pi) integral over S^2 of (1 / 3) |m - L|^2 d omega``. The heatmap is a lat-long
+grid of ``h`` rows and ``2h`` columns in Mitsuba's ``envmap`` orientation
+(``u = atan2(x, -z) / 2 pi mod 1``, ``v = theta / pi``, ``theta`` from +Y: top row +Y,
+centre +Z); bin ``(j, i)`` holds the directions with ``j <= v h < j + 1`` and
+``i <= 2 u h < i + 1`` and shows the weighted RMS of their errors, NaN where it holds
+none.
+
+:data:`MEASURES` names these figures, with a description and unit, as the report's
+columns read them. Every mistake in the input raises
+:class:`~mi_envmap.errors.InputError`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .errors import InputError
+from .metrics import as_image
+
+__all__ = [
+    "MEASURES",
+    "AliasingFigure",
+    "FlickerFigure",
+    "DirectionError",
+    "raster_aliasing",
+    "temporal_flicker",
+    "flicker_excess",
+    "error_flicker",
+    "direction_space_error",
+    "directions_to_latlong_uv",
+    "uniform_directions",
+]
+
+#: The aliasing figures, by the names the report uses: (description, unit).
+MEASURES: dict[str, tuple[str, str]] = {
+    "raster_aliasing": ("RMS of 1-spp pixel-centre render minus supersampled render",
+                        "image units"),
+    "raster_aliasing_rel": ("raster aliasing relative to the RMS of the supersampled render",
+                            "1"),
+    "temporal_flicker": ("mean over frames of RMS(frame[k+1] - frame[k])", "image units"),
+    "flicker_excess": ("temporal flicker of the configuration minus the ground truth's",
+                       "image units"),
+    "error_flicker": ("temporal flicker of the error sequence config[k] - truth[k]",
+                      "image units"),
+    "direction_rmse": ("RMS over uniform directions of map minus exact radiance",
+                       "image units"),
+    "direction_rmse_rel": ("direction-space RMS relative to the RMS of the exact radiance",
+                           "1"),
+}
+
+
+@dataclass(frozen=True)
+class AliasingFigure:
+    """Raster aliasing of one configuration.
+
+    Attributes
+    ----------
+    rms : float
+        ``A``, image units.
+    relative : float
+        ``A_rel`` (NaN when the supersampled render is black).
+    map : numpy.ndarray
+        (H, W) per-pixel RMS over the channels.
+    """
+
+    rms: float
+    relative: float
+    map: np.ndarray
+
+
+@dataclass(frozen=True)
+class FlickerFigure:
+    """Temporal flicker of a frame sequence.
+
+    Attributes
+    ----------
+    value : float
+        ``F``, image units.
+    per_step : numpy.ndarray
+        (K - 1,) ``RMS(f_{k+1} - f_k)`` of each step.
+    map : numpy.ndarray
+        (H, W) per-pixel RMS over steps and channels.
+    """
+
+    value: float
+    per_step: np.ndarray
+    map: np.ndarray
+
+
+@dataclass(frozen=True)
+class DirectionError:
+    """Direction-space reconstruction error of a map.
+
+    Attributes
+    ----------
+    rmse : float
+        ``E``, image units.
+    relative : float
+        ``E_rel`` (NaN when the exact radiance is black).
+    heatmap : numpy.ndarray
+        (h, 2h) lat-long grid of the weighted RMS error per bin, NaN for empty bins.
+    counts : numpy.ndarray
+        (h, 2h) number of directions in each bin.
+    """
+
+    rmse: float
+    relative: float
+    heatmap: np.ndarray
+    counts: np.ndarray
+
+
+def _ratio(num: float, den: float) -> float:
+    return float(num / den) if den > 0 else float("nan")
+
+
+# ------------------------------------------------------------ (a) raster
+def raster_aliasing(one_spp_centres: np.ndarray, supersampled: np.ndarray) -> AliasingFigure:
+    """Raster aliasing: a pixel-centre render against the supersampled one.
+
+    Parameters
+    ----------
+    one_spp_centres : numpy.ndarray
+        (H, W, 3) linear RGB, one sample per pixel at the pixel centres (``C``).
+    supersampled : numpy.ndarray
+        (H, W, 3) linear RGB, the same configuration at many samples per pixel (``S``).
+
+    Returns
+    -------
+    AliasingFigure
+        ``rms = sqrt(mean_{p,c} (C - S)^2)`` in [0, inf), ``relative = rms /
+        sqrt(mean_{p,c} S^2)``, ``map[p] = sqrt(mean_c (C - S)^2)``.
+    """
+    c = as_image(one_spp_centres, "one-spp render")
+    s = as_image(supersampled, "supersampled render")
+    if c.shape != s.shape:
+        raise InputError(f"one-spp and supersampled renders differ in shape: "
+                         f"{c.shape} vs {s.shape}")
+    sq = np.square(c - s).mean(axis=2)
+    rms = float(np.sqrt(sq.mean()))
+    return AliasingFigure(rms=rms, relative=_ratio(rms, float(np.sqrt(np.square(s).mean()))),
+                          map=np.sqrt(sq))
+
+
+# ----------------------------------------------------------- (b) flicker
+def _frames(frames: np.ndarray | Sequence[np.ndarray], what: str) -> np.ndarray:
+    arr = np.asarray(frames, dtype=np.float64)
+    if arr.ndim != 4 or arr.shape[3] != 3:
+        raise InputError(f"{what}: expected frames of shape (K, H, W, 3), got {arr.shape}")
+    if arr.shape[0] < 2:
+        raise InputError(f"{what}: flicker needs at least 2 frames, got {arr.shape[0]}")
+    for k in range(arr.shape[0]):
+        as_image(arr[k], f"{what}, frame {k}")
+    return arr
+
+
+def _flicker(arr: np.ndarray) -> FlickerFigure:
+    step_sq = np.square(np.diff(arr, axis=0)).mean(axis=3)      # (K-1, H, W)
+    per_step = np.sqrt(step_sq.mean(axis=(1, 2)))
+    return FlickerFigure(value=float(per_step.mean()), per_step=per_step,
+                         map=np.sqrt(step_sq.mean(axis=0)))
+
+
+def temporal_flicker(frames: np.ndarray | Sequence[np.ndarray]) -> FlickerFigure:
+    """Frame-to-frame flicker of a sequence.
+
+    Parameters
+    ----------
+    frames : numpy.ndarray or sequence of numpy.ndarray
+        (K, H, W, 3) linear RGB frames ``f_k``, K >= 2.
+
+    Returns
+    -------
+    FlickerFigure
+        ``value = (1 / (K-1)) sum_k sqrt(mean_{p,c} (f_{k+1} - f_k)^2)`` in [0, inf),
+        0 for a static sequence; ``per_step`` the K - 1 terms; ``map[p] =
+        sqrt(mean_{k,c} (f_{k+1} - f_k)^2[p])``.
+    """
+    return _flicker(_frames(frames, "frames"))
+
+
+def _pair_frames(config, truth) -> tuple[np.ndarray, np.ndarray]:
+    c = _frames(config, "configuration frames")
+    t = _frames(truth, "ground-truth frames")
+    if c.shape != t.shape:
+        raise InputError(f"configuration and ground-truth frames differ in shape: "
+                         f"{c.shape} vs {t.shape}")
+    return c, t
+
+
+def flicker_excess(config_frames: np.ndarray | Sequence[np.ndarray],
+                   truth_frames: np.ndarray | Sequence[np.ndarray]) -> float:
+    """The configuration's flicker minus the ground truth's.
+
+    Parameters
+    ----------
+    config_frames, truth_frames : numpy.ndarray
+        (K, H, W, 3) each, the same K frames of the same rotation.
+
+    Returns
+    -------
+    float
+        ``F(config) - F(truth)`` in image units, in (-inf, inf): > 0 where the
+        configuration flickers more than the truth.
+    """
+    c, t = _pair_frames(config_frames, truth_frames)
+    return _flicker(c).value - _flicker(t).value
+
+
+def error_flicker(config_frames: np.ndarray | Sequence[np.ndarray],
+                  truth_frames: np.ndarray | Sequence[np.ndarray]) -> FlickerFigure:
+    """Flicker of the error sequence: how much the error changes from frame to frame.
+
+    Parameters
+    ----------
+    config_frames, truth_frames : numpy.ndarray
+        (K, H, W, 3) each, the same K frames of the same rotation.
+
+    Returns
+    -------
+    FlickerFigure
+        :func:`temporal_flicker` of ``e_k = config_k - truth_k``: ``value = (1 / (K-1))
+        sum_k sqrt(mean_{p,c} (e_{k+1} - e_k)^2)`` in [0, inf); 0 for a constant error.
+    """
+    c, t = _pair_frames(config_frames, truth_frames)
+    return _flicker(c - t)
+
+
+# ------------------------------------------------------- (c) directions
+def directions_to_latlong_uv(directions: np.ndarray) -> np.ndarray:
+    """Unit directions -> lat-long (u, v) in Mitsuba's ``envmap`` convention.
+
+    Parameters
+    ----------
+    directions : numpy.ndarray
+        (n, 3) unit vectors, +Y up.
+
+    Returns
+    -------
+    numpy.ndarray
+        (n, 2): ``u = atan2(x, -z) / 2 pi mod 1`` in [0, 1), ``v = theta / pi`` in
+        [0, 1] with ``theta`` the angle from +Y.
+    """
+    d = np.asarray(directions, dtype=np.float64)
+    u = np.arctan2(d[:, 0], -d[:, 2]) / (2.0 * np.pi)
+    u = u - np.floor(u)
+    v = np.arctan2(np.hypot(d[:, 0], d[:, 2]), d[:, 1]) / np.pi
+    return np.stack([u, v], axis=1)
+
+
+def _values(x: np.ndarray, n: int, what: str) -> np.ndarray:
+    arr = np.asarray(x, dtype=np.float64)
+    if arr.shape != (n, 3):
+        raise InputError(f"{what}: expected shape ({n}, 3), one RGB value per direction, "
+                         f"got {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise InputError(f"{what}: {int((~np.isfinite(arr)).any(axis=1).sum())} value(s) "
+                         "are NaN or infinite")
+    return arr
+
+
+def direction_space_error(map_values: np.ndarray, reference_values: np.ndarray,
+                          directions: np.ndarray, weights: np.ndarray | None = None,
+                          height: int = 64) -> DirectionError:
+    """The map's reconstruction error over the sphere, with a lat-long heatmap.
+
+    Parameters
+    ----------
+    map_values : numpy.ndarray
+        (n, 3) the map's lookups ``m(d_i)``.
+    reference_values : numpy.ndarray
+        (n, 3) the exact radiance ``L(d_i)`` of the source.
+    directions : numpy.ndarray
+        (n, 3) unit directions, +Y up; uniform over the sphere unless ``weights``.
+    weights : numpy.ndarray, optional
+        (n,) non-negative solid-angle weights ``w_i`` (default 1: uniform directions).
+    height : int
+        Rows ``h`` of the heatmap; it has ``2h`` columns.
+
+    Returns
+    -------
+    DirectionError
+        ``rmse = sqrt(sum_i w_i mean_c (m - L)^2 / sum_i w_i)``, ``relative = rmse /
+        sqrt(sum_i w_i mean_c L^2 / sum_i w_i)``, the (h, 2h) heatmap of the per-bin
+        weighted RMS (NaN in empty bins) and the bin counts.
+    """
+    d = np.asarray(directions, dtype=np.float64)
+    if d.ndim != 2 or d.shape[1] != 3 or d.shape[0] == 0:
+        raise InputError(f"directions: expected shape (n, 3) with n > 0, got {d.shape}")
+    n = d.shape[0]
+    norms = np.linalg.norm(d, axis=1)
+    if not np.all(np.abs(norms - 1.0) <= 1e-3):
+        bad = int(np.sum(~(np.abs(norms - 1.0) <= 1e-3)))
+        raise InputError(f"directions: {bad} of {n} are not unit vectors (|d| - 1 > 1e-3)")
+    m = _values(map_values, n, "map values")
+    ref = _values(reference_values, n, "reference values")
+    if weights is None:
+        w = np.ones(n)
+    else:
+        w = np.asarray(weights, dtype=np.float64)
+        if w.shape != (n,) or not np.isfinite(w).all() or (w < 0).any() or w.sum() <= 0:
+            raise InputError(f"weights: expected {n} finite non-negative values with a "
+                             f"positive sum, got shape {w.shape}")
+    if int(height) != height or height < 1:
+        raise InputError(f"height: expected a positive integer, got {height!r}")
+    height = int(height)
+
+    sq = np.square(m - ref).mean(axis=1)
+    rmse = float(np.sqrt(np.sum(w * sq) / np.sum(w)))
+    ref_rms = float(np.sqrt(np.sum(w * np.square(ref).mean(axis=1)) / np.sum(w)))
+
+    uv = directions_to_latlong_uv(d / norms[:, None])
+    width = 2 * height
+    col = np.minimum((uv[:, 0] * width).astype(np.int64), width - 1)
+    row = np.minimum((uv[:, 1] * height).astype(np.int64), height - 1)
+    flat = row * width + col
+    size = height * width
+    wsum = np.bincount(flat, weights=w, minlength=size)
+    esum = np.bincount(flat, weights=w * sq, minlength=size)
+    counts = np.bincount(flat, minlength=size).reshape(height, width)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        heat = np.where(wsum > 0, np.sqrt(esum / np.where(wsum > 0, wsum, 1.0)), np.nan)
+    return DirectionError(rmse=rmse, relative=_ratio(rmse, ref_rms),
+                          heatmap=heat.reshape(height, width), counts=counts)
+
+
+def uniform_directions(n: int, seed: int = 0) -> np.ndarray:
+    """``n`` directions uniform over the unit sphere (normalised Gaussian vectors).
+
+    Parameters
+    ----------
+    n : int
+        How many, > 0.
+    seed : int
+        Seed of numpy's default generator (the same seed gives the same directions).
+
+    Returns
+    -------
+    numpy.ndarray
+        (n, 3) float64 unit vectors.
+    """
+    if int(n) != n or n < 1:
+        raise InputError(f"n: expected a positive integer, got {n!r}")
+    g = np.random.default_rng(seed).standard_normal((int(n), 3))
+    return g / np.linalg.norm(g, axis=1, keepdims=True)
