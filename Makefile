@@ -45,7 +45,7 @@ venv: $(STAMP)
 demo: venv
 	$(VENV)/bin/mi-envmap demo
 
-test: venv
+test: venv chromium
 	$(PY) -m pytest -q $(PYTEST_ARGS)
 
 test-fast: venv
@@ -55,6 +55,14 @@ bench: venv
 	@shopt -s nullglob; scripts=(bench/*.py); \
 	if [ $${#scripts[@]} -eq 0 ]; then echo "bench: no scripts in bench/"; exit 0; fi; \
 	for s in "$${scripts[@]}"; do echo "== $$s"; $(PY) "$$s" || exit 1; done
+
+# --- browser for the report test (tests/test_report.py, slow; owner: report) -------
+# Headless Chromium opens report.html; installs Debian's chromium + chromium-driver
+# as root when missing (scripts/ensure-chromium.sh). Run by `make test`.
+.PHONY: chromium
+chromium:
+	@bash scripts/ensure-chromium.sh
+# --- end browser --------------------------------------------------------------------
 
 clean:
 	rm -rf out build .pytest_cache .hypothesis *.egg-info
