@@ -1,0 +1,211 @@
+"""Emitter benchmark: our six *_envmap plugins against Mitsuba's C++ ``envmap``.
+
+The scene (issue 3): 256 x 256 pixels, ``path`` with max_depth 4, a rough gold sphere
+(``roughconductor``, alpha 0.2) over a diffuse floor, lit by the environment alone.
+The environment is Mitsuba's ``sunsky`` (``builtin:sunsky``: zenith +Y, sun 30 degrees
+up, a disc of about 0.54 degrees whose texels reach ~5e4).
+
+Part 1, time: Mitsuba's ``envmap`` on the sky baked to lat-long 512 x 256 against each
+of ours at equal texel count (``param.resolution_for_texel_count(512 * 256)``; lat-long
+256 rows is the very same texels), 64 spp. Every emitter renders once to warm up
+(kernel compilation), then the emitters take turns for ``--runs`` rounds; the median
+wall time per render and its ratio to ``envmap`` are printed. Only one scene is alive
+at a time: Dr.Jit compiles every live emitter into a render's kernel, so keeping all
+seven scenes loaded would time all seven emitters in each render.
+
+Part 2, sampling quality at equal spp (16 and 64): relMSE = mean((x - ref)^2 /
+(ref^2 + 1e-2)) against a converged reference of the same emitter (``--ref-spp``),
+averaged over ``--seeds`` independent renders, and its ratio to the relMSE of
+Mitsuba's ``envmap`` on the lat-long 512 x 256 bake (the anchor; ``latlong_envmap``
+has the very same texels). Our maps are baked from the sunsky emitter directly at
+the part-1 resolution.
+
+    python bench/emitters.py [--runs 5] [--seeds 8] [--ref-spp 4096] [--part time|relmse|all]
+
+Goals: time ratio <= 1.0 (> 1.10 is a defect), relMSE ratio <= 1.1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from mi_envmap import _runtime  # noqa: E402  (before drjit: picks a libLLVM >= 16)
+
+NAMES = ("latlong", "sphere", "paraboloid", "cube", "octahedral", "equiarea")
+ANCHOR_ROWS = 256  # Mitsuba envmap 512 x 256
+SIZE = 256
+TIME_SPP = 64
+QUALITY_SPP = (16, 64)
+BAKE_SAMPLES = 4
+GOAL_TIME, DEFECT_TIME, GOAL_RELMSE = 1.0, 1.10, 1.1
+
+
+def scene_dict(emitter: dict, spp: int) -> dict:
+    import mitsuba as mi
+    T = mi.ScalarTransform4f
+    return {
+        "type": "scene",
+        "integrator": {"type": "path", "max_depth": 4},
+        "sensor": {
+            "type": "perspective", "fov": 40,
+            "to_world": T().look_at([0, 1.5, 5], [0, 0.6, 0], [0, 1, 0]),
+            "film": {"type": "hdrfilm", "width": SIZE, "height": SIZE, "rfilter": {"type": "box"}},
+            "sampler": {"type": "independent", "sample_count": spp},
+        },
+        "sphere": {"type": "sphere", "center": [0, 1, 0], "radius": 1,
+                   "bsdf": {"type": "roughconductor", "material": "Au", "alpha": 0.2}},
+        "floor": {"type": "rectangle", "to_world": T().scale(10).rotate([1, 0, 0], -90),
+                  "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 0.5}}},
+        "env": emitter,
+    }
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--runs", type=int, default=5, help="timed rounds (default 5)")
+    parser.add_argument("--seeds", type=int, default=8, help="renders averaged per relMSE (default 8)")
+    parser.add_argument("--ref-spp", type=int, default=4096, help="spp of the references (default 4096)")
+    parser.add_argument("--part", choices=("time", "relmse", "all"), default="all")
+    parser.add_argument("--variant", default=None, help="Mitsuba variant (default llvm_ad_rgb)")
+    args = parser.parse_args(argv)
+    variant = _runtime.set_variant(args.variant)
+
+    import drjit as dr
+    import mitsuba as mi
+    import numpy as np
+
+    from mi_envmap import io
+    from mi_envmap.envmap import bake
+    from mi_envmap.param import get
+    from mi_envmap.plugins_registry import register
+    from mi_envmap.scene import load_dict
+    from mi_envmap.sources import load_source
+
+    register()
+    tmp = tempfile.mkdtemp(prefix="mi-envmap-bench-")
+
+    def prepare():
+        # in a function, so that the sunsky emitter is gone before anything is timed:
+        # every live emitter is compiled into a render's kernel
+        sky = load_source("builtin:sunsky")
+        anchor = bake(sky, "latlong", ANCHOR_ROWS, samples=BAKE_SAMPLES)
+        count = anchor.texel_count
+        res = {name: (ANCHOR_ROWS if name == "latlong" else get(name).resolution_for_texel_count(count))
+               for name in NAMES}
+        files = {}
+        for name in NAMES:
+            files[name] = os.path.join(tmp, f"{name}.exr")
+            env = anchor if name == "latlong" else bake(sky, name, res[name], samples=BAKE_SAMPLES)
+            io.write_map(files[name], name, env.texels)
+        return count, res, files, np.array(anchor.texels[0])
+
+    texels, res, files, bitmap = prepare()
+    gc.collect()
+
+    def emitter(key):
+        if key == "envmap":
+            return {"type": "envmap", "bitmap": mi.Bitmap(bitmap)}
+        return {"type": f"{key}_envmap", "filename": files[key]}
+
+    misses: dict[str, int] = {}
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+
+    def render(key, spp, seed):
+        scene = load_dict(scene_dict(emitter(key), spp))
+        dr.sync_thread()
+        dr.kernel_history()  # clears it
+        start = time.perf_counter()
+        image = mi.render(scene, spp=spp, seed=seed)
+        dr.eval(image)
+        dr.sync_thread()
+        seconds = time.perf_counter() - start
+        misses[key] = misses.get(key, 0) + sum(
+            1 for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT and not k.get("cache_hit"))
+        out = np.array(image, dtype=np.float64)[..., :3]
+        del scene, image
+        gc.collect()
+        return out, seconds
+
+    keys = ["envmap", *NAMES]
+    print(f"variant {variant}; scene {SIZE}x{SIZE}, path max_depth 4, rough gold sphere over a "
+          f"diffuse floor; builtin:sunsky; anchor Mitsuba envmap {2 * ANCHOR_ROWS}x{ANCHOR_ROWS} "
+          f"({texels} texels)")
+    rows = {k: {} for k in keys}
+    for k in keys:
+        rows[k]["texels"] = texels if k in ("envmap", "latlong") else get(k).texel_count(res[k])
+        rows[k]["res"] = f"{2 * ANCHOR_ROWS}x{ANCHOR_ROWS}" if k == "envmap" else \
+            "x".join(map(str, get(k).shape(res[k])))
+
+    if args.part in ("time", "all"):
+        times = {k: [] for k in keys}
+        for k in keys:
+            render(k, TIME_SPP, 0)  # warm-up: kernel compilation
+        misses.clear()
+        for r in range(max(1, args.runs)):
+            for k in keys:
+                times[k].append(render(k, TIME_SPP, r + 1)[1])
+        base = statistics.median(times["envmap"])
+        for k in keys:
+            med = statistics.median(times[k])
+            rows[k]["time"] = med
+            rows[k]["time_ratio"] = med / base
+        # a timed render that compiled a kernel (a cache miss) was not timing the kernel
+        compiled = {k: n for k, n in misses.items() if n}
+        print("kernel cache misses in timed renders: "
+              + (", ".join(f"{k} {n}" for k, n in compiled.items()) if compiled else "none"))
+
+    if args.part in ("relmse", "all"):
+        refs = {k: render(k, args.ref_spp, 10_000)[0] for k in keys}
+        for spp in QUALITY_SPP:
+            for k in keys:
+                ref = refs[k]
+                errs = [np.mean((render(k, spp, 100 + s)[0] - ref) ** 2 / (ref ** 2 + 1e-2))
+                        for s in range(max(1, args.seeds))]
+                rows[k][f"relmse{spp}"] = float(np.mean(errs))
+            for k in keys:
+                rows[k][f"relmse{spp}_ratio"] = rows[k][f"relmse{spp}"] / rows["envmap"][f"relmse{spp}"]
+
+    header = "| emitter | texels (shape) |"
+    rule = "|---|---|"
+    if "time" in rows["envmap"]:
+        header += f" time {TIME_SPP} spp (s) | ratio |"
+        rule += "---|---|"
+    for spp in QUALITY_SPP:
+        if f"relmse{spp}" in rows["envmap"]:
+            header += f" relMSE {spp} spp | ratio |"
+            rule += "---|---|"
+    print(header)
+    print(rule)
+    for k in keys:
+        name = "Mitsuba `envmap`" if k == "envmap" else f"`{k}_envmap`"
+        line = f"| {name} | {rows[k]['texels']} ({rows[k]['res']}) |"
+        if "time" in rows[k]:
+            line += f" {rows[k]['time']:.3f} | {rows[k]['time_ratio']:.2f} |"
+        for spp in QUALITY_SPP:
+            if f"relmse{spp}" in rows[k]:
+                line += f" {rows[k][f'relmse{spp}']:.4g} | {rows[k][f'relmse{spp}_ratio']:.2f} |"
+        print(line)
+    bad = []
+    for k in NAMES:
+        if rows[k].get("time_ratio", 0.0) > DEFECT_TIME:
+            bad.append(f"{k}_envmap time ratio {rows[k]['time_ratio']:.2f} > {DEFECT_TIME}")
+        for spp in QUALITY_SPP:
+            if rows[k].get(f"relmse{spp}_ratio", 0.0) > GOAL_RELMSE:
+                bad.append(f"{k}_envmap relMSE ratio at {spp} spp "
+                           f"{rows[k][f'relmse{spp}_ratio']:.2f} > {GOAL_RELMSE}")
+    print(f"goals: time ratio <= {GOAL_TIME} (> {DEFECT_TIME} a defect), relMSE ratio <= {GOAL_RELMSE}")
+    print("all goals met" if not bad else "missed: " + "; ".join(bad))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

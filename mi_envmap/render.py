@@ -1,0 +1,128 @@
+"""Rendering a Mitsuba scene file that uses the package's plugins (``mi-envmap render``).
+
+:func:`render_file` loads the scene with :func:`mi_envmap.scene.load_file` (plugins
+registered, bounding spheres set), renders it with the scene's own integrator and
+sensor and writes the image. Errors of our plugins, also those raised while the
+kernel is traced, come back as :class:`~mi_envmap.errors.InputError` with their own
+message; a Mitsuba error becomes an InputError naming the scene file.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import InputError, MiEnvmapError
+
+__all__ = ["RenderResult", "render_file", "output_path"]
+
+#: Image formats :func:`render_file` writes, by file extension.
+FORMATS = (".exr", ".hdr", ".png", ".jpg", ".jpeg")
+
+
+@dataclass
+class RenderResult:
+    """What :func:`render_file` did: the file written, image size, samples, seed, time."""
+
+    path: Path
+    width: int
+    height: int
+    spp: int
+    seed: int
+    seconds: float
+
+
+def output_path(scene_path, out=None) -> Path:
+    """The output file: ``out`` if given, else the scene file with the extension ``.exr``."""
+    if out is not None:
+        path = Path(out)
+    else:
+        path = Path(scene_path).with_suffix(".exr")
+    if path.suffix.lower() not in FORMATS:
+        raise InputError(f"{path}: cannot write {path.suffix or 'files without extension'}; "
+                         f"use one of {', '.join(FORMATS)}")
+    return path
+
+
+def render_file(path, out=None, spp: int | None = None, seed: int = 0, sensor: int = 0,
+                variant: str | None = None, params: dict | None = None) -> RenderResult:
+    """Render a scene file and write the image.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Mitsuba scene (XML), may use ``latlong_envmap`` ... ``equiarea_envmap``.
+    out : str or path-like, optional
+        Output image (.exr or .hdr: linear; .png or .jpg: 8-bit sRGB). Default: the
+        scene path with ``.exr``.
+    spp : int, optional
+        Samples per pixel (>= 1); default: the scene's sampler's.
+    seed : int
+        Seed of the sampler (>= 0).
+    sensor : int
+        Index of the sensor to render.
+    variant : str, optional
+        Mitsuba variant (default: the active one, else ``llvm_ad_rgb``).
+    params : dict, optional
+        ``$`` parameters of the scene file (name -> value).
+
+    Returns
+    -------
+    RenderResult
+
+    Raises
+    ------
+    InputError
+        A missing or bad scene file, bad plugin parameters, a bad spp, seed, sensor
+        or output extension.
+    """
+    import time
+
+    from ._runtime import set_variant
+    from .plugins_registry import register
+    from .scene import load_file, plugin_error
+
+    if spp is not None and (isinstance(spp, bool) or int(spp) != spp or spp < 1):
+        raise InputError(f"--spp must be an integer >= 1, got {spp}")
+    if isinstance(seed, bool) or int(seed) != seed or seed < 0:
+        raise InputError(f"--seed must be an integer >= 0, got {seed}")
+    target = output_path(path, out)
+    if variant is not None:
+        set_variant(variant)
+    register()
+    import drjit as dr
+    import mitsuba as mi
+
+    scene = load_file(path, **{k: v for k, v in (params or {}).items()})
+    sensors = scene.sensors()
+    if not sensors:
+        raise InputError(f"{path}: the scene has no sensor")
+    if not 0 <= sensor < len(sensors):
+        raise InputError(f"{path}: sensor {sensor} does not exist (the scene has {len(sensors)})")
+    start = time.perf_counter()
+    try:
+        image = mi.render(scene, sensor=sensor, spp=int(spp) if spp is not None else 0, seed=int(seed))
+        dr.eval(image)
+    except MiEnvmapError:
+        raise
+    except Exception as e:  # plugin errors surface as drjit errors (see plugin_error)
+        found = plugin_error(e)
+        if found is not None:
+            raise found from None
+        raise InputError(f"{path}: rendering failed: {e}") from e
+    seconds = time.perf_counter() - start
+    film = sensors[sensor].film()
+    bitmap = film.bitmap()
+    target.parent.mkdir(parents=True, exist_ok=True)
+    if target.suffix.lower() in (".png", ".jpg", ".jpeg"):
+        bitmap = bitmap.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt8, srgb_gamma=True)
+    elif target.suffix.lower() == ".hdr":
+        bitmap = bitmap.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32, srgb_gamma=False)
+    try:
+        bitmap.write(os.fspath(target))
+    except Exception as e:
+        raise InputError(f"{target}: cannot write the image: {e}") from e
+    size = film.crop_size()
+    used = int(spp) if spp is not None else int(sensors[sensor].sampler().sample_count())
+    return RenderResult(target, int(size[0]), int(size[1]), used, int(seed), seconds)

@@ -1,0 +1,120 @@
+"""Loading Mitsuba scenes that use the package's plugins.
+
+:func:`load_file` and :func:`load_dict` are ``mi.load_file`` / ``mi.load_dict`` plus
+what a scene with these plugins needs:
+
+1. the plugins are registered under the active variant (:func:`mi_envmap.register`);
+2. after loading, every emitter of ours learns the scene's bounding sphere through
+   ``set_scene``. Mitsuba calls ``set_scene`` on its own C++ emitters but never on
+   emitters written in Python; without it the environment's shadow rays are sized
+   for a default sphere, which lets light through occluders beyond it, and light
+   tracing (``ptracer``) starts its rays on the wrong sphere;
+3. an error raised by one of our plugins while Mitsuba's parser builds it comes back
+   as that error (an :class:`~mi_envmap.errors.InputError` naming the plugin and the
+   parameter), not as the parser's RuntimeError with a Python traceback in its text.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+
+from .errors import InputError, MiEnvmapError
+
+__all__ = ["load_file", "load_dict", "attach_scene", "plugin_error"]
+
+
+def plugin_error(err: BaseException) -> MiEnvmapError | None:
+    """The error of one of our plugins behind a Mitsuba error, or None.
+
+    Mitsuba's parser wraps an exception raised in a Python plugin's constructor into
+    a RuntimeError whose text holds the original message; errors raised in plugin
+    code during a render surface as ``drjit`` errors whose ``__cause__`` chain holds
+    the original exception.
+    """
+    seen = set()
+    e = err
+    while e is not None and id(e) not in seen:
+        if isinstance(e, MiEnvmapError):
+            return e
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    from .plugins_registry import plugin_module
+    try:
+        module = plugin_module("envmap_emitter")
+    except Exception:  # pragma: no cover - the plugin module itself is broken
+        return None
+    found = module.pop_plugin_error(str(err))
+    if found is not None:
+        return found
+    m = re.search(r"mi_envmap\.errors\.(\w+Error): (.+)$|(?:InputError|SetupError): (.+)$",
+                  str(err), re.S)
+    if m:
+        return InputError((m.group(2) or m.group(3)).strip())
+    return None
+
+
+def attach_scene(scene):
+    """Call ``set_scene(scene)`` on every emitter of ours in ``scene``; returns the scene."""
+    from .plugins_registry import plugin_module
+    module = plugin_module("envmap_emitter")
+    emitters = list(scene.emitters())
+    env = scene.environment()
+    if env is not None:
+        emitters.append(env)
+    done = set()
+    for em in emitters:
+        if module.is_envmap_emitter(em) and id(em) not in done:
+            em.set_scene(scene)
+            done.add(id(em))
+    return scene
+
+
+def _load(loader, what, *args, **kwargs):
+    from .plugins_registry import register
+    register()
+    try:
+        scene = loader(*args, **kwargs)
+    except RuntimeError as e:
+        found = plugin_error(e)
+        if found is not None:
+            raise found from None
+        raise InputError(f"{what}: {e}") from e
+    return attach_scene(scene) if hasattr(scene, "environment") else scene
+
+
+def load_file(path, **kwargs):
+    """Load a Mitsuba scene file (XML) that may use the package's plugins.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The scene file.
+    **kwargs
+        Passed to ``mi.load_file``: ``$`` parameters of the scene (e.g. ``spp=16``),
+        ``update_scene``, ``parallel``, ``optimize``.
+
+    Returns
+    -------
+    mitsuba.Scene
+        With the bounding sphere set on every emitter of ours.
+
+    Raises
+    ------
+    InputError
+        A missing file, an error in the scene, or bad parameters of one of our
+        plugins (its own message).
+    """
+    import mitsuba as mi
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise InputError(f"{path}: no such scene file")
+    return _load(mi.load_file, path, path, **kwargs)
+
+
+def load_dict(d: dict, **kwargs):
+    """``mi.load_dict`` that registers the plugins first and, for a scene, sets the
+    bounding sphere of our emitters (see :func:`load_file`). A single object (e.g. an
+    emitter) is returned as Mitsuba built it."""
+    import mitsuba as mi
+    return _load(mi.load_dict, f"scene dictionary (type {d.get('type')!r})", d, **kwargs)
