@@ -125,6 +125,11 @@ def build_parser() -> argparse.ArgumentParser:
                                       "preview), the analysis (JSON) and its heatmaps.")
     demo.add_argument("--out", default="out/demo", metavar="DIR", help="output folder (default out/demo)")
     demo.set_defaults(func=cmd_demo)
+
+    # --- compare-texturing (issue 6; the command lives in mi_envmap/texturing.py) ---
+    from .texturing import add_compare_texturing_parser
+    add_compare_texturing_parser(sub)
+    # --- end compare-texturing ---
     return parser
 
 
