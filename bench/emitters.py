@@ -18,7 +18,9 @@ Part 2, sampling quality at equal spp (16 and 64): relMSE = mean((x - ref)^2 /
 averaged over ``--seeds`` independent renders, and its ratio to the relMSE of
 Mitsuba's ``envmap`` on the lat-long 512 x 256 bake (the anchor; ``latlong_envmap``
 has the very same texels). Our maps are baked from the sunsky emitter directly at
-the part-1 resolution.
+the part-1 resolution, 16 x 16 samples per texel (so that the sub-texel sun keeps its
+power in every bake: the column ``power`` is the map's luminance integral over the
+anchor's).
 
     python bench/emitters.py [--runs 5] [--seeds 8] [--ref-spp 4096] [--part time|relmse|all]
 
@@ -45,7 +47,9 @@ ANCHOR_ROWS = 256  # Mitsuba envmap 512 x 256
 SIZE = 256
 TIME_SPP = 64
 QUALITY_SPP = (16, 64)
-BAKE_SAMPLES = 4
+#: per axis and texel: a sun smaller than a texel needs many (the luminance power of the
+#: six bakes spread by +-7 % at 4 x 4 samples, by +-0.4 % at 16 x 16)
+BAKE_SAMPLES = 16
 GOAL_TIME, DEFECT_TIME, GOAL_RELMSE = 1.0, 1.10, 1.1
 
 
@@ -101,14 +105,17 @@ def main(argv=None) -> int:
         count = anchor.texel_count
         res = {name: (ANCHOR_ROWS if name == "latlong" else get(name).resolution_for_texel_count(count))
                for name in NAMES}
-        files = {}
+        files, power = {}, {}
+        lum = np.array([0.212671, 0.715160, 0.072169])
         for name in NAMES:
             files[name] = os.path.join(tmp, f"{name}.exr")
             env = anchor if name == "latlong" else bake(sky, name, res[name], samples=BAKE_SAMPLES)
             io.write_map(files[name], name, env.texels)
-        return count, res, files, np.array(anchor.texels[0])
+            power[name] = float(env.power() @ lum)
+        power["envmap"] = power["latlong"]
+        return count, res, files, np.array(anchor.texels[0]), power
 
-    texels, res, files, bitmap = prepare()
+    texels, res, files, bitmap, power = prepare()
     gc.collect()
 
     def emitter(key):
@@ -174,8 +181,8 @@ def main(argv=None) -> int:
             for k in keys:
                 rows[k][f"relmse{spp}_ratio"] = rows[k][f"relmse{spp}"] / rows["envmap"][f"relmse{spp}"]
 
-    header = "| emitter | texels (shape) |"
-    rule = "|---|---|"
+    header = "| emitter | texels (shape) | power |"
+    rule = "|---|---|---|"
     if "time" in rows["envmap"]:
         header += f" time {TIME_SPP} spp (s) | ratio |"
         rule += "---|---|"
@@ -187,7 +194,7 @@ def main(argv=None) -> int:
     print(rule)
     for k in keys:
         name = "Mitsuba `envmap`" if k == "envmap" else f"`{k}_envmap`"
-        line = f"| {name} | {rows[k]['texels']} ({rows[k]['res']}) |"
+        line = f"| {name} | {rows[k]['texels']} ({rows[k]['res']}) | {power[k] / power['envmap']:.3f} |"
         if "time" in rows[k]:
             line += f" {rows[k]['time']:.3f} | {rows[k]['time_ratio']:.2f} |"
         for spp in QUALITY_SPP:
