@@ -20,6 +20,10 @@ _LAZY = {
     "bake": ("envmap", "bake"),
     "PARAMETERIZATIONS": ("param", "PARAMETERIZATIONS"),
     "load_source": ("sources", "load_source"),
+    "register": ("plugins_registry", "register"),
+    "load_file": ("scene", "load_file"),
+    "load_dict": ("scene", "load_dict"),
+    "load_string": ("scene", "load_string"),
 }
 
 

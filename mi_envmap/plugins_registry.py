@@ -61,7 +61,9 @@ def plugin_module(name: str = "envmap_emitter"):
 
 
 def register(variant: str | None = None) -> tuple[str, ...]:
-    """Register the emitter plugins (``latlong_envmap`` ... ``equiarea_envmap``) with Mitsuba.
+    """Register the package's plugins with Mitsuba: the emitters (``latlong_envmap`` ...
+    ``equiarea_envmap``) and those of every module in ``plugins/`` that defines
+    ``mitsuba_plugins()``.
 
     Parameters
     ----------

@@ -18,10 +18,11 @@ from __future__ import annotations
 
 import os
 import re
+import xml.etree.ElementTree as ET
 
 from .errors import InputError, MiEnvmapError
 
-__all__ = ["load_file", "load_dict", "attach_scene", "plugin_error"]
+__all__ = ["load_file", "load_dict", "load_string", "attach_scene", "plugin_error"]
 
 
 def plugin_error(err: BaseException) -> MiEnvmapError | None:
@@ -72,6 +73,7 @@ def attach_scene(scene):
 
 def _load(loader, what, *args, **kwargs):
     from .plugins_registry import register
+    from .reflection import prepare_scene
     register()
     try:
         scene = loader(*args, **kwargs)
@@ -80,7 +82,11 @@ def _load(loader, what, *args, **kwargs):
         if found is not None:
             raise found from None
         raise InputError(f"{what}: {e}") from e
-    return attach_scene(scene) if hasattr(scene, "environment") else scene
+    if not hasattr(scene, "environment"):
+        return scene
+    attach_scene(scene)
+    prepare_scene(scene)
+    return scene
 
 
 def load_file(path, **kwargs):
@@ -106,10 +112,39 @@ def load_file(path, **kwargs):
         plugins (its own message).
     """
     import mitsuba as mi
+    from .reflection import rewrite_xml
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise InputError(f"{path}: no such scene file")
-    return _load(mi.load_file, path, path, **kwargs)
+    with open(path, encoding="utf-8") as f:
+        text = f.read()
+    try:
+        rewritten = rewrite_xml(text)
+    except ET.ParseError as e:
+        raise InputError(f"{path}: not a readable XML scene ({e})") from None
+    if rewritten is text:
+        return _load(mi.load_file, path, path, **kwargs)
+    # reflectmap scenes are loaded from the rewritten text, relative paths from the file's folder
+    previous = mi.file_resolver()
+    resolver = mi.FileResolver(previous)
+    resolver.prepend(os.path.dirname(os.path.abspath(path)))
+    mi.set_file_resolver(resolver)
+    try:
+        return _load(mi.load_string, path, rewritten, **kwargs)
+    finally:
+        mi.set_file_resolver(previous)
+
+
+def load_string(text: str, **kwargs):
+    """``mi.load_string`` with what :func:`load_file` adds (relative paths resolve as
+    Mitsuba's current file resolver says)."""
+    import mitsuba as mi
+    from .reflection import rewrite_xml
+    try:
+        rewritten = rewrite_xml(text)
+    except ET.ParseError as e:
+        raise InputError(f"scene text: not readable XML ({e})") from None
+    return _load(mi.load_string, "scene text", rewritten, **kwargs)
 
 
 def load_dict(d: dict, **kwargs):
@@ -117,4 +152,6 @@ def load_dict(d: dict, **kwargs):
     bounding sphere of our emitters (see :func:`load_file`). A single object (e.g. an
     emitter) is returned as Mitsuba built it."""
     import mitsuba as mi
-    return _load(mi.load_dict, f"scene dictionary (type {d.get('type')!r})", d, **kwargs)
+    from .reflection import rewrite_dict
+    return _load(lambda scene, **kw: mi.load_dict(rewrite_dict(scene), **kw),
+                 f"scene dictionary (type {d.get('type')!r})", d, **kwargs)

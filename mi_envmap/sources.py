@@ -3,7 +3,7 @@
 A *source* is what ``convert``, the emitter plugins' ``source`` parameter and
 ``compare`` accept: a map file in any parameterization, or one of
 
-* ``builtin:test`` - the procedural test environment (:func:`test_environment`);
+* ``builtin:test`` - the procedural test environment (:func:`builtin_test_environment`);
 * ``builtin:sunsky`` - Mitsuba's ``sunsky`` emitter with its zenith turned to +Y;
   options as ``builtin:sunsky?elevation=30&azimuth=60&turbidity=3`` (degrees).
 
@@ -45,7 +45,7 @@ def direction_from_angles(azimuth_deg: float, elevation_deg: float) -> tuple[flo
     return (math.sin(a) * math.cos(e), math.sin(e), -math.cos(a) * math.cos(e))
 
 
-def test_environment(d: mi.Vector3f) -> mi.Color3f:
+def builtin_test_environment(d: mi.Vector3f) -> mi.Color3f:
     """The procedural test environment: radiance for unit world directions (+Y up).
 
     * sky (y >= 0): a gradient from a warm horizon to a blue zenith, times a checker
@@ -97,28 +97,53 @@ def sunsky_emitter(elevation: float = 30.0, azimuth: float = 60.0, turbidity: fl
     })
 
 
+SUNSKY_DEFAULTS = {"elevation": 30.0, "azimuth": 60.0, "turbidity": 3.0}
+
+
+def _split(spec: str) -> tuple[str, dict]:
+    name, _, query = spec[len("builtin:"):].partition("?")
+    return name, (dict(parse_qsl(query, keep_blank_values=True)) if query else {})
+
+
+def sunsky_options(spec: str) -> dict[str, float]:
+    """The options of a ``builtin:sunsky[?...]`` specification, defaults filled in."""
+    name, options = _split(spec)
+    if name != "sunsky":
+        raise InputError(f"{spec}: not a builtin:sunsky specification")
+    unknown = set(options) - set(SUNSKY_DEFAULTS)
+    if unknown:
+        raise InputError(f"{spec}: unknown option(s) {', '.join(sorted(unknown))}; "
+                         f"builtin:sunsky takes {', '.join(sorted(SUNSKY_DEFAULTS))}")
+    try:
+        return {**SUNSKY_DEFAULTS, **{k: float(v) for k, v in options.items()}}
+    except ValueError:
+        raise InputError(f"{spec}: option values must be numbers") from None
+
+
 def parse_builtin(spec: str):
     """``builtin:NAME[?key=value&...]`` -> the source object (a function or an emitter)."""
-    body = spec[len("builtin:"):]
-    name, _, query = body.partition("?")
-    options = dict(parse_qsl(query, keep_blank_values=True, strict_parsing=False)) if query else {}
+    name, options = _split(spec)
     if name == "test":
         if options:
             raise InputError(f"{spec}: builtin:test takes no options")
-        return test_environment
+        return builtin_test_environment
     if name == "sunsky":
-        allowed = {"elevation", "azimuth", "turbidity"}
-        unknown = set(options) - allowed
-        if unknown:
-            raise InputError(f"{spec}: unknown option(s) {', '.join(sorted(unknown))}; "
-                             f"builtin:sunsky takes {', '.join(sorted(allowed))}")
-        try:
-            values = {k: float(v) for k, v in options.items()}
-        except ValueError:
-            raise InputError(f"{spec}: option values must be numbers") from None
-        return sunsky_emitter(**values)
+        return sunsky_emitter(**sunsky_options(spec))
     raise InputError(f"unknown builtin source {spec!r}; choose one of: "
                      + ", ".join(f"builtin:{n}" for n in BUILTINS))
+
+
+def check_source(spec) -> None:
+    """Raise InputError unless ``spec`` names a source that exists (without loading a file)."""
+    if is_builtin(spec):
+        name, _ = _split(spec)
+        if name == "sunsky":
+            sunsky_options(spec)
+        elif name not in BUILTINS:
+            raise InputError(f"unknown builtin source {spec!r}; choose one of: "
+                             + ", ".join(f"builtin:{n}" for n in BUILTINS))
+    elif not os.path.isfile(os.fspath(spec)):
+        raise InputError(f"{spec}: no such map file")
 
 
 def is_builtin(spec) -> bool:

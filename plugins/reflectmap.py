@@ -1,0 +1,346 @@
+"""Reflection-mapped conductor (:monosp:`reflectmap`)
+=====================================================
+
+Classic reflection mapping: the radiance towards the viewer is the specular reflectance
+times the environment map looked up with the reflection vector. No ray is traced for
+the reflection, so there is no occlusion, no inter-reflection and no parallax: right
+for one point and a distant environment, wrong elsewhere - which is what ``compare``
+measures against the path-traced conductor.
+
+.. list-table::
+   :header-rows: 1
+
+   * - Parameter
+     - Type
+     - Meaning
+     - Default
+   * - parameterization
+     - string
+     - latlong, sphere, paraboloid, cube, octahedral or equiarea: the map's parameterization
+       (with ``filename``: checked against the file's header; with ``source``: baked into it)
+     - the file's own / cube
+   * - filename
+     - string
+     - A map file (any layout the files module reads)
+     - none
+   * - source, resolution, samples
+     - string, integer, integer
+     - Anything ``mi-envmap convert`` accepts (``builtin:test``, ``builtin:sunsky``, a file),
+       baked at load time into ``parameterization`` at ``resolution`` with ``samples``²
+       area samples per texel
+     - none, -, 4
+   * - (neither)
+     -
+     - The scene's environment map, when the scene's environment is one of the package's
+       ``*_envmap`` emitters
+     -
+   * - to_world
+     - transform
+     - The map's frame (a rotation), as the emitters take it; not for the scene's own map
+     - identity
+   * - filter
+     - string
+     - nearest, bilinear or mipmap (trilinear, at the footprint of the reflected ray cone)
+     - bilinear
+   * - roughness
+     - float
+     - GGX alpha; above 0 the lookup reads maps prefiltered with the GGX lobe (split sum)
+       and the reflectance is the rough conductor's directional albedo
+     - 0
+   * - texgen
+     - string
+     - per_pixel, or per_vertex: reflection vectors and texture coordinates made at the
+       triangle's vertices (eye at the camera) and interpolated in map space, as the
+       fixed-function pipeline did (needs a mesh with vertex normals)
+     - per_pixel
+   * - view_dependent
+     - boolean
+     - Sphere maps only: the map's frame follows the camera (eye-space GL_SPHERE_MAP)
+     - false
+   * - material, eta, k, specular_reflectance
+     - string, spectrum, spectrum, spectrum
+     - The conductor, as Mitsuba's ``conductor`` takes them (``material`` = none: a perfect mirror)
+     - none, -, -, 1
+
+.. code-block:: xml
+
+    <shape type="sphere">
+        <bsdf type="reflectmap">
+            <string name="parameterization" value="sphere"/>
+            <string name="source" value="builtin:test"/>
+            <integer name="resolution" value="256"/>
+            <string name="filter" value="mipmap"/>
+            <string name="material" value="Au"/>
+        </bsdf>
+    </shape>
+
+Load such scenes through ``mi_envmap.load_file`` (or ``mi-envmap render``): it attaches
+to each such shape the ``reflectmap_hook`` emitter that returns the looked-up radiance
+(Mitsuba's BSDFs cannot emit), with sampling weight 0 so that light sampling elsewhere
+is unchanged. The BSDF itself reflects nothing.
+"""
+
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+from mi_envmap import param as params
+from mi_envmap import reflection
+from mi_envmap.envmap import FILTERS, EnvMap, bake
+from mi_envmap.errors import InputError
+
+PLUGIN = "reflectmap"
+_CONDUCTOR_KEYS = ("material", "eta", "k", "specular_reflectance")
+_MAX_RESOLUTION = 16384
+
+
+def _fail(message: str):
+    raise InputError(f"{PLUGIN}: {message}")
+
+
+def load_map_from_props(props, plugin: str, default_param: str | None = None):
+    """The EnvMap named by ``filename`` or ``source`` + ``resolution`` (+ ``samples``) and
+    ``parameterization``; None when neither is given."""
+    from mi_envmap import io, sources
+    has_file, has_source = "filename" in props, "source" in props
+    name = props.get("parameterization", "") if "parameterization" in props else ""
+    if name and name not in params.PARAMETERIZATIONS:
+        raise InputError(f"{plugin}: parameterization {name!r} does not exist; choose one of: "
+                         f"{', '.join(params.PARAMETERIZATIONS)}")
+    if has_file and has_source:
+        raise InputError(f"{plugin}: give either 'filename' or 'source', not both")
+    if has_file:
+        mf = io.read_map(props.get("filename"), param=name or None)
+        return EnvMap(mf.param, mf.texels)
+    if has_source:
+        if not "resolution" in props:
+            raise InputError(f"{plugin}: 'source' needs 'resolution' (texels along a face edge)")
+        resolution = props.get("resolution")
+        if not 1 <= resolution <= _MAX_RESOLUTION:
+            raise InputError(f"{plugin}: 'resolution' must lie in [1, {_MAX_RESOLUTION}], got {resolution}")
+        samples = props.get("samples", 4)
+        return bake(sources.load_source(props.get("source")), name or default_param or "cube",
+                    resolution, samples=samples)
+    return None
+
+
+class ReflectMapBSDF(mi.BSDF):
+    """See the module docstring."""
+
+    def __init__(self, props: mi.Properties):
+        super().__init__(props)
+        self.filter = props.get("filter", "bilinear")
+        if self.filter not in FILTERS:
+            _fail(f"unknown filter {self.filter!r}; choose one of: {', '.join(FILTERS)}")
+        self.texgen = props.get("texgen", "per_pixel")
+        if self.texgen not in reflection.TEXGEN_MODES:
+            _fail(f"unknown texgen {self.texgen!r}; choose one of: {', '.join(reflection.TEXGEN_MODES)}")
+        self.roughness = float(props.get("roughness", 0.0))
+        if not 0.0 <= self.roughness <= 1.0:
+            _fail(f"roughness must lie in [0, 1], got {self.roughness}")
+        self.view_dependent = bool(props.get("view_dependent", False))
+        conductor = {"type": "conductor"}
+        for key in _CONDUCTOR_KEYS:
+            if key in props:
+                conductor[key] = props.get(key)
+        self._conductor = mi.load_dict(conductor)
+        self._albedo = None
+        if self.roughness > 0.0:
+            self._albedo = _rough_albedo_table(conductor, self.roughness)
+        self._levels = {}
+        self._spread = 0.0
+        self._eye = None
+        self._eye_frame = None
+        self._shape = None
+        self.env = load_map_from_props(props, PLUGIN)
+        if "to_world" in props:
+            if self.env is None:
+                _fail("'to_world' turns a map of its own; the scene's environment keeps its frame")
+            self.env = EnvMap(self.env.param, self.env.texels, to_world=props.get("to_world"))
+        self._check_map()
+        flags = mi.BSDFFlags.DeltaReflection | mi.BSDFFlags.FrontSide
+        self.m_components = [flags]
+        self.m_flags = flags
+
+    def _check_map(self):
+        """Validate the map and build, outside any render, all it will be read through."""
+        if self.env is None:
+            return
+        if self.view_dependent and self.env.param.name != "sphere":
+            _fail(f"view_dependent needs a sphere map, not {self.env.param.name}")
+        if self.filter == "mipmap":
+            self.env.mip_chain()
+        for alpha, weight in self._glossy_levels():
+            self._level(alpha)._upload()
+        self.env._upload()
+
+    # ------------------------------------------------------------------ set-up
+    def attach(self, scene, shape, sensor, env_map):
+        """Called after loading: the camera, the shape, and the default map."""
+        if self.env is None:
+            if env_map is None:
+                _fail("no map given, and the scene's environment is not one of the package's "
+                      "*_envmap emitters: give 'filename' or 'source' + 'resolution'")
+            self.env = env_map
+            self._check_map()
+        if self.texgen == "per_vertex":
+            if not isinstance(shape, mi.Mesh) or not shape.has_vertex_normals():
+                _fail(f"texgen per_vertex needs a triangle mesh with vertex normals; shape "
+                      f"{shape.id()!r} is a {shape.class_name()}"
+                      + ("" if not isinstance(shape, mi.Mesh) else " without vertex normals"))
+        self._shape = shape
+        if sensor is not None:
+            to_world = sensor.world_transform()
+            self._eye = mi.Point3f(to_world @ mi.ScalarPoint3f(0.0, 0.0, 0.0))
+            # the camera frame: Mitsuba's camera looks down +Z with +Y up; eye space
+            # (GL) looks down -Z, so the sphere map's frame is the camera's turned about Y
+            turn = mi.ScalarTransform4f().rotate([0, 1, 0], 180)
+            self._eye_frame = mi.Transform4f((to_world @ turn).inverse())
+            dr.make_opaque(self._eye, self._eye_frame)
+            self._spread = _pixel_spread(sensor)
+
+    # ------------------------------------------------------------------ radiance
+    def radiance(self, si: mi.SurfaceInteraction3f, active: mi.Bool) -> mi.Color3f:
+        """Reflection-mapped radiance leaving ``si`` towards ``si.wi``."""
+        wi = si.to_world(si.wi)
+        n = si.sh_frame.n
+        active = active & (mi.Frame3f.cos_theta(si.wi) > 0.0)
+        frame = self._eye_frame if self.view_dependent else None
+        if self.texgen == "per_vertex":
+            reflections, pos = reflection.vertex_reflections(self._shape, si.prim_index, self._eye, active)
+            bary = reflection.barycentrics(si.p, *pos)
+            value = reflection.per_vertex_lookup(self.env, frame, reflections, bary,
+                                                 "bilinear" if self.filter == "mipmap" else self.filter)
+        else:
+            r = reflection.reflect(wi, n)
+            if frame is not None:
+                r = frame @ r
+                value = self._lookup_map_frame(r, si)
+            else:
+                value = self._lookup(r, si)
+        return dr.select(active, self._reflectance(si, active) * value, 0.0)
+
+    def _footprint(self, si):
+        if self._shape is not None and isinstance(self._shape, mi.Mesh):
+            curvature = reflection.triangle_curvature(self._shape, si.prim_index)
+        else:
+            curvature = _analytic_curvature(si)
+        angle = reflection.reflected_cone_angle(mi.Float(self._spread), si.t, curvature)
+        return reflection.cone_solid_angle(angle)
+
+    def _lookup(self, r_world, si):
+        if self.roughness > 0.0:
+            return self._glossy(r_world)
+        footprint = self._footprint(si) if self.filter == "mipmap" else None
+        return self.env.eval(r_world, self.filter, footprint)
+
+    def _lookup_map_frame(self, r_map, si):
+        footprint = self._footprint(si) if self.filter == "mipmap" else None
+        return self.env.lookup(r_map, self.filter, footprint)
+
+    def _glossy_levels(self):
+        """The prefiltered levels that bracket the roughness, with their blend weights."""
+        if self.roughness == 0.0:
+            return []
+        alphas = reflection.PREFILTER_ALPHAS
+        k = min(int(np.searchsorted(alphas, self.roughness, side="right")) - 1, len(alphas) - 2)
+        lo, hi = alphas[k], alphas[k + 1]
+        t = (self.roughness - lo) / (hi - lo)
+        return [(a, w) for a, w in ((lo, 1.0 - t), (hi, t)) if w > 0.0]
+
+    def _glossy(self, r_world):
+        value = None
+        for alpha, weight in self._glossy_levels():
+            term = self._level(alpha).eval(r_world, "bilinear") * weight
+            value = term if value is None else value + term
+        return value
+
+    def _level(self, alpha):
+        if alpha == 0.0:
+            return self.env
+        if alpha not in self._levels:
+            self._levels[alpha] = reflection.prefilter_ggx(self.env, alpha)
+        return self._levels[alpha]
+
+    def _reflectance(self, si, active):
+        if self._albedo is None:
+            ctx = mi.BSDFContext()
+            _, weight = self._conductor.sample(ctx, si, 0.0, mi.Point2f(0.5), active)
+            return mi.Color3f(weight)
+        # the table runs uniformly in the angle of incidence, denser where E(μ) changes fast
+        count = dr.width(self._albedo) // 3
+        x = dr.safe_acos(dr.clip(mi.Frame3f.cos_theta(si.wi), 0.0, 1.0)) * ((count - 1) / (0.5 * dr.pi))
+        i0 = mi.UInt32(dr.minimum(dr.floor(x), count - 2))
+        t = x - mi.Float(i0)
+        return dr.lerp(dr.gather(mi.Color3f, self._albedo, i0), dr.gather(mi.Color3f, self._albedo, i0 + 1), t)
+
+    # ------------------------------------------------------------------ BSDF interface
+    def sample(self, ctx, si, sample1, sample2, active=True):
+        bs = dr.zeros(mi.BSDFSample3f)
+        return bs, mi.Color3f(0.0)
+
+    def eval(self, ctx, si, wo, active=True):
+        return mi.Color3f(0.0)
+
+    def pdf(self, ctx, si, wo, active=True):
+        return mi.Float(0.0)
+
+    def eval_pdf(self, ctx, si, wo, active=True):
+        return mi.Color3f(0.0), mi.Float(0.0)
+
+    def traverse(self, callback):
+        callback.put("roughness", self.roughness, mi.ParamFlags.NonDifferentiable)
+
+    def to_string(self):
+        env = "the scene's environment" if self.env is None else repr(self.env)
+        return (f"ReflectMapBSDF[map={env}, filter={self.filter}, texgen={self.texgen}, "
+                f"roughness={self.roughness}, view_dependent={self.view_dependent}, "
+                f"conductor={self._conductor}]")
+
+
+def _pixel_spread(sensor) -> float:
+    """Full angle (rad) of one pixel's cone at the image centre, for perspective cameras."""
+    p = mi.traverse(sensor)
+    width = sensor.film().crop_size()[0]
+    if "x_fov" in p.keys():
+        fov = float(dr.ravel(p["x_fov"])[0])
+        return 2.0 * np.tan(np.radians(fov) / 2.0) / width
+    return 0.0
+
+
+def _analytic_curvature(si):
+    """Curvature of non-mesh shapes from Mitsuba's own normal derivatives at the hit."""
+    ray = mi.Ray3f(si.p + si.to_world(si.wi) * si.t, -si.to_world(si.wi))
+    pi = dr.zeros(mi.PreliminaryIntersection3f)
+    pi.t = si.t
+    pi.prim_index = si.prim_index
+    pi.shape = si.shape
+    pi.prim_uv = si.uv
+    full = si.shape.compute_surface_interaction(ray, pi, mi.RayFlags.All | mi.RayFlags.dNSdUV)
+    cu = dr.norm(full.dn_du) * dr.rcp(dr.maximum(dr.norm(full.dp_du), 1e-12))
+    cv = dr.norm(full.dn_dv) * dr.rcp(dr.maximum(dr.norm(full.dp_dv), 1e-12))
+    return dr.maximum(cu, cv)
+
+
+def _rough_albedo_table(conductor: dict, alpha: float, angles: int = 64, samples: int = 65536):
+    """Directional albedo E(θ) of the rough conductor (GGX, alpha) at θ_i = i / (angles - 1)
+    · π/2, by Monte Carlo with Mitsuba's own roughconductor: a flat RGB table (mi.Float)."""
+    rough = mi.load_dict({**conductor, "type": "roughconductor", "distribution": "ggx", "alpha": alpha})
+    mus = angles
+    mu = np.repeat(np.cos(np.linspace(0.0, 0.5 * np.pi, mus)).clip(1e-4, 1.0), samples)
+    n = mu.size
+    si = dr.zeros(mi.SurfaceInteraction3f, n)
+    si.wi = mi.Vector3f(np.sqrt(1 - mu ** 2), np.zeros(n), mu)
+    si.sh_frame = mi.Frame3f(mi.Vector3f(0, 0, 1))
+    sampler = mi.load_dict({"type": "independent"})
+    sampler.seed(0, n)
+    _, weight = rough.sample(mi.BSDFContext(), si, sampler.next_1d(), sampler.next_2d())
+    w = np.array(weight).reshape(3, mus, samples).mean(axis=2)
+    return mi.Float(np.ascontiguousarray(w.T, dtype=np.float32).ravel())
+
+
+def mitsuba_plugins():
+    """Plugin name -> (kind, constructor), for ``mi_envmap.register()``."""
+    return {PLUGIN: ("bsdf", ReflectMapBSDF)}

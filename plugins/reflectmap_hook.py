@@ -1,0 +1,103 @@
+"""The surface emitter behind ``reflectmap`` (:monosp:`reflectmap_hook`)
+========================================================================
+
+Mitsuba's BSDFs cannot emit light, but classic reflection mapping *returns* a looked-up
+radiance instead of tracing the reflection. ``mi_envmap.load_file`` / ``load_dict``
+attach this emitter to every shape whose BSDF is a ``reflectmap`` and leave the rest of
+the scene as it was. It returns :meth:`ReflectMapBSDF.radiance` wherever a path hits the
+shape (camera rays and secondary rays alike), and it is never sampled as a light
+(sampling weight 0, pdf 0), so the lighting and noise of other objects do not change.
+You do not write it in scenes yourself.
+
+.. list-table::
+   :header-rows: 1
+
+   * - Parameter
+     - Type
+     - Meaning
+     - Default
+   * - bsdf
+     - BSDF (reference)
+     - The shape's ``reflectmap`` BSDF
+     - (required)
+   * - sampling_weight
+     - float
+     - 0, so that light sampling never picks it; the loader gives 1 only when the hooks
+       are the scene's only emitters (Mitsuba refuses a total weight of 0)
+     - 0
+
+.. code-block:: xml
+
+    <bsdf type="reflectmap" id="chrome"> ... </bsdf>
+    <shape type="sphere">
+        <ref id="chrome"/>
+        <emitter type="reflectmap_hook">
+            <ref name="bsdf" id="chrome"/>
+            <float name="sampling_weight" value="0"/>
+        </emitter>
+    </shape>
+"""
+
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+
+from mi_envmap.errors import InputError
+
+PLUGIN = "reflectmap_hook"
+
+
+class ReflectMapHook(mi.Emitter):
+    """See the module docstring."""
+
+    def __init__(self, props: mi.Properties):
+        super().__init__(props)
+        from mi_envmap.plugins.reflectmap import ReflectMapBSDF
+        bsdf = props.get("bsdf") if "bsdf" in props else None
+        if not isinstance(bsdf, ReflectMapBSDF):
+            raise InputError(f"{PLUGIN}: parameter 'bsdf' must reference a reflectmap BSDF")
+        self.bsdf = bsdf
+        self.m_flags = mi.EmitterFlags.Surface
+
+    def eval(self, si, active=True):
+        return self.bsdf.radiance(si, active)
+
+    # never sampled as a light: zero pdf and weight everywhere
+    def sample_direction(self, it, sample, active=True):
+        return dr.zeros(mi.DirectionSample3f), mi.Color3f(0.0)
+
+    def pdf_direction(self, it, ds, active=True):
+        return mi.Float(0.0)
+
+    def eval_direction(self, it, ds, active=True):
+        return mi.Color3f(0.0)
+
+    def sample_ray(self, time, sample1, sample2, sample3, active=True):
+        return dr.zeros(mi.Ray3f), mi.Color3f(0.0)
+
+    def sample_position(self, time, sample, active=True):
+        return dr.zeros(mi.PositionSample3f), mi.Float(0.0)
+
+    def pdf_position(self, ps, active=True):
+        return mi.Float(0.0)
+
+    def sample_wavelengths(self, si, sample, active=True):
+        return mi.Color0f(), mi.Color3f(0.0)
+
+    def pdf_wavelengths(self, wavelengths, active=True):
+        return mi.Color3f(0.0)
+
+    def bbox(self):
+        return mi.ScalarBoundingBox3f()
+
+    def traverse(self, callback):
+        pass
+
+    def to_string(self):
+        return f"ReflectMapHook[bsdf={self.bsdf.to_string()}]"
+
+
+def mitsuba_plugins():
+    """Plugin name -> (kind, constructor), for ``mi_envmap.register()``."""
+    return {PLUGIN: ("emitter", ReflectMapHook)}
