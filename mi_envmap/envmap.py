@@ -52,7 +52,7 @@ class EnvMap:
         self.param.check_resolution(n)
         self.texels = texels
         self.resolution = n
-        self.to_world = mi.ScalarTransform4f() if to_world is None else mi.ScalarTransform4f(to_world)
+        self.to_world = scalar_transform(to_world)
         self._world_to_map = _jit_rotation(self.to_world.inverse())
         self._levels = [texels]  # the mip chain, once a mipmap lookup asked for it
         self._mip_built = False
@@ -189,6 +189,19 @@ class EnvMap:
                 f"texels={self.texel_count}]")
 
 
+def scalar_transform(transform) -> "mi.ScalarTransform4f":
+    """Any Mitsuba transform (scalar or JIT, as plugin properties hold them), or None for the
+    identity, as a mi.ScalarTransform4f."""
+    if transform is None:
+        return mi.ScalarTransform4f()
+    if isinstance(transform, mi.ScalarTransform4f):
+        return mi.ScalarTransform4f(transform)
+    matrix = np.array(transform.matrix, dtype=np.float32)  # JIT: (4, 4, width)
+    if matrix.size != 16:
+        raise InputError("to_world must be one transform, not an array of them")
+    return mi.ScalarTransform4f(np.ascontiguousarray(matrix.reshape(4, 4)))
+
+
 def _jit_rotation(transform: "mi.ScalarTransform4f"):
     """The transform as an opaque JIT transform, or None for the identity (no work)."""
     if np.allclose(np.array(transform.matrix), np.eye(4), rtol=0.0, atol=0.0):
@@ -269,7 +282,7 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
     if int(samples) != samples or samples < 1:
         raise InputError(f"samples must be an integer >= 1, got {samples}")
     radiance = source_function(source, filter)
-    frame = mi.ScalarTransform4f() if to_world is None else mi.ScalarTransform4f(to_world)
+    frame = scalar_transform(to_world)
     faces, h, w = p.shape(resolution)
     ub, vb = p.texel_bounds((h, w))
 

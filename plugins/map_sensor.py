@@ -1,0 +1,149 @@
+"""Environment-map sensor (:monosp:`map_sensor`)
+===============================================
+
+Renders the scene outward from one point straight into the texels of an environment
+map: the film is the map's faces side by side (``faces x W`` by ``H`` pixels), and each
+film sample becomes a ray from ``origin`` in the direction of the point of the map at the
+same place inside that texel (texel bounds as the parameterization defines them). A
+pixel converges to the mean radiance over its texel's area in map space (as a perspective
+pixel averages over its face area), which differs from the solid-angle mean that
+``mi-envmap convert`` bakes only to second order in the texel size. On the disc layouts a
+rim texel averages over the part inside the disc (samples outside weigh 0, those inside
+the inverse of the part's share) and texels off the disc stay black. ``mi-envmap
+capture`` uses it for every parameterization.
+
+.. list-table::
+   :header-rows: 1
+
+   * - Parameter
+     - Type
+     - Meaning
+     - Default
+   * - parameterization
+     - string
+     - latlong, sphere, paraboloid, cube, octahedral or equiarea
+     - cube
+   * - resolution
+     - integer
+     - Face edge N of the map (the film must be ``faces * W`` x ``H`` of it)
+     - (required)
+   * - origin
+     - point
+     - Where the map is captured from (world space)
+     - 0, 0, 0
+   * - to_world
+     - transform
+     - The map's frame (rotation about ``origin``), as the emitters take it
+     - identity
+   * - film, sampler
+     - objects
+     - As for any sensor; use a box reconstruction filter so that pixels are texels
+     - hdrfilm, independent
+
+.. code-block:: xml
+
+    <sensor type="map_sensor">
+        <string name="parameterization" value="cube"/>
+        <integer name="resolution" value="64"/>
+        <point name="origin" x="0" y="1" z="0"/>
+        <film type="hdrfilm">
+            <integer name="width" value="384"/>
+            <integer name="height" value="64"/>
+            <rfilter type="box"/>
+        </film>
+    </sensor>
+"""
+
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+from mi_envmap import param as params
+from mi_envmap.errors import InputError
+
+PLUGIN = "map_sensor"
+
+
+def film_size(param, resolution: int) -> tuple[int, int]:
+    """(width, height) of the film that holds the map's faces side by side."""
+    faces, h, w = param.shape(resolution)
+    return faces * w, h
+
+
+class MapSensor(mi.Sensor):
+    """See the module docstring."""
+
+    def __init__(self, props: mi.Properties):
+        super().__init__(props)
+        name = props.get("parameterization", "cube")
+        if name not in params.PARAMETERIZATIONS:
+            raise InputError(f"{PLUGIN}: parameterization {name!r} does not exist; choose one of: "
+                             f"{', '.join(params.PARAMETERIZATIONS)}")
+        self.param = params.get(name)
+        if not "resolution" in props:
+            raise InputError(f"{PLUGIN}: 'resolution' is required")
+        self.resolution = int(props.get("resolution"))
+        try:
+            self.param.check_resolution(self.resolution)
+        except ValueError as e:
+            raise InputError(f"{PLUGIN}: {e}") from None
+        want = film_size(self.param, self.resolution)
+        size = tuple(int(c) for c in self.film().size())
+        if size != want:
+            raise InputError(f"{PLUGIN}: the film must be {want[0]} x {want[1]} for {name} at "
+                             f"resolution {self.resolution}, got {size[0]} x {size[1]}")
+        self.origin = mi.Point3f(props.get("origin", mi.ScalarPoint3f(0.0)))
+        self.frame = mi.Transform4f(props.get("to_world", mi.ScalarTransform4f()))
+        from mi_envmap.analysis import texel_valid_area
+        faces, h, w = self.param.shape(self.resolution)
+        ub, vb = self.param.texel_bounds((h, w))
+        share = texel_valid_area(self.param, self.resolution)
+        self._inv_share = mi.Float(np.where(share > 0, 1.0 / np.maximum(share, 1e-300), 0.0).ravel())
+        self._u0, self._du = mi.Float(ub[:-1]), mi.Float(np.diff(ub))
+        self._v0, self._dv = mi.Float(vb[:-1]), mi.Float(np.diff(vb))
+        self._faces, self._h, self._w = faces, h, w
+        dr.make_opaque(self.origin, self.frame)
+
+    def _texel_ray(self, time, film_sample, active):
+        # film pixel (face * W + col, row) is texel (face, row, col); the position inside
+        # the pixel becomes the same relative position inside the texel's uv bounds
+        x = film_sample.x * (self._faces * self._w)
+        y = film_sample.y * self._h
+        px = mi.UInt32(dr.clip(dr.floor(x), 0, self._faces * self._w - 1))
+        row = mi.UInt32(dr.clip(dr.floor(y), 0, self._h - 1))
+        face, col = px // self._w, px % self._w
+        uv = mi.Point2f(dr.gather(mi.Float, self._u0, col) + (x - mi.Float(px)) * dr.gather(mi.Float, self._du, col),
+                        dr.gather(mi.Float, self._v0, row) + (y - mi.Float(row)) * dr.gather(mi.Float, self._dv, row))
+        d = dr.normalize(self.frame @ self.param.map_to_direction(face, uv))
+        inv = dr.gather(mi.Float, self._inv_share, (face * self._h + row) * self._w + col, active)
+        weight = dr.select(self.param.valid(face, uv), inv, 0.0)
+        return mi.Ray3f(self.origin, d, time, mi.Color0f()), weight
+
+    def sample_ray(self, time, sample1, sample2, sample3, active=True):
+        ray, weight = self._texel_ray(time, sample2, active)
+        return ray, mi.Color3f(weight)
+
+    def sample_ray_differential(self, time, sample1, sample2, sample3, active=True):
+        ray, weight = self._texel_ray(time, sample2, active)
+        return mi.RayDifferential3f(ray), mi.Color3f(weight)
+
+    def sample_wavelengths(self, si, sample, active=True):
+        return mi.Color0f(), mi.Color3f(1.0)
+
+    def bbox(self):
+        return mi.ScalarBoundingBox3f(mi.ScalarPoint3f(dr.ravel(self.origin)[0], dr.ravel(self.origin)[1],
+                                                       dr.ravel(self.origin)[2]))
+
+    def traverse(self, callback):
+        pass
+
+    def to_string(self):
+        return (f"MapSensor[parameterization={self.param.name}, resolution={self.resolution}, "
+                f"film={self.film()}]")
+
+
+def mitsuba_plugins():
+    """Plugin name -> (kind, constructor), for ``mi_envmap.register()``."""
+    return {PLUGIN: ("sensor", MapSensor)}
