@@ -229,7 +229,11 @@ Source = Union[EnvMap, Callable, "mi.Emitter"]
 
 def source_function(source, filter: str = "bilinear") -> Callable[[mi.Vector3f], mi.Color3f]:
     """A Dr.Jit function world direction -> radiance for an EnvMap (looked up with
-    ``filter``: nearest or bilinear), a callable or a Mitsuba emitter."""
+    ``filter``: nearest or bilinear), a callable, a Mitsuba emitter or a
+    ConcentratedSource (its exact radiance)."""
+    from .sources import ConcentratedSource
+    if isinstance(source, ConcentratedSource):
+        return source_function(source.full)
     if isinstance(source, EnvMap):
         if filter not in ("nearest", "bilinear"):
             raise InputError(f"unknown source filter {filter!r}; choose nearest or bilinear")
@@ -257,9 +261,13 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
 
     Parameters
     ----------
-    source : EnvMap, callable or mitsuba.Emitter
+    source : EnvMap, callable, mitsuba.Emitter or ConcentratedSource
         Radiance by world direction; a callable takes and returns Dr.Jit arrays
-        (mi.Vector3f -> mi.Color3f); an emitter is evaluated as an environment.
+        (mi.Vector3f -> mi.Color3f); an emitter is evaluated as an environment. A
+        ConcentratedSource's smooth part is sampled so, and its cones (suns, far smaller
+        than a texel) are integrated exactly instead: 64 x 64 stratified directions over
+        each cone, each carrying its share of the cone's power into the texel it falls
+        in (see :func:`splat_cones`).
     param : str or Parameterization
     resolution : int
         Face edge N (lat-long: N rows, 2N columns).
@@ -274,6 +282,7 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
     -------
     EnvMap
     """
+    from .sources import ConcentratedSource
     p = params.get(param) if isinstance(param, str) else param
     try:
         p.check_resolution(resolution)
@@ -281,7 +290,8 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
         raise InputError(str(e)) from None
     if int(samples) != samples or samples < 1:
         raise InputError(f"samples must be an integer >= 1, got {samples}")
-    radiance = source_function(source, filter)
+    concentrated = isinstance(source, ConcentratedSource)
+    radiance = source_function(source.smooth if concentrated else source, filter)
     frame = scalar_transform(to_world)
     faces, h, w = p.shape(resolution)
     ub, vb = p.texel_bounds((h, w))
@@ -323,4 +333,31 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
         covered = np.array(weight > 0.0).reshape(faces, h, w)
         texels = dilate_invalid(texels, covered, iterations=1)
         texels[~p.texel_valid(resolution)] = 0.0
+    if concentrated:
+        texels = splat_cones(texels, p, source.cones, frame)
     return EnvMap(p, texels, to_world=frame)
+
+
+def splat_cones(texels: np.ndarray, p: Parameterization, cones, frame, per_axis: int = 64) -> np.ndarray:
+    """Add each cone's power to the texels it falls in (exactly, to its own sampling):
+    ``per_axis²`` stratified directions uniform over the cone, each carrying
+    L(d) Ω_cone / count, divided by the solid angle of the texel that holds it."""
+    out = texels.astype(np.float64)
+    faces, h, w = texels.shape[:3]
+    omega = p.texel_solid_angles(h)
+    world_to_map = _jit_rotation(frame.inverse())
+    a, b = np.meshgrid((np.arange(per_axis) + 0.5) / per_axis, (np.arange(per_axis) + 0.5) / per_axis)
+    strata = mi.Point2f(a.ravel().astype(np.float32), b.ravel().astype(np.float32))
+    for cone in cones:
+        cos_max = float(np.cos(cone.half_angle))
+        local = mi.warp.square_to_uniform_cone(strata, cos_max)
+        d = mi.Frame3f(mi.Vector3f(*cone.axis)).to_world(local)
+        value = np.array(source_function(cone.radiance)(d), dtype=np.float64).T
+        cone_omega = 2.0 * np.pi * (1.0 - cos_max)
+        d_map = d if world_to_map is None else world_to_map @ d
+        face, uv = p.direction_to_map(d_map)
+        face = np.array(face, dtype=np.int64)
+        row, col = p.texel_index(np.array(uv.x, dtype=np.float64), np.array(uv.y, dtype=np.float64), (h, w))
+        weight = cone_omega / len(face) / np.maximum(omega[face, row, col], 1e-30)
+        np.add.at(out, (face, row, col), value * weight[:, None])
+    return out.astype(np.float32)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import os
+from dataclasses import dataclass
 from urllib.parse import parse_qsl
 
 import drjit as dr
@@ -45,17 +46,16 @@ def direction_from_angles(azimuth_deg: float, elevation_deg: float) -> tuple[flo
     return (math.sin(a) * math.cos(e), math.sin(e), -math.cos(a) * math.cos(e))
 
 
-def builtin_test_environment(d: mi.Vector3f) -> mi.Color3f:
-    """The procedural test environment: radiance for unit world directions (+Y up).
+def _test_sun_axis() -> mi.Vector3f:
+    return mi.Vector3f(*direction_from_angles(TEST_SUN_AZIMUTH, TEST_SUN_ELEVATION))
 
-    * sky (y >= 0): a gradient from a warm horizon to a blue zenith, times a checker
-      band between 5 and 25 degrees of elevation (64 cells around, 4 rows);
-    * a sun disc of 2 degrees radius at azimuth 120, elevation 40, radiance 200;
-    * ground (y < 0): a zone plate cos(40 θ²) around the nadir, whose angular
-      frequency rises towards the horizon (about 20 cycles per radian there).
 
-    Domain: unit vectors. Range: linear RGB in [0, 200].
-    """
+def _in_test_sun(d: mi.Vector3f) -> mi.Bool:
+    return dr.dot(d, _test_sun_axis()) >= math.cos(math.radians(TEST_SUN_RADIUS))
+
+
+def _test_sky_and_ground(d: mi.Vector3f) -> mi.Color3f:
+    """The test environment without its sun."""
     y = dr.clip(d.y, -1.0, 1.0)
     elevation = dr.atan2(y, dr.sqrt(dr.square(d.x) + dr.square(d.z)))
     horizon = mi.Color3f(1.0, 0.9, 0.75)
@@ -69,20 +69,70 @@ def builtin_test_environment(d: mi.Vector3f) -> mi.Color3f:
     cell_v = mi.Int32(dr.floor((elevation - lo) / math.radians(5.0)))
     dark = ((cell_u + cell_v) & 1) == 1
     sky = dr.select(in_band & dark, sky * 0.15, sky)
-    # sun disc
-    sun = mi.Vector3f(*direction_from_angles(TEST_SUN_AZIMUTH, TEST_SUN_ELEVATION))
-    in_sun = dr.dot(d, sun) >= math.cos(math.radians(TEST_SUN_RADIUS))
-    sky = dr.select(in_sun, mi.Color3f(*TEST_SUN_RADIANCE), sky)
     # zone-plate ground
     nadir_angle = dr.atan2(dr.sqrt(dr.square(d.x) + dr.square(d.z)), -y)
     ground = mi.Color3f(0.35, 0.3, 0.25) * (0.55 + 0.45 * dr.cos(TEST_ZONE_PLATE_K * dr.square(nadir_angle)))
     return dr.select(y >= 0.0, sky, ground)
 
 
-def sunsky_emitter(elevation: float = 30.0, azimuth: float = 60.0, turbidity: float = 3.0):
+def _test_sun_excess(d: mi.Vector3f) -> mi.Color3f:
+    """What the sun disc adds to the sky behind it."""
+    return dr.select(_in_test_sun(d), mi.Color3f(*TEST_SUN_RADIANCE) - _test_sky_and_ground(d), 0.0)
+
+
+def builtin_test_environment(d: mi.Vector3f) -> mi.Color3f:
+    """The procedural test environment: radiance for unit world directions (+Y up).
+
+    * sky (y >= 0): a gradient from a warm horizon to a blue zenith, times a checker
+      band between 5 and 25 degrees of elevation (64 cells around, 4 rows);
+    * a sun disc of 2 degrees radius at azimuth 120, elevation 40, radiance 200;
+    * ground (y < 0): a zone plate cos(40 θ²) around the nadir, whose angular
+      frequency rises towards the horizon (about 20 cycles per radian there).
+
+    Domain: unit vectors. Range: linear RGB in [0, 200].
+    """
+    return dr.select(_in_test_sun(d), mi.Color3f(*TEST_SUN_RADIANCE), _test_sky_and_ground(d))
+
+
+@dataclass
+class Cone:
+    """A small bright feature: radiance that is 0 outside ``half_angle`` (rad) of ``axis``."""
+
+    axis: tuple[float, float, float]
+    half_angle: float
+    radiance: object  # a function of world direction, or a Mitsuba emitter
+
+
+@dataclass
+class ConcentratedSource:
+    """A source with small, bright features (suns) that ``bake`` integrates exactly
+    instead of point-sampling them: ``smooth`` is everything else, ``cones`` the
+    features, ``full`` the exact radiance (smooth plus cones)."""
+
+    smooth: object
+    cones: list
+    full: object
+    name: str = ""
+
+
+def test_source() -> ConcentratedSource:
+    """``builtin:test`` for baking: the sky and ground, plus its sun as a cone."""
+    axis = tuple(float(c) for c in direction_from_angles(TEST_SUN_AZIMUTH, TEST_SUN_ELEVATION))
+    return ConcentratedSource(smooth=_test_sky_and_ground, full=builtin_test_environment,
+                              cones=[Cone(axis, math.radians(TEST_SUN_RADIUS) * 1.01, _test_sun_excess)],
+                              name="builtin:test")
+
+
+#: Half the angle the sun subtends in Mitsuba 3.9's sunsky (its sun_aperture default, 0.5358°).
+SUNSKY_SUN_HALF_ANGLE = math.radians(0.5358 / 2.0)
+
+
+def sunsky_emitter(elevation: float = 30.0, azimuth: float = 60.0, turbidity: float = 3.0,
+                   sun_scale: float = 1.0, sky_scale: float = 1.0):
     """Mitsuba's ``sunsky`` emitter with its zenith turned from +Z to +Y (world +Y up).
 
-    Parameters are in degrees; turbidity in [1, 10] (Mitsuba's range).
+    Parameters are in degrees; turbidity in [1, 10] (Mitsuba's range); the scales switch
+    the sun or the sky off (0) for :func:`sunsky_source`.
     """
     if not 1.0 <= turbidity <= 10.0:
         raise InputError(f"builtin:sunsky: turbidity must lie in [1, 10], got {turbidity}")
@@ -94,7 +144,19 @@ def sunsky_emitter(elevation: float = 30.0, azimuth: float = 60.0, turbidity: fl
         "to_world": mi.ScalarTransform4f().rotate([1, 0, 0], -90),
         "sun_direction": list(direction_from_angles(azimuth, elevation)),
         "turbidity": float(turbidity),
+        "sun_scale": float(sun_scale),
+        "sky_scale": float(sky_scale),
     })
+
+
+def sunsky_source(elevation: float = 30.0, azimuth: float = 60.0, turbidity: float = 3.0) -> ConcentratedSource:
+    """``builtin:sunsky`` for baking: the sky, plus the sun (0.54 degrees across, far smaller
+    than a texel at common resolutions) as a cone that bake integrates exactly."""
+    axis = tuple(float(c) for c in direction_from_angles(azimuth, elevation))
+    sky = sunsky_emitter(elevation, azimuth, turbidity, sun_scale=0.0)
+    sun = sunsky_emitter(elevation, azimuth, turbidity, sky_scale=0.0)
+    return ConcentratedSource(smooth=sky, cones=[Cone(axis, SUNSKY_SUN_HALF_ANGLE * 1.05, sun)],
+                              full=sunsky_emitter(elevation, azimuth, turbidity), name="builtin:sunsky")
 
 
 SUNSKY_DEFAULTS = {"elevation": 30.0, "azimuth": 60.0, "turbidity": 3.0}
@@ -121,14 +183,14 @@ def sunsky_options(spec: str) -> dict[str, float]:
 
 
 def parse_builtin(spec: str):
-    """``builtin:NAME[?key=value&...]`` -> the source object (a function or an emitter)."""
+    """``builtin:NAME[?key=value&...]`` -> the source object (a ConcentratedSource)."""
     name, options = _split(spec)
     if name == "test":
         if options:
             raise InputError(f"{spec}: builtin:test takes no options")
-        return builtin_test_environment
+        return test_source()
     if name == "sunsky":
-        return sunsky_emitter(**sunsky_options(spec))
+        return sunsky_source(**sunsky_options(spec))
     raise InputError(f"unknown builtin source {spec!r}; choose one of: "
                      + ", ".join(f"builtin:{n}" for n in BUILTINS))
 
@@ -163,7 +225,7 @@ def load_source(spec, param: str | None = None, layout: str | None = None):
 
     Returns
     -------
-    EnvMap, callable or mitsuba.Emitter
+    EnvMap or ConcentratedSource
     """
     if is_builtin(spec):
         return parse_builtin(spec)

@@ -66,7 +66,8 @@ def analytic_class() -> type:
             if spec is None or not is_builtin(str(spec)):
                 raise InputError(f"{PLUGIN}: 'source' must be a built-in procedural source "
                                  "such as builtin:test")
-            function = parse_builtin(str(spec))
+            source = parse_builtin(str(spec))
+            function = getattr(source, "full", source)
             if not callable(function) or isinstance(function, mi.Emitter):
                 raise InputError(f"{PLUGIN}: {spec} is not a function of direction; for the sky "
                                  "use Mitsuba's own sunsky emitter")

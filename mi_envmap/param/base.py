@@ -101,6 +101,12 @@ class Parameterization:
         h, w = shape
         return np.linspace(0.0, 1.0, w + 1), np.linspace(0.0, 1.0, h + 1)
 
+    def texel_index(self, u: np.ndarray, v: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+        """(row, column) of the texels that hold uv, numpy arrays in, int arrays out."""
+        h, w = shape
+        return (np.clip(np.floor(v * h), 0, h - 1).astype(np.int64),
+                np.clip(np.floor(u * w), 0, w - 1).astype(np.int64))
+
     def texel_centers_uv(self, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
         """uv of the texel centres as two (H, W) float64 arrays."""
         h, w = shape

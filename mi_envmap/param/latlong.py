@@ -86,6 +86,11 @@ class LatLong(Parameterization):
         v = np.clip((np.arange(h + 1) - 0.5) / (h - 1), 0.0, 1.0)
         return np.linspace(0.0, 1.0, w + 1), v
 
+    def texel_index(self, u, v, shape):
+        h, w = shape
+        return (np.clip(np.floor(v * (h - 1) + 0.5), 0, h - 1).astype(np.int64),
+                np.clip(np.floor(u * w), 0, w - 1).astype(np.int64))
+
     def texel_centers_uv(self, shape):
         h, w = shape
         return np.meshgrid((np.arange(w) + 0.5) / w, np.arange(h) / (h - 1))
