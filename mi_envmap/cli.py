@@ -5,6 +5,12 @@ Subcommands::
     mi-envmap convert IN OUT --to P --res N [--layout L] [--samples S] [--filter F]
                              [--in-param P] [--in-layout L]
     mi-envmap analyze [--res N] [--params P ...] [--json] [--out DIR]
+    mi-envmap render SCENE.xml [-o OUT] [--spp S] [--seed K] [-D name=value ...]
+    mi-envmap capture SCENE.xml (--at X,Y,Z | --object ID) --to P --res N [--spp S]
+                      [--method texels|cube-passes] -o OUT
+    mi-envmap compare SCENE.xml --out DIR [--params P ...] [--modes M ...] [--res N]
+                      [--filter F] [--spp S] [--seed K] [--source SRC] [--force] ...
+    mi-envmap compare-texturing SCENE.xml --out DIR [--force]
     mi-envmap demo [--out DIR]
 
 ``--variant`` (before the subcommand; default ``$MI_ENVMAP_VARIANT``, else
@@ -34,8 +40,6 @@ PROG = "mi-envmap"
 EXIT_USAGE = 2
 #: Exit status of an unexpected failure (a bug).
 EXIT_INTERNAL = 1
-#: Texels of every map the demo makes: those of a cube map of 6 x 128 x 128.
-DEMO_TEXELS = 6 * 128 * 128
 #: Rows of the lat-long views of per-texel quantities.
 VIEW_ROWS = 256
 #: The ``analyze --json`` keys of each parameterization.
@@ -119,10 +123,72 @@ def build_parser() -> argparse.ArgumentParser:
                      "angle and anisotropy, on the map and on a lat-long view of the sphere")
     ana.set_defaults(func=cmd_analyze)
 
-    demo = sub.add_parser("demo", help="convert builtin:test into every parameterization and analyse them",
-                          description="Bake builtin:test into every parameterization at about "
-                                      f"{DEMO_TEXELS} texels each, write the maps (EXR + PNG "
-                                      "preview), the analysis (JSON) and its heatmaps.")
+    rend = sub.add_parser("render", help="render a Mitsuba scene that may use the package's plugins",
+                          description="Load SCENE with the package's plugins (reflectmap hooks, "
+                                      "emitter bounding spheres) and write the image.")
+    rend.add_argument("scene", metavar="SCENE.xml")
+    rend.add_argument("-o", "--output", metavar="OUT", help="image (.exr/.hdr linear, .png/.jpg "
+                      "8-bit sRGB; default SCENE with .exr)")
+    rend.add_argument("--spp", type=_positive_int, metavar="S", help="samples per pixel (default: the scene's)")
+    rend.add_argument("--seed", type=int, default=0, metavar="K")
+    rend.add_argument("-D", dest="defines", action="append", default=[], metavar="NAME=VALUE",
+                      help="a $NAME parameter of the scene (repeatable)")
+    rend.set_defaults(func=cmd_render)
+
+    cap = sub.add_parser("capture", help="render a scene outward from a point into an environment map",
+                         description="A dynamic environment map: the scene seen from --at or from the "
+                                     "centre of --object (left out of the capture), written as a map "
+                                     "file that reflectmap and the *_envmap emitters load.")
+    cap.add_argument("scene", metavar="SCENE.xml")
+    where = cap.add_mutually_exclusive_group(required=True)
+    where.add_argument("--at", type=_point, metavar="X,Y,Z", help="capture point, world space")
+    where.add_argument("--object", metavar="ID", help="capture from the centre of this shape (by id)")
+    cap.add_argument("--to", required=True, choices=names, metavar="P", help=f"parameterization: {', '.join(names)}")
+    cap.add_argument("--res", required=True, type=_positive_int, metavar="N", help="face edge N")
+    cap.add_argument("--spp", type=_positive_int, default=64, metavar="S", help="samples per texel (default 64)")
+    cap.add_argument("--method", choices=["texels", "cube-passes"], default="texels",
+                     help="texels: one ray bundle per texel (any P); cube-passes: six 90-degree "
+                          "perspective renders (cube only)")
+    cap.add_argument("--seed", type=int, default=0, metavar="K")
+    cap.add_argument("-o", "--output", required=True, metavar="OUT", help="map file (.exr)")
+    cap.set_defaults(func=cmd_capture)
+
+    from .compare import MODES, Settings
+    defaults = Settings(scene="", out="")
+    comp = sub.add_parser("compare", help="ground truth against every parameterization: metrics, "
+                          "heatmaps, report", description="Render the ground truth (stock path, real "
+                          "conductors, the exact environment) and every configuration (--params x "
+                          "--modes at the texel count of a cube map of --res texels along a face edge) "
+                          "with common random numbers; write EXR/PNG renders, error, FLIP, aliasing "
+                          "and seam heatmaps, report.json/csv/html.")
+    comp.add_argument("scene", metavar="SCENE.xml")
+    comp.add_argument("--out", required=True, metavar="DIR", help="output folder (must be empty unless --force)")
+    comp.add_argument("--params", nargs="+", choices=names, default=list(defaults.params), metavar="P",
+                      help=f"parameterizations (default all: {', '.join(names)})")
+    comp.add_argument("--modes", nargs="+", choices=MODES, default=list(defaults.modes), metavar="M",
+                      help=f"{', '.join(MODES)} (default: {' '.join(defaults.modes)})")
+    comp.add_argument("--res", type=_positive_int, default=defaults.res, metavar="N",
+                      help="texel budget: that of a cube map of N x N per face, disc corners counted "
+                           f"(default {defaults.res})")
+    comp.add_argument("--filter", choices=FILTERS, default=defaults.filter)
+    comp.add_argument("--spp", type=_positive_int, default=defaults.spp, metavar="S",
+                      help=f"samples per pixel of every render (default {defaults.spp})")
+    comp.add_argument("--seed", type=int, default=defaults.seed, metavar="K")
+    comp.add_argument("--source", metavar="SRC", help="the environment (default: the scene's): a map "
+                      "file, builtin:test or builtin:sunsky[?...]")
+    comp.add_argument("--width", type=_positive_int, metavar="W", help="image width (default: the scene's)")
+    comp.add_argument("--height", type=_positive_int, metavar="H", help="image height (default: the scene's)")
+    comp.add_argument("--frames", type=_positive_int, default=defaults.frames, metavar="K",
+                      help=f"frames of the rotating environment for the flicker measure (default {defaults.frames})")
+    comp.add_argument("--force", action="store_true", help="overwrite a non-empty output folder")
+    comp.set_defaults(func=cmd_compare)
+
+    demo = sub.add_parser("demo", help="the main job on a built-in scene: compare all six "
+                          "parameterizations under builtin:sunsky and builtin:test",
+                          description="mi-envmap compare on scenes/mirror_sphere.xml lit by "
+                                      "builtin:sunsky and by builtin:test, all six parameterizations "
+                                      "in the emitter and reflectmap modes at equal texel count, into "
+                                      "DIR/sunsky and DIR/test; prints the tables and the reports.")
     demo.add_argument("--out", default="out/demo", metavar="DIR", help="output folder (default out/demo)")
     demo.set_defaults(func=cmd_demo)
 
@@ -298,27 +364,106 @@ def cmd_analyze(args) -> int:
     return 0
 
 
-def cmd_demo(args) -> int:
+def _point(text: str):
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != 3:
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z (three numbers), got {text!r}")
+    return values
+
+
+def cmd_render(args) -> int:
+    from .render import render_file
+
+    params = {}
+    for item in args.defines:
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            raise InputError(f"-D takes NAME=VALUE, got {item!r}")
+        params[name] = value
+    with _status(f"rendering {args.scene}"):
+        result = render_file(args.scene, args.output, spp=args.spp, seed=args.seed, params=params)
+    print(f"{result.path} ({result.width} x {result.height}, {result.spp} spp, {result.seconds:.1f} s)")
+    return 0
+
+
+def cmd_capture(args) -> int:
     from . import io as mio
-    from . import param as params
-    from .heatmap import write_bytes_atomic
-    from .sources import load_source
+    from .capture import capture, capture_point
 
     start = time.perf_counter()
-    out = Path(args.out)
-    source = load_source("builtin:test")
-    resolutions = {name: p.resolution_for_texel_count(DEMO_TEXELS)
-                   for name, p in params.PARAMETERIZATIONS.items()}
-    for name, n in resolutions.items():
-        env, _ = bake_and_write(source, name, n, out / "maps" / f"{name}.exr")
-        mio.write_map(out / "maps" / f"{name}.png", name, env.texels)  # 8-bit preview
-    stats, written = run_analysis(list(resolutions), 0, out / "analysis", per_param_resolution=resolutions)
-    summary = out / "analysis" / "analysis.json"
-    write_bytes_atomic(summary, (json.dumps(stats_json(stats), indent=2) + "\n").encode())
-    print_stats_table(stats)
-    print(f"maps (EXR + PNG preview, builtin:test, about {DEMO_TEXELS} texels each): {out / 'maps'}")
-    print(f"analysis ({summary.name} and {len(written)} heatmap files): {out / 'analysis'}")
-    print(f"demo done in {time.perf_counter() - start:.1f} s; everything is under {out}")
+    with _status(f"capturing {args.scene}"):
+        point, scene = capture_point(args.scene, at=args.at, object_id=args.object)
+        env = capture(scene, point, args.to, args.res, spp=args.spp, method=args.method, seed=args.seed)
+        written = mio.write_map(args.output, args.to, env.texels)
+    where = ", ".join(f"{float(c):.4g}" for c in point)
+    print(f"{', '.join(str(w) for w in written)}: {args.to} N={args.res} ({env.texel_count:,} texels) "
+          f"seen from ({where}), {args.spp} spp, {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+def _progress():
+    """A progress bar on stderr for the renders of a comparison (quiet off a terminal)."""
+    from rich.progress import Progress
+
+    console = _stderr_console()
+    return Progress(console=console, transient=True, disable=not console.is_terminal)
+
+
+def run_compare(settings):
+    from .compare import run
+    from .report import print_table
+
+    with _progress() as bar:
+        task = bar.add_task("rendering", total=None)
+
+        def step(done, total, label):
+            bar.update(task, completed=done, total=total, description=label)
+
+        outcome = run(settings, progress=step)
+    from rich.console import Console
+
+    print_table(outcome.results, console=Console(width=150),
+                metrics=["rmse", "relmse", "flip", "ciede2000_mean", "rmse@seam", "seam_error_share",
+                         "raster_aliasing", "temporal_flicker", "direction_rmse"])
+    return outcome
+
+
+def cmd_compare(args) -> int:
+    from .compare import Settings
+
+    settings = Settings(scene=args.scene, out=args.out, params=tuple(args.params), modes=tuple(args.modes),
+                        res=args.res, filter=args.filter, spp=args.spp, seed=args.seed, source=args.source,
+                        width=args.width, height=args.height, frames=args.frames, force=args.force,
+                        variant=args.variant)
+    outcome = run_compare(settings)
+    print(f"report: {outcome.paths['report']}")
+    return 0
+
+
+#: The demo's scene, in the repository's scenes/ folder.
+DEMO_SCENE = Path(__file__).resolve().parent.parent / "scenes" / "mirror_sphere.xml"
+
+
+def cmd_demo(args) -> int:
+    from .compare import Settings
+
+    start = time.perf_counter()
+    scene = DEMO_SCENE
+    if not scene.is_file():
+        raise InputError(f"{scene}: the demo scene is missing (run the demo from a checkout of the repository)")
+    reports = []
+    for name, source in (("sunsky", "builtin:sunsky"), ("test", "builtin:test")):
+        settings = Settings(scene=str(scene), out=str(Path(args.out) / name), source=source,
+                            res=32, spp=16, width=96, height=96, frames=2, force=True,
+                            direction_samples=50_000, variant=args.variant)
+        print(f"compare {scene.name} under {source}:")
+        reports.append(run_compare(settings).paths["report"])
+    for r in reports:
+        print(f"report: {r}")
+    print(f"demo done in {time.perf_counter() - start:.1f} s")
     return 0
 
 

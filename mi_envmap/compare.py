@@ -1,0 +1,519 @@
+"""``mi-envmap compare``: ground truth against every parameterization and way of using it.
+
+Given a Mitsuba scene with an environment and shiny (conductor) objects:
+
+* **ground truth**: the stock ``path`` integrator, the real conductor BSDFs, and the
+  environment exactly as its source gives it: Mitsuba's ``envmap`` on a lat-long file
+  (our emitter on the full-resolution file of another parameterization), Mitsuba's own
+  ``sunsky`` for ``builtin:sunsky``, the analytic function for ``builtin:test``;
+* **configurations**, one per parameterization and mode, all at the same stored texel
+  count (that of a cube map of ``res`` texels along a face edge, disc corners included):
+  ``emitter`` (the environment replaced by our ``<param>_envmap``), ``reflectmap`` (the
+  shiny objects switched to the ``reflectmap`` BSDF, the environment as in the ground
+  truth), ``dynamic`` (``reflectmap`` with a map captured from each object's centre).
+
+Every render uses the reference's seed (common random numbers), so that noise cancels
+in the differences; a second reference with another seed gives the noise floor.
+Metrics, seam masks, aliasing measures and files are described in the README.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+import platform
+import shutil
+import tempfile
+import time
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+from . import aliasing, heatmap, io, metrics, report
+from . import param as params
+from .errors import InputError
+
+MODES = ("emitter", "reflectmap", "dynamic")
+#: Environment plugin types compare recognises (and replaces) at the top of a scene.
+ENVIRONMENT_TYPES = {"envmap", "constant", "sunsky", "analytic_envmap"} | {f"{p}_envmap" for p in params.PARAMETERIZATIONS}
+SHINY_TYPES = ("conductor", "roughconductor")
+#: Pixels whose environment direction lies within this many texel angles of a seam.
+SEAM_TEXELS = 2.0
+#: Around the sphere map's singular direction the texels' anisotropy 1 / cos²(θ/2) ~ 4 / ε²
+#: exceeds 16 within ε = 2 asin(1/4) (29 degrees): its zone reaches that far, whatever N.
+SINGULAR_ZONE = {"sphere": 2.0 * math.asin(0.25)}
+
+
+@dataclass
+class Settings:
+    """Every setting of a comparison (the CLI's options)."""
+
+    scene: str
+    out: str
+    params: tuple = tuple(params.PARAMETERIZATIONS)
+    modes: tuple = ("emitter", "reflectmap")
+    res: int = 64
+    filter: str = "bilinear"
+    spp: int = 64
+    seed: int = 0
+    source: str | None = None
+    width: int | None = None
+    height: int | None = None
+    frames: int = 3
+    frame_step: float = 0.5
+    capture_spp: int = 64
+    direction_samples: int = 200_000
+    force: bool = False
+    variant: str | None = None
+
+    def as_dict(self):
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
+
+
+# ----------------------------------------------------------------------------- XML edits
+def _read_scene(path: str) -> ET.Element:
+    if not os.path.isfile(path):
+        raise InputError(f"{path}: no such scene file")
+    try:
+        return ET.parse(path).getroot()
+    except ET.ParseError as e:
+        raise InputError(f"{path}: not a readable XML scene ({e})") from None
+
+
+def _prop(element: ET.Element, name: str):
+    for child in element:
+        if child.get("name") == name:
+            return child.get("value")
+    return None
+
+
+def _environment_elements(root: ET.Element) -> list[ET.Element]:
+    return [e for e in root if e.tag == "emitter" and e.get("type") in ENVIRONMENT_TYPES]
+
+
+def _substitute(value: str, root: ET.Element) -> str:
+    """``$name`` replaced by the scene's ``<default name=... value=...>``."""
+    for d in root.findall("default"):
+        value = value.replace(f"${d.get('name')}", d.get("value", ""))
+    return value
+
+
+def scene_source(root: ET.Element, scene_path: str) -> str:
+    """The source specification of the scene's environment."""
+    envs = _environment_elements(root)
+    if not envs:
+        raise InputError(f"{scene_path}: the scene has no environment emitter; give --source")
+    env = envs[0]
+    kind = env.get("type")
+    base = os.path.dirname(os.path.abspath(scene_path))
+    if kind == "envmap" or kind.endswith("_envmap"):
+        spec = _prop(env, "source") or _prop(env, "filename")
+        spec = _substitute(spec, root) if spec else spec
+        if spec:
+            return spec if spec.startswith("builtin:") or os.path.isabs(spec) else os.path.join(base, spec)
+    raise InputError(f"{scene_path}: cannot tell the source of its {kind!r} environment; give --source")
+
+
+def _element(tag: str, attrs: dict, children=()) -> ET.Element:
+    e = ET.Element(tag, {k: str(v) for k, v in attrs.items()})
+    for c in children:
+        e.append(c)
+    return e
+
+
+def _string(name, value):
+    return _element("string", {"name": name, "value": value})
+
+
+def _rotation(angle_y: float, extra=()) -> ET.Element:
+    steps = list(extra) + ([_element("rotate", {"y": 1, "angle": angle_y})] if angle_y else [])
+    return _element("transform", {"name": "to_world"}, steps)
+
+
+def ground_truth_environment(spec: str, angle: float = 0.0) -> ET.Element:
+    """The environment as its source gives it exactly, turned by ``angle`` degrees about +Y."""
+    from . import sources
+    if spec.startswith("builtin:sunsky"):
+        options = sources.sunsky_options(spec)
+        d = sources.direction_from_angles(options["azimuth"], options["elevation"])
+        t = np.radians(angle)
+        # turn the sun with the frame: sunsky takes its sun direction in world space
+        d = (d[0] * np.cos(t) + d[2] * np.sin(t), d[1], -d[0] * np.sin(t) + d[2] * np.cos(t))
+        return _element("emitter", {"type": "sunsky"}, [
+            _rotation(angle, [_element("rotate", {"x": 1, "angle": -90})]),
+            _element("vector", {"name": "sun_direction", "x": d[0], "y": d[1], "z": d[2]}),
+            _element("float", {"name": "turbidity", "value": options["turbidity"]})])
+    if spec.startswith("builtin:"):
+        return _element("emitter", {"type": "analytic_envmap"}, [_string("source", spec), _rotation(angle)])
+    mf = io.read_map(spec)
+    kind = "envmap" if mf.param == "latlong" else f"{mf.param}_envmap"
+    return _element("emitter", {"type": kind}, [_string("filename", os.path.abspath(spec)), _rotation(angle)])
+
+
+def configuration_environment(spec: str, param: str, resolution: int, filt: str, angle: float = 0.0):
+    return _element("emitter", {"type": f"{param}_envmap"}, [
+        _string("source", spec), _element("integer", {"name": "resolution", "value": resolution}),
+        _string("filter", filt), _rotation(angle)])
+
+
+def _replace_environment(root: ET.Element, env: ET.Element) -> ET.Element:
+    out = copy.deepcopy(root)
+    for e in _environment_elements(out):
+        out.remove(e)
+    out.append(env)
+    return out
+
+
+def _shiny_bsdfs(root: ET.Element) -> list[tuple[ET.Element, ET.Element]]:
+    """(shape, bsdf) pairs of the shapes whose BSDF is a conductor (inline or referenced)."""
+    by_id = {b.get("id"): b for b in root.iter("bsdf") if b.get("id")}
+    pairs = []
+    for shape in root.iter("shape"):
+        for child in shape:
+            bsdf = child if child.tag == "bsdf" else by_id.get(child.get("id")) if child.tag == "ref" else None
+            if bsdf is not None and bsdf.get("type") in SHINY_TYPES:
+                pairs.append((shape, child))
+    return pairs
+
+
+def _reflectmap_element(bsdf: ET.Element, map_children) -> ET.Element:
+    children = list(map_children)
+    for c in bsdf:
+        name = c.get("name")
+        if name in ("material", "eta", "k", "specular_reflectance"):
+            children.append(copy.deepcopy(c))
+        elif name == "alpha" and bsdf.get("type") == "roughconductor":
+            children.append(_element("float", {"name": "roughness", "value": c.get("value")}))
+    if bsdf.get("type") == "roughconductor" and _prop(bsdf, "alpha") is None:
+        children.append(_element("float", {"name": "roughness", "value": 0.1}))  # Mitsuba's default
+    return _element("bsdf", {"type": "reflectmap"}, children)
+
+
+def switch_to_reflectmap(root: ET.Element, maps) -> ET.Element:
+    """A copy of ``root`` with every conductor replaced by ``reflectmap``; ``maps(shape_id)``
+    gives the map's XML children for each shiny shape."""
+    out = copy.deepcopy(root)
+    by_id = {b.get("id"): b for b in out.iter("bsdf") if b.get("id")}
+    for shape, child in _shiny_bsdfs(out):
+        bsdf = by_id[child.get("id")] if child.tag == "ref" else child
+        index = list(shape).index(child)
+        shape.remove(child)
+        shape.insert(index, _reflectmap_element(bsdf, maps(shape.get("id"))))
+    return out
+
+
+# ----------------------------------------------------------------------------- rendering
+class _Renderer:
+    """Loads edited scenes (relative paths from the scene's folder) and renders them."""
+
+    def __init__(self, scene_path: str, settings: Settings):
+        self.directory = os.path.dirname(os.path.abspath(scene_path))
+        self.settings = settings
+
+    def load(self, root: ET.Element, one_spp_centres=False, spp=None):
+        from .scene import load_string
+        root = copy.deepcopy(root)
+        if root.find("integrator") is None:
+            root.insert(0, _element("integrator", {"type": "path"}))
+        self._set_film(root, one_spp_centres, spp)
+        previous = mi.file_resolver()
+        resolver = mi.FileResolver(previous)
+        resolver.prepend(self.directory)
+        mi.set_file_resolver(resolver)
+        try:
+            return load_string(ET.tostring(root, encoding="unicode"))
+        finally:
+            mi.set_file_resolver(previous)
+
+    def _set_film(self, root, one_spp_centres, spp):
+        sensor = root.find("sensor")
+        if sensor is None:
+            raise InputError(f"{self.settings.scene}: the scene has no sensor")
+        film = sensor.find("film")
+        if film is None:
+            film = _element("film", {"type": "hdrfilm"})
+            sensor.append(film)
+        for key, value in (("width", self.settings.width), ("height", self.settings.height)):
+            if value:
+                for c in list(film):
+                    if c.get("name") == key:
+                        film.remove(c)
+                film.append(_element("integer", {"name": key, "value": value}))
+        for c in list(film):
+            if c.tag == "rfilter":
+                film.remove(c)
+        film.append(_element("rfilter", {"type": "box"}))
+        for c in list(sensor):
+            if c.tag == "sampler":
+                sensor.remove(c)
+        if one_spp_centres:
+            # one sample at each pixel centre, as a rasterizer computes it
+            sensor.append(_element("sampler", {"type": "stratified"}, [
+                _element("integer", {"name": "sample_count", "value": 1}),
+                _element("boolean", {"name": "jitter", "value": "false"})]))
+        else:
+            sensor.append(_element("sampler", {"type": "independent"}, [
+                _element("integer", {"name": "sample_count", "value": spp or self.settings.spp})]))
+
+    def render(self, root, seed=None, one_spp_centres=False, spp=None) -> np.ndarray:
+        scene = self.load(root, one_spp_centres, spp)
+        img = mi.render(scene, seed=self.settings.seed if seed is None else seed)
+        out = np.array(img, dtype=np.float32)[..., :3]
+        del scene, img
+        return out
+
+
+def seam_masks(scene, param_names, texel_angles, include_background=True) -> dict[str, np.ndarray]:
+    """Per parameterization, the pixels whose environment direction lies near one of its
+    seams: the mirror direction where the camera ray hits a shiny (delta or glossy, not
+    diffuse) surface and, with ``include_background``, the camera ray itself where it
+    sees the environment (which only the emitter mode changes)."""
+    sensor = scene.sensors()[0]
+    w, h = (int(c) for c in sensor.film().crop_size())
+    j, i = np.meshgrid(np.arange(h), np.arange(w), indexing="ij")
+    pos = mi.Point2f(((i + 0.5) / w).ravel().astype(np.float32), ((j + 0.5) / h).ravel().astype(np.float32))
+    ray, _ = sensor.sample_ray(0.0, 0.5, pos, mi.Point2f(0.5))
+    si = scene.ray_intersect(ray)
+    bsdf = si.bsdf(ray)
+    flags = bsdf.flags()
+    shiny = si.is_valid() & (mi.has_flag(flags, mi.BSDFFlags.Delta) | mi.has_flag(flags, mi.BSDFFlags.Glossy)) \
+        & ~mi.has_flag(flags, mi.BSDFFlags.Diffuse)
+    wi = -ray.d
+    mirror = 2.0 * dr.dot(wi, si.sh_frame.n) * si.sh_frame.n - wi
+    d = dr.select(shiny, mirror, ray.d)
+    relevant = np.array((shiny | ~si.is_valid()) if include_background else shiny).reshape(h, w)
+    out = {}
+    for name in param_names:
+        dist = np.array(params.get(name).seam_distance(dr.normalize(d))).reshape(h, w)
+        zone = max(SEAM_TEXELS * texel_angles[name], SINGULAR_ZONE.get(name, 0.0))
+        out[name] = relevant & (dist < zone)
+    return out
+
+
+# ----------------------------------------------------------------------------- main job
+@dataclass
+class Outcome:
+    results: dict
+    paths: dict = field(default_factory=dict)
+
+
+def _check_settings(s: Settings):
+    unknown = [p for p in s.params if p not in params.PARAMETERIZATIONS]
+    if unknown:
+        raise InputError(f"unknown parameterization {unknown[0]!r}; choose from: {', '.join(params.PARAMETERIZATIONS)}")
+    bad = [m for m in s.modes if m not in MODES]
+    if bad:
+        raise InputError(f"unknown mode {bad[0]!r}; choose from: {', '.join(MODES)}")
+    if s.filter not in ("nearest", "bilinear", "mipmap"):
+        raise InputError(f"unknown filter {s.filter!r}; choose from: nearest, bilinear, mipmap")
+    for name, v, lo in (("res", s.res, 2), ("spp", s.spp, 1), ("frames", s.frames, 2)):
+        if v < lo:
+            raise InputError(f"--{name} must be >= {lo}, got {v}")
+    if s.filter == "mipmap" and "emitter" in s.modes and len(s.modes) == 1:
+        raise InputError("the emitter mode has no mipmap filter (an environment is not minified); "
+                         "use nearest or bilinear, or add the reflectmap mode")
+
+
+def prepare_output(out: str, force: bool) -> Path:
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        raise InputError(f"{out}: exists and is not a folder")
+    if path.is_dir() and any(path.iterdir()):
+        if not force:
+            raise InputError(f"{out}: the output folder exists and is not empty (use --force to overwrite)")
+        shutil.rmtree(path)
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def resolutions(names, res: int) -> dict[str, int]:
+    """Per parameterization, the resolution at the texel count of a cube map of ``res``."""
+    total = params.get("cube").texel_count(res)
+    return {n: params.get(n).resolution_for_texel_count(total) for n in names}
+
+
+def _save(out: Path, rel: str, rgb: np.ndarray) -> str:
+    io.write_image(out / rel, rgb)
+    png = rel[:-4] + ".png"
+    io.write_image(out / png, rgb)
+    return png
+
+
+def run(settings: Settings, progress=None) -> Outcome:
+    """Run a comparison; see the module docstring. ``progress(step, total, label)`` is
+    called as renders finish."""
+    from . import sources
+    from .plugins_registry import register
+    _check_settings(settings)
+    register()
+    root = _read_scene(settings.scene)
+    spec = settings.source or scene_source(root, settings.scene)
+    sources.check_source(spec)
+    shiny = _shiny_bsdfs(root)
+    if any(m in ("reflectmap", "dynamic") for m in settings.modes) and not shiny:
+        raise InputError(f"{settings.scene}: no reflective object (conductor or roughconductor BSDF) "
+                         "for the reflectmap and dynamic modes")
+    if "dynamic" in settings.modes and any(not s.get("id") for s, _ in shiny):
+        raise InputError(f"{settings.scene}: the dynamic mode captures from each shiny object, which needs an id")
+    out = prepare_output(settings.out, settings.force)
+    renderer = _Renderer(settings.scene, settings)
+    res = resolutions(settings.params, settings.res)
+    timings: dict[str, float] = {}
+    configs = [(p, m) for m in settings.modes for p in settings.params]
+    total = 3 + len(configs) * (2 + settings.frames)
+    done = [0]
+
+    def tick(label):
+        done[0] += 1
+        if progress:
+            progress(done[0], total, label)
+
+    # ground truth: render, second seed, pixel centres, frames
+    t0 = time.perf_counter()
+    gt_root = _replace_environment(root, ground_truth_environment(spec))
+    reference = renderer.render(gt_root)
+    tick("reference")
+    timings["reference"] = time.perf_counter() - t0
+    reference_b = renderer.render(gt_root, seed=settings.seed + 1_000_003)
+    tick("noise reference")
+    gt_centres = renderer.render(gt_root, one_spp_centres=True)
+    tick("reference, pixel centres")
+    gt_frames = [renderer.render(_replace_environment(root, ground_truth_environment(spec, k * settings.frame_step)),
+                                 spp=max(4, settings.spp // 8)) for k in range(settings.frames)]
+    texel_angles = {n: math.sqrt(4 * math.pi / params.get(n).texel_count(res[n])) for n in settings.params}
+    gt_scene = renderer.load(gt_root)
+    masks = {mode: seam_masks(gt_scene, settings.params, texel_angles, include_background=(mode == "emitter"))
+             for mode in settings.modes}
+    del gt_scene
+
+    gt_png = _save(out, "reference.exr", reference)
+    _save(out, "reference_seed2.exr", reference_b)
+    floor = metrics.compute_metrics(reference_b, reference)
+    gt_alias = aliasing.raster_aliasing(gt_centres, reference)
+    gt_flicker = aliasing.temporal_flicker(gt_frames)
+    results = {
+        "settings": {**settings.as_dict(), "source": spec, "resolutions": res,
+                     "texel_count": params.get("cube").texel_count(settings.res)},
+        "versions": {"mitsuba": mi.__version__, "drjit": dr.__version__, "variant": mi.variant(),
+                     "python": platform.python_version()},
+        "timings": timings,
+        "noise_floor": floor,
+        "ground_truth": {"metrics": {"raster_aliasing": gt_alias.rms, "temporal_flicker": gt_flicker.value},
+                         "images": {"render": gt_png}},
+        "configurations": [],
+    }
+    captures = {}
+    for p, mode in configs:
+        name = f"{p}-{mode}"
+        t0 = time.perf_counter()
+        n = res[p]
+
+        def config_root(angle=0.0):
+            if mode == "emitter":
+                return _replace_environment(root, configuration_environment(spec, p, n, settings.filter, angle))
+            gt = _replace_environment(root, ground_truth_environment(spec, angle))
+            if mode == "reflectmap":
+                children = [_string("parameterization", p), _string("source", spec),
+                            _element("integer", {"name": "resolution", "value": n}), _string("filter", settings.filter),
+                            _rotation(angle)]
+                return switch_to_reflectmap(gt, lambda shape_id: children)
+            # dynamic: one capture per object and angle, from the object's centre
+            return switch_to_reflectmap(gt, lambda shape_id: [
+                _string("filename", _captured(out, captures, renderer, gt, shape_id, p, n, settings, angle)),
+                _string("filter", settings.filter)])
+
+        image = renderer.render(config_root())
+        tick(name)
+        centres = renderer.render(config_root(), one_spp_centres=True)
+        tick(f"{name}, pixel centres")
+        frames = []
+        for k in range(settings.frames):
+            frames.append(renderer.render(config_root(k * settings.frame_step), spp=max(4, settings.spp // 8)))
+            tick(f"{name}, frame {k + 1}")
+        timings[name] = time.perf_counter() - t0
+        seam = masks[mode][p]
+        values = metrics.compute_metrics(image, reference, masks={"seam": seam})
+        alias = aliasing.raster_aliasing(centres, image)
+        flick = aliasing.flicker_excess(frames, gt_frames)
+        values.update({"raster_aliasing": alias.rms, "raster_aliasing_truth": gt_alias.rms,
+                       "temporal_flicker": flick,
+                       "seam_pixel_share": float(seam.mean()),
+                       "seam_error_share": _error_share(image, reference, seam)})
+        direction = _direction_error(spec, p, n, settings) if mode != "dynamic" else None
+        if direction is not None:
+            values["direction_rmse"] = direction.rmse
+        folder = f"{name}"
+        images = {"render": _save(out, f"{folder}/render.exr", image)}
+        err = metrics.abs_error_map(image, reference)
+        images["error"] = _heat(out, f"{folder}/abs_error.png", err, f"{name}: |render - reference|",
+                                "radiance", log=True, vmin=1e-4)
+        images["flip"] = _heat(out, f"{folder}/flip.png", metrics.flip_map(image, reference),
+                               f"{name}: HDR-FLIP", "FLIP", vmin=0.0, vmax=1.0)
+        images["raster_aliasing"] = _heat(out, f"{folder}/raster_aliasing.png", alias.map,
+                                          f"{name}: 1 spp at pixel centres - supersampled", "radiance",
+                                          log=True, vmin=1e-4)
+        images["seam_mask"] = _heat(out, f"{folder}/seam_mask.png", seam.astype(np.float32),
+                                    f"{name}: pixels near a seam of {p}", "in mask", vmin=0.0, vmax=1.0)
+        if direction is not None:
+            images["direction_error"] = _heat(out, f"{folder}/direction_error.png", direction.heatmap,
+                                              f"{p} at N={n}: map - source over the sphere (lat-long view)",
+                                              "RMS radiance")
+        results["configurations"].append({"name": name, "param": p, "mode": mode, "resolution": n,
+                                          "texels": params.get(p).texel_count(n), "filter": settings.filter,
+                                          "metrics": values, "images": images})
+    report.write_report(results, out)
+    return Outcome(results, {"report": out / "report.html"})
+
+
+def _heat(out: Path, rel: str, values, title, units, **kwargs) -> str:
+    heatmap.save_heatmap(out / rel, np.asarray(values, dtype=np.float64), title, units, **kwargs)
+    return rel
+
+
+def _error_share(image, reference, mask) -> float:
+    """The share of the relative squared error (relMSE's per-pixel term, which a sun's
+    few pixels do not swamp) that falls in ``mask``."""
+    err = metrics.rel_squared_error_map(image, reference)
+    total = err.sum()
+    return float(err[mask].sum() / total) if total > 0 else 0.0
+
+
+def _direction_error(spec, p, n, settings):
+    """The map's reconstruction error over uniform directions against the exact source."""
+    from . import sources
+    from .envmap import EnvMap, bake, source_function
+    src = sources.load_source(spec)
+    exact = source_function(src)
+    env = bake(src, p, n)
+    d_np = aliasing.uniform_directions(settings.direction_samples, seed=settings.seed)
+    d = mi.Vector3f(*(mi.Float(d_np[:, k].astype(np.float32)) for k in range(3)))
+    lookup = "bilinear" if settings.filter == "mipmap" else settings.filter
+    got = np.array(env.eval(d, lookup)).T
+    want = np.array(exact(d)).T
+    return aliasing.direction_space_error(got, want, d_np)
+
+
+def _captured(out, captures, renderer, gt_root, shape_id, p, n, settings, angle) -> str:
+    """Capture (once per object, parameterization and angle) and return the map's path."""
+    from .capture import capture
+    key = (shape_id, p, angle)
+    if key not in captures:
+        without = copy.deepcopy(gt_root)
+        for parent in without.iter():
+            for child in list(parent):
+                if child.tag == "shape" and child.get("id") == shape_id:
+                    parent.remove(child)
+        full = renderer.load(gt_root)
+        shape = next(s for s in full.shapes() if s.id() == shape_id)
+        point = shape.bbox().center()
+        del full, shape
+        env = capture(renderer.load(without), point, p, n, spp=settings.capture_spp, seed=settings.seed)
+        path = out / "captures" / f"{shape_id}_{p}_{len(captures)}.exr"
+        io.write_map(path, p, env.texels)
+        captures[key] = str(path)
+    return captures[key]
