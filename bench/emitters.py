@@ -17,10 +17,10 @@ Part 2, sampling quality at equal spp (16 and 64): relMSE = mean((x - ref)^2 /
 (ref^2 + 1e-2)) against a converged reference of the same emitter (``--ref-spp``),
 averaged over ``--seeds`` independent renders, and its ratio to the relMSE of
 Mitsuba's ``envmap`` on the lat-long 512 x 256 bake (the anchor; ``latlong_envmap``
-has the very same texels). Our maps are baked from the sunsky emitter directly at
-the part-1 resolution, 16 x 16 samples per texel (so that the sub-texel sun keeps its
-power in every bake: the column ``power`` is the map's luminance integral over the
-anchor's).
+has the very same texels). Our maps are baked from ``builtin:sunsky`` at the part-1
+resolution with the default 4 x 4 samples per texel for the sky; the sub-texel sun is
+integrated exactly by ``bake`` (a cone splatted into its texels), so every bake keeps
+its power: the column ``power`` is the map's luminance integral over the anchor's.
 
     python bench/emitters.py [--runs 5] [--seeds 8] [--ref-spp 4096] [--part time|relmse|all]
 
@@ -47,9 +47,8 @@ ANCHOR_ROWS = 256  # Mitsuba envmap 512 x 256
 SIZE = 256
 TIME_SPP = 64
 QUALITY_SPP = (16, 64)
-#: per axis and texel: a sun smaller than a texel needs many (the luminance power of the
-#: six bakes spread by +-7 % at 4 x 4 samples, by +-0.4 % at 16 x 16)
-BAKE_SAMPLES = 16
+#: per axis and texel, for the sky (bake integrates the sun's cone exactly)
+BAKE_SAMPLES = 4
 GOAL_TIME, DEFECT_TIME, GOAL_RELMSE = 1.0, 1.10, 1.1
 
 

@@ -39,9 +39,11 @@ ROOM = """<scene version="3.0.0">
 </scene>"""
 
 
-def ball(x=0.0, bsdf='<bsdf type="conductor"><string name="material" value="none"/></bsdf>'):
-    return (f'<shape type="sphere" id="ball"><point name="center" x="{x}" y="0" z="0"/>'
-            f'<float name="radius" value="0.3"/>{bsdf}</shape>')
+def ball(offset=0.0, bsdf='<bsdf type="conductor"><string name="material" value="none"/></bsdf>',
+         radius=0.3):
+    """The mirror ball, moved by ``offset`` from the capture point (the origin) along +X."""
+    return (f'<shape type="sphere" id="ball"><point name="center" x="{offset}" y="0" z="0"/>'
+            f'<float name="radius" value="{radius}"/>{bsdf}</shape>')
 
 
 def write(tmp_path, text, name="scene.xml"):
@@ -97,21 +99,45 @@ def test_2_the_two_cube_methods_agree(tmp_path):
 
 
 # 3. a capture at the ball's centre reproduces it there; parallax grows with distance -----------
+CHECKER_ROOM = """<scene version="3.0.0">
+  <integrator type="path"><integer name="max_depth" value="3"/></integrator>
+  <sensor type="perspective">
+    <float name="fov" value="50"/>
+    <transform name="to_world"><lookat origin="0.1,0.2,0.7" target="0,0,0" up="0,1,0"/></transform>
+    <film type="hdrfilm"><integer name="width" value="64"/><integer name="height" value="64"/>
+      <rfilter type="box"/></film>
+    <sampler type="independent"><integer name="sample_count" value="16"/></sampler>
+  </sensor>
+  <shape type="cube"><boolean name="flip_normals" value="true"/>
+    <transform name="to_world"><scale value="2"/></transform>
+    <bsdf type="diffuse"><rgb name="reflectance" value="0"/></bsdf>
+    <emitter type="area"><texture name="radiance" type="checkerboard">
+      <rgb name="color0" value="0.1, 0.2, 0.6"/><rgb name="color1" value="1.0, 0.8, 0.3"/>
+      <transform name="to_uv"><scale x="2" y="2"/></transform></texture></emitter></shape>
+  {ball}
+</scene>"""
+
+
 def test_3_capture_reproduces_the_mirror_ball_and_parallax_grows(tmp_path):
-    point, scene = capture_point(write(tmp_path, ROOM.format(ball=ball())), object_id="ball")
-    env = capture(scene, point, "cube", resolution=64, spp=64)
+    """A small mirror ball in a room of glowing checkered walls (no noise but the pixels'
+    own): the map captured at its centre reproduces it there; moved away from that point,
+    the reflection-mapped ball misses the parallax, more the farther it goes."""
+    small = dict(radius=0.1)
+    point, scene = capture_point(write(tmp_path, CHECKER_ROOM.format(ball=ball(**small))), object_id="ball")
+    env = capture(scene, point, "cube", resolution=128, spp=16)
     map_path = tmp_path / "probe.exr"
     io.write_map(map_path, "cube", env.texels)
     mapped_bsdf = f'<bsdf type="reflectmap"><string name="filename" value="{map_path}"/></bsdf>'
+    empty = render(write(tmp_path, CHECKER_ROOM.format(ball=""), "empty.xml"), spp=4)
     errors = []
-    for x in (0.0, 0.25, 0.5, 0.75):
-        real = render(write(tmp_path, ROOM.format(ball=ball(x)), f"real_{x}.xml"), spp=64)
-        mapped = render(write(tmp_path, ROOM.format(ball=ball(x, mapped_bsdf)), f"mapped_{x}.xml"), spp=64)
-        base = render(write(tmp_path, ROOM.format(ball=""), f"none_{x}.xml"), spp=4)
-        on_ball = np.abs(real - base).max(axis=2) > 1e-3  # the ball's pixels
+    for x in (0.0, 0.1, 0.2, 0.3):
+        real = render(write(tmp_path, CHECKER_ROOM.format(ball=ball(x, **small)), f"real_{x}.xml"))
+        mapped = render(write(tmp_path, CHECKER_ROOM.format(ball=ball(x, mapped_bsdf, **small)),
+                                    f"mapped_{x}.xml"))
+        on_ball = np.abs(real - empty).max(axis=2) > 1e-3  # the ball's pixels
         errors.append(rel_rms(mapped, real, on_ball))
-    assert errors[0] < 0.08  # at the capture point: only the map's resolution and noise
-    assert all(b > a for a, b in zip(errors, errors[1:]))
+    assert errors[0] < 0.1  # at the capture point: only the map's resolution
+    assert all(b > a for a, b in zip(errors, errors[1:])), errors
 
 
 # 4. bad input --------------------------------------------------------------------------------
