@@ -103,6 +103,30 @@ def test_1c_an_occluder_shows_in_the_real_mirror_only(env_file):
     assert rel_rms(mapped_with, real_with, reflected) > 0.2
 
 
+def test_1d_the_rest_of_the_scene_keeps_its_lighting_and_noise(env_file):
+    """A diffuse floor beside the ball is lit as it is beside the real mirror: light
+    sampling never picks the hook, and floor paths that hit the ball get what the mirror
+    would reflect (without the floor's own reflection). Measured on the floor away from
+    the ball: the difference to the real mirror's scene is within the noise, and the noise
+    (against a second seed) is the same."""
+    env = envmap_emitter(env_file)
+    floor = {"type": "rectangle", "bsdf": {"type": "diffuse"},
+             "to_world": mi.ScalarTransform4f().translate([0, -1.0, 0]).rotate([1, 0, 0], -90).scale(6)}
+    ball_at = mi.ScalarTransform4f().translate([1.2, 0, -2])
+    real = {"type": "sphere", "to_world": ball_at, "bsdf": {"type": "conductor", "material": "none"}}
+    mapped = {"type": "sphere", "to_world": ball_at, "bsdf": {"type": "reflectmap", "parameterization": "latlong",
+                                                              "filename": env_file}}
+    kw = dict(origin=(0, 2, 6), size=48, spp=16)
+    with_real = [render(scene({"floor": floor, "ball": real}, env, **kw), seed=s) for s in (0, 1)]
+    with_map = [render(scene({"floor": floor, "ball": mapped}, env, **kw), seed=s) for s in (0, 1)]
+    far = np.zeros(with_real[0].shape[:2], bool)
+    far[30:, :20] = True  # the floor's near left corner, away from the ball (upper right)
+    noise_real = rel_rms(with_real[1], with_real[0], far)
+    noise_map = rel_rms(with_map[1], with_map[0], far)
+    assert rel_rms(with_map[0], with_real[0], far) < noise_real
+    assert noise_map == pytest.approx(noise_real, rel=0.1)
+
+
 # 2. per-vertex texgen ---------------------------------------------------------------------------
 @pytest.mark.parametrize("name", ["sphere", "cube"])
 def test_2_per_vertex_converges_to_per_pixel_with_tessellation(tmp_path, name):
@@ -189,3 +213,13 @@ def test_6_bad_input_is_one_clear_error(bsdf, message):
     d = scene({"ball": {"type": "sphere", "bsdf": {"type": "reflectmap", **bsdf}}}, env)
     with pytest.raises(InputError, match=message):
         mi_envmap.load_dict(d)
+
+
+def test_6b_per_vertex_needs_vertex_normals(tmp_path):
+    path = str(tmp_path / "ball.ply")
+    meshes.uv_sphere(6, 12).write_ply(path)
+    env = {"type": "constant", "radiance": {"type": "rgb", "value": 1.0}}
+    bsdf = {"type": "reflectmap", "source": "builtin:test", "resolution": 8, "texgen": "per_vertex"}
+    faceted = {"ball": {"type": "ply", "filename": path, "face_normals": True, "bsdf": bsdf}}
+    with pytest.raises(InputError, match="without vertex normals"):
+        mi_envmap.load_dict(scene(faceted, env))
