@@ -49,15 +49,9 @@ def _remove_shape(root: ET.Element, object_id: str) -> None:
 
 def _load_xml(root: ET.Element, directory: str):
     """Load an edited scene with its relative paths resolved from its own folder."""
-    from .scene import load_string
-    previous = mi.file_resolver()
-    resolver = mi.FileResolver(previous)
-    resolver.prepend(directory)
-    mi.set_file_resolver(resolver)
-    try:
-        return load_string(ET.tostring(root, encoding="unicode"))
-    finally:
-        mi.set_file_resolver(previous)
+    import copy
+    from .scene import absolute_paths, load_string
+    return load_string(ET.tostring(absolute_paths(copy.deepcopy(root), directory), encoding="unicode"))
 
 
 def capture_point(scene_path: str, at=None, object_id: str | None = None):

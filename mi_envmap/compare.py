@@ -216,19 +216,12 @@ class _Renderer:
         self.settings = settings
 
     def load(self, root: ET.Element, one_spp_centres=False, spp=None):
-        from .scene import load_string
-        root = copy.deepcopy(root)
+        from .scene import absolute_paths, load_string
+        root = absolute_paths(copy.deepcopy(root), self.directory)
         if root.find("integrator") is None:
             root.insert(0, _element("integrator", {"type": "path"}))
         self._set_film(root, one_spp_centres, spp)
-        previous = mi.file_resolver()
-        resolver = mi.FileResolver(previous)
-        resolver.prepend(self.directory)
-        mi.set_file_resolver(resolver)
-        try:
-            return load_string(ET.tostring(root, encoding="unicode"))
-        finally:
-            mi.set_file_resolver(previous)
+        return load_string(ET.tostring(root, encoding="unicode"))
 
     def _set_film(self, root, one_spp_centres, spp):
         sensor = root.find("sensor")

@@ -341,7 +341,12 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
 def splat_cones(texels: np.ndarray, p: Parameterization, cones, frame, per_axis: int = 64) -> np.ndarray:
     """Add each cone's power to the texels it falls in (exactly, to its own sampling):
     ``per_axis²`` stratified directions uniform over the cone, each carrying
-    L(d) Ω_cone / count, divided by the solid angle of the texel that holds it."""
+    L(d) Ω_cone / count, divided by the solid angle of the texel that holds it.
+
+    A texel smaller than one sample's share of the cone (a sliver on a disc's rim, a
+    pole texel) would get a sample's whole power over its tiny solid angle; what a cone
+    adds to a texel is capped at the cone's peak radiance, the most its true mean can be.
+    """
     out = texels.astype(np.float64)
     faces, h, w = texels.shape[:3]
     omega = p.texel_solid_angles(h)
@@ -359,5 +364,7 @@ def splat_cones(texels: np.ndarray, p: Parameterization, cones, frame, per_axis:
         face = np.array(face, dtype=np.int64)
         row, col = p.texel_index(np.array(uv.x, dtype=np.float64), np.array(uv.y, dtype=np.float64), (h, w))
         weight = cone_omega / len(face) / np.maximum(omega[face, row, col], 1e-30)
-        np.add.at(out, (face, row, col), value * weight[:, None])
+        added = np.zeros_like(out)
+        np.add.at(added, (face, row, col), value * weight[:, None])
+        out += np.minimum(added, value.max(axis=0))
     return out.astype(np.float32)

@@ -235,8 +235,10 @@ def rewrite_xml(text: str) -> str:
                 hook = ET.SubElement(shape, "emitter", {"type": HOOK_PLUGIN})
                 ET.SubElement(hook, "ref", {"name": "bsdf", "id": target})
                 ET.SubElement(hook, "float", {"name": "sampling_weight", "value": weight})
+    # after the scene's <default> parameters, which the hoisted BSDFs may use
+    first = max((i + 1 for i, e in enumerate(root) if e.tag == "default"), default=0)
     for k, b in enumerate(hoisted):
-        root.insert(k, b)
+        root.insert(first + k, b)
     return ET.tostring(root, encoding="unicode")
 
 

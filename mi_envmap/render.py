@@ -102,7 +102,10 @@ def render_file(path, out=None, spp: int | None = None, seed: int = 0, sensor: i
         raise InputError(f"{path}: sensor {sensor} does not exist (the scene has {len(sensors)})")
     start = time.perf_counter()
     try:
-        image = mi.render(scene, sensor=sensor, spp=int(spp) if spp is not None else 0, seed=int(seed))
+        # a scene without an integrator renders with Mitsuba's default, path
+        integrator = scene.integrator() or mi.load_dict({"type": "path"})
+        image = mi.render(scene, sensor=sensor, integrator=integrator,
+                          spp=int(spp) if spp is not None else 0, seed=int(seed))
         dr.eval(image)
     except MiEnvmapError:
         raise
@@ -119,9 +122,13 @@ def render_file(path, out=None, spp: int | None = None, seed: int = 0, sensor: i
         bitmap = bitmap.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt8, srgb_gamma=True)
     elif target.suffix.lower() == ".hdr":
         bitmap = bitmap.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32, srgb_gamma=False)
+    # written beside the target and renamed over it: never a half-written image
+    partial = target.with_name(f".{target.stem}.partial{target.suffix}")
     try:
-        bitmap.write(os.fspath(target))
+        bitmap.write(os.fspath(partial))
+        os.replace(partial, target)
     except Exception as e:
+        partial.unlink(missing_ok=True)
         raise InputError(f"{target}: cannot write the image: {e}") from e
     size = film.crop_size()
     used = int(spp) if spp is not None else int(sensors[sensor].sampler().sample_count())

@@ -22,7 +22,7 @@ import xml.etree.ElementTree as ET
 
 from .errors import InputError, MiEnvmapError
 
-__all__ = ["load_file", "load_dict", "load_string", "attach_scene", "plugin_error"]
+__all__ = ["load_file", "load_dict", "load_string", "absolute_paths", "attach_scene", "plugin_error"]
 
 
 def plugin_error(err: BaseException) -> MiEnvmapError | None:
@@ -75,6 +75,10 @@ def _load(loader, what, *args, **kwargs):
     from .plugins_registry import register
     from .reflection import prepare_scene
     register()
+    # Mitsuba's parallel parser builds plugins on worker threads; with a sunsky emitter
+    # among them loads failed now and then (std::bad_alloc, basic_string::_M_create,
+    # crashes: 2 of 9 loads of one scene), never on the calling thread
+    kwargs.setdefault("parallel", False)
     try:
         scene = loader(*args, **kwargs)
     except RuntimeError as e:
@@ -124,20 +128,31 @@ def load_file(path, **kwargs):
         raise InputError(f"{path}: not a readable XML scene ({e})") from None
     if rewritten is text:
         return _load(mi.load_file, path, path, **kwargs)
-    # reflectmap scenes are loaded from the rewritten text, relative paths from the file's folder
-    previous = mi.file_resolver()
-    resolver = mi.FileResolver(previous)
-    resolver.prepend(os.path.dirname(os.path.abspath(path)))
-    mi.set_file_resolver(resolver)
-    try:
-        return _load(mi.load_string, path, rewritten, **kwargs)
-    finally:
-        mi.set_file_resolver(previous)
+    # a rewritten reflectmap scene is loaded from text: its relative paths made absolute
+    root = absolute_paths(ET.fromstring(rewritten), os.path.dirname(os.path.abspath(path)))
+    return _load(mi.load_string, path, ET.tostring(root, encoding="unicode"), **kwargs)
+
+
+def absolute_paths(root: "ET.Element", directory: str) -> "ET.Element":
+    """Make the relative file paths of a scene (``filename``, and a ``source`` that names
+    a file) absolute against ``directory``, in place; returns ``root``.
+
+    Scenes edited and loaded from text (reflectmap hooks, compare, capture) resolve their
+    files this way rather than through Mitsuba's thread-local file resolvers, which the
+    parser's worker threads copy and may hold beyond a temporary change."""
+    for e in root.iter("string"):
+        value = e.get("value", "")
+        if e.get("name") in ("filename", "source") and value and not value.startswith("builtin:") \
+                and "$" not in value and not os.path.isabs(value):
+            candidate = os.path.join(directory, value)
+            if os.path.exists(candidate) or e.get("name") == "filename":
+                e.set("value", candidate)
+    return root
 
 
 def load_string(text: str, **kwargs):
     """``mi.load_string`` with what :func:`load_file` adds (relative paths resolve as
-    Mitsuba's current file resolver says)."""
+    Mitsuba's file resolver says: see :func:`absolute_paths`)."""
     import mitsuba as mi
     from .reflection import rewrite_xml
     try:

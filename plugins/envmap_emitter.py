@@ -223,6 +223,11 @@ def node_values(param, texels: np.ndarray) -> np.ndarray:
     if param.has_invalid_texels:
         area = _disc_valid_uv_area(n)[None]
         dens = np.where(sa > 0.0, sa / np.maximum(area, 1e-300), 0.0)
+        # a rim sliver's solid angle over its (round-off sized) area is ill-conditioned;
+        # its true mean density lies within the range of the density over the disc
+        whole = param.texel_wholly_valid(n)
+        if whole.any():
+            dens = np.where(sa > 0.0, np.clip(dens, dens[whole].min(), dens[whole].max()), 0.0)
         dens_pad = np.pad(dens, ((0, 0), (1, 1), (1, 1)))
         inside = dens_pad > 0.0
         outside_lum = np.where(inside, 0.0, lum)

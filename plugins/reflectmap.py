@@ -153,7 +153,7 @@ class ReflectMapBSDF(mi.BSDF):
         self._spread = 0.0
         self._eye = None
         self._eye_frame = None
-        self._shape = None
+        self._shapes = []  # Mitsuba's parser may give one BSDF to several shapes
         self.env = load_map_from_props(props, PLUGIN)
         if "to_world" in props:
             if self.env is None:
@@ -190,7 +190,8 @@ class ReflectMapBSDF(mi.BSDF):
                 _fail(f"texgen per_vertex needs a triangle mesh with vertex normals; shape "
                       f"{shape.id()!r} is a {shape.class_name()}"
                       + ("" if not isinstance(shape, mi.Mesh) else " without vertex normals"))
-        self._shape = shape
+        if all(shape is not other for other in self._shapes):
+            self._shapes.append(shape)
         if sensor is not None:
             to_world = sensor.world_transform()
             self._eye = mi.Point3f(to_world @ mi.ScalarPoint3f(0.0, 0.0, 0.0))
@@ -209,10 +210,14 @@ class ReflectMapBSDF(mi.BSDF):
         active = active & (mi.Frame3f.cos_theta(si.wi) > 0.0)
         frame = self._eye_frame if self.view_dependent else None
         if self.texgen == "per_vertex":
-            reflections, pos = reflection.vertex_reflections(self._shape, si.prim_index, self._eye, active)
-            bary = reflection.barycentrics(si.p, *pos)
-            value = reflection.per_vertex_lookup(self.env, frame, reflections, bary,
-                                                 "bilinear" if self.filter == "mipmap" else self.filter)
+            lookup = "bilinear" if self.filter == "mipmap" else self.filter
+
+            def per_vertex(mesh, on_mesh):
+                reflections, pos = reflection.vertex_reflections(mesh, si.prim_index, self._eye, on_mesh)
+                bary = reflection.barycentrics(si.p, *pos)
+                return reflection.per_vertex_lookup(self.env, frame, reflections, bary, lookup)
+
+            value = self._per_shape(si, active, per_vertex)
         else:
             r = reflection.reflect(wi, n)
             if frame is not None:
@@ -222,9 +227,22 @@ class ReflectMapBSDF(mi.BSDF):
                 value = self._lookup(r, si)
         return dr.select(active, self._reflectance(si, active) * value, 0.0)
 
+    def _per_shape(self, si, active, function):
+        """``function(shape, mask)`` evaluated for the shape each lane hit (one pass per shape
+        that shares this BSDF)."""
+        if len(self._shapes) == 1:
+            return function(self._shapes[0], active)
+        result = None
+        for shape in self._shapes:
+            on = active & (si.shape == mi.ShapePtr(shape))
+            value = function(shape, on)
+            result = value if result is None else dr.select(on, value, result)
+        return result
+
     def _footprint(self, si):
-        if self._shape is not None and isinstance(self._shape, mi.Mesh):
-            curvature = reflection.triangle_curvature(self._shape, si.prim_index)
+        meshes = [s for s in self._shapes if isinstance(s, mi.Mesh)]
+        if meshes and len(meshes) == len(self._shapes):
+            curvature = self._per_shape(si, True, lambda mesh, on: reflection.triangle_curvature(mesh, si.prim_index, on))
         else:
             curvature = _analytic_curvature(si)
         angle = reflection.reflected_cone_angle(mi.Float(self._spread), si.t, curvature)

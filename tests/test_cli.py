@@ -9,7 +9,6 @@ import os
 import re
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -274,17 +273,17 @@ def test_4b_texel_layout_follows_the_file_layout():
 
 # ------------------------------------------------------------ 5: demo
 @pytest.mark.slow
-def test_5_demo_writes_everything_under_out_quickly(capsys, tmp_path):
-    start = time.perf_counter()
+def test_5_demo_compares_all_six_under_both_sources(capsys, tmp_path):
+    """The demo is compare on the mirror sphere under builtin:sunsky and builtin:test, all
+    six parameterizations in the emitter and reflectmap modes; it prints both reports."""
     status, out, err = run_cli(capsys, "demo", "--out", tmp_path / "demo")
-    elapsed = time.perf_counter() - start
     assert status == 0, err
-    assert elapsed < 60.0
-    for name in NAMES:
-        m = mio.read_map(tmp_path / "demo" / "maps" / f"{name}.exr")
-        assert abs(m.texels[..., 0].size - cli.DEMO_TEXELS) / cli.DEMO_TEXELS < 0.02
-        assert (tmp_path / "demo" / "maps" / f"{name}.png").exists()
-        assert (tmp_path / "demo" / "analysis" / f"{name}_anisotropy_sphere.png").exists()
-    summary = json.loads((tmp_path / "demo" / "analysis" / "analysis.json").read_text())
-    assert list(summary) == NAMES
-    assert str(tmp_path / "demo") in out
+    for source in ("sunsky", "test"):
+        folder = tmp_path / "demo" / source
+        report = json.loads((folder / "report.json").read_text())
+        assert report["settings"]["source"] == f"builtin:{source}"
+        names = {(c["param"], c["mode"]) for c in report["configurations"]}
+        assert names == {(p, m) for p in NAMES for m in ("emitter", "reflectmap")}
+        texels = {c["texels"] for c in report["configurations"]}
+        assert max(texels) / min(texels) < 1.05  # equal texel count
+        assert str(folder / "report.html") in out
