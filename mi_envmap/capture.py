@@ -18,24 +18,15 @@ from __future__ import annotations
 import os
 import xml.etree.ElementTree as ET
 
-import drjit as dr
 import mitsuba as mi
 import numpy as np
 
 from . import param as params
 from .envmap import EnvMap
 from .errors import InputError
+from .scene import read_scene_xml
 
 METHODS = ("texels", "cube-passes")
-
-
-def _scene_root(path: str) -> ET.Element:
-    if not os.path.isfile(path):
-        raise InputError(f"{path}: no such scene file")
-    try:
-        return ET.parse(path).getroot()
-    except ET.ParseError as e:
-        raise InputError(f"{path}: not a readable XML scene ({e})") from None
 
 
 def _remove_shape(root: ET.Element, object_id: str) -> None:
@@ -63,7 +54,7 @@ def capture_point(scene_path: str, at=None, object_id: str | None = None):
     """
     if (at is None) == (object_id is None):
         raise InputError("give the capture point either as a position (--at X,Y,Z) or as an object (--object ID)")
-    root = _scene_root(scene_path)
+    root = read_scene_xml(scene_path)
     directory = os.path.dirname(os.path.abspath(scene_path))
     full = _load_xml(root, directory)
     box = full.bbox()

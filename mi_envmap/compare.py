@@ -24,7 +24,6 @@ import math
 import os
 import platform
 import shutil
-import tempfile
 import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
@@ -37,6 +36,7 @@ import numpy as np
 from . import aliasing, heatmap, io, metrics, report
 from . import param as params
 from .errors import InputError
+from .scene import read_scene_xml
 
 MODES = ("emitter", "reflectmap", "dynamic")
 #: Environment plugin types compare recognises (and replaces) at the top of a scene.
@@ -76,15 +76,6 @@ class Settings:
 
 
 # ----------------------------------------------------------------------------- XML edits
-def _read_scene(path: str) -> ET.Element:
-    if not os.path.isfile(path):
-        raise InputError(f"{path}: no such scene file")
-    try:
-        return ET.parse(path).getroot()
-    except ET.ParseError as e:
-        raise InputError(f"{path}: not a readable XML scene ({e})") from None
-
-
 def _prop(element: ET.Element, name: str):
     for child in element:
         if child.get("name") == name:
@@ -344,7 +335,7 @@ def run(settings: Settings, progress=None) -> Outcome:
     from .plugins_registry import register
     _check_settings(settings)
     register()
-    root = _read_scene(settings.scene)
+    root = read_scene_xml(settings.scene)
     spec = settings.source or scene_source(root, settings.scene)
     sources.check_source(spec)
     shiny = _shiny_bsdfs(root)
@@ -479,7 +470,7 @@ def _error_share(image, reference, mask) -> float:
 def _direction_error(spec, p, n, settings):
     """The map's reconstruction error over uniform directions against the exact source."""
     from . import sources
-    from .envmap import EnvMap, bake, source_function
+    from .envmap import bake, source_function
     src = sources.load_source(spec)
     exact = source_function(src)
     env = bake(src, p, n)

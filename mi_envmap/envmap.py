@@ -250,6 +250,19 @@ def source_function(source, filter: str = "bilinear") -> Callable[[mi.Vector3f],
                      "emitter or a function of direction")
 
 
+def grid_arguments(param, resolution: int, samples: int) -> Parameterization:
+    """The parameterization, after checking a resolution and samples per texel axis
+    (InputError otherwise): the arguments every tabulation over texels takes."""
+    p = params.get(param) if isinstance(param, str) else param
+    try:
+        p.check_resolution(resolution)
+    except ValueError as e:
+        raise InputError(str(e)) from None
+    if int(samples) != samples or samples < 1:
+        raise InputError(f"samples must be an integer >= 1, got {samples}")
+    return p
+
+
 def bake(source, param: Union[str, Parameterization], resolution: int, samples: int = 4,
          to_world=None, filter: str = "bilinear") -> EnvMap:
     """Resample ``source`` into ``param`` at ``resolution`` with an area filter.
@@ -283,13 +296,7 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
     EnvMap
     """
     from .sources import ConcentratedSource
-    p = params.get(param) if isinstance(param, str) else param
-    try:
-        p.check_resolution(resolution)
-    except ValueError as e:
-        raise InputError(str(e)) from None
-    if int(samples) != samples or samples < 1:
-        raise InputError(f"samples must be an integer >= 1, got {samples}")
+    p = grid_arguments(param, resolution, samples)
     concentrated = isinstance(source, ConcentratedSource)
     radiance = source_function(source.smooth if concentrated else source, filter)
     frame = scalar_transform(to_world)

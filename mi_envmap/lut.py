@@ -49,8 +49,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from . import param as params
-from .envmap import FILTERS, EnvMap
+from .envmap import FILTERS, EnvMap, grid_arguments
 from .errors import InputError
 from .param.base import Parameterization, dilate_invalid
 
@@ -277,13 +276,7 @@ def tabulate(fn: Callable[[mi.Vector3f], object], param: Union[str, Parameteriza
     DirectionLUT
         ``kind`` 'colour' when ``fn`` returns mi.Color3f, else 'vector'.
     """
-    p = params.get(param) if isinstance(param, str) else param
-    try:
-        p.check_resolution(resolution)
-    except ValueError as e:
-        raise InputError(str(e)) from None
-    if int(samples) != samples or samples < 1:
-        raise InputError(f"samples must be an integer >= 1, got {samples}")
+    p = grid_arguments(param, resolution, samples)
     if bits is not None and (int(bits) != bits or not 1 <= bits <= 16):
         raise InputError(f"bits must be an integer in 1 .. 16, got {bits}")
     frame = mi.ScalarTransform4f() if to_world is None else mi.ScalarTransform4f(to_world)

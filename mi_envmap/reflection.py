@@ -22,7 +22,6 @@ import xml.etree.ElementTree as ET
 
 import drjit as dr
 import mitsuba as mi
-import numpy as np
 
 from .errors import InputError
 
@@ -145,7 +144,7 @@ def prefilter_ggx(env, alpha: float, resolution: int | None = None, samples: int
     -------
     EnvMap
     """
-    from .envmap import EnvMap, bake
+    from .envmap import bake
     if not 0.0 < alpha <= 1.0:
         raise InputError(f"GGX roughness must lie in (0, 1], got {alpha}")
     if resolution is None:

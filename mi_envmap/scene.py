@@ -133,6 +133,17 @@ def load_file(path, **kwargs):
     return _load(mi.load_string, path, ET.tostring(root, encoding="unicode"), **kwargs)
 
 
+def read_scene_xml(path) -> "ET.Element":
+    """The root element of a scene file, for editing (InputError if missing or unreadable)."""
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise InputError(f"{path}: no such scene file")
+    try:
+        return ET.parse(path).getroot()
+    except ET.ParseError as e:
+        raise InputError(f"{path}: not a readable XML scene ({e})") from None
+
+
 def absolute_paths(root: "ET.Element", directory: str) -> "ET.Element":
     """Make the relative file paths of a scene (``filename``, and a ``source`` that names
     a file) absolute against ``directory``, in place; returns ``root``.

@@ -119,7 +119,6 @@ from __future__ import annotations
 
 import collections
 import math
-import os
 import threading
 
 import drjit as dr
