@@ -145,3 +145,39 @@ def test_5b_a_scene_without_a_shiny_object(tmp_path):
         compare.run(settings(tmp_path, scene=str(scene)))
     # nothing was written
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.slow
+def test_6_the_compare_report_opens_in_headless_chromium(tmp_path):
+    """The report.html of a real (tiny) comparison, rendered by headless Chromium: not
+    blank, its metric table drawn, and its renders loaded through their relative links
+    (the contact sheet's dark-sky pixels appear on the page)."""
+    import subprocess
+
+    import numpy as np
+    from PIL import Image
+
+    from test_report import _chromium
+
+    browser = _chromium()
+    if browser is None:
+        pytest.skip("no chromium on PATH (`make test` installs it via scripts/ensure-chromium.sh)")
+    compare.run(settings(tmp_path))
+    out = tmp_path / "out"
+    shot = tmp_path / "shot.png"
+    cmd = [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+           "--disable-background-networking", "--disable-component-update", "--disable-sync",
+           "--hide-scrollbars", f"--user-data-dir={tmp_path / 'profile'}", f"--screenshot={shot}",
+           "--window-size=1200,1600", (out / "report.html").as_uri()]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert shot.is_file(), proc.stderr[-2000:]
+    with Image.open(shot) as im:
+        px = np.asarray(im.convert("RGB")).astype(int)
+    assert px.std() > 20, "the screenshot is blank"
+    header = np.abs(px[:600] - np.array([0x24, 0x32, 0x4A])).sum(axis=2) < 20
+    assert header.sum() > 2000, "no metric table drawn"
+    # the renders reached the page: the light blue of builtin:test's sky (measured: 62,000
+    # such pixels with the images, 1,000 - page chrome - with every PNG deleted)
+    r, g, b = px[..., 0], px[..., 1], px[..., 2]
+    sky = (b > 200) & (g > 140) & (r > 60) & (r < 200) & (g < b - 20)
+    assert sky.sum() > 10_000, "no render image on the page"
