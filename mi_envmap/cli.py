@@ -287,14 +287,13 @@ def write_analysis_heatmaps(out_dir: Path, p, resolution: int, anisotropy) -> li
     return written
 
 
-def run_analysis(names, resolution: int, out_dir: Path | None = None,
-                 per_param_resolution: dict | None = None) -> tuple[dict, list[Path]]:
-    """Analyse each parameterization (at ``resolution`` or its entry of
-    ``per_param_resolution``), writing heatmaps under ``out_dir`` if given."""
+def run_analysis(names, resolution: int, out_dir: Path | None = None) -> tuple[dict, list[Path]]:
+    """Analyse each parameterization at ``resolution``, writing heatmaps under ``out_dir``
+    if given."""
     from . import param as params
     from .analysis import analyze, texel_anisotropy
 
-    todo = [(params.get(name), (per_param_resolution or {}).get(name, resolution)) for name in names]
+    todo = [(params.get(name), resolution) for name in names]
     for p, n in todo:  # every mistake before any work
         _check_resolution(p, n)
     stats, written = {}, []
@@ -427,7 +426,7 @@ def run_compare(settings):
 
     print_table(outcome.results, console=Console(width=150),
                 metrics=["rmse", "relmse", "flip", "ciede2000_mean", "rmse@seam", "seam_error_share",
-                         "raster_aliasing", "temporal_flicker", "direction_rmse"])
+                         "raster_aliasing", "temporal_flicker", "flicker_excess", "direction_rmse"])
     return outcome
 
 

@@ -71,6 +71,11 @@ class Settings:
     force: bool = False
     variant: str | None = None
 
+    @property
+    def frame_spp(self) -> int:
+        """Samples per pixel of the flicker frames (same seed in every frame)."""
+        return max(4, self.spp // 8)
+
     def as_dict(self):
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
 
@@ -368,7 +373,7 @@ def run(settings: Settings, progress=None) -> Outcome:
     gt_centres = renderer.render(gt_root, one_spp_centres=True)
     tick("reference, pixel centres")
     gt_frames = [renderer.render(_replace_environment(root, ground_truth_environment(spec, k * settings.frame_step)),
-                                 spp=max(4, settings.spp // 8)) for k in range(settings.frames)]
+                                 spp=settings.frame_spp) for k in range(settings.frames)]
     texel_angles = {n: math.sqrt(4 * math.pi / params.get(n).texel_count(res[n])) for n in settings.params}
     gt_scene = renderer.load(gt_root)
     masks = {mode: seam_masks(gt_scene, settings.params, texel_angles, include_background=(mode == "emitter"))
@@ -417,15 +422,16 @@ def run(settings: Settings, progress=None) -> Outcome:
         tick(f"{name}, pixel centres")
         frames = []
         for k in range(settings.frames):
-            frames.append(renderer.render(config_root(k * settings.frame_step), spp=max(4, settings.spp // 8)))
+            frames.append(renderer.render(config_root(k * settings.frame_step), spp=settings.frame_spp))
             tick(f"{name}, frame {k + 1}")
         timings[name] = time.perf_counter() - t0
         seam = masks[mode][p]
         values = metrics.compute_metrics(image, reference, masks={"seam": seam})
         alias = aliasing.raster_aliasing(centres, image)
         flick = aliasing.flicker_excess(frames, gt_frames)
+        error_flick = aliasing.error_flicker(frames, gt_frames).value
         values.update({"raster_aliasing": alias.rms, "raster_aliasing_truth": gt_alias.rms,
-                       "temporal_flicker": flick,
+                       "flicker_excess": flick, "error_flicker": error_flick,
                        "seam_pixel_share": float(seam.mean()),
                        "seam_error_share": _error_share(image, reference, seam)})
         direction = _direction_error(spec, p, n, settings) if mode != "dynamic" else None

@@ -181,9 +181,6 @@ class EnvMap:
         d = d_world if self._world_to_map is None else self._world_to_map @ d_world
         return self.lookup(d, filter, footprint)
 
-    def __call__(self, d_world: mi.Vector3f) -> mi.Color3f:
-        return self.eval(d_world)
-
     def __repr__(self):
         return (f"EnvMap[{self.param.name}, resolution={self.resolution}, shape={self.shape}, "
                 f"texels={self.texel_count}]")
@@ -224,9 +221,6 @@ def build_mip_chain(param: Parameterization, texels: np.ndarray) -> list[np.ndar
 
 
 # -------------------------------------------------------------------- bake
-Source = Union[EnvMap, Callable, "mi.Emitter"]
-
-
 def source_function(source, filter: str = "bilinear") -> Callable[[mi.Vector3f], mi.Color3f]:
     """A Dr.Jit function world direction -> radiance for an EnvMap (looked up with
     ``filter``: nearest or bilinear), a callable, a Mitsuba emitter or a

@@ -35,7 +35,8 @@ def test_1_compare_writes_renders_heatmaps_and_report(tmp_path):
         "cube-emitter", "sphere-emitter", "cube-reflectmap", "sphere-reflectmap"}
     for c in report["configurations"]:
         for key in ("rmse", "relmse", "smape", "psnr", "flip", "ciede2000_mean", "ciede2000_p95",
-                    "ciede2000_max", "rmse@seam", "raster_aliasing", "temporal_flicker", "direction_rmse"):
+                    "ciede2000_max", "rmse@seam", "raster_aliasing", "flicker_excess", "error_flicker",
+                    "direction_rmse"):
             assert key in c["metrics"], (c["name"], key)
         for rel in c["images"].values():
             assert (out / rel).is_file()
