@@ -38,11 +38,14 @@ def _remove_shape(root: ET.Element, object_id: str) -> None:
     raise AssertionError("unreachable: the id was found before")
 
 
-def _load_xml(root: ET.Element, directory: str):
+def _load_xml(root: ET.Element, scene_path: str):
     """Load an edited scene with its relative paths resolved from its own folder."""
     import copy
-    from .scene import absolute_paths, load_string
-    return load_string(ET.tostring(absolute_paths(copy.deepcopy(root), directory), encoding="unicode"))
+    from .scene import absolute_paths, load_string, naming
+    directory = os.path.dirname(os.path.abspath(scene_path))
+    with naming(scene_path):
+        return load_string(ET.tostring(absolute_paths(copy.deepcopy(root), directory), encoding="unicode"),
+                           name=str(scene_path))
 
 
 def capture_point(scene_path: str, at=None, object_id: str | None = None):
@@ -55,8 +58,7 @@ def capture_point(scene_path: str, at=None, object_id: str | None = None):
     if (at is None) == (object_id is None):
         raise InputError("give the capture point either as a position (--at X,Y,Z) or as an object (--object ID)")
     root = read_scene_xml(scene_path)
-    directory = os.path.dirname(os.path.abspath(scene_path))
-    full = _load_xml(root, directory)
+    full = _load_xml(root, scene_path)
     box = full.bbox()
     if object_id is not None:
         shapes = {s.id(): s for s in full.shapes()}
@@ -67,7 +69,7 @@ def capture_point(scene_path: str, at=None, object_id: str | None = None):
         point = shapes[object_id].bbox().center()
         _remove_shape(root, object_id)
         del full, shapes
-        scene = _load_xml(root, directory)
+        scene = _load_xml(root, scene_path)
     else:
         point = mi.ScalarPoint3f(*[float(c) for c in at])
         if not box.contains(point):
@@ -75,6 +77,20 @@ def capture_point(scene_path: str, at=None, object_id: str | None = None):
                              f"{tuple(box.min)} .. {tuple(box.max)}")
         scene = full
     return point, scene
+
+
+def check_capture(param, resolution, spp, method="texels"):
+    """The parameterization of a capture, after checking every argument and that the
+    capture fits in memory (InputError otherwise), before any scene is loaded."""
+    from .limits import check_grid, check_render
+    if method not in METHODS:
+        raise InputError(f"unknown capture method {method!r}; choose one of: {', '.join(METHODS)}")
+    p = check_grid(param, resolution, work="capture")
+    if method == "cube-passes" and p.name != "cube":
+        raise InputError(f"the cube-passes method makes cube maps, not {p.name}; use --method texels")
+    texels = p.texel_count(resolution)
+    check_render(texels if method == "texels" else texels // 6, spp, f"capture of {p.name} at N = {resolution}")
+    return p
 
 
 def capture(scene, point, param="cube", resolution=64, spp=64, method="texels", seed=0) -> EnvMap:
@@ -96,17 +112,7 @@ def capture(scene, point, param="cube", resolution=64, spp=64, method="texels", 
     -------
     EnvMap
     """
-    p = params.get(param) if isinstance(param, str) else param
-    if method not in METHODS:
-        raise InputError(f"unknown capture method {method!r}; choose one of: {', '.join(METHODS)}")
-    if method == "cube-passes" and p.name != "cube":
-        raise InputError(f"the cube-passes method makes cube maps, not {p.name}; use --method texels")
-    try:
-        p.check_resolution(resolution)
-    except ValueError as e:
-        raise InputError(str(e)) from None
-    if int(spp) != spp or spp < 1:
-        raise InputError(f"spp must be an integer >= 1, got {spp}")
+    p = check_capture(param, resolution, spp, method)
     from .plugins_registry import register
     register()
     integrator = scene.integrator() or mi.load_dict({"type": "path"})

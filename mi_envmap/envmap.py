@@ -49,7 +49,10 @@ class EnvMap:
         if texels.shape[:3] != self.param.shape(n):
             raise InputError(f"{self.param.name}: texels of shape {texels.shape[:3]} do not fit; "
                              f"resolution {n} needs {self.param.shape(n)}")
-        self.param.check_resolution(n)
+        try:
+            self.param.check_resolution(n)
+        except ValueError as e:
+            raise InputError(f"texels of shape {texels.shape[:3]}: {e}") from None
         self.texels = texels
         self.resolution = n
         self.to_world = scalar_transform(to_world)
@@ -244,19 +247,6 @@ def source_function(source, filter: str = "bilinear") -> Callable[[mi.Vector3f],
                      "emitter or a function of direction")
 
 
-def grid_arguments(param, resolution: int, samples: int) -> Parameterization:
-    """The parameterization, after checking a resolution and samples per texel axis
-    (InputError otherwise): the arguments every tabulation over texels takes."""
-    p = params.get(param) if isinstance(param, str) else param
-    try:
-        p.check_resolution(resolution)
-    except ValueError as e:
-        raise InputError(str(e)) from None
-    if int(samples) != samples or samples < 1:
-        raise InputError(f"samples must be an integer >= 1, got {samples}")
-    return p
-
-
 def bake(source, param: Union[str, Parameterization], resolution: int, samples: int = 4,
          to_world=None, filter: str = "bilinear") -> EnvMap:
     """Resample ``source`` into ``param`` at ``resolution`` with an area filter.
@@ -289,8 +279,9 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
     -------
     EnvMap
     """
+    from .limits import check_grid
     from .sources import ConcentratedSource
-    p = grid_arguments(param, resolution, samples)
+    p = check_grid(param, resolution, samples)
     concentrated = isinstance(source, ConcentratedSource)
     radiance = source_function(source.smooth if concentrated else source, filter)
     frame = scalar_transform(to_world)

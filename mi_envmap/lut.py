@@ -49,7 +49,8 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .envmap import FILTERS, EnvMap, grid_arguments
+from .envmap import FILTERS, EnvMap
+from .limits import check_grid
 from .errors import InputError
 from .param.base import Parameterization, dilate_invalid
 
@@ -276,7 +277,7 @@ def tabulate(fn: Callable[[mi.Vector3f], object], param: Union[str, Parameteriza
     DirectionLUT
         ``kind`` 'colour' when ``fn`` returns mi.Color3f, else 'vector'.
     """
-    p = grid_arguments(param, resolution, samples)
+    p = check_grid(param, resolution, samples, work="tabulation")
     if bits is not None and (int(bits) != bits or not 1 <= bits <= 16):
         raise InputError(f"bits must be an integer in 1 .. 16, got {bits}")
     frame = mi.ScalarTransform4f() if to_world is None else mi.ScalarTransform4f(to_world)

@@ -11,7 +11,10 @@ what a scene with these plugins needs:
    tracing (``ptracer``) starts its rays on the wrong sphere;
 3. an error raised by one of our plugins while Mitsuba's parser builds it comes back
    as that error (an :class:`~mi_envmap.errors.InputError` naming the plugin and the
-   parameter), not as the parser's RuntimeError with a Python traceback in its text.
+   parameter), not as the parser's RuntimeError with a Python traceback in its text;
+   any other error of Mitsuba's (a malformed file, an unused ``$`` parameter, a plugin
+   Mitsuba refuses) is an InputError naming the scene, with Mitsuba's reason on one
+   line (:func:`mitsuba_reason`; its whole text stays in the ``__cause__``).
 """
 
 from __future__ import annotations
@@ -19,10 +22,12 @@ from __future__ import annotations
 import os
 import re
 import xml.etree.ElementTree as ET
+from contextlib import contextmanager
 
 from .errors import InputError, MiEnvmapError
 
-__all__ = ["load_file", "load_dict", "load_string", "absolute_paths", "attach_scene", "plugin_error"]
+__all__ = ["load_file", "load_dict", "load_string", "absolute_paths", "attach_scene", "plugin_error",
+           "mitsuba_reason", "read_scene_xml", "naming"]
 
 
 def plugin_error(err: BaseException) -> MiEnvmapError | None:
@@ -55,6 +60,19 @@ def plugin_error(err: BaseException) -> MiEnvmapError | None:
     return None
 
 
+def mitsuba_reason(err: BaseException) -> str:
+    """What a Mitsuba or Dr.Jit error says, on one line: the innermost error it was raised
+    from (Dr.Jit's wrappers say only "see above"), without the ``[parser.cpp:1087]``
+    source tags and without a Python traceback that Mitsuba's text may quote."""
+    seen = set()
+    while err.__cause__ is not None and id(err.__cause__) not in seen:
+        seen.add(id(err))
+        err = err.__cause__
+    text = str(err).split("Traceback (most recent call last)")[0]
+    text = re.sub(r"\[[\w.]+:\d+\]\s*", "", text)
+    return " ".join(text.split()).rstrip(":")
+
+
 def attach_scene(scene):
     """Call ``set_scene(scene)`` on every emitter of ours in ``scene``; returns the scene."""
     from .plugins_registry import plugin_module
@@ -85,7 +103,7 @@ def _load(loader, what, *args, **kwargs):
         found = plugin_error(e)
         if found is not None:
             raise found from None
-        raise InputError(f"{what}: {e}") from e
+        raise InputError(f"{what}: Mitsuba cannot load the scene: {mitsuba_reason(e)}") from e
     if not hasattr(scene, "environment"):
         return scene
     attach_scene(scene)
@@ -161,16 +179,29 @@ def absolute_paths(root: "ET.Element", directory: str) -> "ET.Element":
     return root
 
 
-def load_string(text: str, **kwargs):
+def load_string(text: str, name: str = "scene text", **kwargs):
     """``mi.load_string`` with what :func:`load_file` adds (relative paths resolve as
-    Mitsuba's file resolver says: see :func:`absolute_paths`)."""
+    Mitsuba's file resolver says: see :func:`absolute_paths`); ``name`` is what error
+    messages call the text (the file it was edited from)."""
     import mitsuba as mi
     from .reflection import rewrite_xml
     try:
         rewritten = rewrite_xml(text)
     except ET.ParseError as e:
-        raise InputError(f"scene text: not readable XML ({e})") from None
-    return _load(mi.load_string, "scene text", rewritten, **kwargs)
+        raise InputError(f"{name}: not readable XML ({e})") from None
+    return _load(mi.load_string, name, rewritten, **kwargs)
+
+
+@contextmanager
+def naming(path):
+    """Errors of ours raised in the block (a plugin's bad parameter, while the scene loads
+    or renders) name the scene file ``path`` first, as Mitsuba's own errors do."""
+    try:
+        yield
+    except MiEnvmapError as e:
+        if str(e).startswith(f"{path}:"):
+            raise
+        raise type(e)(f"{path}: {e}") from e
 
 
 def load_dict(d: dict, **kwargs):

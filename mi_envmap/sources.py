@@ -197,6 +197,8 @@ def parse_builtin(spec: str):
 
 def check_source(spec) -> None:
     """Raise InputError unless ``spec`` names a source that exists (without loading a file)."""
+    if not os.fspath(spec).strip():
+        raise InputError("the source is empty; give a map file or builtin:NAME")
     if is_builtin(spec):
         name, _ = _split(spec)
         if name == "sunsky":
@@ -229,7 +231,16 @@ def load_source(spec, param: str | None = None, layout: str | None = None):
     """
     if is_builtin(spec):
         return parse_builtin(spec)
+    return load_map_file(spec, param, layout)
+
+
+def load_map_file(path, param: str | None = None, layout: str | None = None):
+    """The EnvMap of a map file (see :func:`mi_envmap.io.read_map` for ``param`` and
+    ``layout``); InputError naming the file if it is unreadable or its size is no map."""
     from . import io
     from .envmap import EnvMap
-    mf = io.read_map(os.fspath(spec), param=param, layout=layout)
-    return EnvMap(mf.param, mf.texels)
+    mf = io.read_map(os.fspath(path), param=param, layout=layout)
+    try:
+        return EnvMap(mf.param, mf.texels)
+    except InputError as e:  # e.g. a 1 x 1 image read as a sphere map
+        raise InputError(f"{path}: a {mf.param} map of this size cannot be used: {e}") from None

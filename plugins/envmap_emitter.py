@@ -46,7 +46,7 @@ Environment emitters (:monosp:`latlong_envmap`, :monosp:`sphere_envmap`,
 
  * - scale
    - |float|
-   - Factor applied to the radiance of the map. (Default: 1.0)
+   - Factor applied to the radiance of the map, finite and >= 0. (Default: 1.0)
    - |exposed|, |differentiable|
 
  * - to_world
@@ -127,13 +127,12 @@ import numpy as np
 
 from mi_envmap import param as params
 from mi_envmap.errors import InputError, MiEnvmapError, SetupError
+from mi_envmap.limits import MAX_RESOLUTION, MAX_SAMPLES, check_grid
 
 #: Plugin name -> parameterization name.
 PLUGINS = {f"{name}_envmap": name for name in params.PARAMETERIZATIONS}
 #: Filters the emitters accept (the first is the default).
 FILTERS = ("bilinear", "nearest")
-#: Largest face edge accepted for ``resolution``.
-MAX_RESOLUTION = 16384
 #: Bounding-sphere radius assumed until ``set_scene`` is called (see the doc block).
 DEFAULT_BSPHERE_RADIUS = 1e6
 #: Parameters the constructor reads.
@@ -407,19 +406,38 @@ def _get_int(plugin: str, props, key: str, default=None):
     return int(value)
 
 
+def check_scale(plugin: str, props) -> float:
+    """The ``scale`` property (default 1): a finite number >= 0 (InputError otherwise;
+    a negative scale would make negative radiance, which the texels may not hold)."""
+    scale = props.get("scale", 1.0)
+    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not math.isfinite(scale):
+        raise _fail(plugin, f"parameter 'scale' must be a finite number, got {scale!r}")
+    if scale < 0:
+        raise _fail(plugin, f"parameter 'scale' must be >= 0 (a negative scale makes negative "
+                            f"radiance), got {scale!r}")
+    return float(scale)
+
+
+def check_name(plugin: str, props, key: str) -> str:
+    """A file name or source property, which may not be empty."""
+    value = str(props[key])
+    if not value.strip():
+        raise _fail(plugin, f"parameter '{key}' is empty; give "
+                            + ("the path of a map file" if key == "filename" else
+                               "a map file or builtin:NAME"))
+    return value
+
+
 def check_resolution(plugin: str, param, resolution) -> int:
-    """Validate a face edge for ``param``; InputError naming the plugin and the parameter."""
-    lo = 3 if param.name == "latlong" else 2
+    """Validate a face edge for ``param`` and that a bake at it fits in memory; InputError
+    naming the plugin and the parameter."""
     if resolution < 1 or resolution > MAX_RESOLUTION:
         raise _fail(plugin, f"parameter 'resolution' must lie in 1 .. {MAX_RESOLUTION}, "
                             f"got {resolution}")
     try:
-        param.check_resolution(resolution)
-    except ValueError as e:
+        check_grid(param, resolution)
+    except InputError as e:
         raise _fail(plugin, f"parameter 'resolution': {e}") from None
-    if resolution < lo:
-        raise _fail(plugin, f"parameter 'resolution' must be >= {lo} for {param.name}, "
-                            f"got {resolution}")
     return resolution
 
 
@@ -516,9 +534,7 @@ class EnvMapEmitterImpl:
             raise _fail(plugin, f"parameter 'filter' must be one of {', '.join(FILTERS)}, "
                                 f"got {flt!r}")
         self._filter = flt
-        scale = props.get("scale", 1.0)
-        if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not math.isfinite(scale):
-            raise _fail(plugin, f"parameter 'scale' must be a finite number, got {scale!r}")
+        scale = check_scale(plugin, props)
         to_world = props.get("to_world", None)
         self._to_world = _transform(np.eye(4) if to_world is None else np.array(to_world.matrix))
         _check_rotation(plugin, self._to_world)
@@ -527,7 +543,7 @@ class EnvMapEmitterImpl:
         layout = props.get("layout", None)
 
         if has_file:
-            self._origin = ("filename", str(props["filename"]))
+            self._origin = ("filename", check_name(plugin, props, "filename"))
             for key, value in (("resolution", resolution), ("samples", samples)):
                 if value is not None:
                     raise _fail(plugin, f"parameter '{key}' applies to 'source' only; a "
@@ -536,7 +552,7 @@ class EnvMapEmitterImpl:
             texels = read_plugin_file(plugin, param, self._origin[1],
                                       None if layout is None else str(layout))
         else:
-            self._origin = ("source", str(props["source"]))
+            self._origin = ("source", check_name(plugin, props, "source"))
             if layout is not None:
                 raise _fail(plugin, "parameter 'layout' applies to 'filename' only")
             if resolution is None:
@@ -544,8 +560,8 @@ class EnvMapEmitterImpl:
                                     "of the baked map, in texels)")
             check_resolution(plugin, param, resolution)
             samples = 4 if samples is None else samples
-            if not 1 <= samples <= 64:
-                raise _fail(plugin, f"parameter 'samples' must lie in 1 .. 64, got {samples}")
+            if not 1 <= samples <= MAX_SAMPLES:
+                raise _fail(plugin, f"parameter 'samples' must lie in 1 .. {MAX_SAMPLES}, got {samples}")
             texels = self._bake(plugin, param, self._origin[1], resolution, samples)
 
         self._finish(texels, scale)

@@ -90,10 +90,10 @@ from mi_envmap import param as params
 from mi_envmap import reflection
 from mi_envmap.envmap import FILTERS, EnvMap, bake
 from mi_envmap.errors import InputError
+from mi_envmap.limits import MAX_RESOLUTION
 
 PLUGIN = "reflectmap"
 _CONDUCTOR_KEYS = ("material", "eta", "k", "specular_reflectance")
-_MAX_RESOLUTION = 16384
 
 
 def _fail(message: str):
@@ -103,7 +103,7 @@ def _fail(message: str):
 def load_map_from_props(props, plugin: str, default_param: str | None = None):
     """The EnvMap named by ``filename`` or ``source`` + ``resolution`` (+ ``samples``) and
     ``parameterization``; None when neither is given."""
-    from mi_envmap import io, sources
+    from mi_envmap import sources
     has_file, has_source = "filename" in props, "source" in props
     name = props.get("parameterization", "") if "parameterization" in props else ""
     if name and name not in params.PARAMETERIZATIONS:
@@ -111,15 +111,18 @@ def load_map_from_props(props, plugin: str, default_param: str | None = None):
                          f"{', '.join(params.PARAMETERIZATIONS)}")
     if has_file and has_source:
         raise InputError(f"{plugin}: give either 'filename' or 'source', not both")
+    from mi_envmap.plugins.envmap_emitter import check_name
+    for key in ("filename", "source"):
+        if key in props:
+            check_name(plugin, props, key)
     if has_file:
-        mf = io.read_map(props.get("filename"), param=name or None)
-        return EnvMap(mf.param, mf.texels)
+        return sources.load_map_file(props.get("filename"), param=name or None)
     if has_source:
         if not "resolution" in props:
             raise InputError(f"{plugin}: 'source' needs 'resolution' (texels along a face edge)")
         resolution = props.get("resolution")
-        if not 1 <= resolution <= _MAX_RESOLUTION:
-            raise InputError(f"{plugin}: 'resolution' must lie in [1, {_MAX_RESOLUTION}], got {resolution}")
+        if not 1 <= resolution <= MAX_RESOLUTION:
+            raise InputError(f"{plugin}: 'resolution' must lie in [1, {MAX_RESOLUTION}], got {resolution}")
         samples = props.get("samples", 4)
         return bake(sources.load_source(props.get("source")), name or default_param or "cube",
                     resolution, samples=samples)
@@ -145,7 +148,12 @@ class ReflectMapBSDF(mi.BSDF):
         for key in _CONDUCTOR_KEYS:
             if key in props:
                 conductor[key] = props.get(key)
-        self._conductor = mi.load_dict(conductor)
+        try:
+            self._conductor = mi.load_dict(conductor)
+        except RuntimeError as e:  # an unknown material, a bad eta or k file
+            from mi_envmap.scene import mitsuba_reason
+            given = ", ".join(f"{k} {v!r}" for k, v in conductor.items() if k != "type")
+            _fail(f"Mitsuba's conductor refused {given or 'its defaults'}: {mitsuba_reason(e)}")
         self._albedo = None
         if self.roughness > 0.0:
             self._albedo = _rough_albedo_table(conductor, self.roughness)

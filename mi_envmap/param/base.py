@@ -23,6 +23,9 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+#: Largest face edge N anywhere in the package (the plugins, the command line, files).
+MAX_RESOLUTION = 16384
+
 
 class Parameterization:
     """Base class: one instance per parameterization, registered by name.
@@ -43,6 +46,8 @@ class Parameterization:
     has_invalid_texels: bool = False
     #: Face labels, in face order.
     face_names: tuple[str, ...] = ("",)
+    #: Smallest face edge N.
+    min_resolution: int = 2
 
     # ------------------------------------------------------------------ sizes
     def face_shape(self, resolution: int) -> tuple[int, int]:
@@ -64,9 +69,13 @@ class Parameterization:
         return n
 
     def check_resolution(self, resolution: int) -> None:
-        """Raise ``ValueError`` unless N is a usable face edge for this parameterization."""
-        if int(resolution) != resolution or resolution < 2:
-            raise ValueError(f"{self.name}: resolution must be an integer >= 2, got {resolution}")
+        """Raise ``ValueError`` unless N is a usable face edge for this parameterization:
+        an integer in ``min_resolution .. MAX_RESOLUTION``."""
+        if int(resolution) != resolution or resolution < self.min_resolution:
+            raise ValueError(f"{self.name}: resolution must be an integer >= {self.min_resolution}, "
+                             f"got {resolution}")
+        if resolution > MAX_RESOLUTION:
+            raise ValueError(f"{self.name}: resolution must be at most {MAX_RESOLUTION}, got {resolution}")
 
     # ------------------------------------------------------- continuous maps
     def direction_to_map(self, d: mi.Vector3f) -> tuple[mi.UInt32, mi.Point2f]:

@@ -49,15 +49,12 @@ class LatLong(Parameterization):
     face_count = 1
     description = "latitude-longitude, Mitsuba's envmap convention (2N x N)"
     face_names = ("latlong",)
+    min_resolution = 3
     # one copy of column 0 on the right; rows sit on the poles and need no border
     padding = (0, 0, 0, 1)
 
     def face_shape(self, resolution):
         return (resolution, 2 * resolution)
-
-    def check_resolution(self, resolution):
-        if int(resolution) != resolution or resolution < 3:
-            raise ValueError(f"latlong: resolution must be an integer >= 3 (rows), got {resolution}")
 
     def direction_to_map(self, d):
         return dr.zeros(mi.UInt32, dr.width(d)), direction_to_latlong(d)
