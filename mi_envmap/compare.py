@@ -23,7 +23,6 @@ import copy
 import math
 import os
 import platform
-import shutil
 import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
@@ -36,6 +35,7 @@ import numpy as np
 from . import aliasing, heatmap, io, metrics, report
 from . import param as params
 from .errors import InputError
+from .limits import check_grid, check_render
 from .scene import read_scene_xml
 
 MODES = ("emitter", "reflectmap", "dynamic")
@@ -99,8 +99,18 @@ def _substitute(value: str, root: ET.Element) -> str:
     return value
 
 
+def check_one_environment(root: ET.Element, scene_path: str) -> None:
+    """InputError for a scene with several environment emitters (Mitsuba refuses them)."""
+    envs = [e for e in root if e.tag == "emitter" and e.get("type") in ENVIRONMENT_TYPES]
+    if len(envs) > 1:
+        kinds = ", ".join(repr(e.get("type")) for e in envs)
+        raise InputError(f"{scene_path}: the scene has {len(envs)} environment emitters ({kinds}); "
+                         "a scene takes one")
+
+
 def scene_source(root: ET.Element, scene_path: str) -> str:
     """The source specification of the scene's environment."""
+    check_one_environment(root, scene_path)
     envs = _environment_elements(root)
     if not envs:
         raise InputError(f"{scene_path}: the scene has no environment emitter; give --source")
@@ -208,16 +218,18 @@ class _Renderer:
     """Loads edited scenes (relative paths from the scene's folder) and renders them."""
 
     def __init__(self, scene_path: str, settings: Settings):
+        self.scene_path = scene_path
         self.directory = os.path.dirname(os.path.abspath(scene_path))
         self.settings = settings
 
     def load(self, root: ET.Element, one_spp_centres=False, spp=None):
-        from .scene import absolute_paths, load_string
+        from .scene import absolute_paths, load_string, naming
         root = absolute_paths(copy.deepcopy(root), self.directory)
         if root.find("integrator") is None:
             root.insert(0, _element("integrator", {"type": "path"}))
         self._set_film(root, one_spp_centres, spp)
-        return load_string(ET.tostring(root, encoding="unicode"))
+        with naming(self.scene_path):
+            return load_string(ET.tostring(root, encoding="unicode"), name=self.scene_path)
 
     def _set_film(self, root, one_spp_centres, spp):
         sensor = root.find("sensor")
@@ -250,8 +262,10 @@ class _Renderer:
                 _element("integer", {"name": "sample_count", "value": spp or self.settings.spp})]))
 
     def render(self, root, seed=None, one_spp_centres=False, spp=None) -> np.ndarray:
+        from .scene import naming
         scene = self.load(root, one_spp_centres, spp)
-        img = mi.render(scene, seed=self.settings.seed if seed is None else seed)
+        with naming(self.scene_path):
+            img = mi.render(scene, seed=self.settings.seed if seed is None else seed)
         out = np.array(img, dtype=np.float32)[..., :3]
         del scene, img
         return out
@@ -306,18 +320,19 @@ def _check_settings(s: Settings):
     if s.filter == "mipmap" and "emitter" in s.modes and len(s.modes) == 1:
         raise InputError("the emitter mode has no mipmap filter (an environment is not minified); "
                          "use nearest or bilinear, or add the reflectmap mode")
+    for name, n in resolutions(s.params, s.res).items():  # every map this comparison bakes
+        check_grid(name, n)
+        if "dynamic" in s.modes:
+            check_grid(name, n, work="capture")
 
 
-def prepare_output(out: str, force: bool) -> Path:
-    path = Path(out)
-    if path.exists() and not path.is_dir():
-        raise InputError(f"{out}: exists and is not a folder")
-    if path.is_dir() and any(path.iterdir()):
-        if not force:
-            raise InputError(f"{out}: the output folder exists and is not empty (use --force to overwrite)")
-        shutil.rmtree(path)
-    path.mkdir(parents=True, exist_ok=True)
-    return path
+def _check_renders(scene, s: Settings) -> None:
+    """The film of the loaded ground truth at the comparison's samples, and the captures."""
+    width, height = (int(c) for c in scene.sensors()[0].film().crop_size())
+    check_render(width * height, s.spp, s.scene)
+    if "dynamic" in s.modes:
+        for name, n in resolutions(s.params, s.res).items():
+            check_render(params.get(name).texel_count(n), s.capture_spp, f"{s.scene}: capture of {name}")
 
 
 def resolutions(names, res: int) -> dict[str, int]:
@@ -338,19 +353,34 @@ def run(settings: Settings, progress=None) -> Outcome:
     called as renders finish."""
     from . import sources
     from .plugins_registry import register
+    # every check before the first render, every path resolved against the working
+    # directory once; the output folder is made by the first file written into it
     _check_settings(settings)
     register()
     root = read_scene_xml(settings.scene)
-    spec = settings.source or scene_source(root, settings.scene)
+    check_one_environment(root, settings.scene)
+    spec = scene_source(root, settings.scene) if settings.source is None else settings.source
     sources.check_source(spec)
+    if not sources.is_builtin(spec):
+        sources.load_source(spec)  # the whole file read and checked
+        spec = os.path.abspath(spec)
     shiny = _shiny_bsdfs(root)
     if any(m in ("reflectmap", "dynamic") for m in settings.modes) and not shiny:
         raise InputError(f"{settings.scene}: no reflective object (conductor or roughconductor BSDF) "
                          "for the reflectmap and dynamic modes")
     if "dynamic" in settings.modes and any(not s.get("id") for s, _ in shiny):
         raise InputError(f"{settings.scene}: the dynamic mode captures from each shiny object, which needs an id")
-    out = prepare_output(settings.out, settings.force)
+    folder = io.OutputFolder(settings.out, settings.force,
+                             inputs=[settings.scene] + ([] if sources.is_builtin(spec) else [spec]))
     renderer = _Renderer(settings.scene, settings)
+    gt_root = _replace_environment(root, ground_truth_environment(spec))
+    _check_renders(renderer.load(gt_root), settings)
+    with folder:
+        return _run(settings, root, spec, folder.path, renderer, gt_root, progress)
+
+
+def _run(settings: Settings, root, spec: str, out: Path, renderer: _Renderer, gt_root, progress) -> Outcome:
+    """The renders, measures and files of :func:`run`, its checks done."""
     res = resolutions(settings.params, settings.res)
     timings: dict[str, float] = {}
     configs = [(p, m) for m in settings.modes for p in settings.params]
@@ -364,7 +394,6 @@ def run(settings: Settings, progress=None) -> Outcome:
 
     # ground truth: render, second seed, pixel centres, frames
     t0 = time.perf_counter()
-    gt_root = _replace_environment(root, ground_truth_environment(spec))
     reference = renderer.render(gt_root)
     tick("reference")
     timings["reference"] = time.perf_counter() - t0

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import io as _bytes_io
 import os
-import secrets
 from pathlib import Path
 from typing import Sequence, Union
 
@@ -32,7 +31,7 @@ from . import param as params
 from .param.base import Parameterization
 
 __all__ = ["DEFAULT_CMAP", "BAD_COLOUR", "OVER_COLOUR", "FLAT_RANGE", "TEXEL_LAYOUTS",
-           "save_heatmap", "layout_texels", "save_texel_heatmap", "write_bytes_atomic"]
+           "save_heatmap", "layout_texels", "save_texel_heatmap"]
 
 #: Colour map used unless one is named.
 DEFAULT_CMAP = "viridis"
@@ -54,18 +53,6 @@ def _pyplot():
     import matplotlib.pyplot as plt
 
     return plt
-
-
-def write_bytes_atomic(path: Path, data: bytes) -> None:
-    """Write ``data`` to a temporary file beside ``path`` and rename it over ``path``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")
-    try:
-        tmp.write_bytes(data)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
 
 
 def _render_png(values: np.ndarray, show: np.ndarray, title: str, units: str, log: bool,
@@ -168,7 +155,7 @@ def save_heatmap(path_png: Union[str, os.PathLike], values2d: np.ndarray, title:
         raw = np.where(show, values, np.nan).astype(np.float32)
         written.append(mio.write_image(exr_path, raw, {"mi_envmap_title": title,
                                                         "mi_envmap_units": units}))
-    write_bytes_atomic(path_png, png)
+    mio.write_atomic([(path_png, lambda tmp: tmp.write_bytes(png))])
     return [path_png, *written]
 
 

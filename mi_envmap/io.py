@@ -50,7 +50,9 @@ from __future__ import annotations
 import os
 import re
 import secrets
+import sys
 import warnings
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
@@ -81,6 +83,11 @@ __all__ = [
     "write_map",
     "read_image",
     "write_image",
+    "write_atomic",
+    "check_output_path",
+    "discard_partial_files",
+    "OutputFolder",
+    "RUN_MANIFEST",
     "check_texels",
     "srgb_to_linear",
     "linear_to_srgb",
@@ -381,15 +388,54 @@ def _sniff(path: Path) -> str:
                      "(unrecognised content)")
 
 
+@contextmanager
+def _captured_output():
+    """Catch what C++ code prints on the process's standard output and error (file
+    descriptors 1 and 2, which Python's sys.stdout and sys.stderr do not see) while the
+    block runs; yields a list that then holds that text, one item.
+
+    OpenEXR prints its own warnings and errors about a bad file there; the caller
+    reports one line of its own instead."""
+    import tempfile
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (AttributeError, ValueError, OSError):
+            pass
+    text: list[str] = []
+    with tempfile.TemporaryFile() as sink:
+        saved = [os.dup(1), os.dup(2)]
+        try:
+            os.dup2(sink.fileno(), 1)
+            os.dup2(sink.fileno(), 2)
+            yield text
+        finally:
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
+            sink.seek(0)
+            text.append(sink.read().decode("utf-8", "replace"))
+
+
 def _read_exr(path: Path) -> tuple[np.ndarray, dict]:
     import OpenEXR
 
-    try:
-        with OpenEXR.File(str(path), separate_channels=True) as f:
-            header = dict(f.header())
-            channels = {name: ch.pixels for name, ch in f.channels().items()}
-    except Exception as e:  # OpenEXR raises RuntimeError with little detail
-        raise InputError(f"{path}: cannot read EXR file (corrupt or truncated?): {e}") from e
+    with _captured_output() as printed:
+        try:
+            with OpenEXR.File(str(path), separate_channels=True) as f:
+                header = dict(f.header())
+                channels = {name: ch.pixels for name, ch in f.channels().items()}
+            failure = None
+        except Exception as e:  # OpenEXR raises RuntimeError or ValueError with little detail
+            failure = e
+    if failure is not None:
+        # what OpenEXR printed says more ("corrupt leader ... file offset 438") than what it raised
+        said = [line.split(": ", 1)[-1].strip() for line in printed[0].splitlines()
+                if str(path) in line and line.strip()]
+        reason = said[0] if said else str(failure)
+        raise InputError(f"{path}: cannot read EXR file (corrupt or truncated?): {reason}") from failure
     if {"R", "G", "B"} <= channels.keys():
         planes = [channels["R"], channels["G"], channels["B"]]
     elif "Y" in channels:
@@ -405,20 +451,33 @@ def _read_exr(path: Path) -> tuple[np.ndarray, dict]:
 
 
 _RES_RE = re.compile(rb"^([-+])([XY]) (\d+) ([-+])([XY]) (\d+)$")
+#: Most bytes of a Radiance header read before its end must have been seen.
+_HDR_HEADER_LIMIT = 1 << 16
 
 
 def _read_hdr(path: Path) -> tuple[np.ndarray, dict]:
-    """Radiance RGBE: header, resolution line, flat or new-style RLE scanlines."""
-    data = path.read_bytes()
+    """Radiance RGBE: our checks of the header, the size and the memory needed, then
+    Mitsuba's decoder (``mi.Bitmap``, flat or new-style RLE scanlines) straight into one
+    float32 image; any orientation the resolution line names.
+
+    Values are as Mitsuba decodes them: mantissa * 2^(exponent - 136), 0 where the
+    exponent byte is 0 (Radiance itself adds 0.5 to the mantissa).
+    """
+    import mitsuba as mi
+
+    from .limits import BYTES_PER_IMAGE_PIXEL, check_memory
 
     def corrupt(what: str) -> InputError:
         return InputError(f"{path}: corrupt Radiance HDR file: {what}")
 
-    end = data.find(b"\n\n")
+    with open(path, "rb") as f:
+        head = f.read(_HDR_HEADER_LIMIT)
+        size = os.fstat(f.fileno()).st_size
+    end = head.find(b"\n\n")
     if end < 0:
         raise corrupt("no end of header")
     header: dict = {}
-    for line in data[:end].split(b"\n")[1:]:
+    for line in head[:end].split(b"\n")[1:]:
         if b"=" in line and not line.startswith(b"#"):
             key, value = line.split(b"=", 1)
             header[key.decode("latin-1").strip()] = value.decode("latin-1").strip()
@@ -426,73 +485,47 @@ def _read_hdr(path: Path) -> tuple[np.ndarray, dict]:
     if fmt != "32-bit_rle_rgbe":
         raise InputError(f"{path}: Radiance HDR FORMAT={fmt} is not supported "
                          "(only 32-bit_rle_rgbe)")
-    res_end = data.find(b"\n", end + 2)
-    m = _RES_RE.match(data[end + 2:res_end if res_end >= 0 else len(data)].strip())
+    res_end = head.find(b"\n", end + 2)
+    m = _RES_RE.match(head[end + 2:res_end if res_end >= 0 else len(head)].strip())
     if res_end < 0 or not m:
         raise corrupt("no valid resolution line (like '-Y 512 +X 1024')")
     sign1, axis1, n1, sign2, axis2, n2 = m.groups()
     if axis1 == axis2:
         raise corrupt("resolution line names the same axis twice")
     n1, n2 = int(n1), int(n2)
+    if n1 < 1 or n2 < 1:
+        raise InputError(f"{path}: empty image")
     header["resolution"] = m.group(0).decode()
-
-    # Collect (source start, length, step) segments, then expand them at once.
-    # The output is planar: for each scanline, its 4 channel planes of n2 bytes.
-    starts: list[int] = []
-    lens: list[int] = []
-    steps: list[int] = []
-    pos, size = res_end + 1, len(data)
-    rle_ok = 8 <= n2 < 32768
-    for _ in range(n1):
-        if (rle_ok and pos + 4 <= size and data[pos] == 2 and data[pos + 1] == 2
-                and (data[pos + 2] << 8 | data[pos + 3]) == n2):
-            pos += 4
-            for _c in range(4):
-                filled = 0
-                while filled < n2:
-                    if pos >= size:
-                        raise corrupt("truncated pixel data")
-                    count = data[pos]
-                    if count > 128:
-                        count -= 128
-                        starts.append(pos + 1)
-                        steps.append(0)
-                        pos += 2
-                    elif count == 0:
-                        raise corrupt("zero-length run")
-                    else:
-                        starts.append(pos + 1)
-                        steps.append(1)
-                        pos += 1 + count
-                    if filled + count > n2:
-                        raise corrupt("run past the end of a scanline")
-                    lens.append(count)
-                    filled += count
-        else:
-            if pos + 4 * n2 > size:
-                raise corrupt("truncated pixel data")
-            for c in range(4):
-                starts.append(pos + c)
-                steps.append(4)
-                lens.append(n2)
-            pos += 4 * n2
-    if pos > size:
+    # the fewest bytes that hold n1 scanlines of n2 pixels: flat, or run-length coded
+    # (4 bytes of scanline header, then per channel at least one 2-byte run per 127)
+    rle = 8 <= n2 <= 0x7FFF
+    least = n1 * (4 + 8 * -(-n2 // 127) if rle else 4 * n2)
+    if size - (res_end + 1) < least:
         raise corrupt("truncated pixel data")
-    lens_a = np.asarray(lens, dtype=np.int64)
-    offsets = np.cumsum(lens_a) - lens_a
-    within = np.arange(int(lens_a.sum()), dtype=np.int64) - np.repeat(offsets, lens_a)
-    index = np.repeat(np.asarray(starts, np.int64), lens_a) + within * np.repeat(
-        np.asarray(steps, np.int64), lens_a)
-    raw = np.frombuffer(data, dtype=np.uint8)[index].reshape(n1, 4, n2).transpose(0, 2, 1)
-
-    # value = mantissa * 2^(exponent - 136), 0 where the exponent byte is 0: as
-    # Mitsuba's Bitmap (and rgbe.c) decode it; Radiance itself adds 0.5 to the mantissa.
-    e = raw[..., 3].astype(np.int32)
-    scale = np.where(e > 0, np.ldexp(np.float32(1.0), e - 136), 0.0).astype(np.float32)
-    rgb = raw[..., :3].astype(np.float32) * scale[..., None]
-    # Orient: rows top to bottom (-Y), columns left to right (+X).
+    check_memory(n1 * n2 * BYTES_PER_IMAGE_PIXEL, f"{path}: decoding a {n2} x {n1} Radiance HDR image")
+    try:
+        if (sign1, axis1, sign2, axis2) == (b"-", b"Y", b"+", b"X") and "FORMAT" in header:
+            bitmap = mi.Bitmap(str(path))
+        else:
+            # Mitsuba reads '-Y H +X W' only: hand it the scanlines under that header,
+            # then turn the image as the file's own resolution line says
+            stream = mi.MemoryStream(size)
+            stream.write(b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y %d +X %d\n" % (n1, n2))
+            with open(path, "rb") as f:
+                f.seek(res_end + 1)
+                for chunk in iter(lambda: f.read(1 << 20), b""):
+                    stream.write(chunk)
+            stream.seek(0)
+            bitmap = mi.Bitmap(stream, mi.Bitmap.FileFormat.RGBE)
+            del stream
+    except RuntimeError as e:  # a short read, a bad run
+        reason = str(e).replace(f'"{path}": ', "")
+        raise corrupt(f"truncated pixel data or bad runs ({reason})") from None
+    # Orient: rows top to bottom (-Y), columns left to right (+X); only the rare
+    # orientations that turn the image take a copy
     if (axis1 == b"Y") == (sign1 == b"+"):
-        rgb = rgb[::-1]
+        bitmap.vflip()
+    rgb = np.asarray(bitmap)  # (n1, n2, 3) float32, the bitmap's own buffer
     if (axis2 == b"Y") == (sign2 == b"+"):
         rgb = rgb[:, ::-1]
     if axis1 == b"X":
@@ -527,8 +560,15 @@ def _read_ldr(path: Path) -> tuple[np.ndarray, dict]:
     return _SRGB8_LUT[rgb8], header
 
 
+def _given_path(path: str | os.PathLike) -> Path:
+    """The path of a file to read; InputError for an empty name (which would be '.')."""
+    if not os.fspath(path).strip():
+        raise InputError("an empty file name was given; name a map or image file")
+    return Path(path)
+
+
 def _read_with_header(path: Path) -> tuple[np.ndarray, dict]:
-    path = Path(path)
+    path = _given_path(path)
     if not path.exists():
         raise InputError(f"{path}: no such file")
     if path.is_dir():
@@ -572,26 +612,258 @@ def _temp_path(final: Path) -> Path:
     return final.with_name(f".{final.name}.{secrets.token_hex(4)}.tmp{final.suffix}")
 
 
-def _write_atomic(jobs: Sequence[tuple[Path, Callable[[Path], None]]]) -> list[Path]:
-    """Write each ``(target, write_to(path))`` into a temporary file beside its
-    target, then rename them all; on any error remove the temporaries."""
+def check_output_path(final: str | os.PathLike) -> list[Path]:
+    """Check that a file can be written at ``final`` before any work is done for it:
+    InputError (naming ``final``) for a folder, or for a file where a folder must be.
+
+    Returns the folders above ``final`` that do not exist yet, outermost first.
+    """
+    final = Path(final)
+    if final.is_dir():
+        raise InputError(f"{final}: is a folder; give the name of a file to write")
+    missing = []
+    folder = final.parent
+    while not folder.exists() and folder != folder.parent:
+        missing.append(folder)
+        folder = folder.parent
+    if not folder.is_dir():
+        raise InputError(f"{final}: cannot write there: {folder} is a file, not a folder")
+    return missing[::-1]
+
+
+#: Temporary files being written by :func:`write_atomic` now.
+_partial_files: set[Path] = set()
+
+
+def discard_partial_files() -> None:
+    """Remove the temporary files :func:`write_atomic` is writing now: for a process that
+    must end at once (a second thread's last act after Ctrl-C)."""
+    for tmp in list(_partial_files):
+        _remove_quietly(tmp)
+
+
+def write_atomic(jobs: Sequence[tuple[Path, Callable[[Path], None]]]) -> list[Path]:
+    """Write files all or nothing: each ``(target, write_to(path))`` writes its content
+    to the path it is handed, a temporary file beside its target.
+
+    1. Every target is checked first (InputError for a folder, or a file where a
+       folder must be); nothing is written unless all pass.
+    2. Each temporary is created (messages name the target, never the temporary) and
+       written; then each old target is moved aside and its temporary renamed over it.
+    3. On any error, Ctrl-C included, the temporaries are removed, every old target
+       is put back as it was and the folders this call created are removed again.
+
+    The targets are announced to the :class:`OutputFolder` being written, if any,
+    before they appear. Returns the targets.
+    """
+    finals = [Path(final) for final, _ in jobs]
+    created = [f for final in finals for f in check_output_path(final)]
+    for folder in _active_folders:
+        folder.claim(finals)
     temps: list[Path] = []
+    moved: list[tuple[Path, Path | None]] = []  # (target, where its old file went)
     try:
-        for final, write in jobs:
-            final.parent.mkdir(parents=True, exist_ok=True)
+        for folder in dict.fromkeys(created):
+            folder.mkdir(exist_ok=True)
+        for final, (_, write) in zip(finals, jobs):
             tmp = _temp_path(final)
-            temps.append(tmp)
-            write(tmp)
-        for (final, _), tmp in zip(jobs, temps):
-            os.replace(tmp, final)
-    except BaseException:
-        for tmp in temps:
             try:
-                tmp.unlink()
+                os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+            except OSError as e:
+                raise OSError(e.errno, e.strerror, str(final)) from None
+            temps.append(tmp)
+            _partial_files.add(tmp)
+            try:
+                write(tmp)
+            except RuntimeError as e:
+                if str(tmp) not in str(e):
+                    raise
+                # a C++ writer (OpenEXR, Mitsuba) that could not write the file names it
+                raise InputError(f"{final}: cannot write the file: "
+                                 f"{str(e).replace(str(tmp), str(final))}") from e
+        for final, tmp in zip(finals, temps):
+            backup = None
+            try:
+                if os.path.lexists(final):
+                    backup = _temp_path(final)
+                    os.replace(final, backup)
+                moved.append((final, backup))
+                os.replace(tmp, final)
+            except OSError as e:
+                raise OSError(e.errno, e.strerror, str(final)) from None
+    except BaseException:
+        for final, backup in reversed(moved):
+            _restore(final, backup)
+        for tmp in temps:
+            _remove_quietly(tmp)
+        for folder in reversed(list(dict.fromkeys(created))):
+            try:
+                folder.rmdir()
             except OSError:
                 pass
         raise
-    return [final for final, _ in jobs]
+    finally:
+        _partial_files.difference_update(temps)
+    for _, backup in moved:
+        if backup is not None:
+            _remove_quietly(backup)
+    return finals
+
+
+def _restore(final: Path, backup: Path | None) -> None:
+    """Undo one committed rename of :func:`write_atomic`."""
+    try:
+        if backup is None:
+            if final.exists() or final.is_symlink():
+                final.unlink()
+        else:
+            os.replace(backup, final)
+    except OSError:
+        pass
+
+
+def _remove_quietly(path: Path) -> None:
+    try:
+        path.unlink()
+    except OSError:
+        pass
+
+
+# ------------------------------------------------------------- output folders
+#: The file in which an output folder lists, relative to itself, what mi-envmap wrote there.
+RUN_MANIFEST = ".mi-envmap-run"
+#: The output folders being written (see :class:`OutputFolder`), innermost last.
+_active_folders: list["OutputFolder"] = []
+
+
+class OutputFolder:
+    """The output folder of one run (``compare``, ``compare-texturing``): mi-envmap may
+    replace what it wrote there before, and nothing else.
+
+    Making one checks the folder (:meth:`check`); nothing is created until the first
+    file is written into it while it is active (``with folder:``). That first write
+    creates the folder, removes the files an earlier run wrote there (as its manifest
+    :data:`RUN_MANIFEST` lists them) and starts a new manifest; every later write adds
+    its files to the manifest before they appear. A run that fails before writing
+    anything leaves the folder as it found it.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The folder, made absolute against the working directory once, here.
+    force : bool
+        Whether an earlier run's files may be replaced (``--force``).
+    inputs : sequence of str or path-like
+        The run's input files (the scene, a map file): the folder must not hold any.
+    """
+
+    def __init__(self, path, force: bool = False, inputs=()):
+        self.given = str(path)
+        self.path = Path(os.path.abspath(path))
+        self.force = bool(force)
+        self.inputs = [Path(i) for i in inputs]
+        self.files: set[str] = set()
+        self.started = False
+        self.check()
+
+    @property
+    def manifest(self) -> Path:
+        return self.path / RUN_MANIFEST
+
+    def check(self) -> list[str]:
+        """Refuse (InputError, one line naming the folder) a path that is a file, a
+        folder that holds an input of the run (so also the scene's own folder and the
+        folders above it), and a folder that holds anything when not ``force``, or
+        anything an earlier run's manifest does not list when ``force``. Returns the
+        files the earlier run wrote (to be replaced)."""
+        where = self.given
+        if self.path.exists() and not self.path.is_dir():
+            raise InputError(f"{where}: exists and is not a folder")
+        here = self.path.resolve()
+        for given in self.inputs:
+            target = given.resolve()
+            if target == here or here in target.parents:
+                raise InputError(f"{where}: holds {given}, an input of this run; write the "
+                                 "outputs to a folder of their own")
+        if not self.path.is_dir() or not any(self.path.iterdir()):
+            return []
+        if not self.force:
+            raise InputError(f"{where}: the output folder is not empty; use --force to replace "
+                             "the files of an earlier mi-envmap run there (and nothing else)")
+        listed = self._listed()
+        for folder, _, names in os.walk(self.path):
+            for name in names:
+                rel = Path(folder, name).relative_to(self.path).as_posix()
+                if rel != RUN_MANIFEST and rel not in listed:
+                    raise InputError(f"{where}: holds {rel}, which mi-envmap did not write; "
+                                     "--force replaces only an earlier run's files: choose "
+                                     "another folder or empty this one")
+        return sorted(listed)
+
+    def _listed(self) -> set[str]:
+        """The files an earlier run's manifest lists (checked to lie inside the folder);
+        none without a manifest."""
+        import json
+
+        if not self.manifest.is_file():
+            return set()
+        try:
+            files = json.loads(self.manifest.read_text(encoding="utf-8"))["files"]
+            listed = {str(f) for f in files}
+        except (OSError, ValueError, KeyError, TypeError):
+            raise InputError(f"{self.manifest}: not a list of files written by mi-envmap") from None
+        for rel in listed:
+            parts = Path(rel).parts
+            if not parts or Path(rel).is_absolute() or ".." in parts:
+                raise InputError(f"{self.manifest}: lists {rel!r}, a path outside the folder")
+        return listed
+
+    def _start(self) -> None:
+        """Create the folder, remove the earlier run's files, write an empty manifest."""
+        previous = self.check()
+        self.path.mkdir(parents=True, exist_ok=True)
+        folders = set()
+        for rel in previous:
+            target = self.path / rel
+            if target.is_file() or target.is_symlink():
+                target.unlink()
+            folders.update(p for p in (self.path / rel).parents if self.path in p.parents)
+        for folder in sorted(folders, key=lambda f: len(f.parts), reverse=True):
+            try:
+                folder.rmdir()
+            except OSError:
+                pass  # not empty, or gone
+        self.started = True
+        self._write_manifest()
+
+    def _write_manifest(self) -> None:
+        import json
+
+        text = json.dumps({"written_by": "mi-envmap", "files": sorted(self.files)}, indent=1) + "\n"
+        write_atomic([(self.manifest, lambda tmp: tmp.write_text(text, encoding="utf-8"))])
+
+    def claim(self, targets: Sequence[Path]) -> None:
+        """Called by :func:`write_atomic` before ``targets`` are written: those inside the
+        folder join the manifest (the first of them starts the run)."""
+        rels = []
+        for target in targets:
+            target = Path(os.path.abspath(target))
+            if self.path in target.parents and target != self.manifest:
+                rels.append(target.relative_to(self.path).as_posix())
+        if not rels:
+            return
+        if not self.started:
+            self._start()
+        if not set(rels) <= self.files:
+            self.files.update(rels)
+            self._write_manifest()
+
+    def __enter__(self) -> "OutputFolder":
+        _active_folders.append(self)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        _active_folders.remove(self)
 
 
 def _as_rgb(rgb: np.ndarray, what: str) -> np.ndarray:
@@ -612,8 +884,8 @@ def _exr_writer(rgb: np.ndarray, attributes: dict[str, str]) -> Callable[[Path],
         header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
         header.update({str(k): str(v) for k, v in attributes.items()})
         data = np.ascontiguousarray(rgb, dtype=np.float32)
-        with OpenEXR.File(header, {"RGB": data}) as f:
-            f.write(str(tmp))
+        with _captured_output(), OpenEXR.File(header, {"RGB": data}) as f:
+            f.write(str(tmp))  # a failure is raised; what OpenEXR prints about it is not shown
 
     return write
 
@@ -664,7 +936,7 @@ def write_image(path: str | os.PathLike, rgb: np.ndarray,
     """
     path = Path(path)
     rgb = _as_rgb(rgb, str(path))
-    return _write_atomic([(path, _writer(path, rgb, attributes or {}))])[0]
+    return write_atomic([(path, _writer(path, rgb, attributes or {}))])[0]
 
 
 # ---------------------------------------------------------------- face files
@@ -768,9 +1040,11 @@ def _find_face_files(path: Path, param: str | None) -> tuple[str, list[Path]]:
 
 def _wants_face_files(path: Path, param: str | None) -> bool:
     """Whether ``path`` (layout not given) names a set of face files."""
+    params = [p for p in ([param] if param else ["cube", "paraboloid"]) if p in _FACE_SUFFIXES]
+    if not params:
+        return False  # a parameterization without face files: one image, or no such file
     if path.is_dir() or not path.exists():
         return True
-    params = [p for p in ([param] if param else ["cube", "paraboloid"]) if p in _FACE_SUFFIXES]
     split = _split_face_suffix(path.stem, params)
     if not split:
         return False
@@ -878,7 +1152,7 @@ def read_map(path: str | os.PathLike, param: str | None = None,
         file header; an image size that fits the layout or any layout not; missing
         face files or faces of different sizes; NaN or infinite texels.
     """
-    path = Path(path)
+    path = _given_path(path)
     param = _check_param(param)
     layout = canonical_layout(layout, param)
     if layout is None and param is not None and LAYOUTS[param] == ("faces",):
@@ -967,4 +1241,4 @@ def write_map(path: str | os.PathLike, param: str, texels: np.ndarray,
                 for t, im, label in zip(targets, images, _FACE_LABELS[param])]
     else:
         jobs = [(path, _writer(path, images[0], attributes))]
-    return _write_atomic(jobs)
+    return write_atomic(jobs)

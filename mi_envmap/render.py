@@ -81,55 +81,55 @@ def render_file(path, out=None, spp: int | None = None, seed: int = 0, sensor: i
 
     from ._runtime import set_variant
     from .plugins_registry import register
-    from .scene import load_file, plugin_error
+    from .io import check_output_path, write_atomic
+    from .limits import check_render
+    from .scene import load_file, mitsuba_reason, naming, plugin_error
 
     if spp is not None and (isinstance(spp, bool) or int(spp) != spp or spp < 1):
         raise InputError(f"--spp must be an integer >= 1, got {spp}")
     if isinstance(seed, bool) or int(seed) != seed or seed < 0:
         raise InputError(f"--seed must be an integer >= 0, got {seed}")
     target = output_path(path, out)
+    check_output_path(target)
     if variant is not None:
         set_variant(variant)
     register()
     import drjit as dr
     import mitsuba as mi
 
-    scene = load_file(path, **{k: v for k, v in (params or {}).items()})
+    with naming(path):
+        scene = load_file(path, **{k: v for k, v in (params or {}).items()})
     sensors = scene.sensors()
     if not sensors:
         raise InputError(f"{path}: the scene has no sensor")
     if not 0 <= sensor < len(sensors):
         raise InputError(f"{path}: sensor {sensor} does not exist (the scene has {len(sensors)})")
+    width, height = (int(c) for c in sensors[sensor].film().crop_size())
+    if width < 1 or height < 1:
+        raise InputError(f"{path}: the film is {width} x {height} pixels; width and height must be >= 1")
+    used = int(spp) if spp is not None else int(sensors[sensor].sampler().sample_count())
+    check_render(width * height, used, str(path))
     start = time.perf_counter()
     try:
-        # a scene without an integrator renders with Mitsuba's default, path
-        integrator = scene.integrator() or mi.load_dict({"type": "path"})
-        image = mi.render(scene, sensor=sensor, integrator=integrator,
-                          spp=int(spp) if spp is not None else 0, seed=int(seed))
-        dr.eval(image)
+        with naming(path):
+            # a scene without an integrator renders with Mitsuba's default, path
+            integrator = scene.integrator() or mi.load_dict({"type": "path"})
+            image = mi.render(scene, sensor=sensor, integrator=integrator,
+                              spp=int(spp) if spp is not None else 0, seed=int(seed))
+            dr.eval(image)
     except MiEnvmapError:
         raise
     except Exception as e:  # plugin errors surface as drjit errors (see plugin_error)
         found = plugin_error(e)
         if found is not None:
-            raise found from None
-        raise InputError(f"{path}: rendering failed: {e}") from e
+            raise InputError(f"{path}: {found}") from None
+        raise InputError(f"{path}: rendering failed: {mitsuba_reason(e)}") from e
     seconds = time.perf_counter() - start
     film = sensors[sensor].film()
     bitmap = film.bitmap()
-    target.parent.mkdir(parents=True, exist_ok=True)
     if target.suffix.lower() in (".png", ".jpg", ".jpeg"):
         bitmap = bitmap.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt8, srgb_gamma=True)
     elif target.suffix.lower() == ".hdr":
         bitmap = bitmap.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32, srgb_gamma=False)
-    # written beside the target and renamed over it: never a half-written image
-    partial = target.with_name(f".{target.stem}.partial{target.suffix}")
-    try:
-        bitmap.write(os.fspath(partial))
-        os.replace(partial, target)
-    except Exception as e:
-        partial.unlink(missing_ok=True)
-        raise InputError(f"{target}: cannot write the image: {e}") from e
-    size = film.crop_size()
-    used = int(spp) if spp is not None else int(sensors[sensor].sampler().sample_count())
-    return RenderResult(target, int(size[0]), int(size[1]), used, int(seed), seconds)
+    write_atomic([(target, lambda tmp: bitmap.write(os.fspath(tmp)))])
+    return RenderResult(target, width, height, used, int(seed), seconds)

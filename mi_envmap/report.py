@@ -59,7 +59,7 @@ from urllib.parse import quote
 import numpy as np
 
 from .errors import InputError
-from .io import _write_atomic
+from .io import write_atomic
 
 __all__ = [
     "SCHEMA",
@@ -518,7 +518,7 @@ def contact_sheet(png_paths: Sequence[str | os.PathLike], labels: Sequence[str],
     """
     paths, labels = _sheet_args(png_paths, labels, columns)
     out = Path(out_png)
-    return _write_atomic([(out, lambda tmp: _draw_contact_sheet(paths, labels, tmp,
+    return write_atomic([(out, lambda tmp: _draw_contact_sheet(paths, labels, tmp,
                                                                  columns, title))])[0]
 
 
@@ -590,7 +590,7 @@ def write_report(results: Mapping, out_dir: str | os.PathLike,
     jobs += [(out / "report.json", _text_writer(json_text)),
              (out / "report.csv", _text_writer(_csv_text(results))),
              (out / "report.html", _text_writer(_html_text(results, sheet_rel)))]
-    written = _write_atomic(jobs)
+    written = write_atomic(jobs)
     keys = (["contact_sheet"] if sheet_rel else []) + ["json", "csv", "html"]
     return dict(zip(keys, written))
 

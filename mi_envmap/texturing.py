@@ -238,7 +238,7 @@ def bake_sphere_latlong(fn: Callable, height: int = 56, rotation=None, samples: 
 
 def write_ply(path, vertices, normals, texcoords, faces) -> Path:
     """A binary little-endian PLY (x y z nx ny nz u v; triangles), written atomically."""
-    from .heatmap import write_bytes_atomic
+    from .io import write_atomic
     v = np.concatenate([vertices, normals, texcoords], axis=1).astype("<f4")
     head = ["ply", "format binary_little_endian 1.0", "comment mi-envmap rounded box, per-face atlas",
             f"element vertex {len(v)}"]
@@ -248,8 +248,7 @@ def write_ply(path, vertices, normals, texcoords, faces) -> Path:
     tri["n"] = 3
     tri["i"] = faces
     data = ("\n".join(head) + "\n").encode() + v.tobytes() + tri.tobytes()
-    write_bytes_atomic(Path(path), data)
-    return Path(path)
+    return write_atomic([(Path(path), lambda tmp: tmp.write_bytes(data))])[0]
 
 
 #: The assets of ``scenes/texturing.xml`` (folder ``scenes/texturing/``) and how they are
@@ -851,13 +850,6 @@ def print_texturing_table(results: dict, console=None):
     return table
 
 
-def _check_out(out: Path, force: bool) -> None:
-    if out.exists() and not out.is_dir():
-        raise InputError(f"{out}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not force:
-        raise InputError(f"{out}: folder is not empty; use --force to write into it")
-
-
 def compare_texturing(scene_path, out_dir, spp: int | None = None, samples: int = 1 << 16,
                       force: bool = False, scene_params: dict | None = None) -> dict:
     """Load the scene, analyse every textured shape, write the images and the report.
@@ -869,14 +861,16 @@ def compare_texturing(scene_path, out_dir, spp: int | None = None, samples: int 
     """
     from . import _runtime
     from . import io as mio
+    from .limits import BYTES_PER_SURFACE_POINT, check_memory, check_render
     from .report import write_report
-    from .scene import load_file
+    from .scene import load_file, naming
 
-    out = Path(out_dir)
-    _check_out(out, force)
+    folder = mio.OutputFolder(out_dir, force, inputs=[scene_path])
+    check_memory(samples * BYTES_PER_SURFACE_POINT, f"{scene_path}: {samples:,} surface points")
     timings = {}
     start = time.perf_counter()
-    scene = load_file(scene_path, **(scene_params or {}))
+    with naming(scene_path):
+        scene = load_file(scene_path, **(scene_params or {}))
     if not scene.sensors():
         raise InputError(f"{scene_path}: the scene has no sensor")
     set_pixel_angle(scene)
@@ -887,34 +881,37 @@ def compare_texturing(scene_path, out_dir, spp: int | None = None, samples: int 
     timings["load"] = time.perf_counter() - start
     start = time.perf_counter()
     spp = spp or int(scene.sensors()[0].sampler().sample_count())
-    render = np.array(mi.render(scene, spp=spp), dtype=np.float32)[..., :3]
-    timings["render"] = time.perf_counter() - start
-    out.mkdir(parents=True, exist_ok=True)
-    mio.write_image(out / "scene_render.exr", render)
-    mio.write_image(out / "scene_render.png", render)
-    hits, shape_hw = _camera_hits(scene)
-    configs = []
-    for tx in shapes:
-        start = time.perf_counter()
-        figures = analyze_shape(tx, samples)
-        images = _shape_images(tx, figures, hits, shape_hw, render, out)
-        timings[f"analysis {tx.name}"] = time.perf_counter() - start
-        configs.append({
-            "name": tx.name, "kind": tx.kind, "mapping": tx.mapping, "texels": tx.texels,
-            "texels_used": figures["texels_used"], "seam_points": figures["seam_points"],
-            "area": figures["area"], "texel_density_uniform": figures["texel_density_uniform"],
-            "metrics": {k: figures[k] for k in METRIC_KEYS}, "images": images})
-    results = {
-        "settings": {"scene": str(scene_path), "spp": spp, "surface_samples": samples,
-                     "seam_eps_relative": SEAM_EPS, "scene_params": dict(scene_params or {}),
-                     "density_heatmap_range": list(DENSITY_RANGE)},
-        "versions": {"mitsuba": mi.__version__, "drjit": dr.__version__,
-                     "variant": mi.variant() or _runtime.DEFAULT_VARIANT},
-        "timings": timings,
-        "configurations": configs,
-    }
-    write_report(results, out)
-    return results
+    width, height = (int(c) for c in scene.sensors()[0].film().crop_size())
+    check_render(width * height, spp, str(scene_path))
+    with folder:  # created by its first file
+        out = folder.path
+        render = np.array(mi.render(scene, spp=spp), dtype=np.float32)[..., :3]
+        timings["render"] = time.perf_counter() - start
+        mio.write_image(out / "scene_render.exr", render)
+        mio.write_image(out / "scene_render.png", render)
+        hits, shape_hw = _camera_hits(scene)
+        configs = []
+        for tx in shapes:
+            start = time.perf_counter()
+            figures = analyze_shape(tx, samples)
+            images = _shape_images(tx, figures, hits, shape_hw, render, out)
+            timings[f"analysis {tx.name}"] = time.perf_counter() - start
+            configs.append({
+                "name": tx.name, "kind": tx.kind, "mapping": tx.mapping, "texels": tx.texels,
+                "texels_used": figures["texels_used"], "seam_points": figures["seam_points"],
+                "area": figures["area"], "texel_density_uniform": figures["texel_density_uniform"],
+                "metrics": {k: figures[k] for k in METRIC_KEYS}, "images": images})
+        results = {
+            "settings": {"scene": str(scene_path), "spp": spp, "surface_samples": samples,
+                         "seam_eps_relative": SEAM_EPS, "scene_params": dict(scene_params or {}),
+                         "density_heatmap_range": list(DENSITY_RANGE)},
+            "versions": {"mitsuba": mi.__version__, "drjit": dr.__version__,
+                         "variant": mi.variant() or _runtime.DEFAULT_VARIANT},
+            "timings": timings,
+            "configurations": configs,
+        }
+        write_report(results, out)
+        return results
 
 
 def _scene_param(text: str):
