@@ -43,7 +43,7 @@ venv: $(STAMP)
 	@bash scripts/ensure-llvm.sh
 
 demo: venv
-	$(VENV)/bin/mi-envmap demo
+	$(VENV)/bin/mi-envmap demo --force
 
 test: venv chromium
 	$(PY) -m pytest -q $(PYTEST_ARGS)

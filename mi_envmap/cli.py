@@ -11,14 +11,17 @@ Subcommands::
     mi-envmap compare SCENE.xml --out DIR [--params P ...] [--modes M ...] [--res N]
                       [--filter F] [--spp S] [--seed K] [--source SRC] [--force] ...
     mi-envmap compare-texturing SCENE.xml --out DIR [--force]
-    mi-envmap demo [--out DIR]
+    mi-envmap demo [--out DIR] [--force]
 
 ``--variant`` (before the subcommand; default ``$MI_ENVMAP_VARIANT``, else
 ``llvm_ad_rgb``) picks the Mitsuba variant. Every mistake - in the arguments, the
 input files or the values, and any :class:`~mi_envmap.errors.MiEnvmapError` - ends
-with one line ``mi-envmap: error: ...`` on stderr and exit status 2; an error raised
-inside a Dr.Jit kernel is reported by its real cause. Anything else that goes wrong
-is reported the same way with status 1 (``MI_ENVMAP_TRACEBACK=1`` shows the traceback).
+with one line ``mi-envmap: error: ...`` on stderr and exit status 2: the message of the
+outermost error of ours, however deep Mitsuba or Dr.Jit wrapped it (a plugin's error
+raised inside a kernel, a scene file Mitsuba's parser refused). Ctrl-C ends with
+``mi-envmap: error: interrupted`` and status 130. Anything else that goes wrong is a bug,
+reported the same way with status 1. ``MI_ENVMAP_TRACEBACK=1`` prints the whole
+traceback (Mitsuba's own text included) before the line.
 """
 
 from __future__ import annotations
@@ -40,6 +43,8 @@ PROG = "mi-envmap"
 EXIT_USAGE = 2
 #: Exit status of an unexpected failure (a bug).
 EXIT_INTERNAL = 1
+#: Exit status after Ctrl-C (128 + SIGINT, as shells report it).
+EXIT_INTERRUPTED = 130
 #: Rows of the lat-long views of per-texel quantities.
 VIEW_ROWS = 256
 #: The ``analyze --json`` keys of each parameterization.
@@ -180,7 +185,8 @@ def build_parser() -> argparse.ArgumentParser:
     comp.add_argument("--height", type=_positive_int, metavar="H", help="image height (default: the scene's)")
     comp.add_argument("--frames", type=_positive_int, default=defaults.frames, metavar="K",
                       help=f"frames of the rotating environment for the flicker measure (default {defaults.frames})")
-    comp.add_argument("--force", action="store_true", help="overwrite a non-empty output folder")
+    comp.add_argument("--force", action="store_true", help="replace the files of an earlier run in DIR "
+                      "(and nothing else: a folder that holds other files is refused)")
     comp.set_defaults(func=cmd_compare)
 
     demo = sub.add_parser("demo", help="the main job on a built-in scene: compare all six "
@@ -189,7 +195,10 @@ def build_parser() -> argparse.ArgumentParser:
                                       "builtin:sunsky and by builtin:test, all six parameterizations "
                                       "in the emitter and reflectmap modes at equal texel count, into "
                                       "DIR/sunsky and DIR/test; prints the tables and the reports.")
-    demo.add_argument("--out", default="out/demo", metavar="DIR", help="output folder (default out/demo)")
+    demo.add_argument("--out", default="out/demo", metavar="DIR", help="output folder (default out/demo; "
+                      "must be empty unless --force)")
+    demo.add_argument("--force", action="store_true", help="replace the files of an earlier demo in DIR "
+                      "(and nothing else)")
     demo.set_defaults(func=cmd_demo)
 
     # --- compare-texturing (issue 6; the command lives in mi_envmap/texturing.py) ---
@@ -212,13 +221,6 @@ def _status(text: str):
     console = _stderr_console()
     with (console.status(text) if console.is_terminal else nullcontext()):
         yield
-
-
-def _check_resolution(p, n: int) -> None:
-    try:
-        p.check_resolution(n)
-    except ValueError as e:
-        raise InputError(str(e)) from None
 
 
 def _number(x: float, digits: int = 4) -> str:
@@ -290,12 +292,10 @@ def write_analysis_heatmaps(out_dir: Path, p, resolution: int, anisotropy) -> li
 def run_analysis(names, resolution: int, out_dir: Path | None = None) -> tuple[dict, list[Path]]:
     """Analyse each parameterization at ``resolution``, writing heatmaps under ``out_dir``
     if given."""
-    from . import param as params
     from .analysis import analyze, texel_anisotropy
+    from .limits import check_grid
 
-    todo = [(params.get(name), resolution) for name in names]
-    for p, n in todo:  # every mistake before any work
-        _check_resolution(p, n)
+    todo = [(check_grid(name, resolution, work="analysis"), resolution) for name in names]  # before any work
     stats, written = {}, []
     for p, n in todo:
         name = p.name
@@ -322,12 +322,11 @@ def bake_and_write(source, to: str, resolution: int, output, layout=None, sample
     """Bake ``source`` into ``to`` (an EnvMap source looked up with ``filter``) and
     write it; returns (EnvMap, files written)."""
     from . import io as mio
-    from . import param as params
     from .envmap import bake
+    from .limits import check_grid
 
-    p = params.get(to)
+    p = check_grid(to, resolution, samples)
     layout = mio.canonical_layout(layout, p.name) if layout else None
-    _check_resolution(p, resolution)
     with _status(f"baking {to} at N = {resolution} ({samples} x {samples} samples per texel)"):
         env = bake(source, p, resolution, samples=samples, filter=filter)
     files = mio.write_map(output, p.name, env.texels, layout=layout)
@@ -337,8 +336,13 @@ def bake_and_write(source, to: str, resolution: int, output, layout=None, sample
 # ------------------------------------------------------------- commands
 def cmd_convert(args) -> int:
     from . import io as mio
+    from .limits import check_grid
 
     layout = mio.canonical_layout(args.layout, args.to) if args.layout else mio.layouts_for(args.to)[0]
+    check_grid(args.to, args.res, args.samples)  # before reading the source
+    outputs = mio.face_file_paths(args.output, args.to) if layout == "faces" else [args.output]
+    for output in outputs:
+        mio.check_output_path(output)
     source = _load_source(args.input, args.in_param, args.in_layout)
     env, files = bake_and_write(source, args.to, args.res, args.output, layout, args.samples, args.filter)
     f, h, w = env.shape
@@ -390,8 +394,10 @@ def cmd_render(args) -> int:
 
 def cmd_capture(args) -> int:
     from . import io as mio
-    from .capture import capture, capture_point
+    from .capture import capture, capture_point, check_capture
 
+    check_capture(args.to, args.res, args.spp, args.method)  # before loading the scene
+    mio.check_output_path(args.output)
     start = time.perf_counter()
     with _status(f"capturing {args.scene}"):
         point, scene = capture_point(args.scene, at=args.at, object_id=args.object)
@@ -446,6 +452,30 @@ def cmd_compare(args) -> int:
 DEMO_SCENE = Path(__file__).resolve().parent.parent / "scenes" / "mirror_sphere.xml"
 
 
+#: The demo's comparisons: (subfolder of --out, source).
+DEMO_RUNS = (("sunsky", "builtin:sunsky"), ("test", "builtin:test"))
+
+
+def _check_demo_folder(out: Path, force: bool, scene: Path) -> None:
+    """The demo writes only its two comparison folders into ``out``: refuse a non-empty
+    ``out`` without ``force``, and with it anything there but an earlier demo's files."""
+    from .io import OutputFolder
+
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: exists and is not a folder")
+    entries = sorted(out.iterdir()) if out.is_dir() else []
+    if entries and not force:
+        raise InputError(f"{out}: the output folder is not empty; use --force to replace the "
+                         "files of an earlier demo there (and nothing else)")
+    names = [name for name, _ in DEMO_RUNS]
+    for entry in entries:
+        if entry.name not in names:
+            raise InputError(f"{out}: holds {entry.name}, which the demo did not write; --force "
+                             "replaces only an earlier demo's files: choose another folder")
+    for name in names:
+        OutputFolder(out / name, force, inputs=[scene])  # checks it
+
+
 def cmd_demo(args) -> int:
     from .compare import Settings
 
@@ -453,10 +483,11 @@ def cmd_demo(args) -> int:
     scene = DEMO_SCENE
     if not scene.is_file():
         raise InputError(f"{scene}: the demo scene is missing (run the demo from a checkout of the repository)")
+    _check_demo_folder(Path(args.out), args.force, scene)  # both folders before any render
     reports = []
-    for name, source in (("sunsky", "builtin:sunsky"), ("test", "builtin:test")):
+    for name, source in DEMO_RUNS:
         settings = Settings(scene=str(scene), out=str(Path(args.out) / name), source=source,
-                            res=32, spp=16, width=96, height=96, frames=2, force=True,
+                            res=32, spp=16, width=96, height=96, frames=2, force=args.force,
                             direction_samples=50_000, variant=args.variant)
         print(f"compare {scene.name} under {source}:")
         reports.append(run_compare(settings).paths["report"])
@@ -467,21 +498,32 @@ def cmd_demo(args) -> int:
 
 
 # ----------------------------------------------------------------- main
-def _innermost_cause(e: BaseException) -> BaseException:
-    """Follow ``__cause__`` (how Dr.Jit reports an error raised inside a kernel)."""
-    seen = {id(e)}
-    while e.__cause__ is not None and id(e.__cause__) not in seen:
-        e = e.__cause__
+def _chain(e: BaseException, contexts: bool = False):
+    """``e`` and the exceptions it was raised from, outermost first: ``__cause__`` (how
+    Dr.Jit and our loaders wrap an error) and, with ``contexts``, ``__context__`` too
+    (what was being handled when ``e`` was raised: a bug in an ``except`` block is no
+    user's mistake, but Ctrl-C that broke the handling still counts)."""
+    seen = set()
+    while e is not None and id(e) not in seen:
+        yield e
         seen.add(id(e))
-    return e
+        e = e.__cause__ or (e.__context__ if contexts else None)
+
+
+def _one_line(text: str) -> str:
+    """A message on one line; a Python traceback quoted inside it (Mitsuba's parser quotes
+    one for a plugin that failed) is cut off."""
+    text = text.split("Traceback (most recent call last)")[0].strip().rstrip(":").strip()
+    return " ".join(text.split())
 
 
 def _message(e: BaseException) -> str:
     if isinstance(e, OSError) and e.strerror:
         return f"{e.filename}: {e.strerror}" if e.filename else e.strerror
-    text = str(e).strip().splitlines()
-    text = text[0] if text else ""
-    return text if isinstance(e, (MiEnvmapError, UsageError)) else f"{type(e).__name__}: {text}"
+    if isinstance(e, (MiEnvmapError, UsageError)):
+        return _one_line(str(e))
+    lines = str(e).strip().splitlines()
+    return f"{type(e).__name__}: {lines[0] if lines else ''}"
 
 
 def _fail(message: str, status: int) -> int:
@@ -489,20 +531,102 @@ def _fail(message: str, status: int) -> int:
     return status
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit status (0, 1 or 2)."""
+def _status_of(e: BaseException, interrupted: bool) -> tuple[int, str]:
+    """Exit status and message of an exception that ended a command.
+
+    Ctrl-C wins over whatever it broke (Dr.Jit and Mitsuba may wrap the KeyboardInterrupt
+    raised in a plugin, or lose it for a RuntimeError); then the outermost error of ours
+    (the one that names the user's file or setting); then a file-system error; anything
+    else is a bug."""
+    if interrupted or any(isinstance(x, KeyboardInterrupt) for x in _chain(e, contexts=True)):
+        return EXIT_INTERRUPTED, "interrupted"
+    for x in _chain(e):
+        if isinstance(x, (MiEnvmapError, UsageError)):
+            return EXIT_USAGE, _message(x)
+    for x in _chain(e):
+        if isinstance(x, OSError):
+            return EXIT_USAGE, _message(x)
+    innermost = list(_chain(e))[-1]  # past Dr.Jit's "error in a custom operation (see above)"
+    return EXIT_INTERNAL, f"internal error: {_message(innermost)} (MI_ENVMAP_TRACEBACK=1 shows where)"
+
+
+#: Seconds a command has, after Ctrl-C, to stop by itself (Python sees the interrupt only
+#: between two of its own instructions: not inside a Dr.Jit kernel that runs for minutes).
+INTERRUPT_GRACE = 2.0
+
+
+@contextmanager
+def _interrupt_flag(stop_stuck: bool):
+    """Note Ctrl-C (SIGINT) while a command runs, and raise KeyboardInterrupt as Python
+    does; yields a list that is non-empty once it came.
+
+    With ``stop_stuck`` (the program itself, not a caller of :func:`main`), a watcher
+    thread also hears the signal at once (through ``signal.set_wakeup_fd``, which works
+    while the main thread is inside C++ with the GIL released); if the command has not
+    ended :data:`INTERRUPT_GRACE` seconds later, it removes the temporary files being
+    written, prints the one line and ends the process with status 130. Outside the main
+    thread (where signals cannot be caught) nothing changes."""
+    import signal
+    import threading
+
+    seen: list[bool] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield seen
+        return
+
+    def on_interrupt(signum, frame):
+        seen.append(True)
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, on_interrupt)
+    ended = threading.Event()
+    wake_read = wake_write = None
+    if stop_stuck:
+        wake_read, wake_write = os.pipe()
+        os.set_blocking(wake_write, False)
+        signal.set_wakeup_fd(wake_write)
+
+        def watch():
+            try:
+                if not os.read(wake_read, 1) or ended.wait(INTERRUPT_GRACE):
+                    return
+            except OSError:
+                return
+            finally:
+                os.close(wake_read)
+            from .io import discard_partial_files
+            discard_partial_files()
+            _fail("interrupted", EXIT_INTERRUPTED)
+            sys.stderr.flush()
+            os._exit(EXIT_INTERRUPTED)
+
+        threading.Thread(target=watch, name="mi-envmap interrupt", daemon=True).start()
     try:
-        parser = build_parser()
-        args = parser.parse_args(argv)
-        _runtime.set_variant(args.variant)
-        return args.func(args)
-    except KeyboardInterrupt:
-        return _fail("interrupted", 130)
-    except Exception as e:  # noqa: BLE001 - the CLI's one place that turns errors into lines
-        if os.environ.get("MI_ENVMAP_TRACEBACK"):
-            raise
-        cause = _innermost_cause(e)
-        if isinstance(cause, (MiEnvmapError, UsageError, OSError)):
-            return _fail(_message(cause), EXIT_USAGE)
-        return _fail(f"internal error: {_message(cause)} (MI_ENVMAP_TRACEBACK=1 shows where)",
-                     EXIT_INTERNAL)
+        yield seen
+    finally:
+        ended.set()
+        signal.signal(signal.SIGINT, previous)
+        if stop_stuck:
+            signal.set_wakeup_fd(-1)
+            os.close(wake_write)  # the watcher's read returns empty and it ends
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit status (0; 1: a bug; 2: a mistake in the
+    arguments, files or values; 130: interrupted).
+
+    ``argv`` None means the program itself (``sys.argv``): then Ctrl-C also stops a
+    command stuck in a long kernel (see :func:`_interrupt_flag`); a caller that passes
+    ``argv`` keeps its process."""
+    with _interrupt_flag(stop_stuck=argv is None) as interrupted:
+        try:
+            parser = build_parser()
+            args = parser.parse_args(argv)
+            _runtime.set_variant(args.variant)
+            return args.func(args)
+        except (Exception, KeyboardInterrupt) as e:  # noqa: BLE001 - the CLI's one place that turns errors into lines
+            status, message = _status_of(e, bool(interrupted))
+            if os.environ.get("MI_ENVMAP_TRACEBACK"):
+                import traceback
+                traceback.print_exception(e)
+            return _fail(message, status)
