@@ -604,10 +604,11 @@ def _interrupt_flag(stop_stuck: bool):
     try:
         yield seen
     finally:
-        ended.set()
-        signal.signal(signal.SIGINT, previous)
         if stop_stuck:
-            signal.set_wakeup_fd(-1)
+            signal.set_wakeup_fd(-1)  # before the watcher may close its end of the pipe
+        signal.signal(signal.SIGINT, previous)
+        ended.set()
+        if stop_stuck:
             os.close(wake_write)  # the watcher's read returns empty and it ends
 
 
