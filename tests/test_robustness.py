@@ -1,0 +1,545 @@
+"""A user's files are never lost, every mistake is one line, work is bounded (issue 9).
+
+Table-driven over the command line. Each case runs ``mi-envmap`` in this process
+(``cli.main``; its output read at the file descriptors by capfd, so that what C++ code
+such as OpenEXR prints counts too) in a folder of a user's files, and checks: the exit
+status; that stderr is one line that names the user's path, never a temporary file, with
+no traceback; that no file or folder was added (no temporary, no output folder); that
+every file the user had keeps its bytes and its modification time. Ctrl-C is sent to
+real processes in the middle of their work.
+
+ 1. --force and the demo's folder replace only what mi-envmap wrote
+ 2. multi-file writes are all or nothing; no output folder before the inputs are good
+ 3. messages name the user's path (folders that refuse writes, failed writes)
+ 4. one line, exit 2, for bad files, bad scenes and bad values (Mitsuba's errors too)
+ 5. every size is bounded before any work (resolution, samples, rays, memory)
+ 6. Ctrl-C: status 130, one line, no report, no temporary
+ 7. Radiance HDR decoding in bounded memory
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mi_envmap import cli, limits
+from mi_envmap import io as mio
+from mi_envmap.errors import InputError
+
+ROOT = Path(__file__).resolve().parent.parent
+#: Modification time of every file the user had (2001-09-09), so that a rewrite shows.
+OLD_MTIME_NS = 1_000_000_000 * 10**9
+
+SCENE = """<scene version="3.0.0">
+    <default name="width" value="8"/>
+    <default name="height" value="8"/>
+    <default name="res" value="4"/>
+    <integrator type="path"/>
+    <sensor type="perspective">
+        <float name="fov" value="30"/>
+        <transform name="to_world"><lookat origin="0, 0, 4" target="0, 0, 0" up="0, 1, 0"/></transform>
+        <sampler type="independent"><integer name="sample_count" value="1"/></sampler>
+        <film type="hdrfilm"><integer name="width" value="$width"/><integer name="height" value="$height"/></film>
+    </sensor>
+    ENVIRONMENT
+    <shape type="sphere" id="ball">BSDF</shape>
+</scene>
+"""
+ENVIRONMENT = """<emitter type="latlong_envmap"><string name="source" value="builtin:test"/>
+        <integer name="resolution" value="$res"/></emitter>"""
+MIRROR = '<bsdf type="conductor"><string name="material" value="none"/></bsdf>'
+
+
+def scene_text(environment=ENVIRONMENT, bsdf=MIRROR) -> str:
+    return SCENE.replace("ENVIRONMENT", environment).replace("BSDF", bsdf)
+
+
+SCENES = {
+    "scene.xml": scene_text(),
+    "two_env.xml": scene_text(ENVIRONMENT + '\n    <emitter type="constant"/>'),
+    "badmat.xml": scene_text(bsdf='<bsdf type="reflectmap"><string name="material" value="unobtainium"/>'
+                                  '<string name="parameterization" value="cube"/>'
+                                  '<string name="source" value="builtin:test"/>'
+                                  '<integer name="resolution" value="4"/></bsdf>'),
+    "negscale.xml": scene_text(ENVIRONMENT.replace("</emitter>", '<float name="scale" value="-2"/></emitter>')),
+    "nanscale.xml": scene_text(ENVIRONMENT.replace("</emitter>", '<float name="scale" value="nan"/></emitter>')),
+    "missing_map.xml": scene_text('<emitter type="latlong_envmap"><string name="filename" value="nothere.exr"/>'
+                                  '</emitter>'),
+    "empty_name.xml": scene_text('<emitter type="latlong_envmap"><string name="filename" value=""/></emitter>'),
+}
+#: A comparison as small as it goes (the refused ones never render).
+TINY_COMPARE = ["--width", "8", "--height", "8", "--res", "4", "--spp", "1", "--frames", "2",
+                "--params", "cube", "--modes", "emitter"]
+
+
+# ------------------------------------------------------------------ the user's folder
+@pytest.fixture
+def home(tmp_path, monkeypatch):
+    """A working folder of a user's files (the current directory while a case runs)."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "keep.txt").write_text("my notes\n")
+    mio.write_map(tmp_path / "env.exr", "latlong", np.full((1, 4, 8, 3), 0.5, np.float32))
+    rng = np.random.default_rng(9)
+    mio.write_image(tmp_path / "full.exr", rng.random((16, 32, 3)))
+    data = (tmp_path / "full.exr").read_bytes()
+    (tmp_path / "cut.exr").write_bytes(data[: len(data) * 3 // 4])  # into the pixel data
+    from PIL import Image
+
+    picture = (rng.random((16, 32, 3)) * 255).astype(np.uint8)
+    Image.fromarray(picture).save(tmp_path / "full.png")
+    Image.fromarray(picture).save(tmp_path / "full.jpg", quality=90)
+    for ext in ("png", "jpg"):
+        data = (tmp_path / f"full.{ext}").read_bytes()
+        (tmp_path / f"cut.{ext}").write_bytes(data[: len(data) // 2])
+    Image.new("RGB", (1, 1), (90, 90, 90)).save(tmp_path / "one.png")
+    (tmp_path / "scenes").mkdir()
+    for name, text in SCENES.items():
+        (tmp_path / "scenes" / name).write_text(text)
+    (tmp_path / "scenes" / "trunc.xml").write_text(SCENES["scene.xml"][:300])
+    (tmp_path / "maps").mkdir()
+    (tmp_path / "maps" / "env.exr").write_bytes((tmp_path / "env.exr").read_bytes())
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results" / "keep.txt").write_text("results I keep\n")
+    # an old set of cube faces, one of whose names is taken by a folder
+    mio.write_map(tmp_path / "faces" / "env.exr", "cube", np.full((6, 4, 4, 3), 0.25, np.float32), "faces")
+    (tmp_path / "faces" / "env_negy.exr").unlink()
+    (tmp_path / "faces" / "env_negy.exr").mkdir()
+    (tmp_path / "adir.exr").mkdir()
+    for path in tmp_path.rglob("*"):
+        if path.is_file():
+            os.utime(path, ns=(OLD_MTIME_NS, OLD_MTIME_NS))
+    return tmp_path
+
+
+def snapshot(folder: Path) -> dict:
+    """Every file (bytes, mtime) and folder under ``folder``."""
+    out = {}
+    for path in sorted(folder.rglob("*")):
+        rel = path.relative_to(folder).as_posix()
+        out[rel] = (path.read_bytes(), path.stat().st_mtime_ns) if path.is_file() else "folder"
+    return out
+
+
+def run(capfd, *argv):
+    """``mi-envmap ARGV`` in this process: (status, stdout, stderr), read at the fds."""
+    status = cli.main([str(a) for a in argv])
+    out, err = capfd.readouterr()
+    return status, out, err
+
+
+def assert_one_line(status, err, names, pattern, want_status=2):
+    """One ``mi-envmap: error:`` line, naming ``names`` (unless None), matching
+    ``pattern``, no traceback and no temporary file named."""
+    assert status == want_status, err
+    lines = err.strip("\n").split("\n")
+    assert len(lines) == 1, err
+    line = lines[0]
+    assert line.startswith("mi-envmap: error: "), line
+    assert "Traceback" not in err and ".tmp" not in line, line
+    if names is not None:
+        assert str(names) in line, line
+    assert re.search(pattern, line), line
+
+
+def assert_refused(home, capfd, argv, names, pattern):
+    """The case fails as one line and leaves the user's folder exactly as it was."""
+    before = snapshot(home)
+    argv = [a.format(home=home) for a in argv]
+    status, out, err = run(capfd, *argv)
+    assert_one_line(status, err, names.format(home=home) if names else None, pattern)
+    assert snapshot(home) == before, "the user's folder changed"
+
+
+# --------------------------------------------------- 1. what --force may replace
+FORCE = [
+    ("compare-force-with-a-foreign-file", ["compare", "scenes/scene.xml", "--out", "results", "--force",
+                                           *TINY_COMPARE], "results", r"holds keep\.txt, which mi-envmap did not write"),
+    ("compare-without-force", ["compare", "scenes/scene.xml", "--out", "results", *TINY_COMPARE],
+     "results", r"not empty; use --force"),
+    ("compare-into-the-scene-folder", ["compare", "scenes/scene.xml", "--out", "scenes", "--force",
+                                       *TINY_COMPARE], "scenes", r"holds scenes/scene\.xml, an input"),
+    ("compare-into-a-parent-of-the-scene", ["compare", "scenes/scene.xml", "--out", "{home}", "--force",
+                                            *TINY_COMPARE], "{home}", r"holds scenes/scene\.xml, an input"),
+    ("compare-into-a-file", ["compare", "scenes/scene.xml", "--out", "keep.txt", *TINY_COMPARE],
+     "keep.txt", r"not a folder"),
+    ("compare-source-inside-the-output", ["compare", "scenes/scene.xml", "--out", "maps", "--force",
+                                          "--source", "maps/env.exr", *TINY_COMPARE], "maps/env.exr", r"an input"),
+    ("compare-texturing-force-with-a-foreign-file", ["compare-texturing", "scenes/scene.xml", "--out", "results",
+                                                     "--force"], "results", r"holds keep\.txt"),
+    ("demo-into-a-non-empty-folder", ["demo", "--out", "results"], "results", r"not empty; use --force"),
+    ("demo-force-with-a-foreign-file", ["demo", "--out", "results", "--force"], "results",
+     r"holds keep\.txt, which the demo did not write"),
+]
+
+
+@pytest.mark.parametrize("argv, names, pattern", [c[1:] for c in FORCE], ids=[c[0] for c in FORCE])
+def test_1_force_never_touches_what_mi_envmap_did_not_write(home, capfd, argv, names, pattern):
+    assert_refused(home, capfd, argv, names, pattern)
+
+
+def test_1b_force_replaces_an_earlier_runs_files_and_nothing_else(home, capfd):
+    argv = ["compare", "scenes/scene.xml", "--out", "run", *TINY_COMPARE]
+    status, _, err = run(capfd, *argv)
+    assert status == 0, err
+    listed = json.loads((home / "run" / mio.RUN_MANIFEST).read_text())["files"]
+    on_disk = sorted(p.relative_to(home / "run").as_posix() for p in (home / "run").rglob("*")
+                     if p.is_file() and p.name != mio.RUN_MANIFEST)
+    assert listed == on_disk and "report.json" in listed
+    for rel in listed:
+        os.utime(home / "run" / rel, ns=(OLD_MTIME_NS, OLD_MTIME_NS))
+    status, _, err = run(capfd, *argv, "--force")
+    assert status == 0, err
+    assert all((home / "run" / rel).stat().st_mtime_ns != OLD_MTIME_NS for rel in listed)  # all replaced
+    # a file of the user's among them: refused, and everything stays
+    (home / "run" / "cube-emitter" / "mine.txt").write_text("mine")
+    assert_refused(home, capfd, argv + ["--force"], "run", r"holds cube-emitter/mine\.txt")
+    # a manifest that lists a path outside its folder is not obeyed
+    (home / "run" / "cube-emitter" / "mine.txt").unlink()
+    manifest = home / "run" / mio.RUN_MANIFEST
+    manifest.write_text(json.dumps({"written_by": "mi-envmap", "files": listed + ["../keep.txt"]}))
+    assert_refused(home, capfd, argv + ["--force"], mio.RUN_MANIFEST, r"outside the folder")
+
+
+def test_1c_demo_force_replaces_only_the_demos_files(home, capfd, monkeypatch):
+    from mi_envmap import compare
+
+    real_run = compare.run
+
+    def tiny_run(settings, progress=None):  # the demo's own folders and files, at a tiny size
+        return real_run(dataclasses.replace(settings, res=4, spp=1, width=8, height=8, frames=2,
+                                            params=("cube",), modes=("emitter",), direction_samples=1000),
+                        progress)
+
+    monkeypatch.setattr(compare, "run", tiny_run)
+    status, _, err = run(capfd, "demo", "--out", "demo")
+    assert status == 0, err
+    report = home / "demo" / "sunsky" / "report.json"
+    os.utime(report, ns=(OLD_MTIME_NS, OLD_MTIME_NS))
+    assert_refused(home, capfd, ["demo", "--out", "demo"], "demo", r"not empty; use --force")
+    status, _, err = run(capfd, "demo", "--out", "demo", "--force")
+    assert status == 0, err
+    assert report.stat().st_mtime_ns != OLD_MTIME_NS
+    (home / "demo" / "test" / "mine.txt").write_text("mine")
+    assert_refused(home, capfd, ["demo", "--out", "demo", "--force"], "demo/test", r"holds mine\.txt")
+
+
+# --------------------------------------------- 2. all or nothing, folders made last
+ALL_OR_NOTHING = [
+    ("faces-one-target-is-a-folder", ["convert", "builtin:test", "faces/env.exr", "--to", "cube", "--res", "4",
+                                      "--layout", "faces"], "faces/env_negy.exr", r"is a folder"),
+    ("convert-onto-a-folder", ["convert", "builtin:test", "adir.exr", "--to", "cube", "--res", "4"],
+     "adir.exr", r"is a folder"),
+    ("convert-below-a-file", ["convert", "builtin:test", "keep.txt/env.exr", "--to", "cube", "--res", "4"],
+     "keep.txt/env.exr", r"keep\.txt is a file"),
+    ("render-onto-a-folder", ["render", "scenes/scene.xml", "-o", "adir.exr"], "adir.exr", r"is a folder"),
+    ("capture-onto-a-folder", ["capture", "scenes/scene.xml", "--at", "0,0,0.5", "--to", "cube", "--res", "4",
+                               "--spp", "1", "-o", "adir.exr"], "adir.exr", r"is a folder"),
+    ("convert-bad-source-makes-no-folder", ["convert", "cut.exr", "new/sub/env.exr", "--to", "cube", "--res", "4"],
+     "cut.exr", r"cannot read EXR"),
+    ("compare-bad-source-makes-no-folder", ["compare", "scenes/scene.xml", "--out", "new", "--source", "cut.png",
+                                            *TINY_COMPARE], "cut.png", r"corrupt or truncated"),
+]
+
+
+@pytest.mark.parametrize("argv, names, pattern", [c[1:] for c in ALL_OR_NOTHING],
+                         ids=[c[0] for c in ALL_OR_NOTHING])
+def test_2_nothing_is_written_unless_everything_can_be(home, capfd, argv, names, pattern):
+    assert_refused(home, capfd, argv, names, pattern)
+
+
+def test_2b_a_rename_that_fails_puts_every_old_face_back(home, capfd, monkeypatch):
+    (home / "faces" / "env_negy.exr").rmdir()
+    mio.write_map(home / "faces" / "env.exr", "cube", np.full((6, 4, 4, 3), 0.25, np.float32), "faces")
+    for f in (home / "faces").iterdir():
+        os.utime(f, ns=(OLD_MTIME_NS, OLD_MTIME_NS))
+    real_replace, calls = os.replace, []
+
+    def replace(src, dst):
+        calls.append((src, dst))
+        if len(calls) == 8:  # face 4's new file into place: the disk is full now
+            raise OSError(28, "No space left on device", str(src))
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(mio.os, "replace", replace)
+    assert_refused(home, capfd, ["convert", "builtin:test", "faces/env.exr", "--to", "cube", "--res", "4",
+                                 "--layout", "faces"], "faces/env_negy.exr", r"No space left")
+    assert len(calls) > 8  # the three faces already in place were put back
+
+
+def test_2c_negative_control_the_snapshot_sees_a_replaced_face(home, capfd):
+    """The check of test 2 fails when a face is replaced (the same write, unblocked)."""
+    (home / "faces" / "env_negy.exr").rmdir()
+    before = snapshot(home)
+    status, _, err = run(capfd, "convert", "builtin:test", "faces/env.exr", "--to", "cube", "--res", "4",
+                         "--layout", "faces")
+    assert status == 0, err
+    after = snapshot(home)
+    assert after != before and after["faces/env_posx.exr"] != before["faces/env_posx.exr"]
+
+
+# ---------------------------------------------- 3. the user's path, never a temporary
+def _refuses_writes(folder: Path) -> bool:
+    probe = folder / f".mi-envmap-probe-{os.getpid()}"
+    try:
+        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL))
+    except OSError:
+        return True
+    probe.unlink()
+    return False
+
+
+def test_3_a_folder_that_refuses_writes(home, capfd):
+    sysfs = Path("/sys")
+    if not sysfs.is_dir() or not _refuses_writes(sysfs):
+        pytest.skip("no folder here refuses writes to every user (/sys)")
+    assert_refused(home, capfd, ["convert", "builtin:test", "/sys/mi-envmap-env.exr", "--to", "cube", "--res",
+                                 "4"], "/sys/mi-envmap-env.exr", r"denied|read-only|Read-only|not permitted")
+
+
+def test_3b_a_read_only_folder(home, capfd):
+    locked = home / "locked"
+    locked.mkdir()
+    locked.chmod(0o555)
+    try:
+        if not _refuses_writes(locked):
+            pytest.skip("this user (root) writes into read-only folders")
+        assert_refused(home, capfd, ["convert", "builtin:test", "locked/env.exr", "--to", "cube", "--res", "4"],
+                       "locked/env.exr", r"Permission denied")
+    finally:
+        locked.chmod(0o755)
+
+
+def test_3c_a_failed_exr_write_names_the_target(home, capfd, monkeypatch):
+    def failing_writer(rgb, attributes):
+        def write(tmp):
+            Path(tmp).write_bytes(b"half")
+            raise RuntimeError(f"Cannot write image file {tmp}. No space left on device")
+        return write
+
+    monkeypatch.setattr(mio, "_exr_writer", failing_writer)
+    assert_refused(home, capfd, ["convert", "builtin:test", "out.exr", "--to", "cube", "--res", "4"],
+                   "out.exr", r"out\.exr: cannot write the file: Cannot write image file out\.exr")
+
+
+# ------------------------------------------------------------ 4. one line, exit 2
+ONE_LINE = [
+    ("truncated-exr", ["convert", "cut.exr", "out.exr", "--to", "cube", "--res", "4"], "cut.exr",
+     r"cannot read EXR file"),
+    ("truncated-png", ["convert", "cut.png", "out.exr", "--to", "cube", "--res", "4"], "cut.png",
+     r"corrupt or truncated"),
+    ("truncated-jpeg", ["convert", "cut.jpg", "out.exr", "--to", "cube", "--res", "4"], "cut.jpg",
+     r"corrupt or truncated"),
+    ("one-pixel-sphere-map", ["convert", "one.png", "out.exr", "--to", "cube", "--res", "4", "--in-param",
+                              "sphere"], "one.png", r"sphere: resolution must be"),
+    ("render-truncated-scene", ["render", "scenes/trunc.xml", "-o", "out.exr"], "scenes/trunc.xml",
+     r"Mitsuba cannot load the scene: .*trunc\.xml.* failed"),
+    ("compare-texturing-truncated-scene", ["compare-texturing", "scenes/trunc.xml", "--out", "new"],
+     "scenes/trunc.xml", r"Mitsuba cannot load the scene"),
+    ("compare-truncated-scene", ["compare", "scenes/trunc.xml", "--out", "new", *TINY_COMPARE],
+     "scenes/trunc.xml", r"not a readable XML"),
+    ("render-unused-parameter", ["render", "scenes/scene.xml", "-o", "out.exr", "-D", "nosuch=1"],
+     "scenes/scene.xml", r"unused parameters.*nosuch"),
+    ("render-zero-width", ["render", "scenes/scene.xml", "-o", "out.exr", "-D", "width=0"], "scenes/scene.xml",
+     r"the film is 0 x 8 pixels"),
+    ("render-unknown-conductor", ["render", "scenes/badmat.xml", "-o", "out.exr"], "scenes/badmat.xml",
+     r"reflectmap: Mitsuba's conductor refused material 'unobtainium'"),
+    ("render-two-environments", ["render", "scenes/two_env.xml", "-o", "out.exr"], "scenes/two_env.xml",
+     r"one environment"),
+    ("compare-two-environments", ["compare", "scenes/two_env.xml", "--out", "new", "--source", "builtin:test",
+                                  *TINY_COMPARE], "scenes/two_env.xml", r"2 environment emitters"),
+    ("render-negative-scale", ["render", "scenes/negscale.xml", "-o", "out.exr"], "scenes/negscale.xml",
+     r"'scale' must be >= 0"),
+    ("render-nan-scale", ["render", "scenes/nanscale.xml", "-o", "out.exr"], "scenes/nanscale.xml",
+     r"'scale' must be a finite number"),
+    ("render-missing-map", ["render", "scenes/missing_map.xml", "-o", "out.exr"], "nothere.exr",
+     r"nothere\.exr: no such file"),
+    ("render-empty-filename", ["render", "scenes/empty_name.xml", "-o", "out.exr"], "scenes/empty_name.xml",
+     r"'filename' is empty"),
+    ("convert-empty-source", ["convert", "", "out.exr", "--to", "cube", "--res", "4"], None,
+     r"empty file name"),
+    ("compare-empty-source", ["compare", "scenes/scene.xml", "--out", "new", "--source", "", *TINY_COMPARE],
+     None, r"the source is empty"),
+]
+
+
+@pytest.mark.parametrize("argv, names, pattern", [c[1:] for c in ONE_LINE], ids=[c[0] for c in ONE_LINE])
+def test_4_every_mistake_is_one_line_with_status_2(home, capfd, argv, names, pattern):
+    assert_refused(home, capfd, argv, names, pattern)
+
+
+def test_4b_negative_control_openexr_prints_on_the_truncated_file(home, capfd):
+    """The truncated EXR of case 'truncated-exr' makes OpenEXR print on the file descriptors
+    (so that case proves that mi-envmap hides it)."""
+    import OpenEXR
+
+    with pytest.raises(Exception):
+        with OpenEXR.File(str(home / "cut.exr"), separate_channels=True) as f:
+            f.channels()
+    out, err = capfd.readouterr()
+    assert "cut.exr" in out + err
+
+
+def test_4c_our_bug_is_still_an_internal_error(capfd, monkeypatch):
+    """Exit 1 stays for bugs: a TypeError raised while handling an InputError is not
+    reported as the InputError."""
+    def buggy(args):
+        try:
+            raise InputError("a mistake of the user's")
+        except InputError:
+            raise TypeError("a bug in the handler")
+
+    monkeypatch.setattr(cli, "cmd_analyze", buggy)
+    status, _, err = run(capfd, "analyze")
+    assert_one_line(status, err, None, r"internal error: TypeError: a bug in the handler", want_status=1)
+
+
+# ------------------------------------------------------------------ 5. bounded work
+BOUNDED = [
+    ("convert-samples", ["convert", "builtin:test", "out.exr", "--to", "cube", "--res", "4", "--samples", "100000"],
+     r"samples per texel axis must be an integer in 1 \.\. 64 .*, got 100000"),
+    ("convert-resolution", ["convert", "builtin:test", "out.exr", "--to", "cube", "--res", "100000"],
+     r"at most 16384, got 100000"),
+    ("convert-memory", ["convert", "builtin:test", "out.exr", "--to", "cube", "--res", "16384"],
+     r"bake of cube at N = 16384 .* needs about 240\.0 GiB of memory; 8\.0 GiB are available"),
+    ("analyze-memory", ["analyze", "--res", "8192", "--params", "latlong"], r"analysis of latlong .* needs about"),
+    ("capture-resolution", ["capture", "scenes/scene.xml", "--at", "0,0,0.5", "--to", "cube", "--res", "100000",
+                            "-o", "out.exr"], r"at most 16384"),
+    ("capture-rays", ["capture", "scenes/scene.xml", "--at", "0,0,0.5", "--to", "cube", "--res", "64", "--spp",
+                      "2000000", "-o", "out.exr"], r"rays, more than one render can trace"),
+    ("compare-resolution", ["compare", "scenes/scene.xml", "--out", "new", "--res", "100000"], r"at most 16384"),
+    ("render-rays", ["render", "scenes/scene.xml", "-o", "out.exr", "--spp", "100000000"],
+     r"scenes/scene\.xml: 64 pixels x 100000000 samples"),
+    ("emitter-plugin-memory", ["render", "scenes/scene.xml", "-o", "out.exr", "-D", "res=16384"],
+     r"scenes/scene\.xml: latlong_envmap: parameter 'resolution': bake of latlong .* needs about"),
+]
+
+
+@pytest.mark.parametrize("argv, pattern", [c[1:] for c in BOUNDED], ids=[c[0] for c in BOUNDED])
+def test_5_too_much_work_is_refused_at_once(home, capfd, monkeypatch, argv, pattern):
+    monkeypatch.setattr(limits, "available_memory", lambda: 8 * 2**30)  # the same on every machine
+    start = time.perf_counter()
+    assert_refused(home, capfd, argv, None, pattern)
+    assert time.perf_counter() - start < 5.0
+
+
+def test_5b_available_memory_is_this_machines():
+    meminfo = Path("/proc/meminfo")
+    if not meminfo.is_file():
+        pytest.skip("no /proc/meminfo")
+    total = int(re.search(r"MemTotal:\s+(\d+) kB", meminfo.read_text()).group(1)) * 1024
+    assert 0 < limits.available_memory() <= total
+
+
+# ------------------------------------------------------------------ 6. Ctrl-C
+def _start(cwd: Path, *argv) -> subprocess.Popen:
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    return subprocess.Popen([sys.executable, "-m", "mi_envmap", *map(str, argv)], cwd=cwd, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def _interrupt(proc: subprocess.Popen, timeout: float = 30.0) -> tuple[int, str]:
+    proc.send_signal(signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        raise
+    return proc.returncode, err
+
+
+def _temporaries(folder: Path) -> list[Path]:
+    return [p for p in folder.rglob("*") if ".tmp" in p.name]
+
+
+def test_6_ctrl_c_in_a_long_bake(home):
+    """A bake whose kernel runs for minutes: Python never sees the signal inside it, the
+    watcher ends the process after the grace period."""
+    before = snapshot(home)
+    proc = _start(home, "convert", "builtin:test", "big.exr", "--to", "cube", "--res", "512", "--samples", "64")
+    time.sleep(3.0)
+    assert proc.poll() is None, "the bake ended before Ctrl-C"
+    start = time.perf_counter()
+    status, err = _interrupt(proc)
+    assert time.perf_counter() - start < cli.INTERRUPT_GRACE + 5.0
+    assert_one_line(status, err, None, r"^mi-envmap: error: interrupted$", want_status=130)
+    assert snapshot(home) == before
+
+
+def test_6b_ctrl_c_in_the_middle_of_a_comparison(home):
+    proc = _start(home, "compare", "scenes/scene.xml", "--out", "run", "--width", "32", "--height", "32",
+                  "--res", "8", "--spp", "4", "--frames", "3")
+    manifest = home / "run" / mio.RUN_MANIFEST
+    deadline = time.monotonic() + 120
+    while not manifest.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert proc.poll() is None, "the comparison ended before Ctrl-C"
+    status, err = _interrupt(proc)
+    assert_one_line(status, err, None, r"^mi-envmap: error: interrupted$", want_status=130)
+    assert not (home / "run" / "report.json").exists()
+    assert _temporaries(home) == []
+    listed = set(json.loads(manifest.read_text())["files"])
+    present = {p.relative_to(home / "run").as_posix() for p in (home / "run").rglob("*") if p.is_file()}
+    assert present - {mio.RUN_MANIFEST} <= listed  # a rerun with --force may replace all of it
+
+
+def test_6c_ctrl_c_in_a_capture(home):
+    before = snapshot(home)
+    proc = _start(home, "capture", "scenes/scene.xml", "--at", "0,0,0.5", "--to", "cube", "--res", "128",
+                  "--spp", "4096", "-o", "probe.exr")
+    time.sleep(3.0)
+    assert proc.poll() is None, "the capture ended before Ctrl-C"
+    status, err = _interrupt(proc)
+    assert_one_line(status, err, None, r"^mi-envmap: error: interrupted$", want_status=130)
+    assert snapshot(home) == before
+
+
+# ----------------------------------------------------- 7. Radiance HDR, bounded memory
+HDR_PEAK = """
+import resource, sys
+import mitsuba as mi
+from mi_envmap import io
+base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+rgb = io.read_image(sys.argv[1])
+print(rgb.shape[0], rgb.shape[1], (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - base) * 1024)
+"""
+
+
+def test_7_radiance_hdr_decodes_in_bounded_memory(tmp_path):
+    """A 2048 x 1024 run-length coded panorama (24 MiB decoded) decodes with a peak of
+    under twice the decoded image on top of the interpreter (the hand-written decoder
+    that came before needed about 10 times)."""
+    import mitsuba as mi
+
+    h, w = 1024, 2048
+    rng = np.random.default_rng(3)
+    image = np.broadcast_to(np.linspace(0.1, 4.0, w, dtype=np.float32)[None, :, None], (h, w, 3)).copy()
+    image[: h // 2] *= 1.0 + 0.1 * rng.random((h // 2, w, 1), dtype=np.float32)
+    path = tmp_path / "pano.hdr"
+    mi.Bitmap(image).write(str(path))
+    assert path.stat().st_size < h * w * 4  # run-length coded
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    result = subprocess.run([sys.executable, "-c", HDR_PEAK, str(path)], capture_output=True, text=True,
+                            env=env, timeout=120)
+    assert result.returncode == 0, result.stderr
+    rows, cols, grown = (int(x) for x in result.stdout.split())
+    assert (rows, cols) == (h, w)
+    decoded = h * w * 3 * 4
+    assert grown < 2 * decoded, f"peak grew by {grown / decoded:.1f} x the decoded image"
+    np.testing.assert_array_equal(mio.read_image(path), np.array(mi.Bitmap(str(path))))
+
+
+def test_7b_a_tiny_hdr_that_claims_a_huge_image_is_refused_unread(tmp_path):
+    path = tmp_path / "liar.hdr"
+    path.write_bytes(b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 100000 +X 200000\n" + b"\x02\x02" * 8)
+    with pytest.raises(InputError, match=r"liar\.hdr: corrupt Radiance HDR file: truncated"):
+        mio.read_image(path)
