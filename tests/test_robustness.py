@@ -470,7 +470,8 @@ def test_6_ctrl_c_in_a_long_bake(home):
     assert proc.poll() is None, "the bake ended before Ctrl-C"
     start = time.perf_counter()
     status, err = _interrupt(proc)
-    assert time.perf_counter() - start < cli.INTERRUPT_GRACE + 5.0
+    # the kernel alone runs on for 20-40 s here; the watcher ends it after its 2 s grace
+    assert time.perf_counter() - start < 8.0
     assert_one_line(status, err, None, r"^mi-envmap: error: interrupted$", want_status=130)
     assert snapshot(home) == before
 
