@@ -1,0 +1,343 @@
+"""Direction-space error without noise: a fixed quadrature of |map - source|^2 over the sphere.
+
+A map ``m`` (an :class:`~mi_envmap.envmap.EnvMap` looked up with a filter) against the
+exact radiance ``L`` of its source, per unit direction ``w`` (world frame, +Y up)::
+
+    E(R) = integral over R of (1/3) sum_c (m_c(w) - L_c(w))^2 dw       (radiance^2 sr)
+
+over the whole sphere and over its two parts: the *concentrated* directions, inside the
+cones of a :class:`~mi_envmap.sources.ConcentratedSource` (suns), and the *rest*.
+A sun of 0.5 degrees covers 6e-5 sr at 3e4: random directions either miss it or let it
+decide the figure, so here nothing is random and the cones are integrated apart:
+
+* **Grid.** The equal-area octahedral map's ``grid x grid`` cells (each exactly
+  ``4 pi / grid^2`` sr, ``EquiArea.texel_solid_angles``), one direction at each cell's
+  centre: the midpoint rule. It integrates the *smooth* part ``s`` of the source
+  everywhere, cones included, so its integrand has no edge at a cone's rim. Around a
+  cone the map holds the sun's power in texels far brighter than anything else, whose
+  edges the grid cuts: the cells within :data:`CAP_TEXELS` of the map's texels of a
+  cone are integrated with ``refine x refine`` directions each instead (sub-cells of
+  equal solid angle, since the map is equal-area), so that their edges cost no more
+  than the others'.
+* **Cones.** Each cone of half-angle ``alpha`` is cut into ``rings x sectors`` cells of
+  equal solid angle (uniform in ``cos theta`` and in azimuth about the axis), one
+  direction at each cell's centre, each standing for ``2 pi (1 - cos alpha) /
+  (rings sectors)`` sr. There the exact radiance ``L`` (smooth part plus sun) is known.
+
+Then, with ``G[f]`` the grid sum and ``C[f]`` the sum over the cones' cells::
+
+    E(concentrated) = C[(m - L)^2]
+    E(rest)         = G[(m - s)^2] - C[(m - s)^2]
+    E(total)        = E(concentrated) + E(rest)
+
+so a sun is counted once, exactly where it is. A source without cones (a map file, an
+emitter) has only the grid term. The same for ``integral L^2``, the denominator of the
+relative figure. Every RMS is ``sqrt(E(R) / solid angle of R)``: ``total.rmse`` is the
+quantity the Monte Carlo ``aliasing.direction_space_error`` estimates with uniform
+directions. The heatmap bins the same integrands in a lat-long view (rows ``h``,
+columns ``2 h``, ``aliasing.directions_to_latlong_uv``'s orientation) and shows the RMS
+error of each bin, NaN where no grid direction falls. Directions are evaluated in
+batches of :data:`BATCH` lanes; sums are float64.
+
+Convergence (``tests/test_quadrature.py``): halving every step (``grid`` and
+``cone_grid``; ``refine`` is relative to the grid) from the defaults changes the total and
+each part by less than 1 % for builtin:test and builtin:sunsky, every parameterization,
+nearest and bilinear. At the defaults a call takes about 1.5 s on 2 cores.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+from . import param as params
+from .aliasing import directions_to_latlong_uv
+from .envmap import EnvMap, source_function
+from .errors import InputError
+
+__all__ = ["DEFAULT_GRID", "DEFAULT_CONE_GRID", "DEFAULT_REFINE", "CAP_TEXELS", "BATCH",
+           "RegionError", "QuadratureError", "direction_error", "cone_cells"]
+
+#: Equal-area grid cells per side (grid^2 directions, 0.1 degrees apart).
+DEFAULT_GRID = 2048
+#: Cells of each cone: (rings, sectors).
+DEFAULT_CONE_GRID = (256, 512)
+#: Grid cells near a cone get refine x refine directions each.
+DEFAULT_REFINE = 8
+#: Cells within this many of the map's texels of a cone are refined.
+CAP_TEXELS = 4.0
+#: Directions evaluated per Dr.Jit launch.
+BATCH = 1 << 20
+
+
+@dataclass(frozen=True)
+class RegionError:
+    """The error over one region of the sphere.
+
+    Attributes
+    ----------
+    solid_angle : float
+        Of the region, sr, in [0, 4 pi].
+    squared_error : float
+        ``integral over the region of (1/3) sum_c (m - L)^2 dw``, radiance^2 sr, >= 0 up
+        to the quadrature's error.
+    squared_radiance : float
+        ``integral over the region of (1/3) sum_c L^2 dw``, radiance^2 sr.
+    """
+
+    solid_angle: float
+    squared_error: float
+    squared_radiance: float
+
+    @property
+    def rmse(self) -> float:
+        """RMS error over the region's directions, radiance; NaN for an empty region."""
+        return math.sqrt(max(self.squared_error, 0.0) / self.solid_angle) if self.solid_angle > 0 else math.nan
+
+    @property
+    def relative(self) -> float:
+        """``sqrt(squared_error / squared_radiance)``, dimensionless; NaN where the source is black."""
+        return (math.sqrt(max(self.squared_error, 0.0) / self.squared_radiance)
+                if self.squared_radiance > 0 else math.nan)
+
+    def to_dict(self) -> dict:
+        return {"solid_angle": self.solid_angle, "squared_error": self.squared_error,
+                "squared_radiance": self.squared_radiance, "rmse": self.rmse, "relative": self.relative}
+
+
+@dataclass(frozen=True, eq=False)
+class QuadratureError:
+    """The direction-space error of a map, whole and split.
+
+    Attributes
+    ----------
+    total, concentrated, rest : RegionError
+        The whole sphere; the directions inside the source's cones; the others.
+        ``total.squared_error = concentrated.squared_error + rest.squared_error``.
+    heatmap : numpy.ndarray
+        (h, 2h) lat-long view, RMS error per bin (radiance), NaN in empty bins.
+    grid : int
+        Equal-area cells per side.
+    cone_grid : tuple of int
+        (rings, sectors) per cone.
+    refine : int
+        Directions per side of a grid cell near a cone.
+    """
+
+    total: RegionError
+    concentrated: RegionError
+    rest: RegionError
+    heatmap: np.ndarray
+    grid: int
+    cone_grid: tuple[int, int]
+    refine: int
+
+    def to_dict(self) -> dict:
+        """JSON-ready figures (the heatmap left out)."""
+        return {"total": self.total.to_dict(), "concentrated": self.concentrated.to_dict(),
+                "rest": self.rest.to_dict(), "grid": self.grid, "cone_grid": list(self.cone_grid),
+                "refine": self.refine}
+
+
+def _positive_int(value, what: str) -> int:
+    if int(value) != value or value < 1:
+        raise InputError(f"{what}: expected a positive integer, got {value!r}")
+    return int(value)
+
+
+def cone_cells(axis, half_angle: float, rings: int, sectors: int) -> tuple[mi.Vector3f, float]:
+    """The centres of a cone's ``rings x sectors`` cells of equal solid angle.
+
+    Parameters
+    ----------
+    axis : sequence of 3 float
+        The cone's axis (world frame; normalised here).
+    half_angle : float
+        In (0, pi), radians.
+    rings, sectors : int
+        Cells along ``cos theta`` (uniform in ``1 - cos theta``, in float64 so that a
+        0.3-degree cone keeps its precision) and around the axis.
+
+    Returns
+    -------
+    (mi.Vector3f, float)
+        ``rings * sectors`` unit directions and the solid angle each stands for, sr.
+    """
+    if not 0.0 < half_angle < math.pi:
+        raise InputError(f"cone half-angle must lie in (0, pi), got {half_angle}")
+    versine = 2.0 * math.sin(0.5 * half_angle) ** 2  # 1 - cos(alpha)
+    ring = (np.arange(rings) + 0.5) / rings * versine
+    phi = (np.arange(sectors) + 0.5) / sectors * (2.0 * math.pi)
+    one_minus_cos, phi = (a.ravel() for a in np.meshgrid(ring, phi, indexing="ij"))
+    sin_theta = np.sqrt(one_minus_cos * (2.0 - one_minus_cos))
+    local = mi.Vector3f(*(mi.Float(c.astype(np.float32)) for c in
+                          (sin_theta * np.cos(phi), sin_theta * np.sin(phi), 1.0 - one_minus_cos)))
+    frame = mi.Frame3f(dr.normalize(mi.Vector3f(*(float(c) for c in axis))))
+    return dr.normalize(frame.to_world(local)), _cone_solid_angle(half_angle) / (rings * sectors)
+
+
+def _cone_solid_angle(half_angle: float) -> float:
+    """2 pi (1 - cos alpha), sr, written without the cancellation of 1 - cos for small alpha."""
+    return 4.0 * math.pi * math.sin(0.5 * half_angle) ** 2
+
+
+def _mean_square(x: mi.Color3f) -> np.ndarray:
+    sq = dr.square(x)
+    return np.array((sq[0] + sq[1] + sq[2]) / 3.0, dtype=np.float64)
+
+
+class _Accumulator:
+    """Weighted sums of the integrands, whole and per heatmap bin."""
+
+    def __init__(self, height: int):
+        self.height = height
+        self.sums = {"error_smooth": 0.0, "radiance_smooth": 0.0, "error_full": 0.0, "radiance_full": 0.0}
+        self.bins = np.zeros(2 * height * height)       # error integral per bin
+        self.bin_solid_angle = np.zeros(2 * height * height)
+
+    def bin_of(self, d: mi.Vector3f) -> np.ndarray:
+        uv = directions_to_latlong_uv(np.array(d, dtype=np.float64).T)
+        width = 2 * self.height
+        col = np.minimum((uv[:, 0] * width).astype(np.int64), width - 1)
+        row = np.minimum((uv[:, 1] * self.height).astype(np.int64), self.height - 1)
+        return row * width + col
+
+    def add(self, key: str, values: np.ndarray, weight, bins: np.ndarray | None = None, sign: float = 1.0):
+        self.sums[key] += sign * float(np.sum(values * weight))
+        if bins is not None:
+            self.bins += sign * np.bincount(bins, weights=values * weight, minlength=self.bins.size)
+
+
+def direction_error(env: EnvMap, source, filter: str = "bilinear", grid: int = DEFAULT_GRID,
+                    cone_grid: tuple[int, int] = DEFAULT_CONE_GRID, refine: int = DEFAULT_REFINE,
+                    heatmap_height: int = 64) -> QuadratureError:
+    """The map's error against its source over the sphere, by a fixed quadrature.
+
+    Parameters
+    ----------
+    env : EnvMap
+        The map (its ``to_world`` applies).
+    source : ConcentratedSource, EnvMap, mitsuba.Emitter or callable
+        The exact radiance (``envmap.source_function``); a ConcentratedSource's cones
+        are integrated apart (module docstring). Cones must not overlap.
+    filter : {'bilinear', 'nearest'}
+        The map's lookup (a mip-mapped lookup needs a footprint, which a direction does
+        not have: its finest level is the bilinear lookup).
+    grid : int
+        Equal-area cells per side, >= 1.
+    cone_grid : (int, int)
+        (rings, sectors) of each cone, >= 1 each.
+    refine : int
+        Grid cells near a cone are integrated with ``refine x refine`` directions each.
+    heatmap_height : int
+        Rows of the lat-long heatmap (2x as many columns), >= 1.
+
+    Returns
+    -------
+    QuadratureError
+        The same numbers for every call: no randomness.
+    """
+    from .sources import ConcentratedSource
+    if not isinstance(env, EnvMap):
+        raise InputError(f"direction_error: expected an EnvMap, got {type(env).__name__}")
+    if filter not in ("nearest", "bilinear"):
+        raise InputError(f"unknown direction-space filter {filter!r}; choose nearest or bilinear "
+                         "(bilinear is the mipmap filter's finest level)")
+    grid = _positive_int(grid, "grid")
+    rings, sectors = (_positive_int(n, "cone grid") for n in cone_grid)
+    refine = _positive_int(refine, "refine")
+    height = _positive_int(heatmap_height, "heatmap height")
+    cones = list(source.cones) if isinstance(source, ConcentratedSource) else []
+    smooth = source_function(source.smooth if cones else source)
+    full = source_function(source)
+    _check_disjoint(cones)
+    acc = _Accumulator(height)
+    # caps around the cones, where the map holds a sun's power in texels whose edges
+    # the plain grid would cut: (unit axis, cos of the cap's radius)
+    caps = [(np.asarray(c.axis, dtype=np.float64) / np.linalg.norm(c.axis),
+             math.cos(min(math.pi, c.half_angle + CAP_TEXELS * _texel_angle(env, c.axis)))) for c in cones]
+
+    def integrate(d: mi.Vector3f, weight: np.ndarray, keep: np.ndarray | None = None) -> None:
+        looked_up, radiance = env.eval(d, filter), smooth(d)
+        dr.eval(looked_up, radiance)
+        weight = weight if keep is None else weight * keep
+        bins = acc.bin_of(d)
+        acc.add("error_smooth", _mean_square(looked_up - radiance), weight, bins)
+        acc.add("radiance_smooth", _mean_square(radiance), weight)
+        acc.bin_solid_angle += np.bincount(bins, weights=weight, minlength=acc.bins.size)
+
+    equiarea = params.get("equiarea")
+    cell = 4.0 * math.pi / (grid * grid)  # EquiArea.texel_solid_angles: every cell alike
+    count = grid * grid
+    near = []  # indices of the cells near a cone, integrated finer below
+    for start in range(0, count, BATCH):
+        idx = dr.arange(mi.UInt32, min(BATCH, count - start)) + dr.opaque(mi.UInt32, start)
+        d = _grid_directions(equiarea, grid, idx, 1, 0)
+        d_np = np.array(d, dtype=np.float64).T
+        in_cap = np.zeros(d_np.shape[0], dtype=bool)
+        for axis, cos_radius in caps:
+            in_cap |= d_np @ axis >= cos_radius
+        near.append(np.flatnonzero(in_cap) + start)
+        integrate(d, np.full(d_np.shape[0], cell), ~in_cap)
+    near = np.concatenate(near).astype(np.uint32)
+    per_cell = refine * refine
+    for start in range(0, near.size * per_cell, BATCH):
+        lane = dr.arange(mi.UInt32, min(BATCH, near.size * per_cell - start)) + dr.opaque(mi.UInt32, start)
+        idx = dr.gather(mi.UInt32, mi.UInt32(near), lane // per_cell)
+        d = _grid_directions(equiarea, grid, idx, refine, lane % per_cell)
+        integrate(d, np.full(dr.width(lane), cell / per_cell))
+
+    cone_solid_angle = 0.0
+    for cone in cones:
+        d, weight = cone_cells(cone.axis, cone.half_angle, rings, sectors)
+        looked_up, exact, radiance = env.eval(d, filter), full(d), smooth(d)
+        dr.eval(looked_up, exact, radiance)
+        bins = acc.bin_of(d)
+        acc.add("error_full", _mean_square(looked_up - exact), weight, bins)
+        acc.add("radiance_full", _mean_square(exact), weight)
+        acc.add("error_smooth", _mean_square(looked_up - radiance), weight, bins, sign=-1.0)
+        acc.add("radiance_smooth", _mean_square(radiance), weight, sign=-1.0)
+        cone_solid_angle += _cone_solid_angle(cone.half_angle)
+
+    s = acc.sums
+    concentrated = RegionError(cone_solid_angle, s["error_full"], s["radiance_full"])
+    rest = RegionError(4.0 * math.pi - cone_solid_angle, s["error_smooth"], s["radiance_smooth"])
+    total = RegionError(4.0 * math.pi, concentrated.squared_error + rest.squared_error,
+                        concentrated.squared_radiance + rest.squared_radiance)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        # a bin's grid and cone sums of the smooth error cancel up to the quadrature's
+        # error: a bin with (almost) none left reads 0, not the root of a tiny negative
+        heat = np.where(acc.bin_solid_angle > 0,
+                        np.sqrt(np.maximum(acc.bins, 0.0) / acc.bin_solid_angle), np.nan)
+    return QuadratureError(total=total, concentrated=concentrated, rest=rest,
+                           heatmap=heat.reshape(height, 2 * height), grid=grid, cone_grid=(rings, sectors),
+                           refine=refine)
+
+
+def _grid_directions(equiarea, grid: int, cell, refine: int, sub) -> mi.Vector3f:
+    """Directions of the equal-area grid: cell ``cell`` (row-major), at the centre of its
+    sub-cell ``sub`` of ``refine x refine`` (uniform in uv, so of equal solid angle)."""
+    u = (mi.Float(cell % grid) + (mi.Float(sub % refine) + 0.5) / refine) / grid
+    v = (mi.Float(cell // grid) + (mi.Float(sub // refine) + 0.5) / refine) / grid
+    return equiarea.map_to_direction(dr.zeros(mi.UInt32, dr.width(cell)), mi.Point2f(u, v))
+
+
+def _texel_angle(env: EnvMap, axis) -> float:
+    """The map's texel edge (rad) at a world direction: sqrt of the texel's solid angle."""
+    d = env.to_world.inverse() @ mi.ScalarVector3f(*(float(c) for c in axis))
+    face, uv = env.param.direction_to_map(dr.normalize(mi.Vector3f(d)))
+    h, w = env.param.face_shape(env.resolution)
+    return math.sqrt(float(env.param.jacobian(face, uv)[0]) / (h * w))
+
+
+def _check_disjoint(cones) -> None:
+    """InputError where two cones overlap (their directions would count twice)."""
+    for i, a in enumerate(cones):
+        for b in cones[i + 1:]:
+            u, v = (np.asarray(c.axis, dtype=np.float64) / np.linalg.norm(c.axis) for c in (a, b))
+            if math.acos(float(np.clip(u @ v, -1.0, 1.0))) < a.half_angle + b.half_angle:
+                raise InputError("direction_error: two cones of the source overlap; merge them into one")

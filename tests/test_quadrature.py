@@ -1,0 +1,209 @@
+"""Tests of mi_envmap.quadrature: the direction-space error without noise.
+
+1. No randomness: two calls give the same numbers, bit for bit.
+2. A constant source against the map scaled by (1 + eps): eps^2 mean_c L_c^2 4 pi.
+3. A cone source against a map without the cone: the cone's squared radiance times its
+   solid angle, all of it in the concentrated part; Monte Carlo directions (the
+   negative control) miss or overweight such a 0.3-degree sun from seed to seed. A wide
+   cone, a map unlike the sky: each part exactly its own.
+4. A source linear in y against a constant map: a^2 4 pi / 3 (the grid's weights, plain
+   and refined).
+5. Converged: halving every step changes the total and each part by < 1 % (builtin:test
+   and builtin:sunsky; a few parameterizations here, all of them in the slow test).
+6. Agrees with the Monte Carlo estimate of aliasing.direction_space_error where there is
+   no sun, within its standard error.
+7. The heatmap: its bins integrate back to the total; the sun's bin is the brightest.
+8. Mistakes raise InputError.
+"""
+
+from __future__ import annotations
+
+import math
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+import pytest
+
+from mi_envmap import aliasing, param as params, quadrature as Q, sources
+from mi_envmap.envmap import EnvMap, bake
+from mi_envmap.errors import InputError
+from mi_envmap.sources import Cone, ConcentratedSource
+
+COARSE = dict(grid=256, cone_grid=(32, 64))
+
+
+def _constant(rgb):
+    value = [float(c) for c in rgb]
+    return lambda d: dr.full(mi.Color3f, value, dr.width(d))
+
+
+def _constant_map(param, n, rgb):
+    p = params.get(param)
+    return EnvMap(p, np.broadcast_to(np.asarray(rgb, dtype=np.float32), (*p.shape(n), 3)).copy())
+
+
+def _compare_resolution(param, cube_res):
+    """The resolution compare gives a parameterization: a cube map's texel count."""
+    return params.get(param).resolution_for_texel_count(params.get("cube").texel_count(cube_res))
+
+
+# 1. The same numbers on every call.
+def test_1_deterministic():
+    src = sources.load_source("builtin:sunsky")
+    env = bake(src, "octahedral", 16)
+    a, b = (Q.direction_error(env, src, **COARSE) for _ in range(2))
+    assert a.to_dict() == b.to_dict()
+    np.testing.assert_array_equal(a.heatmap, b.heatmap)
+
+
+# 2. Constant source, map scaled by (1 + eps): eps^2 mean_c L_c^2 4 pi, all in the rest.
+@pytest.mark.parametrize("param", ["latlong", "sphere", "cube", "paraboloid"])
+def test_2_constant_source_scaled_map(param):
+    rgb, eps = np.array([1.0, 2.0, 3.0]), 0.1
+    q = Q.direction_error(_constant_map(param, 8, (1 + eps) * rgb), _constant(rgb), **COARSE)
+    expected = eps ** 2 * np.mean(rgb ** 2) * 4 * math.pi
+    assert q.total.squared_error == pytest.approx(expected, rel=1e-5)
+    assert q.total.rmse == pytest.approx(eps * math.sqrt(np.mean(rgb ** 2)), rel=1e-5)
+    assert q.total.relative == pytest.approx(eps, rel=1e-5)
+    assert q.rest.squared_error == q.total.squared_error
+    assert q.concentrated.squared_error == 0.0 and math.isnan(q.concentrated.rmse)
+
+
+def _cone_source(axis, half_angle, sky, sun):
+    axis_v = mi.Vector3f(*axis)
+
+    def full(d):
+        return dr.select(dr.dot(d, axis_v) >= math.cos(half_angle), _constant(np.add(sky, sun))(d),
+                         _constant(sky)(d))
+    # the cone itself a little wider than the sun, as the builtins make it
+    return ConcentratedSource(smooth=_constant(sky), cones=[Cone(axis, half_angle * 1.05, None)], full=full)
+
+
+# 3. A 0.3-degree sun the map lacks: exactly the sun's square times its solid angle,
+# all in the concentrated part; random directions miss it or overweight it.
+def test_3_sun_missing_from_the_map():
+    axis = sources.direction_from_angles(60.0, 30.0)
+    half_angle, sky, sun = math.radians(0.3), (0.5, 0.6, 0.7), (3e4, 2.8e4, 2.5e4)
+    src = _cone_source(axis, half_angle, sky, sun)
+    q = Q.direction_error(_constant_map("cube", 16, sky), src, **COARSE)
+    expected = np.mean(np.square(sun)) * 2 * math.pi * (1 - math.cos(half_angle))
+    assert q.concentrated.squared_error == pytest.approx(expected, rel=2e-3)
+    assert q.rest.squared_error == pytest.approx(0.0, abs=1e-9 * expected)
+    assert q.total.squared_error == q.concentrated.squared_error + q.rest.squared_error
+    # negative control: today's uniform random directions, 200 000 of them
+    monte_carlo = []
+    for seed in range(4):
+        d = aliasing.uniform_directions(200_000, seed=seed)
+        dj = mi.Vector3f(*(mi.Float(d[:, k].astype(np.float32)) for k in range(3)))
+        err = aliasing.direction_space_error(np.tile(sky, (len(d), 1)), np.array(src.full(dj)).T, d)
+        monte_carlo.append(err.rmse ** 2 * 4 * math.pi)
+    assert max(abs(m / expected - 1.0) for m in monte_carlo) > 0.5
+
+
+# 3b. A wide cone and a map that differs from the sky everywhere: each part its own
+# constant times its own solid angle (the grid's share inside the cone taken out).
+def test_3b_wide_cone_split_exactly():
+    axis, half_angle = (0.0, 0.6, 0.8), math.radians(20.0)
+    sky, sun, held = np.array([0.5, 0.6, 0.7]), np.array([9.0, 8.0, 7.0]), np.array([1.5, 1.0, 0.2])
+    q = Q.direction_error(_constant_map("octahedral", 8, held), _cone_source(axis, half_angle, sky, sun),
+                          **COARSE)
+    cone = 2 * math.pi * (1 - math.cos(half_angle * 1.05))
+    sun_cap = 2 * math.pi * (1 - math.cos(half_angle))
+    inside = np.mean(np.square(held - sky - sun)) * sun_cap + np.mean(np.square(held - sky)) * (cone - sun_cap)
+    assert q.concentrated.squared_error == pytest.approx(inside, rel=2e-3)
+    assert q.rest.squared_error == pytest.approx(np.mean(np.square(held - sky)) * (4 * math.pi - cone), rel=1e-6)
+    assert q.concentrated.solid_angle == pytest.approx(cone, rel=1e-12)
+
+
+# 4. A source linear in y against a constant map: integral of (a y)^2 = a^2 4 pi / 3; near
+# a cone the grid's cells are refined (everywhere, for a map of 2 texels a face edge).
+@pytest.mark.parametrize("map_resolution, tolerance", [(64, 1e-3), (2, 2e-5)])
+def test_4_linear_source(map_resolution, tolerance):
+    a = 0.8
+
+    def linear(d):
+        return mi.Color3f(1.0 + a * d.y)
+    src = ConcentratedSource(smooth=linear, cones=[Cone((0.0, 1.0, 0.0), math.radians(10.0), None)], full=linear)
+    q = Q.direction_error(_constant_map("cube", map_resolution, (1.0, 1.0, 1.0)), src, grid=64, cone_grid=(64, 128))
+    assert q.total.squared_error == pytest.approx(a * a * 4 * math.pi / 3, rel=tolerance)
+    assert abs(q.total.squared_error / (a * a * 4 * math.pi / 3) - 1) > 1e-6  # the grid, not a formula
+
+
+def _parts(q):
+    return np.array([q.total.squared_error, q.concentrated.squared_error, q.rest.squared_error])
+
+
+def _halving_change(spec, param, filter, grid, cone_grid):
+    src = sources.load_source(spec)
+    env = bake(src, param, _compare_resolution(param, 32))
+    coarse = _parts(Q.direction_error(env, src, filter, grid=grid, cone_grid=cone_grid))
+    fine = _parts(Q.direction_error(env, src, filter, grid=2 * grid,
+                                    cone_grid=(2 * cone_grid[0], 2 * cone_grid[1])))
+    return np.abs(fine - coarse) / np.abs(fine)
+
+
+# 5a. Converged: one step below the defaults, two parameterizations, the harder filter.
+@pytest.mark.parametrize("spec", ["builtin:test", "builtin:sunsky"])
+@pytest.mark.parametrize("param", ["latlong", "cube"])
+def test_5a_halving_the_step_changes_little(spec, param):
+    change = _halving_change(spec, param, "nearest", Q.DEFAULT_GRID // 2,
+                             (Q.DEFAULT_CONE_GRID[0] // 2, Q.DEFAULT_CONE_GRID[1] // 2))
+    assert (change < 0.01).all(), change
+
+
+# 5b. Converged at the defaults, every parameterization and filter.
+@pytest.mark.slow
+@pytest.mark.parametrize("spec", ["builtin:test", "builtin:sunsky"])
+@pytest.mark.parametrize("param", list(params.PARAMETERIZATIONS))
+@pytest.mark.parametrize("filter", ["nearest", "bilinear"])
+def test_5b_converged_at_the_defaults(spec, param, filter):
+    change = _halving_change(spec, param, filter, Q.DEFAULT_GRID, Q.DEFAULT_CONE_GRID)
+    assert (change < 0.01).all(), change
+
+
+# 6. Without a sun, the Monte Carlo estimate of aliasing.direction_space_error (2^20
+# uniform directions) agrees within 4 standard errors.
+def test_6_agrees_with_monte_carlo_without_a_sun():
+    sky = sources.test_source().smooth
+    env = bake(sky, "cube", 16)
+    q = Q.direction_error(env, sky, grid=1024)
+    d = aliasing.uniform_directions(1 << 20, seed=6)
+    dj = mi.Vector3f(*(mi.Float(d[:, k].astype(np.float32)) for k in range(3)))
+    per_direction = np.square(np.array(env.eval(dj)) - np.array(sky(dj))).mean(axis=0)
+    mc = per_direction.mean() * 4 * math.pi
+    se = per_direction.std() / math.sqrt(len(per_direction)) * 4 * math.pi
+    assert abs(q.total.squared_error - mc) < 4 * se
+    assert se < 0.01 * mc  # a test that can tell a 4 % mistake
+    mc_rmse = aliasing.direction_space_error(np.array(env.eval(dj)).T, np.array(sky(dj)).T, d).rmse
+    assert q.total.rmse == pytest.approx(mc_rmse, rel=0.02)
+
+
+# 7. The heatmap integrates back to the total; the sun sits in the brightest bin.
+def test_7_heatmap():
+    src = sources.load_source("builtin:sunsky")
+    env = bake(src, "cube", 16)
+    h = 32
+    q = Q.direction_error(env, src, grid=512, cone_grid=(32, 64), heatmap_height=h)
+    assert q.heatmap.shape == (h, 2 * h) and np.isfinite(q.heatmap).all()
+    theta = np.linspace(0.0, math.pi, h + 1)
+    bin_solid_angle = (np.cos(theta[:-1]) - np.cos(theta[1:]))[:, None] * (math.pi / h)
+    assert np.sum(np.square(q.heatmap) * bin_solid_angle) == pytest.approx(q.total.squared_error, rel=2e-2)
+    row, col = np.unravel_index(np.argmax(q.heatmap), q.heatmap.shape)
+    sun_uv = aliasing.directions_to_latlong_uv(np.array([src.cones[0].axis]))[0]
+    assert (row, col) == (int(sun_uv[1] * h), int(sun_uv[0] * 2 * h))
+
+
+# 8. Mistakes: one clear InputError each.
+def test_8_input_errors():
+    src = sources.load_source("builtin:test")
+    env = bake(src, "cube", 8)
+    with pytest.raises(InputError, match="mipmap"):
+        Q.direction_error(env, src, "mipmap")
+    with pytest.raises(InputError, match="EnvMap"):
+        Q.direction_error(src, src)
+    with pytest.raises(InputError, match="grid"):
+        Q.direction_error(env, src, grid=0)
+    twin = ConcentratedSource(smooth=src.smooth, cones=[src.cones[0], src.cones[0]], full=src.full)
+    with pytest.raises(InputError, match="overlap"):
+        Q.direction_error(env, twin)
