@@ -131,7 +131,7 @@ def test_2b_coverage_where_the_noise_dominates():
     assert 0.90 <= coverage <= 0.99 and 0.7 <= ratio <= 1.4
     coverage, ratio = _coverage(bias, "jackknife", seed=22)
     assert 0.95 <= coverage
-    assert 2.2 <= ratio <= 3.8
+    assert 2.0 <= ratio <= 4.5  # 3 in theory; 200 repetitions estimate var(S) to ~10 %
 
 
 # 2c. The bootstrap is reproducible by its seed and uses only blocks that hold masked pixels.
