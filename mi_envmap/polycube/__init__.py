@@ -1,0 +1,173 @@
+"""Polycube maps (Tarini, Hormann, Cignoni and Montani, "PolyCube-Maps", SIGGRAPH 2004):
+seamless, mip-mappable textures on meshes of any genus.
+
+:func:`build` makes, from a closed triangle mesh and a cell size, the polycube (unit
+cells on a grid, repaired into a 2-manifold surface of squares: ``voxelize``,
+``surface``) and the map of every mesh vertex onto it (``mapping``), and measures the
+map (fold-overs, distortion). :class:`PolycubeResult` holds it all;
+:meth:`PolycubeResult.write` writes its files (``files``). ``tiles`` packs one square
+texture tile per surface square into one image, bakes content into it through the
+inverse map and looks it up (nearest, bilinear seamless across square edges, mip-mapped).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from . import files, mapping, tiles
+from .surface import Surface
+from .tiles import BakeReport, PackedTexture, bake, inverse_map
+from .voxelize import Mesh, Voxels, read_mesh, voxelize
+
+__all__ = ["build", "PolycubeResult", "Mesh", "Voxels", "Surface", "PackedTexture", "BakeReport",
+           "read_mesh", "voxelize", "bake", "inverse_map", "files", "mapping", "tiles"]
+
+
+def _stats(x: np.ndarray, weights: np.ndarray | None = None) -> dict:
+    out = {"min": float(x.min()), "p1": float(np.percentile(x, 1)),
+           "median": float(np.median(x)), "p99": float(np.percentile(x, 99)), "max": float(x.max())}
+    if weights is not None:
+        out["area_weighted_mean"] = float(np.average(x, weights=weights))
+    return out
+
+
+@dataclass
+class PolycubeResult:
+    """A mesh, its polycube and the map between them.
+
+    Attributes
+    ----------
+    mesh : Mesh
+    surface : Surface (its ``voxels`` the cells)
+    images : (V, 3) float64
+        Polycube point of every mesh vertex (grid coordinates).
+    relax_rounds : int
+        Relaxation rounds run by :func:`mapping.map_vertices`.
+    folded : (F,) bool
+        Triangles that still fold.
+    distortion : dict
+        :func:`mapping.distortion` (per-triangle arrays).
+    timings : dict
+        Seconds per stage.
+    """
+
+    mesh: Mesh
+    surface: Surface
+    images: np.ndarray
+    relax_rounds: int
+    folded: np.ndarray
+    distortion: dict
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def voxels(self) -> Voxels:
+        return self.surface.voxels
+
+    def bake(self, fn, tile_size: int, samples: int = 4, domain: str = "mesh"):
+        """:func:`tiles.bake` for this map: (tiles (n, T, T, 3), BakeReport)."""
+        return bake(self.surface, self.images, self.mesh, fn, tile_size, samples, domain)
+
+    def texel_density(self, tile_size: int, triangle: np.ndarray, bary: np.ndarray) -> np.ndarray:
+        """Level-0 texels per unit mesh area (world units) at mesh points (triangle (k,),
+        barycentrics (k, 3)), for tiles of ``tile_size``²: T² times the map's exact
+        area scale there (cell areas per world area)."""
+        _, _, jac_b, _ = mapping.map_jacobians(self.surface, self.images, self.mesh.faces[triangle], bary)
+        v = self.mesh.vertices[self.mesh.faces[triangle]]
+        double_area = np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
+        return tile_size ** 2 * np.abs(np.linalg.det(jac_b)) / double_area
+
+    def surface_samples(self, count: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """``count`` mesh points uniform over the mesh's area: (triangle (k,), bary (k, 3))."""
+        rng = np.random.default_rng(seed)
+        area = self.distortion["mesh_area"]
+        triangle = rng.choice(len(area), size=count, p=area / area.sum())
+        r1, r2 = np.sqrt(rng.random(count)), rng.random(count)
+        return triangle, np.stack([1 - r1, r1 * (1 - r2), r1 * r2], axis=1)
+
+    def report(self) -> dict:
+        """Plain figures (JSON-ready) of the polycube and its map."""
+        s = self.surface
+        valence = np.bincount(s.corner_vertex.ravel(), minlength=len(s.lattice))
+        chi = s.euler_characteristic()
+        d = self.distortion
+        area = d["mesh_area"]
+        folded = np.nonzero(self.folded)[0]
+        centroids = self.mesh.vertices[self.mesh.faces[folded]].mean(axis=1)
+        return {
+            "mesh": {"path": self.mesh.path, "vertices": int(len(self.mesh.vertices)),
+                     "triangles": int(len(self.mesh.faces)), "area": float(area.sum())},
+            "cell_size": self.voxels.cell_size, "grid_shape": list(self.voxels.solid.shape),
+            "cells": int(self.voxels.solid.sum()), "repairs": self.voxels.repairs,
+            "squares": s.count, "polycube_vertices": int(len(s.lattice)),
+            "squares_per_vertex": {str(k): int(c) for k, c in enumerate(np.bincount(valence)) if c},
+            "euler_characteristic": chi, "genus": (2 - chi) // 2, "manifold": s.is_manifold(),
+            "relax_rounds": self.relax_rounds,
+            "fold_overs": int(len(folded)), "folded_triangles": folded[:1000].tolist(),
+            "folded_centroids": centroids[:1000].tolist(),
+            "area_distortion": _stats(d["area_ratio"], area),
+            "angle_distortion": _stats(d["anisotropy"], area),
+            "timings": dict(self.timings),
+        }
+
+    def write(self, out_dir, force: bool = False) -> list[Path]:
+        """Write ``<stem>_polycube.ply``, ``<stem>_surface.ply``, ``polycube.json`` and
+        ``report.json`` (see ``files``) into ``out_dir``; a non-empty folder only with
+        ``force``. Returns the paths written."""
+        from ..heatmap import write_bytes_atomic
+        out = Path(out_dir)
+        if out.exists() and not out.is_dir():
+            raise InputError(f"{out}: exists and is not a folder")
+        if out.is_dir() and any(out.iterdir()) and not force:
+            raise InputError(f"{out}: folder is not empty; use --force to write into it")
+        stem = Path(self.mesh.path).stem or "mesh"
+        m = self.mesh
+        vprops = {f"n{c}": m.normals[:, k] for k, c in enumerate("xyz")}
+        vprops.update({f"polycube_{k}": self.images[:, k] for k in range(3)})
+        written = [files.write_ply(out / f"{stem}_polycube.ply", m.vertices, m.faces, vprops,
+                                   {"polycube_scale_0": self.distortion["scale"]}),
+                   files.write_ply(out / f"{stem}_surface.ply",
+                                   self.voxels.to_world(self.surface.triangles()[0]),
+                                   self.surface.triangles()[1], comment="mi-envmap polycube surface")]
+        for name, doc in (("polycube.json", files.describe(self.surface)), ("report.json", self.report())):
+            write_bytes_atomic(out / name, (json.dumps(doc, indent=1) + "\n").encode())
+            written.append(out / name)
+        return written
+
+
+def build(mesh_path, cell_size: float, samples: int = 3, max_rounds: int = 200) -> PolycubeResult:
+    """The polycube of a closed mesh and the map onto it.
+
+    Parameters
+    ----------
+    mesh_path : path
+        A closed triangle mesh (PLY, OBJ, ...; see :func:`voxelize.read_mesh`).
+    cell_size : float
+        Edge of the polycube's cells, world units (> 0).
+    samples : int
+        Inside tests per cell axis for the occupancy.
+    max_rounds : int
+        Most relaxation rounds for fold-overs.
+
+    Returns
+    -------
+    PolycubeResult
+    """
+    timings = {}
+    start = time.perf_counter()
+    mesh = read_mesh(mesh_path)
+    timings["read"] = time.perf_counter() - start
+    start = time.perf_counter()
+    surface = Surface.from_voxels(voxelize(mesh, cell_size, samples))
+    timings["polycube"] = time.perf_counter() - start
+    start = time.perf_counter()
+    images, rounds = mapping.map_vertices(mesh, surface, max_rounds)
+    folded = mapping.folded_triangles(surface, images, mesh.faces)
+    dist = mapping.distortion(mesh, surface, images)
+    timings["map"] = time.perf_counter() - start
+    return PolycubeResult(mesh, surface, images, rounds, folded, dist, timings)

@@ -1,0 +1,166 @@
+"""The map from a mesh onto its polycube surface, its fold-overs and its distortion.
+
+Every mesh vertex gets a point on the polycube surface (grid coordinates): first where
+the line through it along its normal meets the surface (the nearer hit, forwards or
+backwards, within 1.5 cells; else the closest point of the surface), then, while triangles fold, Laplacian relaxation
+constrained to the surface: each vertex of a folded triangle and of its two rings
+moves halfway to the mean of its neighbours' points and back onto the surface
+(closest point again). Inside a triangle the map is the linear interpolation of its
+three points projected onto the surface (:meth:`Surface.project`), which is exactly
+what a renderer does with the interpolated per-vertex coordinate.
+
+A triangle *folds* where that map reverses orientation: the determinant of
+d(s, t) / d(b1, b2) (local square coordinates against the triangle's barycentrics,
+counter-clockwise seen from outside on both sides) is <= 0, or where the projection
+is undefined, at any of its test points (the centroid and three points near its
+corners).
+"""
+
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+from scipy import sparse
+from scipy.spatial import cKDTree
+
+from .surface import Surface
+from .voxelize import Mesh
+
+__all__ = ["closest_points", "normal_points", "vertex_adjacency", "map_vertices", "TEST_BARYCENTRICS",
+           "map_jacobians", "folded_triangles", "distortion"]
+
+#: Barycentric test points (b0, b1, b2) of every triangle: centroid and near the corners.
+TEST_BARYCENTRICS = np.array([[1 / 3, 1 / 3, 1 / 3], [0.8, 0.1, 0.1], [0.1, 0.8, 0.1],
+                              [0.1, 0.1, 0.8]])
+
+
+def closest_points(surface: Surface, g: np.ndarray, candidates: int = 16) -> np.ndarray:
+    """Closest points (k, 3) of the polycube surface to grid points ``g`` (k, 3), among
+    the ``candidates`` squares with the nearest centres."""
+    centres = surface.origin + 0.5 * (surface.u + surface.v)
+    k = min(candidates, surface.count)
+    _, idx = cKDTree(centres).query(g, k=k)
+    idx = idx.reshape(len(g), k)
+    o, u, v = surface.origin[idx], surface.u[idx], surface.v[idx]
+    rel = g[:, None, :] - o
+    s = np.clip((rel * u).sum(-1), 0.0, 1.0)
+    t = np.clip((rel * v).sum(-1), 0.0, 1.0)
+    p = o + s[..., None] * u + t[..., None] * v
+    best = np.argmin(((p - g[:, None, :]) ** 2).sum(-1), axis=1)
+    return p[np.arange(len(g)), best]
+
+
+#: Farthest a vertex may lie from its polycube point along its normal (cells).
+NORMAL_REACH = 1.5
+
+
+def normal_points(surface: Surface, g: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """Polycube points (k, 3) of grid points ``g`` along unit ``normals`` (module
+    docstring): the nearer surface hit along +n or -n within ``NORMAL_REACH``, else
+    the closest point."""
+    from .voxelize import _mitsuba_mesh
+    verts, faces = surface.triangles()
+    scene = mi.load_dict({"type": "scene", "polycube": _mitsuba_mesh(verts, faces)})
+    best = np.full(len(g), np.inf)
+    out = closest_points(surface, g)
+    for direction in (1.0, -1.0):
+        ray = mi.Ray3f(mi.Point3f(g.T.astype(np.float32)),
+                       mi.Vector3f((direction * normals).T.astype(np.float32)))
+        ray.maxt = NORMAL_REACH
+        si = scene.ray_intersect(ray)
+        t = np.where(np.array(si.is_valid(), dtype=bool), np.array(si.t, dtype=np.float64), np.inf)
+        nearer = t < best
+        out[nearer] = np.array(si.p, dtype=np.float64).T[nearer]
+        best = np.minimum(best, t)
+    return out
+
+
+def vertex_adjacency(faces: np.ndarray, count: int) -> sparse.csr_matrix:
+    """Symmetric 0/1 vertex adjacency of a triangle mesh."""
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    a = sparse.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(count, count)).tocsr()
+    a = ((a + a.T) > 0).astype(np.float64)
+    return a.tocsr()
+
+
+def map_jacobians(surface: Surface, images: np.ndarray, faces: np.ndarray, bary: np.ndarray):
+    """The map at barycentrics ``bary`` ((3,) for every triangle, or (F, 3), one row per
+    triangle) of the triangles ``faces`` (F, 3): (square (F,), st (F, 2), jacobian
+    (F, 2, 2) = d(s, t) / d(b1, b2), valid (F,))."""
+    c = images[faces]                                  # (F, 3, 3)
+    e1 = mi.Vector3f((c[:, 1] - c[:, 0]).T.astype(np.float32))
+    e2 = mi.Vector3f((c[:, 2] - c[:, 0]).T.astype(np.float32))
+    bary = np.broadcast_to(bary, (len(faces), 3))
+    base = mi.Point3f(np.einsum("fij,fi->fj", c, bary).T.astype(np.float32))
+    out = []
+    for edge in (e1, e2):
+        h = mi.Float(0.0)
+        dr.enable_grad(h)
+        square, st, valid = surface.project(base + edge * h)
+        dr.forward_from(h)
+        out.append(np.stack([np.array(dr.grad(st.x)), np.array(dr.grad(st.y))], axis=1))
+    jac = np.stack(out, axis=2).astype(np.float64)      # columns: d/db1, d/db2
+    return (np.array(square, dtype=np.int64), np.array(dr.detach(st), dtype=np.float64).T,
+            jac, np.array(valid, dtype=bool))
+
+
+def folded_triangles(surface: Surface, images: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Mask (F,) of the triangles that fold (module docstring)."""
+    folded = np.zeros(len(faces), dtype=bool)
+    for b in TEST_BARYCENTRICS:
+        _, _, jac, valid = map_jacobians(surface, images, faces, b)
+        folded |= ~valid | (np.linalg.det(jac) <= 0.0)
+    return folded
+
+
+def map_vertices(mesh: Mesh, surface: Surface, max_rounds: int = 200, alpha: float = 0.5):
+    """Polycube points (V, 3, grid coordinates) of the mesh vertices and the number of
+    relaxation rounds run (module docstring); stops when nothing folds."""
+    g = surface.voxels.to_grid(mesh.vertices)
+    images = normal_points(surface, g, mesh.normals)
+    adj = vertex_adjacency(mesh.faces, len(g))
+    degree = np.asarray(adj.sum(axis=1)).ravel()
+    rounds = 0
+    for rounds in range(1, max_rounds + 1):
+        folded = folded_triangles(surface, images, mesh.faces)
+        if not folded.any():
+            return images, rounds - 1
+        move = np.zeros(len(g), dtype=bool)
+        move[mesh.faces[folded].ravel()] = True
+        for _ in range(2):
+            move |= (adj @ move.astype(np.float64)) > 0
+        mean = (adj @ images) / degree[:, None]
+        target = images[move] + alpha * (mean[move] - images[move])
+        images[move] = closest_points(surface, target)
+    return images, rounds
+
+
+def distortion(mesh: Mesh, surface: Surface, images: np.ndarray) -> dict:
+    """Per-triangle distortion of the mesh -> polycube map, at each centroid.
+
+    Returns
+    -------
+    dict
+        ``area_ratio`` (F,): polycube area per mesh area (square side = 1 cell, mesh
+        area in world units), divided by its mean over the surface (total polycube
+        area / mesh area), so 1 is an equiareal map; ``anisotropy`` (F,): σ1 / σ2 of the
+        map's Jacobian (1 is conformal); ``scale`` (F,): polycube area per world area
+        (not normalised); ``square``, ``st``: where each centroid lands.
+    """
+    v, f = mesh.vertices, mesh.faces
+    square, st, jac_b, _ = map_jacobians(surface, images, f, TEST_BARYCENTRICS[0])
+    e1, e2 = v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]
+    # an orthonormal frame of each triangle: x along e1
+    x = e1 / np.linalg.norm(e1, axis=1, keepdims=True)
+    nrm = np.cross(e1, e2)
+    area = 0.5 * np.linalg.norm(nrm, axis=1)
+    y = np.cross(nrm / (2 * area)[:, None], x)
+    frame = np.stack([np.stack([(e1 * x).sum(1), (e1 * y).sum(1)], 1),
+                      np.stack([(e2 * x).sum(1), (e2 * y).sum(1)], 1)], axis=2)  # columns e1, e2
+    jac = jac_b @ np.linalg.inv(frame)                 # d(s, t) / d(x, y), world units
+    sv = np.linalg.svd(jac, compute_uv=False)
+    scale = np.abs(np.linalg.det(jac))
+    mean_scale = surface.count / area.sum()
+    return {"area_ratio": scale / mean_scale, "anisotropy": sv[:, 0] / np.maximum(sv[:, 1], 1e-300),
+            "scale": scale, "mesh_area": area, "square": square, "st": st}
