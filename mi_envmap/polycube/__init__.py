@@ -166,7 +166,7 @@ def build(mesh_path, cell_size: float, samples: int = 3, max_rounds: int = 200) 
     surface = Surface.from_voxels(voxelize(mesh, cell_size, samples))
     timings["polycube"] = time.perf_counter() - start
     start = time.perf_counter()
-    images, rounds = mapping.map_vertices(mesh, surface, max_rounds)
+    images, rounds = mapping.map_vertices(mesh, surface, max_rounds=max_rounds)
     folded = mapping.folded_triangles(surface, images, mesh.faces)
     dist = mapping.distortion(mesh, surface, images)
     timings["map"] = time.perf_counter() - start

@@ -2,10 +2,11 @@
 
 Every mesh vertex gets a point on the polycube surface (grid coordinates): first where
 the line through it along its normal meets the surface (the nearer hit, forwards or
-backwards, within 1.5 cells; else the closest point of the surface), then, while triangles fold, Laplacian relaxation
-constrained to the surface: each vertex of a folded triangle and of its two rings
-moves halfway to the mean of its neighbours' points and back onto the surface
-(closest point again). Inside a triangle the map is the linear interpolation of its
+backwards, within 1.5 cells; else the closest point of the surface), then Laplacian relaxation constrained to the surface:
+a vertex moves halfway to the mean of its neighbours' points and back onto the surface
+(by the projection below, which is continuous where such means lie): a few rounds
+for every vertex, then, while triangles fold, for each vertex of a folded triangle and
+of its two rings. Inside a triangle the map is the linear interpolation of its
 three points projected onto the surface (:meth:`Surface.project`), which is exactly
 what a renderer does with the interpolated per-vertex coordinate.
 
@@ -27,7 +28,7 @@ from scipy.spatial import cKDTree
 from .surface import Surface
 from .voxelize import Mesh
 
-__all__ = ["closest_points", "normal_points", "vertex_adjacency", "map_vertices", "TEST_BARYCENTRICS",
+__all__ = ["closest_points", "normal_points", "onto_surface", "vertex_adjacency", "map_vertices", "TEST_BARYCENTRICS",
            "map_jacobians", "folded_triangles", "distortion"]
 
 #: Barycentric test points (b0, b1, b2) of every triangle: centroid and near the corners.
@@ -53,6 +54,8 @@ def closest_points(surface: Surface, g: np.ndarray, candidates: int = 16) -> np.
 
 #: Farthest a vertex may lie from its polycube point along its normal (cells).
 NORMAL_REACH = 1.5
+#: Start of the normal rays behind each vertex (cells).
+_BEHIND = 1e-3
 
 
 def normal_points(surface: Surface, g: np.ndarray, normals: np.ndarray) -> np.ndarray:
@@ -65,14 +68,15 @@ def normal_points(surface: Surface, g: np.ndarray, normals: np.ndarray) -> np.nd
     best = np.full(len(g), np.inf)
     out = closest_points(surface, g)
     for direction in (1.0, -1.0):
-        ray = mi.Ray3f(mi.Point3f(g.T.astype(np.float32)),
-                       mi.Vector3f((direction * normals).T.astype(np.float32)))
-        ray.maxt = NORMAL_REACH
+        # from a hair behind the vertex: a vertex that lies on the surface meets it there
+        d = direction * normals
+        ray = mi.Ray3f(mi.Point3f((g - _BEHIND * d).T.astype(np.float32)), mi.Vector3f(d.T.astype(np.float32)))
+        ray.maxt = NORMAL_REACH + _BEHIND
         si = scene.ray_intersect(ray)
-        t = np.where(np.array(si.is_valid(), dtype=bool), np.array(si.t, dtype=np.float64), np.inf)
-        nearer = t < best
+        t = np.where(np.array(si.is_valid(), dtype=bool), np.array(si.t, dtype=np.float64) - _BEHIND, np.inf)
+        nearer = np.abs(t) < best
         out[nearer] = np.array(si.p, dtype=np.float64).T[nearer]
-        best = np.minimum(best, t)
+        best = np.minimum(best, np.abs(t))
     return out
 
 
@@ -114,13 +118,36 @@ def folded_triangles(surface: Surface, images: np.ndarray, faces: np.ndarray) ->
     return folded
 
 
-def map_vertices(mesh: Mesh, surface: Surface, max_rounds: int = 200, alpha: float = 0.5):
+def onto_surface(surface: Surface, g: np.ndarray) -> np.ndarray:
+    """Points of the polycube surface (k, 3) for grid points ``g`` near it: the
+    projection of interpolated coordinates (:meth:`Surface.project`), or the closest
+    point where that is undefined."""
+    square, st, valid = surface.project(mi.Point3f(g.T.astype(np.float32)))
+    out = surface.point(np.array(square, dtype=np.int64), np.array(st, dtype=np.float64).T)
+    bad = ~np.array(valid, dtype=bool)
+    if bad.any():
+        out[bad] = closest_points(surface, g[bad])
+    return out
+
+
+def map_vertices(mesh: Mesh, surface: Surface, smoothing: int = 10, max_rounds: int = 200,
+                 alpha: float = 0.5):
     """Polycube points (V, 3, grid coordinates) of the mesh vertices and the number of
-    relaxation rounds run (module docstring); stops when nothing folds."""
+    fold relaxation rounds run (module docstring): after the normal projection,
+    ``smoothing`` rounds of relaxation of every vertex, then rounds on the vertices near
+    folded triangles until none folds (at most ``max_rounds``)."""
     g = surface.voxels.to_grid(mesh.vertices)
     images = normal_points(surface, g, mesh.normals)
     adj = vertex_adjacency(mesh.faces, len(g))
     degree = np.asarray(adj.sum(axis=1)).ravel()
+
+    def relax(move):
+        mean = (adj @ images) / degree[:, None]
+        images[move] = onto_surface(surface, images[move] + alpha * (mean[move] - images[move]))
+
+    everything = np.ones(len(g), dtype=bool)
+    for _ in range(smoothing):
+        relax(everything)
     rounds = 0
     for rounds in range(1, max_rounds + 1):
         folded = folded_triangles(surface, images, mesh.faces)
@@ -130,9 +157,7 @@ def map_vertices(mesh: Mesh, surface: Surface, max_rounds: int = 200, alpha: flo
         move[mesh.faces[folded].ravel()] = True
         for _ in range(2):
             move |= (adj @ move.astype(np.float64)) > 0
-        mean = (adj @ images) / degree[:, None]
-        target = images[move] + alpha * (mean[move] - images[move])
-        images[move] = closest_points(surface, target)
+        relax(move)
     return images, rounds
 
 

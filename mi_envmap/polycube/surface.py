@@ -66,6 +66,12 @@ def square_frames(cells: np.ndarray, axis: np.ndarray, sign: np.ndarray):
     return origin, u, v, sign[:, None] * eye[axis]
 
 
+def _clamp(x, lo: float, hi: float):
+    """x clamped to [lo, hi] with x's own derivative at the bounds (dr.clip's is 0
+    there, which would flatten the map along every square edge)."""
+    return dr.select(x < lo, lo, dr.select(x > hi, hi, x))
+
+
 def face_entry(axis: np.ndarray, cells: np.ndarray, sign: np.ndarray):
     """Index tuple into :attr:`Surface.face_square` of the faces of ``cells`` (k, 3)
     across ``axis`` on side ``sign``: the face's plane replaces the cell index."""
@@ -97,7 +103,9 @@ class Surface:
     origin, u, v, normal : (n, 3) float64
         Frames, grid coordinates.
     neighbour, rotation, neighbour_edge : (n, 4) int64
-        Across each edge: the neighbour square, the rotation r and the neighbour's edge.
+        Across each edge: the neighbour square, the rotation r and the neighbour's edge
+        (meaningful on a 2-manifold only, see :meth:`is_manifold`: on cells that are not
+        repaired a neighbour may be missing, -1).
     corner_vertex : (n, 4) int64
         Index into :attr:`lattice` of each corner (order of ``CORNERS``).
     lattice : (m, 3) int64
@@ -169,9 +177,6 @@ class Surface:
             ns = np.where(concave, -m_sign, np.where(flat, sign, m_sign))
             d_in = np.where(concave[:, None], nvec, np.where(flat[:, None], m, -nvec))
             q = face_square[face_entry(na, nc, ns)]
-            if np.any(q < 0):
-                raise AssertionError("polycube surface is not closed (repair failed)")
-            neighbour[:, k] = q
             # unfold the neighbour's u about the edge: R w = (w.e) e + (w.d_in) m
             e = np.cross(normal, m)
             uq = u[q]
@@ -180,9 +185,11 @@ class Surface:
             r = np.select([x > 0.5, y > 0.5, x < -0.5], [0, 1, 2], 3)
             vq = v[q]
             rv = (vq * e).sum(1)[:, None] * e + (vq * d_in).sum(1)[:, None] * m
-            if not np.allclose(np.stack([(rv * u).sum(1), (rv * v).sum(1)], 1),
-                               _turn(np.ones_like(r), np.stack([x, y], 1))):
-                raise AssertionError("unfolded neighbour frame is mirrored")
+            # on cells that are not a 2-manifold (not repaired) a neighbour may be missing
+            # or unfold mirrored: it is -1 then
+            mirrored = ~np.all(np.isclose(np.stack([(rv * u).sum(1), (rv * v).sum(1)], 1),
+                                          _turn(np.ones_like(r), np.stack([x, y], 1))), axis=1)
+            neighbour[:, k] = np.where(mirrored, -1, q)
             rotation[:, k] = r
             # the neighbour's edge: where the shared edge's midpoint lies in its frame
             mid = origin + 0.5 * (u + v) + 0.5 * m
@@ -245,8 +252,10 @@ class Surface:
 
     def is_manifold(self) -> bool:
         """Every edge in exactly two squares and every vertex a single fan."""
+        if np.any(self.neighbour < 0) or np.any(self.edge_valence() != 2):
+            return False
         valence, cycle = self.vertex_fans()
-        return bool(np.all(self.edge_valence() == 2) and np.all(valence == cycle))
+        return bool(np.all(valence == cycle))
 
     def triangles(self) -> tuple[np.ndarray, np.ndarray]:
         """The squares as a triangle mesh: vertices (:attr:`lattice`, grid coordinates,
@@ -325,6 +334,8 @@ class Surface:
             pos = [dr.select(take, a, b) for a, b in zip(p_try, pos)]
             sq = [dr.select(take, a, b) for a, b in zip(s_try, sq)]
             has = [dr.select(take, a, b) for a, b in zip(h_try, has)]
+        # |q - V| on the octant's side (not dr.abs: its derivative at 0 is 0)
+        w = [dr.select(pos[k], d[k], -d[k]) for k in range(3)]
         big = mi.Float(dr.inf)
         wa = [dr.select(has[k], w[k], big) for k in range(3)]
         m = dr.minimum(wa[0], dr.minimum(wa[1], wa[2]))
@@ -338,7 +349,7 @@ class Surface:
             moved = 0.5 + (w[k] - 0.5) * scale
             xk = dr.select(has[k], moved, w[k])
             xk = dr.select(exit_axis == k, 0.0, xk)
-            x.append(dr.clip(xk, 0.0, 0.5))
+            x.append(_clamp(xk, 0.0, 0.5))
         g = mi.Point3f(*[V[k] + dr.select(pos[k], x[k], -x[k]) for k in range(3)])
         square = dr.select(exit_axis == 0, sq[0], dr.select(exit_axis == 1, sq[1], sq[2]))
         square = mi.UInt32(dr.maximum(dr.select(valid, square, 0), 0))
@@ -346,5 +357,5 @@ class Surface:
         u = dr.gather(mi.Vector3f, flat_u, square)
         v = dr.gather(mi.Vector3f, flat_v, square)
         rel = g - o
-        st = mi.Point2f(dr.clip(dr.dot(rel, u), 0.0, 1.0), dr.clip(dr.dot(rel, v), 0.0, 1.0))
+        st = mi.Point2f(_clamp(dr.dot(rel, u), 0.0, 1.0), _clamp(dr.dot(rel, v), 0.0, 1.0))
         return square, st, valid

@@ -44,7 +44,7 @@ from ..errors import InputError
 from .surface import CORNERS, Surface
 
 __all__ = ["FILTERS", "tile_grid", "pad_tiles", "mip_chain", "PackedTexture", "BakeReport",
-           "inverse_map", "bake"]
+           "inverse_map", "stratum_points", "bake", "edge_points", "edge_jumps"]
 
 FILTERS = ("nearest", "bilinear", "mipmap")
 
@@ -401,3 +401,55 @@ def bake(surface: Surface, images: np.ndarray, mesh, fn: Callable, size: int, sa
     where = np.stack([empty // (size * size), (empty // size) % size, empty % size], axis=1)
     report = BakeReport(int(len(square)), int((~covered).sum()), int(double.sum()), int(len(empty)), where)
     return tiles.reshape(surface.count, size, size, -1).astype(np.float32), report
+
+
+# -------------------------------------------------------------------- measures
+def edge_points(surface: Surface, count: int, eps: float, seed: int = 0):
+    """``count`` random points on random square edges, a hair ``eps`` (in square units)
+    to either side: (square_a, st_a, square_b, st_b), a on the square's own side, b on
+    its neighbour across the edge."""
+    rng = np.random.default_rng(seed)
+    square = rng.integers(0, surface.count, count)
+    edge = rng.integers(0, 4, count)
+    along = rng.uniform(0.0, 1.0, count)
+    inside = np.select([edge == 0, edge == 1, edge == 2], [eps, 1.0 - eps, eps], 1.0 - eps)
+    outside = np.select([edge == 0, edge == 1, edge == 2], [-eps, 1.0 + eps, -eps], 1.0 + eps)
+    s_axis = edge < 2
+    st_a = np.where(s_axis[:, None], np.stack([inside, along], 1), np.stack([along, inside], 1))
+    beyond = np.where(s_axis[:, None], np.stack([outside, along], 1), np.stack([along, outside], 1))
+    square_b, st_b = surface.across(square, beyond)
+    return square, st_a, square_b, st_b
+
+
+def _values(texture: PackedTexture, square, st, filter, level) -> np.ndarray:
+    return np.array(texture.lookup(mi.UInt32(square.astype(np.uint32)),
+                                   mi.Point2f(st.T.astype(np.float32)), filter, level=level),
+                    dtype=np.float64).T
+
+
+def edge_jumps(texture: PackedTexture, count: int = 4096, eps: float = 1e-4, level: int = 0,
+               seed: int = 0) -> dict:
+    """Colour jumps (Euclidean, linear RGB) across square edges and, as control, inside
+    squares, on the polycube surface, at mip ``level``.
+
+    Returns
+    -------
+    dict
+        ``edge``: bilinear jumps between points ``eps`` to either side of random edge
+        points; ``edge_texel``: the same with nearest lookups (the step between the two
+        texels that meet there); ``interior``: bilinear jumps across random interior
+        points along random directions.
+    """
+    sa, sta, sb, stb = edge_points(texture.surface, count, eps, seed)
+    out = {"edge": np.linalg.norm(_values(texture, sa, sta, "bilinear", level)
+                                  - _values(texture, sb, stb, "bilinear", level), axis=1),
+           "edge_texel": np.linalg.norm(_values(texture, sa, sta, "nearest", level)
+                                        - _values(texture, sb, stb, "nearest", level), axis=1)}
+    rng = np.random.default_rng(seed + 1)
+    square = rng.integers(0, texture.surface.count, count)
+    st = rng.uniform(0.05, 0.95, (count, 2))
+    angle = rng.uniform(0.0, 2.0 * np.pi, count)
+    step = eps * np.stack([np.cos(angle), np.sin(angle)], 1)
+    out["interior"] = np.linalg.norm(_values(texture, square, st + step, "bilinear", level)
+                                     - _values(texture, square, st - step, "bilinear", level), axis=1)
+    return out

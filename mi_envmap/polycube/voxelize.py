@@ -9,13 +9,14 @@ at ``samples``³ stratum centres of the cell (parity of ray crossings along +x t
 the mesh, traced with Mitsuba); a cell is kept when its fraction exceeds 1/2.
 
 Repair, deterministic, by *adding* cells only (so that thin parts are never cut; it
-ends, at the latest, with a box): keep the largest face-connected solid component,
-fill enclosed cavities, then, while any 2 x 2 cell block around a grid edge holds two
-diagonal solid cells and two empty ones (two cubes touching along an edge only), or
-any 2 x 2 x 2 block around a grid vertex has its solid or its empty cells split into
-several face-connected parts (cubes touching at a vertex only, and the like), fill
-the empty cell of that block with the largest volume fraction (ties: lowest index).
-The boundary is then a closed 2-manifold made of unit squares: every edge is shared
+ends, at the latest, with a box): fill enclosed cavities, then, while any 2 x 2 cell block around a grid edge holds two
+diagonal solid cells and two empty ones (two cubes touching along an edge only), fill
+the one of its two empty cells with the larger volume fraction (ties: the first);
+when no such edge is left but a 2 x 2 x 2 block around a grid vertex has its solid or
+its empty cells split into several face-connected parts (cubes touching at a vertex
+only, and the like), fill the empty cell of that block with the largest fraction;
+last, keep the largest face-connected solid part (the others touch it nowhere). The
+boundary is then a closed 2-manifold made of unit squares: every edge is shared
 by exactly two squares and the squares around every vertex form one fan.
 """
 
@@ -31,7 +32,7 @@ from scipy import ndimage
 from ..errors import InputError
 
 __all__ = ["Mesh", "read_mesh", "Voxels", "voxelize", "occupancy_fractions", "repair",
-           "nonmanifold_blocks"]
+           "nonmanifold_edges", "nonmanifold_blocks"]
 
 
 @dataclass
@@ -219,27 +220,31 @@ def _block_tables():
 _GOOD_VERTEX = _block_tables()
 
 
+def nonmanifold_edges(solid: np.ndarray) -> np.ndarray:
+    """The two empty cells (k, 2, 3) around every grid edge whose other two cells are
+    solid and touch along that edge only."""
+    found = []
+    for axis in range(3):
+        a = np.moveaxis(solid, axis, 0)
+        c00, c10, c01, c11 = a[:, :-1, :-1], a[:, 1:, :-1], a[:, :-1, 1:], a[:, 1:, 1:]
+        for hit, pair in ((c00 & c11 & ~c10 & ~c01, ((1, 0), (0, 1))),
+                          (c10 & c01 & ~c00 & ~c11, ((0, 0), (1, 1)))):
+            idx = np.argwhere(hit)                        # (layer, lower corner in the plane)
+            # back to (x, y, z): moveaxis put ``axis`` first
+            order = np.argsort([axis] + [k for k in range(3) if k != axis])
+            found.append(np.stack([(idx + np.array([0, di, dj]))[:, order] for di, dj in pair], axis=1))
+    return np.concatenate(found)
+
+
 def nonmanifold_blocks(solid: np.ndarray) -> np.ndarray:
     """Lower corners (k, 3) of the 2 x 2 x 2 blocks whose centre vertex is not a single
-    fan of the boundary (this covers every edge touched by diagonal cubes only)."""
+    fan of the boundary (solid or empty cells split into parts inside the block)."""
     s = solid.astype(np.int64)
     pattern = np.zeros(tuple(n - 1 for n in solid.shape), dtype=np.int64)
     for x, y, z in itertools.product((0, 1), repeat=3):
         pattern |= s[x:x + pattern.shape[0], y:y + pattern.shape[1], z:z + pattern.shape[2]] \
             << (4 * x + 2 * y + z)
-    bad = ~_GOOD_VERTEX[pattern]
-    # an edge with diagonal cubes: its 2 x 2 cells in the plane across it
-    for axis in range(3):
-        a = np.moveaxis(s, axis, 0)
-        diag = (a[:, :-1, :-1] & a[:, 1:, 1:] & (1 - a[:, 1:, :-1]) & (1 - a[:, :-1, 1:])) | \
-               (a[:, 1:, :-1] & a[:, :-1, 1:] & (1 - a[:, :-1, :-1]) & (1 - a[:, 1:, 1:]))
-        diag = np.moveaxis(diag.astype(bool), 0, axis)
-        # any block containing that edge's 2 x 2 cells (both blocks along the axis)
-        lo = [slice(None)] * 3
-        hi = [slice(None)] * 3
-        lo[axis], hi[axis] = slice(0, -1), slice(1, None)
-        bad |= diag[tuple(lo)] | diag[tuple(hi)]
-    return np.argwhere(bad)
+    return np.argwhere(~_GOOD_VERTEX[pattern])
 
 
 def _fill_cavities(solid: np.ndarray) -> tuple[np.ndarray, int]:
@@ -251,28 +256,30 @@ def _fill_cavities(solid: np.ndarray) -> tuple[np.ndarray, int]:
 
 def repair(solid: np.ndarray, fraction: np.ndarray) -> tuple[np.ndarray, dict]:
     """The repaired cells (see the module docstring) and what was changed:
-    ``dropped_components`` (cells of smaller solid parts removed), ``cavity_cells``
-    and ``manifold_cells`` (cells added), ``rounds``."""
-    labels, count = ndimage.label(solid)
-    dropped = 0
-    if count > 1:
-        sizes = ndimage.sum(solid, labels, index=np.arange(1, count + 1))
-        keep = 1 + int(np.argmax(sizes))
-        dropped = int(solid.sum() - sizes[keep - 1])
-        solid = labels == keep
+    ``dropped_component_cells`` (cells of smaller solid parts removed),
+    ``cavity_cells`` and ``manifold_cells`` (cells added), ``manifold_rounds``."""
     solid, cavities = _fill_cavities(solid)
     added, rounds = 0, 0
     offsets = np.array(list(itertools.product((0, 1), repeat=3)))
+    inner = np.zeros(solid.shape, dtype=bool)
+    inner[1:-1, 1:-1, 1:-1] = True
+    # cells on the grid's outer layer are never filled (the surface keeps empty cells
+    # around it), unless nothing else is left
+    score = np.where(inner, fraction, fraction - 2.0)
     while True:
-        blocks = nonmanifold_blocks(solid)
-        if not len(blocks):
-            break
+        edges = nonmanifold_edges(solid)
+        if len(edges):                                    # edges first: one of their two cells
+            cells = edges
+        else:
+            blocks = nonmanifold_blocks(solid)
+            if not len(blocks):
+                break
+            cells = blocks[:, None, :] + offsets[None, :, :]      # (k, 8, 3)
         rounds += 1
-        cells = blocks[:, None, :] + offsets[None, :, :]           # (k, 8, 3)
-        frac = fraction[cells[..., 0], cells[..., 1], cells[..., 2]]
+        frac = score[cells[..., 0], cells[..., 1], cells[..., 2]]
         full = solid[cells[..., 0], cells[..., 1], cells[..., 2]]
-        # the empty cell with the largest fraction (the first of equals: lowest index)
-        best = np.argmax(np.where(full, -1.0, frac), axis=1)
+        # the empty cell with the largest fraction (the first of equals)
+        best = np.argmax(np.where(full, -np.inf, frac), axis=1)
         chosen = cells[np.arange(len(cells)), best]
         flat = np.unique(np.ravel_multi_index(chosen.T, solid.shape))
         solid = solid.copy()
@@ -280,5 +287,13 @@ def repair(solid: np.ndarray, fraction: np.ndarray) -> tuple[np.ndarray, dict]:
         added += len(flat)
         solid, more = _fill_cavities(solid)
         cavities += more
+    # parts that touch nothing else, not even along an edge (those were joined above)
+    labels, count = ndimage.label(solid)
+    dropped = 0
+    if count > 1:
+        sizes = ndimage.sum(solid, labels, index=np.arange(1, count + 1))
+        keep = 1 + int(np.argmax(sizes))
+        dropped = int(solid.sum() - sizes[keep - 1])
+        solid = labels == keep
     return solid, {"dropped_component_cells": dropped, "cavity_cells": cavities,
                    "manifold_cells": added, "manifold_rounds": rounds}

@@ -1,0 +1,377 @@
+"""What the polycube maps prove (issue 13; mi_envmap.polycube, plugins/polycube_texture.py).
+
+1. the cells: a sphere at a coarse cell is one cube, a box is its block of cells;
+   cubes touching only along an edge or at a vertex are found and repaired into a
+   2-manifold (deterministically), and the unrepaired cells fail the manifold check;
+2. the surface: every square's neighbour across an edge sees it back across the same
+   edge with the opposite rotation, and points carried across an edge stay the same
+   3-D point; the torus's polycube has Euler characteristic 0 (genus 1), the committed
+   bracket 2 and the double torus -2, all 2-manifold;
+3. the map: every vertex lands on the surface; no triangle folds on the committed shapes
+   (and a mirrored mesh folds everywhere: the check can fail);
+4. lookups: bilinear filtering shows no jump across square edges beyond the interior
+   jump, at level 0 and at a coarse mip level, while seamless=False jumps by the
+   neighbouring-texel step; around every vertex, whatever its number of squares, all
+   squares agree;
+5. baking: every texel lies on the mapped surface (zero wasted texels; a mesh with a
+   hole leaves texels uncovered), the baked texture reproduces the function at the mesh
+   vertices, texel density integrates to the texel count and stays within the stated
+   bound on the torus;
+6. files and the plugin: the outputs load in Mitsuba with their attributes, the
+   description reads back, a non-empty folder is refused; the plugin renders a 16 x 16
+   scene that matches a direct lookup and rejects bad input with one clear line;
+7. (slow) the committed shapes are what the script writes.
+"""
+
+from __future__ import annotations
+
+import gc
+import json
+from pathlib import Path
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+import pytest
+
+from mi_envmap import io
+from mi_envmap import polycube as pc
+from mi_envmap.errors import InputError
+from mi_envmap.plugins_registry import register
+from mi_envmap.polycube import files, mapping, shapes, tiles
+from mi_envmap.polycube.surface import EDGE_CENTRES
+from mi_envmap.polycube.voxelize import Voxels, nonmanifold_blocks, nonmanifold_edges, repair
+from mi_envmap.scene import load_dict
+
+ROOT = Path(__file__).resolve().parents[1]
+MESHES = ROOT / "scenes" / "meshes"
+#: Cell sizes of the committed shapes (world units; the shapes are about 2 across).
+CELLS = {"torus": 0.2, "bracket": 0.25, "double_torus": 0.2}
+#: Density bound on the torus at cell 0.2 (measured: max/min 65, p99/p1 7.6 with
+#: 20 000 samples): stated with a margin, as p99/p1 (the extremes sit on a handful of
+#: stretched triangles at the polycube's corners).
+TORUS_DENSITY_P99_OVER_P1 = 10.0
+
+
+def pattern(p: mi.Point3f) -> mi.Color3f:
+    """A smooth colour function of world position (range [0.05, 0.95])."""
+    return mi.Color3f(0.5 + 0.45 * dr.sin(7.0 * p.x + 0.3), 0.5 + 0.45 * dr.sin(6.0 * p.y + 1.7),
+                      0.5 + 0.45 * dr.sin(8.0 * p.z + 2.9))
+
+
+@pytest.fixture(autouse=True)
+def _clean():
+    yield
+    gc.collect()
+
+
+@pytest.fixture(scope="module")
+def built():
+    return {name: pc.build(MESHES / shapes.shape_files(name)[0], cell) for name, cell in CELLS.items()}
+
+
+@pytest.fixture(scope="module")
+def torus_texture(built):
+    t, report = built["torus"].bake(pattern, 8, 2)
+    return t, report
+
+
+def _cells(solid) -> Voxels:
+    solid = np.asarray(solid, dtype=bool)
+    return Voxels(solid, solid.astype(float), np.zeros(3), 1.0, {})
+
+
+def _write_mesh(tmp_path, mesh, name="m.ply"):
+    path = tmp_path / name
+    mesh.export(str(path))
+    return path
+
+
+# --------------------------------------------------------------------- 1 cells
+def test_1_sphere_is_one_cube_and_a_box_its_block(tmp_path):
+    import trimesh
+    sphere = pc.build(_write_mesh(tmp_path, trimesh.creation.icosphere(3, 1.0), "s.ply"), 2.0)
+    assert sphere.voxels.solid.sum() == 1 and sphere.surface.count == 6
+    assert sphere.surface.euler_characteristic() == 2 and sphere.surface.is_manifold()
+    assert sphere.report()["fold_overs"] == 0
+    box = pc.build(_write_mesh(tmp_path, trimesh.creation.box([1.0, 1.0, 2.0]), "b.ply"), 0.5)
+    lo = np.argwhere(box.voxels.solid).min(axis=0)
+    hi = np.argwhere(box.voxels.solid).max(axis=0)
+    assert box.voxels.solid.sum() == 16 and tuple(hi - lo + 1) == (2, 2, 4)
+    assert box.surface.count == 2 * (4 + 8 + 8) and box.surface.euler_characteristic() == 2
+
+
+@pytest.mark.parametrize("cells", [[(1, 1, 1), (2, 2, 1)],             # along an edge only
+                                   [(1, 1, 1), (2, 2, 2)],             # at a vertex only
+                                   [(1, 1, 1), (2, 1, 1), (2, 2, 2), (1, 2, 2)]])
+def test_1b_touching_cubes_are_repaired(cells):
+    solid = np.zeros((5, 5, 5), dtype=bool)
+    solid[tuple(np.array(cells).T)] = True
+    assert len(nonmanifold_blocks(solid)) + len(nonmanifold_edges(solid)) > 0
+    broken = pc.Surface.from_voxels(_cells(solid))
+    assert not broken.is_manifold()                          # the check can fail
+    fraction = np.random.default_rng(0).random(solid.shape)
+    fixed, repairs = repair(solid, fraction)
+    again, _ = repair(solid, fraction)
+    assert np.array_equal(fixed, again)                      # deterministic
+    assert repairs["manifold_cells"] >= 1 and (fixed >= solid).all()   # cells added only
+    assert len(nonmanifold_blocks(fixed)) == len(nonmanifold_edges(fixed)) == 0
+    assert repairs["manifold_cells"] <= 3                    # a local fix, not a flood
+    surface = pc.Surface.from_voxels(_cells(fixed))
+    assert surface.is_manifold() and surface.euler_characteristic() == 2
+
+
+def test_1c_a_mesh_with_a_hole_is_refused(tmp_path):
+    import trimesh
+    box = trimesh.creation.box([1.0, 1.0, 1.0])
+    open_box = trimesh.Trimesh(box.vertices, box.faces[1:], process=False)
+    with pytest.raises(InputError, match="not closed"):
+        pc.build(_write_mesh(tmp_path, open_box), 0.5)
+    with pytest.raises(InputError, match="no such mesh file"):
+        pc.build(tmp_path / "none.ply", 0.5)
+    with pytest.raises(InputError, match="cell size"):
+        pc.build(_write_mesh(tmp_path, box, "b.ply"), -1.0)
+
+
+# ------------------------------------------------------------------- 2 surface
+def test_2_adjacency_is_symmetric_and_carries_points(built):
+    s = built["torus"].surface
+    q = np.repeat(np.arange(s.count), 4)
+    k = np.tile(np.arange(4), s.count)
+    nb, back = s.neighbour[q, k], s.neighbour_edge[q, k]
+    assert np.array_equal(s.neighbour[nb, back], q)
+    assert np.array_equal(s.neighbour_edge[nb, back], k)
+    assert np.array_equal((s.rotation[nb, back] + s.rotation[q, k]) % 4, np.zeros_like(q))
+    # a point on the edge is the same grid point seen from both squares
+    along = np.random.default_rng(1).random(len(q))
+    on_edge = np.where((k < 2)[:, None], np.stack([k.astype(float), along], 1),
+                       np.stack([along, (k - 2).astype(float)], 1))
+    q2, st2 = s.across(q, on_edge + 1e-9 * (EDGE_CENTRES[k] - 0.5))
+    assert np.allclose(s.point(q, on_edge), s.point(q2, st2), atol=1e-6)
+    assert np.array_equal(q2, nb)
+
+
+@pytest.mark.parametrize("name, chi", [("torus", 0), ("bracket", 2), ("double_torus", -2)])
+def test_2b_genus_of_the_committed_shapes(built, name, chi):
+    s = built[name].surface
+    assert s.euler_characteristic() == chi
+    assert s.is_manifold()
+    assert np.all(s.edge_valence() == 2)
+
+
+# ----------------------------------------------------------------------- 3 map
+def test_3_vertices_land_on_the_surface(built):
+    r = built["torus"]
+    square, st, valid = r.surface.project(mi.Point3f(r.images.T.astype(np.float32)))
+    assert np.array(valid).all()
+    back = r.surface.point(np.array(square, dtype=np.int64), np.array(st, dtype=np.float64).T)
+    assert np.abs(back - r.images).max() < 1e-5
+    # and near the mesh: within a cell and a half of each vertex (grid units)
+    assert np.linalg.norm(r.voxels.to_grid(r.mesh.vertices) - r.images, axis=1).max() < 1.5
+
+
+@pytest.mark.parametrize("name", list(CELLS))
+def test_3b_no_fold_overs_on_the_committed_shapes(built, name):
+    r = built[name]
+    assert r.report()["fold_overs"] == 0
+    assert not mapping.folded_triangles(r.surface, r.images, r.mesh.faces).any()
+
+
+def test_3c_a_mirrored_mesh_folds_everywhere(built):
+    r = built["torus"]
+    mirrored = r.mesh.faces[:, ::-1]
+    assert mapping.folded_triangles(r.surface, r.images, mirrored).mean() > 0.99
+
+
+# -------------------------------------------------------------------- 4 lookups
+@pytest.mark.parametrize("level", [0, 2])
+def test_4_no_jump_across_square_edges(torus_texture, built, level):
+    tex = pc.PackedTexture(built["torus"].surface, torus_texture[0])
+    j = tiles.edge_jumps(tex, 2048, level=level)
+    assert j["edge_texel"].mean() > 0.02                     # the texels do differ there
+    assert j["edge"].max() <= 1.5 * j["interior"].max()
+    assert j["edge"].mean() < 0.01 * j["edge_texel"].mean()
+    clamped = tiles.edge_jumps(pc.PackedTexture(built["torus"].surface, torus_texture[0], False),
+                               2048, level=level)
+    assert clamped["edge"].mean() > 0.5 * clamped["edge_texel"].mean()
+    assert clamped["edge"].mean() > 100 * j["edge"].mean()
+
+
+def test_4b_every_vertex_is_continuous_whatever_its_valence(torus_texture, built):
+    s = built["torus"].surface
+    tex = pc.PackedTexture(s, torus_texture[0])
+    eps = 1e-4
+    corner = tiles.CORNERS.astype(float)
+    inward = np.where(corner > 0.5, 1.0 - eps, eps)          # a hair inside each corner
+    q = np.repeat(np.arange(s.count), 4)
+    st = np.tile(inward, (s.count, 1))
+    vals = tiles._values(tex, q, st, "bilinear", 0)
+    vertex = s.corner_vertex.ravel()
+    spread = np.zeros(len(s.lattice))
+    for ch in range(3):
+        hi = np.full(len(s.lattice), -np.inf)
+        lo = np.full(len(s.lattice), np.inf)
+        np.maximum.at(hi, vertex, vals[:, ch])
+        np.minimum.at(lo, vertex, vals[:, ch])
+        spread = np.maximum(spread, hi - lo)
+    valence = np.bincount(vertex)
+    assert set(valence) >= {3, 4, 5}
+    assert spread.max() < 2e-3, spread.max()
+    clamped = pc.PackedTexture(s, torus_texture[0], False)
+    vals = tiles._values(clamped, q, st, "bilinear", 0)
+    hi = np.full(len(s.lattice), -np.inf)
+    np.maximum.at(hi, vertex, vals[:, 0])
+    lo = np.full(len(s.lattice), np.inf)
+    np.minimum.at(lo, vertex, vals[:, 0])
+    assert (hi - lo).max() > 20 * spread.max()
+
+
+def test_4c_nearest_is_a_stored_texel_and_mipmap_reads_its_level(torus_texture, built):
+    tex = pc.PackedTexture(built["torus"].surface, torus_texture[0])
+    rng = np.random.default_rng(3)
+    q = rng.integers(0, tex.surface.count, 512)
+    st = rng.random((512, 2))
+    near = tiles._values(tex, q, st, "nearest", 0)
+    idx = np.clip((st * 8).astype(int), 0, 7)
+    assert np.allclose(near, torus_texture[0][q, idx[:, 1], idx[:, 0]], atol=1e-6)
+    coarse = np.array(tex.lookup(mi.UInt32(q.astype(np.uint32)), mi.Point2f(st.T.astype(np.float32)),
+                                 "mipmap", texels=mi.Float(1e6)), dtype=np.float64).T
+    top = len(tex.levels) - 1
+    assert tex.levels[top].shape[1] == 1
+    assert np.allclose(coarse, tiles._values(tex, q, st, "bilinear", top), atol=1e-6)
+    fine = np.array(tex.lookup(mi.UInt32(q.astype(np.uint32)), mi.Point2f(st.T.astype(np.float32)),
+                               "mipmap", texels=mi.Float(1e-3)), dtype=np.float64).T
+    assert np.allclose(fine, tiles._values(tex, q, st, "bilinear", 0), atol=1e-6)
+
+
+# --------------------------------------------------------------------- 5 baking
+def test_5_zero_wasted_texels(torus_texture, built):
+    report = torus_texture[1]
+    assert report.uncovered_texels == 0 and report.uncovered_strata == 0
+    assert report.double_strata == 0 and report.strata == built["torus"].surface.count * 64 * 4
+    # negative control: the same map with a patch of triangles removed
+    r = built["torus"]
+    keep = np.ones(len(r.mesh.faces), dtype=bool)
+    keep[np.argsort(np.linalg.norm(r.mesh.vertices[r.mesh.faces].mean(1) - r.mesh.vertices[0], axis=1))[:40]] = False
+    holed = pc.Mesh(r.mesh.vertices, r.mesh.faces[keep], r.mesh.normals)
+    _, rep = tiles.bake(r.surface, r.images, holed, pattern, 8, 2)
+    assert rep.uncovered_strata > 0 and rep.uncovered_texels > 0
+
+
+def test_5b_bake_reproduces_the_function(torus_texture, built):
+    r = built["torus"]
+    tex = pc.PackedTexture(r.surface, torus_texture[0])
+    got, valid = tex.lookup_point(mi.Point3f(r.images.T.astype(np.float32)))
+    want = np.array(pattern(mi.Point3f(r.mesh.vertices.T.astype(np.float32))), dtype=np.float64).T
+    err = np.abs(np.array(got, dtype=np.float64).T - want)
+    assert np.array(valid).all()
+    assert err.mean() < 0.01 and np.percentile(err, 99) < 0.06
+    # the polycube domain: a function of the polycube point itself
+    poly, _ = r.bake(pattern, 8, 2, domain="polycube")
+    at_texels = tiles.stratum_points(r.surface.count, 8, 1)
+    want = np.array(pattern(mi.Point3f(r.voxels.to_world(r.surface.point(*at_texels[:2])).T
+                                       .astype(np.float32))), dtype=np.float64).T
+    assert np.abs(poly.reshape(-1, 3) - want).max() < 0.05
+
+
+def test_5c_texel_density_integrates_to_the_texels_and_is_bounded(built):
+    r = built["torus"]
+    tri, bary = r.surface_samples(20000, seed=4)
+    rho = r.texel_density(8, tri, bary)
+    area = r.distortion["mesh_area"].sum()
+    assert rho.mean() * area == pytest.approx(r.surface.count * 64, rel=0.03)
+    assert np.percentile(rho, 99) / np.percentile(rho, 1) < TORUS_DENSITY_P99_OVER_P1
+
+
+# --------------------------------------------------------------- 6 files, plugin
+@pytest.fixture(scope="module")
+def written(built, torus_texture, tmp_path_factory):
+    out = tmp_path_factory.mktemp("torus_polycube")
+    paths = built["torus"].write(out)
+    tex = pc.PackedTexture(built["torus"].surface, torus_texture[0])
+    io.write_image(out / "pattern.exr", tex.image())
+    return out, paths
+
+
+def test_6_outputs_load_and_read_back(written, built):
+    out, paths = written
+    assert {p.name for p in paths} == {"shape_torus_polycube.ply", "shape_torus_surface.ply",
+                                       "polycube.json", "report.json"}
+    mesh = load_dict({"type": "ply", "filename": str(out / "shape_torus_polycube.ply")})
+    assert mesh.has_attribute("vertex_polycube") and mesh.has_attribute("face_polycube_scale")
+    attr = np.array(mi.traverse(mesh)["vertex_polycube"]).reshape(-1, 3)
+    assert np.abs(attr - built["torus"].images).max() < 1e-5
+    surface = files.read_surface(out / "polycube.json")
+    assert np.array_equal(surface.neighbour, built["torus"].surface.neighbour)
+    report = json.loads((out / "report.json").read_text())
+    assert report["genus"] == 1 and report["fold_overs"] == 0 and report["manifold"]
+    with pytest.raises(InputError, match="not empty"):
+        built["torus"].write(out)
+
+
+def _scene(out, **tex):
+    T = mi.ScalarTransform4f
+    return load_dict({
+        "type": "scene", "integrator": {"type": "direct", "emitter_samples": 0, "bsdf_samples": 1},
+        "sensor": {"type": "perspective", "fov": 40, "to_world": T().look_at([0, 2.2, 2.2], [0, 0, 0], [0, 1, 0]),
+                   "film": {"type": "hdrfilm", "width": 16, "height": 16, "rfilter": {"type": "box"}}},
+        "emitter": {"type": "constant"},
+        "torus": {"type": "ply", "filename": str(out / "shape_torus_polycube.ply"),
+                  "bsdf": {"type": "diffuse", "reflectance": {
+                      "type": "polycube_texture", "polycube": str(out / "polycube.json"),
+                      "filename": str(out / "pattern.exr"), **tex}}}})
+
+
+@pytest.mark.parametrize("flt", ["bilinear", "mipmap"])
+def test_6b_plugin_renders_what_a_direct_lookup_gives(written, torus_texture, built, flt):
+    from mi_envmap import texturing
+    register()
+    out, _ = written
+    scene = _scene(out, filter=flt, pixel_angle=0.01)
+    image = np.array(mi.render(scene, spp=16), dtype=np.float64)[..., :3]
+    hits, _ = texturing._camera_hits(scene)
+    on = np.array(hits.is_valid(), dtype=bool)
+    assert on.mean() > 0.3
+    tex = mi.traverse(scene).properties["torus.bsdf.reflectance.data"][2]
+    assert "PolycubeTexture" in str(tex) and set(mi.traverse(tex).keys()) == {"data", "pixel_angle"}
+    si = texturing._take(hits, on)
+    want = np.array(tex.eval(si), dtype=np.float64).T
+    # the direct lookup, outside the plugin: interpolated coordinate -> texture
+    q = np.array(si.shape.eval_attribute_3("vertex_polycube", si), dtype=np.float64).T
+    pt = pc.PackedTexture(built["torus"].surface, torus_texture[0])
+    if flt == "bilinear":
+        direct, _ = pt.lookup_point(mi.Point3f(q.T.astype(np.float32)))
+        assert np.abs(np.array(direct, dtype=np.float64).T - want).max() < 1e-5
+    inner = np.zeros((16, 16), dtype=bool)
+    inner[3:13, 3:13] = True
+    px = on.reshape(16, 16) & inner
+    diff = np.abs(image.reshape(-1, 3)[on] - want)[px.ravel()[on]]
+    assert np.median(diff) < 0.05
+
+
+@pytest.mark.parametrize("props, message", [
+    (dict(filter="cubic"), "unknown filter 'cubic'"),
+    (dict(pixel_angle=-1.0), "pixel_angle"),
+    (dict(scale=2.0), "unknown parameter(s) 'scale'"),
+    (dict(polycube="nothere.json"), "no such polycube description"),
+])
+def test_6c_plugin_bad_input(written, props, message):
+    register()
+    out, _ = written
+    base = {"type": "polycube_texture", "polycube": str(out / "polycube.json"),
+            "filename": str(out / "pattern.exr")}
+    with pytest.raises(InputError) as e:
+        load_dict({**base, **props})
+    assert str(e.value).startswith("polycube_texture: ") and message in str(e.value)
+    io.write_image(out / "small.exr", np.zeros((8, 8, 3), np.float32))
+    with pytest.raises(InputError, match="does not hold"):
+        load_dict({**base, "filename": str(out / "small.exr")})
+
+
+# ----------------------------------------------------------------------- 7 slow
+@pytest.mark.slow
+def test_7_committed_shapes_are_what_the_script_writes(tmp_path):
+    written = shapes.write_shapes(tmp_path)
+    assert len(written) == 6
+    for path in written:
+        assert path.read_bytes() == (MESHES / path.name).read_bytes(), path.name
