@@ -197,6 +197,45 @@ def test_4_no_jump_across_square_edges(torus_texture, built, level):
     assert clamped["edge"].mean() > 100 * j["edge"].mean()
 
 
+def test_4a_no_jump_anywhere_on_the_mesh(torus_texture, built):
+    """The chain a renderer runs (interpolated per-vertex coordinate, projection onto the
+    polycube, seamless lookup) has no jump at any mesh point: random steps of 1e-4 in
+    barycentrics over the whole torus stay at the gradient's size, while the clamped
+    control jumps where the steps cross square edges."""
+    r = built["torus"]
+    tri, bary = r.surface_samples(50000, seed=1)
+    rng = np.random.default_rng(2)
+    step = rng.normal(size=bary.shape)
+    step -= step.mean(axis=1, keepdims=True)
+    moved = bary + 1e-4 * step / np.linalg.norm(step, axis=1, keepdims=True)
+    keep = (moved > 0).all(axis=1)
+    worst = {}
+    for seamless in (True, False):
+        tex = pc.PackedTexture(r.surface, torus_texture[0], seamless)
+        vals = []
+        for b in (bary[keep], moved[keep]):
+            q = np.einsum("ki,kij->kj", b, r.images[r.mesh.faces[tri[keep]]])
+            v, valid = tex.lookup_point(mi.Point3f(q.T.astype(np.float32)))
+            assert np.array(valid).all()
+            vals.append(np.array(v, dtype=np.float64).T)
+        worst[seamless] = np.linalg.norm(vals[0] - vals[1], axis=1).max()
+    assert worst[True] < 2e-4, worst
+    assert worst[False] > 0.02, worst
+
+
+def test_4a2_edge_samples_are_mesh_points_across_square_edges(built):
+    r = built["torus"]
+    p, n, a = r.edge_samples(512, seed=5)
+    assert len(p) > 500
+    assert np.allclose(np.linalg.norm(a, axis=1), 1.0) and np.abs((a * n).sum(1)).max() < 1e-5
+    # on the torus (major radius 0.7, tube 0.3 about +Y): distance to the tube's core
+    core = np.hypot(np.hypot(p[:, 0], p[:, 2]) - 0.7, p[:, 1])
+    assert np.abs(core - 0.3).max() < 0.01
+    # and the polycube images of the two sides lie on different squares
+    sa, sta, sb, stb = tiles.edge_points(r.surface, 512, 1e-3, 5)
+    assert np.all(sa != sb)
+
+
 def test_4b_every_vertex_is_continuous_whatever_its_valence(torus_texture, built):
     s = built["torus"].surface
     tex = pc.PackedTexture(s, torus_texture[0])

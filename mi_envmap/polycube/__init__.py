@@ -90,6 +90,32 @@ class PolycubeResult:
         r1, r2 = np.sqrt(rng.random(count)), rng.random(count)
         return triangle, np.stack([1 - r1, r1 * (1 - r2), r1 * r2], axis=1)
 
+    def mesh_points(self, square: np.ndarray, st: np.ndarray):
+        """Mesh points of polycube points (square (k,), st (k, 2)) through the inverse
+        map: (triangle (k,), -1 where none; bary (k, 3); world points (k, 3); unit
+        interpolated normals (k, 3))."""
+        triangle, bary, _ = inverse_map(self.surface, self.images, self.mesh.faces, square, st)
+        f = self.mesh.faces[np.maximum(triangle, 0)]
+        p = np.einsum("ki,kij->kj", bary, self.mesh.vertices[f])
+        n = np.einsum("ki,kij->kj", bary, self.mesh.normals[f])
+        return triangle, bary, p, n / np.linalg.norm(n, axis=1, keepdims=True)
+
+    def edge_samples(self, count: int, seed: int = 0, eps: float = 1e-3):
+        """Mesh points whose polycube image lies on a square edge (the seams a texture
+        atlas would have there), for seam-jump measures on the mesh: (p, n, a), each
+        (k, 3) world, a the unit tangent across the edge (from the square to its
+        neighbour); points whose two sides were not both found are left out."""
+        sa, sta, sb, stb = tiles.edge_points(self.surface, count, eps, seed)
+        ta, _, pa, na = self.mesh_points(sa, sta)
+        tb, _, pb, nb = self.mesh_points(sb, stb)
+        ok = (ta >= 0) & (tb >= 0)
+        n = na[ok] + nb[ok]
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        a = pb[ok] - pa[ok]
+        a -= (a * n).sum(1)[:, None] * n
+        a /= np.maximum(np.linalg.norm(a, axis=1, keepdims=True), 1e-300)
+        return 0.5 * (pa[ok] + pb[ok]), n, a
+
     def report(self) -> dict:
         """Plain figures (JSON-ready) of the polycube and its map."""
         s = self.surface
