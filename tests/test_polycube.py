@@ -414,3 +414,29 @@ def test_7_committed_shapes_are_what_the_script_writes(tmp_path):
     assert len(written) == 6
     for path in written:
         assert path.read_bytes() == (MESHES / path.name).read_bytes(), path.name
+
+
+# ------------------------------------------------------------------------ 8 CLI
+def _run_command(argv):
+    """The ``polycube`` command through argparse, as ``mi_envmap.cli`` will run it."""
+    import argparse
+
+    from mi_envmap.polycube.command import add_polycube_parser
+    parser = argparse.ArgumentParser(prog="mi-envmap")
+    add_polycube_parser(parser.add_subparsers())
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+def test_8_polycube_command(tmp_path, capsys):
+    out = tmp_path / "out"
+    mesh = MESHES / "shape_bracket.ply"
+    assert _run_command(["polycube", str(mesh), "--out", str(out), "--cell", "0.25"]) == 0
+    text = capsys.readouterr().out
+    assert "72 squares" in text and "genus 0" in text and "fold-overs: 0 of" in text
+    assert {p.name for p in out.iterdir()} == {"shape_bracket_polycube.ply", "shape_bracket_surface.ply",
+                                               "polycube.json", "report.json"}
+    with pytest.raises(InputError, match="not empty"):
+        _run_command(["polycube", str(mesh), "--out", str(out), "--cell", "0.25"])
+    with pytest.raises(SystemExit):
+        _run_command(["polycube", str(mesh), "--out", str(out), "--cell", "-1"])

@@ -7,7 +7,13 @@ cells on a grid, repaired into a 2-manifold surface of squares: ``voxelize``,
 map (fold-overs, distortion). :class:`PolycubeResult` holds it all;
 :meth:`PolycubeResult.write` writes its files (``files``). ``tiles`` packs one square
 texture tile per surface square into one image, bakes content into it through the
-inverse map and looks it up (nearest, bilinear seamless across square edges, mip-mapped).
+inverse map and looks it up (nearest, bilinear seamless across square edges, mip-mapped);
+``shapes`` makes the test meshes; ``command`` is ``mi-envmap polycube``.
+
+Measured on the committed shapes (``scenes/meshes/shape_*.ply``, cells 0.2 / 0.25 /
+0.2): 0 fold-overs; at finer cells (e.g. the torus at 0.1) some triangles at
+polycube vertices shared by 5 or 6 squares still fold after relaxation, and the
+report lists them.
 """
 
 from __future__ import annotations

@@ -1,0 +1,61 @@
+"""``mi-envmap polycube MESH --out DIR [--cell S]``: arguments and printing only.
+
+To be hooked into ``mi_envmap.cli.build_parser`` with one call,
+``add_polycube_parser(sub)``, like ``compare-texturing``.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+__all__ = ["add_polycube_parser", "cmd_polycube"]
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value
+
+
+def add_polycube_parser(sub) -> None:
+    """Add ``polycube`` to the CLI's subparsers."""
+    from ..cli import _positive_int
+    p = sub.add_parser(
+        "polycube", help="polycube of a closed mesh and the map of the mesh onto it",
+        description="Voxelize the solid of a closed triangle mesh (PLY, OBJ, ...) at cell size S, "
+                    "repair the cells into a 2-manifold polycube and map every mesh vertex onto "
+                    "its surface. Writes MESH_polycube.ply (vertex attribute polycube_0..2 and "
+                    "face attribute polycube_scale_0), MESH_surface.ply, polycube.json and "
+                    "report.json (cells, squares, genus, fold-overs, distortion).")
+    p.add_argument("mesh", metavar="MESH", help="closed triangle mesh file")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (must be empty unless --force)")
+    p.add_argument("--cell", type=_positive_float, default=None, metavar="S",
+                   help="cell size in mesh units (default: a tenth of the bounding box's longest side)")
+    p.add_argument("--samples", type=_positive_int, default=3,
+                   help="inside tests per cell axis for the occupancy (default 3)")
+    p.add_argument("--force", action="store_true", help="write into a non-empty output folder")
+    p.set_defaults(func=cmd_polycube)
+
+
+def cmd_polycube(args) -> int:
+    from . import build, read_mesh
+    cell = args.cell
+    if cell is None:
+        v = read_mesh(args.mesh).vertices
+        cell = float((v.max(axis=0) - v.min(axis=0)).max()) / 10.0
+    result = build(args.mesh, cell, samples=args.samples)
+    result.write(args.out, force=args.force)
+    r = result.report()
+    area, angle = r["area_distortion"], r["angle_distortion"]
+    print(f"polycube of {args.mesh}: cell {cell:g}, {r['cells']} cells, {r['squares']} squares, "
+          f"Euler characteristic {r['euler_characteristic']} (genus {r['genus']}), "
+          f"{'2-manifold' if r['manifold'] else 'NOT a 2-manifold'}")
+    print(f"fold-overs: {r['fold_overs']} of {r['mesh']['triangles']} triangles; area distortion "
+          f"p1 {area['p1']:.3g} median {area['median']:.3g} p99 {area['p99']:.3g}; angle "
+          f"distortion median {angle['median']:.3g} p99 {angle['p99']:.3g}")
+    print(f"written: {args.out}")
+    return 0
