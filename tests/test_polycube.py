@@ -435,7 +435,7 @@ def test_8_polycube_command(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "72 squares" in text and "genus 0" in text and "fold-overs: 0 of" in text
     assert {p.name for p in out.iterdir()} == {"shape_bracket_polycube.ply", "shape_bracket_surface.ply",
-                                               "polycube.json", "report.json"}
+                                               "polycube.json", "report.json", io.RUN_MANIFEST}
     with pytest.raises(InputError, match="not empty"):
         _run_command(["polycube", str(mesh), "--out", str(out), "--cell", "0.25"])
     with pytest.raises(SystemExit):

@@ -149,27 +149,28 @@ class PolycubeResult:
 
     def write(self, out_dir, force: bool = False) -> list[Path]:
         """Write ``<stem>_polycube.ply``, ``<stem>_surface.ply``, ``polycube.json`` and
-        ``report.json`` (see ``files``) into ``out_dir``; a non-empty folder only with
-        ``force``. Returns the paths written."""
-        from ..heatmap import write_bytes_atomic
-        out = Path(out_dir)
-        if out.exists() and not out.is_dir():
-            raise InputError(f"{out}: exists and is not a folder")
-        if out.is_dir() and any(out.iterdir()) and not force:
-            raise InputError(f"{out}: folder is not empty; use --force to write into it")
+        ``report.json`` (see ``files``) into ``out_dir``, all or nothing, through an
+        :class:`~mi_envmap.io.OutputFolder` (a non-empty folder only with ``force``, and
+        then only an earlier run's files are replaced). Returns the paths written."""
+        from ..io import OutputFolder, write_atomic
+        folder = OutputFolder(out_dir, force=force, inputs=[self.mesh.path])
+        out = folder.path
         stem = Path(self.mesh.path).stem or "mesh"
         m = self.mesh
         vprops = {f"n{c}": m.normals[:, k] for k, c in enumerate("xyz")}
         vprops.update({f"polycube_{k}": self.images[:, k] for k in range(3)})
-        written = [files.write_ply(out / f"{stem}_polycube.ply", m.vertices, m.faces, vprops,
-                                   {"polycube_scale_0": self.distortion["scale"]}),
-                   files.write_ply(out / f"{stem}_surface.ply",
-                                   self.voxels.to_world(self.surface.triangles()[0]),
-                                   self.surface.triangles()[1], comment="mi-envmap polycube surface")]
-        for name, doc in (("polycube.json", files.describe(self.surface)), ("report.json", self.report())):
-            write_bytes_atomic(out / name, (json.dumps(doc, indent=1) + "\n").encode())
-            written.append(out / name)
-        return written
+        points, triangles = self.surface.triangles()
+        contents = {
+            f"{stem}_polycube.ply": files.ply_bytes(m.vertices, m.faces, vprops,
+                                                    {"polycube_scale_0": self.distortion["scale"]}),
+            f"{stem}_surface.ply": files.ply_bytes(self.voxels.to_world(points), triangles,
+                                                   comment="mi-envmap polycube surface"),
+            "polycube.json": (json.dumps(files.describe(self.surface), indent=1) + "\n").encode(),
+            "report.json": (json.dumps(self.report(), indent=1) + "\n").encode(),
+        }
+        jobs = [(out / name, lambda tmp, data=data: tmp.write_bytes(data)) for name, data in contents.items()]
+        with folder:
+            return write_atomic(jobs)
 
 
 def build(mesh_path, cell_size: float, samples: int = 3, max_rounds: int = 200) -> PolycubeResult:

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..heatmap import write_bytes_atomic
+from ..io import write_atomic
 from .surface import Surface
 from .voxelize import Voxels
 
@@ -58,8 +58,8 @@ def ply_bytes(vertices: np.ndarray, faces: np.ndarray, vertex_props: dict | None
 
 def write_ply(path, *args, **kwargs) -> Path:
     """:func:`ply_bytes`, written atomically to ``path``."""
-    write_bytes_atomic(Path(path), ply_bytes(*args, **kwargs))
-    return Path(path)
+    data = ply_bytes(*args, **kwargs)
+    return write_atomic([(Path(path), lambda tmp: tmp.write_bytes(data))])[0]
 
 
 def describe(surface: Surface) -> dict:
