@@ -76,11 +76,11 @@ reconstruction of texel luminance times texel solid-angle density, so that the
 pdf follows the looked-up radiance (it is > 0 wherever that radiance is), converted
 to solid angle with the parameterization's Jacobian. Lat-long uses Mitsuba's own
 warp (``Hierarchical2D0`` on luminance times sin(theta), exactly as ``envmap``);
-the others sample one ``DiscreteDistribution2D`` over the cells between texel
-centres of all faces, then ``square_to_bilinear`` inside the cell. On the disc
-layouts (sphere, paraboloid) a sample that falls outside the disc in a rim cell has
-zero weight and zero pdf; no sample ever lands in a texel that holds no part of the
-sphere. An all-black map renders black (it is sampled by solid angle).
+the others sample the cells between texel centres of all faces with the bilinear
+luminance times the bilinear interpolant of the Jacobian, so that sample weights stay flat
+(see ``mi_envmap.sampling``). On the disc layouts (sphere, paraboloid) the rim
+cells are sampled on their part inside the disc only: no sample is lost. An
+all-black map renders black (it is sampled by solid angle).
 
 Mitsuba does not call ``set_scene`` on emitters written in Python, so the scene's
 bounding sphere (which sizes shadow rays and light-tracing rays) is set by the
@@ -127,6 +127,7 @@ import numpy as np
 
 from mi_envmap import param as params
 from mi_envmap.errors import InputError, MiEnvmapError, SetupError
+from mi_envmap.sampling import make_sampler
 
 #: Plugin name -> parameterization name.
 PLUGINS = {f"{name}_envmap": name for name in params.PARAMETERIZATIONS}
@@ -139,9 +140,6 @@ DEFAULT_BSPHERE_RADIUS = 1e6
 #: Parameters the constructor reads.
 PARAMETERS = ("filename", "layout", "source", "resolution", "samples", "filter",
               "scale", "to_world")
-
-# Rec. 709 luminance, as mitsuba's luminance() for RGB
-_LUMINANCE = np.array([0.212671, 0.715160, 0.072169], dtype=np.float32)
 
 # Errors raised by constructors, so that the package's loaders can re-raise them as
 # they are (Mitsuba's parser turns them into a RuntimeError with a traceback text).
@@ -166,212 +164,6 @@ def _record(err: Exception) -> Exception:
     with _errors_lock:
         _recent_errors.append(type(err)(*err.args))
     return err
-
-
-# ---------------------------------------------------------------------- tables
-def luminance(texels: np.ndarray) -> np.ndarray:
-    """Rec. 709 luminance of (..., 3) float32 RGB, computed in float32 like Mitsuba."""
-    return (texels.astype(np.float32) @ _LUMINANCE).astype(np.float32)
-
-
-def _disc_valid_uv_area(n: int) -> np.ndarray:
-    """uv area of every texel of an N x N face that lies inside the inscribed disc, (N, N)."""
-    from mi_envmap.param.disc import texel_disc_integrals
-    # density 1 per unit (x, y) area: G(rho) = rho^2 / 2; (x, y) = (2u - 1, 1 - 2v)
-    return texel_disc_integrals(n, lambda p, t: 0.5 * p * p * np.tan(t), 0.5) / 4.0
-
-
-def _max_filter3(a: np.ndarray) -> np.ndarray:
-    """3 x 3 maximum over the last two axes (zero outside)."""
-    h, w = a.shape[-2:]
-    p = np.pad(a, [(0, 0)] * (a.ndim - 2) + [(1, 1), (1, 1)])
-    out = np.zeros_like(a)
-    for dy in range(3):
-        for dx in range(3):
-            out = np.maximum(out, p[..., dy:dy + h, dx:dx + w])
-    return out
-
-
-def node_values(param, texels: np.ndarray) -> np.ndarray:
-    """Sampling density at the padded texel centres (the nodes of the bilinear pdf).
-
-    ``g = luminance x solid-angle density``, where the density is the texel's exact
-    solid angle over its uv area (over the part of it inside the disc, for the disc
-    layouts), and both are read from the padded storage: a border node carries the
-    neighbouring face's / the fold's value, as the bilinear radiance lookup does.
-    On the disc layouts, nodes of texels wholly outside the disc are 0 and a rim
-    node also takes the luminance of the outside texels next to it (which the
-    radiance lookup blends in), so that the pdf is > 0 wherever the radiance is.
-
-    Parameters
-    ----------
-    param : Parameterization
-        Not lat-long (which uses Mitsuba's warp); padding (1, 1, 1, 1).
-    texels : numpy.ndarray
-        (F, H, W, 3) float32, finite.
-
-    Returns
-    -------
-    numpy.ndarray
-        float64, (F, H + 2, W + 2), >= 0.
-    """
-    n = texels.shape[1]
-    f, h, w = param.shape(n)
-    sa = param.texel_solid_angles(n)
-    lum = np.maximum(luminance(param.pad(texels)).astype(np.float64), 0.0)
-    if param.has_invalid_texels:
-        area = _disc_valid_uv_area(n)[None]
-        dens = np.where(sa > 0.0, sa / np.maximum(area, 1e-300), 0.0)
-        # a rim sliver's solid angle over its (round-off sized) area is ill-conditioned;
-        # its true mean density lies within the range of the density over the disc
-        whole = param.texel_wholly_valid(n)
-        if whole.any():
-            dens = np.where(sa > 0.0, np.clip(dens, dens[whole].min(), dens[whole].max()), 0.0)
-        dens_pad = np.pad(dens, ((0, 0), (1, 1), (1, 1)))
-        inside = dens_pad > 0.0
-        outside_lum = np.where(inside, 0.0, lum)
-        lum = np.where(inside, np.maximum(lum, _max_filter3(outside_lum)), 0.0)
-    else:
-        ub, vb = param.texel_bounds((h, w))
-        dens = sa / (np.diff(vb)[:, None] * np.diff(ub)[None, :])
-        dens_pad = param.pad(dens[..., None])[..., 0]
-    return lum * dens_pad
-
-
-def clip_nodes(g: np.ndarray) -> np.ndarray:
-    """Node values moved onto the face borders: along each axis the outer node takes
-    the value of the bilinear interpolant at u = 0 (or 1), halfway to the next node.
-    The cells between consecutive entries are the dual-grid cells clipped to [0, 1]^2."""
-    c = g.copy()
-    c[..., 0, :] = 0.5 * (g[..., 0, :] + g[..., 1, :])
-    c[..., -1, :] = 0.5 * (g[..., -2, :] + g[..., -1, :])
-    d = c.copy()
-    d[..., :, 0] = 0.5 * (c[..., :, 0] + c[..., :, 1])
-    d[..., :, -1] = 0.5 * (c[..., :, -2] + c[..., :, -1])
-    return d
-
-
-def cell_masses(g_clip: np.ndarray) -> np.ndarray:
-    """Integral of the bilinear interpolant over each clipped cell: (F, H + 1, W + 1).
-
-    Full cells inside a face are 1/W x 1/H, cells along the edges half of that and
-    the four corner cells a quarter; each integral is area x mean of its 4 corners."""
-    _, hp, wp = g_clip.shape
-    h, w = hp - 2, wp - 2
-    dx = np.full(w + 1, 1.0 / w)
-    dx[[0, -1]] = 0.5 / w
-    dy = np.full(h + 1, 1.0 / h)
-    dy[[0, -1]] = 0.5 / h
-    mean = 0.25 * (g_clip[:, :-1, :-1] + g_clip[:, :-1, 1:] + g_clip[:, 1:, :-1] + g_clip[:, 1:, 1:])
-    return mean * dy[None, :, None] * dx[None, None, :]
-
-
-# -------------------------------------------------------------------- samplers
-class CellSampler:
-    """Piecewise-bilinear sampling over the dual-grid cells of every face.
-
-    One ``DiscreteDistribution2D`` picks a cell (rows: face x cell row, columns:
-    cell column), ``square_to_bilinear`` the point inside it. ``eval`` is the
-    bilinear interpolation of the node values over the padded grid, over the total
-    mass: the density in uv, per face.
-    """
-
-    def __init__(self, param, texels: np.ndarray):
-        self.param = param
-        n = texels.shape[1]
-        self.faces, self.h, self.w = param.shape(n)
-        if tuple(param.padding) != (1, 1, 1, 1):
-            raise SetupError(f"{param.name}: the cell sampler needs a one-texel padding")
-        g = node_values(param, texels)
-        mass = cell_masses(clip_nodes(g))
-        total = float(mass.sum())
-        self.black = not (total > 0.0 and math.isfinite(total))
-        if self.black:
-            # nothing to importance sample: sample by solid angle (weights are 0 anyway)
-            g = node_values(param, np.ones_like(texels))
-            mass = cell_masses(clip_nodes(g))
-            total = float(mass.sum())
-        self.total = total
-        g_clip = clip_nodes(g)
-        self._g = mi.Float((g / total).astype(np.float32).ravel())
-        self._g_clip = mi.Float(g_clip.astype(np.float32).ravel())
-        self._distr = mi.DiscreteDistribution2D(
-            np.ascontiguousarray(mass.reshape(self.faces * (self.h + 1), self.w + 1), dtype=np.float32))
-        self._inv_total = mi.Float(1.0 / total)
-        dr.make_opaque(self._g, self._g_clip, self._inv_total)
-
-    def sample(self, sample: mi.Point2f, active=True):
-        """Uniform ``sample`` -> (face, uv, pdf in uv)."""
-        h, w = self.h, self.w
-        cell, _, rs = self._distr.sample(sample, active)
-        face = cell.y // (h + 1)
-        cj = cell.y - face * (h + 1)
-        ci = cell.x
-        base = (face * (h + 2) + cj) * (w + 2) + ci
-        v00 = dr.gather(mi.Float, self._g_clip, base, active)
-        v10 = dr.gather(mi.Float, self._g_clip, base + 1, active)
-        v01 = dr.gather(mi.Float, self._g_clip, base + (w + 2), active)
-        v11 = dr.gather(mi.Float, self._g_clip, base + (w + 3), active)
-        p, _ = mi.warp.square_to_bilinear(v00, v10, v01, v11, rs)
-        fi, fj = mi.Float(ci), mi.Float(cj)
-        x0 = dr.maximum((fi - 0.5) * (1.0 / w), 0.0)
-        x1 = dr.minimum((fi + 0.5) * (1.0 / w), 1.0)
-        y0 = dr.maximum((fj - 0.5) * (1.0 / h), 0.0)
-        y1 = dr.minimum((fj + 0.5) * (1.0 / h), 1.0)
-        uv = mi.Point2f(dr.fma(p.x, x1 - x0, x0), dr.fma(p.y, y1 - y0, y0))
-        value = dr.lerp(dr.lerp(v00, v10, p.x), dr.lerp(v01, v11, p.x), p.y)
-        return face, uv, value * self._inv_total
-
-    def eval(self, face, uv: mi.Point2f, active=True) -> mi.Float:
-        """Density in uv of ``sample`` at (face, uv), uv in [0, 1]^2."""
-        h, w = self.h, self.w
-        xy = self.param.padded_texel(uv, (h, w))
-        x0 = dr.clip(dr.floor(xy.x), 0.0, float(w))
-        y0 = dr.clip(dr.floor(xy.y), 0.0, float(h))
-        fx, fy = xy.x - x0, xy.y - y0
-        i00 = (face * (h + 2) + mi.UInt32(y0)) * (w + 2) + mi.UInt32(x0)
-        v00 = dr.gather(mi.Float, self._g, i00, active)
-        v10 = dr.gather(mi.Float, self._g, i00 + 1, active)
-        v01 = dr.gather(mi.Float, self._g, i00 + (w + 2), active)
-        v11 = dr.gather(mi.Float, self._g, i00 + (w + 3), active)
-        return dr.lerp(dr.lerp(v00, v10, fx), dr.lerp(v01, v11, fx), fy)
-
-
-class LatLongSampler:
-    """Mitsuba's own ``envmap`` warp: ``Hierarchical2D0`` over the padded (W + 1) x H
-    grid of luminance x sin(theta_j), shifted by half a texel in u."""
-
-    def __init__(self, param, texels: np.ndarray):
-        self.param = param
-        h, w = texels.shape[1:3]
-        self.h, self.w = h, w
-        lum = np.maximum(luminance(param.pad(texels))[0], 0.0)  # (H, W + 1)
-        theta_scale = np.float32(1.0) / np.float32(h - 1) * np.float32(np.pi)
-        sin_theta = np.sin(np.arange(h, dtype=np.float32) * theta_scale).astype(np.float32)
-        data = lum * sin_theta[:, None]
-        total = float(data.astype(np.float64).sum())
-        self.black = not (total > 0.0 and math.isfinite(total))
-        if self.black:
-            data = np.broadcast_to(sin_theta[:, None], lum.shape)
-        self._warp = mi.Hierarchical2D0(np.ascontiguousarray(data, dtype=np.float32))
-        self.half_texel = 0.5 / w
-
-    def sample(self, sample: mi.Point2f, active=True):
-        uv, pdf = self._warp.sample(sample, active=active)
-        uv = mi.Point2f(uv.x + self.half_texel, uv.y)
-        return dr.zeros(mi.UInt32, dr.width(uv)), uv, pdf
-
-    def eval(self, face, uv: mi.Point2f, active=True) -> mi.Float:
-        u = uv.x - self.half_texel
-        u = u - dr.floor(u)
-        return self._warp.eval(mi.Point2f(u, dr.clip(uv.y, 0.0, 1.0)), active=active)
-
-
-def make_sampler(param, texels: np.ndarray):
-    """The sampler for a parameterization: Mitsuba's warp for lat-long, cells otherwise."""
-    if param.name == "latlong":
-        return LatLongSampler(param, texels)
-    return CellSampler(param, texels)
 
 
 def _no_wavelengths(width: int):

@@ -6,7 +6,7 @@
    map, and
 3. rejects it when the pdf is deliberately wrong (scaled, Jacobian dropped);
 4. sampling weight == eval / pdf, pdf_direction == the sampled pdf, pdf > 0 wherever
-   the radiance is, no sample in a texel off the disc;
+   the radiance is, no sample lost or off the disc;
 5. white furnace per parameterization (path, volpath, direct, ptracer);
 6. agreement with Mitsuba's envmap: error falls with resolution, within 2x the noise
    floor at 512 (slow); ``latlong_envmap`` on the same texels is ``envmap``;
@@ -189,9 +189,7 @@ def test_4_weight_is_eval_over_pdf_and_pdf_direction_matches(name):
     ds, w = em.sample_direction(it, uniform_samples(n, 3))
     pdf = np.array(ds.pdf)
     ok = pdf > 0
-    # disc layouts: samples in the outer part of rim cells are rejected (seen at N = 32:
-    # sphere 6.3 %, paraboloid 2.8 %; it falls as 1/N)
-    assert ok.mean() > (0.9 if get(name).has_invalid_texels else 0.9999)
+    assert ok.all()  # no sample is lost, on the disc layouts' rims either
     assert np.allclose(np.array(dr.norm(ds.d))[ok], 1.0, atol=1e-5)
     w, ev = np.array(w), radiance(em, ds.d)
     assert np.all(w[:, ~ok] == 0.0)
@@ -216,12 +214,12 @@ def test_4b_no_sample_lands_off_the_disc(name):
     valid = np.array(p.valid(mi.UInt32(face), mi.Point2f(u, v)))
     ds, w = em.sample_direction(dr.zeros(mi.Interaction3f, len(u)), uniform_samples(100_000, 5))
     active = np.array(ds.pdf) > 0
-    assert np.array_equal(active, valid & (pdf_uv > 0))  # off the disc: zero pdf
-    assert np.all(np.array(w)[:, ~active] == 0.0)
+    assert valid.all() and active.all() and np.all(pdf_uv > 0)  # every sample on the disc
     col = np.clip((u * n).astype(int), 0, n - 1)
     row = np.clip((v * n).astype(int), 0, n - 1)
-    assert np.all(p.texel_valid(n)[face[active], row[active], col[active]])
-    assert 0.85 < active.mean() < 1.0  # the rim cells lose a few samples
+    assert np.all(p.texel_valid(n)[face, row, col])
+    # negative control: the sampler's density is 0 off the disc
+    assert np.all(np.array(em.sampler.eval(mi.UInt32(face), mi.Point2f(np.full_like(u, 0.02), np.full_like(v, 0.02)))) == 0)
 
 
 def test_4c_to_world_rotates_lookups_and_sampling():

@@ -81,6 +81,16 @@ class Parameterization:
         """Solid angle per unit uv area, dω/(du dv) (sr); 0 outside the valid region."""
         raise NotImplementedError
 
+    def jacobian_continued(self, face: mi.UInt32, uv: mi.Point2f) -> mi.Float:
+        """The Jacobian's formula continued smoothly past the valid region (the disc
+        layouts' rims), for densities that must stay smooth across a rim; equal to
+        :meth:`jacobian` on the valid region."""
+        return self.jacobian(face, uv)
+
+    #: ``(u values, v values)`` of the lines inside a face along which the Jacobian
+    #: has a kink (the sampler splits its cells there).
+    kink_lines: tuple[tuple[float, ...], tuple[float, ...]] = ((), ())
+
     def valid(self, face: mi.UInt32, uv: mi.Point2f) -> mi.Bool:
         """Mask of the texture coordinates that belong to the sphere's image."""
         return dr.full(mi.Bool, True, dr.width(uv))

@@ -135,6 +135,9 @@ class Octahedral(Parameterization):
     description = "octahedral map, Engelhardt & Dachsbacher 2008 (N x N)"
     face_names = ("octahedral",)
     min_mip_resolution = 2
+    # |P| has a kink where the octahedron's edges cross the square's axes (and along
+    # the inner diamond, which runs diagonally through texels and is not split)
+    kink_lines = ((0.5,), (0.5,))
 
     def check_resolution(self, resolution):
         super().check_resolution(resolution)

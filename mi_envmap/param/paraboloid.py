@@ -71,8 +71,11 @@ class DualParaboloid(Parameterization):
         return paraboloid_to_direction(face, uv)
 
     def jacobian(self, face, uv):
+        return dr.select(paraboloid_valid(uv), self.jacobian_continued(face, uv), 0.0)
+
+    def jacobian_continued(self, face, uv):
         r2 = dr.square(2.0 * uv.x - 1.0) + dr.square(2.0 * uv.y - 1.0)
-        return dr.select(r2 <= 1.0, 16.0 * dr.square(dr.rcp(1.0 + r2)), 0.0)
+        return 16.0 * dr.square(dr.rcp(1.0 + r2))
 
     def valid(self, face, uv):
         return paraboloid_valid(uv)

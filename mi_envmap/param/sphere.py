@@ -77,6 +77,9 @@ class SphereMap(Parameterization):
     def jacobian(self, face, uv):
         return dr.select(sphere_valid(uv), 16.0, 0.0)
 
+    def jacobian_continued(self, face, uv):
+        return dr.full(mi.Float, 16.0, dr.width(uv))
+
     def valid(self, face, uv):
         return sphere_valid(uv)
 

@@ -1,0 +1,239 @@
+"""What the samplers of mi_envmap.sampling prove (issue 11).
+
+1. every cell's mass is the exact integral of L D over its valid part: on the disc
+   layouts against closed forms (Green's theorem: polynomials times sqrt(1 - x^2)),
+   elsewhere against a fine quadrature; clipping matters on the rim;
+2. no sample is lost: every sample of the disc layouts lies on the disc, rim cells
+   included, at N = 2 .. 32;
+3. Mitsuba's stock chi-square harness (ChiSquareTest with EmitterAdapter, unmodified)
+   accepts every plugin on builtin:test at N = 8 and 32 and on a constant map at the
+   smallest N, and rejects a pdf scaled by 1.3;
+4. the weights are flat: on upstream's sparse map at N = 32 their max/min is <= 1.10 for
+   every plugin (and for envmap); with the Jacobian left out of the in-cell density
+   they are not.
+"""
+
+from __future__ import annotations
+
+import gc
+
+import mitsuba as mi
+import numpy as np
+import pytest
+from mitsuba.python.chi2 import ChiSquareTest, EmitterAdapter, SphericalDomain
+
+from mi_envmap import io, sampling
+from mi_envmap.param import PARAMETERIZATIONS, get
+from mi_envmap.plugins_registry import register
+from mi_envmap.scene import load_dict
+
+NAMES = list(PARAMETERIZATIONS)
+CELL_NAMES = [n for n in NAMES if n != "latlong"]
+
+
+@pytest.fixture(autouse=True)
+def _registered_and_clean():
+    register()
+    yield
+    gc.collect()
+
+
+def random_texels(name, n, seed=0):
+    return np.random.default_rng(seed).uniform(0.0, 2.0, size=(*get(name).shape(n), 3)).astype(np.float32)
+
+
+def cell_tables(name, n, texels):
+    p = get(name)
+    grid = sampling.cell_grid(p, n)
+    lum = sampling.node_luminance(p, texels, grid)
+    dens = np.broadcast_to(sampling.density_nodes(p, n), lum.shape)
+    return p, grid, lum, dens
+
+
+# 1. exact cell masses --------------------------------------------------------------------------
+def _sqrt_moment(n, a):
+    """∫_0^a x^n sqrt(1 - x^2) dx, by the recurrence J_n = ((n - 1) J_{n-2} - x^{n-1} c^3) / (n + 2)."""
+    c = np.sqrt(np.maximum(1.0 - a * a, 0.0))
+    if n == 0:
+        return 0.5 * (a * c + np.arcsin(a))
+    if n == 1:
+        return (1.0 - c ** 3) / 3.0
+    return ((n - 1) * _sqrt_moment(n - 2, a) - a ** (n - 1) * c ** 3) / (n + 2)
+
+
+def _power_moment(n, k, a):
+    """∫_0^a x^n (1 - x^2)^(k/2) dx for k = 1, 2, 3."""
+    if k == 2:
+        return a ** (n + 1) / (n + 1) - a ** (n + 3) / (n + 3)
+    if k == 1:
+        return _sqrt_moment(n, a)
+    return _sqrt_moment(n, a) - _sqrt_moment(n + 2, a)  # (1 - x^2) sqrt(1 - x^2)
+
+
+def _quadrant(coef, x, y):
+    """∫_0^x ∫_0^y sum c_ij X^i Y^j over the unit disc, for 0 <= x, y (Green's theorem on
+    the boundary: straight edges and the arc)."""
+    x, y = min(x, 1.0), min(y, 1.0)
+    rect = lambda a, b: sum(c * a ** (i + 1) / (i + 1) * b ** (j + 1) / (j + 1)  # noqa: E731
+                            for (i, j), c in np.ndenumerate(coef))
+    if x * x + y * y <= 1.0:
+        return rect(x, y)
+    corner = np.sqrt(1.0 - y * y)  # where the circle crosses Y = y
+    arc = sum(c / (j + 1) * (_power_moment(i, j + 1, x) - _power_moment(i, j + 1, corner))
+              for (i, j), c in np.ndenumerate(coef))
+    return rect(corner, y) + arc
+
+
+def disc_rectangle_integral(coef, x0, x1, y0, y1):
+    """∫ over [x0, x1] x [y0, y1] ∩ unit disc of sum c_ij x^i y^j (inclusion-exclusion of
+    the four origin-anchored corners, each reflected into the first quadrant)."""
+    def signed(x, y):
+        sx, sy = np.sign(x) or 1.0, np.sign(y) or 1.0
+        flipped = coef * np.power(sx, np.arange(coef.shape[0]))[:, None] * np.power(sy, np.arange(coef.shape[1]))[None]
+        return sx * sy * _quadrant(flipped, abs(x), abs(y))
+    return signed(x1, y1) - signed(x0, y1) - signed(x1, y0) + signed(x0, y0)
+
+
+def cell_polynomial(l, d, x0, hx, y_top, hy):
+    """L D of a cell (local corners 00, 10, 01, 11 of s along x, t downwards in y) as a
+    polynomial in the disc coordinates: c[i, j] multiplies x^i y^j."""
+    P = np.polynomial.polynomial
+    s = np.array([-x0 / hx, 1.0 / hx])          # s = (x - x0) / hx
+    t = np.array([y_top / hy, -1.0 / hy])       # t = (y_top - y) / hy
+
+    def bilinear(c):
+        one_s, one_t = P.polysub([1.0], s), P.polysub([1.0], t)
+        terms = [(c[0], one_s, one_t), (c[1], s, one_t), (c[2], one_s, t), (c[3], s, t)]
+        return sum(v * np.outer(a, b) for v, a, b in terms)
+
+    def pad(m):
+        out = np.zeros((3, 3))
+        out[:m.shape[0], :m.shape[1]] = m
+        return out
+
+    lp, dp = pad(bilinear(l)), pad(bilinear(d))
+    out = np.zeros((5, 5))
+    for (i, j), a in np.ndenumerate(lp):
+        out[i:i + 3, j:j + 3] += a * dp
+    return out
+
+
+@pytest.mark.parametrize("name", ["sphere", "paraboloid"])
+@pytest.mark.parametrize("n", [2, 3, 8])
+def test_1_disc_cell_masses_are_the_closed_forms(name, n):
+    p, grid, lum, dens = cell_tables(name, n, random_texels(name, n))
+    mass = sampling.piece_masses(p, grid, lum, dens).sum(axis=-1)
+    unclipped = np.zeros_like(mass)
+    worst = 0.0
+    for f, j, i in np.ndindex(mass.shape):
+        u0, u1 = grid.lines_u[i], grid.lines_u[i + 1]
+        v0, v1 = grid.lines_v[j], grid.lines_v[j + 1]
+        corners = lambda a: [a[f, j, i], a[f, j, i + 1], a[f, j + 1, i], a[f, j + 1, i + 1]]  # noqa: E731
+        coef = cell_polynomial(corners(lum), corners(dens), 2 * u0 - 1, 2 * (u1 - u0), 1 - 2 * v0, 2 * (v1 - v0))
+        # dA_uv = dA_xy / 4
+        exact = disc_rectangle_integral(coef, 2 * u0 - 1, 2 * u1 - 1, 1 - 2 * v1, 1 - 2 * v0) / 4.0
+        unclipped[f, j, i] = sampling._Patch(corners(lum), corners(dens)).whole_cdf(1.0) * (u1 - u0) * (v1 - v0)
+        worst = max(worst, abs(mass[f, j, i] - exact) / mass.max())
+    assert worst < 1e-10, worst
+    # negative control: the rim cells' masses differ from their unclipped integrals
+    rim = ~np.isclose(mass, unclipped, rtol=1e-9, atol=0.0)
+    assert rim.any() and np.abs(mass - unclipped)[rim].max() > 1e-3 * mass.max()
+
+
+@pytest.mark.parametrize("name", ["cube", "octahedral", "equiarea"])
+def test_1b_square_cell_masses_are_the_integrals(name):
+    n = 4
+    p, grid, lum, dens = cell_tables(name, n, random_texels(name, n))
+    mass = sampling.piece_masses(p, grid, lum, dens).sum(axis=-1)
+    k = 200
+    g = (np.arange(k) + 0.5) / k
+    s, t = np.meshgrid(g, g)
+    for f, j, i in np.ndindex(mass.shape):
+        def bil(a):
+            return (a[f, j, i] * (1 - s) * (1 - t) + a[f, j, i + 1] * s * (1 - t)
+                    + a[f, j + 1, i] * (1 - s) * t + a[f, j + 1, i + 1] * s * t)
+        area = (grid.lines_u[i + 1] - grid.lines_u[i]) * (grid.lines_v[j + 1] - grid.lines_v[j])
+        assert mass[f, j, i] == pytest.approx(float(np.mean(bil(lum) * bil(dens))) * area, rel=1e-4)
+    # the octahedral grid is split at the square's axes, where its Jacobian has a kink
+    assert (0.5 in grid.lines_u) == (name == "octahedral")
+
+
+# 2. nothing lost ------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["sphere", "paraboloid"])
+@pytest.mark.parametrize("n", [2, 3, 8, 32])
+def test_2_every_sample_lies_on_the_disc(name, n, tmp_path):
+    path = str(tmp_path / f"{name}.exr")
+    texels = np.ones((*get(name).shape(n), 3), np.float32)
+    io.write_map(path, name, texels)
+    em = load_dict({"type": f"{name}_envmap", "filename": path})
+    stats = sampling.weight_statistics(em, 100_000)
+    assert stats.wasted == 0.0
+    face, uv, pdf = em.sampler.sample(mi.Point2f(*np.random.default_rng(1).random((2, 100_000), dtype=np.float32)))
+    p = get(name)
+    assert np.all(np.array(p.valid(face, uv))) and np.all(np.array(pdf) > 0.0)
+    # the rim cells are sampled (the test sees them): a share of samples in texels that
+    # the circle crosses
+    col = np.clip((np.array(uv.x) * n).astype(int), 0, n - 1)
+    row = np.clip((np.array(uv.y) * n).astype(int), 0, n - 1)
+    partial = p.texel_valid(n) & ~p.texel_wholly_valid(n)
+    assert partial[np.array(face), row, col].mean() > 0.5 / n
+    del em
+
+
+# 3. the stock chi-square harness ----------------------------------------------------------------
+def smallest(name):
+    return 3 if name == "latlong" else 2
+
+
+CHI2_CASES = [(name, source, n) for name in NAMES for source, n in
+              (("builtin:test", 8), ("builtin:test", 32), ("constant", smallest(name)))]
+
+
+def stock_chi2(name, source, n, tmp_path, scale=1.0):
+    if source == "constant":
+        path = str(tmp_path / f"{name}.exr")
+        texels = np.ones((*get(name).shape(n), 3), np.float32)
+        texels[~get(name).texel_valid(n)] = 0.0
+        io.write_map(path, name, texels)
+        spec = {"type": f"{name}_envmap", "filename": path}
+    else:
+        spec = {"type": f"{name}_envmap", "source": source, "resolution": n}
+    sample_func, pdf_func = EmitterAdapter(f"{name}_envmap", spec)
+    chi2 = ChiSquareTest(domain=SphericalDomain(), sample_func=sample_func,
+                         pdf_func=pdf_func if scale == 1.0 else (lambda wo: pdf_func(wo) * scale),
+                         sample_dim=2, ires=32)
+    return chi2.run(significance_level=0.01, test_count=len(CHI2_CASES), quiet=True), chi2
+
+
+@pytest.mark.parametrize("name,source,n", CHI2_CASES, ids=[f"{a}-{b.split(':')[-1]}-{c}" for a, b, c in CHI2_CASES])
+def test_3_stock_chi2_accepts_every_plugin(name, source, n, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # a failing run writes chi2_data.py into the working folder
+    ok, chi2 = stock_chi2(name, source, n, tmp_path)
+    assert ok, chi2.messages
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_3b_stock_chi2_rejects_a_scaled_pdf(name, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    ok, chi2 = stock_chi2(name, "builtin:test", 8, tmp_path, scale=1.3)
+    assert not ok
+
+
+# 4. flat weights --------------------------------------------------------------------------------
+def test_4_weights_are_flat_on_the_sparse_map():
+    table = sampling.weight_table("sparse", 32)
+    assert set(table) == {"envmap", *(f"{n}_envmap" for n in NAMES)}
+    for name, stats in table.items():
+        assert stats.spread <= 1.10, (name, stats)
+        assert stats.wasted == 0.0, (name, stats)
+    # lat-long is Mitsuba's warp on its bake: envmap of the 64 x 32 bake, sample for sample
+    assert table["envmap"].spread == pytest.approx(1.0216, abs=1e-3)  # upstream bounds it by 0.02 / 0.018
+
+
+def test_4b_without_the_jacobian_in_the_density_the_weights_spread(monkeypatch):
+    """Negative control: D = 1 (the density follows L alone) lets the weights follow J."""
+    real = sampling.density_nodes
+    monkeypatch.setattr(sampling, "density_nodes", lambda param, n: np.ones_like(real(param, n)))
+    table = sampling.weight_table("sparse", 32)
+    for name in ("paraboloid", "cube", "octahedral"):
+        assert table[f"{name}_envmap"].spread > 1.10, (name, table[f"{name}_envmap"])
