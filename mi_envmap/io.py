@@ -57,6 +57,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from .colorspace import exr_to_rec709
 from .errors import InputError
 
 __all__ = [
@@ -390,7 +391,8 @@ def _read_exr(path: Path) -> tuple[np.ndarray, dict]:
             channels = {name: ch.pixels for name, ch in f.channels().items()}
     except Exception as e:  # OpenEXR raises RuntimeError with little detail
         raise InputError(f"{path}: cannot read EXR file (corrupt or truncated?): {e}") from e
-    if {"R", "G", "B"} <= channels.keys():
+    has_rgb = {"R", "G", "B"} <= channels.keys()
+    if has_rgb:
         planes = [channels["R"], channels["G"], channels["B"]]
     elif "Y" in channels:
         planes = [channels["Y"]] * 3
@@ -401,6 +403,8 @@ def _read_exr(path: Path) -> tuple[np.ndarray, dict]:
         raise InputError(f"{path}: EXR colour channels have different sizes "
                          "(subsampled channels are not supported)")
     rgb = np.stack([np.asarray(p, dtype=np.float32) for p in planes], axis=-1)
+    if has_rgb:  # other primaries to Mitsuba's Rec. 709, as mi.Bitmap reads the file
+        rgb, header = exr_to_rec709(rgb, header, all(p.dtype == np.float16 for p in planes), str(path))
     return rgb, header
 
 
