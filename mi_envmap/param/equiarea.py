@@ -14,6 +14,12 @@ Every texel of an N x N map covers exactly 4π / N² sr: dω = 4π du dv.
 
 The inverse uses r = sqrt((x² + z²) / (1 + |y|)) rather than sqrt(1 - |y|), which loses
 half of float32's digits next to the poles.
+
+pbrt-v4's equal-area images (``EqualAreaSquareToSphere``: +Z the pole, u along x and v
+along y, row 0 at v = 0 as here) hold the same texels in another frame: its direction
+(x, y, z) is this map frame's (x, z, y). They load texel for texel with ``to_world =``
+:data:`PBRT_TO_WORLD`, a mirror; a rotation (such as the usual z-up to y-up turn) shows a
+mirrored environment (tests/test_conventions.py).
 """
 
 from __future__ import annotations
@@ -53,6 +59,12 @@ def equiarea_to_direction(uv: mi.Point2f) -> mi.Vector3f:
     x = dr.select(p >= 0.0, k * cos_phi, -k * cos_phi)
     z = dr.select(q >= 0.0, k * sin_phi, -k * sin_phi)
     return mi.Vector3f(x, y, z)
+
+
+#: ``to_world`` (4 x 4) of an ``equiarea`` map that holds a pbrt-v4 equal-area image: from
+#: this map frame to pbrt's light frame, y and z exchanged (determinant -1). Put pbrt's own
+#: light transform on its left: ``to_world = light_to_world @ PBRT_TO_WORLD``.
+PBRT_TO_WORLD = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
 
 
 class EquiArea(Parameterization):

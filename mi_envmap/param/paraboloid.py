@@ -3,11 +3,16 @@
 Map frame: face 0 (front) holds z >= 0, face 1 (back) z < 0. A direction d of face f
 lands on the paraboloid's image plane at
 
-    front: (x, y) = ( d_x, d_y) / (1 + d_z),      back: (x, y) = (-d_x, d_y) / (1 - d_z),
+    front: (x, y) = (-d_x, d_y) / (1 + d_z),      back: (x, y) = (d_x, d_y) / (1 - d_z),
 
 inside the unit disc (radius tan(θ/2), θ from the face's axis); u = (x + 1)/2,
-v = (1 - y)/2. Each face is the view from the centre looking along its axis with +Y
-up, so the back face is not mirrored; the two rims meet on the z = 0 circle.
+v = (1 - y)/2. Each face is what a camera at the centre looking along the face's axis
+with +Y up sees, the world to the camera's right on the right (as the cube's faces and
+the lat-long panorama, whose centre is the front face's axis); checked against a
+Mitsuba camera render (tests/test_param.py). Heidrich & Seidel's formulas, (d_x, d_y) /
+(1 + d_z) on the front, give the mirror image of that: the paraboloid reflector
+photographed from outside, as a sphere map is the photograph of a mirror ball. The two
+rims meet on the z = 0 circle.
 Beyond the rim the same formulas continue into the other hemisphere, which is what
 fills the texels outside each disc: a bilinear lookup next to the rim interpolates
 towards what lies beyond it on the sphere, never towards black. The two discs' texel
@@ -30,7 +35,7 @@ def direction_to_paraboloid(d: mi.Vector3f) -> tuple[mi.UInt32, mi.Point2f]:
     """Unit directions (map frame) -> (face, uv); face 0 for z >= 0, face 1 for z < 0."""
     back = d.z < 0.0
     inv = dr.rcp(1.0 + dr.abs(d.z))
-    x = dr.select(back, -d.x, d.x) * inv
+    x = dr.select(back, d.x, -d.x) * inv
     y = d.y * inv
     return dr.select(back, mi.UInt32(1), mi.UInt32(0)), mi.Point2f(0.5 * (x + 1.0), 0.5 * (1.0 - y))
 
@@ -43,7 +48,7 @@ def paraboloid_to_direction(face: mi.UInt32, uv: mi.Point2f) -> mi.Vector3f:
     inv = dr.rcp(1.0 + r2)
     back = face == 1
     dz = (1.0 - r2) * inv
-    return mi.Vector3f(dr.select(back, -2.0 * x, 2.0 * x) * inv, 2.0 * y * inv, dr.select(back, -dz, dz))
+    return mi.Vector3f(dr.select(back, 2.0 * x, -2.0 * x) * inv, 2.0 * y * inv, dr.select(back, -dz, dz))
 
 
 def paraboloid_valid(uv: mi.Point2f) -> mi.Bool:
