@@ -72,15 +72,15 @@ The emitter is an infinitely distant environment (flags ``Infinite |
 SpatiallyVarying``): it becomes the scene's ``environment()`` and works with the
 stock ``path``, ``direct``, ``volpath`` and ``ptracer`` integrators, with multiple
 importance sampling. Directions are sampled in proportion to the bilinear
-reconstruction of texel luminance times texel solid-angle density, so that the
-pdf follows the looked-up radiance (it is > 0 wherever that radiance is), converted
-to solid angle with the parameterization's Jacobian. Lat-long uses Mitsuba's own
-warp (``Hierarchical2D0`` on luminance times sin(theta), exactly as ``envmap``);
-the others sample the cells between texel centres of all faces with the bilinear
-luminance times the bilinear interpolant of the Jacobian, so that sample weights stay flat
-(see ``mi_envmap.sampling``). On the disc layouts (sphere, paraboloid) the rim
-cells are sampled on their part inside the disc only: no sample is lost. An
-all-black map renders black (it is sampled by solid angle).
+reconstruction of texel luminance times the solid-angle density, so that the pdf
+follows the looked-up radiance (it is > 0 wherever that radiance is), converted to
+solid angle with the parameterization's Jacobian. Lat-long uses Mitsuba's own warp
+(``Hierarchical2D0`` on luminance times sin(theta), exactly as ``envmap``); the
+others sample the cells between texel centres of all faces with the bilinear
+luminance times the bilinear interpolant of the Jacobian, so that sample weights
+stay flat (see ``mi_envmap.sampling``). On the disc layouts (sphere, paraboloid)
+the rim cells are sampled on their part inside the disc only: no sample is lost.
+An all-black map renders black (it is sampled by solid angle).
 
 Mitsuba does not call ``set_scene`` on emitters written in Python, so the scene's
 bounding sphere (which sizes shadow rays and light-tracing rays) is set by the
