@@ -59,6 +59,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from .colorspace import exr_to_rec709
 from .errors import InputError
 
 __all__ = [
@@ -436,7 +437,8 @@ def _read_exr(path: Path) -> tuple[np.ndarray, dict]:
                 if str(path) in line and line.strip()]
         reason = said[0] if said else str(failure)
         raise InputError(f"{path}: cannot read EXR file (corrupt or truncated?): {reason}") from failure
-    if {"R", "G", "B"} <= channels.keys():
+    has_rgb = {"R", "G", "B"} <= channels.keys()
+    if has_rgb:
         planes = [channels["R"], channels["G"], channels["B"]]
     elif "Y" in channels:
         planes = [channels["Y"]] * 3
@@ -447,6 +449,8 @@ def _read_exr(path: Path) -> tuple[np.ndarray, dict]:
         raise InputError(f"{path}: EXR colour channels have different sizes "
                          "(subsampled channels are not supported)")
     rgb = np.stack([np.asarray(p, dtype=np.float32) for p in planes], axis=-1)
+    if has_rgb:  # other primaries to Mitsuba's Rec. 709, as mi.Bitmap reads the file
+        rgb, header = exr_to_rec709(rgb, header, all(p.dtype == np.float16 for p in planes), str(path))
     return rgb, header
 
 
