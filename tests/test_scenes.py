@@ -113,8 +113,10 @@ def test_1c_new_scenes_say_what_they_show_and_can_be_shrunk(name):
 
 # 2. the meshes ---------------------------------------------------------------------------------
 def test_2_committed_meshes_are_what_make_scenes_makes():
+    from mi_envmap.polycube import shapes
     module = load_make_scenes()
-    assert sorted(p.name for p in MESHES.glob("*.ply")) == sorted(module.MESHES)
+    polycube_shapes = [f for name in shapes.SHAPES for f in shapes.shape_files(name)]
+    assert sorted(p.name for p in MESHES.glob("*.ply")) == sorted([*module.MESHES, *polycube_shapes])
     for name, (v, n, f) in module.all_arrays().items():
         ply = read_ply(MESHES / name)
         got_v = np.stack([ply["x"], ply["y"], ply["z"]], 1)
