@@ -6,25 +6,19 @@ Mitsuba renders them. Each metric is a per-pixel quantity ``m[y, x]`` (a *pixel 
 an ``(H, W)`` array that a heatmap can show) and a reduction of it over the pixels;
 the reduction over a subset of the pixels (a boolean mask) is the metric restricted
 to those pixels (:func:`masked`). Sums over colour channels are means over the three
-channels ``c``; ``N`` is the number of pixels reduced over.
+channels ``c``; ``N`` is the number of pixels reduced over; ``a`` is the image, ``b``
+the reference.
 
-=====================  =================================================  ===========
-name                   definition                                          unit
-=====================  =================================================  ===========
-``rmse``               sqrt( mean_{p,c} (a - b)^2 )                        image units
-``relmse``             mean_{p,c} (a - b)^2 / (b^2 + 1e-2)                 1
-``smape``              mean_{p,c} 2 |a - b| / (|a| + |b| + 1e-2)           1
-``psnr``               10 log10( 1 / mean_{p,c} (T(a) - T(b))^2 )          dB
-``flip``               mean_p HDR-FLIP(b, a)                               1
-``ciede2000_mean``     mean_p  dE00( Lab(D(a)), Lab(D(b)) )                dE00
-``ciede2000_p95``      95th percentile_p of the same (linear interpolation) dE00
-``ciede2000_max``      max_p of the same                                   dE00
-=====================  =================================================  ===========
+A metric is defined once, as an entry of :data:`METRICS` (name -> :class:`Metric`: its
+pixel map, its reduction, its definition, range and unit, which way is better); the
+entry makes the metric's function (``rmse(image, reference)``, ...: module attributes
+of the same names, with docstrings made from the entry) and the table of definitions
+at the end of this docstring. :func:`compute_metrics` evaluates any of them at once,
+sharing the expensive pixel maps (FLIP, CIEDE2000).
 
-``a`` is the image, ``b`` the reference. The constants are the rendering literature's:
-``RELMSE_EPS = 1e-2`` (Rousselle et al. 2011, and the denoising literature after it)
-keeps the relative error finite on black reference pixels; ``SMAPE_EPS = 1e-2``
-likewise.
+The constants are the rendering literature's: ``RELMSE_EPS = 1e-2`` (Rousselle et al.
+2011, and the denoising literature after it) keeps the relative error finite on black
+reference pixels; ``SMAPE_EPS = 1e-2`` likewise.
 
 **Tone map** (PSNR and CIEDE2000). The display image is ``D(x) = clip(2^E x, 0, 1)``
 (exposure ``E`` stops, default 0, then clamp to the display range: what the PNG files
@@ -49,15 +43,16 @@ and only then restricted by a mask.
 different seeds: the error that pure Monte Carlo noise makes. A configuration's error
 not clearly above it is not a measured difference.
 
-All metrics are registered in :data:`METRICS` (name -> :class:`Metric`: the function,
-a one-line description, the unit and which way is better); :func:`compute_metrics`
-evaluates any of them at once, sharing the expensive pixel maps (FLIP, CIEDE2000).
 Inputs must be finite; any mistake in them raises
 :class:`~mi_envmap.errors.InputError`.
+
+The metrics:
+
 """
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass, field
 from typing import Callable, Mapping, Sequence, Union
 
@@ -65,38 +60,6 @@ import numpy as np
 
 from .errors import InputError
 from .io import linear_to_srgb
-
-__all__ = [
-    "RELMSE_EPS",
-    "SMAPE_EPS",
-    "DEFAULT_EXPOSURE",
-    "FLIP_PPD",
-    "FLIP_BLACK",
-    "Metric",
-    "METRICS",
-    "as_image",
-    "display_linear",
-    "tonemap",
-    "abs_error_map",
-    "squared_error_map",
-    "rel_squared_error_map",
-    "smape_map",
-    "tonemapped_squared_error_map",
-    "flip_map",
-    "ciede2000_map",
-    "rmse",
-    "relmse",
-    "smape",
-    "psnr",
-    "flip",
-    "ciede2000_mean",
-    "ciede2000_p95",
-    "ciede2000_max",
-    "get_metric",
-    "masked",
-    "compute_metrics",
-    "noise_floor",
-]
 
 #: eps of relMSE, (a - b)^2 / (b^2 + eps).
 RELMSE_EPS = 1e-2
@@ -405,163 +368,22 @@ def _max(values: np.ndarray) -> float:
     return float(np.max(values)) if values.size else float("nan")
 
 
-# ----------------------------------------------------------------- metrics
-def rmse(image: ArrayLike, reference: ArrayLike) -> float:
-    """Root mean squared error.
-
-    Parameters
-    ----------
-    image, reference : numpy.ndarray
-        (H, W, 3) linear RGB, finite.
-
-    Returns
-    -------
-    float
-        ``sqrt( (1 / 3N) sum_{p,c} (a - b)^2 )`` in image units, in [0, inf); 0 for
-        identical images.
-    """
-    return _root_mean(squared_error_map(image, reference))
-
-
-def relmse(image: ArrayLike, reference: ArrayLike) -> float:
-    """Relative mean squared error, with eps = 1e-2 (:data:`RELMSE_EPS`).
-
-    Parameters
-    ----------
-    image, reference : numpy.ndarray
-        (H, W, 3) linear RGB, finite; ``reference`` is ``b``.
-
-    Returns
-    -------
-    float
-        ``(1 / 3N) sum_{p,c} (a - b)^2 / (b^2 + 1e-2)``, dimensionless, in [0, inf).
-        Not symmetric in its arguments.
-    """
-    return _mean(rel_squared_error_map(image, reference))
-
-
-def smape(image: ArrayLike, reference: ArrayLike) -> float:
-    """Symmetric mean absolute percentage error, with eps = 1e-2 (:data:`SMAPE_EPS`).
-
-    Parameters
-    ----------
-    image, reference : numpy.ndarray
-        (H, W, 3) linear RGB, finite.
-
-    Returns
-    -------
-    float
-        ``(1 / 3N) sum_{p,c} 2 |a - b| / (|a| + |b| + 1e-2)``, dimensionless, in [0, 2).
-    """
-    return _mean(smape_map(image, reference))
-
-
-def psnr(image: ArrayLike, reference: ArrayLike, exposure: float = DEFAULT_EXPOSURE) -> float:
-    """Peak signal-to-noise ratio of the tone-mapped images (peak 1).
-
-    Parameters
-    ----------
-    image, reference : numpy.ndarray
-        (H, W, 3) linear RGB, finite.
-    exposure : float
-        Exposure of the tone map :func:`tonemap` (``T(x) = sRGB(clip(2^E x, 0, 1))``).
-
-    Returns
-    -------
-    float
-        ``10 log10( 1 / ((1 / 3N) sum_{p,c} (T(a) - T(b))^2) )`` in dB, in [0, inf];
-        ``+inf`` for images identical after tone mapping.
-    """
-    return _psnr_of_mse(tonemapped_squared_error_map(image, reference, exposure))
-
-
-def flip(image: ArrayLike, reference: ArrayLike, ppd: float | None = FLIP_PPD) -> float:
-    """Mean HDR-FLIP error (NVIDIA FLIP; see :func:`flip_map`).
-
-    Parameters
-    ----------
-    image, reference : numpy.ndarray
-        (H, W, 3) linear RGB, finite; negative values clamped to 0.
-    ppd : float, optional
-        Pixels per degree of visual angle; default FLIP's own (about 67.02).
-
-    Returns
-    -------
-    float
-        ``(1 / N) sum_p FLIP(b, a)[p]``, in [0, 1]; 0 for identical images.
-    """
-    return _mean(flip_map(image, reference, ppd))
-
-
-def ciede2000_mean(image: ArrayLike, reference: ArrayLike,
-                   exposure: float = DEFAULT_EXPOSURE) -> float:
-    """Mean CIEDE2000 colour difference of the tone-mapped images (:func:`ciede2000_map`).
-
-    Parameters
-    ----------
-    image, reference : numpy.ndarray
-        (H, W, 3) linear RGB, finite.
-    exposure : float
-        Exposure of the display image ``D(x) = clip(2^E x, 0, 1)``.
-
-    Returns
-    -------
-    float
-        ``(1 / N) sum_p dE00(Lab(D(a)), Lab(D(b)))[p]``, in [0, ~100+).
-    """
-    return _mean(ciede2000_map(image, reference, exposure))
-
-
-def ciede2000_p95(image: ArrayLike, reference: ArrayLike,
-                  exposure: float = DEFAULT_EXPOSURE) -> float:
-    """95th percentile over the pixels of the CIEDE2000 difference (:func:`ciede2000_map`).
-
-    Parameters
-    ----------
-    image, reference : numpy.ndarray
-        (H, W, 3) linear RGB, finite.
-    exposure : float
-        Exposure of the display image ``D(x) = clip(2^E x, 0, 1)``.
-
-    Returns
-    -------
-    float
-        ``numpy.percentile(dE00 map, 95)`` (linear interpolation between the order
-        statistics), in [0, ~100+).
-    """
-    return _p95(ciede2000_map(image, reference, exposure))
-
-
-def ciede2000_max(image: ArrayLike, reference: ArrayLike,
-                  exposure: float = DEFAULT_EXPOSURE) -> float:
-    """Largest CIEDE2000 difference over the pixels (:func:`ciede2000_map`).
-
-    Parameters
-    ----------
-    image, reference : numpy.ndarray
-        (H, W, 3) linear RGB, finite.
-    exposure : float
-        Exposure of the display image ``D(x) = clip(2^E x, 0, 1)``.
-
-    Returns
-    -------
-    float
-        ``max_p dE00(Lab(D(a)), Lab(D(b)))[p]``, in [0, ~100+).
-    """
-    return _max(ciede2000_map(image, reference, exposure))
-
-
 # ---------------------------------------------------------------- registry
+#: The keyword options a metric may take: (type, meaning) for its docstring.
+OPTIONS = {
+    "exposure": ("float", "Exposure ``E`` of the tone map, in stops (default 0)."),
+    "ppd": ("float, optional", "Pixels per degree of visual angle; default FLIP's own (about 67.02)."),
+}
+
+
 @dataclass(frozen=True)
 class Metric:
-    """A registered metric.
+    """A registered metric: everything about it, in one place.
 
     Attributes
     ----------
     name : str
-        Registry name (CLI, report columns).
-    function : callable
-        ``function(image, reference, **options) -> float``.
+        Registry name (CLI, report columns) and the name of its function here.
     pixel_map : callable
         ``pixel_map(image, reference, **options) -> (H, W)`` array whose reduction is
         the metric.
@@ -571,20 +393,32 @@ class Metric:
         One line, for tables and ``--help``.
     unit : str
         Unit of the value (``'1'``: dimensionless).
+    definition : str
+        The formula, in the notation of the module docstring.
+    value_range : str
+        Where the value lies (and what it is for identical images).
     better : str
         ``'lower'`` or ``'higher'``.
     options : tuple of str
-        Keyword options the metric takes (``exposure``, ``ppd``).
+        Keyword options the metric takes (of :data:`OPTIONS`).
+    function : callable
+        ``function(image, reference, *options) -> float``, made from the entry (the
+        module attribute ``name``).
     """
 
     name: str
-    function: Callable[..., float]
     pixel_map: Callable[..., np.ndarray]
     reduce: Callable[[np.ndarray], float]
     description: str
     unit: str
+    definition: str
+    value_range: str
     better: str = "lower"
-    options: tuple[str, ...] = field(default=())
+    options: tuple[str, ...] = ()
+    function: Callable[..., float] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "function", _metric_function(self))
 
     def __call__(self, image: ArrayLike, reference: ArrayLike, mask: ArrayLike | None = None,
                  **options) -> float:
@@ -600,32 +434,83 @@ class Metric:
         return {k: v for k, v in options.items() if k in self.options}
 
 
-def _metric(name, function, pixel_map, reduce, description, unit, better="lower", options=()):
-    return Metric(name, function, pixel_map, reduce, description, unit, better, tuple(options))
+def _metric_function(metric: Metric) -> Callable[..., float]:
+    """The function of a metric entry: its pixel map's signature cut to the image, the
+    reference and the metric's options; its reduction of the pixel map; a numpydoc
+    docstring made from the entry."""
+    full = inspect.signature(metric.pixel_map)
+    kept = [p for name, p in full.parameters.items()
+            if name in ("image", "reference") or name in metric.options]
+    signature = full.replace(parameters=kept, return_annotation="float")
+
+    def function(*args, **kwargs) -> float:
+        bound = signature.bind(*args, **kwargs)
+        return metric.reduce(np.ravel(metric.pixel_map(*bound.args, **bound.kwargs)))
+
+    options = "".join(f"{name} : {OPTIONS[name][0]}\n    {OPTIONS[name][1]}\n" for name in metric.options)
+    function.__name__ = function.__qualname__ = metric.name
+    function.__module__ = __name__
+    function.__signature__ = signature
+    function.__doc__ = (f"{metric.description[0].upper()}{metric.description[1:]} "
+                        f"(unit: {metric.unit}; {metric.better} is better).\n\n"
+                        "Parameters\n----------\nimage, reference : numpy.ndarray\n"
+                        f"    (H, W, 3) linear RGB, finite.\n{options}\n"
+                        f"Returns\n-------\nfloat\n    ``{metric.definition}``, {metric.value_range}.\n")
+    return function
 
 
 #: The metrics, by name, in the order of the report's columns.
 METRICS: dict[str, Metric] = {m.name: m for m in (
-    _metric("rmse", rmse, squared_error_map, _root_mean,
-            "root mean squared error of the linear images", "image units"),
-    _metric("relmse", relmse, rel_squared_error_map, _mean,
-            "mean of (a - b)^2 / (b^2 + 1e-2), relative squared error", "1"),
-    _metric("smape", smape, smape_map, _mean,
-            "mean of 2|a - b| / (|a| + |b| + 1e-2), symmetric relative error", "1"),
-    _metric("psnr", psnr, tonemapped_squared_error_map, _psnr_of_mse,
-            "PSNR of the tone-mapped images, sRGB(clip(2^E x)), peak 1", "dB",
-            better="higher", options=("exposure",)),
-    _metric("flip", flip, flip_map, _mean,
-            "mean HDR-FLIP error (NVIDIA FLIP, 67 pixels per degree)", "1",
-            options=("ppd",)),
-    _metric("ciede2000_mean", ciede2000_mean, ciede2000_map, _mean,
-            "mean CIEDE2000 difference of the tone-mapped images", "dE00",
-            options=("exposure",)),
-    _metric("ciede2000_p95", ciede2000_p95, ciede2000_map, _p95,
-            "95th percentile of the CIEDE2000 difference", "dE00", options=("exposure",)),
-    _metric("ciede2000_max", ciede2000_max, ciede2000_map, _max,
-            "largest CIEDE2000 difference", "dE00", options=("exposure",)),
+    Metric("rmse", squared_error_map, _root_mean,
+           "root mean squared error of the linear images", "image units",
+           "sqrt( (1 / 3N) sum_{p,c} (a - b)^2 )", "in [0, inf); 0 for identical images"),
+    Metric("relmse", rel_squared_error_map, _mean,
+           "mean of (a - b)^2 / (b^2 + 1e-2), relative squared error", "1",
+           "(1 / 3N) sum_{p,c} (a - b)^2 / (b^2 + 1e-2)",
+           "in [0, inf); not symmetric in its arguments (b is the reference)"),
+    Metric("smape", smape_map, _mean,
+           "mean of 2|a - b| / (|a| + |b| + 1e-2), symmetric relative error", "1",
+           "(1 / 3N) sum_{p,c} 2 |a - b| / (|a| + |b| + 1e-2)", "in [0, 2)"),
+    Metric("psnr", tonemapped_squared_error_map, _psnr_of_mse,
+           "PSNR of the tone-mapped images, sRGB(clip(2^E x)), peak 1", "dB",
+           "10 log10( 1 / ((1 / 3N) sum_{p,c} (T(a) - T(b))^2) )",
+           "in [0, inf]; +inf for images identical after tone mapping",
+           better="higher", options=("exposure",)),
+    Metric("flip", flip_map, _mean,
+           "mean HDR-FLIP error (NVIDIA FLIP, 67 pixels per degree)", "1",
+           "(1 / N) sum_p FLIP(b, a)[p]", "in [0, 1]; 0 for identical images", options=("ppd",)),
+    Metric("ciede2000_mean", ciede2000_map, _mean,
+           "mean CIEDE2000 difference of the tone-mapped images", "dE00",
+           "(1 / N) sum_p dE00(Lab(D(a)), Lab(D(b)))[p]", "in [0, ~100+)", options=("exposure",)),
+    Metric("ciede2000_p95", ciede2000_map, _p95,
+           "95th percentile of the CIEDE2000 difference", "dE00",
+           "numpy.percentile(dE00(Lab(D(a)), Lab(D(b))), 95)",
+           "in [0, ~100+) (linear interpolation between the order statistics)", options=("exposure",)),
+    Metric("ciede2000_max", ciede2000_map, _max,
+           "largest CIEDE2000 difference", "dE00",
+           "max_p dE00(Lab(D(a)), Lab(D(b)))[p]", "in [0, ~100+)", options=("exposure",)),
 )}
+# the per-metric functions (rmse(image, reference), ...), made by their entries
+globals().update({name: m.function for name, m in METRICS.items()})
+
+
+def _definitions_table() -> str:
+    """The table of :data:`METRICS` for the module docstring (reStructuredText)."""
+    rows = [(f"``{m.name}``", m.definition, m.unit) for m in METRICS.values()]
+    widths = [max(len(r[k]) for r in rows + [("name", "definition", "unit")]) for k in range(3)]
+    rule = "  ".join("=" * w for w in widths)
+    cells = [("name", "definition", "unit")] + rows
+    lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in cells]
+    return "\n".join([rule, lines[0], rule, *lines[1:], rule, ""])
+
+
+__doc__ += _definitions_table()
+
+__all__ = ["RELMSE_EPS", "SMAPE_EPS", "DEFAULT_EXPOSURE", "FLIP_PPD", "FLIP_BLACK", "OPTIONS",
+           "Metric", "METRICS", "as_image", "display_linear", "tonemap", "abs_error_map",
+           "squared_error_map", "rel_squared_error_map", "smape_map", "tonemapped_squared_error_map",
+           "flip_map", "ciede2000_map", *METRICS, "get_metric", "masked", "compute_metrics",
+           "noise_floor"]
 
 
 def _check_options(options: Mapping) -> None:

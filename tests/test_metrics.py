@@ -4,6 +4,7 @@ masked metrics, the per-pixel maps, the registry and the noise floor."""
 
 from __future__ import annotations
 
+import inspect
 import math
 
 import numpy as np
@@ -227,7 +228,8 @@ def test_13_noise_floor():
     assert M.noise_floor(ref_a, ref_b, "smape", mask=mask) == M.smape(ref_a[:8], ref_b[:8])
 
 
-# 14. The registry: the metrics of the issue, each documented with domain, range and unit.
+# 14. The registry: the metrics of the issue, each function made from its entry and
+#     documented with domain, range and unit.
 def test_14_registry():
     assert list(M.METRICS) == ["rmse", "relmse", "smape", "psnr", "flip",
                                "ciede2000_mean", "ciede2000_p95", "ciede2000_max"]
@@ -236,6 +238,10 @@ def test_14_registry():
         doc = m.function.__doc__
         assert "Parameters" in doc and "Returns" in doc and "in [" in doc, name
         assert M.get_metric(name) is m and M.get_metric(m.function) is m
+        assert getattr(M, name) is m.function and f"``{name}``" in M.__doc__  # made by the entry
+        assert list(inspect.signature(m.function).parameters) == ["image", "reference", *m.options]
+    with pytest.raises(TypeError):
+        M.rmse(np.zeros((1, 1, 3)), np.zeros((1, 1, 3)), 0.0)  # rmse takes no option
     assert M.METRICS["psnr"].better == "higher"
     with pytest.raises(InputError, match="unknown metric"):
         M.get_metric("ssim")
