@@ -1,7 +1,10 @@
-"""Procedural triangle meshes for the scenes and tests: tessellated spheres with exact
-vertex normals (coarse ones show the fixed-function per-vertex artifacts)."""
+"""Triangle meshes: procedural tessellated spheres with exact vertex normals (coarse ones
+show the fixed-function per-vertex artifacts) for the scenes and tests, and the one PLY
+writer of the package (binary little-endian, any float vertex and face properties)."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import mitsuba as mi
 import numpy as np
@@ -49,3 +52,54 @@ def uv_sphere(rings: int, segments: int, radius: float = 1.0, name: str = "spher
     params["faces"] = mi.UInt32(f.ravel())
     params.update()
     return mesh
+
+
+def ply_bytes(vertices: np.ndarray, faces: np.ndarray, vertex_props: dict | None = None,
+              face_props: dict | None = None, comment: str = "mi-envmap mesh") -> bytes:
+    """A binary little-endian PLY of a triangle mesh.
+
+    Parameters
+    ----------
+    vertices : numpy.ndarray
+        (V, 3) positions, written as float32 ``x y z``.
+    faces : numpy.ndarray
+        (F, 3) vertex indices in 0 .. V - 1 (``vertex_indices``, int32).
+    vertex_props : dict, optional
+        Further float32 vertex properties in order, name -> (V,) array (``nx``,
+        ``u``, ...; Mitsuba reads other names as mesh attributes).
+    face_props : dict, optional
+        Float32 face properties, name -> (F,) array.
+    comment : str
+        The header's comment line.
+
+    Returns
+    -------
+    bytes
+        The whole file.
+    """
+    vertex_props = vertex_props or {}
+    face_props = face_props or {}
+    vcols = [("x", vertices[:, 0]), ("y", vertices[:, 1]), ("z", vertices[:, 2]),
+             *vertex_props.items()]
+    head = ["ply", "format binary_little_endian 1.0", f"comment {comment}",
+            f"element vertex {len(vertices)}"]
+    head += [f"property float {name}" for name, _ in vcols]
+    head += [f"element face {len(faces)}", "property list uchar int vertex_indices"]
+    head += [f"property float {name}" for name in face_props]
+    head.append("end_header")
+    vdata = np.stack([np.asarray(c, dtype="<f4") for _, c in vcols], axis=1)
+    ftype = [("n", "u1"), ("i", "<i4", (3,))] + [(name, "<f4") for name in face_props]
+    fdata = np.zeros(len(faces), dtype=ftype)
+    fdata["n"] = 3
+    fdata["i"] = faces
+    for name, values in face_props.items():
+        fdata[name] = values
+    return ("\n".join(head) + "\n").encode() + vdata.tobytes() + fdata.tobytes()
+
+
+def write_ply(path, *args, **kwargs) -> Path:
+    """:func:`ply_bytes` (same arguments after ``path``), written atomically to ``path``."""
+    from .io import write_atomic
+
+    data = ply_bytes(*args, **kwargs)
+    return write_atomic([(Path(path), lambda tmp: tmp.write_bytes(data))])[0]

@@ -1,6 +1,6 @@
 """Files of a polycube: the mapped mesh, the polycube surface, the description, the
 packed texture and the report. Every file is written atomically (temporary file
-beside it, then renamed).
+beside it, then renamed); the PLY files by :func:`mi_envmap.meshes.ply_bytes`.
 
 * ``<name>_polycube.ply``: the input mesh (merged vertices) with vertex normals, the
   vertex property ``polycube_0 .. polycube_2`` (its polycube point, grid coordinates;
@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..io import write_atomic
+from ..meshes import ply_bytes, write_ply  # noqa: F401 - the package's one PLY writer, used through here
 from .surface import Surface
 from .voxelize import Voxels
 
@@ -30,36 +30,6 @@ __all__ = ["ply_bytes", "write_ply", "describe", "read_surface", "FORMAT"]
 
 #: ``format`` entry of polycube.json.
 FORMAT = "mi-envmap polycube 1"
-
-
-def ply_bytes(vertices: np.ndarray, faces: np.ndarray, vertex_props: dict | None = None,
-              face_props: dict | None = None, comment: str = "mi-envmap polycube") -> bytes:
-    """A binary little-endian PLY: float32 x y z plus ``vertex_props`` (name -> (V,)
-    array) per vertex; triangles plus ``face_props`` (name -> (F,)) per face."""
-    vertex_props = vertex_props or {}
-    face_props = face_props or {}
-    vcols = [("x", vertices[:, 0]), ("y", vertices[:, 1]), ("z", vertices[:, 2]),
-             *vertex_props.items()]
-    head = ["ply", "format binary_little_endian 1.0", f"comment {comment}",
-            f"element vertex {len(vertices)}"]
-    head += [f"property float {name}" for name, _ in vcols]
-    head += [f"element face {len(faces)}", "property list uchar int vertex_indices"]
-    head += [f"property float {name}" for name in face_props]
-    head.append("end_header")
-    vdata = np.stack([np.asarray(c, dtype="<f4") for _, c in vcols], axis=1)
-    ftype = [("n", "u1"), ("i", "<i4", (3,))] + [(name, "<f4") for name in face_props]
-    fdata = np.zeros(len(faces), dtype=ftype)
-    fdata["n"] = 3
-    fdata["i"] = faces
-    for name, values in face_props.items():
-        fdata[name] = values
-    return ("\n".join(head) + "\n").encode() + vdata.tobytes() + fdata.tobytes()
-
-
-def write_ply(path, *args, **kwargs) -> Path:
-    """:func:`ply_bytes`, written atomically to ``path``."""
-    data = ply_bytes(*args, **kwargs)
-    return write_atomic([(Path(path), lambda tmp: tmp.write_bytes(data))])[0]
 
 
 def describe(surface: Surface) -> dict:
