@@ -34,6 +34,7 @@ import numpy as np
 
 from . import aliasing, heatmap, io, metrics, report
 from . import param as params
+from .camera import camera_rays
 from .errors import InputError
 from .limits import check_grid, check_render
 from .scene import read_scene_xml
@@ -276,11 +277,7 @@ def seam_masks(scene, param_names, texel_angles, include_background=True) -> dic
     seams: the mirror direction where the camera ray hits a shiny (delta or glossy, not
     diffuse) surface and, with ``include_background``, the camera ray itself where it
     sees the environment (which only the emitter mode changes)."""
-    sensor = scene.sensors()[0]
-    w, h = (int(c) for c in sensor.film().crop_size())
-    j, i = np.meshgrid(np.arange(h), np.arange(w), indexing="ij")
-    pos = mi.Point2f(((i + 0.5) / w).ravel().astype(np.float32), ((j + 0.5) / h).ravel().astype(np.float32))
-    ray, _ = sensor.sample_ray(0.0, 0.5, pos, mi.Point2f(0.5))
+    ray, (h, w) = camera_rays(scene.sensors()[0])
     si = scene.ray_intersect(ray)
     bsdf = si.bsdf(ray)
     flags = bsdf.flags()

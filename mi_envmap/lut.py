@@ -49,13 +49,14 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from .aliasing import uniform_directions
 from .envmap import FILTERS, EnvMap
 from .limits import check_grid
 from .errors import InputError
 from .param.base import Parameterization, dilate_invalid
 
 __all__ = ["Encoding", "IDENTITY", "OFFSET", "choose_encoding", "DirectionLUT", "tabulate",
-           "normalization_cubemap", "texel_points", "uniform_directions", "measure_normalization",
+           "normalization_cubemap", "texel_points", "measure_normalization",
            "normalization_error_table", "albedo_function", "albedo_lut", "measure_albedo_lut",
            "albedo_error_table", "ALBEDO_BSDFS", "main"]
 
@@ -325,13 +326,6 @@ def normalization_cubemap(resolution: int, param: Union[str, Parameterization] =
 
 
 # -------------------------------------------------------------- measurement
-def uniform_directions(count: int, seed: int = 0) -> np.ndarray:
-    """``count`` unit vectors uniform on the sphere (float64, (count, 3)), reproducible."""
-    rng = np.random.default_rng(seed)
-    v = rng.normal(size=(count, 3))
-    return v / np.linalg.norm(v, axis=1, keepdims=True)
-
-
 def _footprint_for(lut: DirectionLUT, d: mi.Vector3f, texels: float) -> mi.Float:
     """The solid angle of ``texels x texels`` level-0 texels at ``d`` (lod = log2 texels)."""
     face, uv = lut.param.direction_to_map(d)
@@ -349,7 +343,7 @@ def measure_normalization(lut: DirectionLUT, filter: str = "bilinear", count: in
         A table of unit vectors (e.g. :func:`normalization_cubemap`).
     filter : {'nearest', 'bilinear', 'mipmap'}
     count : int
-        Directions, uniform on the sphere (:func:`uniform_directions`).
+        Directions, uniform on the sphere (:func:`~mi_envmap.aliasing.uniform_directions`).
     mip_texels : float
         For ``mipmap``: the footprint is ``mip_texels``² level-0 texels (lod =
         log2(mip_texels), 1 by default).

@@ -27,6 +27,7 @@ import numpy as np
 import pytest
 
 from mi_envmap import lut
+from mi_envmap.aliasing import uniform_directions
 from mi_envmap.envmap import EnvMap
 from mi_envmap.errors import InputError
 from mi_envmap.param import PARAMETERIZATIONS
@@ -141,7 +142,7 @@ def _signed(d):
 
 @pytest.mark.parametrize("name", list(PARAMETERIZATIONS))
 def test_6_any_function_in_every_parameterization(name):
-    dirs = lut.uniform_directions(4096, seed=3).astype(np.float32)
+    dirs = uniform_directions(4096, seed=3).astype(np.float32)
     if name in ("sphere", "paraboloid"):  # keep away from their singular rim / rims
         dirs = dirs[np.abs(dirs[:, 2]) > 0.2] if name == "paraboloid" else dirs[dirs[:, 2] > -0.8]
     d = mi.Vector3f(dirs.T)
@@ -177,7 +178,7 @@ def test_7_save_and_load_round_trip(tmp_path):
     path = t.save(tmp_path / "table.exr")
     back = lut.DirectionLUT.load(path)
     assert back.encoding == t.encoding and back.kind == t.kind and back.bits == 10
-    d = mi.Vector3f(lut.uniform_directions(512).astype(np.float32).T)
+    d = mi.Vector3f(uniform_directions(512).astype(np.float32).T)
     assert np.array_equal(np.array(back.lookup(d)), np.array(t.lookup(d)))
     with pytest.raises(InputError, match=".exr"):
         t.save(tmp_path / "table.png")
