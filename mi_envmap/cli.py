@@ -201,10 +201,7 @@ def build_parser() -> argparse.ArgumentParser:
                       "(and nothing else)")
     demo.set_defaults(func=cmd_demo)
 
-    # --- compare-texturing (issue 6; the command lives in mi_envmap/texturing.py) ---
-    from .texturing import add_compare_texturing_parser
     add_compare_texturing_parser(sub)
-    # --- end compare-texturing ---
     return parser
 
 
@@ -494,6 +491,45 @@ def cmd_demo(args) -> int:
     for r in reports:
         print(f"report: {r}")
     print(f"demo done in {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+def _scene_param(text: str):
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        import argparse
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
+    return key, value
+
+
+def add_compare_texturing_parser(sub) -> None:
+    """Add ``compare-texturing`` to the CLI's subparsers."""
+    p = sub.add_parser(
+        "compare-texturing", help="texture atlas / UV against cube-map texturing of a scene's shapes",
+        description="For every shape of SCENE textured by a 'bitmap' (through its uv) or a "
+                    "'cubemap_texture': texel density over the surface (max/min, heatmap on the "
+                    "surface), colour jumps across the seams against the neighbouring-texel "
+                    "jump, and wasted texels. Writes EXR + PNG heatmaps, report.json/csv/html "
+                    "and prints a table.")
+    p.add_argument("scene", metavar="SCENE", help="Mitsuba scene file (XML), e.g. scenes/texturing.xml")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (must be empty unless --force)")
+    p.add_argument("--force", action="store_true", help="write into a non-empty output folder")
+    p.add_argument("--spp", type=_positive_int, default=None,
+                   help="samples per pixel of the render (default: the scene's own)")
+    p.add_argument("--samples", type=_positive_int, default=1 << 16,
+                   help="surface points for the texel density (default 65536)")
+    p.add_argument("-D", "--define", type=_scene_param, action="append", default=[], metavar="NAME=VALUE",
+                   help="scene parameter ($NAME in the XML), repeatable")
+    p.set_defaults(func=cmd_compare_texturing)
+
+
+def cmd_compare_texturing(args) -> int:
+    from .texturing import compare_texturing, print_texturing_table
+
+    results = compare_texturing(args.scene, args.out, spp=args.spp, samples=args.samples,
+                                force=args.force, scene_params=dict(args.define))
+    print_texturing_table(results)
+    print(f"report, heatmaps and renders: {args.out}")
     return 0
 
 

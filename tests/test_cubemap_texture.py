@@ -35,6 +35,7 @@ import numpy as np
 import pytest
 
 from mi_envmap import io, texturing
+from mi_envmap.camera import camera_hits
 from mi_envmap.cli import main
 from mi_envmap.envmap import bake
 from mi_envmap.errors import InputError
@@ -193,11 +194,11 @@ def test_3c_renders_as_a_bsdf_reflectance():
             "type": "cubemap_texture", "source": "builtin:test", "resolution": 16}}},
     })
     image = np.array(mi.render(scene, spp=16), dtype=np.float64)
-    hits, _ = texturing._camera_hits(scene)
+    hits, _ = camera_hits(scene)
     on = np.array(hits.is_valid(), dtype=bool)
     tex = mi.traverse(scene).properties["ball.bsdf.reflectance.data"][2]
     want = np.zeros((on.size, 3))
-    want[on] = values(tex.eval(texturing._take(hits, on)))
+    want[on] = values(tex.eval(texturing.take(hits, on)))
     centre = on.reshape(32, 32)
     # pixels well inside the disc: the render is the texture (box filter, 16 samples)
     inner = np.zeros_like(centre)
@@ -274,8 +275,8 @@ def test_5b_all_four_show_the_same_pattern(shapes):
         si, p, _ = texturing.sample_surface(tx, 4096, seed=7)
         d = p - tx.center
         d /= np.linalg.norm(d, axis=1, keepdims=True)
-        exact = texturing._eval_directions(texturing.pattern, d)
-        got = texturing._eval_texture(tx, si)
+        exact = texturing.eval_directions(texturing.pattern, d)
+        got = texturing.eval_texture(tx, si)
         err = np.abs(got - exact)
         assert err.mean() < 0.02, (name, err.mean())
         assert np.percentile(err, 95) < 0.06, (name, np.percentile(err, 95))

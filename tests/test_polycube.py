@@ -364,16 +364,17 @@ def _scene(out, **tex):
 @pytest.mark.parametrize("flt", ["bilinear", "mipmap"])
 def test_6b_plugin_renders_what_a_direct_lookup_gives(written, torus_texture, built, flt):
     from mi_envmap import texturing
+    from mi_envmap.camera import camera_hits
     register()
     out, _ = written
     scene = _scene(out, filter=flt, pixel_angle=0.01)
     image = np.array(mi.render(scene, spp=16), dtype=np.float64)[..., :3]
-    hits, _ = texturing._camera_hits(scene)
+    hits, _ = camera_hits(scene)
     on = np.array(hits.is_valid(), dtype=bool)
     assert on.mean() > 0.3
     tex = mi.traverse(scene).properties["torus.bsdf.reflectance.data"][2]
     assert "PolycubeTexture" in str(tex) and set(mi.traverse(tex).keys()) == {"data", "pixel_angle"}
-    si = texturing._take(hits, on)
+    si = texturing.take(hits, on)
     want = np.array(tex.eval(si), dtype=np.float64).T
     # the direct lookup, outside the plugin: interpolated coordinate -> texture
     q = np.array(si.shape.eval_attribute_3("vertex_polycube", si), dtype=np.float64).T
