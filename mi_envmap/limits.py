@@ -38,7 +38,7 @@ MAX_SAMPLES = 64
 #: Largest number of rays of one render (Dr.Jit's 32-bit array indices).
 MAX_RAYS = 2**32 - 1
 #: Bytes of memory per texel, by kind of work (measured, rounded up; module docstring).
-BYTES_PER_TEXEL = {"bake": 160, "analysis": 256, "capture": 112, "tabulation": 160}
+BYTES_PER_TEXEL = {"bake": 160, "analysis": 256, "capture": 112}
 #: Bytes of memory per ray of a render, and per pixel of its image (film, copies).
 BYTES_PER_RAY = 2
 BYTES_PER_PIXEL = 64
@@ -102,9 +102,8 @@ def check_grid(param, resolution, samples=None, work: str = "bake"):
         Face edge N, in the parameterization's ``min_resolution .. MAX_RESOLUTION``.
     samples : int, optional
         Area samples per texel axis, in ``1 .. MAX_SAMPLES``.
-    work : {'bake', 'analysis', 'capture', 'tabulation'}
-        What is done per texel (see :data:`BYTES_PER_TEXEL`); a tabulation holds all
-        ``samples x samples`` points of every texel at once.
+    work : {'bake', 'analysis', 'capture'}
+        What is done per texel (see :data:`BYTES_PER_TEXEL`).
 
     Returns
     -------
@@ -126,8 +125,7 @@ def check_grid(param, resolution, samples=None, work: str = "bake"):
     if samples is not None:
         check_samples(samples)
     texels = p.texel_count(int(resolution))
-    points = texels * (int(samples) ** 2 if work == "tabulation" and samples else 1)
-    check_memory(points * BYTES_PER_TEXEL[work],
+    check_memory(texels * BYTES_PER_TEXEL[work],
                  f"{work} of {p.name} at N = {int(resolution)} ({texels:,} texels)")
     return p
 

@@ -50,10 +50,9 @@ import mitsuba as mi
 import numpy as np
 
 from .aliasing import uniform_directions
-from .envmap import FILTERS, EnvMap
-from .limits import check_grid
+from .envmap import FILTERS, EnvMap, bake
 from .errors import InputError
-from .param.base import Parameterization, dilate_invalid
+from .param.base import Parameterization
 
 __all__ = ["Encoding", "IDENTITY", "OFFSET", "choose_encoding", "DirectionLUT", "tabulate",
            "normalization_cubemap", "texel_points", "measure_normalization",
@@ -248,14 +247,16 @@ def tabulate(fn: Callable[[mi.Vector3f], object], param: Union[str, Parameteriza
              resolution: int = 32, samples: int = 1, to_world=None,
              encoding: Union[str, Encoding] = "auto", bits: int | None = None,
              name: str = "") -> DirectionLUT:
-    """Tabulate a Dr.Jit function of direction.
+    """Tabulate a Dr.Jit function of direction, with :func:`~mi_envmap.envmap.bake`'s
+    stratified area filter.
 
     Parameters
     ----------
     fn : callable
         ``fn(d) -> mi.Vector3f | mi.Color3f | any 3-vector`` for unit world directions
-        ``d`` (mi.Vector3f), whole-array: it is called once, on every sample point of
-        the table together (so it may do its own Monte Carlo over those lanes).
+        ``d`` (mi.Vector3f), whole-array: it is called on one direction per texel (per
+        stratum of the texel when ``samples`` > 1), lane ``k`` in texel ``k``, texels in
+        storage order (so it may do its own Monte Carlo over those lanes).
     param : str or Parameterization
         Where to store it (cube by default).
     resolution : int
@@ -267,7 +268,8 @@ def tabulate(fn: Callable[[mi.Vector3f], object], param: Union[str, Parameteriza
     to_world : mitsuba.ScalarTransform4f, optional
         Map frame to world frame (a rotation).
     encoding : 'auto', 'offset', 'none' or Encoding
-        See :func:`choose_encoding`; 'offset' is OFFSET, 'none' IDENTITY.
+        See :func:`choose_encoding` ('auto': from the values of the texels that hold
+        part of the sphere); 'offset' is OFFSET, 'none' IDENTITY.
     bits : int, optional
         Quantise the encoded texels to this many bits (1..16); they must lie in [0, 1].
     name : str
@@ -278,43 +280,44 @@ def tabulate(fn: Callable[[mi.Vector3f], object], param: Union[str, Parameteriza
     DirectionLUT
         ``kind`` 'colour' when ``fn`` returns mi.Color3f, else 'vector'.
     """
-    p = check_grid(param, resolution, samples, work="tabulation")
+    label = name or "tabulate"
     if bits is not None and (int(bits) != bits or not 1 <= bits <= 16):
         raise InputError(f"bits must be an integer in 1 .. 16, got {bits}")
-    frame = mi.ScalarTransform4f() if to_world is None else mi.ScalarTransform4f(to_world)
-    face, uv = texel_points(p, resolution, samples)
-    d = p.map_to_direction(face, uv)
-    d_world = mi.Vector3f(mi.Transform4f(frame) @ d)
-    value = fn(d_world)
-    kind = "colour" if isinstance(value, mi.Color3f) else "vector"
-    weight = p.jacobian(face, uv) * dr.select(p.valid(face, uv), 1.0, 0.0)
-    dr.eval(value, weight)
-    faces, h, w = p.shape(resolution)
-    k = samples * samples
-    vals = np.array(mi.Vector3f(value), dtype=np.float64).T.reshape(faces, h, w, k, 3)
-    wts = np.array(weight, dtype=np.float64).reshape(faces, h, w, k)
-    total = wts.sum(axis=-1)
-    texels = np.einsum("fhwkc,fhwk->fhwc", vals, wts) / np.maximum(total, 1e-300)[..., None]
-    if not np.all(np.isfinite(texels[total > 0])):
-        raise InputError(f"{name or 'tabulate'}: the function returned NaN or infinite values")
-    if p.has_invalid_texels or (total <= 0).any():
-        texels = dilate_invalid(np.where((total > 0)[..., None], texels, 0.0), total > 0, iterations=2)
-    if isinstance(encoding, str):
-        choices = {"auto": None, "offset": OFFSET, "none": IDENTITY}
-        if encoding not in choices:
-            raise InputError(f"unknown encoding {encoding!r}; choose one of: {', '.join(choices)}")
-        encoding = choices[encoding] or choose_encoding(texels)
-    stored = encoding.encode(texels)
+    chosen = _encoding(encoding)
+    colour = []  # whether fn returns colours, seen when bake traces it
+
+    def as_colour(d):
+        value = fn(d)
+        colour.append(isinstance(value, mi.Color3f))
+        return mi.Color3f(value)
+
+    env = bake(as_colour, param, resolution, samples=samples, to_world=to_world)
+    texels = env.texels.astype(np.float64)
+    if not np.all(np.isfinite(texels)):
+        raise InputError(f"{label}: the function returned NaN or infinite values")
+    chosen = chosen or choose_encoding(texels[env.param.texel_valid(resolution)])
+    stored = chosen.encode(texels)
     if stored.min() < -1e-6:
-        raise InputError(f"{name or 'tabulate'}: encoding {encoding} leaves values below 0 "
+        raise InputError(f"{label}: encoding {chosen} leaves values below 0 "
                          f"(min {stored.min():.4g}); use encoding='auto'")
     stored = np.maximum(stored, 0.0).astype(np.float32)
     if bits is not None:
         if stored.max() > 1.0 + 1e-6:
-            raise InputError(f"{name or 'tabulate'}: {bits}-bit storage needs encoded values in "
+            raise InputError(f"{label}: {bits}-bit storage needs encoded values in "
                              f"[0, 1], got up to {stored.max():.4g}")
         stored = _quantize(stored, bits)
-    return DirectionLUT(EnvMap(p, stored, to_world=frame), encoding, kind, bits, name)
+    kind = "colour" if colour[0] else "vector"
+    return DirectionLUT(EnvMap(env.param, stored, to_world=env.to_world), chosen, kind, bits, name)
+
+
+def _encoding(encoding: Union[str, Encoding]) -> Encoding | None:
+    """The Encoding a :func:`tabulate` argument names (None: 'auto', chosen from the values)."""
+    if isinstance(encoding, Encoding):
+        return encoding
+    choices = {"auto": None, "offset": OFFSET, "none": IDENTITY}
+    if encoding not in choices:
+        raise InputError(f"unknown encoding {encoding!r}; choose one of: {', '.join(choices)}")
+    return choices[encoding]
 
 
 def normalization_cubemap(resolution: int, param: Union[str, Parameterization] = "cube",
