@@ -29,7 +29,8 @@ from .scene import read_scene_xml
 METHODS = ("texels", "cube-passes")
 
 
-def _remove_shape(root: ET.Element, object_id: str) -> None:
+def remove_shape(root: ET.Element, object_id: str) -> None:
+    """Remove the shape element with id ``object_id`` from the scene XML ``root``."""
     for parent in root.iter():
         for child in list(parent):
             if child.tag == "shape" and child.get("id") == object_id:
@@ -67,7 +68,7 @@ def capture_point(scene_path: str, at=None, object_id: str | None = None):
             raise InputError(f"{scene_path}: no object with id {object_id!r}; the scene's objects: "
                              + (", ".join(named) if named else "(none has an id)"))
         point = shapes[object_id].bbox().center()
-        _remove_shape(root, object_id)
+        remove_shape(root, object_id)
         del full, shapes
         scene = _load_xml(root, scene_path)
     else:

@@ -15,6 +15,12 @@ Given a Mitsuba scene with an environment and shiny (conductor) objects:
 Every render uses the reference's seed (common random numbers), so that noise cancels
 in the differences; a second reference with another seed gives the noise floor.
 Metrics, seam masks, aliasing measures and files are described in the README.
+
+:func:`run` is its stages in turn, each callable on its own: :func:`prepare` (every
+check, before any render), :func:`render_references` and :func:`reference_results` (the
+ground truth), :func:`compare_configuration` for each (parameterization, mode) cell
+(:func:`render_configuration`, the metrics, :func:`aliasing_figures`,
+:func:`direction_error`, the images), then the report (:func:`mi_envmap.report.write_report`).
 """
 
 from __future__ import annotations
@@ -295,11 +301,71 @@ def seam_masks(scene, param_names, texel_angles, include_background=True) -> dic
     return out
 
 
-# ----------------------------------------------------------------------------- main job
+# ----------------------------------------------------------------------------- stages
 @dataclass
 class Outcome:
     results: dict
     paths: dict = field(default_factory=dict)
+
+
+@dataclass
+class Comparison:
+    """A comparison whose checks are done: the scene, the source, the output folder."""
+
+    settings: Settings
+    #: the scene's XML
+    root: ET.Element
+    #: the environment's source: builtin:..., or the absolute path of a map file
+    spec: str
+    renderer: "_Renderer"
+    folder: io.OutputFolder
+    #: per parameterization, the resolution at the comparison's texel count
+    resolutions: dict[str, int]
+    #: the dynamic mode's captured maps: (shape id, parameterization, angle) -> file
+    captures: dict = field(default_factory=dict)
+
+    @property
+    def out(self) -> Path:
+        return self.folder.path
+
+    @property
+    def cells(self) -> list[tuple[str, str]]:
+        """The (parameterization, mode) configurations, mode by mode."""
+        return [(p, m) for m in self.settings.modes for p in self.settings.params]
+
+    def truth(self, angle: float = 0.0) -> ET.Element:
+        """The ground truth's scene, its environment turned by ``angle`` degrees."""
+        return _replace_environment(self.root, ground_truth_environment(self.spec, angle))
+
+
+@dataclass
+class References:
+    """The ground truth's renders and the seam masks (from its first hits)."""
+
+    image: np.ndarray
+    #: the same with another seed (the noise floor)
+    second: np.ndarray
+    #: one sample at each pixel centre (raster aliasing)
+    centres: np.ndarray
+    #: the rotating environment's frames (flicker)
+    frames: list
+    #: mode -> parameterization -> (H, W) pixels near a seam
+    masks: dict
+    seconds: float
+
+    def raster_aliasing(self) -> "aliasing.AliasingFigure":
+        """The ground truth's own raster aliasing (pixel centres against its render)."""
+        return aliasing.raster_aliasing(self.centres, self.image)
+
+
+@dataclass
+class Renders:
+    """One configuration's renders (as :class:`References`)."""
+
+    image: np.ndarray
+    centres: np.ndarray
+    frames: list
+    seconds: float
 
 
 def _check_settings(s: Settings):
@@ -332,26 +398,29 @@ def _check_renders(scene, s: Settings) -> None:
             check_render(params.get(name).texel_count(n), s.capture_spp, f"{s.scene}: capture of {name}")
 
 
+def _check_scene(root: ET.Element, s: Settings) -> None:
+    """The scene has the shiny objects its modes need."""
+    shiny = _shiny_bsdfs(root)
+    if any(m in ("reflectmap", "dynamic") for m in s.modes) and not shiny:
+        raise InputError(f"{s.scene}: no reflective object (conductor or roughconductor BSDF) "
+                         "for the reflectmap and dynamic modes")
+    if "dynamic" in s.modes and any(not shape.get("id") for shape, _ in shiny):
+        raise InputError(f"{s.scene}: the dynamic mode captures from each shiny object, which needs an id")
+
+
 def resolutions(names, res: int) -> dict[str, int]:
     """Per parameterization, the resolution at the texel count of a cube map of ``res``."""
     total = params.get("cube").texel_count(res)
     return {n: params.get(n).resolution_for_texel_count(total) for n in names}
 
 
-def _save(out: Path, rel: str, rgb: np.ndarray) -> str:
-    io.write_image(out / rel, rgb)
-    png = rel[:-4] + ".png"
-    io.write_image(out / png, rgb)
-    return png
-
-
-def run(settings: Settings, progress=None) -> Outcome:
-    """Run a comparison; see the module docstring. ``progress(step, total, label)`` is
-    called as renders finish."""
+def prepare(settings: Settings) -> Comparison:
+    """Every check of a comparison, before the first render: the settings, the scene, the
+    source (a map file read whole), the output folder (made by its first file), the
+    ground truth's film. Paths are resolved against the working directory once, here."""
     from . import sources
     from .plugins_registry import register
-    # every check before the first render, every path resolved against the working
-    # directory once; the output folder is made by the first file written into it
+
     _check_settings(settings)
     register()
     root = read_scene_xml(settings.scene)
@@ -361,129 +430,185 @@ def run(settings: Settings, progress=None) -> Outcome:
     if not sources.is_builtin(spec):
         sources.load_source(spec)  # the whole file read and checked
         spec = os.path.abspath(spec)
-    shiny = _shiny_bsdfs(root)
-    if any(m in ("reflectmap", "dynamic") for m in settings.modes) and not shiny:
-        raise InputError(f"{settings.scene}: no reflective object (conductor or roughconductor BSDF) "
-                         "for the reflectmap and dynamic modes")
-    if "dynamic" in settings.modes and any(not s.get("id") for s, _ in shiny):
-        raise InputError(f"{settings.scene}: the dynamic mode captures from each shiny object, which needs an id")
+    _check_scene(root, settings)
     folder = io.OutputFolder(settings.out, settings.force,
                              inputs=[settings.scene] + ([] if sources.is_builtin(spec) else [spec]))
-    renderer = _Renderer(settings.scene, settings)
-    gt_root = _replace_environment(root, ground_truth_environment(spec))
-    _check_renders(renderer.load(gt_root), settings)
-    with folder:
-        return _run(settings, root, spec, folder.path, renderer, gt_root, progress)
+    comparison = Comparison(settings, root, spec, _Renderer(settings.scene, settings), folder,
+                            resolutions(settings.params, settings.res))
+    _check_renders(comparison.renderer.load(comparison.truth()), settings)
+    return comparison
 
 
-def _run(settings: Settings, root, spec: str, out: Path, renderer: _Renderer, gt_root, progress) -> Outcome:
-    """The renders, measures and files of :func:`run`, its checks done."""
-    res = resolutions(settings.params, settings.res)
-    timings: dict[str, float] = {}
-    configs = [(p, m) for m in settings.modes for p in settings.params]
-    total = 3 + len(configs) * (2 + settings.frames)
-    done = [0]
+def _no_tick(label: str) -> None:
+    """The progress callback of a stage called without one."""
 
-    def tick(label):
-        done[0] += 1
-        if progress:
-            progress(done[0], total, label)
 
-    # ground truth: render, second seed, pixel centres, frames
-    t0 = time.perf_counter()
-    reference = renderer.render(gt_root)
+def render_references(c: Comparison, tick=_no_tick) -> References:
+    """The ground truth: its render, a second seed, pixel centres, the rotating frames,
+    and the seam masks of every parameterization and mode; ``tick(label)`` after each
+    of the first three renders."""
+    s = c.settings
+    start = time.perf_counter()
+    truth = c.truth()
+    image = c.renderer.render(truth)
     tick("reference")
-    timings["reference"] = time.perf_counter() - t0
-    reference_b = renderer.render(gt_root, seed=settings.seed + 1_000_003)
+    seconds = time.perf_counter() - start
+    second = c.renderer.render(truth, seed=s.seed + 1_000_003)
     tick("noise reference")
-    gt_centres = renderer.render(gt_root, one_spp_centres=True)
+    centres = c.renderer.render(truth, one_spp_centres=True)
     tick("reference, pixel centres")
-    gt_frames = [renderer.render(_replace_environment(root, ground_truth_environment(spec, k * settings.frame_step)),
-                                 spp=settings.frame_spp) for k in range(settings.frames)]
-    texel_angles = {n: math.sqrt(4 * math.pi / params.get(n).texel_count(res[n])) for n in settings.params}
-    gt_scene = renderer.load(gt_root)
-    masks = {mode: seam_masks(gt_scene, settings.params, texel_angles, include_background=(mode == "emitter"))
-             for mode in settings.modes}
-    del gt_scene
+    frames = [c.renderer.render(c.truth(k * s.frame_step), spp=s.frame_spp) for k in range(s.frames)]
+    texel_angles = {n: math.sqrt(4 * math.pi / params.get(n).texel_count(c.resolutions[n])) for n in s.params}
+    scene = c.renderer.load(truth)
+    masks = {mode: seam_masks(scene, s.params, texel_angles, include_background=(mode == "emitter"))
+             for mode in s.modes}
+    return References(image, second, centres, frames, masks, seconds)
 
-    gt_png = _save(out, "reference.exr", reference)
-    _save(out, "reference_seed2.exr", reference_b)
-    floor = metrics.compute_metrics(reference_b, reference)
-    gt_alias = aliasing.raster_aliasing(gt_centres, reference)
-    gt_flicker = aliasing.temporal_flicker(gt_frames)
-    results = {
-        "settings": {**settings.as_dict(), "source": spec, "resolutions": res,
-                     "texel_count": params.get("cube").texel_count(settings.res)},
+
+def reference_results(c: Comparison, refs: References) -> dict:
+    """The results structure (mi_envmap.report's) with the ground truth's figures and
+    images written, and no configuration yet."""
+    s = c.settings
+    gt_png = _save(c.out, "reference.exr", refs.image)
+    _save(c.out, "reference_seed2.exr", refs.second)
+    return {
+        "settings": {**s.as_dict(), "source": c.spec, "resolutions": c.resolutions,
+                     "texel_count": params.get("cube").texel_count(s.res)},
         "versions": {"mitsuba": mi.__version__, "drjit": dr.__version__, "variant": mi.variant(),
                      "python": platform.python_version()},
-        "timings": timings,
-        "noise_floor": floor,
-        "ground_truth": {"metrics": {"raster_aliasing": gt_alias.rms, "temporal_flicker": gt_flicker.value},
+        "timings": {"reference": refs.seconds},
+        "noise_floor": metrics.compute_metrics(refs.second, refs.image),
+        "ground_truth": {"metrics": {"raster_aliasing": refs.raster_aliasing().rms,
+                                     "temporal_flicker": aliasing.temporal_flicker(refs.frames).value},
                          "images": {"render": gt_png}},
         "configurations": [],
     }
-    captures = {}
-    for p, mode in configs:
-        name = f"{p}-{mode}"
-        t0 = time.perf_counter()
-        n = res[p]
 
-        def config_root(angle=0.0):
-            if mode == "emitter":
-                return _replace_environment(root, configuration_environment(spec, p, n, settings.filter, angle))
-            gt = _replace_environment(root, ground_truth_environment(spec, angle))
-            if mode == "reflectmap":
-                children = [_string("parameterization", p), _string("source", spec),
-                            _element("integer", {"name": "resolution", "value": n}), _string("filter", settings.filter),
-                            _rotation(angle)]
-                return switch_to_reflectmap(gt, lambda shape_id: children)
-            # dynamic: one capture per object and angle, from the object's centre
-            return switch_to_reflectmap(gt, lambda shape_id: [
-                _string("filename", _captured(out, captures, renderer, gt, shape_id, p, n, settings, angle)),
-                _string("filter", settings.filter)])
 
-        image = renderer.render(config_root())
-        tick(name)
-        centres = renderer.render(config_root(), one_spp_centres=True)
-        tick(f"{name}, pixel centres")
-        frames = []
-        for k in range(settings.frames):
-            frames.append(renderer.render(config_root(k * settings.frame_step), spp=settings.frame_spp))
-            tick(f"{name}, frame {k + 1}")
-        timings[name] = time.perf_counter() - t0
-        seam = masks[mode][p]
-        values = metrics.compute_metrics(image, reference, masks={"seam": seam})
-        alias = aliasing.raster_aliasing(centres, image)
-        flick = aliasing.flicker_excess(frames, gt_frames)
-        error_flick = aliasing.error_flicker(frames, gt_frames).value
-        values.update({"raster_aliasing": alias.rms, "raster_aliasing_truth": gt_alias.rms,
-                       "flicker_excess": flick, "error_flicker": error_flick,
-                       "seam_pixel_share": float(seam.mean()),
-                       "seam_error_share": _error_share(image, reference, seam)})
-        direction = _direction_error(spec, p, n, settings) if mode != "dynamic" else None
-        if direction is not None:
-            values["direction_rmse"] = direction.rmse
-        folder = f"{name}"
-        images = {"render": _save(out, f"{folder}/render.exr", image)}
-        err = metrics.abs_error_map(image, reference)
-        images["error"] = _heat(out, f"{folder}/abs_error.png", err, f"{name}: |render - reference|",
-                                "radiance", log=True, vmin=1e-4)
-        images["flip"] = _heat(out, f"{folder}/flip.png", metrics.flip_map(image, reference),
-                               f"{name}: HDR-FLIP", "FLIP", vmin=0.0, vmax=1.0)
-        images["raster_aliasing"] = _heat(out, f"{folder}/raster_aliasing.png", alias.map,
-                                          f"{name}: 1 spp at pixel centres - supersampled", "radiance",
-                                          log=True, vmin=1e-4)
-        images["seam_mask"] = _heat(out, f"{folder}/seam_mask.png", seam.astype(np.float32),
-                                    f"{name}: pixels near a seam of {p}", "in mask", vmin=0.0, vmax=1.0)
-        if direction is not None:
-            images["direction_error"] = _heat(out, f"{folder}/direction_error.png", direction.heatmap,
-                                              f"{p} at N={n}: map - source over the sphere (lat-long view)",
-                                              "RMS radiance")
-        results["configurations"].append({"name": name, "param": p, "mode": mode, "resolution": n,
-                                          "texels": params.get(p).texel_count(n), "filter": settings.filter,
-                                          "metrics": values, "images": images})
-    report.write_report(results, out)
-    return Outcome(results, {"report": out / "report.html"})
+def configuration_scene(c: Comparison, p: str, mode: str, angle: float = 0.0) -> ET.Element:
+    """The scene of configuration (p, mode), its environment turned by ``angle`` degrees."""
+    s, n = c.settings, c.resolutions[p]
+    if mode == "emitter":
+        return _replace_environment(c.root, configuration_environment(c.spec, p, n, s.filter, angle))
+    truth = c.truth(angle)
+    if mode == "reflectmap":
+        children = [_string("parameterization", p), _string("source", c.spec),
+                    _element("integer", {"name": "resolution", "value": n}), _string("filter", s.filter),
+                    _rotation(angle)]
+        return switch_to_reflectmap(truth, lambda shape_id: children)
+    # dynamic: one capture per object and angle, from the object's centre
+    return switch_to_reflectmap(truth, lambda shape_id: [
+        _string("filename", _captured(c, truth, shape_id, p, angle)), _string("filter", s.filter)])
+
+
+def render_configuration(c: Comparison, p: str, mode: str, tick=_no_tick) -> Renders:
+    """Configuration (p, mode)'s render, pixel centres and frames, with the reference's
+    seed; ``tick(label)`` after each."""
+    s, name = c.settings, f"{p}-{mode}"
+    start = time.perf_counter()
+    image = c.renderer.render(configuration_scene(c, p, mode))
+    tick(name)
+    centres = c.renderer.render(configuration_scene(c, p, mode), one_spp_centres=True)
+    tick(f"{name}, pixel centres")
+    frames = []
+    for k in range(s.frames):
+        frames.append(c.renderer.render(configuration_scene(c, p, mode, k * s.frame_step), spp=s.frame_spp))
+        tick(f"{name}, frame {k + 1}")
+    return Renders(image, centres, frames, time.perf_counter() - start)
+
+
+def aliasing_figures(renders: Renders, refs: References) -> tuple[dict, np.ndarray]:
+    """Raster aliasing (the configuration's and the truth's), flicker excess and error
+    flicker; and the raster-aliasing map."""
+    alias = aliasing.raster_aliasing(renders.centres, renders.image)
+    return {"raster_aliasing": alias.rms,
+            "raster_aliasing_truth": refs.raster_aliasing().rms,
+            "flicker_excess": aliasing.flicker_excess(renders.frames, refs.frames),
+            "error_flicker": aliasing.error_flicker(renders.frames, refs.frames).value}, alias.map
+
+
+def direction_error(spec: str, p: str, n: int, settings: Settings):
+    """The map's reconstruction error over uniform directions against the exact source."""
+    from . import sources
+    from .envmap import bake, source_function
+    src = sources.load_source(spec)
+    exact = source_function(src)
+    env = bake(src, p, n)
+    d_np = aliasing.uniform_directions(settings.direction_samples, seed=settings.seed)
+    d = mi.Vector3f(*(mi.Float(d_np[:, k].astype(np.float32)) for k in range(3)))
+    lookup = "bilinear" if settings.filter == "mipmap" else settings.filter
+    got = np.array(env.eval(d, lookup)).T
+    want = np.array(exact(d)).T
+    return aliasing.direction_space_error(got, want, d_np)
+
+
+def compare_configuration(c: Comparison, refs: References, p: str, mode: str,
+                          tick=_no_tick) -> tuple[dict, float]:
+    """One cell of the comparison: configuration (p, mode) rendered, measured against the
+    references and its images written; (its entry of the results, seconds of render)."""
+    name, n = f"{p}-{mode}", c.resolutions[p]
+    renders = render_configuration(c, p, mode, tick)
+    seam = refs.masks[mode][p]
+    values = metrics.compute_metrics(renders.image, refs.image, masks={"seam": seam})
+    figures, alias_map = aliasing_figures(renders, refs)
+    values.update({**figures, "seam_pixel_share": float(seam.mean()),
+                   "seam_error_share": _error_share(renders.image, refs.image, seam)})
+    direction = direction_error(c.spec, p, n, c.settings) if mode != "dynamic" else None
+    if direction is not None:
+        values["direction_rmse"] = direction.rmse
+    images = _configuration_images(c.out, name, p, n, renders.image, refs.image, alias_map, seam, direction)
+    return {"name": name, "param": p, "mode": mode, "resolution": n, "texels": params.get(p).texel_count(n),
+            "filter": c.settings.filter, "metrics": values, "images": images}, renders.seconds
+
+
+def _configuration_images(out: Path, name: str, p: str, n: int, image, reference, alias_map, seam,
+                          direction) -> dict:
+    """A configuration's render and heatmaps under ``out / name``; {label: relative path}."""
+    images = {"render": _save(out, f"{name}/render.exr", image)}
+    images["error"] = _heat(out, f"{name}/abs_error.png", metrics.abs_error_map(image, reference),
+                            f"{name}: |render - reference|", "radiance", log=True, vmin=1e-4)
+    images["flip"] = _heat(out, f"{name}/flip.png", metrics.flip_map(image, reference),
+                           f"{name}: HDR-FLIP", "FLIP", vmin=0.0, vmax=1.0)
+    images["raster_aliasing"] = _heat(out, f"{name}/raster_aliasing.png", alias_map,
+                                      f"{name}: 1 spp at pixel centres - supersampled", "radiance",
+                                      log=True, vmin=1e-4)
+    images["seam_mask"] = _heat(out, f"{name}/seam_mask.png", seam.astype(np.float32),
+                                f"{name}: pixels near a seam of {p}", "in mask", vmin=0.0, vmax=1.0)
+    if direction is not None:
+        images["direction_error"] = _heat(out, f"{name}/direction_error.png", direction.heatmap,
+                                          f"{p} at N={n}: map - source over the sphere (lat-long view)",
+                                          "RMS radiance")
+    return images
+
+
+def run(settings: Settings, progress=None) -> Outcome:
+    """Run a comparison (see the module docstring): every stage in turn.
+    ``progress(step, total, label)`` is called as renders finish."""
+    c = prepare(settings)
+    total = 3 + len(c.cells) * (2 + settings.frames)
+    done = []
+
+    def tick(label):
+        done.append(label)
+        if progress:
+            progress(len(done), total, label)
+
+    with c.folder:
+        refs = render_references(c, tick)
+        results = reference_results(c, refs)
+        for p, mode in c.cells:
+            entry, seconds = compare_configuration(c, refs, p, mode, tick)
+            results["timings"][entry["name"]] = seconds
+            results["configurations"].append(entry)
+        report.write_report(results, c.out)
+    return Outcome(results, {"report": c.out / "report.html"})
+
+
+def _save(out: Path, rel: str, rgb: np.ndarray) -> str:
+    io.write_image(out / rel, rgb)
+    png = rel[:-4] + ".png"
+    io.write_image(out / png, rgb)
+    return png
 
 
 def _heat(out: Path, rel: str, values, title, units, **kwargs) -> str:
@@ -499,37 +624,19 @@ def _error_share(image, reference, mask) -> float:
     return float(err[mask].sum() / total) if total > 0 else 0.0
 
 
-def _direction_error(spec, p, n, settings):
-    """The map's reconstruction error over uniform directions against the exact source."""
-    from . import sources
-    from .envmap import bake, source_function
-    src = sources.load_source(spec)
-    exact = source_function(src)
-    env = bake(src, p, n)
-    d_np = aliasing.uniform_directions(settings.direction_samples, seed=settings.seed)
-    d = mi.Vector3f(*(mi.Float(d_np[:, k].astype(np.float32)) for k in range(3)))
-    lookup = "bilinear" if settings.filter == "mipmap" else settings.filter
-    got = np.array(env.eval(d, lookup)).T
-    want = np.array(exact(d)).T
-    return aliasing.direction_space_error(got, want, d_np)
-
-
-def _captured(out, captures, renderer, gt_root, shape_id, p, n, settings, angle) -> str:
+def _captured(c: Comparison, truth: ET.Element, shape_id: str, p: str, angle: float) -> str:
     """Capture (once per object, parameterization and angle) and return the map's path."""
-    from .capture import capture
+    from .capture import capture, remove_shape
     key = (shape_id, p, angle)
-    if key not in captures:
-        without = copy.deepcopy(gt_root)
-        for parent in without.iter():
-            for child in list(parent):
-                if child.tag == "shape" and child.get("id") == shape_id:
-                    parent.remove(child)
-        full = renderer.load(gt_root)
-        shape = next(s for s in full.shapes() if s.id() == shape_id)
-        point = shape.bbox().center()
-        del full, shape
-        env = capture(renderer.load(without), point, p, n, spp=settings.capture_spp, seed=settings.seed)
-        path = out / "captures" / f"{shape_id}_{p}_{len(captures)}.exr"
+    if key not in c.captures:
+        full = c.renderer.load(truth)
+        point = next(s for s in full.shapes() if s.id() == shape_id).bbox().center()
+        del full
+        without = copy.deepcopy(truth)
+        remove_shape(without, shape_id)
+        s = c.settings
+        env = capture(c.renderer.load(without), point, p, c.resolutions[p], spp=s.capture_spp, seed=s.seed)
+        path = c.out / "captures" / f"{shape_id}_{p}_{len(c.captures)}.exr"
         io.write_map(path, p, env.texels)
-        captures[key] = str(path)
-    return captures[key]
+        c.captures[key] = str(path)
+    return c.captures[key]
