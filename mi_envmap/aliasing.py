@@ -26,8 +26,8 @@ so that noise does not flicker)::
 
 The smooth motion of the reflection changes the frames of the ground truth as well;
 :func:`flicker_excess` is the configuration's flicker minus the ground truth's,
-``F(config) - F(truth)`` (the figure the issue asks for; it can be negative, for a
-blurrier map than the truth). :func:`error_flicker` is the flicker of the error
+``F(config) - F(truth)`` (it can be negative, for a blurrier map than the truth).
+:func:`error_flicker` is the flicker of the error
 sequence ``e_k = config_k - truth_k``, ``F(e)``: the motion common to both cancels
 exactly, a constant bias counts zero, and the result is never negative.
 

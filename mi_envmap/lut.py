@@ -32,15 +32,13 @@ parameterization's layout, with the usual header attributes plus
 ``mi_envmap_lut_encoding`` ("scale bias"), ``mi_envmap_lut_kind`` (vector or colour)
 and ``mi_envmap_lut_bits``.
 
-``python -m mi_envmap.lut`` prints the error tables (``--json`` for JSON).
+``mi-envmap lut`` prints the error tables (``--json`` for JSON).
 """
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence, Union
@@ -57,7 +55,7 @@ from .param.base import Parameterization
 __all__ = ["Encoding", "IDENTITY", "OFFSET", "choose_encoding", "DirectionLUT", "tabulate",
            "normalization_cubemap", "texel_points", "measure_normalization",
            "normalization_error_table", "albedo_function", "albedo_lut", "measure_albedo_lut",
-           "albedo_error_table", "ALBEDO_BSDFS", "main"]
+           "albedo_error_table", "ALBEDO_BSDFS"]
 
 #: EXR header attributes of a table file.
 HEADER_ENCODING = "mi_envmap_lut_encoding"
@@ -510,73 +508,3 @@ def albedo_error_table(resolutions: Sequence[int] = (4, 8, 16, 32), spp: int = 1
                 rows.append({"bsdf": label, "table_spp": spp,
                              **measure_albedo_lut(lut, bsdf, count, direct_spp, filter=f)})
     return rows
-
-
-# --------------------------------------------------------------------- CLI
-def _print_tables(normalization: list[dict], albedo: list[dict], file=None) -> None:
-    from rich.console import Console
-    from rich.table import Table
-
-    console = Console(file=file or sys.stdout)
-    if not console.is_terminal:
-        console = Console(file=file or sys.stdout, width=140)
-    t = Table(title="Normalization cube map against exact normalisation "
-                    f"({normalization[0]['directions']:,} uniform directions)" if normalization else "")
-    for h in ("N", "filter", "storage", "angle mean (°)", "angle p99 (°)", "angle max (°)",
-              "1-|v| mean", "||v|-1| max", "|v| min"):
-        t.add_column(h, justify="left" if h in ("filter", "storage") else "right")
-    for r in normalization:
-        flt = r["filter"] + (f" (lod {r['mip_lod']:g})" if "mip_lod" in r else "")
-        storage = "float32" if r["bits"] == "float32" else f"{r['bits']}-bit"
-        t.add_row(str(r["resolution"]), flt, storage, f"{r['angle_mean_deg']:.4f}",
-                  f"{r['angle_p99_deg']:.4f}", f"{r['angle_max_deg']:.4f}",
-                  f"{r['length_error_mean']:.3g}", f"{r['length_error_max']:.3g}",
-                  f"{r['length_min']:.6f}")
-    if normalization:
-        console.print(t)
-    if albedo:
-        a = Table(title=f"Directional albedo tables (cube map, {albedo[0]['table_spp']} samples "
-                        f"per texel) against direct Monte Carlo ({albedo[0]['direct_spp']} "
-                        f"samples, {albedo[0]['directions']} directions)")
-        for h in ("BSDF", "N", "filter", "|error| mean", "|error| max", "direct std. error",
-                  "albedo range"):
-            a.add_column(h, justify="left" if h in ("BSDF", "filter") else "right")
-        for r in albedo:
-            a.add_row(r["bsdf"], str(r["resolution"]), r["filter"], f"{r['abs_error_mean']:.4f}",
-                      f"{r['abs_error_max']:.4f}", f"{r['direct_std_error']:.4f}",
-                      f"{r['albedo_min']:.3f} .. {r['albedo_max']:.3f}")
-        console.print(a)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m mi_envmap.lut``: print the normalization and albedo error tables."""
-    import json
-
-    from . import _runtime
-    parser = argparse.ArgumentParser(prog="python -m mi_envmap.lut",
-                                     description="Errors of direction look-up tables.")
-    parser.add_argument("--res", type=int, nargs="+", default=[8, 16, 32, 64, 128, 256],
-                        help="normalization map resolutions (default 8 16 32 64 128 256)")
-    parser.add_argument("--bits", type=int, default=None,
-                        help="quantise the normalization maps to this many bits per channel")
-    parser.add_argument("--count", type=int, default=1 << 18, help="directions (default 262144)")
-    parser.add_argument("--albedo-res", type=int, nargs="*", default=[4, 8, 16, 32],
-                        help="albedo table resolutions (default 4 8 16 32; none: skip)")
-    parser.add_argument("--json", action="store_true", help="print JSON instead of tables")
-    args = parser.parse_args(argv)
-    _runtime.set_variant()
-    try:
-        norm = normalization_error_table(args.res, count=args.count, bits=args.bits)
-        albedo = albedo_error_table(args.albedo_res) if args.albedo_res else []
-    except InputError as e:
-        print(f"mi_envmap.lut: error: {e}", file=sys.stderr)
-        return 2
-    if args.json:
-        sys.stdout.write(json.dumps({"normalization": norm, "albedo": albedo}, indent=2) + "\n")
-    else:
-        _print_tables(norm, albedo)
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -80,10 +80,8 @@ def render_file(path, out=None, spp: int | None = None, seed: int = 0, sensor: i
     import time
 
     from ._runtime import set_variant
-    from .plugins_registry import register
-    from .io import check_output_path, write_atomic
+    from .io import check_output_path
     from .limits import check_render
-    from .scene import load_file, mitsuba_reason, naming, plugin_error
 
     if spp is not None and (isinstance(spp, bool) or int(spp) != spp or spp < 1):
         raise InputError(f"--spp must be an integer >= 1, got {spp}")
@@ -93,12 +91,26 @@ def render_file(path, out=None, spp: int | None = None, seed: int = 0, sensor: i
     check_output_path(target)
     if variant is not None:
         set_variant(variant)
-    register()
-    import drjit as dr
-    import mitsuba as mi
+    scene, camera = _load(path, sensor, params or {})
+    width, height = (int(c) for c in camera.film().crop_size())
+    used = int(spp) if spp is not None else int(camera.sampler().sample_count())
+    check_render(width * height, used, str(path))
+    start = time.perf_counter()
+    _render(path, scene, sensor, spp, seed)
+    seconds = time.perf_counter() - start
+    _write(camera.film(), target)
+    return RenderResult(target, width, height, used, int(seed), seconds)
 
+
+def _load(path, sensor: int, params: dict):
+    """The scene, loaded with the package's plugins, and its sensor number ``sensor``
+    (InputError for no such sensor, or a film without pixels)."""
+    from .plugins_registry import register
+    from .scene import load_file, naming
+
+    register()
     with naming(path):
-        scene = load_file(path, **{k: v for k, v in (params or {}).items()})
+        scene = load_file(path, **params)
     sensors = scene.sensors()
     if not sensors:
         raise InputError(f"{path}: the scene has no sensor")
@@ -107,12 +119,19 @@ def render_file(path, out=None, spp: int | None = None, seed: int = 0, sensor: i
     width, height = (int(c) for c in sensors[sensor].film().crop_size())
     if width < 1 or height < 1:
         raise InputError(f"{path}: the film is {width} x {height} pixels; width and height must be >= 1")
-    used = int(spp) if spp is not None else int(sensors[sensor].sampler().sample_count())
-    check_render(width * height, used, str(path))
-    start = time.perf_counter()
+    return scene, sensors[sensor]
+
+
+def _render(path, scene, sensor: int, spp, seed) -> None:
+    """Render into the sensor's film with the scene's integrator (Mitsuba's ``path`` when
+    it has none); our plugins' errors and Mitsuba's become InputErrors naming ``path``."""
+    import drjit as dr
+    import mitsuba as mi
+
+    from .scene import mitsuba_reason, naming, plugin_error
+
     try:
         with naming(path):
-            # a scene without an integrator renders with Mitsuba's default, path
             integrator = scene.integrator() or mi.load_dict({"type": "path"})
             image = mi.render(scene, sensor=sensor, integrator=integrator,
                               spp=int(spp) if spp is not None else 0, seed=int(seed))
@@ -124,12 +143,17 @@ def render_file(path, out=None, spp: int | None = None, seed: int = 0, sensor: i
         if found is not None:
             raise InputError(f"{path}: {found}") from None
         raise InputError(f"{path}: rendering failed: {mitsuba_reason(e)}") from e
-    seconds = time.perf_counter() - start
-    film = sensors[sensor].film()
+
+
+def _write(film, target: Path) -> None:
+    """The film's image at ``target``, atomically: 8-bit sRGB for PNG/JPEG, float RGB else."""
+    import mitsuba as mi
+
+    from .io import write_atomic
+
     bitmap = film.bitmap()
     if target.suffix.lower() in (".png", ".jpg", ".jpeg"):
         bitmap = bitmap.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt8, srgb_gamma=True)
     elif target.suffix.lower() == ".hdr":
         bitmap = bitmap.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32, srgb_gamma=False)
     write_atomic([(target, lambda tmp: bitmap.write(os.fspath(tmp)))])
-    return RenderResult(target, width, height, used, int(seed), seconds)

@@ -1,5 +1,5 @@
 """The report of a comparison: ``report.json``, ``report.csv``, ``report.html``, a contact
-sheet, and a table in the terminal.
+sheet, and a table in the terminal; and the terminal tables of ``analyze`` and ``lut``.
 
 The results structure (a plain dict; :func:`validate_results` checks it) is::
 
@@ -52,6 +52,7 @@ import io as _text_io
 import json
 import math
 import os
+import sys
 from pathlib import Path, PurePosixPath
 from typing import Any, Callable, Mapping, Sequence
 from urllib.parse import quote
@@ -72,6 +73,8 @@ __all__ = [
     "write_report",
     "contact_sheet",
     "print_table",
+    "print_stats_table",
+    "print_lut_tables",
 ]
 
 #: Schema tag written into report.json.
@@ -372,13 +375,12 @@ def _figures(title: str, images: Mapping) -> str:
     return f"<h3>{html.escape(title)}</h3><div class='images'>{figs}</div>"
 
 
-def _html_text(results: Mapping, sheet: str | None) -> str:
-    metrics = metric_columns(results)
-    info = {m: metric_info(m) for m in metrics}
+def _metrics_table(results: Mapping, metrics: Sequence[str], info: Mapping) -> str:
+    """The HTML table of every metric: the noise floor's row, the ground truth's, then one
+    row per configuration (its scalar fields first; a value not above the floor greyed)."""
     floor = results.get("noise_floor") or {}
     gt = results.get("ground_truth") or {}
     fields = _config_fields(results)
-
     head = "<tr><th class='row'>configuration</th>" + "".join(
         f"<th class='row'>{html.escape(f)}</th>" for f in fields) + "".join(
         f"<th title='{html.escape(info[m]['description'])}'>{html.escape(m)}"
@@ -405,7 +407,14 @@ def _html_text(results: Mapping, sheet: str | None) -> str:
         body.append(f"<tr><td class='row'>{html.escape(c['name'])}</td>" + "".join(
             f"<td class='row'>{html.escape(_fmt(c.get(f)) if _is_number(c.get(f)) else str(c.get(f, '')))}"
             "</td>" for f in fields) + "".join(cells) + "</tr>")
+    return (f"<div class='scroll'><table class='metrics'><thead>{head}</thead>"
+            f"<tbody>{''.join(body)}</tbody></table></div>")
 
+
+def _html_text(results: Mapping, sheet: str | None) -> str:
+    metrics = metric_columns(results)
+    info = {m: metric_info(m) for m in metrics}
+    gt = results.get("ground_truth") or {}
     versions = results["versions"]
     subtitle = ", ".join(f"{k} {v}" for k, v in versions.items())
     parts = [
@@ -418,8 +427,7 @@ def _html_text(results: Mapping, sheet: str | None) -> str:
         "<p>Each error with the noise floor under it: the same metric between two "
         "references rendered with different seeds. Greyed: not above the floor. "
         "↑: higher is better.</p>",
-        f"<div class='scroll'><table class='metrics'><thead>{head}</thead>"
-        f"<tbody>{''.join(body)}</tbody></table></div>",
+        _metrics_table(results, metrics, info),
     ]
     if sheet:
         parts += ["<h2>Contact sheet</h2>",
@@ -645,3 +653,65 @@ def print_table(results: Mapping, console=None, metrics: Sequence[str] | None = 
         table.add_row(Text(c["name"]), *cells)
     (console or Console()).print(table)
     return table
+
+
+# ------------------------------------------------- other commands' tables
+def _number(x: float, digits: int = 4) -> str:
+    return "inf" if math.isinf(x) else f"{x:.{digits}f}"
+
+
+def print_stats_table(stats: Mapping, file=None) -> None:
+    """``{name: TexelStats}`` (mi_envmap.analysis) as a rich table (on stdout unless
+    ``file`` is given)."""
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console(file=file or sys.stdout)
+    if not console.is_terminal:
+        console = Console(file=file or sys.stdout, width=120)
+    table = Table(title="Texel statistics (over texels wholly inside the valid region)")
+    for header in ("parameterization", "N", "texels", "solid angle max/min",
+                   "solid angle max/mean", "anisotropy max", "usage"):
+        table.add_column(header, justify="left" if header == "parameterization" else "right")
+    for name, s in stats.items():
+        table.add_row(name, str(s.resolution), f"{s.texel_count:,}", _number(s.solid_angle_max_over_min),
+                      _number(s.solid_angle_max_over_mean), _number(s.anisotropy_max, 2),
+                      _number(s.texel_usage))
+    console.print(table)
+
+
+def print_lut_tables(normalization: list[dict], albedo: list[dict], file=None) -> None:
+    """The rows of :func:`mi_envmap.lut.normalization_error_table` and
+    :func:`mi_envmap.lut.albedo_error_table` as rich tables (on stdout unless ``file``)."""
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console(file=file or sys.stdout)
+    if not console.is_terminal:
+        console = Console(file=file or sys.stdout, width=140)
+    t = Table(title="Normalization cube map against exact normalisation "
+                    f"({normalization[0]['directions']:,} uniform directions)" if normalization else "")
+    for h in ("N", "filter", "storage", "angle mean (°)", "angle p99 (°)", "angle max (°)",
+              "1-|v| mean", "||v|-1| max", "|v| min"):
+        t.add_column(h, justify="left" if h in ("filter", "storage") else "right")
+    for r in normalization:
+        flt = r["filter"] + (f" (lod {r['mip_lod']:g})" if "mip_lod" in r else "")
+        storage = "float32" if r["bits"] == "float32" else f"{r['bits']}-bit"
+        t.add_row(str(r["resolution"]), flt, storage, f"{r['angle_mean_deg']:.4f}",
+                  f"{r['angle_p99_deg']:.4f}", f"{r['angle_max_deg']:.4f}",
+                  f"{r['length_error_mean']:.3g}", f"{r['length_error_max']:.3g}",
+                  f"{r['length_min']:.6f}")
+    if normalization:
+        console.print(t)
+    if albedo:
+        a = Table(title=f"Directional albedo tables (cube map, {albedo[0]['table_spp']} samples "
+                        f"per texel) against direct Monte Carlo ({albedo[0]['direct_spp']} "
+                        f"samples, {albedo[0]['directions']} directions)")
+        for h in ("BSDF", "N", "filter", "|error| mean", "|error| max", "direct std. error",
+                  "albedo range"):
+            a.add_column(h, justify="left" if h in ("BSDF", "filter") else "right")
+        for r in albedo:
+            a.add_row(r["bsdf"], str(r["resolution"]), r["filter"], f"{r['abs_error_mean']:.4f}",
+                      f"{r['abs_error_max']:.4f}", f"{r['direct_std_error']:.4f}",
+                      f"{r['albedo_min']:.3f} .. {r['albedo_max']:.3f}")
+        console.print(a)

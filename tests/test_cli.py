@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from mi_envmap import cli, heatmap
+from mi_envmap.cli import analyze as cli_analyze
 from mi_envmap import io as mio
 from mi_envmap.errors import InputError
 from mi_envmap.param import PARAMETERIZATIONS, get
@@ -56,7 +57,7 @@ def test_1_analyze_json_at_512_has_the_published_figures(capsys):
     data = json.loads(out)  # the whole of stdout is one JSON object
     assert list(data) == NAMES
     for name, figures in data.items():
-        assert set(figures) == set(cli.JSON_KEYS), name
+        assert set(figures) == set(cli_analyze.JSON_KEYS), name
         assert figures["resolution"] == 512
         assert figures["texel_count"] == get(name).texel_count(512)
     three_sqrt3 = 3 * math.sqrt(3)
@@ -96,7 +97,7 @@ def test_1d_analyze_writes_heatmaps(capsys, tmp_path):
     assert status == 0, err
     for name, image_shape in (("cube", (48, 64)), ("latlong", (16, 32)), ("sphere", (16, 16))):
         for quantity in ("solid_angle", "anisotropy"):
-            for view, shape in (("", image_shape), ("_sphere", (cli.VIEW_ROWS, 2 * cli.VIEW_ROWS))):
+            for view, shape in (("", image_shape), ("_sphere", (cli_analyze.VIEW_ROWS, 2 * cli_analyze.VIEW_ROWS))):
                 png = tmp_path / f"{name}_{quantity}{view}.png"
                 assert png.read_bytes()[:8] == PNG_MAGIC
                 raw = mio.read_image(png.with_suffix(".exr"))
@@ -183,6 +184,8 @@ ERRORS = [
     (["analyze", "--params", "globe"], r"choose from .*octahedral"),
     (["analyze", "--res", "1", "--params", "cube"], r">= 2"),
     (["--variant", "nope", "analyze"], r"variant 'nope'.*llvm_ad_rgb"),
+    (["render", "{dir}/scene.xml", "-D", "nonsense"], r"-D/--define: expected NAME=VALUE"),
+    (["lut", "--count", "0"], r"--count: must be >= 1"),
     (["frobnicate"], r"invalid choice"),
     ([], r"required"),
 ]
@@ -219,7 +222,7 @@ def test_3d_a_bug_is_one_line_with_status_1(capsys, monkeypatch):
     def bug(args):
         raise ZeroDivisionError("oops")
 
-    monkeypatch.setattr(cli, "cmd_analyze", bug)
+    monkeypatch.setattr(cli_analyze, "run", bug)
     status = cli.main(["analyze"])
     err = capsys.readouterr().err
     assert status == 1 and err.count("\n") == 1 and "ZeroDivisionError: oops" in err

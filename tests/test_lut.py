@@ -1,4 +1,4 @@
-"""What the direction look-up tables prove (issue 6, mi_envmap.lut).
+"""What the direction look-up tables prove (mi_envmap.lut, ``mi-envmap lut``).
 
 1. the encodings round-trip, and a table never stores a negative texel;
 2. the normalization cube map holds exact unit vectors at its texel centres (both
@@ -14,7 +14,7 @@
 8. a BSDF's directional albedo: a white diffuse BSDF tabulates to exactly 1; an
    anisotropic rough conductor's table agrees with direct Monte Carlo within its noise,
    depends on the azimuth, and the table of another BSDF does not agree (the check can fail);
-9. bad input is refused with clear errors; ``python -m mi_envmap.lut`` prints JSON.
+9. bad input is refused with clear errors; ``mi-envmap lut`` prints its tables and JSON.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ import pytest
 
 from mi_envmap import lut
 from mi_envmap.aliasing import uniform_directions
+from mi_envmap.cli import main
 from mi_envmap.envmap import EnvMap
 from mi_envmap.errors import InputError
 from mi_envmap.param import PARAMETERIZATIONS
@@ -237,8 +238,12 @@ def test_9b_encodings_that_do_not_fit_are_refused():
         lut.tabulate(_signed, "dodecahedron", 8)
 
 
-def test_9c_module_prints_json(capsys):
-    assert lut.main(["--res", "8", "16", "--count", "4096", "--albedo-res", "--json"]) == 0
+def test_9c_the_command_prints_json_and_tables(capsys):
+    assert main(["lut", "--res", "8", "16", "--count", "4096", "--albedo-res", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert len(doc["normalization"]) == 6 and doc["albedo"] == []
-    assert lut.main(["--res", "1", "--albedo-res"]) == 2
+    assert main(["lut", "--res", "8", "--count", "4096", "--albedo-res", "4"]) == 0
+    out = capsys.readouterr().out
+    assert "Normalization cube map" in out and "Directional albedo tables" in out
+    assert main(["lut", "--res", "1", "--albedo-res"]) == 2
+    assert "resolution" in capsys.readouterr().err

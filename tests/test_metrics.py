@@ -228,7 +228,7 @@ def test_13_noise_floor():
     assert M.noise_floor(ref_a, ref_b, "smape", mask=mask) == M.smape(ref_a[:8], ref_b[:8])
 
 
-# 14. The registry: the metrics of the issue, each function made from its entry and
+# 14. The registry: the eight metrics, each function made from its entry and
 #     documented with domain, range and unit.
 def test_14_registry():
     assert list(M.METRICS) == ["rmse", "relmse", "smape", "psnr", "flip",

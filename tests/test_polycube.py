@@ -418,26 +418,19 @@ def test_7_committed_shapes_are_what_the_script_writes(tmp_path):
 
 
 # ------------------------------------------------------------------------ 8 CLI
-def _run_command(argv):
-    """The ``polycube`` command through argparse, as ``mi_envmap.cli`` will run it."""
-    import argparse
-
-    from mi_envmap.polycube.command import add_polycube_parser
-    parser = argparse.ArgumentParser(prog="mi-envmap")
-    add_polycube_parser(parser.add_subparsers())
-    args = parser.parse_args(argv)
-    return args.func(args)
-
-
 def test_8_polycube_command(tmp_path, capsys):
+    from mi_envmap.cli import main
+
     out = tmp_path / "out"
     mesh = MESHES / "shape_bracket.ply"
-    assert _run_command(["polycube", str(mesh), "--out", str(out), "--cell", "0.25"]) == 0
+    assert main(["polycube", str(mesh), "--out", str(out), "--cell", "0.25"]) == 0
     text = capsys.readouterr().out
     assert "72 squares" in text and "genus 0" in text and "fold-overs: 0 of" in text
     assert {p.name for p in out.iterdir()} == {"shape_bracket_polycube.ply", "shape_bracket_surface.ply",
                                                "polycube.json", "report.json", io.RUN_MANIFEST}
-    with pytest.raises(InputError, match="not empty"):
-        _run_command(["polycube", str(mesh), "--out", str(out), "--cell", "0.25"])
-    with pytest.raises(SystemExit):
-        _run_command(["polycube", str(mesh), "--out", str(out), "--cell", "-1"])
+    assert main(["polycube", str(mesh), "--out", str(out), "--cell", "0.25"]) == 2
+    assert "not empty" in capsys.readouterr().err
+    assert main(["polycube", str(mesh), "--out", str(out), "--cell", "0.25", "--force"]) == 0
+    capsys.readouterr()
+    assert main(["polycube", str(mesh), "--out", str(out), "--cell", "-1"]) == 2
+    assert "--cell: must be a finite number > 0" in capsys.readouterr().err

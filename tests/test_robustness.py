@@ -1,4 +1,4 @@
-"""A user's files are never lost, every mistake is one line, work is bounded (issue 9).
+"""A user's files are never lost, every mistake is one line, work is bounded.
 
 Table-driven over the command line. Each case runs ``mi-envmap`` in this process
 (``cli.main``; its output read at the file descriptors by capfd, so that what C++ code
@@ -33,6 +33,7 @@ import numpy as np
 import pytest
 
 from mi_envmap import cli, limits
+from mi_envmap.cli import analyze as cli_analyze
 from mi_envmap import io as mio
 from mi_envmap.errors import InputError
 
@@ -176,6 +177,13 @@ FORCE = [
                                           "--source", "maps/env.exr", *TINY_COMPARE], "maps/env.exr", r"an input"),
     ("compare-texturing-force-with-a-foreign-file", ["compare-texturing", "scenes/scene.xml", "--out", "results",
                                                      "--force"], "results", r"holds keep\.txt"),
+    ("analyze-without-force", ["analyze", "--res", "4", "--params", "cube", "--out", "results"], "results",
+     r"not empty; use --force"),
+    ("analyze-force-with-a-foreign-file", ["analyze", "--res", "4", "--params", "cube", "--out", "results",
+                                           "--force"], "results", r"holds keep\.txt, which mi-envmap did not write"),
+    ("polycube-force-with-a-foreign-file", ["polycube", str(ROOT / "scenes" / "meshes" / "shape_torus.ply"),
+                                            "--out", "results", "--force"],
+     "results", r"holds keep\.txt"),
     ("demo-into-a-non-empty-folder", ["demo", "--out", "results"], "results", r"not empty; use --force"),
     ("demo-force-with-a-foreign-file", ["demo", "--out", "results", "--force"], "results",
      r"holds keep\.txt, which the demo did not write"),
@@ -208,6 +216,20 @@ def test_1b_force_replaces_an_earlier_runs_files_and_nothing_else(home, capfd):
     manifest = home / "run" / mio.RUN_MANIFEST
     manifest.write_text(json.dumps({"written_by": "mi-envmap", "files": listed + ["../keep.txt"]}))
     assert_refused(home, capfd, argv + ["--force"], mio.RUN_MANIFEST, r"outside the folder")
+
+
+def test_1b2_analyze_force_replaces_its_own_heatmaps(home, capfd):
+    argv = ["analyze", "--res", "4", "--params", "cube", "--out", "maps_out"]
+    status, _, err = run(capfd, *argv)
+    assert status == 0, err
+    listed = json.loads((home / "maps_out" / mio.RUN_MANIFEST).read_text())["files"]
+    assert "cube_solid_angle.png" in listed and len(listed) == 8
+    for rel in listed:
+        os.utime(home / "maps_out" / rel, ns=(OLD_MTIME_NS, OLD_MTIME_NS))
+    assert_refused(home, capfd, argv, "maps_out", r"not empty; use --force")
+    status, _, err = run(capfd, *argv, "--force")
+    assert status == 0, err
+    assert all((home / "maps_out" / rel).stat().st_mtime_ns != OLD_MTIME_NS for rel in listed)
 
 
 def test_1c_demo_force_replaces_only_the_demos_files(home, capfd, monkeypatch):
@@ -398,7 +420,7 @@ def test_4c_our_bug_is_still_an_internal_error(capfd, monkeypatch):
         except InputError:
             raise TypeError("a bug in the handler")
 
-    monkeypatch.setattr(cli, "cmd_analyze", buggy)
+    monkeypatch.setattr(cli_analyze, "run", buggy)
     status, _, err = run(capfd, "analyze")
     assert_one_line(status, err, None, r"internal error: TypeError: a bug in the handler", want_status=1)
 

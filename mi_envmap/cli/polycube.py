@@ -1,29 +1,12 @@
-"""``mi-envmap polycube MESH --out DIR [--cell S]``: arguments and printing only.
-
-To be hooked into ``mi_envmap.cli.build_parser`` with one call,
-``add_polycube_parser(sub)``, like ``compare-texturing``.
-"""
+"""``mi-envmap polycube MESH --out DIR``: the polycube of a closed mesh and the map of
+the mesh onto it (:func:`mi_envmap.polycube.build`)."""
 
 from __future__ import annotations
 
-import argparse
-
-__all__ = ["add_polycube_parser", "cmd_polycube"]
+from .common import add_output_folder, positive_float, positive_int
 
 
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
-    return value
-
-
-def add_polycube_parser(sub) -> None:
-    """Add ``polycube`` to the CLI's subparsers."""
-    from ..cli import _positive_int
+def add_parser(sub) -> None:
     p = sub.add_parser(
         "polycube", help="polycube of a closed mesh and the map of the mesh onto it",
         description="Voxelize the solid of a closed triangle mesh (PLY, OBJ, ...) at cell size S, "
@@ -32,17 +15,19 @@ def add_polycube_parser(sub) -> None:
                     "face attribute polycube_scale_0), MESH_surface.ply, polycube.json and "
                     "report.json (cells, squares, genus, fold-overs, distortion).")
     p.add_argument("mesh", metavar="MESH", help="closed triangle mesh file")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder (must be empty unless --force)")
-    p.add_argument("--cell", type=_positive_float, default=None, metavar="S",
+    add_output_folder(p, "output folder")
+    p.add_argument("--cell", type=positive_float, default=None, metavar="S",
                    help="cell size in mesh units (default: a tenth of the bounding box's longest side)")
-    p.add_argument("--samples", type=_positive_int, default=3,
+    p.add_argument("--samples", type=positive_int, default=3,
                    help="inside tests per cell axis for the occupancy (default 3)")
-    p.add_argument("--force", action="store_true", help="write into a non-empty output folder")
-    p.set_defaults(func=cmd_polycube)
+    p.set_defaults(func=run)
 
 
-def cmd_polycube(args) -> int:
-    from . import build, read_mesh
+def run(args) -> int:
+    from ..io import OutputFolder
+    from ..polycube import build, read_mesh
+
+    OutputFolder(args.out, args.force, inputs=[args.mesh])  # checked before any work
     cell = args.cell
     if cell is None:
         v = read_mesh(args.mesh).vertices

@@ -1,0 +1,247 @@
+"""What every command of ``mi-envmap`` shares: the parser, the option types and options
+that behave the same wherever they appear (``--out DIR`` with ``--force``, ``-D
+NAME=VALUE``), the progress display on stderr, and how an error that ends a command
+becomes its one line and exit status.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from contextlib import contextmanager, nullcontext
+
+from ..errors import MiEnvmapError
+
+PROG = "mi-envmap"
+#: Exit status of every user mistake and every MiEnvmapError.
+EXIT_USAGE = 2
+#: Exit status of an unexpected failure (a bug).
+EXIT_INTERNAL = 1
+#: Exit status after Ctrl-C (128 + SIGINT, as shells report it).
+EXIT_INTERRUPTED = 130
+#: Seconds a command has, after Ctrl-C, to stop by itself (Python sees the interrupt only
+#: between two of its own instructions: not inside a Dr.Jit kernel that runs for minutes).
+INTERRUPT_GRACE = 2.0
+
+
+class UsageError(Exception):
+    """An argparse mistake (reported as one line, status 2)."""
+
+
+class Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose mistakes raise UsageError instead of printing usage."""
+
+    def error(self, message):
+        raise UsageError(f"{message} (see '{self.prog} --help')")
+
+
+# ------------------------------------------------------------- option types
+def positive_int(text: str) -> int:
+    """argparse type: a whole number >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value
+
+
+def point(text: str) -> list[float]:
+    """argparse type: ``X,Y,Z``, three numbers."""
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != 3:
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z (three numbers), got {text!r}")
+    return values
+
+
+def define(text: str) -> tuple[str, str]:
+    """argparse type: ``NAME=VALUE``, a ``$NAME`` parameter of a scene file."""
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
+    return key, value
+
+
+def param_names() -> list[str]:
+    """The parameterizations' names, in registry order (the choices of every --to, --params)."""
+    from ..param import PARAMETERIZATIONS
+
+    return list(PARAMETERIZATIONS)
+
+
+# ------------------------------------------------------------ shared options
+def add_defines(parser: argparse.ArgumentParser) -> None:
+    """``-D/--define NAME=VALUE`` (repeatable) -> ``args.defines``, a list of (name, value)."""
+    parser.add_argument("-D", "--define", dest="defines", type=define, action="append", default=[],
+                        metavar="NAME=VALUE", help="a $NAME parameter of the scene (repeatable)")
+
+
+def add_output_folder(parser: argparse.ArgumentParser, help: str, required: bool = True,
+                      default: str | None = None) -> None:
+    """``--out DIR`` (an output folder with a run manifest, see io.OutputFolder) and
+    ``--force``, the same in every command that writes a folder."""
+    parser.add_argument("--out", required=required, default=default, metavar="DIR",
+                        help=f"{help} (must be empty unless --force)")
+    parser.add_argument("--force", action="store_true", help="replace the files of an earlier run in DIR "
+                        "(and nothing else: a folder that holds other files is refused)")
+
+
+# ----------------------------------------------------------------- printing
+def stderr_console():
+    """A rich console on stderr (progress and spinners; stdout keeps the results)."""
+    from rich.console import Console
+
+    return Console(stderr=True)
+
+
+@contextmanager
+def status(text: str):
+    """A spinner on stderr while a long step runs (only on a terminal)."""
+    console = stderr_console()
+    with (console.status(text) if console.is_terminal else nullcontext()):
+        yield
+
+
+def progress_bar():
+    """A progress bar on stderr for a command's renders (quiet off a terminal)."""
+    from rich.progress import Progress
+
+    console = stderr_console()
+    return Progress(console=console, transient=True, disable=not console.is_terminal)
+
+
+# ----------------------------------------------------------------- errors
+def _chain(e: BaseException, contexts: bool = False):
+    """``e`` and the exceptions it was raised from, outermost first: ``__cause__`` (how
+    Dr.Jit and our loaders wrap an error) and, with ``contexts``, ``__context__`` too
+    (what was being handled when ``e`` was raised: a bug in an ``except`` block is no
+    user's mistake, but Ctrl-C that broke the handling still counts)."""
+    seen = set()
+    while e is not None and id(e) not in seen:
+        yield e
+        seen.add(id(e))
+        e = e.__cause__ or (e.__context__ if contexts else None)
+
+
+def _one_line(text: str) -> str:
+    """A message on one line; a Python traceback quoted inside it (Mitsuba's parser quotes
+    one for a plugin that failed) is cut off."""
+    text = text.split("Traceback (most recent call last)")[0].strip().rstrip(":").strip()
+    return " ".join(text.split())
+
+
+def _message(e: BaseException) -> str:
+    if isinstance(e, OSError) and e.strerror:
+        return f"{e.filename}: {e.strerror}" if e.filename else e.strerror
+    if isinstance(e, (MiEnvmapError, UsageError)):
+        return _one_line(str(e))
+    lines = str(e).strip().splitlines()
+    return f"{type(e).__name__}: {lines[0] if lines else ''}"
+
+
+def fail(message: str, status: int) -> int:
+    """Print ``mi-envmap: error: MESSAGE`` (one line) on stderr; returns ``status``."""
+    print(f"{PROG}: error: {' '.join(message.split())}", file=sys.stderr)
+    return status
+
+
+def status_of(e: BaseException, interrupted: bool) -> tuple[int, str]:
+    """Exit status and message of an exception that ended a command.
+
+    Ctrl-C wins over whatever it broke (Dr.Jit and Mitsuba may wrap the KeyboardInterrupt
+    raised in a plugin, or lose it for a RuntimeError); then the outermost error of ours
+    (the one that names the user's file or setting); then a file-system error; anything
+    else is a bug."""
+    if interrupted or any(isinstance(x, KeyboardInterrupt) for x in _chain(e, contexts=True)):
+        return EXIT_INTERRUPTED, "interrupted"
+    for x in _chain(e):
+        if isinstance(x, (MiEnvmapError, UsageError)):
+            return EXIT_USAGE, _message(x)
+    for x in _chain(e):
+        if isinstance(x, OSError):
+            return EXIT_USAGE, _message(x)
+    innermost = list(_chain(e))[-1]  # past Dr.Jit's "error in a custom operation (see above)"
+    return EXIT_INTERNAL, f"internal error: {_message(innermost)} (MI_ENVMAP_TRACEBACK=1 shows where)"
+
+
+def report_error(e: BaseException, interrupted: bool) -> int:
+    """The one line of an exception that ended a command (the traceback first with
+    ``MI_ENVMAP_TRACEBACK=1``); returns the exit status."""
+    code, message = status_of(e, interrupted)
+    if os.environ.get("MI_ENVMAP_TRACEBACK"):
+        import traceback
+        traceback.print_exception(e)
+    return fail(message, code)
+
+
+@contextmanager
+def interrupt_flag(stop_stuck: bool):
+    """Note Ctrl-C (SIGINT) while a command runs, and raise KeyboardInterrupt as Python
+    does; yields a list that is non-empty once it came.
+
+    With ``stop_stuck`` (the program itself, not a caller of ``main``), a watcher
+    thread also hears the signal at once (through ``signal.set_wakeup_fd``, which works
+    while the main thread is inside C++ with the GIL released); if the command has not
+    ended :data:`INTERRUPT_GRACE` seconds later, it removes the temporary files being
+    written, prints the one line and ends the process with status 130. Outside the main
+    thread (where signals cannot be caught) nothing changes."""
+    import signal
+    import threading
+
+    seen: list[bool] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield seen
+        return
+
+    def on_interrupt(signum, frame):
+        seen.append(True)
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, on_interrupt)
+    ended = threading.Event()
+    wake_read = wake_write = None
+    if stop_stuck:
+        wake_read, wake_write = os.pipe()
+        os.set_blocking(wake_write, False)
+        signal.set_wakeup_fd(wake_write)
+
+        def watch():
+            try:
+                if not os.read(wake_read, 1) or ended.wait(INTERRUPT_GRACE):
+                    return
+            except OSError:
+                return
+            finally:
+                os.close(wake_read)
+            from ..io import discard_partial_files
+            discard_partial_files()
+            fail("interrupted", EXIT_INTERRUPTED)
+            sys.stderr.flush()
+            os._exit(EXIT_INTERRUPTED)
+
+        threading.Thread(target=watch, name="mi-envmap interrupt", daemon=True).start()
+    try:
+        yield seen
+    finally:
+        if stop_stuck:
+            signal.set_wakeup_fd(-1)  # before the watcher may close its end of the pipe
+        signal.signal(signal.SIGINT, previous)
+        ended.set()
+        if stop_stuck:
+            os.close(wake_write)  # the watcher's read returns empty and it ends
