@@ -32,15 +32,13 @@ parameterization's layout, with the usual header attributes plus
 ``mi_envmap_lut_encoding`` ("scale bias"), ``mi_envmap_lut_kind`` (vector or colour)
 and ``mi_envmap_lut_bits``.
 
-``python -m mi_envmap.lut`` prints the error tables (``--json`` for JSON).
+``mi-envmap lut`` prints the error tables (``--json`` for JSON).
 """
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence, Union
@@ -49,15 +47,15 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .envmap import FILTERS, EnvMap
-from .limits import check_grid
+from .aliasing import uniform_directions
+from .envmap import FILTERS, EnvMap, bake
 from .errors import InputError
-from .param.base import Parameterization, dilate_invalid
+from .param.base import Parameterization
 
 __all__ = ["Encoding", "IDENTITY", "OFFSET", "choose_encoding", "DirectionLUT", "tabulate",
-           "normalization_cubemap", "texel_points", "uniform_directions", "measure_normalization",
+           "normalization_cubemap", "texel_points", "measure_normalization",
            "normalization_error_table", "albedo_function", "albedo_lut", "measure_albedo_lut",
-           "albedo_error_table", "ALBEDO_BSDFS", "main"]
+           "albedo_error_table", "ALBEDO_BSDFS"]
 
 #: EXR header attributes of a table file.
 HEADER_ENCODING = "mi_envmap_lut_encoding"
@@ -247,14 +245,16 @@ def tabulate(fn: Callable[[mi.Vector3f], object], param: Union[str, Parameteriza
              resolution: int = 32, samples: int = 1, to_world=None,
              encoding: Union[str, Encoding] = "auto", bits: int | None = None,
              name: str = "") -> DirectionLUT:
-    """Tabulate a Dr.Jit function of direction.
+    """Tabulate a Dr.Jit function of direction, with :func:`~mi_envmap.envmap.bake`'s
+    stratified area filter.
 
     Parameters
     ----------
     fn : callable
         ``fn(d) -> mi.Vector3f | mi.Color3f | any 3-vector`` for unit world directions
-        ``d`` (mi.Vector3f), whole-array: it is called once, on every sample point of
-        the table together (so it may do its own Monte Carlo over those lanes).
+        ``d`` (mi.Vector3f), whole-array: it is called on one direction per texel (per
+        stratum of the texel when ``samples`` > 1), lane ``k`` in texel ``k``, texels in
+        storage order (so it may do its own Monte Carlo over those lanes).
     param : str or Parameterization
         Where to store it (cube by default).
     resolution : int
@@ -266,7 +266,8 @@ def tabulate(fn: Callable[[mi.Vector3f], object], param: Union[str, Parameteriza
     to_world : mitsuba.ScalarTransform4f, optional
         Map frame to world frame (a rotation).
     encoding : 'auto', 'offset', 'none' or Encoding
-        See :func:`choose_encoding`; 'offset' is OFFSET, 'none' IDENTITY.
+        See :func:`choose_encoding` ('auto': from the values of the texels that hold
+        part of the sphere); 'offset' is OFFSET, 'none' IDENTITY.
     bits : int, optional
         Quantise the encoded texels to this many bits (1..16); they must lie in [0, 1].
     name : str
@@ -277,43 +278,44 @@ def tabulate(fn: Callable[[mi.Vector3f], object], param: Union[str, Parameteriza
     DirectionLUT
         ``kind`` 'colour' when ``fn`` returns mi.Color3f, else 'vector'.
     """
-    p = check_grid(param, resolution, samples, work="tabulation")
+    label = name or "tabulate"
     if bits is not None and (int(bits) != bits or not 1 <= bits <= 16):
         raise InputError(f"bits must be an integer in 1 .. 16, got {bits}")
-    frame = mi.ScalarTransform4f() if to_world is None else mi.ScalarTransform4f(to_world)
-    face, uv = texel_points(p, resolution, samples)
-    d = p.map_to_direction(face, uv)
-    d_world = mi.Vector3f(mi.Transform4f(frame) @ d)
-    value = fn(d_world)
-    kind = "colour" if isinstance(value, mi.Color3f) else "vector"
-    weight = p.jacobian(face, uv) * dr.select(p.valid(face, uv), 1.0, 0.0)
-    dr.eval(value, weight)
-    faces, h, w = p.shape(resolution)
-    k = samples * samples
-    vals = np.array(mi.Vector3f(value), dtype=np.float64).T.reshape(faces, h, w, k, 3)
-    wts = np.array(weight, dtype=np.float64).reshape(faces, h, w, k)
-    total = wts.sum(axis=-1)
-    texels = np.einsum("fhwkc,fhwk->fhwc", vals, wts) / np.maximum(total, 1e-300)[..., None]
-    if not np.all(np.isfinite(texels[total > 0])):
-        raise InputError(f"{name or 'tabulate'}: the function returned NaN or infinite values")
-    if p.has_invalid_texels or (total <= 0).any():
-        texels = dilate_invalid(np.where((total > 0)[..., None], texels, 0.0), total > 0, iterations=2)
-    if isinstance(encoding, str):
-        choices = {"auto": None, "offset": OFFSET, "none": IDENTITY}
-        if encoding not in choices:
-            raise InputError(f"unknown encoding {encoding!r}; choose one of: {', '.join(choices)}")
-        encoding = choices[encoding] or choose_encoding(texels)
-    stored = encoding.encode(texels)
+    chosen = _encoding(encoding)
+    colour = []  # whether fn returns colours, seen when bake traces it
+
+    def as_colour(d):
+        value = fn(d)
+        colour.append(isinstance(value, mi.Color3f))
+        return mi.Color3f(value)
+
+    env = bake(as_colour, param, resolution, samples=samples, to_world=to_world)
+    texels = env.texels.astype(np.float64)
+    if not np.all(np.isfinite(texels)):
+        raise InputError(f"{label}: the function returned NaN or infinite values")
+    chosen = chosen or choose_encoding(texels[env.param.texel_valid(resolution)])
+    stored = chosen.encode(texels)
     if stored.min() < -1e-6:
-        raise InputError(f"{name or 'tabulate'}: encoding {encoding} leaves values below 0 "
+        raise InputError(f"{label}: encoding {chosen} leaves values below 0 "
                          f"(min {stored.min():.4g}); use encoding='auto'")
     stored = np.maximum(stored, 0.0).astype(np.float32)
     if bits is not None:
         if stored.max() > 1.0 + 1e-6:
-            raise InputError(f"{name or 'tabulate'}: {bits}-bit storage needs encoded values in "
+            raise InputError(f"{label}: {bits}-bit storage needs encoded values in "
                              f"[0, 1], got up to {stored.max():.4g}")
         stored = _quantize(stored, bits)
-    return DirectionLUT(EnvMap(p, stored, to_world=frame), encoding, kind, bits, name)
+    kind = "colour" if colour[0] else "vector"
+    return DirectionLUT(EnvMap(env.param, stored, to_world=env.to_world), chosen, kind, bits, name)
+
+
+def _encoding(encoding: Union[str, Encoding]) -> Encoding | None:
+    """The Encoding a :func:`tabulate` argument names (None: 'auto', chosen from the values)."""
+    if isinstance(encoding, Encoding):
+        return encoding
+    choices = {"auto": None, "offset": OFFSET, "none": IDENTITY}
+    if encoding not in choices:
+        raise InputError(f"unknown encoding {encoding!r}; choose one of: {', '.join(choices)}")
+    return choices[encoding]
 
 
 def normalization_cubemap(resolution: int, param: Union[str, Parameterization] = "cube",
@@ -325,13 +327,6 @@ def normalization_cubemap(resolution: int, param: Union[str, Parameterization] =
 
 
 # -------------------------------------------------------------- measurement
-def uniform_directions(count: int, seed: int = 0) -> np.ndarray:
-    """``count`` unit vectors uniform on the sphere (float64, (count, 3)), reproducible."""
-    rng = np.random.default_rng(seed)
-    v = rng.normal(size=(count, 3))
-    return v / np.linalg.norm(v, axis=1, keepdims=True)
-
-
 def _footprint_for(lut: DirectionLUT, d: mi.Vector3f, texels: float) -> mi.Float:
     """The solid angle of ``texels x texels`` level-0 texels at ``d`` (lod = log2 texels)."""
     face, uv = lut.param.direction_to_map(d)
@@ -349,7 +344,7 @@ def measure_normalization(lut: DirectionLUT, filter: str = "bilinear", count: in
         A table of unit vectors (e.g. :func:`normalization_cubemap`).
     filter : {'nearest', 'bilinear', 'mipmap'}
     count : int
-        Directions, uniform on the sphere (:func:`uniform_directions`).
+        Directions, uniform on the sphere (:func:`~mi_envmap.aliasing.uniform_directions`).
     mip_texels : float
         For ``mipmap``: the footprint is ``mip_texels``² level-0 texels (lod =
         log2(mip_texels), 1 by default).
@@ -513,73 +508,3 @@ def albedo_error_table(resolutions: Sequence[int] = (4, 8, 16, 32), spp: int = 1
                 rows.append({"bsdf": label, "table_spp": spp,
                              **measure_albedo_lut(lut, bsdf, count, direct_spp, filter=f)})
     return rows
-
-
-# --------------------------------------------------------------------- CLI
-def _print_tables(normalization: list[dict], albedo: list[dict], file=None) -> None:
-    from rich.console import Console
-    from rich.table import Table
-
-    console = Console(file=file or sys.stdout)
-    if not console.is_terminal:
-        console = Console(file=file or sys.stdout, width=140)
-    t = Table(title="Normalization cube map against exact normalisation "
-                    f"({normalization[0]['directions']:,} uniform directions)" if normalization else "")
-    for h in ("N", "filter", "storage", "angle mean (°)", "angle p99 (°)", "angle max (°)",
-              "1-|v| mean", "||v|-1| max", "|v| min"):
-        t.add_column(h, justify="left" if h in ("filter", "storage") else "right")
-    for r in normalization:
-        flt = r["filter"] + (f" (lod {r['mip_lod']:g})" if "mip_lod" in r else "")
-        storage = "float32" if r["bits"] == "float32" else f"{r['bits']}-bit"
-        t.add_row(str(r["resolution"]), flt, storage, f"{r['angle_mean_deg']:.4f}",
-                  f"{r['angle_p99_deg']:.4f}", f"{r['angle_max_deg']:.4f}",
-                  f"{r['length_error_mean']:.3g}", f"{r['length_error_max']:.3g}",
-                  f"{r['length_min']:.6f}")
-    if normalization:
-        console.print(t)
-    if albedo:
-        a = Table(title=f"Directional albedo tables (cube map, {albedo[0]['table_spp']} samples "
-                        f"per texel) against direct Monte Carlo ({albedo[0]['direct_spp']} "
-                        f"samples, {albedo[0]['directions']} directions)")
-        for h in ("BSDF", "N", "filter", "|error| mean", "|error| max", "direct std. error",
-                  "albedo range"):
-            a.add_column(h, justify="left" if h in ("BSDF", "filter") else "right")
-        for r in albedo:
-            a.add_row(r["bsdf"], str(r["resolution"]), r["filter"], f"{r['abs_error_mean']:.4f}",
-                      f"{r['abs_error_max']:.4f}", f"{r['direct_std_error']:.4f}",
-                      f"{r['albedo_min']:.3f} .. {r['albedo_max']:.3f}")
-        console.print(a)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m mi_envmap.lut``: print the normalization and albedo error tables."""
-    import json
-
-    from . import _runtime
-    parser = argparse.ArgumentParser(prog="python -m mi_envmap.lut",
-                                     description="Errors of direction look-up tables.")
-    parser.add_argument("--res", type=int, nargs="+", default=[8, 16, 32, 64, 128, 256],
-                        help="normalization map resolutions (default 8 16 32 64 128 256)")
-    parser.add_argument("--bits", type=int, default=None,
-                        help="quantise the normalization maps to this many bits per channel")
-    parser.add_argument("--count", type=int, default=1 << 18, help="directions (default 262144)")
-    parser.add_argument("--albedo-res", type=int, nargs="*", default=[4, 8, 16, 32],
-                        help="albedo table resolutions (default 4 8 16 32; none: skip)")
-    parser.add_argument("--json", action="store_true", help="print JSON instead of tables")
-    args = parser.parse_args(argv)
-    _runtime.set_variant()
-    try:
-        norm = normalization_error_table(args.res, count=args.count, bits=args.bits)
-        albedo = albedo_error_table(args.albedo_res) if args.albedo_res else []
-    except InputError as e:
-        print(f"mi_envmap.lut: error: {e}", file=sys.stderr)
-        return 2
-    if args.json:
-        sys.stdout.write(json.dumps({"normalization": norm, "albedo": albedo}, indent=2) + "\n")
-    else:
-        _print_tables(norm, albedo)
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

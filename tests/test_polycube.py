@@ -364,16 +364,17 @@ def _scene(out, **tex):
 @pytest.mark.parametrize("flt", ["bilinear", "mipmap"])
 def test_6b_plugin_renders_what_a_direct_lookup_gives(written, torus_texture, built, flt):
     from mi_envmap import texturing
+    from mi_envmap.camera import camera_hits
     register()
     out, _ = written
     scene = _scene(out, filter=flt, pixel_angle=0.01)
     image = np.array(mi.render(scene, spp=16), dtype=np.float64)[..., :3]
-    hits, _ = texturing._camera_hits(scene)
+    hits, _ = camera_hits(scene)
     on = np.array(hits.is_valid(), dtype=bool)
     assert on.mean() > 0.3
     tex = mi.traverse(scene).properties["torus.bsdf.reflectance.data"][2]
     assert "PolycubeTexture" in str(tex) and set(mi.traverse(tex).keys()) == {"data", "pixel_angle"}
-    si = texturing._take(hits, on)
+    si = texturing.take(hits, on)
     want = np.array(tex.eval(si), dtype=np.float64).T
     # the direct lookup, outside the plugin: interpolated coordinate -> texture
     q = np.array(si.shape.eval_attribute_3("vertex_polycube", si), dtype=np.float64).T
@@ -417,26 +418,19 @@ def test_7_committed_shapes_are_what_the_script_writes(tmp_path):
 
 
 # ------------------------------------------------------------------------ 8 CLI
-def _run_command(argv):
-    """The ``polycube`` command through argparse, as ``mi_envmap.cli`` will run it."""
-    import argparse
-
-    from mi_envmap.polycube.command import add_polycube_parser
-    parser = argparse.ArgumentParser(prog="mi-envmap")
-    add_polycube_parser(parser.add_subparsers())
-    args = parser.parse_args(argv)
-    return args.func(args)
-
-
 def test_8_polycube_command(tmp_path, capsys):
+    from mi_envmap.cli import main
+
     out = tmp_path / "out"
     mesh = MESHES / "shape_bracket.ply"
-    assert _run_command(["polycube", str(mesh), "--out", str(out), "--cell", "0.25"]) == 0
+    assert main(["polycube", str(mesh), "--out", str(out), "--cell", "0.25"]) == 0
     text = capsys.readouterr().out
     assert "72 squares" in text and "genus 0" in text and "fold-overs: 0 of" in text
     assert {p.name for p in out.iterdir()} == {"shape_bracket_polycube.ply", "shape_bracket_surface.ply",
                                                "polycube.json", "report.json", io.RUN_MANIFEST}
-    with pytest.raises(InputError, match="not empty"):
-        _run_command(["polycube", str(mesh), "--out", str(out), "--cell", "0.25"])
-    with pytest.raises(SystemExit):
-        _run_command(["polycube", str(mesh), "--out", str(out), "--cell", "-1"])
+    assert main(["polycube", str(mesh), "--out", str(out), "--cell", "0.25"]) == 2
+    assert "not empty" in capsys.readouterr().err
+    assert main(["polycube", str(mesh), "--out", str(out), "--cell", "0.25", "--force"]) == 0
+    capsys.readouterr()
+    assert main(["polycube", str(mesh), "--out", str(out), "--cell", "-1"]) == 2
+    assert "--cell: must be a finite number > 0" in capsys.readouterr().err
