@@ -25,13 +25,10 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     from ..io import OutputFolder
-    from ..polycube import build, read_mesh
+    from ..polycube import build, default_cell, read_mesh
 
     OutputFolder(args.out, args.force, inputs=[args.mesh])  # checked before any work
-    cell = args.cell
-    if cell is None:
-        v = read_mesh(args.mesh).vertices
-        cell = float((v.max(axis=0) - v.min(axis=0)).max()) / 10.0
+    cell = default_cell(read_mesh(args.mesh)) if args.cell is None else args.cell
     result = build(args.mesh, cell, samples=args.samples)
     result.write(args.out, force=args.force)
     r = result.report()

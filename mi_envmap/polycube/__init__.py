@@ -31,7 +31,8 @@ from .surface import Surface
 from .tiles import BakeReport, PackedTexture, bake, inverse_map
 from .voxelize import Mesh, Voxels, read_mesh, voxelize
 
-__all__ = ["build", "PolycubeResult", "Mesh", "Voxels", "Surface", "PackedTexture", "BakeReport",
+__all__ = ["build", "mapped", "default_cell", "DEFAULT_CELL_SHARE", "PolycubeResult", "Mesh", "Voxels",
+           "Surface", "PackedTexture", "BakeReport",
            "read_mesh", "voxelize", "bake", "inverse_map", "files", "mapping", "tiles"]
 
 
@@ -147,20 +148,15 @@ class PolycubeResult:
             "timings": dict(self.timings),
         }
 
-    def write(self, out_dir, force: bool = False) -> list[Path]:
-        """Write ``<stem>_polycube.ply``, ``<stem>_surface.ply``, ``polycube.json`` and
-        ``report.json`` (see ``files``) into ``out_dir``, all or nothing, through an
-        :class:`~mi_envmap.io.OutputFolder` (a non-empty folder only with ``force``, and
-        then only an earlier run's files are replaced). Returns the paths written."""
-        from ..io import OutputFolder, write_atomic
-        folder = OutputFolder(out_dir, force=force, inputs=[self.mesh.path])
-        out = folder.path
+    def file_contents(self) -> dict[str, bytes]:
+        """The bytes of ``<stem>_polycube.ply``, ``<stem>_surface.ply``, ``polycube.json``
+        and ``report.json`` (see ``files``), by file name."""
         stem = Path(self.mesh.path).stem or "mesh"
         m = self.mesh
         vprops = {f"n{c}": m.normals[:, k] for k, c in enumerate("xyz")}
         vprops.update({f"polycube_{k}": self.images[:, k] for k in range(3)})
         points, triangles = self.surface.triangles()
-        contents = {
+        return {
             f"{stem}_polycube.ply": files.ply_bytes(m.vertices, m.faces, vprops,
                                                     {"polycube_scale_0": self.distortion["scale"]}),
             f"{stem}_surface.ply": files.ply_bytes(self.voxels.to_world(points), triangles,
@@ -168,9 +164,27 @@ class PolycubeResult:
             "polycube.json": (json.dumps(files.describe(self.surface), indent=1) + "\n").encode(),
             "report.json": (json.dumps(self.report(), indent=1) + "\n").encode(),
         }
-        jobs = [(out / name, lambda tmp, data=data: tmp.write_bytes(data)) for name, data in contents.items()]
+
+    def write(self, out_dir, force: bool = False) -> list[Path]:
+        """Write :meth:`file_contents` into ``out_dir``, all or nothing, through an
+        :class:`~mi_envmap.io.OutputFolder` (a non-empty folder only with ``force``, and
+        then only an earlier run's files are replaced). Returns the paths written."""
+        from ..io import OutputFolder, write_atomic
+        folder = OutputFolder(out_dir, force=force, inputs=[self.mesh.path])
+        jobs = [(folder.path / name, lambda tmp, data=data: tmp.write_bytes(data))
+                for name, data in self.file_contents().items()]
         with folder:
             return write_atomic(jobs)
+
+
+#: Default cell size: this share of the longest side of the mesh's bounding box.
+DEFAULT_CELL_SHARE = 0.1
+
+
+def default_cell(mesh: Mesh) -> float:
+    """The default cell size of a mesh (world units): :data:`DEFAULT_CELL_SHARE` of the
+    longest side of its bounding box."""
+    return float((mesh.vertices.max(axis=0) - mesh.vertices.min(axis=0)).max()) * DEFAULT_CELL_SHARE
 
 
 def build(mesh_path, cell_size: float, samples: int = 3, max_rounds: int = 200) -> PolycubeResult:
@@ -200,7 +214,16 @@ def build(mesh_path, cell_size: float, samples: int = 3, max_rounds: int = 200) 
     timings["polycube"] = time.perf_counter() - start
     start = time.perf_counter()
     images, rounds = mapping.map_vertices(mesh, surface, max_rounds=max_rounds)
-    folded = mapping.folded_triangles(surface, images, mesh.faces)
-    dist = mapping.distortion(mesh, surface, images)
+    result = mapped(mesh, surface, images, rounds)
     timings["map"] = time.perf_counter() - start
-    return PolycubeResult(mesh, surface, images, rounds, folded, dist, timings)
+    result.timings.update(timings)
+    return result
+
+
+def mapped(mesh: Mesh, surface: Surface, images: np.ndarray, relax_rounds: int = 0) -> PolycubeResult:
+    """The :class:`PolycubeResult` of a mesh whose vertices have their polycube points
+    already (``images`` (V, 3), grid coordinates), e.g. a mapped mesh loaded back: its
+    fold-overs and distortion measured."""
+    folded = mapping.folded_triangles(surface, images, mesh.faces)
+    return PolycubeResult(mesh, surface, images, relax_rounds, folded,
+                          mapping.distortion(mesh, surface, images))

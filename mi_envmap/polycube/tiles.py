@@ -43,7 +43,7 @@ import numpy as np
 from ..errors import InputError
 from .surface import CORNERS, Surface
 
-__all__ = ["FILTERS", "tile_grid", "pad_tiles", "mip_chain", "PackedTexture", "BakeReport",
+__all__ = ["FILTERS", "tile_grid", "pack_tiles", "pad_tiles", "mip_chain", "PackedTexture", "BakeReport",
            "inverse_map", "stratum_points", "bake", "edge_points", "edge_jumps"]
 
 FILTERS = ("nearest", "bilinear", "mipmap")
@@ -60,6 +60,18 @@ def tile_grid(count: int) -> tuple[int, int]:
         if columns > 4 * math.isqrt(count) + 4:
             break
     return best[1]
+
+
+def pack_tiles(tiles: np.ndarray) -> np.ndarray:
+    """Tiles (n, T, T, ...) packed into one image (rows T, columns T of
+    :func:`tile_grid`; tile q at row q // columns, column q % columns), float32; empty
+    slots 0."""
+    n, size = tiles.shape[:2]
+    columns, rows = tile_grid(n)
+    slots = np.zeros((rows * columns,) + tiles.shape[1:], dtype=np.float32)
+    slots[:n] = tiles
+    return slots.reshape((rows, columns) + tiles.shape[1:]).swapaxes(1, 2).reshape(
+        (rows * size, columns * size) + tiles.shape[3:])
 
 
 def _texel(st: np.ndarray, size: int) -> np.ndarray:
@@ -133,7 +145,6 @@ class PackedTexture:
         self._sizes = [level.shape[1] for level in self.levels]
         offsets = np.cumsum([0] + [p.size // p.shape[-1] for p in padded])[:-1]
         self._offsets = [int(o) for o in offsets]
-        self._channels = tiles.shape[-1]
         self._data = mi.Float(np.concatenate([p.ravel() for p in padded]))
         self._tab_offset = mi.UInt32(offsets.astype(np.uint32))
         self._tab_size = mi.UInt32(np.array(self._sizes, dtype=np.uint32))
@@ -148,14 +159,8 @@ class PackedTexture:
         return int(self.tiles.shape[0] * self.tile_size ** 2)
 
     def image(self) -> np.ndarray:
-        """The tiles packed into one image (rows T, columns T of :func:`tile_grid`);
-        empty slots 0."""
-        n, size = self.tiles.shape[:2]
-        columns, rows = tile_grid(n)
-        slots = np.zeros((rows * columns, size, size, self._channels), dtype=np.float32)
-        slots[:n] = self.tiles
-        return slots.reshape(rows, columns, size, size, -1).transpose(0, 2, 1, 3, 4).reshape(
-            rows * size, columns * size, -1)
+        """The tiles packed into one image (:func:`pack_tiles`)."""
+        return pack_tiles(self.tiles)
 
     @staticmethod
     def tiles_from_image(image: np.ndarray, count: int) -> np.ndarray:
