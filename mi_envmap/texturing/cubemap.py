@@ -11,7 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .surface import Method, TexturedShape, arr, bounds, cast, matrix, sample_surface, vec
+import mitsuba as mi
+
+from .surface import SHARE_DISTANCE, Method, TexturedShape, arr, bounds, cast, matrix, sample_surface, vec
 
 __all__ = ["CubeMapping"]
 
@@ -103,6 +105,62 @@ class CubeMapping(Method):
 
         return save_texel_heatmap(path, tx.texture.env.param, used, title, "1 used, 0 wasted",
                                   vmin=0.0, vmax=1.0, cmap="cividis")
+
+    def mip_levels(self, tx) -> int:
+        return len(tx.texture.env.mip_chain())
+
+    def level_values(self, tx, si, level, nearest=False) -> np.ndarray:
+        """Bilinear: the map's own mip-mapped lookup at a footprint of exactly 4^level
+        level-0 texels (seamless across the cube's edges as the texture is); nearest:
+        the level's texel that holds each direction."""
+        env = tx.texture.env
+        levels = env.mip_chain()
+        face, uv = env.param.direction_to_map(tx.texture.direction(si))
+        if nearest:
+            texels = levels[level]
+            uvn = arr(uv)
+            row, col = env.param.texel_index(uvn[:, 0], uvn[:, 1], texels.shape[1:3])
+            return texels[np.array(face, dtype=np.int64), row, col].astype(np.float64)
+        h, w = levels[0].shape[1:3]
+        jac = np.maximum(np.array(env.param.jacobian(face, uv), dtype=np.float64), 1e-6)
+        footprint = mi.Float((4.0 ** level * jac / (h * w)).astype(np.float32))
+        return arr(env.lookup_map(face, uv, "mipmap", footprint))
+
+    def shared(self, tx, si, p) -> np.ndarray | None:
+        """``position``: points whose ray from the centre meets the shape again, farther
+        than :data:`SHARE_DISTANCE` of the size from them (one direction, one texel, for
+        both); ``normal``: None."""
+        if tx.texture.coordinate != "position":
+            return None
+        return _second_hits(tx, p)
+
+
+#: Most crossings of the shape followed along one ray from the centre.
+_MAX_CROSSINGS = 16
+
+
+def _second_hits(tx: TexturedShape, p: np.ndarray) -> np.ndarray:
+    """Mask of the points ``p`` whose ray from the centre through them crosses the shape
+    at another point farther than SHARE_DISTANCE of the size from them."""
+    d = p - tx.center
+    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
+    origin = np.tile(tx.center, (len(p), 1))
+    shared = np.zeros(len(p), dtype=bool)
+    active = np.ones(len(p), dtype=bool)
+    for _ in range(_MAX_CROSSINGS):
+        idx = np.nonzero(active)[0]
+        if not len(idx):
+            break
+        ray = mi.Ray3f(mi.Point3f(vec(origin[idx])), vec(d[idx]))
+        si = tx.scene.ray_intersect(ray)
+        found = np.array(si.is_valid(), dtype=bool)
+        mine = found & np.array(si.shape == mi.ShapePtr(tx.shape), dtype=bool)
+        q = arr(si.p)
+        far = np.linalg.norm(q - p[idx], axis=1) > SHARE_DISTANCE * tx.size
+        shared[idx[mine & far]] = True
+        origin[idx] = np.where(found[:, None], q + 1e-5 * tx.size * d[idx], origin[idx])
+        active[idx] = found
+    return shared
 
 
 def _cube_edge_samples(tx: TexturedShape, along: int):

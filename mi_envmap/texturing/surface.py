@@ -17,8 +17,8 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-__all__ = ["TexturedShape", "Method", "flags", "vec", "arr", "matrix", "bounds", "cast", "take",
-           "sample_surface", "on_surface"]
+__all__ = ["TexturedShape", "Method", "SHARE_DISTANCE", "flags", "vec", "arr", "matrix", "bounds",
+           "cast", "take", "sample_surface", "mesh_barycentrics", "on_surface"]
 
 
 @dataclass
@@ -45,6 +45,11 @@ class TexturedShape:
     size: float = 1.0
     #: the scene the shape belongs to (rays are traced in it; hits on other shapes miss)
     scene: object = None
+    #: polycube method: the mesh's map (a :class:`mi_envmap.polycube.PolycubeResult`)
+    mapped: object = None
+    #: what the texture was baked from, where known (world points (n, 3) -> colours
+    #: (n, 3), numpy): the reference of the seam-jump maps
+    content: object = None
 
 
 class Method:
@@ -86,6 +91,35 @@ class Method:
     def save_usage(self, tx: TexturedShape, used: np.ndarray, path: Path, title: str) -> list[Path]:
         """Write the heatmap of ``used`` (1 used, 0 wasted), laid out as the texture is."""
         raise NotImplementedError
+
+    def mip_levels(self, tx: TexturedShape) -> int:
+        """How many mip levels the texture has (level 0, the stored texels, included):
+        each level halves the texel edge, as a GPU's mip chain does."""
+        raise NotImplementedError
+
+    def level_values(self, tx: TexturedShape, si, level: int, nearest: bool = False) -> np.ndarray:
+        """The texture's values (n, 3) at ``si`` read at mip ``level`` in
+        0 .. :meth:`mip_levels` - 1, bilinear (across seams as the texture filters
+        there) or, with ``nearest``, the level's texel that holds each point."""
+        raise NotImplementedError
+
+    def extras(self, tx: TexturedShape) -> dict:
+        """Figures of this method alone for the shape's report row (plain scalars, by
+        name); none by default."""
+        return {}
+
+    def shared(self, tx: TexturedShape, si, p: np.ndarray) -> np.ndarray | None:
+        """Mask (n,) of the surface points ``p`` (at ``si``) whose texture coordinate
+        another part of the surface reads too (a point farther than
+        :data:`SHARE_DISTANCE` of the shape's size away): one texel for two places, which
+        no texture content can give both their own colour. None where not known."""
+        raise NotImplementedError
+
+
+#: Surface points that read the same texture coordinate count as two places (a
+#: self-overlap, :meth:`Method.shared`) when farther apart than this share of the
+#: shape's size (bounding-box diagonal).
+SHARE_DISTANCE = 0.01
 
 
 # --------------------------------------------------------------- queries
@@ -143,12 +177,28 @@ def sample_surface(tx: TexturedShape, count: int, seed: int = 0):
     return take(si, hit), p[hit], n[hit]
 
 
-def on_surface(tx: TexturedShape, points: np.ndarray):
-    """Surface interactions at the surface points nearest ``points``, found by rays from
-    the shape's centre towards them (well conditioned for any star-shaped object; a hit
-    farther than 1 % of the shape's size from its target counts as a miss)."""
-    d = points - tx.center
-    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
-    si, hit = cast(tx, np.tile(tx.center, (len(d), 1)), d)
+def mesh_barycentrics(shape, si) -> tuple[np.ndarray, np.ndarray]:
+    """Triangle (n,) and barycentrics (n, 3) of mesh hits ``si`` on ``shape`` (a
+    mi.Mesh), from the hit points (Mitsuba 3.9's interactions carry none)."""
+    mp = mi.traverse(shape)
+    v = np.array(mp["vertex_positions"], dtype=np.float64).reshape(-1, 3)
+    f = np.array(mp["faces"], dtype=np.int64).reshape(-1, 3)
+    tri = np.array(si.prim_index, dtype=np.int64)
+    c = v[f[tri]]
+    e1, e2, r = c[:, 1] - c[:, 0], c[:, 2] - c[:, 0], arr(si.p) - c[:, 0]
+    d11, d12, d22 = (e1 * e1).sum(1), (e1 * e2).sum(1), (e2 * e2).sum(1)
+    r1, r2 = (r * e1).sum(1), (r * e2).sum(1)
+    det = np.maximum(d11 * d22 - d12 * d12, 1e-300)
+    b1, b2 = (d22 * r1 - d12 * r2) / det, (d11 * r2 - d12 * r1) / det
+    return tri, np.stack([1.0 - b1 - b2, b1, b2], axis=1)
+
+
+def on_surface(tx: TexturedShape, points: np.ndarray, normals: np.ndarray):
+    """Surface interactions at the surface points nearest ``points`` (a hair off the
+    surface), found by rays cast back along the unit ``normals`` there from 1e-3 of the
+    shape's size above them (as :func:`sample_surface` does; any shape, star-shaped or
+    not); a hit farther than 1 % of the shape's size from its target counts as a miss."""
+    delta = 1e-3 * tx.size
+    si, hit = cast(tx, points + delta * normals, -normals)
     near = np.linalg.norm(arr(si.p) - points, axis=1) < 0.01 * tx.size
     return si, hit & near

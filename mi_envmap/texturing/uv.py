@@ -4,6 +4,12 @@ The ``sphere`` shape's lat-long uv (u = φ / 2π, v = θ / π about its local z)
 uv (e.g. the per-face atlas of :func:`.assets.rounded_box`); the bitmap's ``to_uv``
 transform applies. Seams: the mesh edges whose two sides have different uv; the
 sphere's meridian u = 0 and its poles.
+
+Mitsuba's ``bitmap`` has no mip-mapping; the mip levels measured here are a GPU's
+(``glGenerateMipmap``): each texel the mean of the 2 x 2 below it while both image
+sides are even, read bilinearly with the bitmap's wrap mode (``repeat``, or clamped to
+the image's edge), so that an atlas's charts bleed into their gutters and into each
+other at coarse levels.
 """
 
 from __future__ import annotations
@@ -13,7 +19,9 @@ from pathlib import Path
 import mitsuba as mi
 import numpy as np
 
-from .surface import Method, TexturedShape, arr, bounds, matrix
+import drjit as dr
+
+from .surface import SHARE_DISTANCE, Method, TexturedShape, arr, bounds, matrix, mesh_barycentrics
 
 __all__ = ["UVMapping"]
 
@@ -94,6 +102,117 @@ class UVMapping(Method):
         from ..heatmap import save_heatmap
 
         return save_heatmap(path, used, title, "1 used, 0 wasted", vmin=0.0, vmax=1.0, cmap="cividis")
+
+    def mip_levels(self, tx) -> int:
+        return len(mip_chain(tx.data))
+
+    def level_values(self, tx, si, level, nearest=False) -> np.ndarray:
+        """The level's texels at each point's uv: bilinear between the four nearest texel
+        centres, or the texel that holds it; wrapping as the bitmap does (module
+        docstring)."""
+        image = mip_chain(tx.data)[level]
+        h, w = image.shape[:2]
+        uv = _texture_uv(tx, arr(si.uv))
+        index = (lambda i, n: i % n) if _repeats(tx) else (lambda i, n: np.clip(i, 0, n - 1))
+        if nearest:
+            col = index(np.floor(uv[:, 0] * w).astype(np.int64), w)
+            row = index(np.floor(uv[:, 1] * h).astype(np.int64), h)
+            return image[row, col].astype(np.float64)
+        x, y = uv[:, 0] * w - 0.5, uv[:, 1] * h - 0.5
+        x0, y0 = np.floor(x), np.floor(y)
+        fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+        c0, c1 = index(x0.astype(np.int64), w), index(x0.astype(np.int64) + 1, w)
+        r0, r1 = index(y0.astype(np.int64), h), index(y0.astype(np.int64) + 1, h)
+        top = (1 - fx) * image[r0, c0] + fx * image[r0, c1]
+        bottom = (1 - fx) * image[r1, c0] + fx * image[r1, c1]
+        return ((1 - fy) * top + fy * bottom).astype(np.float64)
+
+    def shared(self, tx, si, p) -> np.ndarray | None:
+        """Mesh: points whose uv another triangle's uv also covers, at a surface point
+        farther than :data:`SHARE_DISTANCE` of the size (overlapping charts); the
+        ``sphere``'s lat-long uv: none (one point per uv but on the seam and the poles);
+        other shapes: None."""
+        if isinstance(tx.shape, mi.Mesh):
+            return _uv_overlaps(tx, si, p)
+        return np.zeros(len(p), dtype=bool) if tx.shape.class_name() == "Sphere" else None
+
+
+def mip_chain(image: np.ndarray) -> list[np.ndarray]:
+    """Levels of an (H, W, C) image, finest first: each the 2 x 2 mean of the one below,
+    while both sides are even."""
+    levels = [np.asarray(image, dtype=np.float64)]
+    while all(n % 2 == 0 for n in levels[-1].shape[:2]):
+        t = levels[-1]
+        h, w = t.shape[:2]
+        levels.append(t.reshape(h // 2, 2, w // 2, 2, -1).mean(axis=(1, 3)))
+    return levels
+
+
+def _texture_uv(tx: TexturedShape, uv: np.ndarray) -> np.ndarray:
+    """Mesh or shape uv (n, 2) -> the bitmap's uv (its ``to_uv`` applied)."""
+    return (np.concatenate([uv, np.ones((len(uv), 1))], axis=1) @ tx.to_uv.T)[:, :2]
+
+
+def _repeats(tx: TexturedShape) -> bool:
+    """Whether the bitmap wraps (``repeat``) rather than clamping to its edge: asked of
+    the texture itself (Mitsuba does not expose its wrap mode), by a bilinear lookup on
+    the image's left edge, where ``repeat`` mixes in the last column by half."""
+    data = tx.data.astype(np.float64)
+    h, w = data.shape[:2]
+    differ = np.abs(data[:, 0] - data[:, -1]).max(axis=1) > 1e-4
+    if w < 2 or not differ.any():
+        return False                          # both modes read the same
+    rows = np.nonzero(differ)[0]
+    target = np.stack([np.zeros(len(rows)), (rows + 0.5) / h, np.ones(len(rows))], axis=1)
+    uv = target @ np.linalg.inv(tx.to_uv).T
+    si = dr.zeros(mi.SurfaceInteraction3f, len(rows))
+    si.uv = mi.Point2f(uv[:, :2].T.astype(np.float32))
+    got = arr(mi.Color3f(tx.texture.eval(si)))
+    wrapped = 0.5 * (data[rows, 0] + data[rows, -1])
+    return bool(np.abs(got - wrapped).mean() < np.abs(got - data[rows, 0]).mean())
+
+
+#: Triangles are lifted to height = their index in the uv-space mesh of
+#: :func:`_uv_overlaps`; a ray climbs by this much past each hit.
+_LIFT_STEP = 0.5
+
+
+def _uv_overlaps(tx: TexturedShape, si, p: np.ndarray) -> np.ndarray:
+    """Points whose uv lies in another triangle's uv too (at a far surface point): rays
+    climb through the uv-space triangles, each lifted to its own height (its index),
+    and meet every triangle that holds the point's uv in turn."""
+    from ..polycube.voxelize import _mitsuba_mesh
+    from .atlas import uv_barycentrics
+
+    if not tx.shape.has_vertex_texcoords():
+        return np.zeros(len(p), dtype=bool)
+    mp = mi.traverse(tx.shape)
+    v = np.array(mp["vertex_positions"], dtype=np.float64).reshape(-1, 3)
+    f = np.array(mp["faces"], dtype=np.int64).reshape(-1, 3)
+    uv = _texture_uv(tx, np.array(mp["vertex_texcoords"], dtype=np.float64).reshape(-1, 2))
+    lifted = np.concatenate([uv[f].reshape(-1, 2), np.repeat(np.arange(len(f)), 3)[:, None]], axis=1)
+    scene = mi.load_dict({"type": "scene", "uv": _mitsuba_mesh(lifted, np.arange(3 * len(f)).reshape(-1, 3))})
+    own, _ = mesh_barycentrics(tx.shape, si)
+    point = _texture_uv(tx, arr(si.uv))
+    z = np.full(len(p), -_LIFT_STEP)
+    shared = np.zeros(len(p), dtype=bool)
+    active = np.ones(len(p), dtype=bool)
+    while active.any():
+        idx = np.nonzero(active)[0]
+        ray = mi.Ray3f(mi.Point3f(np.stack([point[idx, 0], point[idx, 1], z[idx]]).astype(np.float32)),
+                       mi.Vector3f(0.0, 0.0, 1.0))
+        hit = scene.ray_intersect(ray)
+        found = np.array(hit.is_valid(), dtype=bool)
+        tri = np.array(hit.prim_index, dtype=np.int64)
+        other = found & (tri != own[idx])
+        if other.any():
+            bary = uv_barycentrics(uv[f[tri[other]]], point[idx[other]])
+            there = np.einsum("ki,kij->kj", bary, v[f[tri[other]]])
+            far = np.linalg.norm(there - p[idx[other]], axis=1) > SHARE_DISTANCE * tx.size
+            shared[idx[other][far]] = True
+        z[idx] = np.where(found, tri + _LIFT_STEP, z[idx])
+        active[idx] = found
+    return shared
 
 
 def _mesh_seam_samples(tx: TexturedShape, per_edge: int):
