@@ -2,7 +2,8 @@
 
 * :func:`pattern`: the texture content, a smooth colour function of the direction from
   the object's centre (no discontinuity anywhere, a gradient everywhere, so that a seam
-  shows as a jump);
+  shows as a jump); :func:`position_pattern`, one of the position with detail at the
+  texel scale, for bare meshes (:mod:`.bare`);
 * :func:`rounded_box`: a closed box with rounded edges and a per-face atlas (six charts,
   one per box face, packed 3 x 2 with a gutter of edge-extended texels);
 * :func:`bake_atlas`, :func:`bake_sphere_latlong`: the pattern area-filtered into the
@@ -22,7 +23,8 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["pattern", "eval_directions", "BOX_FACES", "ATLAS_GRID", "box_point", "atlas_shape",
+__all__ = ["pattern", "WAVELENGTH_TEXELS", "position_pattern", "eval_directions", "BOX_FACES",
+           "ATLAS_GRID", "box_point", "atlas_shape",
            "rounded_box", "bake_atlas", "sphere_uv_directions", "bake_sphere_latlong",
            "SCENE_ASSETS", "SCENE_SETTINGS", "SPHERE_ROTATION", "write_scene_assets"]
 
@@ -43,6 +45,33 @@ def pattern(d: mi.Vector3f) -> mi.Color3f:
         a = np.asarray(axis) / np.linalg.norm(axis)
         out.append(0.5 + 0.45 * dr.sin(k * (d.x * a[0] + d.y * a[1] + d.z * a[2]) + phase))
     return mi.Color3f(*out)
+
+
+#: Texel spacings (at the uniform density) per wavelength of :func:`position_pattern`:
+#: detail at the texel scale, so that a seam (a jump of one texel's change) and the
+#: blur of a coarse mip level both show.
+WAVELENGTH_TEXELS = 16.0
+
+
+def position_pattern(center, wavelength: float) -> Callable:
+    """The content of a bare mesh: a smooth colour function of the world position.
+
+    Channel c is ``0.5 + 0.45 sin(k_c ((p - center) · a_c) + φ_c)``, with the axes and
+    phases of :func:`pattern` and k_c = (2π / ``wavelength``) (f_c / 7), f_c the
+    frequencies of :func:`pattern` (7, 6, 8): stripes about ``wavelength`` apart (world
+    units), oblique to every axis. Domain: mi.Point3f (world). Range: [0.05, 0.95].
+    """
+    c = np.asarray(center, dtype=np.float64)
+    channels = []
+    for axis, k, phase in _PATTERN:
+        a = np.asarray(axis) / np.linalg.norm(axis)
+        kc = 2.0 * np.pi / wavelength * k / 7.0
+        channels.append((a, kc, phase - kc * float(np.dot(a, c))))   # sin(kc a·(p - c) + phase)
+
+    def fn(p: mi.Point3f) -> mi.Color3f:
+        return mi.Color3f(*[0.5 + 0.45 * dr.sin(k * (p.x * a[0] + p.y * a[1] + p.z * a[2]) + phase)
+                            for a, k, phase in channels])
+    return fn
 
 
 def eval_directions(fn: Callable, dirs: np.ndarray) -> np.ndarray:
