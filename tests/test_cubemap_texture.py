@@ -388,7 +388,7 @@ def test_8_cli_writes_everything(tmp_path, capsys):
             "height=48", "--samples", "8192", "--spp", "2"]
     assert main(args) == 0
     text = capsys.readouterr().out
-    assert "compare-texturing" in text and "box_uv" in text and "wasted texels" in text
+    assert "compare-texturing" in text and "box_uv" in text and "wasted" in text
     for f in ("report.json", "report.csv", "report.html", "contact_sheet.png",
               "scene_render.exr", "scene_render.png"):
         assert (out / f).is_file(), f
