@@ -195,10 +195,21 @@ def mesh_barycentrics(shape, si) -> tuple[np.ndarray, np.ndarray]:
 
 def on_surface(tx: TexturedShape, points: np.ndarray, normals: np.ndarray):
     """Surface interactions at the surface points nearest ``points`` (a hair off the
-    surface), found by rays cast back along the unit ``normals`` there from 1e-3 of the
-    shape's size above them (as :func:`sample_surface` does; any shape, star-shaped or
-    not); a hit farther than 1 % of the shape's size from its target counts as a miss."""
+    surface): found by rays from the shape's centre towards them (best conditioned, for
+    any point that the centre sees), else by rays cast back along the unit ``normals``
+    there from 1e-3 of the shape's size above them (points the centre does not see, on
+    shapes that are not star-shaped about it). A hit farther than 1 % of the shape's
+    size from its target counts as a miss."""
+    def near(si, hit):
+        return hit & (np.linalg.norm(arr(si.p) - points, axis=1) < 0.01 * tx.size)
+
+    d = points - tx.center
+    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
+    si, hit = cast(tx, np.tile(tx.center, (len(d), 1)), d)
+    ok = near(si, hit)
+    if ok.all():
+        return si, ok
     delta = 1e-3 * tx.size
-    si, hit = cast(tx, points + delta * normals, -normals)
-    near = np.linalg.norm(arr(si.p) - points, axis=1) < 0.01 * tx.size
-    return si, hit & near
+    si_n, hit_n = cast(tx, points + delta * normals, -normals)
+    ok_n = near(si_n, hit_n)
+    return dr.select(mi.Bool(ok), si, si_n), ok | ok_n
