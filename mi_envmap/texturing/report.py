@@ -233,9 +233,13 @@ LECTURE_ROWS = (
 def lecture_table(results: dict) -> str:
     """The lecture's comparison as a Markdown table: one column per method, for each
     criterion one row per shape, every cell a measured figure."""
+    from .bare import METHOD_LABELS
+
     configs = results["configurations"]
     shapes = list(dict.fromkeys(c["shape"] for c in configs))
-    methods = list(dict.fromkeys(c["method"] for c in configs))
+    order = list(METHOD_LABELS.values()) + list(KIND_LABELS.values())
+    methods = sorted(dict.fromkeys(c["method"] for c in configs),
+                     key=lambda m: order.index(m) if m in order else len(order))
     by = {(c["shape"], c["method"]): c for c in configs}
     lines = ["| criterion | shape | " + " | ".join(methods) + " |",
              "| --- | --- |" + " ---: |" * len(methods)]
