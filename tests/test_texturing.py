@@ -266,6 +266,21 @@ def test_6b_seam_jump_maps_show_the_atlas_seams(torus_run):
     assert share["shape_torus-polycube"] < 0.25 * share["shape_torus-xatlas"]
 
 
+def test_6b2_filter_parameters_reach_the_cube_map_only(tmp_path):
+    """``-D seamless=false`` on a bare mesh: the cube map's seams come back (its
+    negative control), the atlas (a bitmap, which has no such parameter) is measured
+    as it is; ``--methods`` picks the views."""
+    out = tmp_path / "out"
+    assert main(["compare-texturing", str(MESHES / "sphere_8x16.ply"), "--out", str(out),
+                 "--methods", "cube", "atlas", "--texels", "1536", "--samples", "4096", "--spp", "1",
+                 "-D", "width=32", "-D", "height=24", "-D", "seamless=false"]) == 0
+    r = rows(json.loads((out / "report.json").read_text()))
+    assert set(r) == {"sphere_8x16-xatlas", "sphere_8x16-cube"}
+    assert r["sphere_8x16-cube"]["metrics"]["seam_jump_over_texel_jump"] > 0.5
+    assert r["sphere_8x16-xatlas"]["metrics"]["seam_jump_over_texel_jump"] > 0.5
+    assert 'name="seamless"' not in (out / "sphere_8x16-xatlas" / "scene.xml").read_text()
+
+
 def test_6c_seam_jump_map_is_the_excess_step():
     h, w = 4, 6
     points = np.stack([*np.meshgrid(np.arange(w), np.arange(h)), np.zeros((h, w))], -1).astype(float)

@@ -42,7 +42,8 @@ from ..errors import InputError
 from .assets import WAVELENGTH_TEXELS, position_pattern
 
 __all__ = ["MESH_METHODS", "METHOD_LABELS", "DEFAULT_TEXELS", "VIEW_DIRECTION", "FIELD_OF_VIEW", "FILM",
-           "BAKE_SAMPLES", "MeshCase", "is_scene_file", "prepare", "camera_lookat", "view_names", "write_views"]
+           "BAKE_SAMPLES", "FILTER_PARAMETERS", "MeshCase", "is_scene_file", "prepare", "camera_lookat",
+           "view_names", "write_views"]
 
 #: The methods ``--methods`` offers for a bare mesh ('atlas' is xatlas's and, where the
 #: mesh has uv, its own).
@@ -60,6 +61,9 @@ FIELD_OF_VIEW = 30.0
 FILM = (480, 360, 16)
 #: Strata per texel axis of every bake.
 BAKE_SAMPLES = 2
+#: The $ parameters of the cube-map and polycube scenes that the atlases' (Mitsuba's
+#: bitmap: bilinear, no mip-mapping, no seamless mode) do not take.
+FILTER_PARAMETERS = ("filter", "seamless")
 
 
 @dataclass
@@ -323,7 +327,8 @@ def write_views(case: MeshCase, out: Path) -> list[tuple[str, str, Path]]:
 
     Returns
     -------
-    list of (configuration name, method label, scene file)
+    list of (configuration name, method label, scene file, whether the scene takes
+    :data:`FILTER_PARAMETERS`)
     """
     from .. import io as mio
     from ..polycube.tiles import pack_tiles
@@ -380,5 +385,5 @@ def write_views(case: MeshCase, out: Path) -> list[tuple[str, str, Path]]:
                 mio.write_map(folder / f, *data)
             elif not isinstance(data, bytes):
                 mio.write_image(folder / f, data)
-        written.append((name, label, folder / "scene.xml"))
+        written.append((name, label, folder / "scene.xml", key in ("cube", "polycube")))
     return written

@@ -376,8 +376,10 @@ def compare_texturing(inputs, out_dir, methods=None, texels: int | None = None, 
     with folder:  # created by its first file
         for case in cases:
             start = time.perf_counter()
-            for name, label, xml in bare.write_views(case, folder.path):
-                scene, shapes = _load(xml, scene_params)
+            for name, label, xml, filtered in bare.write_views(case, folder.path):
+                params = {k: v for k, v in scene_params.items()
+                          if filtered or k not in bare.FILTER_PARAMETERS}
+                scene, shapes = _load(xml, params)
                 for tx in shapes:
                     tx.content = _numpy_content(case.content)
                 views.append((scene, shapes, {name: (case.name, label)}, None))
