@@ -47,7 +47,7 @@ def main(argv=None) -> int:
     import py360convert
 
     from mi_envmap.envmap import EnvMap, bake
-    from mi_envmap.sources import load_source
+    from mi_envmap.envmap import load_source
 
     panorama = bake(load_source("builtin:test"), "latlong", ROWS, samples=2).texels  # (1, 1024, 2048, 3)
     image = np.ascontiguousarray(panorama[0], dtype=np.float32)

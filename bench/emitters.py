@@ -1,6 +1,6 @@
 """Emitter benchmark: our six *_envmap plugins against Mitsuba's C++ ``envmap``.
 
-The scene (issue 3): 256 x 256 pixels, ``path`` with max_depth 4, a rough gold sphere
+The scene: 256 x 256 pixels, ``path`` with max_depth 4, a rough gold sphere
 (``roughconductor``, alpha 0.2) over a diffuse floor, lit by the environment alone.
 The environment is Mitsuba's ``sunsky`` (``builtin:sunsky``: zenith +Y, sun 30 degrees
 up, a disc of about 0.54 degrees whose texels reach ~5e4).
@@ -91,7 +91,7 @@ def main(argv=None) -> int:
     from mi_envmap.param import get
     from mi_envmap.plugins_registry import register
     from mi_envmap.scene import load_dict
-    from mi_envmap.sources import load_source
+    from mi_envmap.envmap import load_source
 
     register()
     tmp = tempfile.mkdtemp(prefix="mi-envmap-bench-")

@@ -19,7 +19,7 @@ _LAZY = {
     "EnvMap": ("envmap", "EnvMap"),
     "bake": ("envmap", "bake"),
     "PARAMETERIZATIONS": ("param", "PARAMETERIZATIONS"),
-    "load_source": ("sources", "load_source"),
+    "load_source": ("envmap", "load_source"),
     "register": ("plugins_registry", "register"),
     "load_file": ("scene", "load_file"),
     "load_dict": ("scene", "load_dict"),

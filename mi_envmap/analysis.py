@@ -35,8 +35,10 @@ map, whose texels stretch without bound towards the rim; lat-long unbounded in b
 from __future__ import annotations
 
 import math
+from contextlib import nullcontext
 from dataclasses import asdict, dataclass
-from typing import Iterable, Union
+from pathlib import Path
+from typing import Callable, ContextManager, Iterable, Union
 
 import drjit as dr
 import mitsuba as mi
@@ -44,7 +46,8 @@ import numpy as np
 
 from . import param as params
 from .param.base import Parameterization
-from .param.disc import texel_disc_integrals
+from .param.disc import texel_disc_area_fractions
+from .param.latlong import LatLong
 
 __all__ = [
     "SINGULAR_RATIO",
@@ -63,8 +66,12 @@ __all__ = [
     "analyze",
     "analyze_all",
     "latlong_directions",
-    "texel_index",
     "latlong_view",
+    "VIEW_ROWS",
+    "JSON_KEYS",
+    "stats_json",
+    "write_analysis_heatmaps",
+    "run_analysis",
 ]
 
 #: Anisotropy above this counts as singular (reported as ``inf``): the smaller
@@ -72,10 +79,6 @@ __all__ = [
 SINGULAR_RATIO = 2.0 ** 20
 
 ParamLike = Union[str, Parameterization]
-
-
-def _param(p: ParamLike) -> Parameterization:
-    return params.get(p) if isinstance(p, str) else p
 
 
 # ------------------------------------------------------------ texel centres
@@ -93,7 +96,7 @@ def texel_centers(param: ParamLike, resolution: int) -> tuple[mi.UInt32, mi.Poin
     (mi.UInt32, mi.Point2f)
         Width ``param.texel_count(N)``; face in ``0 .. F - 1``, uv in [0, 1]².
     """
-    p = _param(param)
+    p = params.resolve(param)
     f, h, w = p.shape(resolution)
     u, v = p.texel_centers_uv((h, w))
     face = np.repeat(np.arange(f, dtype=np.uint32), h * w)
@@ -128,7 +131,7 @@ def direction_derivatives(param: ParamLike, face, uv) -> tuple[np.ndarray, np.nd
     (numpy.ndarray, numpy.ndarray)
         Two (3, K) float64 arrays (computed in the variant's precision), per unit u and v.
     """
-    p = _param(param)
+    p = params.resolve(param)
     face = mi.UInt32(face)
     u, v = (uv.x, uv.y) if isinstance(uv, mi.Point2f) else (np.asarray(uv[0]), np.asarray(uv[1]))
     u, v = dr.detach(mi.Float(u)), dr.detach(mi.Float(v))
@@ -147,7 +150,7 @@ def jacobian_agreement(param: ParamLike, face, uv) -> np.ndarray:
     ``| |∂d/∂u × ∂d/∂v| - jacobian(face, uv) | / jacobian(face, uv)``; NaN where the
     analytic Jacobian is 0 (outside the valid region).
     """
-    p = _param(param)
+    p = params.resolve(param)
     face = mi.UInt32(face)
     uv_jit = uv if isinstance(uv, mi.Point2f) else mi.Point2f(mi.Float(np.asarray(uv[0])),
                                                               mi.Float(np.asarray(uv[1])))
@@ -196,7 +199,7 @@ def texel_anisotropy(param: ParamLike, resolution: int) -> np.ndarray:
     disagrees with the analytic ``jacobian`` (relative :data:`FOLD_TOLERANCE`), and
     take the derivative :data:`FOLD_STEP` texels to the right (one-sided) instead.
     """
-    p = _param(param)
+    p = params.resolve(param)
     face, uv = texel_centers(p, resolution)
     a, b = direction_derivatives(p, face, uv)
     analytic = np.array(p.jacobian(face, uv), dtype=np.float64)
@@ -214,24 +217,23 @@ def texel_anisotropy(param: ParamLike, resolution: int) -> np.ndarray:
 
 
 # ------------------------------------------------------------ texel usage
-def _disc_area_edge(p, t):
-    """∫_0^t G(p / cos φ) dφ for the unit density, G(ρ) = ρ² / 2 (see param.disc)."""
-    return 0.5 * p * p * np.tan(t)
-
-
 def texel_valid_area(param: ParamLike, resolution: int) -> np.ndarray:
     """Fraction of each texel's uv area inside the valid region, (F, H, W) float64 in [0, 1].
 
-    1 everywhere for parameterizations without invalid texels. The disc layouts
-    (sphere map, paraboloid faces) hold the sphere on the disc inscribed in the face,
-    ``(2u - 1)² + (2v - 1)² <= 1``; their fractions are exact integrals of the unit
-    density over the disc part of each texel. A parameterization with some other
-    valid region raises NotImplementedError (checked at the texel centres).
+    1 everywhere for parameterizations without invalid texels. A parameterization whose
+    ``invalid_region`` is ``"disc"`` holds the sphere on the disc inscribed in each face,
+    ``(2u - 1)² + (2v - 1)² <= 1``; its fractions are exact integrals of the unit
+    density over the disc part of each texel (``param.disc``). Any other valid region,
+    or a ``valid`` that is not that disc (checked at the texel centres), raises
+    NotImplementedError.
     """
-    p = _param(param)
+    p = params.resolve(param)
     shape = p.shape(resolution)
-    if not p.has_invalid_texels:
+    if p.invalid_region is None:
         return np.ones(shape)
+    if p.invalid_region != "disc":
+        raise NotImplementedError(f"{p.name}: no exact valid area for a valid region of kind "
+                                  f"{p.invalid_region!r}")
     # the exact disc integral holds only if the valid region is that disc: check it
     face, uv = texel_centers(p, resolution)
     x, y = 2.0 * np.array(uv.x, dtype=np.float64) - 1.0, 2.0 * np.array(uv.y, dtype=np.float64) - 1.0
@@ -240,16 +242,13 @@ def texel_valid_area(param: ParamLike, resolution: int) -> np.ndarray:
     if not np.array_equal(np.array(p.valid(face, uv), dtype=bool)[clear], (r2 <= 1.0)[clear]):
         raise NotImplementedError(f"{p.name}: valid region is not the inscribed disc; "
                                   "texel_valid_area has no exact formula for it")
-    _, h, w = shape
-    # in (x, y) = (2u - 1, 1 - 2v) a texel has area 4 / (H W)
-    area = texel_disc_integrals(resolution, _disc_area_edge, 0.5) / (4.0 / (h * w))
-    return np.broadcast_to(np.clip(area, 0.0, 1.0), shape).copy()
+    return np.broadcast_to(texel_disc_area_fractions(resolution), shape).copy()
 
 
 def texel_usage(param: ParamLike, resolution: int) -> float:
     """Fraction of the stored texel area that holds the sphere, in (0, 1].
 
-    π/4 for the sphere map and the paraboloid faces (a disc in a square), 1 otherwise.
+    π/4 for the disc layouts (a disc in a square), 1 otherwise.
     """
     return float(np.mean(texel_valid_area(param, resolution)))
 
@@ -258,7 +257,7 @@ def texel_usage(param: ParamLike, resolution: int) -> float:
 def solid_angle_stats(param: ParamLike, resolution: int) -> tuple[float, float]:
     """``(max / min, max / mean)`` of the exact texel solid angles over the texels
     that lie wholly inside the valid region."""
-    p = _param(param)
+    p = params.resolve(param)
     omega = p.texel_solid_angles(resolution)[p.texel_wholly_valid(resolution)]
     mean = math.fsum(omega) / omega.size  # exact sum: a constant map gives exactly 1
     return float(omega.max() / omega.min()), max(float(omega.max() / mean), 1.0)
@@ -313,10 +312,10 @@ def analyze(param: ParamLike, resolution: int = 512, anisotropy: np.ndarray | No
 
     Raises
     ------
-    ValueError
+    InputError
         If N does not suit the parameterization (``check_resolution``).
     """
-    p = _param(param)
+    p = params.resolve(param)
     p.check_resolution(resolution)
     ratio_min, ratio_mean = solid_angle_stats(p, resolution)
     aniso = texel_anisotropy(p, resolution) if anisotropy is None else anisotropy
@@ -340,22 +339,10 @@ def analyze_all(names: Iterable[str] | None = None, resolution: int = 512) -> di
 def latlong_directions(height: int) -> mi.Vector3f:
     """Directions of a lat-long grid of ``height`` rows and ``2 height`` columns, row by
     row: the texel centres of the ``latlong`` parameterization (Mitsuba's envmap)."""
-    ll = params.get("latlong")
+    ll = LatLong()
     u, v = ll.texel_centers_uv(ll.face_shape(height))
     uv = mi.Point2f(mi.Float(u.ravel()), mi.Float(v.ravel()))
     return ll.map_to_direction(dr.zeros(mi.UInt32, dr.width(uv)), uv)
-
-
-def texel_index(param: ParamLike, resolution: int, face, uv) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Index ``(face, row, col)`` of the texel that contains each ``(face, uv)``, numpy int arrays."""
-    p = _param(param)
-    _, h, w = p.shape(resolution)
-    ub, vb = p.texel_bounds((h, w))
-    u = np.array(uv.x, dtype=np.float64)
-    v = np.array(uv.y, dtype=np.float64)
-    col = np.clip(np.searchsorted(ub, u, side="right") - 1, 0, w - 1)
-    row = np.clip(np.searchsorted(vb, v, side="right") - 1, 0, h - 1)
-    return np.array(face, dtype=np.int64), row, col
 
 
 def latlong_view(param: ParamLike, values: np.ndarray, height: int = 256) -> np.ndarray:
@@ -375,12 +362,82 @@ def latlong_view(param: ParamLike, values: np.ndarray, height: int = 256) -> np.
     numpy.ndarray
         (height, 2 height): each direction's value is that of the texel holding it.
     """
-    p = _param(param)
+    p = params.resolve(param)
     values = np.asarray(values)
     n = values.shape[1]
     if values.shape != p.shape(n):
         raise ValueError(f"{p.name}: values of shape {values.shape} are not one per texel "
                          f"(resolution {n} has {p.shape(n)})")
     face, uv = p.direction_to_map(latlong_directions(height))
-    f, r, c = texel_index(p, n, face, uv)
-    return values[f, r, c].reshape(height, 2 * height)
+    row, col = p.texel_index(np.array(uv.x, dtype=np.float64), np.array(uv.y, dtype=np.float64), values.shape[1:])
+    return values[np.array(face, dtype=np.int64), row, col].reshape(height, 2 * height)
+
+
+# ------------------------------------------------------ the analyze command
+#: Rows of the lat-long views of per-texel quantities in the heatmaps.
+VIEW_ROWS = 256
+#: The keys of each parameterization's figures in ``analyze --json``.
+JSON_KEYS = ("solid_angle_max_over_min", "solid_angle_max_over_mean", "anisotropy_max",
+             "texel_usage", "texel_count", "resolution")
+
+
+def _json_value(x):
+    """JSON has no infinity: an unbounded figure is null."""
+    return None if isinstance(x, float) and not math.isfinite(x) else x
+
+
+def stats_json(stats: dict) -> dict:
+    """``{name: TexelStats}`` -> the ``analyze --json`` object (:data:`JSON_KEYS` each)."""
+    return {name: {k: _json_value(s.as_dict()[k]) for k in JSON_KEYS} for name, s in stats.items()}
+
+
+def write_analysis_heatmaps(out_dir: Path, p: Parameterization, resolution: int, anisotropy) -> list[Path]:
+    """Heatmaps of texel solid angle and anisotropy of ``p`` at N, on the map and on
+    a lat-long view of the sphere (PNG + EXR each); returns the files written."""
+    from .heatmap import save_heatmap, save_texel_heatmap
+
+    omega = p.texel_solid_angles(resolution)
+    shown = p.texel_valid(resolution)
+    # the colour range of the statistics: texels wholly inside the valid region (the
+    # slivers on a disc's rim, down to 1e-15 sr, fall below it)
+    whole = omega[p.texel_wholly_valid(resolution)]
+    omega_range = dict(vmin=float(whole.min()), vmax=float(whole.max()))
+    where = f"{p.name}, N = {resolution}"
+    written = []
+    written += save_texel_heatmap(out_dir / f"{p.name}_solid_angle.png", p, omega,
+                                  f"Texel solid angle, {where}", "sr per texel", mask=shown, log=True,
+                                  **omega_range)
+    written += save_heatmap(out_dir / f"{p.name}_solid_angle_sphere.png",
+                            latlong_view(p, np.where(shown, omega, np.nan), VIEW_ROWS),
+                            f"Texel solid angle seen from the sphere (lat-long), {where}",
+                            "sr per texel", log=True, **omega_range)
+    written += save_texel_heatmap(out_dir / f"{p.name}_anisotropy.png", p, anisotropy,
+                                  f"Texel anisotropy, {where}", "σ_max / σ_min",
+                                  mask=~np.isnan(anisotropy), log=True)
+    written += save_heatmap(out_dir / f"{p.name}_anisotropy_sphere.png",
+                            latlong_view(p, anisotropy, VIEW_ROWS),
+                            f"Texel anisotropy seen from the sphere (lat-long), {where}",
+                            "σ_max / σ_min", log=True)
+    return written
+
+
+def run_analysis(names, resolution: int, out_dir: Path | None = None,
+                 progress: Callable[[str], ContextManager] = nullcontext
+                 ) -> tuple[dict[str, TexelStats], list[Path]]:
+    """:func:`analyze` each named parameterization at ``resolution`` (all checked first),
+    writing :func:`write_analysis_heatmaps` under ``out_dir`` if given.
+
+    ``progress(label)`` is a context manager around each one's work (a spinner, say).
+    Returns ``({name: TexelStats}, files written)``.
+    """
+    from .limits import check_grid
+
+    todo = [check_grid(name, resolution, work="analysis") for name in names]  # before any work
+    stats, written = {}, []
+    for p in todo:
+        with progress(f"analysing {p.name} at N = {resolution}"):
+            anisotropy = texel_anisotropy(p, resolution)
+            stats[p.name] = analyze(p, resolution, anisotropy=anisotropy)
+            if out_dir is not None:
+                written += write_analysis_heatmaps(out_dir, p, resolution, anisotropy)
+    return stats, written

@@ -15,7 +15,6 @@ box and leaves the object out of the capture, as a reflective object's own map m
 
 from __future__ import annotations
 
-import os
 import xml.etree.ElementTree as ET
 
 import mitsuba as mi
@@ -24,7 +23,7 @@ import numpy as np
 from . import param as params
 from .envmap import EnvMap
 from .errors import InputError
-from .scene import read_scene_xml
+from .scene import load_xml, read_scene_xml
 
 METHODS = ("texels", "cube-passes")
 
@@ -39,16 +38,6 @@ def remove_shape(root: ET.Element, object_id: str) -> None:
     raise AssertionError("unreachable: the id was found before")
 
 
-def _load_xml(root: ET.Element, scene_path: str):
-    """Load an edited scene with its relative paths resolved from its own folder."""
-    import copy
-    from .scene import absolute_paths, load_string, naming
-    directory = os.path.dirname(os.path.abspath(scene_path))
-    with naming(scene_path):
-        return load_string(ET.tostring(absolute_paths(copy.deepcopy(root), directory), encoding="unicode"),
-                           name=str(scene_path))
-
-
 def capture_point(scene_path: str, at=None, object_id: str | None = None):
     """The capture point and the scene to capture, object left out.
 
@@ -59,7 +48,7 @@ def capture_point(scene_path: str, at=None, object_id: str | None = None):
     if (at is None) == (object_id is None):
         raise InputError("give the capture point either as a position (--at X,Y,Z) or as an object (--object ID)")
     root = read_scene_xml(scene_path)
-    full = _load_xml(root, scene_path)
+    full = load_xml(root, scene_path)
     box = full.bbox()
     if object_id is not None:
         shapes = {s.id(): s for s in full.shapes()}
@@ -70,7 +59,7 @@ def capture_point(scene_path: str, at=None, object_id: str | None = None):
         point = shapes[object_id].bbox().center()
         remove_shape(root, object_id)
         del full, shapes
-        scene = _load_xml(root, scene_path)
+        scene = load_xml(root, scene_path)
     else:
         point = mi.ScalarPoint3f(*[float(c) for c in at])
         if not box.contains(point):
@@ -87,14 +76,16 @@ def check_capture(param, resolution, spp, method="texels"):
     if method not in METHODS:
         raise InputError(f"unknown capture method {method!r}; choose one of: {', '.join(METHODS)}")
     p = check_grid(param, resolution, work="capture")
-    if method == "cube-passes" and p.name != "cube":
-        raise InputError(f"the cube-passes method makes cube maps, not {p.name}; use --method texels")
+    if method == "cube-passes" and not p.perspective_faces:
+        raise InputError(f"the cube-passes method makes cube maps (faces that a 90-degree camera "
+                         f"renders), not {p.name}; use --method texels")
     texels = p.texel_count(resolution)
-    check_render(texels if method == "texels" else texels // 6, spp, f"capture of {p.name} at N = {resolution}")
+    check_render(texels if method == "texels" else texels // p.face_count, spp,
+                 f"capture of {p.name} at N = {resolution}")
     return p
 
 
-def capture(scene, point, param="cube", resolution=64, spp=64, method="texels", seed=0) -> EnvMap:
+def capture(scene, point, param=params.DEFAULT, resolution=64, spp=64, method="texels", seed=0) -> EnvMap:
     """Render ``scene`` outward from ``point`` into a map (see the module docstring).
 
     Parameters
@@ -118,7 +109,7 @@ def capture(scene, point, param="cube", resolution=64, spp=64, method="texels", 
     register()
     integrator = scene.integrator() or mi.load_dict({"type": "path"})
     if method == "cube-passes":
-        faces = [_render_face(scene, integrator, point, k, resolution, spp, seed) for k in range(6)]
+        faces = [_render_face(scene, integrator, point, p, k, resolution, spp, seed) for k in range(p.face_count)]
         texels = np.stack(faces)
     else:
         from mi_envmap.plugins.map_sensor import film_size
@@ -138,12 +129,11 @@ def capture(scene, point, param="cube", resolution=64, spp=64, method="texels", 
     return EnvMap(p, np.maximum(texels, 0.0))
 
 
-def _render_face(scene, integrator, point, face: int, n: int, spp: int, seed: int) -> np.ndarray:
-    """One 90-degree perspective render looking through cube face ``face``, oriented as
-    the face is stored (texel column right, row down)."""
-    cube = params.get("cube")
+def _render_face(scene, integrator, point, p, face: int, n: int, spp: int, seed: int) -> np.ndarray:
+    """One 90-degree perspective render looking through face ``face`` of ``p`` (a map of
+    ``perspective_faces``), oriented as the face is stored (texel column right, row down)."""
     uv = mi.Point2f([0.5, 0.6, 0.5], [0.5, 0.5, 0.6])
-    d = np.array(cube.map_to_direction(mi.UInt32([face] * 3), uv))
+    d = np.array(p.map_to_direction(mi.UInt32([face] * 3), uv))
     forward, right, down = d[:, 0], d[:, 1] - d[:, 0], d[:, 2] - d[:, 0]
     up = -(down - np.dot(down, forward) * forward)
     origin = np.array([point[0], point[1], point[2]], dtype=np.float64)

@@ -419,6 +419,7 @@ def prepare(settings: Settings) -> Comparison:
     source (a map file read whole), the output folder (made by its first file), the
     ground truth's film. Paths are resolved against the working directory once, here."""
     from . import sources
+    from .envmap import load_source
     from .plugins_registry import register
 
     _check_settings(settings)
@@ -428,7 +429,7 @@ def prepare(settings: Settings) -> Comparison:
     spec = scene_source(root, settings.scene) if settings.source is None else settings.source
     sources.check_source(spec)
     if not sources.is_builtin(spec):
-        sources.load_source(spec)  # the whole file read and checked
+        load_source(spec)  # the whole file read and checked
         spec = os.path.abspath(spec)
     _check_scene(root, settings)
     folder = io.OutputFolder(settings.out, settings.force,
@@ -529,9 +530,8 @@ def aliasing_figures(renders: Renders, refs: References) -> tuple[dict, np.ndarr
 
 def direction_error(spec: str, p: str, n: int, settings: Settings):
     """The map's reconstruction error over uniform directions against the exact source."""
-    from . import sources
-    from .envmap import bake, source_function
-    src = sources.load_source(spec)
+    from .envmap import bake, load_source, source_function
+    src = load_source(spec)
     exact = source_function(src)
     env = bake(src, p, n)
     d_np = aliasing.uniform_directions(settings.direction_samples, seed=settings.seed)

@@ -14,6 +14,7 @@ a lookup whose level differs per lane is still a handful of gathers. Lookups:
 
 from __future__ import annotations
 
+import os
 from typing import Callable, Union
 
 import drjit as dr
@@ -23,11 +24,14 @@ import numpy as np
 from . import param as params
 from .errors import InputError
 from .param.base import Parameterization, dilate_invalid
+from .sources import ConcentratedSource, MapSource, is_builtin, parse_builtin, source_function
 
 FILTERS = ("nearest", "bilinear", "mipmap")
+#: The filters a map is looked up with when it is the source of a bake.
+SOURCE_FILTERS = ("nearest", "bilinear")
 
 
-class EnvMap:
+class EnvMap(MapSource):
     """An environment map: ``texels`` (faces, H, W, 3) float32 in ``param``'s layout.
 
     Parameters
@@ -41,7 +45,7 @@ class EnvMap:
     """
 
     def __init__(self, param: Union[str, Parameterization], texels: np.ndarray, to_world=None):
-        self.param = params.get(param) if isinstance(param, str) else param
+        self.param = params.resolve(param)
         texels = np.ascontiguousarray(texels, dtype=np.float32)
         if texels.ndim != 4 or texels.shape[-1] != 3:
             raise InputError(f"{self.param.name}: texels must have shape (faces, H, W, 3), got {texels.shape}")
@@ -51,7 +55,7 @@ class EnvMap:
                              f"resolution {n} needs {self.param.shape(n)}")
         try:
             self.param.check_resolution(n)
-        except ValueError as e:
+        except InputError as e:
             raise InputError(f"texels of shape {texels.shape[:3]}: {e}") from None
         self.texels = texels
         self.resolution = n
@@ -88,8 +92,9 @@ class EnvMap:
         return self._levels
 
     # -------------------------------------------------------------- storage
-    def _upload(self):
-        """Pad every level and put them, one after the other, into one flat Dr.Jit array."""
+    def upload(self):
+        """Pad every level and put them, one after the other, into one flat Dr.Jit array:
+        done by the first lookup, or here beforehand, outside any traced call (plugins)."""
         levels = self._levels
         padded = [self.param.pad(level) for level in levels]
         self._level_shape = [lvl.shape[1:3] for lvl in levels]
@@ -159,7 +164,7 @@ class EnvMap:
         if filter == "mipmap":
             self.mip_chain()
         if self._data is None:
-            self._upload()
+            self.upload()
         if filter == "nearest":
             return self._nearest(face, uv)
         if filter == "bilinear":
@@ -183,6 +188,12 @@ class EnvMap:
         """Radiance arriving from world-space directions ``d_world`` (see :meth:`lookup`)."""
         d = d_world if self._world_to_map is None else self._world_to_map @ d_world
         return self.lookup(d, filter, footprint)
+
+    def radiance_function(self, filter: str = "bilinear") -> Callable[[mi.Vector3f], mi.Color3f]:
+        """:meth:`eval` with ``filter`` (nearest or bilinear), as the source of a bake."""
+        if filter not in SOURCE_FILTERS:
+            raise InputError(f"unknown source filter {filter!r}; choose nearest or bilinear")
+        return lambda d: self.eval(d, filter)
 
     def __repr__(self):
         return (f"EnvMap[{self.param.name}, resolution={self.resolution}, shape={self.shape}, "
@@ -223,30 +234,43 @@ def build_mip_chain(param: Parameterization, texels: np.ndarray) -> list[np.ndar
     return levels
 
 
+# ---------------------------------------------------------------- sources
+def load_map_file(path, param: str | None = None, layout: str | None = None) -> EnvMap:
+    """The EnvMap of a map file (see :func:`mi_envmap.io.read_map` for ``param`` and
+    ``layout``); InputError naming the file if it is unreadable or its size is no map."""
+    from . import io
+    mf = io.read_map(os.fspath(path), param=param, layout=layout)
+    try:
+        return EnvMap(mf.param, mf.texels)
+    except InputError as e:  # e.g. a 1 x 1 image read as a sphere map
+        raise InputError(f"{path}: a {mf.param} map of this size cannot be used: {e}") from None
+
+
+def load_source(spec, param: str | None = None, layout: str | None = None):
+    """A source specification -> an object :func:`bake` accepts.
+
+    Parameters
+    ----------
+    spec : str or os.PathLike
+        ``builtin:...`` (see :mod:`mi_envmap.sources`) or the path of a map file (any
+        parameterization and layout the files module reads).
+    param, layout : str, optional
+        Parameterization and layout of a file that does not record them (InputError
+        with a built-in source).
+
+    Returns
+    -------
+    EnvMap or ConcentratedSource
+    """
+    if is_builtin(spec):
+        if param or layout:
+            raise InputError(f"{spec}: a parameterization and a layout describe a map file, "
+                             "not a built-in source")
+        return parse_builtin(spec)
+    return load_map_file(spec, param, layout)
+
+
 # -------------------------------------------------------------------- bake
-def source_function(source, filter: str = "bilinear") -> Callable[[mi.Vector3f], mi.Color3f]:
-    """A Dr.Jit function world direction -> radiance for an EnvMap (looked up with
-    ``filter``: nearest or bilinear), a callable, a Mitsuba emitter or a
-    ConcentratedSource (its exact radiance)."""
-    from .sources import ConcentratedSource
-    if isinstance(source, ConcentratedSource):
-        return source_function(source.full)
-    if isinstance(source, EnvMap):
-        if filter not in ("nearest", "bilinear"):
-            raise InputError(f"unknown source filter {filter!r}; choose nearest or bilinear")
-        return lambda d: source.eval(d, filter)
-    if isinstance(source, mi.Emitter):
-        def emitter_radiance(d):
-            si = dr.zeros(mi.SurfaceInteraction3f, dr.width(d))
-            si.wi = -d
-            return mi.Color3f(source.eval(si))
-        return emitter_radiance
-    if callable(source):
-        return source
-    raise InputError(f"cannot bake from {type(source).__name__}: give an EnvMap, a Mitsuba "
-                     "emitter or a function of direction")
-
-
 def bake(source, param: Union[str, Parameterization], resolution: int, samples: int = 4,
          to_world=None, filter: str = "bilinear") -> EnvMap:
     """Resample ``source`` into ``param`` at ``resolution`` with an area filter.
@@ -254,7 +278,8 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
     Each texel averages ``samples x samples`` stratified samples over its area
     (the centres of a regular grid of strata), weighted by the solid angle each
     stands for (the Jacobian) and by the valid-region mask, so that the sum of texel
-    value times exact texel solid angle approximates ∫ L dω.
+    value times exact texel solid angle approximates ∫ L dω. With ``samples`` = 1 a
+    texel holds the source's value at its centre exactly (0 off the valid region).
 
     Parameters
     ----------
@@ -280,14 +305,31 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
     EnvMap
     """
     from .limits import check_grid
-    from .sources import ConcentratedSource
     p = check_grid(param, resolution, samples)
     concentrated = isinstance(source, ConcentratedSource)
     radiance = source_function(source.smooth if concentrated else source, filter)
     frame = scalar_transform(to_world)
     faces, h, w = p.shape(resolution)
-    ub, vb = p.texel_bounds((h, w))
+    value, weight = _area_filter(p, radiance, resolution, samples, _jit_rotation(frame))
+    dr.eval(value, weight)  # one kernel for all outputs
+    texels = np.array(value).T.astype(np.float32).reshape(faces, h, w, 3)
+    if p.invalid_region is not None:
+        # a rim texel that holds a sliver of the disc but none of the samples takes its
+        # neighbours' value rather than black; texels off the disc stay 0
+        covered = np.array(weight > 0.0).reshape(faces, h, w)
+        texels = dilate_invalid(texels, covered, iterations=1)
+        texels[~p.texel_valid(resolution)] = 0.0
+    if concentrated:
+        texels = splat_cones(texels, p, source.cones, frame)
+    return EnvMap(p, texels, to_world=frame)
 
+
+def _area_filter(p: Parameterization, radiance, resolution: int, samples: int, to_world_jit):
+    """Per texel (in storage order): the Jacobian-weighted mean of ``radiance`` over the
+    centres of ``samples x samples`` strata, and the summed Jacobian (0 where no
+    stratum centre is valid). One stratum gives the value itself, unweighted."""
+    faces, h, w = p.shape(resolution)
+    ub, vb = p.texel_bounds((h, w))
     idx = dr.arange(mi.UInt32, faces * h * w)
     face = idx // (h * w)
     row = (idx // w) % h
@@ -297,18 +339,23 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
     v0 = dr.gather(mi.Float, mi.Float(vb[:-1]), row)
     dv = dr.gather(mi.Float, mi.Float(np.diff(vb)), row)
     inv_s = 1.0 / samples
-    to_world_jit = _jit_rotation(frame)
+
+    def stratum(a, v):
+        uv = mi.Point2f(u0 + (a + 0.5) * inv_s * du, v)
+        d = p.map_to_direction(face, uv)
+        return radiance(d if to_world_jit is None else to_world_jit @ d), p.jacobian(face, uv)
+
+    if samples == 1:
+        value, weight = stratum(0, v0 + 0.5 * dv)
+        return dr.select(weight > 0.0, value, 0.0), weight
 
     def row_of_strata(b, acc, weight):
         # one symbolic iteration per row of strata, the row itself unrolled: the
         # independent lookups of a row overlap their gathers
         v = v0 + (mi.Float(b) + 0.5) * inv_s * dv
         for a in range(samples):
-            uv = mi.Point2f(u0 + (a + 0.5) * inv_s * du, v)
-            wgt = p.jacobian(face, uv)
-            d = p.map_to_direction(face, uv)
-            d = d if to_world_jit is None else to_world_jit @ d
-            acc = acc + radiance(d) * wgt
+            value, wgt = stratum(a, v)
+            acc = acc + value * wgt
             weight = weight + wgt
         return b + 1, acc, weight
 
@@ -316,18 +363,7 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
         state=(mi.UInt32(0), dr.zeros(mi.Color3f, dr.width(idx)), dr.zeros(mi.Float, dr.width(idx))),
         cond=lambda b, acc, weight: b < samples,
         body=row_of_strata)
-    value = dr.select(weight > 0.0, acc * dr.rcp(weight), 0.0)
-    dr.eval(value, weight)  # one kernel for all outputs
-    texels = np.array(value).T.astype(np.float32).reshape(faces, h, w, 3)
-    if p.has_invalid_texels:
-        # a rim texel that holds a sliver of the disc but none of the samples takes its
-        # neighbours' value rather than black; texels off the disc stay 0
-        covered = np.array(weight > 0.0).reshape(faces, h, w)
-        texels = dilate_invalid(texels, covered, iterations=1)
-        texels[~p.texel_valid(resolution)] = 0.0
-    if concentrated:
-        texels = splat_cones(texels, p, source.cones, frame)
-    return EnvMap(p, texels, to_world=frame)
+    return dr.select(weight > 0.0, acc * dr.rcp(weight), 0.0), weight
 
 
 def splat_cones(texels: np.ndarray, p: Parameterization, cones, frame, per_axis: int = 64) -> np.ndarray:

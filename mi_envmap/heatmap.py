@@ -30,8 +30,8 @@ from . import io as mio
 from . import param as params
 from .param.base import Parameterization
 
-__all__ = ["DEFAULT_CMAP", "BAD_COLOUR", "OVER_COLOUR", "FLAT_RANGE", "TEXEL_LAYOUTS",
-           "save_heatmap", "layout_texels", "save_texel_heatmap"]
+__all__ = ["DEFAULT_CMAP", "BAD_COLOUR", "OVER_COLOUR", "FLAT_RANGE", "pyplot", "save_heatmap",
+           "texel_layout", "layout_texels", "save_texel_heatmap"]
 
 #: Colour map used unless one is named.
 DEFAULT_CMAP = "viridis"
@@ -42,11 +42,10 @@ OVER_COLOUR = "white"
 #: A colour range narrower than this, relative to the values, is drawn as a constant
 #: (in the middle of a +-1 % range) rather than stretched over rounding noise.
 FLAT_RANGE = 1e-6
-#: Layout of the per-texel heatmaps, by parameterization (``mi_envmap.io`` layout names).
-TEXEL_LAYOUTS = {"cube": "cross-h", "paraboloid": "side-by-side"}
 
 
-def _pyplot():
+def pyplot():
+    """``matplotlib.pyplot`` on the Agg backend (no display needed), imported on first use."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -58,7 +57,7 @@ def _pyplot():
 def _render_png(values: np.ndarray, show: np.ndarray, title: str, units: str, log: bool,
                 vmin, vmax, cmap: str, labels, dpi: int) -> bytes:
     """The figure as PNG bytes."""
-    plt = _pyplot()
+    plt = pyplot()
     from matplotlib import colors
 
     finite = show & np.isfinite(values)
@@ -155,8 +154,14 @@ def save_heatmap(path_png: Union[str, os.PathLike], values2d: np.ndarray, title:
         raw = np.where(show, values, np.nan).astype(np.float32)
         written.append(mio.write_image(exr_path, raw, {"mi_envmap_title": title,
                                                         "mi_envmap_units": units}))
-    mio.write_atomic([(path_png, lambda tmp: tmp.write_bytes(png))])
+    mio.write_bytes_atomic(path_png, png)
     return [path_png, *written]
+
+
+def texel_layout(p: Parameterization):
+    """The layout of ``p``'s per-texel heatmaps: the first of its one-image layouts (the
+    cube's horizontal cross, the paraboloid's faces side by side, the one face of the others)."""
+    return next(lay for lay in p.layouts if not lay.per_face_files)
 
 
 def layout_texels(param: Union[str, Parameterization], values: np.ndarray,
@@ -169,17 +174,16 @@ def layout_texels(param: Union[str, Parameterization], values: np.ndarray,
         The (rows, cols) image of values, its mask (False in empty cells and where
         ``mask`` is False) and face labels ``(row, col, name)`` for multi-face maps.
     """
-    p = params.get(param) if isinstance(param, str) else param
+    p = params.resolve(param)
     values = np.asarray(values, dtype=np.float64)
     keep = np.ones(values.shape, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
     if values.ndim != 3 or values.shape != p.shape(values.shape[1]) or keep.shape != values.shape:
         raise ValueError(f"{p.name}: per-texel values must have shape (faces, H, W) as "
                          f"{p.shape(2)} at N = 2, got {values.shape} (mask {keep.shape})")
-    layout = TEXEL_LAYOUTS.get(p.name, mio.layouts_for(p.name)[0])
     _, h, w = values.shape
     face_ids = np.broadcast_to(np.arange(p.face_count, dtype=np.float64)[:, None, None], values.shape)
     stacked = np.stack([values, keep.astype(np.float64), face_ids + 1.0], axis=-1)
-    (image,) = mio.pack_layout(p.name, layout, stacked)
+    (image,) = texel_layout(p).pack(stacked)
     labels = []
     if p.face_count > 1:
         for f, name in enumerate(p.face_names):

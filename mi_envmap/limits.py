@@ -117,11 +117,8 @@ def check_grid(param, resolution, samples=None, work: str = "bake"):
     """
     from . import param as params
 
-    p = params.get(param) if isinstance(param, str) else param
-    try:
-        p.check_resolution(resolution)
-    except ValueError as e:
-        raise InputError(str(e)) from None
+    p = params.resolve(param)
+    p.check_resolution(resolution)
     if samples is not None:
         check_samples(samples)
     texels = p.texel_count(int(resolution))

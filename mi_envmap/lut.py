@@ -47,13 +47,14 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from . import param as params
 from .aliasing import uniform_directions
 from .envmap import FILTERS, EnvMap, bake
 from .errors import InputError
 from .param.base import Parameterization
 
 __all__ = ["Encoding", "IDENTITY", "OFFSET", "choose_encoding", "DirectionLUT", "tabulate",
-           "normalization_cubemap", "texel_points", "measure_normalization",
+           "normalization_cubemap", "measure_normalization",
            "normalization_error_table", "albedo_function", "albedo_lut", "measure_albedo_lut",
            "albedo_error_table", "ALBEDO_BSDFS"]
 
@@ -196,12 +197,12 @@ class DirectionLUT:
         if path.suffix.lower() != ".exr":
             raise InputError(f"{path}: a look-up table is written as .exr (float32); PNG "
                              "would sRGB-encode and clip the stored values")
-        name = self.param.name
-        layout = mio.canonical_layout(layout, name) or mio.layouts_for(name)[0]
-        if layout == "faces":
-            raise InputError(f"{path}: write a look-up table in a one-file layout, not 'faces'")
-        (image,) = mio.pack_layout(name, layout, self.env.texels)
-        attributes = {mio.HEADER_PARAMETERIZATION: name, mio.HEADER_LAYOUT: layout,
+        p = self.param
+        lay = p.layout(mio.canonical_layout(layout, p)) if layout else p.default_layout
+        if lay.per_face_files:
+            raise InputError(f"{path}: write a look-up table in a one-file layout, not {lay.name!r}")
+        (image,) = lay.pack(self.env.texels)
+        attributes = {mio.HEADER_PARAMETERIZATION: p.name, mio.HEADER_LAYOUT: lay.name,
                       HEADER_ENCODING: str(self.encoding), HEADER_KIND: self.kind,
                       HEADER_BITS: "float32" if self.bits is None else str(self.bits)}
         return mio.write_image(path, image, attributes)
@@ -225,23 +226,7 @@ class DirectionLUT:
 
 
 # --------------------------------------------------------------- tabulation
-def texel_points(p: Parameterization, resolution: int, samples: int):
-    """(face, uv) of ``samples x samples`` stratum centres in every texel, texel-major."""
-    faces, h, w = p.shape(resolution)
-    ub, vb = p.texel_bounds((h, w))
-    s = (np.arange(samples) + 0.5) / samples
-    u = ub[:-1, None] + np.diff(ub)[:, None] * s[None, :]          # (W, s)
-    v = vb[:-1, None] + np.diff(vb)[:, None] * s[None, :]          # (H, s)
-    # (F, H, W, s_v, s_u)
-    shape = (faces, h, w, samples, samples)
-    uu = np.broadcast_to(u[None, None, :, None, :], shape)
-    vv = np.broadcast_to(v[None, :, None, :, None], shape)
-    ff = np.broadcast_to(np.arange(faces)[:, None, None, None, None], shape)
-    return (mi.UInt32(ff.ravel().astype(np.uint32)),
-            mi.Point2f(uu.ravel().astype(np.float32), vv.ravel().astype(np.float32)))
-
-
-def tabulate(fn: Callable[[mi.Vector3f], object], param: Union[str, Parameterization] = "cube",
+def tabulate(fn: Callable[[mi.Vector3f], object], param: Union[str, Parameterization] = params.DEFAULT,
              resolution: int = 32, samples: int = 1, to_world=None,
              encoding: Union[str, Encoding] = "auto", bits: int | None = None,
              name: str = "") -> DirectionLUT:
@@ -256,7 +241,7 @@ def tabulate(fn: Callable[[mi.Vector3f], object], param: Union[str, Parameteriza
         stratum of the texel when ``samples`` > 1), lane ``k`` in texel ``k``, texels in
         storage order (so it may do its own Monte Carlo over those lanes).
     param : str or Parameterization
-        Where to store it (cube by default).
+        Where to store it (default :data:`mi_envmap.param.DEFAULT`).
     resolution : int
         Face edge N.
     samples : int
@@ -318,7 +303,7 @@ def _encoding(encoding: Union[str, Encoding]) -> Encoding | None:
     return choices[encoding]
 
 
-def normalization_cubemap(resolution: int, param: Union[str, Parameterization] = "cube",
+def normalization_cubemap(resolution: int, param: Union[str, Parameterization] = params.DEFAULT,
                           bits: int | None = None) -> DirectionLUT:
     """The normalization cube map: each texel holds the unit vector of its centre's
     direction (RGB = normalised (s, t, r), stored as 0.5 v + 0.5)."""
@@ -385,7 +370,7 @@ def measure_normalization(lut: DirectionLUT, filter: str = "bilinear", count: in
 
 def normalization_error_table(resolutions: Sequence[int] = (8, 16, 32, 64, 128, 256),
                               filters: Sequence[str] = FILTERS, count: int = 1 << 18,
-                              bits: int | None = None, param: str = "cube",
+                              bits: int | None = None, param: str = params.DEFAULT,
                               mip_texels: float = 2.0) -> list[dict]:
     """:func:`measure_normalization` for every resolution and filter (same directions)."""
     rows = []
@@ -446,7 +431,7 @@ def albedo_function(bsdf: "mi.BSDF", spp: int = 1024, seed: int = 0) -> Callable
     return albedo
 
 
-def albedo_lut(bsdf: Union["mi.BSDF", dict], param: Union[str, Parameterization] = "cube",
+def albedo_lut(bsdf: Union["mi.BSDF", dict], param: Union[str, Parameterization] = params.DEFAULT,
                resolution: int = 16, spp: int = 1024, seed: int = 0,
                name: str = "albedo") -> DirectionLUT:
     """A table of a BSDF's directional albedo over local-frame directions
@@ -503,7 +488,7 @@ def albedo_error_table(resolutions: Sequence[int] = (4, 8, 16, 32), spp: int = 1
     for label, spec in (bsdfs or ALBEDO_BSDFS).items():
         bsdf = mi.load_dict(spec)
         for n in resolutions:
-            lut = albedo_lut(bsdf, "cube", n, spp)
+            lut = albedo_lut(bsdf, params.DEFAULT, n, spp)
             for f in ("nearest", "bilinear"):
                 rows.append({"bsdf": label, "table_spp": spp,
                              **measure_albedo_lut(lut, bsdf, count, direct_spp, filter=f)})

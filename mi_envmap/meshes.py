@@ -42,7 +42,7 @@ def uv_sphere_arrays(rings: int, segments: int, radius: float = 1.0):
     return (normals * radius).astype(np.float32), normals.astype(np.float32), faces
 
 
-def uv_sphere(rings: int, segments: int, radius: float = 1.0, name: str = "sphere") -> "mi.Mesh":
+def uv_sphere(rings: int, segments: int, radius: float = 1.0, name: str = "uv_sphere") -> "mi.Mesh":
     """A Mitsuba mesh of :func:`uv_sphere_arrays` with its vertex normals."""
     v, n, f = uv_sphere_arrays(rings, segments, radius)
     mesh = mi.Mesh(name, len(v), len(f), has_vertex_normals=True)
@@ -99,7 +99,6 @@ def ply_bytes(vertices: np.ndarray, faces: np.ndarray, vertex_props: dict | None
 
 def write_ply(path, *args, **kwargs) -> Path:
     """:func:`ply_bytes` (same arguments after ``path``), written atomically to ``path``."""
-    from .io import write_atomic
+    from .io import write_bytes_atomic
 
-    data = ply_bytes(*args, **kwargs)
-    return write_atomic([(Path(path), lambda tmp: tmp.write_bytes(data))])[0]
+    return write_bytes_atomic(path, ply_bytes(*args, **kwargs))

@@ -105,13 +105,14 @@ def per_vertex_lookup(env, frame, reflections, bary, filter="bilinear"):
 
     ``frame`` maps world directions into the map frame (a JIT transform or None). A cube
     map's texture coordinates are the 3D vector (s, t, r) itself (GL_REFLECTION_MAP), so
-    the interpolated vector picks its face per pixel; every other parameterization
-    interpolates its 2D (u, v) - with the first vertex's face for multi-face maps - so a
-    triangle whose vertices straddle a seam or the sphere map's rim gets the wrong texels.
+    the interpolated vector picks its face per pixel (so for any map whose faces are
+    ``perspective_faces``); every other parameterization interpolates its 2D (u, v) -
+    with the first vertex's face for multi-face maps - so a triangle whose vertices
+    straddle a seam or the sphere map's rim gets the wrong texels.
     """
     if frame is not None:
         reflections = [frame @ r for r in reflections]
-    if env.param.name == "cube":
+    if env.param.perspective_faces:
         r = bary.x * reflections[0] + bary.y * reflections[1] + bary.z * reflections[2]
         return env.lookup(dr.normalize(r), filter)
     coords = [env.param.direction_to_map(r) for r in reflections]
@@ -275,19 +276,15 @@ def _hook_weight(scene_has_emitters: bool) -> str:
 def prepare_scene(scene: "mi.Scene") -> None:
     """Hand every reflectmap BSDF the scene's camera (cone spread, eye frame) and, where
     it has no map of its own, the scene's environment map (when it is one of ours)."""
-    from .envmap import EnvMap
     from .plugins_registry import plugin_module
-    bsdf_class = plugin_module("reflectmap").ReflectMapBSDF
-    shapes = [s for s in scene.shapes() if isinstance(s.bsdf(), bsdf_class)]
+    is_reflectmap = plugin_module("reflectmap").is_reflectmap
+    shapes = [s for s in scene.shapes() if is_reflectmap(s.bsdf())]
     if not shapes:
         return
     sensor = scene.sensors()[0] if scene.sensors() else None
     environment = scene.environment()
     env_map = None
     if environment is not None and plugin_module("envmap_emitter").is_envmap_emitter(environment):
-        env_map = environment.envmap
-        scale = float(dr.slice(environment._scale))
-        if scale != 1.0:
-            env_map = EnvMap(env_map.param, env_map.texels * scale, to_world=env_map.to_world)
+        env_map = environment.scaled_envmap()
     for shape in shapes:
         shape.bsdf().attach(scene, shape, sensor, env_map)

@@ -446,20 +446,13 @@ def _html_text(results: Mapping, sheet: str | None) -> str:
 
 
 # ----------------------------------------------------------- contact sheet
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _draw_contact_sheet(png_paths: Sequence[Path], labels: Sequence[str], target: Path,
                         columns: int | None, title: str | None) -> None:
     from PIL import Image
 
-    plt = _pyplot()
+    from .heatmap import pyplot
+
+    plt = pyplot()
     n = len(png_paths)
     cols = columns or min(n, 4)
     rows = -(-n // cols)

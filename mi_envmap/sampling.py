@@ -46,7 +46,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .errors import SetupError
+from .errors import InputError, SetupError
 
 # Rec. 709 luminance, as mitsuba's luminance() for RGB
 _LUMINANCE = np.array([0.212671, 0.715160, 0.072169], dtype=np.float32)
@@ -359,7 +359,7 @@ def piece_masses(param, grid: CellGrid, lum: np.ndarray, dens: np.ndarray) -> np
     lc = corners(lum)
     dc = [np.broadcast_to(c, lc[0].shape) for c in corners(dens)]
     area = dv[None, :, None] * du[None, None, :]
-    if not param.has_invalid_texels:
+    if param.invalid_region is None:
         whole = _Patch(lc, dc).whole_cdf(1.0)
         zero = np.zeros_like(whole)
         return np.stack([zero, whole, zero], axis=-1) * area[..., None]
@@ -411,6 +411,11 @@ class CellSampler:
         n = texels.shape[1]
         if tuple(param.padding) != (1, 1, 1, 1):
             raise SetupError(f"{param.name}: the cell sampler needs a one-texel padding")
+        if param.invalid_region not in (None, "disc"):
+            raise SetupError(f"{param.name}: the cell sampler knows no valid region of kind "
+                             f"{param.invalid_region!r}")
+        #: Whether the faces hold the sphere on their inscribed discs (rim cells, pieces).
+        self.disc = param.invalid_region == "disc"
         self.faces = param.face_count
         self.grid = grid = cell_grid(param, n)
         self.rows, self.cols = grid.shape
@@ -440,7 +445,7 @@ class CellSampler:
             np.ascontiguousarray(mass.reshape(self.faces * self.rows, self.cols), dtype=np.float32))
         self._inv_total = mi.Float(1.0 / total)
         dr.make_opaque(self._lum, self._dens, self._lines_u, self._lines_v, self._inv_total)
-        if param.has_invalid_texels:
+        if self.disc:
             # where each cell's first two pieces end, as fractions of its mass
             ends = np.cumsum(pieces, axis=-1)[..., :2] / np.maximum(mass, 1e-300)[..., None]
             self._piece_ends = [mi.Float(ends[..., k].astype(np.float32).ravel()) for k in range(2)]
@@ -486,7 +491,7 @@ class CellSampler:
             return dr.lerp(dr.lerp(c[0], c[1], s), dr.lerp(c[2], c[3], s), t)
 
         value = bilinear(lum) * bilinear(dens) * self._inv_total
-        if self.param.has_invalid_texels:
+        if self.disc:
             value = dr.select(self.param.valid(face, uv), value, 0.0)
         return value
 
@@ -499,7 +504,7 @@ class CellSampler:
         ci = cell.x
         lum, dens = self._corners(face, ci, cj, active)
         u0, u1, v0, v1 = self._cell_bounds(ci, cj, active)
-        if self.param.has_invalid_texels:
+        if self.disc:
             index = (face * self.rows + cj) * self.cols + ci
             first, second = (dr.gather(mi.Float, ends, index, active) for ends in self._piece_ends)
             # rim cells take the longer way, and only they (a symbolic branch skips it elsewhere)
@@ -511,7 +516,7 @@ class CellSampler:
         else:
             s, t, value = self._sample_whole_cell(_Patch(lum, dens), rs)
         uv = mi.Point2f(dr.fma(s, u1 - u0, u0), dr.fma(t, v1 - v0, v0))
-        if self.param.has_invalid_texels:
+        if self.disc:
             uv = self._inside(face, uv)
         return face, uv, value * self._inv_total
 
@@ -607,8 +612,9 @@ class LatLongSampler:
 
 
 def make_sampler(param, texels: np.ndarray):
-    """The sampler for a parameterization: Mitsuba's warp for lat-long, cells otherwise."""
-    if param.name == "latlong":
+    """The sampler for a parameterization: Mitsuba's warp for Mitsuba's own lat-long
+    (``param.mitsuba_envmap``), cells otherwise."""
+    if param.mitsuba_envmap:
         return LatLongSampler(param, texels)
     return CellSampler(param, texels)
 
@@ -695,7 +701,7 @@ def weight_table(kind: str = "sparse", resolution: int = 32, count: int = 102400
         for name, param in PARAMETERIZATIONS.items():
             try:
                 param.check_resolution(resolution)
-            except ValueError:
+            except InputError:
                 continue
             if kind == "sparse":
                 texels = bake(anchor, param, resolution).texels

@@ -26,8 +26,8 @@ from contextlib import contextmanager
 
 from .errors import InputError, MiEnvmapError
 
-__all__ = ["load_file", "load_dict", "load_string", "absolute_paths", "attach_scene", "plugin_error",
-           "mitsuba_reason", "read_scene_xml", "naming"]
+__all__ = ["load_file", "load_dict", "load_string", "load_xml", "absolute_paths", "attach_scene",
+           "plugin_error", "mitsuba_reason", "read_scene_xml", "naming"]
 
 
 def plugin_error(err: BaseException) -> MiEnvmapError | None:
@@ -45,12 +45,8 @@ def plugin_error(err: BaseException) -> MiEnvmapError | None:
             return e
         seen.add(id(e))
         e = e.__cause__ or e.__context__
-    from .plugins_registry import plugin_module
-    try:
-        module = plugin_module("envmap_emitter")
-    except Exception:  # pragma: no cover - the plugin module itself is broken
-        return None
-    found = module.pop_plugin_error(str(err))
+    from .plugin_toolkit import pop_plugin_error
+    found = pop_plugin_error(str(err))
     if found is not None:
         return found
     m = re.search(r"mi_envmap\.errors\.(\w+Error): (.+)$|(?:InputError|SetupError): (.+)$",
@@ -190,6 +186,18 @@ def load_string(text: str, name: str = "scene text", **kwargs):
     except ET.ParseError as e:
         raise InputError(f"{name}: not readable XML ({e})") from None
     return _load(mi.load_string, name, rewritten, **kwargs)
+
+
+def load_xml(root: "ET.Element", scene_path) -> "mi.Scene":
+    """Load a scene edited from the file ``scene_path`` (its root element, left as it is):
+    relative paths resolved from that file's folder (:func:`absolute_paths`), errors
+    naming that file (:func:`naming`)."""
+    import copy
+
+    directory = os.path.dirname(os.path.abspath(scene_path))
+    text = ET.tostring(absolute_paths(copy.deepcopy(root), directory), encoding="unicode")
+    with naming(scene_path):
+        return load_string(text, name=str(scene_path))
 
 
 @contextmanager

@@ -1,7 +1,9 @@
-"""Built-in environments and the parser of source specifications.
+"""Sources of radiance: built-in environments, the parser of source specifications,
+and the one function that turns any source into radiance by direction.
 
 A *source* is what ``convert``, the emitter plugins' ``source`` parameter and
-``compare`` accept: a map file in any parameterization, or one of
+``compare`` accept: a map file in any parameterization (loaded as an EnvMap by
+:func:`mi_envmap.envmap.load_source`, which builds on this module), or one of
 
 * ``builtin:test`` - the procedural test environment (:func:`builtin_test_environment`);
 * ``builtin:sunsky`` - Mitsuba's ``sunsky`` emitter with its zenith turned to +Y;
@@ -17,12 +19,17 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass
+from typing import Callable
 from urllib.parse import parse_qsl
 
 import drjit as dr
 import mitsuba as mi
 
 from .errors import InputError
+
+__all__ = ["BUILTINS", "MapSource", "Cone", "ConcentratedSource", "source_function", "test_source",
+           "sunsky_emitter", "sunsky_source", "sunsky_options", "parse_builtin", "check_source",
+           "is_builtin", "direction_from_angles", "builtin_test_environment"]
 
 #: Names accepted after ``builtin:``, with a line each for ``--help``.
 BUILTINS = {
@@ -94,6 +101,15 @@ def builtin_test_environment(d: mi.Vector3f) -> mi.Color3f:
     return dr.select(_in_test_sun(d), mi.Color3f(*TEST_SUN_RADIANCE), _test_sky_and_ground(d))
 
 
+class MapSource:
+    """A source held as texels (an :class:`~mi_envmap.envmap.EnvMap`): it hands out its
+    radiance by world direction, looked up with a filter."""
+
+    def radiance_function(self, filter: str) -> Callable[[mi.Vector3f], mi.Color3f]:
+        """World direction -> radiance, the map looked up with ``filter``."""
+        raise NotImplementedError
+
+
 @dataclass
 class Cone:
     """A small bright feature: radiance that is 0 outside ``half_angle`` (rad) of ``axis``."""
@@ -113,6 +129,26 @@ class ConcentratedSource:
     cones: list
     full: object
     name: str = ""
+
+
+def source_function(source, filter: str = "bilinear") -> Callable[[mi.Vector3f], mi.Color3f]:
+    """A Dr.Jit function world direction -> radiance for a map (a :class:`MapSource`,
+    looked up with ``filter``), a callable, a Mitsuba emitter or a ConcentratedSource
+    (its exact radiance)."""
+    if isinstance(source, ConcentratedSource):
+        return source_function(source.full)
+    if isinstance(source, MapSource):
+        return source.radiance_function(filter)
+    if isinstance(source, mi.Emitter):
+        def emitter_radiance(d):
+            si = dr.zeros(mi.SurfaceInteraction3f, dr.width(d))
+            si.wi = -d
+            return mi.Color3f(source.eval(si))
+        return emitter_radiance
+    if callable(source):
+        return source
+    raise InputError(f"cannot bake from {type(source).__name__}: give an EnvMap, a Mitsuba "
+                     "emitter or a function of direction")
 
 
 def test_source() -> ConcentratedSource:
@@ -212,35 +248,3 @@ def check_source(spec) -> None:
 
 def is_builtin(spec) -> bool:
     return isinstance(spec, str) and spec.startswith("builtin:")
-
-
-def load_source(spec, param: str | None = None, layout: str | None = None):
-    """A source specification -> an object :func:`mi_envmap.envmap.bake` accepts.
-
-    Parameters
-    ----------
-    spec : str or os.PathLike
-        ``builtin:...`` or the path of a map file (any parameterization and layout the
-        files module reads).
-    param, layout : str, optional
-        Parameterization and layout of a file that does not record them.
-
-    Returns
-    -------
-    EnvMap or ConcentratedSource
-    """
-    if is_builtin(spec):
-        return parse_builtin(spec)
-    return load_map_file(spec, param, layout)
-
-
-def load_map_file(path, param: str | None = None, layout: str | None = None):
-    """The EnvMap of a map file (see :func:`mi_envmap.io.read_map` for ``param`` and
-    ``layout``); InputError naming the file if it is unreadable or its size is no map."""
-    from . import io
-    from .envmap import EnvMap
-    mf = io.read_map(os.fspath(path), param=param, layout=layout)
-    try:
-        return EnvMap(mf.param, mf.texels)
-    except InputError as e:  # e.g. a 1 x 1 image read as a sphere map
-        raise InputError(f"{path}: a {mf.param} map of this size cannot be used: {e}") from None

@@ -41,9 +41,9 @@ as for every cube map of the package; see ``mi_envmap.param.cube``).
      - none, -, 4
    * - parameterization
      - string
-     - cube, latlong, sphere, paraboloid, octahedral or equiarea: the map's
-       parameterization (with ``filename``: what the file must hold; with ``source``:
-       what it is baked into)
+     - Any of the package's parameterizations (``mi_envmap.param.PARAMETERIZATIONS``):
+       the map's parameterization (with ``filename``: what the file must hold; with
+       ``source``: what it is baked into)
      - cube
    * - coordinate
      - string
@@ -116,92 +116,22 @@ or load scenes with ``mi_envmap.scene.load_file``; the variant must be a JIT RGB
 
 from __future__ import annotations
 
-import math
-
 import drjit as dr
 import mitsuba as mi
 import numpy as np
 
 from mi_envmap import param as params
 from mi_envmap.envmap import FILTERS, EnvMap
-from mi_envmap.errors import InputError, MiEnvmapError
+from mi_envmap.plugin_toolkit import (MAP_PARAMETERS, TextureImpl, check_parameters, check_texels, fail,
+                                      get_bool, get_enum, get_point, get_transform, is_plugin,
+                                      map_from_properties, plugin_class)
 
 PLUGIN = "cubemap_texture"
 #: The texture-coordinate modes, as ``coordinate`` takes them.
 COORDINATES = ("position", "normal")
 #: Every parameter the plugin takes.
-PARAMETERS = ("filename", "layout", "source", "resolution", "samples", "parameterization",
-              "coordinate", "center", "to_world", "filter", "seamless", "pixel_angle")
-#: The parameterization a map must have unless ``parameterization`` says otherwise.
-DEFAULT_PARAMETERIZATION = "cube"
-#: Mitsuba's luminance weights of linear RGB (``mi.luminance``).
-_LUMINANCE = np.array([0.212671, 0.715160, 0.072169])
-#: Grazing views: the cosine below which the footprint stops growing.
-MIN_COS_VIEW = 1e-3
-
-
-def _fail(message: str) -> InputError:
-    return InputError(f"{PLUGIN}: {message}")
-
-
-def _resolve(path: str) -> str:
-    try:
-        return str(mi.file_resolver().resolve(path))
-    except Exception:  # pragma: no cover - no file resolver
-        return path
-
-
-def _int(props, key: str, default):
-    if key not in props:
-        return default
-    value = props[key]
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or int(value) != value:
-        raise _fail(f"parameter '{key}' must be an integer, got {value!r}")
-    return int(value)
-
-
-def _scalar_transform(t) -> "mi.ScalarTransform4f":
-    m = np.array(t.matrix, dtype=np.float64)
-    if not np.all(np.isfinite(m)) or abs(np.linalg.det(m[:3, :3])) < 1e-12:
-        raise _fail(f"parameter 'to_world' must be an invertible transform, got {m.tolist()}")
-    return mi.ScalarTransform4f(m.astype(np.float32))
-
-
-def read_texture_map(filename: str, name: str | None, layout: str | None):
-    """(parameterization name, texels) of a map file for the texture.
-
-    Without ``name`` the file must hold a cube map; a file that holds another
-    parameterization is an InputError that says which one it is.
-    """
-    from mi_envmap import io
-    path = _resolve(filename)
-    try:
-        mf = io.read_map(path, param=name, layout=layout)
-    except MiEnvmapError as first:
-        if name is not None:
-            raise _fail(f"parameter 'filename': {first}") from None
-        try:  # a file that says nothing of itself, read as the default
-            mf = io.read_map(path, param=DEFAULT_PARAMETERIZATION, layout=layout)
-        except MiEnvmapError:
-            raise _fail(f"parameter 'filename': {first}") from None
-    if name is None and mf.param != DEFAULT_PARAMETERIZATION:
-        raise _fail(f"parameter 'filename': {filename} holds a {mf.param} map (layout "
-                    f"{mf.layout}), not a cube map; set parameterization = '{mf.param}' to "
-                    "use it as it is, or give it as 'source' with 'resolution' to resample "
-                    "it into a cube map")
-    return mf.param, mf.texels
-
-
-def _bake_source(spec: str, name: str, resolution: int, samples: int) -> np.ndarray:
-    from mi_envmap.envmap import bake
-    from mi_envmap.sources import is_builtin, load_source
-    try:
-        env = bake(load_source(spec if is_builtin(spec) else _resolve(spec)), name,
-                   resolution, samples=samples)
-    except MiEnvmapError as e:
-        raise _fail(f"parameter 'source': {e}") from None
-    return env.texels
-
+PARAMETERS = (*MAP_PARAMETERS, "parameterization", "coordinate", "center", "to_world", "filter",
+              "seamless", "pixel_angle")
 
 _clamped: dict[type, type] = {}
 
@@ -222,91 +152,28 @@ def face_clamped(param):
 
 
 # -------------------------------------------------------------------- texture
-class CubeMapTextureImpl:
-    """The implementation; its methods become those of a subclass of the active
-    variant's ``mi.Texture`` (see :func:`texture_class`)."""
+class CubeMapTextureImpl(TextureImpl):
+    """The implementation (see :func:`texture_class`)."""
 
-    #: Marks instances of this texture (see :func:`is_cubemap_texture`).
-    MI_ENVMAP_TEXTURE = True
-
-    def __init__(self, props):
-        mi.Texture.__init__(self, props)
-        try:
-            self._configure(props)
-        except Exception:
-            # a live plugin object may be traced into the next render: leave it harmless
-            self._make_inert()
-            raise
+    PLUGIN = PLUGIN
 
     # ------------------------------------------------------------ set-up
-    def _configure(self, props):
-        unknown = [k for k in props.keys() if k not in PARAMETERS]
-        if unknown:
-            raise _fail(f"unknown parameter(s) {', '.join(repr(k) for k in unknown)}; "
-                        f"{PLUGIN} takes {', '.join(PARAMETERS)}")
-        coordinate = str(props.get("coordinate", COORDINATES[0]))
-        if coordinate not in COORDINATES:
-            raise _fail(f"unknown coordinate {coordinate!r}; choose one of: "
-                        f"{', '.join(COORDINATES)}")
-        flt = str(props.get("filter", "bilinear"))
-        if flt not in FILTERS:
-            raise _fail(f"unknown filter {flt!r}; choose one of: {', '.join(FILTERS)}")
-        name = str(props["parameterization"]) if "parameterization" in props else None
-        if name is not None and name not in params.PARAMETERIZATIONS:
-            raise _fail(f"unknown parameterization {name!r}; choose one of: "
-                        f"{', '.join(params.PARAMETERIZATIONS)}")
-        pixel_angle = props.get("pixel_angle", 0.0)
-        if isinstance(pixel_angle, bool) or not isinstance(pixel_angle, (int, float)) \
-                or not math.isfinite(pixel_angle) or pixel_angle < 0:
-            raise _fail(f"parameter 'pixel_angle' must be a finite angle >= 0 (rad), "
-                        f"got {pixel_angle!r}")
-        center = props.get("center", None)
-        center = (0.0, 0.0, 0.0) if center is None else tuple(float(c) for c in center)
+    def configure(self, props):
+        check_parameters(PLUGIN, props, PARAMETERS)
+        coordinate = get_enum(PLUGIN, props, "coordinate", COORDINATES)
+        flt = get_enum(PLUGIN, props, "filter", FILTERS, default="bilinear")
+        name = get_enum(PLUGIN, props, "parameterization", tuple(params.PARAMETERIZATIONS), default=params.DEFAULT)
+        self.set_pixel_angle(props.get("pixel_angle", 0.0))
         if coordinate == "normal" and "center" in props:
-            raise _fail("parameter 'center' applies to coordinate = 'position' only")
-        to_world = props.get("to_world", None)
-        to_world = mi.ScalarTransform4f() if to_world is None else _scalar_transform(to_world)
-        seamless = props.get("seamless", True)
-        if not isinstance(seamless, bool):
-            raise _fail(f"parameter 'seamless' must be a boolean, got {seamless!r}")
+            raise fail(PLUGIN, "parameter 'center' applies to coordinate = 'position' only")
+        center = get_point(PLUGIN, props, "center")
+        to_world = get_transform(PLUGIN, props, "to_world", rotation=False)
+        seamless = get_bool(PLUGIN, props, "seamless", True)
+        found = map_from_properties(PLUGIN, props, params.get(name))
+        self._origin = found.origin
+        self._finish(found.param, found.texels, coordinate, flt, center, to_world, seamless)
 
-        has_file, has_source = "filename" in props, "source" in props
-        if has_file and has_source:
-            raise _fail("give either 'filename' or 'source', not both")
-        if not has_file and not has_source:
-            raise _fail("give 'filename' (a cube map file) or 'source' (with 'resolution'); "
-                        "neither was given")
-        resolution = _int(props, "resolution", None)
-        samples = _int(props, "samples", None)
-        layout = props.get("layout", None)
-        if has_file:
-            for key, value in (("resolution", resolution), ("samples", samples)):
-                if value is not None:
-                    raise _fail(f"parameter '{key}' applies to 'source' only; a 'filename' "
-                                "keeps its own resolution (give the file as 'source' to "
-                                "resample it)")
-            name, texels = read_texture_map(str(props["filename"]), name,
-                                            None if layout is None else str(layout))
-            self._origin = ("filename", str(props["filename"]))
-        else:
-            if layout is not None:
-                raise _fail("parameter 'layout' applies to 'filename' only")
-            if resolution is None:
-                raise _fail("parameter 'source' needs 'resolution' (the face edge of the "
-                            "baked map, in texels)")
-            name = name or DEFAULT_PARAMETERIZATION
-            from mi_envmap.plugins.envmap_emitter import check_resolution
-            check_resolution(PLUGIN, params.get(name), resolution)
-            samples = 4 if samples is None else samples
-            if not 1 <= samples <= 64:
-                raise _fail(f"parameter 'samples' must lie in 1 .. 64, got {samples}")
-            texels = _bake_source(str(props["source"]), name, resolution, samples)
-            self._origin = ("source", str(props["source"]))
-        self._finish(params.get(name), texels, coordinate, flt, center, to_world, pixel_angle,
-                     seamless)
-
-    def _finish(self, param, texels, coordinate, flt, center, to_world, pixel_angle,
-                seamless=True):
+    def _finish(self, param, texels, coordinate, flt, center, to_world, seamless=True):
         self._param = param
         self._seamless = seamless
         self._coordinate = coordinate
@@ -316,29 +183,27 @@ class CubeMapTextureImpl:
         self._to_object = mi.Transform4f(to_world.inverse())
         self._center = mi.Point3f(self._center_object)
         self._center_world = mi.Point3f(to_world @ self._center_object)
-        self._pixel_angle = mi.Float(float(pixel_angle))
-        dr.make_opaque(self._to_object, self._center, self._center_world, self._pixel_angle)
+        dr.make_opaque(self._to_object, self._center, self._center_world)
         self._data = mi.TensorXf(np.ascontiguousarray(texels, dtype=np.float32))
-        self._rebuild(texels)
+        self.rebuild(texels)
 
-    def _make_inert(self):
+    def make_inert(self):
         self._origin = ("source", "<failed to load>")
-        cube = params.get(DEFAULT_PARAMETERIZATION)
-        self._finish(cube, np.zeros((*cube.shape(2), 3), np.float32), COORDINATES[0],
-                     "bilinear", (0.0, 0.0, 0.0), mi.ScalarTransform4f(), 0.0)
+        p = params.get(params.DEFAULT)
+        self.set_pixel_angle(0.0)
+        self._finish(p, np.zeros((*p.shape(p.smallest_resolution()), 3), np.float32), COORDINATES[0],
+                     "bilinear", (0.0, 0.0, 0.0), mi.ScalarTransform4f())
 
-    def _rebuild(self, texels: np.ndarray):
+    def rebuild(self, texels: np.ndarray):
         """The EnvMap (padded storage, mip chain for ``mipmap``) from texels (F, H, W, 3);
         used by the constructor and by ``parameters_changed``."""
-        from mi_envmap.plugins.envmap_emitter import check_texels
-        texels = check_texels(PLUGIN, self._param, texels, "the map's texels")
+        texels = check_texels(PLUGIN, texels, "the map's texels", self._param)
         env = EnvMap(self._param if self._seamless else face_clamped(self._param), texels)
         if self._filter == "mipmap":
             env.mip_chain()
-        env._upload()  # now, not inside a traced call
+        env.upload()  # now, not inside a traced call
         self._env = env
-        self._mean = env.power() / (4.0 * np.pi)
-        self._max = float(texels.max()) if texels.size else 0.0
+        self.set_texel_summary(env.power() / (4.0 * np.pi), texels.max() if texels.size else 0.0)
 
     # -------------------------------------------------------- properties
     @property
@@ -388,11 +253,7 @@ class CubeMapTextureImpl:
         q = si.p - self._center_world
         r2 = dr.maximum(dr.squared_norm(q), 1e-20)
         cos_n = dr.abs(dr.dot(si.sh_frame.n, q)) * dr.rsqrt(r2)
-        has_view = dr.squared_norm(si.wi) > 0.0
-        cos_v = dr.select(has_view, dr.maximum(dr.abs(si.wi.z), MIN_COS_VIEW), 1.0)
-        t = dr.select(dr.isfinite(si.t), si.t, 0.0)
-        width = self._pixel_angle * t
-        return dr.square(width) * cos_n / (cos_v * r2)
+        return self.footprint_area(si) * cos_n / r2
 
     # ------------------------------------------------------- evaluation
     def eval(self, si, active=True):
@@ -401,64 +262,22 @@ class CubeMapTextureImpl:
         value = self._env.lookup(d, self._filter, fp)
         return dr.select(active, value, 0.0)
 
-    def eval_3(self, si, active=True):
-        return self.eval(si, active)
-
-    def eval_1(self, si, active=True):
-        return mi.luminance(self.eval(si, active))
-
-    def mean(self):
-        return mi.Float(float(np.dot(_LUMINANCE, self._mean)))
-
-    def max(self):
-        return mi.Float(self._max)
-
-    def is_spatially_varying(self):
-        return True
-
-    # ------------------------------------------------------- parameters
-    def traverse(self, callback):
-        callback.put("data", self._data, mi.ParamFlags.NonDifferentiable)
-        callback.put("pixel_angle", self._pixel_angle, mi.ParamFlags.NonDifferentiable)
-
-    def parameters_changed(self, keys=None):
-        keys = list(keys or [])
-        if not keys or "data" in keys:
-            data = self._data
-            texels = np.array(data, dtype=np.float32).reshape(tuple(data.shape))
-            self._rebuild(texels)
-        if not keys or "pixel_angle" in keys:
-            value = float(dr.ravel(self._pixel_angle)[0])
-            if not math.isfinite(value) or value < 0:
-                raise _fail(f"parameter 'pixel_angle' must be a finite angle >= 0 (rad), got {value}")
-            dr.make_opaque(self._pixel_angle)
-
     def to_string(self):
         c = self._center_object
         return (f"CubeMapTexture[{self._origin[0]}={self._origin[1]!r}, map={self._env!r}, "
                 f"coordinate={self._coordinate}, center=[{c[0]:g}, {c[1]:g}, {c[2]:g}], "
-                f"filter={self._filter}, seamless={self._seamless}, pixel_angle={float(dr.ravel(self._pixel_angle)[0]):g}, "
+                f"filter={self._filter}, seamless={self._seamless}, pixel_angle={self.pixel_angle:g}, "
                 f"to_world={np.array(self._to_world_scalar.matrix).round(6).tolist()}]")
-
-
-_classes: dict[str, type] = {}
 
 
 def texture_class() -> type:
     """The texture class for the active variant (made once per variant)."""
-    from mi_envmap.plugins.envmap_emitter import check_variant
-    variant = check_variant()
-    if variant not in _classes:
-        table = {k: v for k, v in vars(CubeMapTextureImpl).items()
-                 if k not in ("__dict__", "__weakref__")}
-        table["__module__"] = __name__
-        _classes[variant] = type("CubeMapTexture", (mi.Texture,), table)
-    return _classes[variant]
+    return plugin_class(CubeMapTextureImpl, "texture", "CubeMapTexture")
 
 
 def is_cubemap_texture(obj) -> bool:
     """Whether ``obj`` is a ``cubemap_texture``."""
-    return bool(getattr(type(obj), "MI_ENVMAP_TEXTURE", False))
+    return is_plugin(obj, CubeMapTextureImpl)
 
 
 def mitsuba_plugins() -> dict:

@@ -21,7 +21,7 @@ capture`` uses it for every parameterization.
      - Default
    * - parameterization
      - string
-     - latlong, sphere, paraboloid, cube, octahedral or equiarea
+     - Any of the package's parameterizations (``mi_envmap.param.PARAMETERIZATIONS``)
      - cube
    * - resolution
      - integer
@@ -61,7 +61,7 @@ import mitsuba as mi
 import numpy as np
 
 from mi_envmap import param as params
-from mi_envmap.errors import InputError
+from mi_envmap.plugin_toolkit import PluginImpl, fail, get_enum, get_int, get_point, plugin_class, within
 
 PLUGIN = "map_sensor"
 
@@ -72,29 +72,25 @@ def film_size(param, resolution: int) -> tuple[int, int]:
     return faces * w, h
 
 
-class MapSensor(mi.Sensor):
-    """See the module docstring."""
+class MapSensorImpl(PluginImpl):
+    """See the module docstring (the class is made by :func:`sensor_class`)."""
 
-    def __init__(self, props: mi.Properties):
-        super().__init__(props)
-        name = props.get("parameterization", "cube")
-        if name not in params.PARAMETERIZATIONS:
-            raise InputError(f"{PLUGIN}: parameterization {name!r} does not exist; choose one of: "
-                             f"{', '.join(params.PARAMETERIZATIONS)}")
+    PLUGIN = PLUGIN
+
+    def configure(self, props: mi.Properties):
+        name = get_enum(PLUGIN, props, "parameterization", tuple(params.PARAMETERIZATIONS), default=params.DEFAULT)
         self.param = params.get(name)
-        if not "resolution" in props:
-            raise InputError(f"{PLUGIN}: 'resolution' is required")
-        self.resolution = int(props.get("resolution"))
-        try:
+        self.resolution = get_int(PLUGIN, props, "resolution")
+        if self.resolution is None:
+            raise fail(PLUGIN, "'resolution' is required")
+        with within(PLUGIN):
             self.param.check_resolution(self.resolution)
-        except ValueError as e:
-            raise InputError(f"{PLUGIN}: {e}") from None
         want = film_size(self.param, self.resolution)
         size = tuple(int(c) for c in self.film().size())
         if size != want:
-            raise InputError(f"{PLUGIN}: the film must be {want[0]} x {want[1]} for {name} at "
-                             f"resolution {self.resolution}, got {size[0]} x {size[1]}")
-        self.origin = mi.Point3f(props.get("origin", mi.ScalarPoint3f(0.0)))
+            raise fail(PLUGIN, f"the film must be {want[0]} x {want[1]} for {name} at "
+                               f"resolution {self.resolution}, got {size[0]} x {size[1]}")
+        self.origin = mi.Point3f(*get_point(PLUGIN, props, "origin"))
         self.frame = mi.Transform4f(props.get("to_world", mi.ScalarTransform4f()))
         from mi_envmap.analysis import texel_valid_area
         faces, h, w = self.param.shape(self.resolution)
@@ -144,6 +140,11 @@ class MapSensor(mi.Sensor):
                 f"film={self.film()}]")
 
 
+def sensor_class() -> type:
+    """The sensor class for the active variant (made once per variant)."""
+    return plugin_class(MapSensorImpl, "sensor", "MapSensor")
+
+
 def mitsuba_plugins():
-    """Plugin name -> (kind, constructor), for ``mi_envmap.register()``."""
-    return {PLUGIN: ("sensor", MapSensor)}
+    """Plugin name -> (kind, class), for ``mi_envmap.register()``."""
+    return {PLUGIN: ("sensor", sensor_class())}

@@ -78,96 +78,62 @@ Register it with ``mi_envmap.register()``; the variant must be a JIT RGB one.
 
 from __future__ import annotations
 
-import math
-
 import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from mi_envmap.errors import InputError, MiEnvmapError
-from mi_envmap.plugins.cubemap_texture import CubeMapTextureImpl
+from mi_envmap.plugin_toolkit import (TextureImpl, check_parameters, check_texels, fail, get_bool, get_enum,
+                                      get_string, is_plugin, plugin_class, resolve_path, within)
 
 PLUGIN = "polycube_texture"
 #: Every parameter the plugin takes.
 PARAMETERS = ("polycube", "filename", "attribute", "scale_attribute", "filter", "seamless",
               "pixel_angle")
-#: Grazing views: the cosine below which the footprint stops growing.
-MIN_COS_VIEW = 1e-3
-
-
-def _fail(message: str) -> InputError:
-    return InputError(f"{PLUGIN}: {message}")
 
 
 def _path(props, key: str) -> str:
     if key not in props:
-        raise _fail(f"parameter '{key}' is required")
-    try:
-        return str(mi.file_resolver().resolve(str(props[key])))
-    except Exception:  # pragma: no cover - no file resolver
-        return str(props[key])
+        raise fail(PLUGIN, f"parameter '{key}' is required")
+    return resolve_path(get_string(PLUGIN, props, key, what="a file name"))
 
 
-def _check_pixel_angle(value) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) \
-            or not math.isfinite(value) or value < 0:
-        raise _fail(f"parameter 'pixel_angle' must be a finite angle >= 0 (rad), got {value!r}")
-    return float(value)
+class PolycubeTextureImpl(TextureImpl):
+    """The implementation (see :func:`texture_class`)."""
 
+    PLUGIN = PLUGIN
 
-class PolycubeTextureImpl(CubeMapTextureImpl):
-    """The implementation; its methods (with those it shares with ``cubemap_texture``:
-    ``eval_3``, ``eval_1``, ``mean``, ``max``, ``is_spatially_varying``, ``traverse``)
-    become those of a subclass of the active variant's ``mi.Texture`` (see
-    :func:`texture_class`)."""
-
-    #: Marks instances of this texture (see :func:`is_polycube_texture`); not a
-    #: ``cubemap_texture`` although it shares its methods.
-    MI_ENVMAP_POLYCUBE_TEXTURE = True
-    MI_ENVMAP_TEXTURE = False
-
-    def __init__(self, props):
-        mi.Texture.__init__(self, props)
+    def configure(self, props):
+        from mi_envmap import io
         from mi_envmap.polycube import files, tiles
-        unknown = [k for k in props.keys() if k not in PARAMETERS]
-        if unknown:
-            raise _fail(f"unknown parameter(s) {', '.join(repr(k) for k in unknown)}; "
-                        f"{PLUGIN} takes {', '.join(PARAMETERS)}")
-        flt = str(props.get("filter", "bilinear"))
-        if flt not in tiles.FILTERS:
-            raise _fail(f"unknown filter {flt!r}; choose one of: {', '.join(tiles.FILTERS)}")
-        seamless = props.get("seamless", True)
-        if not isinstance(seamless, bool):
-            raise _fail(f"parameter 'seamless' must be a boolean, got {seamless!r}")
-        pixel_angle = _check_pixel_angle(props.get("pixel_angle", 0.0))
-        try:
-            surface = files.read_surface(_path(props, "polycube"))
-            from mi_envmap import io
-            image = io.read_image(_path(props, "filename"))
+        check_parameters(PLUGIN, props, PARAMETERS)
+        self._filter = get_enum(PLUGIN, props, "filter", tiles.FILTERS, default="bilinear")
+        self._seamless = get_bool(PLUGIN, props, "seamless", True)
+        self.set_pixel_angle(props.get("pixel_angle", 0.0))
+        polycube, filename = _path(props, "polycube"), _path(props, "filename")
+        with within(PLUGIN):
+            surface = files.read_surface(polycube)
+            image = io.read_image(filename)
             texels = tiles.PackedTexture.tiles_from_image(image[..., :3], surface.count)
-        except MiEnvmapError as e:
-            raise _fail(str(e)) from None
         self._surface = surface
-        self._filter = flt
-        self._seamless = seamless
-        self._attribute = str(props.get("attribute", "vertex_polycube"))
-        self._scale_attribute = str(props.get("scale_attribute", "face_polycube_scale"))
+        self._attribute = get_string(PLUGIN, props, "attribute", "vertex_polycube", what="an attribute name")
+        self._scale_attribute = get_string(PLUGIN, props, "scale_attribute", "face_polycube_scale",
+                                           what="an attribute name")
         self._origin = (str(props["polycube"]), str(props["filename"]))
-        self._pixel_angle = mi.Float(pixel_angle)
-        dr.make_opaque(self._pixel_angle)
         self._data = mi.TensorXf(np.ascontiguousarray(texels, dtype=np.float32))
-        self._rebuild(texels)
+        self.rebuild(texels)
 
-    def _rebuild(self, texels: np.ndarray):
+    def rebuild(self, texels: np.ndarray):
         """The packed texture (padded tiles, mip chain) from tiles (n, T, T, 3); used by the
         constructor and by ``parameters_changed``."""
         from mi_envmap.polycube.tiles import PackedTexture
         texels = np.asarray(texels, dtype=np.float32)
-        if not np.isfinite(texels).all() or (texels < 0).any():
-            raise _fail("the texels must be finite and >= 0")
+        if texels.ndim != 4 or texels.shape[0] != self._surface.count:
+            raise fail(PLUGIN, f"data must have shape ({self._surface.count}, T, T, 3), got {texels.shape}")
+        texels = check_texels(PLUGIN, texels, "the tiles")
         self._texture = PackedTexture(self._surface, texels, self._seamless)
-        self._mean = texels.reshape(-1, texels.shape[-1]).mean(axis=0)  # squares have equal areas
-        self._max = float(texels.max()) if texels.size else 0.0
+        # the squares have equal areas: the mean over the surface is the mean of the texels
+        self.set_texel_summary(texels.reshape(-1, texels.shape[-1]).mean(axis=0),
+                               texels.max() if texels.size else 0.0)
 
     # -------------------------------------------------------- properties
     @property
@@ -186,12 +152,8 @@ class PolycubeTextureImpl(CubeMapTextureImpl):
     def footprint_texels(self, si: mi.SurfaceInteraction3f) -> mi.Float:
         """Level-0 texels covered by the camera pixel's ray cone at ``si`` (0 where si.t
         is 0 or infinite)."""
-        has_view = dr.squared_norm(si.wi) > 0.0
-        cos_v = dr.select(has_view, dr.maximum(dr.abs(si.wi.z), MIN_COS_VIEW), 1.0)
-        t = dr.select(dr.isfinite(si.t), si.t, 0.0)
-        area = dr.square(self._pixel_angle * t) / cos_v
         scale = si.shape.eval_attribute_1(self._scale_attribute, si)
-        return area * scale * float(self._texture.tile_size ** 2)
+        return self.footprint_area(si) * scale * float(self._texture.tile_size ** 2)
 
     # ------------------------------------------------------- evaluation
     def eval(self, si, active=True):
@@ -199,44 +161,21 @@ class PolycubeTextureImpl(CubeMapTextureImpl):
         value, valid = self._texture.lookup_point(self.texcoord(si), self._filter, texels)
         return dr.select(active & valid, value, 0.0)
 
-    # ------------------------------------------------------- parameters
-    def parameters_changed(self, keys=None):
-        keys = list(keys or [])
-        if not keys or "data" in keys:
-            data = self._data
-            texels = np.array(data, dtype=np.float32).reshape(tuple(data.shape))
-            if texels.ndim != 4 or texels.shape[0] != self._surface.count:
-                raise _fail(f"data must have shape ({self._surface.count}, T, T, 3), got {texels.shape}")
-            self._rebuild(texels)
-        if not keys or "pixel_angle" in keys:
-            _check_pixel_angle(float(dr.ravel(self._pixel_angle)[0]))
-            dr.make_opaque(self._pixel_angle)
-
     def to_string(self):
         return (f"PolycubeTexture[polycube={self._origin[0]!r}, filename={self._origin[1]!r}, "
                 f"squares={self._surface.count}, tile={self._texture.tile_size}, "
                 f"filter={self._filter}, seamless={self._seamless}, attribute={self._attribute!r}, "
-                f"pixel_angle={float(dr.ravel(self._pixel_angle)[0]):g}]")
-
-
-_classes: dict[str, type] = {}
+                f"pixel_angle={self.pixel_angle:g}]")
 
 
 def texture_class() -> type:
     """The texture class for the active variant (made once per variant)."""
-    from mi_envmap.plugins.envmap_emitter import check_variant
-    variant = check_variant()
-    if variant not in _classes:
-        table = {k: v for cls in reversed(PolycubeTextureImpl.__mro__[:-1])
-                 for k, v in vars(cls).items() if k not in ("__dict__", "__weakref__")}
-        table["__module__"] = __name__
-        _classes[variant] = type("PolycubeTexture", (mi.Texture,), table)
-    return _classes[variant]
+    return plugin_class(PolycubeTextureImpl, "texture", "PolycubeTexture")
 
 
 def is_polycube_texture(obj) -> bool:
     """Whether ``obj`` is a ``polycube_texture``."""
-    return bool(getattr(type(obj), "MI_ENVMAP_POLYCUBE_TEXTURE", False))
+    return is_plugin(obj, PolycubeTextureImpl)
 
 
 def mitsuba_plugins() -> dict:

@@ -16,12 +16,14 @@ measures against the path-traced conductor.
      - Default
    * - parameterization
      - string
-     - latlong, sphere, paraboloid, cube, octahedral or equiarea: the map's parameterization
-       (with ``filename``: checked against the file's header; with ``source``: baked into it)
+     - Any of the package's parameterizations (``mi_envmap.param.PARAMETERIZATIONS``): the
+       map's parameterization (with ``filename``: what the file must hold; with ``source``:
+       what it is baked into)
      - the file's own / cube
-   * - filename
-     - string
-     - A map file (any layout the files module reads)
+   * - filename, layout
+     - string, string
+     - A map file (any layout the files module reads; ``layout`` for a file whose header
+       does not say)
      - none
    * - source, resolution, samples
      - string, integer, integer
@@ -55,7 +57,8 @@ measures against the path-traced conductor.
      - per_pixel
    * - view_dependent
      - boolean
-     - Sphere maps only: the map's frame follows the camera (eye-space GL_SPHERE_MAP)
+     - Sphere maps (and any map of ``follows_viewer``) only: the map's frame follows the
+       camera (eye-space GL_SPHERE_MAP)
      - false
    * - material, eta, k, specular_reflectance
      - string, spectrum, spectrum, spectrum
@@ -88,62 +91,31 @@ import numpy as np
 
 from mi_envmap import param as params
 from mi_envmap import reflection
-from mi_envmap.envmap import FILTERS, EnvMap, bake
-from mi_envmap.errors import InputError
-from mi_envmap.limits import MAX_RESOLUTION
+from mi_envmap.camera import pixel_angle
+from mi_envmap.envmap import FILTERS, EnvMap
+from mi_envmap.plugin_toolkit import (PluginImpl, fail, get_bool, get_enum, get_float, get_transform, is_plugin,
+                                      map_from_properties, plugin_class)
 
 PLUGIN = "reflectmap"
 _CONDUCTOR_KEYS = ("material", "eta", "k", "specular_reflectance")
 
 
 def _fail(message: str):
-    raise InputError(f"{PLUGIN}: {message}")
+    raise fail(PLUGIN, message)
 
 
-def load_map_from_props(props, plugin: str, default_param: str | None = None):
-    """The EnvMap named by ``filename`` or ``source`` + ``resolution`` (+ ``samples``) and
-    ``parameterization``; None when neither is given."""
-    from mi_envmap import sources
-    has_file, has_source = "filename" in props, "source" in props
-    name = props.get("parameterization", "") if "parameterization" in props else ""
-    if name and name not in params.PARAMETERIZATIONS:
-        raise InputError(f"{plugin}: parameterization {name!r} does not exist; choose one of: "
-                         f"{', '.join(params.PARAMETERIZATIONS)}")
-    if has_file and has_source:
-        raise InputError(f"{plugin}: give either 'filename' or 'source', not both")
-    from mi_envmap.plugins.envmap_emitter import check_name
-    for key in ("filename", "source"):
-        if key in props:
-            check_name(plugin, props, key)
-    if has_file:
-        return sources.load_map_file(props.get("filename"), param=name or None)
-    if has_source:
-        if not "resolution" in props:
-            raise InputError(f"{plugin}: 'source' needs 'resolution' (texels along a face edge)")
-        resolution = props.get("resolution")
-        if not 1 <= resolution <= MAX_RESOLUTION:
-            raise InputError(f"{plugin}: 'resolution' must lie in [1, {MAX_RESOLUTION}], got {resolution}")
-        samples = props.get("samples", 4)
-        return bake(sources.load_source(props.get("source")), name or default_param or "cube",
-                    resolution, samples=samples)
-    return None
+class ReflectMapImpl(PluginImpl):
+    """See the module docstring (the class is made by :func:`bsdf_class`)."""
 
+    PLUGIN = PLUGIN
 
-class ReflectMapBSDF(mi.BSDF):
-    """See the module docstring."""
-
-    def __init__(self, props: mi.Properties):
-        super().__init__(props)
-        self.filter = props.get("filter", "bilinear")
-        if self.filter not in FILTERS:
-            _fail(f"unknown filter {self.filter!r}; choose one of: {', '.join(FILTERS)}")
-        self.texgen = props.get("texgen", "per_pixel")
-        if self.texgen not in reflection.TEXGEN_MODES:
-            _fail(f"unknown texgen {self.texgen!r}; choose one of: {', '.join(reflection.TEXGEN_MODES)}")
-        self.roughness = float(props.get("roughness", 0.0))
+    def configure(self, props: mi.Properties):
+        self.filter = get_enum(PLUGIN, props, "filter", FILTERS, default="bilinear")
+        self.texgen = get_enum(PLUGIN, props, "texgen", reflection.TEXGEN_MODES)
+        self.roughness = get_float(PLUGIN, props, "roughness", 0.0)
         if not 0.0 <= self.roughness <= 1.0:
             _fail(f"roughness must lie in [0, 1], got {self.roughness}")
-        self.view_dependent = bool(props.get("view_dependent", False))
+        self.view_dependent = get_bool(PLUGIN, props, "view_dependent", False)
         conductor = {"type": "conductor"}
         for key in _CONDUCTOR_KEYS:
             if key in props:
@@ -162,11 +134,14 @@ class ReflectMapBSDF(mi.BSDF):
         self._eye = None
         self._eye_frame = None
         self._shapes = []  # Mitsuba's parser may give one BSDF to several shapes
-        self.env = load_map_from_props(props, PLUGIN)
-        if "to_world" in props:
-            if self.env is None:
-                _fail("'to_world' turns a map of its own; the scene's environment keeps its frame")
-            self.env = EnvMap(self.env.param, self.env.texels, to_world=props.get("to_world"))
+        named = (get_enum(PLUGIN, props, "parameterization", tuple(params.PARAMETERIZATIONS))
+                 if "parameterization" in props else None)
+        found = map_from_properties(PLUGIN, props, params.get(named) if named else None, any_file=True,
+                                    required=False)
+        if "to_world" in props and found is None:
+            _fail("'to_world' turns a map of its own; the scene's environment keeps its frame")
+        self.env = None if found is None else EnvMap(found.param, found.texels,
+                                                     to_world=get_transform(PLUGIN, props, "to_world"))
         self._check_map()
         flags = mi.BSDFFlags.DeltaReflection | mi.BSDFFlags.FrontSide
         self.m_components = [flags]
@@ -176,13 +151,14 @@ class ReflectMapBSDF(mi.BSDF):
         """Validate the map and build, outside any render, all it will be read through."""
         if self.env is None:
             return
-        if self.view_dependent and self.env.param.name != "sphere":
-            _fail(f"view_dependent needs a sphere map, not {self.env.param.name}")
+        if self.view_dependent and not self.env.param.follows_viewer:
+            _fail(f"view_dependent needs a sphere map (a map of a mirror ball seen by the viewer), "
+                  f"not {self.env.param.name}")
         if self.filter == "mipmap":
             self.env.mip_chain()
         for alpha, weight in self._glossy_levels():
-            self._level(alpha)._upload()
-        self.env._upload()
+            self._level(alpha).upload()
+        self.env.upload()
 
     # ------------------------------------------------------------------ set-up
     def attach(self, scene, shape, sensor, env_map):
@@ -208,7 +184,7 @@ class ReflectMapBSDF(mi.BSDF):
             turn = mi.ScalarTransform4f().rotate([0, 1, 0], 180)
             self._eye_frame = mi.Transform4f((to_world @ turn).inverse())
             dr.make_opaque(self._eye, self._eye_frame)
-            self._spread = _pixel_spread(sensor)
+            self._spread = pixel_angle(sensor)
 
     # ------------------------------------------------------------------ radiance
     def radiance(self, si: mi.SurfaceInteraction3f, active: mi.Bool) -> mi.Color3f:
@@ -326,16 +302,6 @@ class ReflectMapBSDF(mi.BSDF):
                 f"conductor={self._conductor}]")
 
 
-def _pixel_spread(sensor) -> float:
-    """Full angle (rad) of one pixel's cone at the image centre, for perspective cameras."""
-    p = mi.traverse(sensor)
-    width = sensor.film().crop_size()[0]
-    if "x_fov" in p.keys():
-        fov = float(dr.ravel(p["x_fov"])[0])
-        return 2.0 * np.tan(np.radians(fov) / 2.0) / width
-    return 0.0
-
-
 def _analytic_curvature(si):
     """Curvature of non-mesh shapes from Mitsuba's own normal derivatives at the hit."""
     ray = mi.Ray3f(si.p + si.to_world(si.wi) * si.t, -si.to_world(si.wi))
@@ -367,6 +333,16 @@ def _rough_albedo_table(conductor: dict, alpha: float, angles: int = 64, samples
     return mi.Float(np.ascontiguousarray(w.T, dtype=np.float32).ravel())
 
 
+def bsdf_class() -> type:
+    """The BSDF class for the active variant (made once per variant)."""
+    return plugin_class(ReflectMapImpl, "bsdf", "ReflectMapBSDF")
+
+
+def is_reflectmap(obj) -> bool:
+    """Whether ``obj`` is a ``reflectmap`` BSDF."""
+    return is_plugin(obj, ReflectMapImpl)
+
+
 def mitsuba_plugins():
-    """Plugin name -> (kind, constructor), for ``mi_envmap.register()``."""
-    return {PLUGIN: ("bsdf", ReflectMapBSDF)}
+    """Plugin name -> (kind, class), for ``mi_envmap.register()``."""
+    return {PLUGIN: ("bsdf", bsdf_class())}

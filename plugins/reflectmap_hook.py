@@ -43,20 +43,21 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
-from mi_envmap.errors import InputError
+from mi_envmap.plugin_toolkit import PluginImpl, fail, plugin_class
+from mi_envmap.plugins.reflectmap import is_reflectmap
 
 PLUGIN = "reflectmap_hook"
 
 
-class ReflectMapHook(mi.Emitter):
-    """See the module docstring."""
+class ReflectMapHookImpl(PluginImpl):
+    """See the module docstring (the class is made by :func:`hook_class`)."""
 
-    def __init__(self, props: mi.Properties):
-        super().__init__(props)
-        from mi_envmap.plugins.reflectmap import ReflectMapBSDF
+    PLUGIN = PLUGIN
+
+    def configure(self, props: mi.Properties):
         bsdf = props.get("bsdf") if "bsdf" in props else None
-        if not isinstance(bsdf, ReflectMapBSDF):
-            raise InputError(f"{PLUGIN}: parameter 'bsdf' must reference a reflectmap BSDF")
+        if not is_reflectmap(bsdf):
+            raise fail(PLUGIN, "parameter 'bsdf' must reference a reflectmap BSDF")
         self.bsdf = bsdf
         self.m_flags = mi.EmitterFlags.Surface
 
@@ -98,6 +99,11 @@ class ReflectMapHook(mi.Emitter):
         return f"ReflectMapHook[bsdf={self.bsdf.to_string()}]"
 
 
+def hook_class() -> type:
+    """The emitter class for the active variant (made once per variant)."""
+    return plugin_class(ReflectMapHookImpl, "emitter", "ReflectMapHook")
+
+
 def mitsuba_plugins():
-    """Plugin name -> (kind, constructor), for ``mi_envmap.register()``."""
-    return {PLUGIN: ("emitter", ReflectMapHook)}
+    """Plugin name -> (kind, class), for ``mi_envmap.register()``."""
+    return {PLUGIN: ("emitter", hook_class())}

@@ -65,7 +65,7 @@ def random_valid_uv(name: str, n: int, seed: int = 3):
     face = rng.integers(0, p.face_count, 4 * n)
     r2 = (2 * u - 1) ** 2 + (2 * v - 1) ** 2
     keep = np.ones_like(u, dtype=bool)
-    if p.has_invalid_texels:
+    if p.invalid_region is not None:
         keep = r2 <= (0.999 ** 2 if name == "sphere" else 1.0)
     if name == "latlong":
         keep &= (v > 1e-3) & (v < 1 - 1e-3)  # dω/du dv -> 0 at the poles
@@ -230,5 +230,5 @@ def test_5d_texel_centres_are_in_face_row_col_order():
     assert face.shape == (p.texel_count(4),)
     assert list(face[:16]) == [0] * 16 and list(face[16:]) == [1] * 16
     assert u[1] > u[0] and v[4] > v[0]
-    f, r, c = analysis.texel_index(p, 4, mi.UInt32(face), uv)
-    np.testing.assert_array_equal(np.ravel_multi_index((f, r, c), p.shape(4)), np.arange(32))
+    r, c = p.texel_index(u.astype(np.float64), v.astype(np.float64), p.shape(4)[1:])
+    np.testing.assert_array_equal(np.ravel_multi_index((face, r, c), p.shape(4)), np.arange(32))

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mi_envmap import cli, heatmap
+from mi_envmap import analysis, cli, heatmap
 from mi_envmap.cli import analyze as cli_analyze
 from mi_envmap import io as mio
 from mi_envmap.errors import InputError
@@ -57,7 +57,7 @@ def test_1_analyze_json_at_512_has_the_published_figures(capsys):
     data = json.loads(out)  # the whole of stdout is one JSON object
     assert list(data) == NAMES
     for name, figures in data.items():
-        assert set(figures) == set(cli_analyze.JSON_KEYS), name
+        assert set(figures) == set(analysis.JSON_KEYS), name
         assert figures["resolution"] == 512
         assert figures["texel_count"] == get(name).texel_count(512)
     three_sqrt3 = 3 * math.sqrt(3)
@@ -97,7 +97,7 @@ def test_1d_analyze_writes_heatmaps(capsys, tmp_path):
     assert status == 0, err
     for name, image_shape in (("cube", (48, 64)), ("latlong", (16, 32)), ("sphere", (16, 16))):
         for quantity in ("solid_angle", "anisotropy"):
-            for view, shape in (("", image_shape), ("_sphere", (cli_analyze.VIEW_ROWS, 2 * cli_analyze.VIEW_ROWS))):
+            for view, shape in (("", image_shape), ("_sphere", (analysis.VIEW_ROWS, 2 * analysis.VIEW_ROWS))):
                 png = tmp_path / f"{name}_{quantity}{view}.png"
                 assert png.read_bytes()[:8] == PNG_MAGIC
                 raw = mio.read_image(png.with_suffix(".exr"))
@@ -207,12 +207,12 @@ def test_3b_variant_from_the_environment(capsys, monkeypatch):
 
 
 def test_3c_an_error_inside_a_kernel_is_shown_by_its_cause(capsys, tmp_path, monkeypatch):
-    import mi_envmap.sources
+    import mi_envmap.envmap
 
     def broken_source(d):
         raise InputError("the source is broken here")
 
-    monkeypatch.setattr(mi_envmap.sources, "load_source", lambda spec, **kw: broken_source)
+    monkeypatch.setattr(mi_envmap.envmap, "load_source", lambda spec, **kw: broken_source)
     status, _, err = run_cli(capsys, "convert", "builtin:test", tmp_path / "x.exr", "--to", "cube", "--res", 4)
     assert_one_error_line(status, err, "the source is broken here$")
     assert list(tmp_path.iterdir()) == []

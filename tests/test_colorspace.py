@@ -1,4 +1,4 @@
-"""EXR chromaticities are read as mi.Bitmap reads them (issue 11).
+"""EXR chromaticities are read as mi.Bitmap reads them.
 
 1. files written with Rec. 709, Display P3, Adobe RGB, ACES AP0 and AP1 chromaticities
    (float and half) give the texels of mi.Bitmap within 1e-3 relative, the conversion
@@ -63,7 +63,7 @@ def per_texel_error(a, b):
 def test_1_texels_equal_mitsubas_bitmap(name, dtype, tmp_path):
     raw = texels()
     path = write_exr(tmp_path / f"{name}.exr", raw, CHROMATICITIES[name], dtype)
-    ours, header = io._read_with_header(path)
+    ours, header = io.read_image_and_header(path)
     theirs = bitmap_texels(path)
     assert per_texel_error(ours, theirs) < 1e-3
     stored = raw.astype(dtype).astype(np.float32)

@@ -1,4 +1,4 @@
-"""What the ``cubemap_texture`` plugin and ``compare-texturing`` prove (issue 6).
+"""What the ``cubemap_texture`` plugin and ``compare-texturing`` prove.
 
 1. the plugin registers through ``mi_envmap.register()``, exposes exactly ``data`` and
    ``pixel_angle``, and prints its parameters;
@@ -41,7 +41,7 @@ from mi_envmap.envmap import bake
 from mi_envmap.errors import InputError
 from mi_envmap.plugins_registry import register, registered_plugins
 from mi_envmap.scene import load_dict, load_file
-from mi_envmap.sources import load_source
+from mi_envmap.envmap import load_source
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "scenes" / "texturing.xml"
@@ -312,7 +312,7 @@ def test_6_no_jump_across_cube_edges(figures):
     for name in ("sphere_cube", "box_cube"):
         f = figures[name]
         assert f["seam_points"] >= 700, name
-        assert f["seam_jump_max_over_texel_jump"] <= 1.0, (name, f)     # the issue's test
+        assert f["seam_jump_max_over_texel_jump"] <= 1.0, (name, f)     # no jump above a texel step
         assert f["seam_jump_over_texel_jump"] < 0.01, (name, f)         # and in fact none
         assert f["seam_jump_mean"] < 3 * f["interior_jump_mean"], (name, f)
 

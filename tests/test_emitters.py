@@ -1,4 +1,4 @@
-"""What the *_envmap emitter plugins prove (issue 3).
+"""What the *_envmap emitter plugins prove.
 
 1. the six plugins register once per variant, expose exactly ``data`` and ``scale``,
    and print their parameters;
@@ -34,7 +34,7 @@ from mi_envmap.errors import InputError, SetupError
 from mi_envmap.param import PARAMETERIZATIONS, get
 from mi_envmap.plugins_registry import EMITTER_PLUGINS, plugin_module, register
 from mi_envmap.scene import load_dict, load_file
-from mi_envmap.sources import load_source
+from mi_envmap.envmap import load_source
 
 NAMES = list(PARAMETERIZATIONS)
 ROOT = Path(__file__).resolve().parents[1]
@@ -168,7 +168,7 @@ def _scaled(em, wo, pdf):
 def _no_jacobian(em, wo, pdf):
     """The density in uv handed out as if it were per steradian."""
     d = wo if em._w2m is None else em._w2m @ wo
-    face, uv = em._param.direction_to_map(d)
+    face, uv = em.param.direction_to_map(d)
     return em.sampler.eval(face, uv)
 
 
@@ -262,7 +262,7 @@ def test_5b_furnace_fails_without_the_jacobian(tmp_path, monkeypatch):
 
     def broken(self, sample, active):
         face, uv, d, pdf, active = real(self, sample, active)
-        return face, uv, d, pdf * self._param.jacobian(face, uv), active
+        return face, uv, d, pdf * self.param.jacobian(face, uv), active
 
     def emitter_only():
         scene = load_dict({**furnace_scene_dict({"type": "cube_envmap", "filename": path}),
@@ -363,7 +363,7 @@ BAD = [
     ("sphere", {}, "sphere_envmap: give 'filename' (a sphere map file) or 'source' (with 'resolution'); "
                    "neither was given"),
     ("cube", {"source": "builtin:test", "resolution": 8, "filter": "cubic"},
-     "cube_envmap: parameter 'filter' must be one of bilinear, nearest, got 'cubic'"),
+     "cube_envmap: unknown filter 'cubic'; choose one of: bilinear, nearest"),
     ("cube", {"source": "builtin:test", "resolution": 0},
      "cube_envmap: parameter 'resolution' must lie in 1 .. 16384, got 0"),
     ("octahedral", {"source": "builtin:test", "resolution": 20000},

@@ -132,7 +132,7 @@ def test_3_lookup_at_texel_centres_reproduces_texels(name, filter):
     want = env.texels.astype(np.float64)
     # disc layouts: texels whose centre lies outside the disc have no direction of their own
     keep = p.texel_valid(n)
-    if p.has_invalid_texels:
+    if p.invalid_region is not None:
         c = (np.arange(n) + 0.5) / n * 2 - 1
         keep &= (c[None, :] ** 2 + c[:, None] ** 2 < 0.999)[None]
     if name == "latlong":
@@ -254,7 +254,7 @@ def test_6_mip_levels_keep_the_power(name):
 def test_6b_mipmap_tiny_footprint_is_bilinear_and_huge_is_the_coarsest_level(name):
     env = random_map(name, 32)
     d = random_directions(5000, seed=4)
-    if get(name).has_invalid_texels:
+    if get(name).invalid_region is not None:
         d = d[np.abs(d[:, 2]) < 0.9]  # away from the sphere map's singular rim
     dv = to_vec(d)
     tiny = mi.Float(np.full(len(d), 1e-12, np.float32))

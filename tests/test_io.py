@@ -26,20 +26,21 @@ import pytest
 
 from mi_envmap import io
 from mi_envmap.errors import InputError
+from mi_envmap.io import images
+from mi_envmap.param import PARAMETERIZATIONS, get
 
-ALL_LAYOUTS = [(p, lay) for p in io.PARAMETERIZATIONS for lay in io.LAYOUTS[p]]
+ALL_LAYOUTS = [(p, lay) for p in PARAMETERIZATIONS for lay in get(p).layout_names]
 
 
 def texels_for(param: str, n: int = 4, seed: int = 0) -> np.ndarray:
     rng = np.random.default_rng(seed)
-    shape = (io.FACE_COUNTS[param], *io.face_shape(param, n), 3)
+    shape = (*get(param).shape(n), 3)
     return (rng.random(shape) * 10.0).astype(np.float32)
 
 
 def face_index_texels(param: str, n: int = 4) -> np.ndarray:
     """Texels whose value tells face, row and column: 1000 f + 10 r + c (+0.1 per channel)."""
-    f, r, c = np.meshgrid(np.arange(io.FACE_COUNTS[param]), *(np.arange(k) for k in
-                          io.face_shape(param, n)), indexing="ij")
+    f, r, c = np.meshgrid(*(np.arange(k) for k in get(param).shape(n)), indexing="ij")
     base = (1000 * f + 10 * r + c).astype(np.float32)
     return np.stack([base, base + 0.1, base + 0.2], axis=-1).astype(np.float32)
 
@@ -53,7 +54,7 @@ def files_in(folder: Path) -> list[str]:
 def test_01_exr_round_trip_every_layout(tmp_path, param, layout):
     texels = texels_for(param)
     written = io.write_map(tmp_path / "env.exr", param, texels, layout)
-    assert len(written) == (io.FACE_COUNTS[param] if layout == "faces" else 1)
+    assert len(written) == (get(param).face_count if layout == "faces" else 1)
     m = io.read_map(tmp_path / "env.exr")  # no flags
     assert (m.param, m.layout) == (param, layout)
     np.testing.assert_array_equal(m.texels, texels)
@@ -91,7 +92,7 @@ def test_01_single_face_texels_may_omit_face_axis(tmp_path):
 
 def test_01_faces_carry_face_attribute(tmp_path):
     paths = io.write_map(tmp_path / "env.exr", "cube", texels_for("cube"), "faces")
-    assert [p.name for p in paths] == [f"env_{s}.exr" for s in io.CUBE_FACE_SUFFIXES[0]]
+    assert [p.name for p in paths] == [f"env_{s}.exr" for s in get("cube").face_suffixes[0]]
     import OpenEXR
 
     labels = []
@@ -361,7 +362,7 @@ def test_05_write_wrong_shape_or_extension(tmp_path):
 # ------------------------------------------------------------- 6. atomicity
 def _failing_exr_writer(fail_on: int):
     calls = {"n": 0}
-    real = io._exr_writer
+    real = images._exr_writer
 
     def make(rgb, attributes):
         real_write = real(rgb, attributes)
@@ -379,7 +380,7 @@ def _failing_exr_writer(fail_on: int):
 
 
 def test_06_failed_write_leaves_no_partial_file(tmp_path, monkeypatch):
-    monkeypatch.setattr(io, "_exr_writer", _failing_exr_writer(1))
+    monkeypatch.setattr(images, "_exr_writer", _failing_exr_writer(1))
     with pytest.raises(OSError, match="simulated"):
         io.write_map(tmp_path / "env.exr", "latlong", texels_for("latlong"))
     assert files_in(tmp_path) == []
@@ -388,7 +389,7 @@ def test_06_failed_write_leaves_no_partial_file(tmp_path, monkeypatch):
 def test_06_failed_write_keeps_old_file(tmp_path, monkeypatch):
     old = texels_for("latlong", seed=1)
     io.write_map(tmp_path / "env.exr", "latlong", old)
-    monkeypatch.setattr(io, "_exr_writer", _failing_exr_writer(1))
+    monkeypatch.setattr(images, "_exr_writer", _failing_exr_writer(1))
     with pytest.raises(OSError):
         io.write_map(tmp_path / "env.exr", "latlong", texels_for("latlong", seed=2))
     assert files_in(tmp_path) == ["env.exr"]
@@ -396,7 +397,7 @@ def test_06_failed_write_keeps_old_file(tmp_path, monkeypatch):
 
 
 def test_06_multi_file_write_is_all_or_nothing(tmp_path, monkeypatch):
-    monkeypatch.setattr(io, "_exr_writer", _failing_exr_writer(4))
+    monkeypatch.setattr(images, "_exr_writer", _failing_exr_writer(4))
     with pytest.raises(OSError):
         io.write_map(tmp_path / "env.exr", "cube", texels_for("cube"), "faces")
     assert files_in(tmp_path) == []

@@ -32,6 +32,7 @@ from mi_envmap.cli import main
 from mi_envmap.envmap import EnvMap
 from mi_envmap.errors import InputError
 from mi_envmap.param import PARAMETERIZATIONS
+from mi_envmap.param.base import texel_points
 
 COUNT = 1 << 15
 
@@ -69,7 +70,7 @@ def test_1b_tables_store_no_negative_texel():
 def test_2_normalization_map_is_exact_at_texel_centres():
     t = lut.normalization_cubemap(16)
     p = t.param
-    face, uv = lut.texel_points(p, 16, 1)
+    face, uv = texel_points(p, 16, 1)
     d = p.map_to_direction(face, uv)
     exact = np.array(d, dtype=np.float64).T
     for f in ("nearest", "bilinear"):
@@ -161,7 +162,7 @@ def test_6b_colour_functions_and_area_samples():
     fn = lambda d: mi.Color3f(0.5 + 0.5 * d.x, 1.0, 0.0)  # noqa: E731
     point, area = lut.tabulate(fn, "cube", 8), lut.tabulate(fn, "cube", 8, samples=4)
     assert point.kind == area.kind == "colour" and area.encoding == lut.IDENTITY
-    face, uv = lut.texel_points(point.param, 8, 1)
+    face, uv = texel_points(point.param, 8, 1)
     d = point.param.map_to_direction(face, uv)
     exact = 0.5 + 0.5 * np.array(d.x, dtype=np.float64)
     v = point.lookup(d, "nearest")

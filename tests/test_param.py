@@ -99,6 +99,22 @@ def test_1b_sphere_singular_direction_maps_to_rim():
                        [[0, 0, -1]] * 16, atol=1e-3)
 
 
+def test_1c_sphere_directions_next_to_the_singular_one_stay_inside_the_disc():
+    """float32 directions within 1e-3 rad of (0, 0, -1) map inside the disc (Jacobian 16, so
+    an emitter's pdf > 0 for every direction its sampler draws), however they round."""
+    p = get("sphere")
+    rng = np.random.default_rng(3)
+    eps, phi = rng.uniform(0.0, 1e-3, 400_000), rng.uniform(0.0, 2 * np.pi, 400_000)
+    d = np.stack([np.sin(eps) * np.cos(phi), np.sin(eps) * np.sin(phi), -np.cos(eps)], axis=1)
+    face, uv = p.direction_to_map(to_vec(d))
+    assert np.all(np.array(p.valid(face, uv))) and np.all(np.array(p.jacobian(face, uv)) == 16.0)
+    # negative control: the bare formula, without the pull back to the rim, leaves some outside
+    v = to_vec(d)
+    m = dr.sqrt(dr.square(v.x) + dr.square(v.y) + dr.square(v.z + 1.0))
+    bare = mi.Point2f(v.x / (2.0 * m) + 0.5, 1.0 - (v.y / (2.0 * m) + 0.5))
+    assert not np.all(np.array(p.valid(face, bare)))
+
+
 # 2. texel solid angles sum to 4π ------------------------------------------------------
 @pytest.mark.parametrize("name", NAMES)
 @pytest.mark.parametrize("n", [2, 4, 6, 16, 50, 64, 256, 512])
@@ -205,7 +221,7 @@ def test_4_analytic_jacobian_equals_ad_jacobian(name):
     k = 4096
     faces = rng.integers(0, p.face_count, k).astype(np.uint32)
     uvs = rng.uniform(0.02, 0.98, size=(k, 2))
-    if p.has_invalid_texels:
+    if p.invalid_region is not None:
         keep = np.sum((2 * uvs - 1) ** 2, axis=1) < 0.95
         faces, uvs = faces[keep], uvs[keep]
     face = mi.UInt32(faces)
@@ -249,7 +265,7 @@ def test_5b_property_map_round_trip(name, u, v, f):
     two texture points are the same direction (cube edges, folds) the direction decides."""
     p = get(name)
     f = f % p.face_count
-    if p.has_invalid_texels and (2 * u - 1) ** 2 + (2 * v - 1) ** 2 > 0.99:
+    if p.invalid_region is not None and (2 * u - 1) ** 2 + (2 * v - 1) ** 2 > 0.99:
         return
     face = mi.UInt32([f])
     d = p.map_to_direction(face, mi.Point2f([u], [v]))
@@ -285,3 +301,47 @@ def test_6_seam_distance_is_zero_on_seams_and_1_lipschitz(name):
     assert np.all(np.abs(da - db) <= angle_between(a, b) + 1e-5)
     # somewhere on the sphere it is large: the seams are thin
     assert da.max() > 0.3
+
+
+# 7. scalar_rgb point checks -----------------------------------------------------------------
+SCALAR_SCRIPT = """
+import json, sys
+import mi_envmap
+import mitsuba as mi
+mi.set_variant("scalar_rgb")
+from mi_envmap.param import PARAMETERIZATIONS
+out = {}
+for name, p in PARAMETERIZATIONS.items():
+    rows = []
+    for d in json.loads(sys.argv[1]):
+        face, uv = p.direction_to_map(mi.Vector3f(*d))
+        back = p.map_to_direction(face, uv)
+        rows.append([int(face), float(uv[0]), float(uv[1]), *(float(c) for c in back),
+                     float(p.jacobian(face, uv))])
+    out[name] = rows
+print(json.dumps(out))
+"""
+
+
+def test_7_every_parameterization_runs_one_direction_at_a_time_in_scalar_rgb():
+    """The base class promises scalar_rgb for point checks: the pair and the Jacobian give
+    there what the JIT variant gives (a subprocess, since this session runs a JIT variant)."""
+    import json
+    import subprocess
+    import sys
+
+    d = np.concatenate([random_directions(12, seed=4), np.eye(3), -np.eye(3), [[0.6, 0.0, 0.8]]])
+    result = subprocess.run([sys.executable, "-c", SCALAR_SCRIPT, json.dumps(d.tolist())],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    scalar = json.loads(result.stdout.strip().splitlines()[-1])
+    assert sorted(scalar) == sorted(NAMES)
+    for name in NAMES:
+        p = get(name)
+        face, uv = p.direction_to_map(to_vec(d))
+        back = to_np(p.map_to_direction(face, uv))
+        jit = np.column_stack([np.array(face), np.array(uv.x), np.array(uv.y), back,
+                               np.array(p.jacobian(face, uv))])
+        got = np.array(scalar[name])
+        np.testing.assert_array_equal(got[:, 0], jit[:, 0], err_msg=name)
+        np.testing.assert_allclose(got[:, 1:], jit[:, 1:], rtol=1e-5, atol=1e-5, err_msg=name)

@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 from mi_envmap import aliasing, param as params, quadrature as Q, sources
-from mi_envmap.envmap import EnvMap, bake
+from mi_envmap.envmap import EnvMap, bake, load_source
 from mi_envmap.errors import InputError
 from mi_envmap.sources import Cone, ConcentratedSource
 
@@ -50,7 +50,7 @@ def _compare_resolution(param, cube_res):
 
 # 1. The same numbers on every call.
 def test_1_deterministic():
-    src = sources.load_source("builtin:sunsky")
+    src = load_source("builtin:sunsky")
     env = bake(src, "octahedral", 16)
     a, b = (Q.direction_error(env, src, **COARSE) for _ in range(2))
     assert a.to_dict() == b.to_dict()
@@ -135,7 +135,7 @@ def _parts(q):
 
 
 def _halving_change(spec, param, filter, grid, cone_grid):
-    src = sources.load_source(spec)
+    src = load_source(spec)
     env = bake(src, param, _compare_resolution(param, 32))
     coarse = _parts(Q.direction_error(env, src, filter, grid=grid, cone_grid=cone_grid))
     fine = _parts(Q.direction_error(env, src, filter, grid=2 * grid,
@@ -181,7 +181,7 @@ def test_6_agrees_with_monte_carlo_without_a_sun():
 
 # 7. The heatmap integrates back to the total; the sun sits in the brightest bin.
 def test_7_heatmap():
-    src = sources.load_source("builtin:sunsky")
+    src = load_source("builtin:sunsky")
     env = bake(src, "cube", 16)
     h = 32
     q = Q.direction_error(env, src, grid=512, cone_grid=(32, 64), heatmap_height=h)
@@ -196,7 +196,7 @@ def test_7_heatmap():
 
 # 8. Mistakes: one clear InputError each.
 def test_8_input_errors():
-    src = sources.load_source("builtin:test")
+    src = load_source("builtin:test")
     env = bake(src, "cube", 8)
     with pytest.raises(InputError, match="mipmap"):
         Q.direction_error(env, src, "mipmap")

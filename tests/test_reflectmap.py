@@ -199,7 +199,7 @@ def test_5_view_dependent_sphere_map_follows_the_camera():
 
 # 6. bad input ------------------------------------------------------------------------------------
 @pytest.mark.parametrize("bsdf, message", [
-    ({"parameterization": "mercator", "source": "builtin:test", "resolution": 8}, "does not exist"),
+    ({"parameterization": "mercator", "source": "builtin:test", "resolution": 8}, "unknown parameterization .mercator."),
     ({"source": "builtin:test", "resolution": 8, "filter": "cubic"}, "unknown filter"),
     ({"source": "builtin:test", "resolution": 8, "texgen": "per_face"}, "unknown texgen"),
     ({"parameterization": "cube", "source": "builtin:test", "resolution": 8, "view_dependent": True},

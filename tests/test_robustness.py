@@ -35,6 +35,7 @@ import pytest
 from mi_envmap import cli, limits
 from mi_envmap.cli import analyze as cli_analyze
 from mi_envmap import io as mio
+from mi_envmap.io import atomic, images
 from mi_envmap.errors import InputError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -292,7 +293,7 @@ def test_2b_a_rename_that_fails_puts_every_old_face_back(home, capfd, monkeypatc
             raise OSError(28, "No space left on device", str(src))
         return real_replace(src, dst)
 
-    monkeypatch.setattr(mio.os, "replace", replace)
+    monkeypatch.setattr(atomic.os, "replace", replace)
     assert_refused(home, capfd, ["convert", "builtin:test", "faces/env.exr", "--to", "cube", "--res", "4",
                                  "--layout", "faces"], "faces/env_negy.exr", r"No space left")
     assert len(calls) > 8  # the three faces already in place were put back
@@ -348,7 +349,7 @@ def test_3c_a_failed_exr_write_names_the_target(home, capfd, monkeypatch):
             raise RuntimeError(f"Cannot write image file {tmp}. No space left on device")
         return write
 
-    monkeypatch.setattr(mio, "_exr_writer", failing_writer)
+    monkeypatch.setattr(images, "_exr_writer", failing_writer)
     assert_refused(home, capfd, ["convert", "builtin:test", "out.exr", "--to", "cube", "--res", "4"],
                    "out.exr", r"out\.exr: cannot write the file: Cannot write image file out\.exr")
 

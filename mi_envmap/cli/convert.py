@@ -3,7 +3,6 @@ a parameterization and write it."""
 
 from __future__ import annotations
 
-from ..errors import InputError
 from .common import param_names, positive_int, status
 
 
@@ -36,16 +35,10 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from .. import io as mio
-    from ..limits import check_grid
+    from ..convert import convert
 
-    layout = mio.canonical_layout(args.layout, args.to) if args.layout else mio.layouts_for(args.to)[0]
-    check_grid(args.to, args.res, args.samples)  # before reading the source
-    outputs = mio.face_file_paths(args.output, args.to) if layout == "faces" else [args.output]
-    for output in outputs:
-        mio.check_output_path(output)
-    source = _load_source(args.input, args.in_param, args.in_layout)
-    env, files = bake_and_write(source, args.to, args.res, args.output, layout, args.samples, args.filter)
+    env, files, layout = convert(args.input, args.output, args.to, args.res, args.layout, args.samples,
+                                 args.filter, args.in_param, args.in_layout, progress=status)
     f, h, w = env.shape
     power = env.power()
     print(f"wrote {', '.join(str(x) for x in files)}: {args.to} ({layout}), N = {args.res}")
@@ -53,29 +46,3 @@ def run(args) -> int:
     print(f"power (sum of texel radiance x solid angle, RGB): "
           f"{power[0]:.6g} {power[1]:.6g} {power[2]:.6g}")
     return 0
-
-
-def _load_source(spec: str, in_param, in_layout):
-    from ..sources import is_builtin, load_source
-
-    if is_builtin(spec):
-        if in_param or in_layout:
-            raise InputError(f"--in-param and --in-layout describe a map file, not {spec}")
-        return load_source(spec)
-    return load_source(spec, param=in_param, layout=in_layout)
-
-
-def bake_and_write(source, to: str, resolution: int, output, layout=None, samples: int = 4,
-                   filter: str = "bilinear"):
-    """Bake ``source`` into ``to`` (an EnvMap source looked up with ``filter``) and
-    write it; returns (EnvMap, files written)."""
-    from .. import io as mio
-    from ..envmap import bake
-    from ..limits import check_grid
-
-    p = check_grid(to, resolution, samples)
-    layout = mio.canonical_layout(layout, p.name) if layout else None
-    with status(f"baking {to} at N = {resolution} ({samples} x {samples} samples per texel)"):
-        env = bake(source, p, resolution, samples=samples, filter=filter)
-    files = mio.write_map(output, p.name, env.texels, layout=layout)
-    return env, files

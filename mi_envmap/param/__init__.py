@@ -1,5 +1,10 @@
-"""The registry of parameterizations: name -> instance. The CLI and the plugins read
-their choices from :data:`PARAMETERIZATIONS`."""
+"""The registry of parameterizations: name -> instance, the one list of their names.
+
+The CLI, the file readers and writers, the plugins and the reports read their choices
+and every fact about a parameterization from :data:`PARAMETERIZATIONS` and the
+instances' attributes (see :class:`~mi_envmap.param.base.Parameterization`). A new
+parameterization is one module of this package plus one entry below.
+"""
 
 from __future__ import annotations
 
@@ -17,14 +22,27 @@ PARAMETERIZATIONS: dict[str, Parameterization] = {
     p.name: p for p in (LatLong(), SphereMap(), DualParaboloid(), CubeMap(), Octahedral(), EquiArea())
 }
 
+#: The parameterization a command or plugin uses when none is named.
+DEFAULT = CubeMap.name
+
 
 def get(name: str) -> Parameterization:
     """The parameterization registered as ``name``; InputError naming the choices otherwise."""
     try:
         return PARAMETERIZATIONS[name]
-    except KeyError:
+    except (KeyError, TypeError):
         raise InputError(f"unknown parameterization {name!r}; choose one of: "
                          f"{', '.join(PARAMETERIZATIONS)}") from None
 
 
-__all__ = ["PARAMETERIZATIONS", "Parameterization", "get"]
+def resolve(param) -> Parameterization:
+    """A Parameterization as it is, or the one a registry name names (InputError if none)."""
+    return param if isinstance(param, Parameterization) else get(param)
+
+
+def with_face_files() -> list[Parameterization]:
+    """The parameterizations that have a one-file-per-face layout, in registry order."""
+    return [p for p in PARAMETERIZATIONS.values() if any(lay.per_face_files for lay in p.layouts)]
+
+
+__all__ = ["PARAMETERIZATIONS", "DEFAULT", "Parameterization", "get", "resolve", "with_face_files"]

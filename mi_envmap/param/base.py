@@ -23,6 +23,9 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from ..errors import InputError
+from .layouts import Layout, size_text
+
 #: Largest face edge N anywhere in the package (the plugins, the command line, files).
 MAX_RESOLUTION = 16384
 
@@ -31,9 +34,11 @@ class Parameterization:
     """Base class: one instance per parameterization, registered by name.
 
     Subclasses implement :meth:`direction_to_map`, :meth:`map_to_direction`,
-    :meth:`jacobian`, :meth:`texel_solid_angles` and :meth:`pad`; the rest has
-    defaults that fit a grid whose texel ``(i, j)`` covers
-    ``[i/W, (i+1)/W] x [j/H, (j+1)/H]``.
+    :meth:`jacobian`, :meth:`texel_solid_angles` and :meth:`pad`, and state their
+    facts in the class attributes below (faces, layouts, limits on N, the valid
+    region); the rest has defaults that fit a grid whose texel ``(i, j)`` covers
+    ``[i/W, (i+1)/W] x [j/H, (j+1)/H]``. Everything the package knows about one
+    parameterization is read from its class: no other module names one.
     """
 
     #: Registry name, as used by the CLI, the XML plugins and file headers.
@@ -42,12 +47,84 @@ class Parameterization:
     face_count: int = 1
     #: One line for ``--help`` and reports.
     description: str = ""
-    #: Whether some texels of a face lie outside the valid region (disc layouts).
-    has_invalid_texels: bool = False
-    #: Face labels, in face order.
+    #: Face labels, in face order (a ``faces`` file records its face's label).
     face_names: tuple[str, ...] = ("",)
+    #: File-name suffixes of the faces in the ``faces`` layout: sets of one suffix per
+    #: face, in face order; the first set is the one written, the others are read too.
+    face_suffixes: tuple[tuple[str, ...], ...] = ()
+    #: The file layouts; the first is the default for writing.
+    layouts: tuple[Layout, ...] = ()
+    #: The layouts that an image whose header names no parameterization is taken for
+    #: when its size fits one of them (tried in registry order, then in this order).
+    inferred_layouts: tuple[str, ...] = ()
+    #: The shape of the valid region when some texels lie outside it: ``"disc"`` (the
+    #: disc inscribed in each face, ``(2u - 1)² + (2v - 1)² <= 1``), or None when every
+    #: texel holds part of the sphere.
+    invalid_region: str | None = None
     #: Smallest face edge N.
     min_resolution: int = 2
+    #: Why N must be even, for the message that refuses an odd one; None if it need not be.
+    even_resolution: str | None = None
+    #: Whether the map is exactly Mitsuba's own ``envmap`` (same u, v and texel centres),
+    #: so that Mitsuba's warp samples it and the stock plugin reads its files.
+    mitsuba_envmap: bool = False
+    #: Whether each face is the central (perspective) projection of the sphere onto a
+    #: plane: a 90-degree camera renders a face, and 3-D texture coordinates (s, t, r)
+    #: interpolated over a triangle then projected (GL_REFLECTION_MAP) land on it exactly.
+    perspective_faces: bool = False
+    #: Whether the map is centred on the direction back to its viewer, as a photograph of
+    #: a mirror ball: its frame may follow the camera (eye-space texture generation,
+    #: GL_SPHERE_MAP).
+    follows_viewer: bool = False
+
+    # ------------------------------------------------------------ names
+    @property
+    def plugin_name(self) -> str:
+        """The emitter plugin of this parameterization, ``<name>_envmap``."""
+        return f"{self.name}_envmap"
+
+    @property
+    def plugin_class_name(self) -> str:
+        """The Python class name of that emitter, e.g. ``CubeEnvMapEmitter``."""
+        return f"{self.name.capitalize()}EnvMapEmitter"
+
+    # ---------------------------------------------------------- layouts
+    @property
+    def default_layout(self) -> Layout:
+        """The layout written unless another is asked for."""
+        return self.layouts[0]
+
+    @property
+    def layout_names(self) -> tuple[str, ...]:
+        """The canonical names of the layouts, the default first."""
+        return tuple(lay.name for lay in self.layouts)
+
+    def has_layout(self, name: str) -> bool:
+        """Whether ``name`` (or an alias) is one of this parameterization's layouts."""
+        return any(name in lay.names() for lay in self.layouts)
+
+    def layout(self, name: str) -> Layout:
+        """The layout called ``name`` (or one of its aliases); InputError if it is not one
+        of this parameterization's."""
+        key = str(name).strip().lower()
+        for lay in self.layouts:
+            if key in lay.names():
+                return lay
+        raise InputError(f"layout {name!r} is not a layout of {self.name}; "
+                         f"{self.name} has: {', '.join(self.layout_names)}")
+
+    def image_size_text(self, layout: Layout) -> str:
+        """The size of one file of ``layout`` as 'width x height' in terms of N."""
+        return size_text(layout.image_shape(self.face_shape(1)))
+
+    def layout_resolution(self, layout: Layout, height: int, width: int) -> int | None:
+        """The face edge N at which one file of ``layout`` is ``height x width``, or None."""
+        h1, w1 = layout.image_shape(self.face_shape(1))
+        if height % h1 or width % w1 or height // h1 != width // w1 or height < h1:
+            return None
+        return height // h1
+
+    # ------------------------------------------------------------------ sizes
 
     # ------------------------------------------------------------------ sizes
     def face_shape(self, resolution: int) -> tuple[int, int]:
@@ -57,6 +134,12 @@ class Parameterization:
     def shape(self, resolution: int) -> tuple[int, int, int]:
         """Shape ``(faces, height, width)`` of the texel array at resolution N."""
         return (self.face_count, *self.face_shape(resolution))
+
+    def shape_text(self) -> str:
+        """The texel array's shape in terms of N, e.g. ``(1, N, 2N, 3)``."""
+        faces, h, w = self.shape(1)
+        term = lambda k: "N" if k == 1 else f"{k}N"  # noqa: E731 - a two-line helper
+        return f"({faces}, {term(h)}, {term(w)}, 3)"
 
     def texel_count(self, resolution: int) -> int:
         """Total stored texels at resolution N (unused corners of discs included)."""
@@ -69,13 +152,22 @@ class Parameterization:
         return n
 
     def check_resolution(self, resolution: int) -> None:
-        """Raise ``ValueError`` unless N is a usable face edge for this parameterization:
-        an integer in ``min_resolution .. MAX_RESOLUTION``."""
-        if int(resolution) != resolution or resolution < self.min_resolution:
-            raise ValueError(f"{self.name}: resolution must be an integer >= {self.min_resolution}, "
+        """Raise :class:`~mi_envmap.errors.InputError` (a ValueError) unless N is a usable
+        face edge for this parameterization: an integer in ``min_resolution ..
+        MAX_RESOLUTION``, even where :attr:`even_resolution` says why it must be."""
+        if isinstance(resolution, bool) or int(resolution) != resolution or resolution < self.min_resolution:
+            raise InputError(f"{self.name}: resolution must be an integer >= {self.min_resolution}, "
                              f"got {resolution}")
         if resolution > MAX_RESOLUTION:
-            raise ValueError(f"{self.name}: resolution must be at most {MAX_RESOLUTION}, got {resolution}")
+            raise InputError(f"{self.name}: resolution must be at most {MAX_RESOLUTION}, got {resolution}")
+        if self.even_resolution and resolution % 2:
+            raise InputError(f"{self.name}: resolution must be even ({self.even_resolution}), "
+                             f"got {resolution}")
+
+    def smallest_resolution(self) -> int:
+        """The smallest face edge :meth:`check_resolution` accepts."""
+        n = self.min_resolution
+        return n + 1 if self.even_resolution and n % 2 else n
 
     # ------------------------------------------------------- continuous maps
     def direction_to_map(self, d: mi.Vector3f) -> tuple[mi.UInt32, mi.Point2f]:
@@ -176,6 +268,28 @@ class Parameterization:
 
     def __repr__(self) -> str:
         return f"<Parameterization {self.name}>"
+
+
+def texel_points(p: Parameterization, resolution: int, samples: int) -> tuple[mi.UInt32, mi.Point2f]:
+    """``(face, uv)`` of ``samples x samples`` stratum centres in every texel of ``p`` at
+    face edge N, texel-major (texels in (face, row, col) order, strata row by row).
+
+    Returns
+    -------
+    (mi.UInt32, mi.Point2f)
+        Width ``p.texel_count(N) * samples²``; uv inside each texel's bounds.
+    """
+    faces, h, w = p.shape(resolution)
+    ub, vb = p.texel_bounds((h, w))
+    s = (np.arange(samples) + 0.5) / samples
+    u = ub[:-1, None] + np.diff(ub)[:, None] * s[None, :]          # (W, s)
+    v = vb[:-1, None] + np.diff(vb)[:, None] * s[None, :]          # (H, s)
+    shape = (faces, h, w, samples, samples)                         # (F, H, W, s_v, s_u)
+    uu = np.broadcast_to(u[None, None, :, None, :], shape)
+    vv = np.broadcast_to(v[None, :, None, :, None], shape)
+    ff = np.broadcast_to(np.arange(faces)[:, None, None, None, None], shape)
+    return (mi.UInt32(ff.ravel().astype(np.uint32)),
+            mi.Point2f(uu.ravel().astype(np.float32), vv.ravel().astype(np.float32)))
 
 
 def dilate_invalid(texels: np.ndarray, valid: np.ndarray, iterations: int = 2) -> np.ndarray:

@@ -35,8 +35,22 @@ import mitsuba as mi
 import numpy as np
 
 from .base import Parameterization, select_chain
+from .layouts import FACES, Cell, Layout
 
 FACE_NAMES = ("+X", "-X", "+Y", "-Y", "+Z", "-Z")
+#: File-name suffixes of the faces in face order: ours (written), then py360convert's and cmft's.
+FACE_SUFFIXES = (("posx", "negx", "posy", "negy", "posz", "negz"), ("px", "nx", "py", "ny", "pz", "nz"))
+
+# The layouts place the faces as stored, unrotated unless a cell says so.
+#: Horizontal cross (4N x 3N): +Y above +Z; -X, +Z, +X, -Z on the middle row; -Y below +Z.
+CROSS_H = Layout("cross-h", rows=3, cols=4, cells=(
+    Cell(2, 0, 1), Cell(1, 1, 0), Cell(4, 1, 1), Cell(0, 1, 2), Cell(5, 1, 3), Cell(3, 2, 1)))
+#: Vertical cross (3N x 4N): as the horizontal one, with -Z below -Y turned by 180 degrees.
+CROSS_V = Layout("cross-v", rows=4, cols=3, cells=(
+    Cell(2, 0, 1), Cell(1, 1, 0), Cell(4, 1, 1), Cell(0, 1, 2), Cell(3, 2, 1), Cell(5, 3, 1, rotated=True)))
+#: The six faces left to right (6N x N) and top to bottom (N x 6N), in face order.
+STRIP = Layout("strip", rows=1, cols=6, cells=tuple(Cell(f, 0, f) for f in range(6)))
+STRIP_V = Layout("strip-v", rows=6, cols=1, cells=tuple(Cell(f, f, 0) for f in range(6)))
 
 
 def _gl_face_point(face, a, b, xp):
@@ -66,7 +80,8 @@ def direction_to_cube(d: mi.Vector3f) -> tuple[mi.UInt32, mi.Point2f]:
     gx, gy, gz = -d.x, d.y, d.z
     ax, ay, az = dr.abs(gx), dr.abs(gy), dr.abs(gz)
     is_x = (ax >= ay) & (ax >= az)
-    is_y = ~is_x & (ay >= az)
+    # dr.select, not ~is_x & ...: in scalar_rgb the masks are Python bools, whose ~ is an int
+    is_y = dr.select(is_x, False, ay >= az)
     neg = dr.select(is_x, gx < 0, dr.select(is_y, gy < 0, gz < 0))
     axis = dr.select(is_x, mi.UInt32(0), dr.select(is_y, mi.UInt32(1), mi.UInt32(2)))
     face = 2 * axis + dr.select(neg, mi.UInt32(1), mi.UInt32(0))
@@ -101,6 +116,11 @@ class CubeMap(Parameterization):
     face_count = 6
     description = "cube map, OpenGL face order and orientation (6 x N x N)"
     face_names = FACE_NAMES
+    face_suffixes = FACE_SUFFIXES
+    layouts = (CROSS_H, CROSS_V, STRIP, STRIP_V, FACES)
+    # an image of a cross's or a strip's aspect without a header is a cube map
+    inferred_layouts = ("cross-h", "cross-v", "strip", "strip-v")
+    perspective_faces = True
 
     def direction_to_map(self, d):
         return direction_to_cube(d)

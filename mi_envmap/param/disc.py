@@ -1,7 +1,12 @@
-"""Exact integrals over the part of a square texel that lies inside the unit disc.
+"""Maps whose faces hold the sphere on the disc inscribed in the face, and exact
+integrals over the part of a square texel that lies inside that disc.
 
-The sphere map and each face of the dual paraboloid store the sphere on the unit disc
-of a plane with a radially symmetric solid-angle density j(r). With
+:class:`DiscMap` is the base of such parameterizations (the sphere map, the dual
+paraboloid's faces): its valid region is the disc ``(2u - 1)² + (2v - 1)² <= 1`` of
+every face, ``invalid_region = "disc"``.
+
+Each stores the sphere on the unit disc of a plane (x = 2u - 1, y = 1 - 2v) with a
+radially symmetric solid-angle density j(r). With
 G(ρ) = ∫_0^ρ j(r) r dr, the solid angle of a region star-shaped from the origin is
 ∫ G(ρ_max(φ)) dφ, and along a straight edge x = p (0 <= φ <= t) this integral has a
 closed form ``edge(p, t)``. A texel's value then follows by inclusion-exclusion over
@@ -10,7 +15,11 @@ the four origin-anchored rectangles of its corners. All float64 numpy.
 
 from __future__ import annotations
 
+import drjit as dr
+import mitsuba as mi
 import numpy as np
+
+from .base import Parameterization
 
 
 def _quadrant_integral(a, b, edge, g1):
@@ -62,3 +71,36 @@ def texels_wholly_in_disc(n: int) -> np.ndarray:
     e = np.linspace(-1.0, 1.0, n + 1)
     far = np.maximum(np.abs(e[:-1]), np.abs(e[1:]))  # farthest corner coordinate per column/row
     return far[None, :] ** 2 + far[:, None] ** 2 <= 1.0
+
+
+def _unit_density_edge(p, t):
+    """∫_0^t G(p / cos φ) dφ for the unit density, G(ρ) = ρ² / 2."""
+    return 0.5 * p * p * np.tan(t)
+
+
+def texel_disc_area_fractions(n: int) -> np.ndarray:
+    """Fraction of each texel's area inside the disc, (N, N) float64 in [0, 1], exact."""
+    # in (x, y) = (2u - 1, 1 - 2v) a texel has area 4 / N²
+    area = texel_disc_integrals(n, _unit_density_edge, 0.5) / (4.0 / (n * n))
+    return np.clip(area, 0.0, 1.0)
+
+
+def disc_valid(uv: mi.Point2f) -> mi.Bool:
+    """Inside the disc inscribed in the face (rim included)."""
+    return dr.square(2.0 * uv.x - 1.0) + dr.square(2.0 * uv.y - 1.0) <= 1.0
+
+
+class DiscMap(Parameterization):
+    """A parameterization whose every face holds its part of the sphere on the face's
+    inscribed disc; the texels off the disc hold nothing."""
+
+    invalid_region = "disc"
+
+    def valid(self, face, uv):
+        return disc_valid(uv)
+
+    def texel_valid(self, resolution):
+        return self.texel_solid_angles(resolution) > 0.0
+
+    def texel_wholly_valid(self, resolution):
+        return np.broadcast_to(texels_wholly_in_disc(resolution), self.shape(resolution)).copy()

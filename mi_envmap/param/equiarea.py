@@ -29,7 +29,7 @@ import mitsuba as mi
 import numpy as np
 
 from .base import Parameterization
-from .octahedral import square_fold_pad, square_fold_seam_distance
+from .octahedral import SQUARE, square_fold_pad, square_fold_seam_distance
 
 
 def direction_to_equiarea(d: mi.Vector3f) -> mi.Point2f:
@@ -72,6 +72,7 @@ class EquiArea(Parameterization):
     face_count = 1
     description = "equal-area octahedral map, Clarberg 2008 / pbrt-v4 (N x N)"
     face_names = ("equiarea",)
+    layouts = (SQUARE,)
 
     def direction_to_map(self, d):
         return dr.zeros(mi.UInt32, dr.width(d)), direction_to_equiarea(d)

@@ -21,6 +21,7 @@ import mitsuba as mi
 import numpy as np
 
 from .base import Parameterization
+from .layouts import single
 
 
 def direction_to_latlong(d: mi.Vector3f) -> mi.Point2f:
@@ -49,7 +50,11 @@ class LatLong(Parameterization):
     face_count = 1
     description = "latitude-longitude, Mitsuba's envmap convention (2N x N)"
     face_names = ("latlong",)
+    layouts = (single("latlong"),)
+    # a 2:1 image without a header is a panorama
+    inferred_layouts = ("latlong",)
     min_resolution = 3
+    mitsuba_envmap = True
     # one copy of column 0 on the right; rows sit on the poles and need no border
     padding = (0, 0, 0, 1)
 

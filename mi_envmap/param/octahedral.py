@@ -29,6 +29,10 @@ import mitsuba as mi
 import numpy as np
 
 from .base import Parameterization
+from .layouts import single
+
+#: The one layout of the square maps (octahedral, equal-area): the face as its image.
+SQUARE = single("square")
 
 
 def _sign(x):
@@ -134,16 +138,12 @@ class Octahedral(Parameterization):
     face_count = 1
     description = "octahedral map, Engelhardt & Dachsbacher 2008 (N x N)"
     face_names = ("octahedral",)
+    layouts = (SQUARE,)
+    even_resolution = "texels may not straddle the square's axes"
     min_mip_resolution = 2
     # |P| has a kink where the octahedron's edges cross the square's axes (and along
     # the inner diamond, which runs diagonally through texels and is not split)
     kink_lines = ((0.5,), (0.5,))
-
-    def check_resolution(self, resolution):
-        super().check_resolution(resolution)
-        if resolution % 2:
-            raise ValueError(f"{self.name}: resolution must be even (texels may not straddle "
-                             f"the square's axes), got {resolution}")
 
     def direction_to_map(self, d):
         return dr.zeros(mi.UInt32, dr.width(d)), direction_to_octahedral(d)

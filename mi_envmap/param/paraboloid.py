@@ -27,8 +27,12 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .base import Parameterization, dilate_invalid
-from .disc import texel_disc_integrals, texels_wholly_in_disc
+from .base import dilate_invalid
+from .disc import DiscMap, disc_valid, texel_disc_integrals
+from .layouts import FACES, Cell, Layout
+
+#: The two faces side by side in one image, front on the left (2N x N).
+SIDE_BY_SIDE = Layout("side-by-side", rows=1, cols=2, cells=(Cell(0, 0, 0), Cell(1, 0, 1)))
 
 
 def direction_to_paraboloid(d: mi.Vector3f) -> tuple[mi.UInt32, mi.Point2f]:
@@ -51,23 +55,19 @@ def paraboloid_to_direction(face: mi.UInt32, uv: mi.Point2f) -> mi.Vector3f:
     return mi.Vector3f(dr.select(back, 2.0 * x, -2.0 * x) * inv, 2.0 * y * inv, dr.select(back, -dz, dz))
 
 
-def paraboloid_valid(uv: mi.Point2f) -> mi.Bool:
-    """Inside the unit disc (rim included)."""
-    return dr.square(2.0 * uv.x - 1.0) + dr.square(2.0 * uv.y - 1.0) <= 1.0
-
-
 def paraboloid_edge_integral(p, t):
     """∫_0^t G(p / cos φ) dφ for G(ρ) = 2ρ² / (1 + ρ²) (density 4 / (1 + r²)²)."""
     q = np.sqrt(1.0 + p * p)
     return (2.0 * p / q) * np.arctan(p * np.tan(t) / q)
 
 
-class DualParaboloid(Parameterization):
+class DualParaboloid(DiscMap):
     name = "paraboloid"
     face_count = 2
     description = "dual paraboloid, Heidrich & Seidel 1998 (2 x N x N discs)"
-    has_invalid_texels = True
     face_names = ("front", "back")
+    face_suffixes = (("front", "back"),)
+    layouts = (SIDE_BY_SIDE, FACES)
 
     def direction_to_map(self, d):
         return direction_to_paraboloid(d)
@@ -76,14 +76,11 @@ class DualParaboloid(Parameterization):
         return paraboloid_to_direction(face, uv)
 
     def jacobian(self, face, uv):
-        return dr.select(paraboloid_valid(uv), self.jacobian_continued(face, uv), 0.0)
+        return dr.select(disc_valid(uv), self.jacobian_continued(face, uv), 0.0)
 
     def jacobian_continued(self, face, uv):
         r2 = dr.square(2.0 * uv.x - 1.0) + dr.square(2.0 * uv.y - 1.0)
         return 16.0 * dr.square(dr.rcp(1.0 + r2))
-
-    def valid(self, face, uv):
-        return paraboloid_valid(uv)
 
     def seam_distance(self, d):
         """The rims, where the two discs meet (the z = 0 circle)."""
@@ -92,12 +89,6 @@ class DualParaboloid(Parameterization):
     def texel_solid_angles(self, resolution):
         face = texel_disc_integrals(resolution, paraboloid_edge_integral, 1.0)
         return np.stack([face, face])
-
-    def texel_valid(self, resolution):
-        return self.texel_solid_angles(resolution) > 0.0
-
-    def texel_wholly_valid(self, resolution):
-        return np.broadcast_to(texels_wholly_in_disc(resolution), self.shape(resolution)).copy()
 
     def pad(self, texels):
         """Border and outside-disc texels take the other face's value in their direction."""

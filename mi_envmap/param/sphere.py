@@ -18,6 +18,10 @@ of any rim point returns (0, 0, -1). Next to that direction float32 uv cannot re
 directions: at angle ε from it the disc radius is 1 - ε²/8, and one float32 step of u
 there (6e-8) is 4.8e-7 / ε rad. The round trip's error is at most about 1.1e-6 / ε rad
 (measured), below 1e-5 rad beyond 6 degrees; the tests hold it to that bound.
+Rounding would also put some of those directions a hair outside the disc (a third of
+the float32 directions within 1e-3 rad of it: Jacobian 0 there, so an emitter's pdf 0
+for directions its sampler draws); those are pulled back to the disc radius
+:data:`RIM_RADIUS`, which keeps every direction inside.
 """
 
 from __future__ import annotations
@@ -26,8 +30,14 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .base import Parameterization, dilate_invalid
-from .disc import texel_disc_integrals, texels_wholly_in_disc
+from .base import dilate_invalid
+from .disc import DiscMap, disc_valid, texel_disc_integrals
+from .layouts import single
+
+#: The disc radius (1 at the rim) that ``direction_to_sphere`` pulls a direction back
+#: to when rounding put it outside the disc: float32 uv of a point at this radius test
+#: inside the disc whatever the rounding (tests/test_param.py, test 1c).
+RIM_RADIUS = 1.0 - 2.0 ** -21
 
 
 def direction_to_sphere(d: mi.Vector3f) -> mi.Point2f:
@@ -36,9 +46,14 @@ def direction_to_sphere(d: mi.Vector3f) -> mi.Point2f:
     m = dr.sqrt(dr.square(d.x) + dr.square(d.y) + dr.square(d.z + 1.0))
     singular = m < 1e-30
     inv_2m = dr.select(singular, 0.0, 0.5 * dr.rcp(m))
-    s = d.x * inv_2m + 0.5
-    t = dr.select(singular, 0.0, d.y * inv_2m + 0.5)
-    return mi.Point2f(s, 1.0 - t)
+    u = d.x * inv_2m + 0.5
+    v = 1.0 - dr.select(singular, 0.0, d.y * inv_2m + 0.5)
+    # rounding puts some directions next to the singular one a hair outside the rim
+    x, y = 2.0 * u - 1.0, 2.0 * v - 1.0
+    r2 = dr.square(x) + dr.square(y)
+    outside = r2 > 1.0
+    pull = RIM_RADIUS * dr.rsqrt(dr.maximum(r2, 1.0))
+    return mi.Point2f(dr.select(outside, 0.5 * x * pull + 0.5, u), dr.select(outside, 0.5 * y * pull + 0.5, v))
 
 
 def sphere_to_direction(uv: mi.Point2f) -> mi.Vector3f:
@@ -51,22 +66,18 @@ def sphere_to_direction(uv: mi.Point2f) -> mi.Vector3f:
     return mi.Vector3f(k * x, k * y, 1.0 - 2.0 * rho2)
 
 
-def sphere_valid(uv: mi.Point2f) -> mi.Bool:
-    """Inside the disc (rim included)."""
-    return dr.square(2.0 * uv.x - 1.0) + dr.square(2.0 * uv.y - 1.0) <= 1.0
-
-
 def sphere_edge_integral(p, t):
     """∫_0^t G(p / cos φ) dφ for G(ρ) = 2ρ² (density 4 per unit disc area)."""
     return 2.0 * p * p * np.tan(t)
 
 
-class SphereMap(Parameterization):
+class SphereMap(DiscMap):
     name = "sphere"
     face_count = 1
     description = "OpenGL sphere map / mirror ball (N x N disc)"
-    has_invalid_texels = True
     face_names = ("sphere",)
+    layouts = (single("disc", aliases=("mirror-ball",)),)
+    follows_viewer = True
 
     def direction_to_map(self, d):
         return dr.zeros(mi.UInt32, dr.width(d)), direction_to_sphere(d)
@@ -75,13 +86,10 @@ class SphereMap(Parameterization):
         return sphere_to_direction(uv)
 
     def jacobian(self, face, uv):
-        return dr.select(sphere_valid(uv), 16.0, 0.0)
+        return dr.select(disc_valid(uv), 16.0, 0.0)
 
     def jacobian_continued(self, face, uv):
         return dr.full(mi.Float, 16.0, dr.width(uv))
-
-    def valid(self, face, uv):
-        return sphere_valid(uv)
 
     def seam_distance(self, d):
         """The singular direction (0, 0, -1), behind the ball."""
@@ -89,12 +97,6 @@ class SphereMap(Parameterization):
 
     def texel_solid_angles(self, resolution):
         return texel_disc_integrals(resolution, sphere_edge_integral, 2.0)[None]
-
-    def texel_valid(self, resolution):
-        return self.texel_solid_angles(resolution) > 0.0
-
-    def texel_wholly_valid(self, resolution):
-        return texels_wholly_in_disc(resolution)[None]
 
     def pad(self, texels):
         n = texels.shape[1]

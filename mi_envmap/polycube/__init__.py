@@ -153,6 +153,7 @@ class PolycubeResult:
         :class:`~mi_envmap.io.OutputFolder` (a non-empty folder only with ``force``, and
         then only an earlier run's files are replaced). Returns the paths written."""
         from ..io import OutputFolder, write_atomic
+        from ..meshes import ply_bytes
         folder = OutputFolder(out_dir, force=force, inputs=[self.mesh.path])
         out = folder.path
         stem = Path(self.mesh.path).stem or "mesh"
@@ -161,10 +162,10 @@ class PolycubeResult:
         vprops.update({f"polycube_{k}": self.images[:, k] for k in range(3)})
         points, triangles = self.surface.triangles()
         contents = {
-            f"{stem}_polycube.ply": files.ply_bytes(m.vertices, m.faces, vprops,
-                                                    {"polycube_scale_0": self.distortion["scale"]}),
-            f"{stem}_surface.ply": files.ply_bytes(self.voxels.to_world(points), triangles,
-                                                   comment="mi-envmap polycube surface"),
+            f"{stem}_polycube.ply": ply_bytes(m.vertices, m.faces, vprops,
+                                              {"polycube_scale_0": self.distortion["scale"]}),
+            f"{stem}_surface.ply": ply_bytes(self.voxels.to_world(points), triangles,
+                                             comment="mi-envmap polycube surface"),
             "polycube.json": (json.dumps(files.describe(self.surface), indent=1) + "\n").encode(),
             "report.json": (json.dumps(self.report(), indent=1) + "\n").encode(),
         }

@@ -22,11 +22,10 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..meshes import ply_bytes, write_ply  # noqa: F401 - the package's one PLY writer, used through here
 from .surface import Surface
 from .voxelize import Voxels
 
-__all__ = ["ply_bytes", "write_ply", "describe", "read_surface", "FORMAT"]
+__all__ = ["describe", "read_surface", "FORMAT"]
 
 #: ``format`` entry of polycube.json.
 FORMAT = "mi-envmap polycube 1"

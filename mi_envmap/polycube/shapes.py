@@ -91,7 +91,7 @@ def write_shapes(folder) -> list:
     """Write every shape and its atlas into ``folder`` (atomically); the paths."""
     from pathlib import Path
 
-    from .files import write_ply
+    from ..meshes import write_ply
     folder = Path(folder)
     written = []
     for name in SHAPES:

@@ -79,7 +79,7 @@ class CubeMapping(Method):
         """(F, N, N): ``position``: texels any of whose 2 x 2 stratum directions, cast from
         the centre, hits the shape; ``normal``: texels read at 64 uniform surface points
         per texel."""
-        from ..lut import texel_points
+        from ..param.base import texel_points
 
         env = tx.texture.env
         p = env.param
