@@ -56,7 +56,7 @@ bench: venv
 	if [ $${#scripts[@]} -eq 0 ]; then echo "bench: no scripts in bench/"; exit 0; fi; \
 	for s in "$${scripts[@]}"; do echo "== $$s"; $(PY) "$$s" || exit 1; done
 
-# --- browser for the report test (tests/test_report.py, slow; owner: report) -------
+# --- browser for the report test (tests/test_report.py, slow) ---------------------
 # Headless Chromium opens report.html; installs Debian's chromium + chromium-driver
 # as root when missing (scripts/ensure-chromium.sh). Run by `make test`.
 .PHONY: chromium

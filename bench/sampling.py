@@ -11,7 +11,7 @@ sample weights on a sparse map, one texel of 100 x 10 lit, with 102400 samples o
 
     python bench/sampling.py [--resolution 32]
 
-Goal (issue 11): spread <= 1.10 on the sparse map at N = 32, nothing lost.
+Goal: spread <= 1.10 on the sparse map at N = 32, nothing lost.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Conventions that other tools' files and cameras fix (issue 11).
+"""Conventions that other tools' files and cameras fix.
 
 1. pbrt-v4's equal-area images: pbrt's own square <-> sphere pair (written here from
    its description in pbrt-v4's src/pbrt/util/math.cpp, with exact trigonometry) is

@@ -1,4 +1,4 @@
-"""What the samplers of mi_envmap.sampling prove (issue 11).
+"""What the samplers of mi_envmap.sampling prove.
 
 1. every cell's mass is the exact integral of L D over its valid part: on the disc
    layouts against closed forms (Green's theorem: polynomials times sqrt(1 - x^2)),

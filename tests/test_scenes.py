@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parent.parent
 SCENES = ROOT / "scenes"
 MESHES = SCENES / "meshes"
 ALL_SCENES = sorted(SCENES.glob("*.xml"))
-#: the scenes of issue 5's "Scenes" list made here (the others predate them)
+#: the scenes that say what they show and how to render them, with $ parameters that shrink them
 NEW_SCENES = ["glossy_objects", "tessellated_spheres", "interreflection", "room_parallax"]
 #: how every scene is shrunk for a test: the $ parameters it declares, of these
 TINY = {"width": 16, "height": 16, "spp": 2, "res": 16}
