@@ -1,0 +1,166 @@
+"""What the package's layout proves: each fact has one home, and arrows point down.
+
+1. every module of ``mi_envmap`` and of ``plugins/`` imports;
+2. the import graph of the package (imports inside functions included) has no cycle,
+   and ``mi_envmap.param`` imports nothing of the package but itself and the errors;
+3. no module outside ``mi_envmap/param/`` names a parameterization: no string literal
+   equal to a registered name or to its plugin name (the registry is the only list).
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib
+from pathlib import Path
+
+import pytest
+
+from mi_envmap.param import PARAMETERIZATIONS
+from mi_envmap.plugins_registry import PLUGIN_MODULES, plugin_module
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGE = ROOT / "mi_envmap"
+PLUGINS = ROOT / "plugins"
+#: Literals still to move, in modules whose owners switch them to the param facts
+#: (``singular_zone``, ``mitsuba_envmap``, ``param.DEFAULT``, the classes' ``name``):
+#: the test holds them to exactly these, so that none is added and each removal is seen.
+PENDING = {
+    "mi_envmap/compare.py": ["sphere", "latlong", "cube", "cube"],
+    "mi_envmap/quadrature.py": ["equiarea"],
+    "mi_envmap/texturing/assets.py": ["latlong", "cube", "latlong", "cube", "cube", "cube"],
+}
+
+
+def module_name(path: Path) -> str:
+    """The dotted name of a source file (``plugins/x.py`` is ``mi_envmap.plugins.x``)."""
+    rel = path.relative_to(ROOT).with_suffix("")
+    parts = list(rel.parts)
+    if parts[0] == "plugins":
+        parts = ["mi_envmap", "plugins", *parts[1:]]
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def sources() -> dict[str, Path]:
+    return {module_name(p): p for folder in (PACKAGE, PLUGINS) for p in sorted(folder.rglob("*.py"))}
+
+
+def imports_of(name: str, path: Path, known) -> set[str]:
+    """The package's modules that ``name`` imports anywhere in its source."""
+    found = set()
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            targets = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                up = package.split(".")[:len(package.split(".")) - (node.level - 1)]
+                base = ".".join(up + ([node.module] if node.module else []))
+            targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in known else base for a in node.names]
+        else:
+            continue
+        for target in targets:
+            while target and target not in known:
+                target = target.rpartition(".")[0]
+            if target and target != name:
+                found.add(target)
+    return found
+
+
+def import_graph() -> dict[str, set[str]]:
+    modules = sources()
+    return {name: imports_of(name, path, modules) for name, path in modules.items()}
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected sets of more than one module (Tarjan)."""
+    index, low, stack, on, found, counter = {}, {}, [], set(), [], [0]
+
+    def visit(v):
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for v in graph:
+        if v not in index:
+            visit(v)
+    return found
+
+
+# 1. --------------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", sorted(n for n in sources()
+                                         if not n.startswith("mi_envmap.plugins") and not n.endswith("__main__")))
+def test_1_every_module_imports(name):
+    importlib.import_module(name)
+
+
+@pytest.mark.parametrize("name", PLUGIN_MODULES)
+def test_1b_every_plugin_module_imports_and_exports_its_plugins(name):
+    table = plugin_module(name).mitsuba_plugins()
+    assert table and all(kind in ("emitter", "bsdf", "texture", "sensor") for kind, _ in table.values())
+
+
+def test_1c_the_registry_lists_every_plugin_module():
+    files = {p.stem for p in PLUGINS.glob("*.py") if not p.name.startswith("_")}
+    assert files == set(PLUGIN_MODULES)
+
+
+# 2. --------------------------------------------------------------------------------------
+def test_2_the_import_graph_has_no_cycle():
+    graph = import_graph()
+    assert "mi_envmap.sources" in graph["mi_envmap.envmap"]  # the parser sees the arrows
+    assert cycles(graph) == []
+    # negative control: the arrow sources -> envmap that this package once had is a cycle
+    graph["mi_envmap.sources"] = graph["mi_envmap.sources"] | {"mi_envmap.envmap"}
+    assert ["mi_envmap.envmap", "mi_envmap.sources"] in cycles(graph)
+
+
+def test_2b_parameterizations_depend_on_nothing_above_them():
+    graph = import_graph()
+    for name, targets in graph.items():
+        if name.startswith("mi_envmap.param"):
+            assert all(t.startswith("mi_envmap.param") or t == "mi_envmap.errors" for t in targets), (name, targets)
+
+
+# 3. --------------------------------------------------------------------------------------
+def name_literals(path: Path) -> list[str]:
+    """The string literals of ``path`` that are a parameterization's name or plugin name."""
+    names = set(PARAMETERIZATIONS) | {p.plugin_name for p in PARAMETERIZATIONS.values()}
+    return [node.value for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+            if isinstance(node, ast.Constant) and isinstance(node.value, str) and node.value in names]
+
+
+def test_3_no_module_outside_param_names_a_parameterization():
+    found = {}
+    for path in [*PACKAGE.rglob("*.py"), *PLUGINS.glob("*.py")]:
+        rel = path.relative_to(ROOT).as_posix()
+        if rel.startswith("mi_envmap/param/"):
+            continue
+        literals = name_literals(path)
+        if literals or rel in PENDING:
+            found[rel] = sorted(literals)
+    assert found == {rel: sorted(names) for rel, names in PENDING.items()}
+
+
+def test_3b_the_check_sees_a_name_literal(tmp_path):
+    """Negative control: a module that branches on a name is caught."""
+    bad = tmp_path / "bad.py"
+    bad.write_text('def f(p):\n    return 2 if p.name == "latlong" else 1\n', encoding="utf-8")
+    assert name_literals(bad) == ["latlong"]
