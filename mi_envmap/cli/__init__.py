@@ -45,7 +45,7 @@ COMMANDS = (convert, analyze, render, capture, compare, demo, compare_texturing,
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``mi-envmap`` (choices read from the registries)."""
-    parser = Parser(prog=PROG, description="Environment maps in six parameterizations for "
+    parser = Parser(prog=PROG, description="Environment maps in the classic parameterizations for "
                     "Mitsuba 3, and what each costs.")
     parser.add_argument("--variant", default=None,
                         help=f"Mitsuba variant (default: ${_runtime.VARIANT_ENV}, else "
