@@ -24,6 +24,13 @@ what Mitsuba's ``envmap`` draws. Every other parameterization uses
   range ends on the circle, and the marginal CDF is that of the polynomial through the
   piece's marginal at 4 Gauss nodes (within 7e-6 of the cell's mass at N = 2, 2e-7 at
   N >= 8). No sample falls outside the disc.
+* A disc map whose Jacobian vanishes on the rim (``param.jacobian_rim_factor``: J =
+  (1 - r²) times a smooth rest, which ``jacobian_continued`` gives) has the density
+  ``L D (1 - r²)``, D the bilinear interpolant of the rest: the factor is exact, so the
+  density per steradian stays bounded next to the rim (with D alone it would grow as
+  1 / (1 - r) there). Every cell is then sampled as a rim cell: the conditional CDF is
+  a quintic, the marginal that of the polynomial through 6 Gauss nodes (exact on a
+  whole cell, whose marginal has degree 4).
 
 Measured (``bench/sampling.py``): on Mitsuba's sparse test map baked at N = 32 the
 weights' max/min is 1.0002 (sphere, equal-area) to 1.019 (octahedral, whose Jacobian
@@ -47,6 +54,7 @@ import mitsuba as mi
 import numpy as np
 
 from .errors import InputError, SetupError
+from .param.disc import onto_disc
 
 # Rec. 709 luminance, as mitsuba's luminance() for RGB
 _LUMINANCE = np.array([0.212671, 0.715160, 0.072169], dtype=np.float32)
@@ -56,6 +64,8 @@ _LUMINANCE = np.array([0.212671, 0.715160, 0.072169], dtype=np.float32)
 #: a cell) while D varies by at most 30 % inside a cell, 3 while by a factor 2 (N = 2);
 #: a rim piece starts from a linear density and takes 3.
 _NEWTON_STEPS, _FEW_NEWTON_STEPS, _FEW_STEPS_DENSITY_RATIO = 3, 2, 1.3
+#: Newton steps of the quintic conditional CDF with the rim factor.
+_RIM_FACTOR_STEPS = 6
 
 
 def luminance(texels: np.ndarray) -> np.ndarray:
@@ -160,16 +170,35 @@ class _Xp:
 _NP, _DR = _Xp(False), _Xp(True)
 
 
+def _poly(c, x):
+    """sum_k c_k x^k (Horner)."""
+    acc = c[-1]
+    for ck in reversed(c[:-1]):
+        acc = ck + x * acc
+    return acc
+
+
+def _poly_integral(c, x):
+    """∫_0^x sum_k c_k y^k dy (Horner)."""
+    acc = c[-1] * (1.0 / len(c))
+    for k in range(len(c) - 2, -1, -1):
+        acc = c[k] * (1.0 / (k + 1)) + x * acc
+    return x * acc
+
+
 class _Patch:
     """The density ``L D`` over a cell in canonical coordinates (σ, ρ) in [0, 1]^2,
     from the corner values ``l`` and ``d`` ((σ, ρ) = 00, 10, 01, 11); at fixed σ it is
-    ``F0 + F1 ρ + F2 ρ²``, and the luminance alone ``L0 + L1 ρ``."""
+    ``F0 + F1 ρ + F2 ρ²``, and the luminance alone ``L0 + L1 ρ``. With ``rim`` (a
+    :class:`_Rim`, for maps of ``jacobian_rim_factor``) the density is ``L D (1 - a² - b²)``,
+    of degree 4 in ρ."""
 
-    def __init__(self, l, d):
+    def __init__(self, l, d, rim=None):
         l00, l10, l01, l11 = l
         d00, d10, d01, d11 = d
         self.lum = ((l00, l10 - l00), (l01 - l00, l11 - l10 - l01 + l00))
         self.dens = ((d00, d10 - d00), (d01 - d00, d11 - d10 - d01 + d00))
+        self.rim = rim
 
     @staticmethod
     def _rows(pair, s):
@@ -181,18 +210,21 @@ class _Patch:
         return self._rows(self.lum, s)
 
     def rows(self, s):
-        """(F0, F1, F2) at σ = s."""
+        """Coefficients (F0, F1, ...) in ρ of the density at σ = s."""
         l0, l1 = self._rows(self.lum, s)
         d0, d1 = self._rows(self.dens, s)
-        return l0 * d0, l0 * d1 + l1 * d0, l1 * d1
+        f = [l0 * d0, l0 * d1 + l1 * d0, l1 * d1]
+        if self.rim is None:
+            return f
+        q = self.rim.factor_rows(s)
+        return [sum(f[i] * q[k - i] for i in range(3) if 0 <= k - i < 3) for k in range(5)]
 
     def marginal(self, s, extent=1.0):
-        """∫_0^extent L D dρ at σ = s."""
-        f0, f1, f2 = self.rows(s)
-        return extent * (f0 + extent * (f1 * 0.5 + extent * f2 * (1.0 / 3.0)))
+        """∫_0^extent density dρ at σ = s."""
+        return _poly_integral(self.rows(s), extent)
 
     def whole_cdf(self, s):
-        """∫_0^s ∫_0^1 L D dρ dσ: a cubic in s (the whole cell valid)."""
+        """∫_0^s ∫_0^1 L D dρ dσ: a cubic in s (the whole cell valid; no rim factor)."""
         (a0, a1), (b0, b1) = self.lum
         (c0, c1), (e0, e1) = self.dens
         k0 = a0 * c0 + (a0 * e0 + b0 * c0) * 0.5 + b0 * e0 * (1.0 / 3.0)
@@ -233,6 +265,11 @@ class _Rim:
     def marginal(self, patch: _Patch, s):
         """∫_0^extent L D dρ at σ = s."""
         return patch.marginal(s, self.extent(s))
+
+    def factor_rows(self, s):
+        """Coefficients in ρ of the rim factor 1 - a² - b² at σ = s (>= 0 on the valid part)."""
+        a = self.a0 + s * self.ha
+        return (1.0 - a * a - self.b_in * self.b_in, -2.0 * self.b_in * self.hb, -self.hb * self.hb)
 
 
 class _PieceRule:
@@ -284,8 +321,9 @@ class _PieceRule:
         return _solve(cdf, fraction * coeffs[0], mi.Float(0.0), mi.Float(1.0), start, steps)
 
 
-#: The rules for the pieces of rim cells: sampling, and the cell masses.
-_RIM_RULE, _RIM_MASS_RULE = _PieceRule(4), _PieceRule(12)
+#: The rules for the pieces of rim cells: sampling, and the cell masses; with the rim
+#: factor a whole cell's marginal has degree 4, which 6 nodes interpolate exactly.
+_RIM_RULE, _RIM_FACTOR_RULE, _RIM_MASS_RULE = _PieceRule(4), _PieceRule(6), _PieceRule(12)
 
 
 _CASES = ("x+", "x-", "y+", "y-")
@@ -369,7 +407,8 @@ def piece_masses(param, grid: CellGrid, lum: np.ndarray, dens: np.ndarray) -> np
     bounds = rim.breakpoints()
     if np.any(((bounds[0] < bounds[1]) | (bounds[2] < bounds[3])) & (rim.b_in < 0.0)):
         raise SetupError(f"{param.name}: a rim cell straddles the disc's axis")  # the orientation rule prevents it
-    patch = _Patch(_canonical(lc, masks, _NP), _canonical(dc, masks, _NP))
+    patch = _Patch(_canonical(lc, masks, _NP), _canonical(dc, masks, _NP),
+                   rim if param.jacobian_rim_factor else None)
 
     def marginal(s):
         return rim.marginal(patch, s)
@@ -416,6 +455,11 @@ class CellSampler:
                              f"{param.invalid_region!r}")
         #: Whether the faces hold the sphere on their inscribed discs (rim cells, pieces).
         self.disc = param.invalid_region == "disc"
+        #: Whether the density carries the Jacobian's factor 1 - r² (every cell sampled
+        #: as a rim cell, in its canonical frame).
+        self.rim_factor = bool(param.jacobian_rim_factor)
+        if self.rim_factor and not self.disc:
+            raise SetupError(f"{param.name}: a rim factor needs the disc as valid region")
         self.faces = param.face_count
         self.grid = grid = cell_grid(param, n)
         self.rows, self.cols = grid.shape
@@ -435,8 +479,8 @@ class CellSampler:
         corners = np.stack([dens[:, :-1, :-1], dens[:, :-1, 1:], dens[:, 1:, :-1], dens[:, 1:, 1:]])
         ratio = float((corners.max(axis=0) / corners.min(axis=0)).max())
         # a constant Jacobian (sphere, equal-area) leaves L alone, whose inverses are exact
-        self._steps = (0 if ratio == 1.0 else _FEW_NEWTON_STEPS if ratio <= _FEW_STEPS_DENSITY_RATIO
-                       else _NEWTON_STEPS)
+        self._steps = (_RIM_FACTOR_STEPS if self.rim_factor else 0 if ratio == 1.0
+                       else _FEW_NEWTON_STEPS if ratio <= _FEW_STEPS_DENSITY_RATIO else _NEWTON_STEPS)
         self._lum = mi.Float(lum.astype(np.float32).ravel())
         self._dens = mi.Float(dens.astype(np.float32).ravel())
         self._lines_u = mi.Float(grid.lines_u.astype(np.float32))
@@ -491,6 +535,8 @@ class CellSampler:
             return dr.lerp(dr.lerp(c[0], c[1], s), dr.lerp(c[2], c[3], s), t)
 
         value = bilinear(lum) * bilinear(dens) * self._inv_total
+        if self.rim_factor:
+            value *= dr.maximum(1.0 - dr.square(2.0 * uv.x - 1.0) - dr.square(2.0 * uv.y - 1.0), 0.0)
         if self.disc:
             value = dr.select(self.param.valid(face, uv), value, 0.0)
         return value
@@ -507,6 +553,9 @@ class CellSampler:
         if self.disc:
             index = (face * self.rows + cj) * self.cols + ci
             first, second = (dr.gather(mi.Float, ends, index, active) for ends in self._piece_ends)
+        if self.rim_factor:
+            s, t, value = self._sample_rim_cell(lum, dens, (u0, u1, v0, v1), (first, second), rs)
+        elif self.disc:
             # rim cells take the longer way, and only they (a symbolic branch skips it elsewhere)
             s, t, value = dr.if_stmt(
                 args=(), cond=(first > 0.0) | (second < 1.0),
@@ -517,7 +566,7 @@ class CellSampler:
             s, t, value = self._sample_whole_cell(_Patch(lum, dens), rs)
         uv = mi.Point2f(dr.fma(s, u1 - u0, u0), dr.fma(t, v1 - v0, v0))
         if self.disc:
-            uv = self._inside(face, uv)
+            uv = onto_disc(uv)  # where float32 rounding put it a hair outside
         return face, uv, value * self._inv_total
 
     def _sample_whole_cell(self, patch: _Patch, rs):
@@ -533,10 +582,11 @@ class CellSampler:
     def _sample_rim_cell(self, lum, dens, bounds, ends, rs):
         """(s, t, L D there) in a rim cell, in its canonical frame (module docstring)."""
         masks, rim = _orient(*bounds, _DR)
-        patch = _Patch(_canonical(lum, masks, _DR), _canonical(dens, masks, _DR))
+        patch = _Patch(_canonical(lum, masks, _DR), _canonical(dens, masks, _DR), rim if self.rim_factor else None)
         lo, hi, fraction = self._piece(rim.breakpoints(), ends, rs.x)
-        values = _RIM_RULE.values(lambda x: rim.marginal(patch, x), lo, hi)
-        sigma = lo + (hi - lo) * _RIM_RULE.invert(values, fraction, _NEWTON_STEPS)
+        rule = _RIM_FACTOR_RULE if self.rim_factor else _RIM_RULE
+        values = rule.values(lambda x: rim.marginal(patch, x), lo, hi)
+        sigma = lo + (hi - lo) * rule.invert(values, fraction, _NEWTON_STEPS)
         rho, value = _conditional(patch, sigma, rim.extent(sigma), rs.y, self._steps)
         s, t = _to_local("y-", sigma, rho)
         for case in _CASES[:-1]:
@@ -559,26 +609,19 @@ class CellSampler:
         width = above - below
         return lo, hi, dr.select(width > 0.0, dr.clip((x - below) / width, 0.0, 1.0), 0.5)
 
-    def _inside(self, face, uv):
-        """uv pulled onto the disc where float32 rounding put it a hair outside."""
-        x, y = 2.0 * uv.x - 1.0, 1.0 - 2.0 * uv.y
-        scale = (1.0 - 1e-6) * dr.rsqrt(dr.maximum(dr.square(x) + dr.square(y), 1e-30))
-        pulled = mi.Point2f(0.5 * (x * scale + 1.0), 0.5 * (1.0 - y * scale))
-        return dr.select(self.param.valid(face, uv), uv, pulled)
-
 
 def _conditional(patch: _Patch, sigma, extent, fraction, steps: int):
-    """ρ in [0, extent] at σ where the conditional CDF of L D reaches ``fraction``, and
-    L D there."""
-    f0, f1, f2 = patch.rows(sigma)
+    """ρ in [0, extent] at σ where the conditional CDF of the density reaches
+    ``fraction``, and the density there."""
+    f = patch.rows(sigma)
     l0, l1 = patch.luminance_rows(sigma)
 
     def cdf(r):
-        return r * (f0 + r * (0.5 * f1 + r * (f2 * (1.0 / 3.0)))), f0 + r * (f1 + r * f2)
+        return _poly_integral(f, r), _poly(f, r)
 
     start = _linear_inverse(l0, l1, extent, fraction)
     rho = _solve(cdf, fraction * cdf(extent)[0], mi.Float(0.0), extent, start, steps)
-    return rho, f0 + rho * (f1 + rho * f2)
+    return rho, _poly(f, rho)
 
 
 class LatLongSampler:

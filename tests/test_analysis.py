@@ -48,7 +48,7 @@ def test_1b_anisotropy_at_512(figures_512):
 
 def test_1c_texel_usage_and_counts_at_512(figures_512):
     for name, s in figures_512.items():
-        expected = math.pi / 4 if name in ("sphere", "paraboloid") else 1.0
+        expected = math.pi / 4 if get(name).invalid_region == "disc" else 1.0
         assert s.texel_usage == pytest.approx(expected, rel=1e-9), name
         assert s.texel_count == get(name).texel_count(512)
         assert s.resolution == 512

@@ -10,7 +10,10 @@
    smallest N, and rejects a pdf scaled by 1.3;
 4. the weights are flat: on upstream's sparse map at N = 32 their max/min is <= 1.10 for
    every plugin (and for envmap); with the Jacobian left out of the in-cell density
-   they are not.
+   they are not;
+5. a disc map whose Jacobian vanishes on the rim (``jacobian_rim_factor``): the cell
+   masses are the integrals of L D (1 - r²), the samples follow the density that
+   ``eval`` gives (E[h / p] = ∫ h over the disc), and none is lost.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from mitsuba.python.chi2 import ChiSquareTest, EmitterAdapter, SphericalDomain
 
 from mi_envmap import io, sampling
 from mi_envmap.param import PARAMETERIZATIONS, get
+from mi_envmap.param.sphere import SphereMap
 from mi_envmap.plugins_registry import register
 from mi_envmap.scene import load_dict
 
@@ -237,3 +241,58 @@ def test_4b_without_the_jacobian_in_the_density_the_weights_spread(monkeypatch):
     table = sampling.weight_table("sparse", 32)
     for name in ("paraboloid", "cube", "octahedral"):
         assert table[f"{name}_envmap"].spread > 1.10, (name, table[f"{name}_envmap"])
+
+
+# 5. the rim factor --------------------------------------------------------------------------------
+class RimFactorDisc(SphereMap):
+    """The sphere map's disc and texels with a density that vanishes on the rim: D = 16
+    continued, times 1 - r² taken exactly (what the sampler sees of such a map)."""
+
+    jacobian_rim_factor = True
+
+
+def rim_factor_sampler(n, seed=0):
+    p = RimFactorDisc()
+    return p, sampling.CellSampler(p, random_texels("sphere", n, seed))
+
+
+@pytest.mark.parametrize("n", [2, 3, 8])
+def test_5_rim_factor_cell_masses_are_the_integrals(n):
+    p, sampler = rim_factor_sampler(n)
+    grid = sampler.grid
+    lum = sampling.node_luminance(p, random_texels("sphere", n, 0), grid)
+    dens = np.broadcast_to(sampling.density_nodes(p, n), lum.shape)
+    mass = sampling.piece_masses(p, grid, lum, dens).sum(axis=-1)[0]
+    # midpoint quadrature of bilinear(L) bilinear(D) (1 - r²) over each cell's disc part
+    k = 400
+    for j in range(grid.shape[0]):
+        for i in range(grid.shape[1]):
+            u0, u1 = grid.lines_u[i], grid.lines_u[i + 1]
+            v0, v1 = grid.lines_v[j], grid.lines_v[j + 1]
+            s, t = np.meshgrid((np.arange(k) + 0.5) / k, (np.arange(k) + 0.5) / k)
+            x, y = 2 * (u0 + s * (u1 - u0)) - 1, 2 * (v0 + t * (v1 - v0)) - 1
+            q = np.maximum(1 - x * x - y * y, 0.0)
+            bil = lambda c: (c[j, i] * (1 - s) + c[j, i + 1] * s) * (1 - t) + (c[j + 1, i] * (1 - s) + c[j + 1, i + 1] * s) * t  # noqa: E731
+            ref = np.mean(bil(lum[0]) * bil(dens[0]) * q) * (u1 - u0) * (v1 - v0)
+            assert mass[j, i] == pytest.approx(ref, rel=2e-3, abs=1e-7 * mass.sum()), (n, j, i)
+
+
+@pytest.mark.parametrize("n", [2, 8])
+def test_5b_rim_factor_samples_follow_the_density(n):
+    p, sampler = rim_factor_sampler(n, seed=1)
+    count = 1_000_000
+    rs = np.random.default_rng(5).random((2, count), dtype=np.float32)
+    face, uv, pdf = sampler.sample(mi.Point2f(rs[0], rs[1]))
+    pdf = np.array(pdf, dtype=np.float64)
+    assert np.all(np.array(p.valid(face, uv))) and np.all(pdf > 0.0)
+    np.testing.assert_allclose(pdf, np.array(sampler.eval(face, uv), dtype=np.float64), rtol=2e-4)
+    x, y = 2 * np.array(uv.x, dtype=np.float64) - 1, 2 * np.array(uv.y, dtype=np.float64) - 1
+    for h, integral in ((np.ones_like(x), np.pi / 4), (x * x, np.pi / 16), (1 - x * x - y * y, np.pi / 8)):
+        estimate = np.mean(h / pdf)
+        error = np.std(h / pdf) / np.sqrt(count)
+        assert abs(estimate - integral) < 5 * error + 1e-4 * integral, (n, integral, estimate, error)
+    # negative control: samples drawn without the rim factor (the sphere map's sampler on
+    # the same texels) do not follow this density
+    plain = sampling.CellSampler(get("sphere"), random_texels("sphere", n, 1))
+    face, uv, _ = plain.sample(mi.Point2f(rs[0], rs[1]))
+    assert abs(np.mean(1.0 / np.array(sampler.eval(face, uv), dtype=np.float64)) - np.pi / 4) > 0.1

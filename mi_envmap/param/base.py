@@ -185,8 +185,15 @@ class Parameterization:
     def jacobian_continued(self, face: mi.UInt32, uv: mi.Point2f) -> mi.Float:
         """The Jacobian's formula continued smoothly past the valid region (the disc
         layouts' rims), for densities that must stay smooth across a rim; equal to
-        :meth:`jacobian` on the valid region."""
+        :meth:`jacobian` on the valid region (divided by 1 - r² for a map of
+        :attr:`jacobian_rim_factor`), > 0."""
         return self.jacobian(face, uv)
+
+    #: Whether the Jacobian vanishes on the disc's rim as 1 - r² does (r the disc radius,
+    #: ``(2u - 1)² + (2v - 1)²``  = r²): :meth:`jacobian_continued` is then the smooth rest
+    #: J / (1 - r²), continued past the rim, and samplers take the factor 1 - r² exactly
+    #: (so that their density per steradian stays bounded next to the rim).
+    jacobian_rim_factor: bool = False
 
     #: ``(u values, v values)`` of the lines inside a face along which the Jacobian
     #: has a kink (the sampler splits its cells there).

@@ -19,7 +19,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .base import Parameterization
+from .base import Parameterization, dilate_invalid
 
 
 def _quadrant_integral(a, b, edge, g1):
@@ -90,11 +90,34 @@ def disc_valid(uv: mi.Point2f) -> mi.Bool:
     return dr.square(2.0 * uv.x - 1.0) + dr.square(2.0 * uv.y - 1.0) <= 1.0
 
 
+#: The disc radius (1 at the rim) that :func:`onto_disc` pulls a point back to: float32 uv
+#: of a point at this radius test inside the disc whatever the rounding (tests/test_param.py).
+RIM_RADIUS = 1.0 - 2.0 ** -21
+
+
+def onto_disc(uv: mi.Point2f) -> mi.Point2f:
+    """uv as it is where :func:`disc_valid`, else pulled back along its radius to
+    :data:`RIM_RADIUS`: for points that float32 rounding put a hair outside the rim."""
+    x, y = 2.0 * uv.x - 1.0, 2.0 * uv.y - 1.0
+    r2 = dr.square(x) + dr.square(y)
+    pull = RIM_RADIUS * dr.rsqrt(dr.maximum(r2, 1.0))
+    outside = r2 > 1.0
+    return mi.Point2f(dr.select(outside, 0.5 * x * pull + 0.5, uv.x), dr.select(outside, 0.5 * y * pull + 0.5, uv.y))
+
+
 class DiscMap(Parameterization):
     """A parameterization whose every face holds its part of the sphere on the face's
-    inscribed disc; the texels off the disc hold nothing."""
+    inscribed disc; the texels off the disc hold nothing. Its padding (and the texels off
+    the disc) takes the mean of the valid neighbours, two rings deep, so that no texel
+    off the disc darkens a bilinear lookup next to the rim."""
 
     invalid_region = "disc"
+
+    def pad(self, texels):
+        n = texels.shape[1]
+        valid = np.pad(self.texel_valid(n), ((0, 0), (1, 1), (1, 1)))
+        padded = np.pad(texels, ((0, 0), (1, 1), (1, 1), (0, 0)))
+        return dilate_invalid(padded, valid, iterations=2)
 
     def valid(self, face, uv):
         return disc_valid(uv)

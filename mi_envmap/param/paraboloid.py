@@ -27,7 +27,6 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .base import dilate_invalid
 from .disc import DiscMap, disc_valid, texel_disc_integrals
 from .layouts import FACES, Cell, Layout
 
@@ -93,8 +92,7 @@ class DualParaboloid(DiscMap):
     def pad(self, texels):
         """Border and outside-disc texels take the other face's value in their direction."""
         n = texels.shape[1]
-        valid = np.pad(self.texel_valid(n), ((0, 0), (1, 1), (1, 1)))
-        own = dilate_invalid(np.pad(texels, ((0, 0), (1, 1), (1, 1), (0, 0))), valid, iterations=2)
+        own = super().pad(texels)  # each face's own texels, dilated past its rim
         # texel centres of the padded faces, continued past the rim into the other hemisphere
         c = (np.arange(-1, n + 1) + 0.5) / n
         u, v = np.meshgrid(c, c)

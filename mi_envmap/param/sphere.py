@@ -18,10 +18,10 @@ of any rim point returns (0, 0, -1). Next to that direction float32 uv cannot re
 directions: at angle ε from it the disc radius is 1 - ε²/8, and one float32 step of u
 there (6e-8) is 4.8e-7 / ε rad. The round trip's error is at most about 1.1e-6 / ε rad
 (measured), below 1e-5 rad beyond 6 degrees; the tests hold it to that bound.
-Rounding would also put some of those directions a hair outside the disc (a third of
+Rounding would also put some of those directions a hair outside the disc (a sixth of
 the float32 directions within 1e-3 rad of it: Jacobian 0 there, so an emitter's pdf 0
 for directions its sampler draws); those are pulled back to the disc radius
-:data:`RIM_RADIUS`, which keeps every direction inside.
+:data:`~mi_envmap.param.disc.RIM_RADIUS`, which keeps every direction inside.
 """
 
 from __future__ import annotations
@@ -30,14 +30,8 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .base import dilate_invalid
-from .disc import DiscMap, disc_valid, texel_disc_integrals
+from .disc import DiscMap, disc_valid, onto_disc, texel_disc_integrals
 from .layouts import single
-
-#: The disc radius (1 at the rim) that ``direction_to_sphere`` pulls a direction back
-#: to when rounding put it outside the disc: float32 uv of a point at this radius test
-#: inside the disc whatever the rounding (tests/test_param.py, test 1c).
-RIM_RADIUS = 1.0 - 2.0 ** -21
 
 
 def direction_to_sphere(d: mi.Vector3f) -> mi.Point2f:
@@ -49,11 +43,7 @@ def direction_to_sphere(d: mi.Vector3f) -> mi.Point2f:
     u = d.x * inv_2m + 0.5
     v = 1.0 - dr.select(singular, 0.0, d.y * inv_2m + 0.5)
     # rounding puts some directions next to the singular one a hair outside the rim
-    x, y = 2.0 * u - 1.0, 2.0 * v - 1.0
-    r2 = dr.square(x) + dr.square(y)
-    outside = r2 > 1.0
-    pull = RIM_RADIUS * dr.rsqrt(dr.maximum(r2, 1.0))
-    return mi.Point2f(dr.select(outside, 0.5 * x * pull + 0.5, u), dr.select(outside, 0.5 * y * pull + 0.5, v))
+    return onto_disc(mi.Point2f(u, v))
 
 
 def sphere_to_direction(uv: mi.Point2f) -> mi.Vector3f:
@@ -97,9 +87,3 @@ class SphereMap(DiscMap):
 
     def texel_solid_angles(self, resolution):
         return texel_disc_integrals(resolution, sphere_edge_integral, 2.0)[None]
-
-    def pad(self, texels):
-        n = texels.shape[1]
-        valid = np.pad(self.texel_valid(n), ((0, 0), (1, 1), (1, 1)))
-        padded = np.pad(texels, ((0, 0), (1, 1), (1, 1), (0, 0)))
-        return dilate_invalid(padded, valid, iterations=2)
