@@ -65,8 +65,8 @@ def random_valid_uv(name: str, n: int, seed: int = 3):
     face = rng.integers(0, p.face_count, 4 * n)
     r2 = (2 * u - 1) ** 2 + (2 * v - 1) ** 2
     keep = np.ones_like(u, dtype=bool)
-    if p.invalid_region is not None:
-        keep = r2 <= (0.999 ** 2 if name == "sphere" else 1.0)
+    if p.invalid_region is not None:  # the angular map stretches as θ / sin θ, alike
+        keep = r2 <= (0.999 ** 2 if name in ("sphere", "angular") else 1.0)
     if name == "latlong":
         keep &= (v > 1e-3) & (v < 1 - 1e-3)  # dω/du dv -> 0 at the poles
     return face[keep][:n], u[keep][:n], v[keep][:n]
@@ -123,6 +123,24 @@ def test_3b_sphere_map_anisotropy_is_one_over_one_minus_r2():
     inside = r2 < 0.99
     np.testing.assert_allclose(aniso[inside], 1.0 / (1.0 - r2[inside]), rtol=1e-4)
     assert np.all(np.isnan(aniso[r2 > 1.0]))  # centres off the disc have no value
+
+
+def test_3b2_angular_map_anisotropy_and_solid_angle_follow_theta_over_sin_theta():
+    """Radial stretch π, tangential π sin θ / θ per unit r: anisotropy θ / sin θ; texel
+    solid angle max/min the same ratio at the outermost whole texel, growing with N."""
+    n = 64
+    p = get("angular")
+    aniso = analysis.texel_anisotropy(p, n)[0]
+    u, v = p.texel_centers_uv((n, n))
+    theta = np.pi * np.hypot(2 * u - 1, 2 * v - 1)
+    inside = theta < 0.99 * np.pi
+    np.testing.assert_allclose(aniso[inside], theta[inside] / np.sin(theta[inside]), rtol=1e-3)
+    assert np.all(np.isnan(aniso[theta > np.pi]))
+    ratios = [analysis.solid_angle_stats(p, k)[0] for k in (32, 128, 512)]
+    assert ratios[0] < ratios[1] < ratios[2] and ratios[2] > 400  # unbounded towards the rim
+    stats = analysis.analyze(p, 64)
+    assert stats.texel_usage == pytest.approx(math.pi / 4, rel=1e-9)
+    assert stats.anisotropy_max == pytest.approx(stats.solid_angle_max_over_min, rel=0.05)
 
 
 def test_3c_latlong_anisotropy_follows_sin_theta():

@@ -68,8 +68,10 @@ def test_1_analyze_json_at_512_has_the_published_figures(capsys):
     assert data["sphere"]["solid_angle_max_over_min"] <= 1.01
     assert data["sphere"]["anisotropy_max"] > 50
     assert data["latlong"]["anisotropy_max"] is None  # unbounded: JSON has no infinity
+    assert data["angular"]["solid_angle_max_over_min"] > 400  # unbounded towards the rim
+    assert data["angular"]["anisotropy_max"] > 400
     for name in NAMES:
-        usage = math.pi / 4 if name in ("sphere", "paraboloid") else 1.0
+        usage = math.pi / 4 if get(name).invalid_region == "disc" else 1.0
         assert data[name]["texel_usage"] == pytest.approx(usage, rel=1e-9)
 
 

@@ -6,7 +6,10 @@
    with ``to_world = PBRT_TO_WORLD`` returns what pbrt's ``ImageInfiniteLight::Le``
    returns, and the usual z-up to y-up rotation in its place shows a mirrored world;
 2. each dual paraboloid face is what a Mitsuba camera at the centre looking along the
-   face's axis (+Y up) renders, its right on the right; the mirrored face is not.
+   face's axis (+Y up) renders, its right on the right; the mirrored face is not;
+3. Debevec's light probes: a mirror-ball photograph warped radially from r = sin(θ/2) to
+   r = θ/π loads in ``angular_envmap`` as the photograph loads in ``sphere_envmap``; the
+   photograph itself, or the warp mirrored, does not.
 """
 
 from __future__ import annotations
@@ -181,3 +184,58 @@ def test_2_paraboloid_face_is_the_view_of_a_camera_at_the_centre(face, forward):
     assert rel_rms(face_as_seen(env, face), photo) < 0.01
     # negative control: the mirror image (Heidrich & Seidel's own formulas) is far off
     assert rel_rms(face_as_seen(env, face, mirrored=True), photo) > 0.1
+
+
+# 3. angular maps (light probes) are mirror balls warped radially ------------------------------
+def smooth_function(d):
+    """Radiance with no symmetry about the map axes."""
+    return mi.Color3f(1.0 + 0.8 * d.x + 0.3 * d.z, 1.0 + 0.6 * d.y * d.x + 0.5 * d.z,
+                      1.2 + 0.7 * dr.sin(2.0 * d.x + d.z) * d.y)
+
+
+def bilinear_numpy(img: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Bilinear sample of an (N, N, 3) image at uv (texel i centred at (i + 1/2) / N)."""
+    n = img.shape[0]
+    x = np.clip(u * n - 0.5, 0.0, n - 1.0)
+    y = np.clip(v * n - 0.5, 0.0, n - 1.0)
+    x0, y0 = np.minimum(np.floor(x).astype(int), n - 2), np.minimum(np.floor(y).astype(int), n - 2)
+    fx, fy = (x - x0)[..., None], (y - y0)[..., None]
+    return ((img[y0, x0] * (1 - fx) + img[y0, x0 + 1] * fx) * (1 - fy)
+            + (img[y0 + 1, x0] * (1 - fx) + img[y0 + 1, x0 + 1] * fx) * fy)
+
+
+def light_probe_of(photo: np.ndarray, law=lambda theta: np.sin(theta / 2.0), mirror=1.0) -> np.ndarray:
+    """The angular map (N x N) of a mirror-ball photograph: its texel at disc radius r
+    (angle θ = π r) reads the photograph at radius law(θ), same image direction."""
+    n = photo.shape[0]
+    c = (np.arange(n) + 0.5) / n * 2.0 - 1.0
+    x, y = np.meshgrid(c, -c)  # disc coordinates, +Y up: row 0 on top
+    r = np.hypot(x, y)
+    k = np.where(r > 0.0, law(np.pi * np.minimum(r, 1.0)) / np.maximum(r, 1e-12), 0.5)
+    probe = bilinear_numpy(photo, 0.5 * (mirror * x * k + 1.0), 0.5 * (1.0 - y * k))
+    return np.where((r <= 1.0)[..., None], probe, 0.0).astype(np.float32)
+
+
+def test_3_light_probe_is_the_mirror_ball_warped_radially(tmp_path):
+    register()
+    n = 256
+    photo = bake(smooth_function, "sphere", n, samples=2).texels[0]
+    w = unit_directions(20000, 8)
+    w = w[w[:, 2] > -np.cos(np.radians(15.0))]  # the rim of both is the one direction behind
+
+    def radiance(name, image):
+        path = tmp_path / f"{name}.exr"
+        io.write_image(path, image)
+        em = load_dict({"type": f"{name}_envmap", "filename": str(path)})
+        si = dr.zeros(mi.SurfaceInteraction3f, len(w))
+        si.wi = -to_vec(w)
+        out = np.array(em.eval(si), dtype=np.float64).T
+        del em
+        gc.collect()
+        return out
+
+    ball = radiance("sphere", photo)
+    assert rel_rms(radiance("angular", light_probe_of(photo)), ball) < 2e-3
+    # negative controls: the photograph taken for a light probe, and the warp mirrored
+    assert rel_rms(radiance("angular", photo), ball) > 0.05
+    assert rel_rms(radiance("angular", light_probe_of(photo, mirror=-1.0)), ball) > 0.05

@@ -115,6 +115,22 @@ def test_1c_sphere_directions_next_to_the_singular_one_stay_inside_the_disc():
     assert not np.all(np.array(p.valid(face, bare)))
 
 
+def test_1d_angular_map_radius_is_the_angle_and_its_rim_the_direction_behind():
+    p = get("angular")
+    theta = np.radians([0.0, 10.0, 45.0, 90.0, 135.0, 179.0])
+    phi = np.radians(30.0)
+    d = np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)], axis=1)
+    face, uv = p.direction_to_map(to_vec(d))
+    x, y = 2 * np.array(uv.x) - 1, 1 - 2 * np.array(uv.y)
+    np.testing.assert_allclose(np.hypot(x, y), theta / np.pi, atol=1e-6)  # Debevec: r = θ / π
+    np.testing.assert_allclose(np.arctan2(y[1:], x[1:]), phi, atol=1e-5)  # the azimuth, +X right, +Y up
+    face, uv = p.direction_to_map(to_vec([[0.0, 0.0, -1.0]]))
+    assert np.allclose([uv.x[0], uv.y[0]], [0.5, 1.0])
+    rim = mi.Point2f(0.5 + 0.5 * np.cos(np.linspace(0, 6, 16)), 0.5 + 0.5 * np.sin(np.linspace(0, 6, 16)))
+    assert np.allclose(to_np(p.map_to_direction(mi.UInt32(np.zeros(16, np.uint32)), rim)), [[0, 0, -1]] * 16,
+                       atol=1e-3)
+
+
 # 2. texel solid angles sum to 4π ------------------------------------------------------
 @pytest.mark.parametrize("name", NAMES)
 @pytest.mark.parametrize("n", [2, 4, 6, 16, 50, 64, 256, 512])
@@ -280,6 +296,7 @@ def test_5b_property_map_round_trip(name, u, v, f):
 SEAMS = {
     "latlong": [[0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.3, -0.9]],
     "sphere": [[0.0, 0.0, -1.0]],
+    "angular": [[0.0, 0.0, -1.0]],
     "paraboloid": [[1.0, 0.0, 0.0], [0.6, 0.8, 0.0]],
     "cube": [[1.0, 1.0, 0.2], [0.3, -1.0, 1.0], [1.0, 1.0, 1.0]],
     "octahedral": [[0.0, -0.5, 0.8], [0.7, -0.3, 0.0], [0.0, -1.0, 0.0]],

@@ -9,6 +9,7 @@ parameterization is one module of this package plus one entry below.
 from __future__ import annotations
 
 from ..errors import InputError
+from .angular import AngularMap
 from .base import Parameterization
 from .cube import CubeMap
 from .equiarea import EquiArea
@@ -19,7 +20,8 @@ from .sphere import SphereMap
 
 #: Every parameterization, in the order reports list them.
 PARAMETERIZATIONS: dict[str, Parameterization] = {
-    p.name: p for p in (LatLong(), SphereMap(), DualParaboloid(), CubeMap(), Octahedral(), EquiArea())
+    p.name: p for p in (LatLong(), SphereMap(), DualParaboloid(), CubeMap(), Octahedral(), EquiArea(),
+                        AngularMap())
 }
 
 #: The parameterization a command or plugin uses when none is named.

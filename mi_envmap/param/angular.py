@@ -1,0 +1,128 @@
+"""Angular map (Debevec's light-probe map): the mirror ball's view, with the distance
+from the centre proportional to the angle from the centre direction.
+
+Map frame: as the sphere map's, the viewer looks down -Z at the ball, +Y up and +X to the
+right in the image; the centre of the disc is +Z, the direction back to the camera that
+photographed the ball. A unit direction d at angle θ = acos(d_z) from +Z lands at
+
+    (x, y) = (θ / π) (d_x, d_y) / sqrt(d_x² + d_y²),    u = (x + 1) / 2,  v = (1 - y) / 2,
+
+so the disc radius is r = θ / π where the sphere map's is sin(θ/2): a mirror-ball
+photograph warped radially from sin(θ/2) to θ/π is an angular map of the same scene. The
+rim is the one direction behind the ball, (0, 0, -1), as for the sphere map:
+``direction_to_angular`` sends it to the rim point (1/2, 1) and ``angular_to_direction``
+of any rim point returns it.
+
+Jacobian: dω = sin θ dθ dφ with θ = π r, so dω/(dx dy) = π sin(π r) / r = π² sin θ / θ,
+and dω = 4 π² sin θ / θ du dv: 4 π² at the centre, falling to 0 at the rim (texel solid
+angle max/min grows without bound with N). Anisotropy: the radial stretch is π per unit
+r, the tangential one π sin θ / θ, so texels stretch by θ / sin θ, without bound towards
+the rim. Texel solid angles are exact integrals of the density over each texel's part
+inside the disc (``param.disc``): the edge integral ∫_0^t G(p / cos φ) dφ with
+G(ρ) = 1 - cos(π ρ) has no elementary form; with p / cos φ = p cosh w it is the integral
+of the smooth G(p cosh w) / cosh w over w in [0, asinh(tan t)], done by Gauss-Legendre
+quadrature to float64 rounding (1e-14 against adaptive quadrature).
+"""
+
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+from .disc import DiscMap, disc_valid, onto_disc, texel_disc_integrals
+from .layouts import single
+
+_LEGENDRE = np.polynomial.legendre.leggauss(32)
+#: Gauss-Legendre nodes and weights on [0, 1] for the edge integrals.
+_NODES, _WEIGHTS = 0.5 * (_LEGENDRE[0] + 1.0), 0.5 * _LEGENDRE[1]
+
+
+def direction_to_angular(d: mi.Vector3f) -> mi.Point2f:
+    """Unit directions (map frame) -> uv in the disc of radius 1/2 around (1/2, 1/2)."""
+    # the azimuth from (d_x, d_y) scaled by their largest: squares of tiny components
+    # would be float32 denormals, with too few digits next to +Z and -Z
+    big = dr.maximum(dr.abs(d.x), dr.abs(d.y))
+    axis = big < 1e-30  # on the axis to float32 precision (1 / big would overflow below 3e-39)
+    inv_big = dr.select(axis, 0.0, dr.rcp(big))
+    ax, ay = d.x * inv_big, d.y * inv_big
+    norm = dr.sqrt(dr.square(ax) + dr.square(ay))  # in [1, sqrt 2] off the axis
+    theta = dr.atan2(big * norm, d.z)
+    k = dr.select(axis, 0.0, theta * dr.inv_pi * dr.rcp(norm))  # r / |(ax, ay)|
+    x = ax * k
+    y = dr.select(axis & (d.z < 0.0), -1.0, ay * k)  # behind the ball: the rim's bottom
+    # rounding puts some directions next to the one behind the ball a hair outside the rim
+    return onto_disc(mi.Point2f(0.5 * x + 0.5, 0.5 - 0.5 * y))
+
+
+def angular_to_direction(uv: mi.Point2f) -> mi.Vector3f:
+    """uv in the disc -> unit directions; points on or outside the rim give (0, 0, -1)."""
+    x = 2.0 * uv.x - 1.0
+    y = 1.0 - 2.0 * uv.y
+    r = dr.minimum(dr.sqrt(dr.square(x) + dr.square(y)), 1.0)
+    sin_theta, cos_theta = dr.sincos(dr.pi * r)
+    k = dr.select(r > 0.0, sin_theta * dr.rcp(r), dr.pi)  # sin θ / r
+    k = dr.select(r < 1.0, k, 0.0)
+    return mi.Vector3f(k * x, k * y, cos_theta)
+
+
+def angular_density(r):
+    """dω/(du dv) = 4 π sin(π r) / r at disc radius r in [0, 1] (4 π² at the centre, 0 on
+    the rim, as 1 - r² vanishes there)."""
+    # float32 sin(π) is -8.7e-8: the rim itself is 0, not a hair below
+    return 4.0 * dr.pi * dr.select(r > 0.0, dr.maximum(dr.sin(dr.pi * r), 0.0) * dr.rcp(r), dr.pi)
+
+
+def angular_density_rest(r):
+    """The density over its rim factor, 4 π sin(π r) / (r (1 - r²)), for r in [0, sqrt 2]:
+    smooth and > 0, 2 π² on the rim and continued past it. Near the rim it is written with
+    sinc(δ) = sin(π δ) / (π δ), δ = 1 - r, as 4 π² sinc(δ) / (r (1 + r))."""
+    delta = 1.0 - r
+    sinc = dr.select(dr.abs(delta) > 1e-4, dr.sin(dr.pi * delta) * dr.rcp(dr.pi * delta),
+                     1.0 - dr.square(dr.pi * delta) * (1.0 / 6.0))
+    near_rim = 4.0 * dr.square(dr.pi) * sinc * dr.rcp(dr.maximum(r, 0.5) * (1.0 + r))
+    return dr.select(r < 0.5, angular_density(r) * dr.rcp(1.0 - dr.square(r)), near_rim)
+
+
+def angular_edge_integral(p, t):
+    """∫_0^t G(p / cos φ) dφ for G(ρ) = 1 - cos(π ρ) (density π sin(π r) / r per unit disc
+    area, G(1) = 2), for p >= 0 and 0 <= t <= π/2 (arrays that broadcast), float64."""
+    p, t = np.broadcast_arrays(np.asarray(p, dtype=np.float64), np.asarray(t, dtype=np.float64))
+    span = np.where(p > 0.0, np.arcsinh(np.tan(np.minimum(t, 0.5 * np.pi))), 0.0)
+    total = np.zeros(p.shape)
+    for node, weight in zip(_NODES, _WEIGHTS):  # 32 nodes, each over the whole arrays
+        c = np.cosh(node * span)
+        total += weight * (1.0 - np.cos(np.pi * p * c)) / c
+    return span * total
+
+
+class AngularMap(DiscMap):
+    name = "angular"
+    face_count = 1
+    description = "angular map / light probe, Debevec (N x N disc, radius proportional to angle)"
+    face_names = ("angular",)
+    layouts = (single("disc", aliases=("angular", "light-probe")),)
+    follows_viewer = True
+    jacobian_rim_factor = True
+
+    def direction_to_map(self, d):
+        return dr.zeros(mi.UInt32, dr.width(d)), direction_to_angular(d)
+
+    def map_to_direction(self, face, uv):
+        return angular_to_direction(uv)
+
+    def _radius(self, uv):
+        return dr.sqrt(dr.square(2.0 * uv.x - 1.0) + dr.square(2.0 * uv.y - 1.0))
+
+    def jacobian(self, face, uv):
+        return dr.select(disc_valid(uv), angular_density(self._radius(uv)), 0.0)
+
+    def jacobian_continued(self, face, uv):
+        return angular_density_rest(self._radius(uv))
+
+    def seam_distance(self, d):
+        """The singular direction (0, 0, -1), behind the ball."""
+        return dr.atan2(dr.sqrt(dr.square(d.x) + dr.square(d.y)), -d.z)
+
+    def texel_solid_angles(self, resolution):
+        return texel_disc_integrals(resolution, angular_edge_integral, 2.0)[None]
