@@ -151,15 +151,16 @@ class PolycubeResult:
     def file_contents(self) -> dict[str, bytes]:
         """The bytes of ``<stem>_polycube.ply``, ``<stem>_surface.ply``, ``polycube.json``
         and ``report.json`` (see ``files``), by file name."""
+        from ..meshes import ply_bytes
         stem = Path(self.mesh.path).stem or "mesh"
         m = self.mesh
         vprops = {f"n{c}": m.normals[:, k] for k, c in enumerate("xyz")}
         vprops.update({f"polycube_{k}": self.images[:, k] for k in range(3)})
         points, triangles = self.surface.triangles()
         return {
-            f"{stem}_polycube.ply": files.ply_bytes(m.vertices, m.faces, vprops,
+            f"{stem}_polycube.ply": ply_bytes(m.vertices, m.faces, vprops,
                                                     {"polycube_scale_0": self.distortion["scale"]}),
-            f"{stem}_surface.ply": files.ply_bytes(self.voxels.to_world(points), triangles,
+            f"{stem}_surface.ply": ply_bytes(self.voxels.to_world(points), triangles,
                                                    comment="mi-envmap polycube surface"),
             "polycube.json": (json.dumps(files.describe(self.surface), indent=1) + "\n").encode(),
             "report.json": (json.dumps(self.report(), indent=1) + "\n").encode(),
