@@ -20,6 +20,9 @@ which every interval and every paired comparison below is computed):
 * :func:`pair_mean` ``mean_k mean_p m_k(p)`` for any per-pixel metric map ``m_k`` of
   pair k (relMSE, FLIP, CIEDE2000, or the plain squared error): *not* unbiased for the
   configuration's error (the noise of each pair enters it), only a seed-averaged value.
+* :func:`pair_values` ``mean_k v_k`` for a figure that is one number per pair (a
+  percentile, an aliasing figure): not unbiased either; it has no pixel map, so only
+  the jackknife applies (which is then the classical t interval of the K values).
 * :func:`noise_floor`: the same on two sets of ground truths with different seeds.
 
 **Intervals** (:func:`interval`): ``value +- q se`` with ``q`` Student's t quantile, so
@@ -89,6 +92,7 @@ __all__ = [
     "squared_bias",
     "relative_squared_bias",
     "pair_mean",
+    "pair_values",
     "noise_floor",
     "difference",
     "interval",
@@ -122,17 +126,17 @@ class Summary:
     Attributes
     ----------
     kind : str
-        ``'squared_bias'``, ``'relative_squared_bias'``, ``'pair_mean'`` or
-        ``'difference'`` (of two summaries).
+        ``'squared_bias'``, ``'relative_squared_bias'``, ``'pair_mean'``,
+        ``'pair_values'`` or ``'difference'`` (of two summaries).
     value : float
         The estimate over all pairs and the pixels of the mask.
     leave_one_out : numpy.ndarray
         (K,) the estimate without pair j, or (0,) where K is too small for it.
     block_sums : numpy.ndarray
         (B,) sum of the pixel map over the masked pixels of each block (row-major
-        blocks of ``block x block`` pixels).
+        blocks of ``block x block`` pixels); (0,) for :func:`pair_values`.
     block_counts : numpy.ndarray
-        (B,) masked pixels in each block.
+        (B,) masked pixels in each block; (0,) for :func:`pair_values`.
     pairs : int
         K.
     unbiased : bool
@@ -537,6 +541,38 @@ def pair_mean(pixel_maps, mask=None, block: int = DEFAULT_BLOCK) -> Summary:
                       "pair_mean", False)
 
 
+#: The mask fingerprint of :func:`pair_values` summaries (they have no pixels).
+_NO_PIXELS = "no pixels"
+
+
+def pair_values(values) -> Summary:
+    """The mean over seed pairs of a figure that is one number per pair (a percentile of
+    a pixel map, an aliasing figure, a PSNR): what :func:`pair_mean` is for pixel maps.
+
+    Parameters
+    ----------
+    values : array-like
+        (K,) the figure of each pair, finite, K >= 1; the jackknife needs K >= 2.
+
+    Returns
+    -------
+    Summary
+        ``value = mean_k v_k`` in the figure's unit; ``unbiased`` False; no blocks (the
+        bootstrap refuses it), and its jackknife is the classical t interval of the K
+        values. Compared only with other ``pair_values`` summaries.
+    """
+    v = np.asarray(values, dtype=np.float64)
+    if v.ndim != 1 or v.size == 0:
+        raise InputError(f"pair values: expected shape (K,), got {v.shape}")
+    if not np.isfinite(v).all():
+        raise InputError(f"pair values: {int((~np.isfinite(v)).sum())} value(s) are NaN or infinite")
+    k = v.size
+    loo = (v.sum() - v) / (k - 1) if k >= 2 else np.zeros(0)
+    return Summary(kind="pair_values", value=float(v.mean()), leave_one_out=loo,
+                   block_sums=np.zeros(0), block_counts=np.zeros(0, dtype=np.int64), pairs=k,
+                   unbiased=False, mask_digest=_NO_PIXELS)
+
+
 def noise_floor(truth_a, truth_b, mask=None, block: int = DEFAULT_BLOCK) -> NoiseFloor:
     """The noise floor: the estimators on ground truths rendered with different seeds.
 
@@ -593,6 +629,9 @@ def _spread(s: Summary, method: str, resamples: int, seed: int) -> tuple[float, 
     if method == "bootstrap":
         if int(resamples) != resamples or resamples < 2:
             raise InputError(f"resamples: expected an integer >= 2, got {resamples!r}")
+        if s.block_counts.size == 0:
+            raise InputError("a figure of one number per seed pair has no pixel blocks to resample; "
+                             "use the jackknife")
         used = s.block_counts > 0
         blocks = int(used.sum())
         if blocks < 2:

@@ -10,8 +10,9 @@
 3. The noise floor: its squared bias holds 0, its noise level is 2 sigma^2.
 4. Rankings: clear biases give the same strict order on two disjoint seed sets; equal
    biases are ties; a bias-free configuration is indistinguishable from the truth; Holm.
-5. Kendall's tau-b and Student's t against scipy; the jackknife of a pair mean is the
-   classical t interval; summaries survive JSON; mistakes raise InputError.
+5. Kendall's tau-b and Student's t against scipy; the jackknife of a pair mean, and of
+   one number per pair, is the classical t interval; summaries survive JSON; mistakes
+   raise InputError.
 """
 
 from __future__ import annotations
@@ -248,6 +249,26 @@ def test_5c_pair_mean_jackknife_is_the_t_interval():
     est = S.interval(S.pair_mean(maps))
     low, high = scipy_stats.t.interval(0.95, 4, loc=maps.mean(), scale=scipy_stats.sem(maps.mean(axis=(1, 2))))
     assert (est.low, est.high) == pytest.approx((low, high), rel=1e-10)
+
+
+# 5c'. A figure of one number per pair: its jackknife is the t interval of the K numbers;
+# two of them compare pair by pair; the bootstrap, which has no blocks to draw, refuses.
+def test_5c_pair_values_jackknife_is_the_t_interval():
+    rng = np.random.default_rng(54)
+    values = rng.normal(3.0, 0.2, size=6)
+    est = S.interval(S.pair_values(values))
+    low, high = scipy_stats.t.interval(0.95, 5, loc=values.mean(), scale=scipy_stats.sem(values))
+    assert (est.low, est.high) == pytest.approx((low, high), rel=1e-10)
+    shifted = values + 0.05 + 1e-3 * rng.standard_normal(6)   # the same pairs, a little above
+    c = S.compare(S.pair_values(values), S.pair_values(shifted))
+    assert c.significant and c.difference.high < 0
+    assert not S.compare(S.pair_values(values), S.pair_values(rng.normal(3.0, 0.2, size=6))).significant
+    with pytest.raises(InputError, match="no pixel blocks"):
+        S.interval(S.pair_values(values), "bootstrap")
+    with pytest.raises(InputError, match="NaN"):
+        S.pair_values([1.0, math.inf])
+    with pytest.raises(InputError, match="same pixel mask"):
+        S.difference(S.pair_values(values), S.pair_mean(rng.random((6, 4, 4))))
 
 
 # 5d. Summaries survive JSON (sweep caches) with the same intervals.
