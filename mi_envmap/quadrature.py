@@ -55,12 +55,11 @@ import mitsuba as mi
 import numpy as np
 
 from . import param as params
-from .aliasing import directions_to_latlong_uv
 from .envmap import EnvMap, source_function
 from .errors import InputError
 
-__all__ = ["DEFAULT_GRID", "DEFAULT_CONE_GRID", "DEFAULT_REFINE", "CAP_TEXELS", "BATCH",
-           "RegionError", "QuadratureError", "direction_error", "cone_cells"]
+__all__ = ["DEFAULT_GRID", "DEFAULT_CONE_GRID", "DEFAULT_REFINE", "CAP_TEXELS", "BATCH", "BRIGHT_MULTIPLE",
+           "RegionError", "QuadratureError", "direction_error", "cone_cells", "bright_cones", "texel_angle"]
 
 #: Equal-area grid cells per side (grid^2 directions, 0.1 degrees apart).
 DEFAULT_GRID = 2048
@@ -72,6 +71,13 @@ DEFAULT_REFINE = 8
 CAP_TEXELS = 4.0
 #: Directions evaluated per Dr.Jit launch.
 BATCH = 1 << 20
+#: A map file's texel is concentrated light where its luminance exceeds this multiple of
+#: the median luminance of the map's lit texels (weighted by solid angle).
+BRIGHT_MULTIPLE = 100.0
+#: Bright texels whose centres lie closer than this many texel edges are one source.
+BRIGHT_NEIGHBOUR = 1.5
+#: Rec. 709 luminance weights.
+_LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
 
 @dataclass(frozen=True)
@@ -200,11 +206,13 @@ class _Accumulator:
         self.bin_solid_angle = np.zeros(2 * height * height)
 
     def bin_of(self, d: mi.Vector3f) -> np.ndarray:
-        uv = directions_to_latlong_uv(np.array(d, dtype=np.float64).T)
+        """The lat-long bin of each direction (the lat-long parameterization's uv, which is
+        aliasing.directions_to_latlong_uv's), in Dr.Jit: these are millions."""
+        _, uv = params.get("latlong").direction_to_map(d)
         width = 2 * self.height
-        col = np.minimum((uv[:, 0] * width).astype(np.int64), width - 1)
-        row = np.minimum((uv[:, 1] * self.height).astype(np.int64), self.height - 1)
-        return row * width + col
+        col = dr.minimum(mi.UInt32(dr.maximum(uv.x, 0.0) * width), width - 1)
+        row = dr.minimum(mi.UInt32(dr.maximum(uv.y, 0.0) * self.height), self.height - 1)
+        return np.array(row * width + col, dtype=np.int64)
 
     def add(self, key: str, values: np.ndarray, weight, bins: np.ndarray | None = None, sign: float = 1.0):
         self.sums[key] += sign * float(np.sum(values * weight))
@@ -214,7 +222,7 @@ class _Accumulator:
 
 def direction_error(env: EnvMap, source, filter: str = "bilinear", grid: int = DEFAULT_GRID,
                     cone_grid: tuple[int, int] = DEFAULT_CONE_GRID, refine: int = DEFAULT_REFINE,
-                    heatmap_height: int = 64) -> QuadratureError:
+                    heatmap_height: int = 64, cones=None) -> QuadratureError:
     """The map's error against its source over the sphere, by a fixed quadrature.
 
     Parameters
@@ -235,6 +243,11 @@ def direction_error(env: EnvMap, source, filter: str = "bilinear", grid: int = D
         Grid cells near a cone are integrated with ``refine x refine`` directions each.
     heatmap_height : int
         Rows of the lat-long heatmap (2x as many columns), >= 1.
+    cones : sequence of Cone, optional
+        For a source that is not a ConcentratedSource (a map file): the directions to
+        count as concentrated (e.g. :func:`bright_cones`), integrated apart like a
+        ConcentratedSource's, with the source's own radiance inside them. Not with a
+        ConcentratedSource, whose cones are its own.
 
     Returns
     -------
@@ -251,15 +264,19 @@ def direction_error(env: EnvMap, source, filter: str = "bilinear", grid: int = D
     rings, sectors = (_positive_int(n, "cone grid") for n in cone_grid)
     refine = _positive_int(refine, "refine")
     height = _positive_int(heatmap_height, "heatmap height")
-    cones = list(source.cones) if isinstance(source, ConcentratedSource) else []
-    smooth = source_function(source.smooth if cones else source)
+    concentrated = isinstance(source, ConcentratedSource)
+    if concentrated and cones is not None:
+        raise InputError("direction_error: a ConcentratedSource brings its own cones; give cones "
+                         "only for another source")
+    cones = list(source.cones) if concentrated else list(cones or [])
+    smooth = source_function(source.smooth if concentrated else source)
     full = source_function(source)
     _check_disjoint(cones)
     acc = _Accumulator(height)
     # caps around the cones, where the map holds a sun's power in texels whose edges
     # the plain grid would cut: (unit axis, cos of the cap's radius)
     caps = [(np.asarray(c.axis, dtype=np.float64) / np.linalg.norm(c.axis),
-             math.cos(min(math.pi, c.half_angle + CAP_TEXELS * _texel_angle(env, c.axis)))) for c in cones]
+             math.cos(min(math.pi, c.half_angle + CAP_TEXELS * _map_texel_angle(env, c.axis)))) for c in cones]
 
     def integrate(d: mi.Vector3f, weight: np.ndarray, keep: np.ndarray | None = None) -> None:
         looked_up, radiance = env.eval(d, filter), smooth(d)
@@ -277,12 +294,12 @@ def direction_error(env: EnvMap, source, filter: str = "bilinear", grid: int = D
     for start in range(0, count, BATCH):
         idx = dr.arange(mi.UInt32, min(BATCH, count - start)) + dr.opaque(mi.UInt32, start)
         d = _grid_directions(equiarea, grid, idx, 1, 0)
-        d_np = np.array(d, dtype=np.float64).T
-        in_cap = np.zeros(d_np.shape[0], dtype=bool)
+        in_cap = dr.zeros(mi.Bool, dr.width(idx))
         for axis, cos_radius in caps:
-            in_cap |= d_np @ axis >= cos_radius
+            in_cap |= dr.dot(d, mi.Vector3f(*(float(c) for c in axis))) >= cos_radius
+        in_cap = np.array(in_cap, dtype=bool)
         near.append(np.flatnonzero(in_cap) + start)
-        integrate(d, np.full(d_np.shape[0], cell), ~in_cap)
+        integrate(d, np.full(in_cap.size, cell), ~in_cap)
     near = np.concatenate(near).astype(np.uint32)
     per_cell = refine * refine
     for start in range(0, near.size * per_cell, BATCH):
@@ -326,12 +343,32 @@ def _grid_directions(equiarea, grid: int, cell, refine: int, sub) -> mi.Vector3f
     return equiarea.map_to_direction(dr.zeros(mi.UInt32, dr.width(cell)), mi.Point2f(u, v))
 
 
-def _texel_angle(env: EnvMap, axis) -> float:
-    """The map's texel edge (rad) at a world direction: sqrt of the texel's solid angle."""
-    d = env.to_world.inverse() @ mi.ScalarVector3f(*(float(c) for c in axis))
-    face, uv = env.param.direction_to_map(dr.normalize(mi.Vector3f(d)))
-    h, w = env.param.face_shape(env.resolution)
-    return math.sqrt(float(env.param.jacobian(face, uv)[0]) / (h * w))
+def texel_angle(param, resolution: int, direction) -> float:
+    """The texel edge of a map at a direction of its own frame: the square root of the
+    solid angle of the texel there.
+
+    Parameters
+    ----------
+    param : str or Parameterization
+    resolution : int
+        The map's N.
+    direction : sequence of 3 float
+        Any non-zero vector (normalised here), in the map's frame.
+
+    Returns
+    -------
+    float
+        Radians, > 0.
+    """
+    p = params.get(param) if isinstance(param, str) else param
+    face, uv = p.direction_to_map(dr.normalize(mi.Vector3f(*(float(c) for c in direction))))
+    h, w = p.face_shape(resolution)
+    return math.sqrt(float(p.jacobian(face, uv)[0]) / (h * w))
+
+
+def _map_texel_angle(env: EnvMap, axis) -> float:
+    """:func:`texel_angle` of ``env`` at a world direction."""
+    return texel_angle(env.param, env.resolution, env.to_world.inverse() @ mi.ScalarVector3f(*(float(c) for c in axis)))
 
 
 def _check_disjoint(cones) -> None:
@@ -341,3 +378,106 @@ def _check_disjoint(cones) -> None:
             u, v = (np.asarray(c.axis, dtype=np.float64) / np.linalg.norm(c.axis) for c in (a, b))
             if math.acos(float(np.clip(u @ v, -1.0, 1.0))) < a.half_angle + b.half_angle:
                 raise InputError("direction_error: two cones of the source overlap; merge them into one")
+
+
+def bright_cones(env: EnvMap, multiple: float = BRIGHT_MULTIPLE) -> list:
+    """The concentrated light of a map file (suns, lamps) as cones, for a source that
+    does not state its own (a :class:`~mi_envmap.sources.ConcentratedSource` does).
+
+    A texel is bright where its Rec. 709 luminance exceeds ``multiple`` times the median
+    luminance of the map's lit (non-black) texels, weighted by texel solid angle: half
+    of the lit sphere is darker. (A sky over a black ground is judged by the sky.) Bright texels whose centres lie within :data:`BRIGHT_NEIGHBOUR`
+    texel edges of each other are one source: its cone's axis is the mean of their
+    centres weighted by luminance times solid angle, its half-angle reaches past the
+    farthest of them by half a texel diagonal. Cones that overlap are merged; a group
+    wider than a hemisphere is no concentrated light and is left out.
+
+    Parameters
+    ----------
+    env : EnvMap
+        The map (its ``to_world`` applies).
+    multiple : float
+        > 0.
+
+    Returns
+    -------
+    list of Cone
+        World frame; each cone's radiance is the map's inside it, 0 outside. Empty for
+        a map without concentrated light.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    if not multiple > 0:
+        raise InputError(f"bright_cones: the multiple must be positive, got {multiple}")
+    p, n = env.param, env.resolution
+    omega = p.texel_solid_angles(n)
+    luminance = env.texels.astype(np.float64) @ _LUMINANCE
+    lit = (omega > 0) & (luminance > 0)
+    if not lit.any():
+        return []
+    order = np.argsort(luminance[lit], kind="stable")
+    cumulative = np.cumsum(omega[lit][order])
+    median = luminance[lit][order][np.searchsorted(cumulative, 0.5 * cumulative[-1])]
+    face, row, col = np.nonzero(lit & (luminance > multiple * median))
+    if face.size == 0:
+        return []
+    h, w = p.face_shape(n)
+    local = p.map_to_direction(mi.UInt32(face.astype(np.uint32)),
+                               mi.Point2f(((col + 0.5) / w).astype(np.float32), ((row + 0.5) / h).astype(np.float32)))
+    d = np.array(mi.Transform4f(env.to_world) @ local, dtype=np.float64).T
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    edge = np.sqrt(omega[face, row, col])
+    power = luminance[face, row, col] * omega[face, row, col]
+    near = cKDTree(d).query_pairs(BRIGHT_NEIGHBOUR * float(edge.max()), output_type="ndarray")
+    if near.size:
+        chord = np.linalg.norm(d[near[:, 0]] - d[near[:, 1]], axis=1)
+        near = near[chord < BRIGHT_NEIGHBOUR * np.maximum(edge[near[:, 0]], edge[near[:, 1]])]
+    graph = coo_matrix((np.ones(len(near)), (near[:, 0], near[:, 1])), shape=(len(d), len(d))) \
+        if near.size else coo_matrix((len(d), len(d)))
+    count, label = connected_components(graph, directed=False)
+    axes = np.stack([np.bincount(label, weights=power * d[:, k], minlength=count) for k in range(3)], axis=1)
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    reach = np.arccos(np.clip(np.sum(d * axes[label], axis=1), -1.0, 1.0)) + edge / math.sqrt(2.0)
+    half = np.zeros(count)
+    np.maximum.at(half, label, reach)
+    groups = list(zip(axes, half.tolist(), np.bincount(label, weights=power, minlength=count).tolist()))
+    return [_map_cone(env, axis, angle) for axis, angle, _ in _merge_overlapping(groups) if angle < 0.5 * math.pi]
+
+
+def _merge_overlapping(groups: list) -> list:
+    """(axis, half-angle, power) cones, overlapping ones merged into one that holds both
+    (axis the power-weighted mean), until none overlap."""
+    groups = list(groups)
+    merged = True
+    while merged:
+        merged = False
+        for i, (a, alpha, pa) in enumerate(groups):
+            for j in range(i + 1, len(groups)):
+                b, beta, pb = groups[j]
+                if math.acos(float(np.clip(a @ b, -1.0, 1.0))) < alpha + beta:
+                    axis = pa * a + pb * b
+                    axis = axis / np.linalg.norm(axis) if np.linalg.norm(axis) > 0 else a
+                    reach = max(math.acos(float(np.clip(axis @ a, -1.0, 1.0))) + alpha,
+                                math.acos(float(np.clip(axis @ b, -1.0, 1.0))) + beta)
+                    groups[i] = (axis, min(reach, math.pi), pa + pb)
+                    del groups[j]
+                    merged = True
+                    break
+            if merged:
+                break
+    return groups
+
+
+def _map_cone(env: EnvMap, axis: np.ndarray, half_angle: float):
+    """A Cone whose radiance is the map's inside it."""
+    from .sources import Cone
+
+    unit = mi.Vector3f(*(float(c) for c in axis))
+    cos_half = math.cos(half_angle)
+
+    def radiance(d: mi.Vector3f) -> mi.Color3f:
+        return dr.select(dr.dot(d, unit) >= cos_half, env.eval(d, "bilinear"), 0.0)
+
+    return Cone(tuple(float(c) for c in axis), half_angle, radiance)

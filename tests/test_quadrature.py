@@ -10,10 +10,15 @@
    and refined).
 5. Converged: halving every step changes the total and each part by < 1 % (builtin:test
    and builtin:sunsky; a few parameterizations here, all of them in the slow test).
-6. Agrees with the Monte Carlo estimate of aliasing.direction_space_error where there is
-   no sun, within its standard error.
+6. Agrees with a Monte Carlo estimate over uniform directions where there is no sun,
+   within its standard error.
 7. The heatmap: its bins integrate back to the total; the sun's bin is the brightest.
 8. Mistakes raise InputError.
+9. A map file's concentrated light: bright_cones finds a baked sun as one cone around its
+   direction and nothing in a sunless sky; two suns apart are two cones, two touching
+   ones one. Given as cones, they take the error of a map that lacks the sun into the
+   concentrated part, the total unchanged.
+10. texel_angle: a cube map's texel at a face centre is 2 / N across, at a corner 3^(-3/4) of that.
 """
 
 from __future__ import annotations
@@ -96,8 +101,7 @@ def test_3_sun_missing_from_the_map():
     for seed in range(4):
         d = aliasing.uniform_directions(200_000, seed=seed)
         dj = mi.Vector3f(*(mi.Float(d[:, k].astype(np.float32)) for k in range(3)))
-        err = aliasing.direction_space_error(np.tile(sky, (len(d), 1)), np.array(src.full(dj)).T, d)
-        monte_carlo.append(err.rmse ** 2 * 4 * math.pi)
+        monte_carlo.append(np.square(np.array(src.full(dj)).T - sky).mean() * 4 * math.pi)
     assert max(abs(m / expected - 1.0) for m in monte_carlo) > 0.5
 
 
@@ -162,8 +166,8 @@ def test_5b_converged_at_the_defaults(spec, param, filter):
     assert (change < 0.01).all(), change
 
 
-# 6. Without a sun, the Monte Carlo estimate of aliasing.direction_space_error (2^20
-# uniform directions) agrees within 4 standard errors.
+# 6. Without a sun, the Monte Carlo estimate over 2^20 uniform directions agrees within 4
+# standard errors.
 def test_6_agrees_with_monte_carlo_without_a_sun():
     sky = sources.test_source().smooth
     env = bake(sky, "cube", 16)
@@ -175,8 +179,7 @@ def test_6_agrees_with_monte_carlo_without_a_sun():
     se = per_direction.std() / math.sqrt(len(per_direction)) * 4 * math.pi
     assert abs(q.total.squared_error - mc) < 4 * se
     assert se < 0.01 * mc  # a test that can tell a 4 % mistake
-    mc_rmse = aliasing.direction_space_error(np.array(env.eval(dj)).T, np.array(sky(dj)).T, d).rmse
-    assert q.total.rmse == pytest.approx(mc_rmse, rel=0.02)
+    assert q.total.rmse == pytest.approx(math.sqrt(per_direction.mean()), rel=0.02)
 
 
 # 7. The heatmap integrates back to the total; the sun sits in the brightest bin.
@@ -207,3 +210,65 @@ def test_8_input_errors():
     twin = ConcentratedSource(smooth=src.smooth, cones=[src.cones[0], src.cones[0]], full=src.full)
     with pytest.raises(InputError, match="overlap"):
         Q.direction_error(env, twin)
+
+
+def _latlong_file(src, n):
+    """A lat-long map of ``src`` as a map file holds it (an EnvMap, no cones)."""
+    return bake(src, "latlong", n)
+
+
+# 9a. A sun baked into a lat-long map: one cone at its direction, a little wider than the
+# sun (the texels it touches); a sunless sky: none; two suns: two cones, or one where
+# they touch.
+def test_9a_bright_cones_of_a_map_file():
+    sunsky = sources.load_source("builtin:sunsky")
+    cones = Q.bright_cones(_latlong_file(sunsky, 128))
+    assert len(cones) == 1
+    axis = np.array(sunsky.cones[0].axis)
+    texel = math.pi / 128
+    assert math.acos(min(1.0, float(np.dot(cones[0].axis, axis)))) < 0.5 * texel
+    assert sources.SUNSKY_SUN_HALF_ANGLE < cones[0].half_angle < 3 * texel
+    assert Q.bright_cones(_latlong_file(sunsky.smooth, 128)) == []   # negative control: the sky alone
+    sky = (0.5, 0.6, 0.7)
+
+    def two_suns(separation_deg):
+        a = sources.direction_from_angles(60.0, 30.0)
+        b = sources.direction_from_angles(60.0 + separation_deg, 30.0)
+        return _cone_source(b, math.radians(1.0), sky, (3e3,) * 3).full, a, b
+
+    full, a, b = two_suns(40.0)
+    one = _cone_source(a, math.radians(1.0), sky, (3e3,) * 3).full
+    env = _latlong_file(lambda d: one(d) + full(d) - _constant(sky)(d), 128)
+    found = sorted(Q.bright_cones(env), key=lambda c: c.axis[0])
+    assert len(found) == 2
+    for cone, want in zip(sorted(found, key=lambda c: -np.dot(c.axis, a)), (a, b)):
+        assert math.degrees(math.acos(min(1.0, float(np.dot(cone.axis, want))))) < 0.5
+    full, a, b = two_suns(1.5)
+    env = _latlong_file(lambda d: _cone_source(a, math.radians(1.0), sky, (3e3,) * 3).full(d) + full(d)
+                        - _constant(sky)(d), 128)
+    assert len(Q.bright_cones(env)) == 1
+
+
+# 9b. The cones of a map file, given to direction_error: the error of a map without the
+# sun lands in the concentrated part; the total is the one without cones (the same
+# integral); a ConcentratedSource with cones given is refused.
+def test_9b_direction_error_with_the_cones_of_a_map_file():
+    sunsky = sources.load_source("builtin:sunsky")
+    file = _latlong_file(sunsky, 256)
+    cones = Q.bright_cones(file)
+    env = bake(sunsky.smooth, "cube", 16)
+    split = Q.direction_error(env, file, cones=cones, **COARSE)
+    plain = Q.direction_error(env, file, grid=1024)
+    assert split.concentrated.squared_error > 0.99 * split.total.squared_error
+    assert split.concentrated.solid_angle == pytest.approx(2 * math.pi * (1 - math.cos(cones[0].half_angle)))
+    assert split.total.squared_error == pytest.approx(plain.total.squared_error, rel=0.03)
+    assert plain.concentrated.squared_error == 0.0
+    with pytest.raises(InputError, match="own cones"):
+        Q.direction_error(env, sunsky, cones=cones)
+
+
+# 10. A cube map's texel at the centre of a face: 2 / N across (its solid angle (2 / N)^2).
+def test_10_texel_angle():
+    assert Q.texel_angle("cube", 64, (0.0, 0.0, 1.0)) == pytest.approx(2 / 64, rel=1e-3)
+    # at a corner the Jacobian is 3^(-3/2) of the centre's
+    assert Q.texel_angle("cube", 64, (1.0, 1.0, 1.0)) == pytest.approx(2 / 64 * 3 ** -0.75, rel=1e-3)
