@@ -1,4 +1,4 @@
-"""Aliasing measures: raster aliasing, temporal flicker, direction-space error.
+"""Aliasing measures: raster aliasing and temporal flicker.
 
 Pure functions on arrays; the renders they take are made elsewhere (``compare``).
 Images are linear RGB float arrays ``(H, W, 3)``; ``N`` is the number of pixels, ``c``
@@ -31,20 +31,10 @@ The smooth motion of the reflection changes the frames of the ground truth as we
 sequence ``e_k = config_k - truth_k``, ``F(e)``: the motion common to both cancels
 exactly, a constant bias counts zero, and the result is never negative.
 
-**(c) Direction-space error** (:func:`direction_space_error`). The map's values
-``m(d_i)`` against the exact radiance ``L(d_i)`` at directions ``d_i`` uniform over the
-sphere (or any directions with solid-angle weights ``w_i``)::
-
-    E = sqrt( sum_i w_i (1 / 3) sum_c (m - L)^2 / sum_i w_i )   (image units)
-    E_rel = E / sqrt( sum_i w_i (1 / 3) sum_c L^2 / sum_i w_i )
-
-With uniform directions (``w_i = 1``) ``E^2`` is the Monte Carlo estimate of
-``(1 / 4 pi) integral over S^2 of (1 / 3) |m - L|^2 d omega``. The heatmap is a lat-long
-grid of ``h`` rows and ``2h`` columns in Mitsuba's ``envmap`` orientation
-(``u = atan2(x, -z) / 2 pi mod 1``, ``v = theta / pi``, ``theta`` from +Y: top row +Y,
-centre +Z); bin ``(j, i)`` holds the directions with ``j <= v h < j + 1`` and
-``i <= 2 u h < i + 1`` and shows the weighted RMS of their errors, NaN where it holds
-none.
+The direction-space error of a map (no rendering, no noise) is
+:func:`mi_envmap.quadrature.direction_error`, a fixed quadrature over the sphere;
+:func:`directions_to_latlong_uv` is the orientation of its heatmap and
+:func:`uniform_directions` the random directions other measures draw.
 
 :data:`MEASURES` names these figures, with a description and unit, as the report's
 columns read them. Every mistake in the input raises
@@ -65,12 +55,10 @@ __all__ = [
     "MEASURES",
     "AliasingFigure",
     "FlickerFigure",
-    "DirectionError",
     "raster_aliasing",
     "temporal_flicker",
     "flicker_excess",
     "error_flicker",
-    "direction_space_error",
     "directions_to_latlong_uv",
     "uniform_directions",
 ]
@@ -86,8 +74,8 @@ MEASURES: dict[str, tuple[str, str]] = {
                        "image units"),
     "error_flicker": ("temporal flicker of the error sequence config[k] - truth[k]",
                       "image units"),
-    "direction_rmse": ("RMS over uniform directions of map minus exact radiance",
-                       "image units"),
+    "direction_rmse": ("RMS over the sphere of map minus exact radiance (fixed quadrature, "
+                       "mi_envmap.quadrature: no noise)", "image units"),
     "direction_rmse_rel": ("direction-space RMS relative to the RMS of the exact radiance",
                            "1"),
 }
@@ -129,28 +117,6 @@ class FlickerFigure:
     value: float
     per_step: np.ndarray
     map: np.ndarray
-
-
-@dataclass(frozen=True)
-class DirectionError:
-    """Direction-space reconstruction error of a map.
-
-    Attributes
-    ----------
-    rmse : float
-        ``E``, image units.
-    relative : float
-        ``E_rel`` (NaN when the exact radiance is black).
-    heatmap : numpy.ndarray
-        (h, 2h) lat-long grid of the weighted RMS error per bin, NaN for empty bins.
-    counts : numpy.ndarray
-        (h, 2h) number of directions in each bin.
-    """
-
-    rmse: float
-    relative: float
-    heatmap: np.ndarray
-    counts: np.ndarray
 
 
 def _ratio(num: float, den: float) -> float:
@@ -269,7 +235,7 @@ def error_flicker(config_frames: np.ndarray | Sequence[np.ndarray],
     return _flicker(c - t)
 
 
-# ------------------------------------------------------- (c) directions
+# ------------------------------------------------------------ directions
 def directions_to_latlong_uv(directions: np.ndarray) -> np.ndarray:
     """Unit directions -> lat-long (u, v) in Mitsuba's ``envmap`` convention.
 
@@ -289,82 +255,6 @@ def directions_to_latlong_uv(directions: np.ndarray) -> np.ndarray:
     u = u - np.floor(u)
     v = np.arctan2(np.hypot(d[:, 0], d[:, 2]), d[:, 1]) / np.pi
     return np.stack([u, v], axis=1)
-
-
-def _values(x: np.ndarray, n: int, what: str) -> np.ndarray:
-    arr = np.asarray(x, dtype=np.float64)
-    if arr.shape != (n, 3):
-        raise InputError(f"{what}: expected shape ({n}, 3), one RGB value per direction, "
-                         f"got {arr.shape}")
-    if not np.isfinite(arr).all():
-        raise InputError(f"{what}: {int((~np.isfinite(arr)).any(axis=1).sum())} value(s) "
-                         "are NaN or infinite")
-    return arr
-
-
-def direction_space_error(map_values: np.ndarray, reference_values: np.ndarray,
-                          directions: np.ndarray, weights: np.ndarray | None = None,
-                          height: int = 64) -> DirectionError:
-    """The map's reconstruction error over the sphere, with a lat-long heatmap.
-
-    Parameters
-    ----------
-    map_values : numpy.ndarray
-        (n, 3) the map's lookups ``m(d_i)``.
-    reference_values : numpy.ndarray
-        (n, 3) the exact radiance ``L(d_i)`` of the source.
-    directions : numpy.ndarray
-        (n, 3) unit directions, +Y up; uniform over the sphere unless ``weights``.
-    weights : numpy.ndarray, optional
-        (n,) non-negative solid-angle weights ``w_i`` (default 1: uniform directions).
-    height : int
-        Rows ``h`` of the heatmap; it has ``2h`` columns.
-
-    Returns
-    -------
-    DirectionError
-        ``rmse = sqrt(sum_i w_i mean_c (m - L)^2 / sum_i w_i)``, ``relative = rmse /
-        sqrt(sum_i w_i mean_c L^2 / sum_i w_i)``, the (h, 2h) heatmap of the per-bin
-        weighted RMS (NaN in empty bins) and the bin counts.
-    """
-    d = np.asarray(directions, dtype=np.float64)
-    if d.ndim != 2 or d.shape[1] != 3 or d.shape[0] == 0:
-        raise InputError(f"directions: expected shape (n, 3) with n > 0, got {d.shape}")
-    n = d.shape[0]
-    norms = np.linalg.norm(d, axis=1)
-    if not np.all(np.abs(norms - 1.0) <= 1e-3):
-        bad = int(np.sum(~(np.abs(norms - 1.0) <= 1e-3)))
-        raise InputError(f"directions: {bad} of {n} are not unit vectors (|d| - 1 > 1e-3)")
-    m = _values(map_values, n, "map values")
-    ref = _values(reference_values, n, "reference values")
-    if weights is None:
-        w = np.ones(n)
-    else:
-        w = np.asarray(weights, dtype=np.float64)
-        if w.shape != (n,) or not np.isfinite(w).all() or (w < 0).any() or w.sum() <= 0:
-            raise InputError(f"weights: expected {n} finite non-negative values with a "
-                             f"positive sum, got shape {w.shape}")
-    if int(height) != height or height < 1:
-        raise InputError(f"height: expected a positive integer, got {height!r}")
-    height = int(height)
-
-    sq = np.square(m - ref).mean(axis=1)
-    rmse = float(np.sqrt(np.sum(w * sq) / np.sum(w)))
-    ref_rms = float(np.sqrt(np.sum(w * np.square(ref).mean(axis=1)) / np.sum(w)))
-
-    uv = directions_to_latlong_uv(d / norms[:, None])
-    width = 2 * height
-    col = np.minimum((uv[:, 0] * width).astype(np.int64), width - 1)
-    row = np.minimum((uv[:, 1] * height).astype(np.int64), height - 1)
-    flat = row * width + col
-    size = height * width
-    wsum = np.bincount(flat, weights=w, minlength=size)
-    esum = np.bincount(flat, weights=w * sq, minlength=size)
-    counts = np.bincount(flat, minlength=size).reshape(height, width)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        heat = np.where(wsum > 0, np.sqrt(esum / np.where(wsum > 0, wsum, 1.0)), np.nan)
-    return DirectionError(rmse=rmse, relative=_ratio(rmse, ref_rms),
-                          heatmap=heat.reshape(height, width), counts=counts)
 
 
 def uniform_directions(n: int, seed: int = 0) -> np.ndarray:

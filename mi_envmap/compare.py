@@ -12,15 +12,61 @@ Given a Mitsuba scene with an environment and shiny (conductor) objects:
   shiny objects switched to the ``reflectmap`` BSDF, the environment as in the ground
   truth), ``dynamic`` (``reflectmap`` with a map captured from each object's centre).
 
-Every render uses the reference's seed (common random numbers), so that noise cancels
-in the differences; a second reference with another seed gives the noise floor.
-Metrics, seam masks, aliasing measures and files are described in the README.
+**Seed pairs.** Everything is rendered for K = ``seeds`` independent *seed pairs*: pair k
+renders the ground truth and every configuration with the same seed (common random
+numbers), and a second ground truth with a seed of its own (the noise floor); the
+dynamic mode captures its maps anew for every pair, with a third seed, so that the
+pairs stay independent. ``--seed S`` owns the Mitsuba seeds ``S * SEED_BLOCK`` to
+``(S + 1) * SEED_BLOCK - 1`` (:func:`pair_seeds`): two values of ``--seed`` never share
+a seed. From the K pairs (:mod:`mi_envmap.stats`): ``rmse`` and ``relmse`` are the
+unbiased squared-bias estimates (``rmse`` read as ``sign(S) sqrt|S|``), in which the
+noise cancels in expectation; the other image metrics are means over the pairs (noise
+included, flagged ``unbiased: false``); every one with its 95 % jackknife interval over
+the pairs. The noise floor is the same estimates on (second truth, truth). The
+direction-space error is :func:`mi_envmap.quadrature.direction_error`: no noise, the
+same for every seed.
+
+**Regions.** Every image estimate is given over all pixels (``total``), over the pixels
+that see a concentrated source (``concentrated``: :func:`concentrated_mask`, from the
+source's cones: a ConcentratedSource's own, :func:`mi_envmap.quadrature.bright_cones`
+for a map file) and over the others (``rest``); the direction-space error likewise.
+
+**Rankings.** Per mode, region and headline metric (:data:`HEADLINE`):
+:func:`mi_envmap.stats.rank` over that mode's configurations on the same seed pairs,
+``A < B`` only where the Holm-corrected paired difference is significant; an unbiased
+estimate whose interval holds 0, or a pair mean at or below the noise floor, is
+"indistinguishable from the truth".
 
 :func:`run` is its stages in turn, each callable on its own: :func:`prepare` (every
 check, before any render), :func:`render_references` and :func:`reference_results` (the
 ground truth), :func:`compare_configuration` for each (parameterization, mode) cell
-(:func:`render_configuration`, the metrics, :func:`aliasing_figures`,
-:func:`direction_error`, the images), then the report (:func:`mi_envmap.report.write_report`).
+(:func:`render_configuration`, :func:`measure_pairs`, :func:`aliasing_figures`,
+:func:`direction_error`, the images), :func:`rank_configurations`, then the report
+(:func:`mi_envmap.report.write_report`).
+
+**What a caller reads** (``run(settings).results``, also ``report.json``; stable)::
+
+    results["statistics"] = {"pairs": K, "seeds": [...], "floor_seeds": [...],
+                             "method": "jackknife", "level": 0.95, "headline": [...],
+                             "regions": {"concentrated": {"pixels": n, "cones": [...], ...}, ...}}
+    results["configurations"][i] = {
+        "name": "cube-emitter", "param": "cube", "mode": "emitter", "filter": "bilinear",
+        "resolution": 23, "texels": 3174,                 # stored texel count
+        "estimates": {"total": {METRIC: E, ...},          # every image metric
+                      "concentrated": {...} or None,      # None: no pixel sees a sun
+                      "rest": {...} or None,
+                      "seam": {"rmse": E} or None},
+        "direction": {"total": D, "concentrated": D, "rest": D} or None,   # None: dynamic
+        "metrics": {"seam_pixel_share": x, "seam_error_share": x},
+        "images": {...}}
+    E = {"value": v, "low": lo, "high": hi, "kind": "squared_bias" | "relative_squared_bias"
+         | "pair_mean" | "pair_values", "unbiased": bool}
+    D = {"rmse": ..., "relative": ..., "solid_angle": ..., "squared_error": ...,
+         "squared_radiance": ...}   (mi_envmap.quadrature.RegionError; rmse NaN where empty)
+    results["noise_floor"] = {"estimates": {region: {METRIC: E}}}
+    results["rankings"] = {mode: {region: {METRIC: mi_envmap.stats.Ranking.to_dict()}}}
+
+METRIC is a name of :data:`ESTIMATES`; the headline ones are :data:`HEADLINE`.
 """
 
 from __future__ import annotations
@@ -33,12 +79,13 @@ import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from . import aliasing, heatmap, io, metrics, report
+from . import aliasing, heatmap, io, metrics, quadrature, report, stats
 from . import param as params
 from .camera import camera_rays
 from .errors import InputError
@@ -54,6 +101,24 @@ SEAM_TEXELS = 2.0
 #: Around the sphere map's singular direction the texels' anisotropy 1 / cos²(θ/2) ~ 4 / ε²
 #: exceeds 16 within ε = 2 asin(1/4) (29 degrees): its zone reaches that far, whatever N.
 SINGULAR_ZONE = {"sphere": 2.0 * math.asin(0.25)}
+#: A concentrated source's pixels: those whose environment direction lies within its cone
+#: widened by this many texels of the coarsest map there (a baked sun spreads over the
+#: texels it touches, a bilinear lookup over one more) and by the pixel's own footprint.
+SUN_TEXELS = 2.0
+#: Fewest seed pairs: the jackknife of the relative squared bias leaves one of K >= 4 out.
+MIN_SEEDS = 4
+#: Mitsuba seeds owned by one value of --seed: the pairs' from the start of the block, the
+#: dynamic mode's captures' from a quarter, the noise floor's second truths from half way.
+SEED_BLOCK = 1 << 12
+#: Largest --seed (Mitsuba seeds are 32-bit).
+MAX_SEED = (1 << 32) // SEED_BLOCK - 1
+#: Image regions of every estimate (:func:`concentrated_mask`).
+REGIONS = ("total", "concentrated", "rest")
+#: The metrics of the terminal table and of the rankings.
+HEADLINE = ("rmse", "relmse", "flip", "ciede2000_mean")
+#: Interval method and level of every estimate (mi_envmap.stats).
+INTERVAL = stats.DEFAULT_METHOD
+LEVEL = stats.DEFAULT_LEVEL
 
 
 @dataclass
@@ -68,13 +133,14 @@ class Settings:
     filter: str = "bilinear"
     spp: int = 64
     seed: int = 0
+    #: K, the independent seed pairs
+    seeds: int = 4
     source: str | None = None
     width: int | None = None
     height: int | None = None
     frames: int = 3
     frame_step: float = 0.5
     capture_spp: int = 64
-    direction_samples: int = 200_000
     force: bool = False
     variant: str | None = None
 
@@ -85,6 +151,15 @@ class Settings:
 
     def as_dict(self):
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
+
+
+def pair_seeds(settings: Settings, role: str = "pair") -> list[int]:
+    """The K Mitsuba seeds of one role: ``'pair'`` (the ground truth and the
+    configurations of pair k), ``'capture'`` (the dynamic mode's maps of pair k) or
+    ``'floor'`` (pair k's second ground truth); all in ``--seed``'s own block of
+    :data:`SEED_BLOCK` seeds, none shared between roles or values of ``--seed``."""
+    offset = {"pair": 0, "capture": SEED_BLOCK // 4, "floor": SEED_BLOCK // 2}[role]
+    return [settings.seed * SEED_BLOCK + offset + k for k in range(settings.seeds)]
 
 
 # ----------------------------------------------------------------------------- XML edits
@@ -268,14 +343,32 @@ class _Renderer:
             sensor.append(_element("sampler", {"type": "independent"}, [
                 _element("integer", {"name": "sample_count", "value": spp or self.settings.spp})]))
 
-    def render(self, root, seed=None, one_spp_centres=False, spp=None) -> np.ndarray:
+    def render(self, root, seeds, one_spp_centres=False, spp=None) -> np.ndarray:
+        """The scene loaded once and rendered with each seed: (len(seeds), H, W, 3) float32."""
         from .scene import naming
         scene = self.load(root, one_spp_centres, spp)
+        out = []
         with naming(self.scene_path):
-            img = mi.render(scene, seed=self.settings.seed if seed is None else seed)
-        out = np.array(img, dtype=np.float32)[..., :3]
-        del scene, img
-        return out
+            for seed in seeds:
+                out.append(np.array(mi.render(scene, seed=seed), dtype=np.float32)[..., :3])
+        del scene
+        return np.stack(out)
+
+
+def _environment_directions(scene) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per pixel centre, the environment direction it sees: the mirror direction where the
+    camera ray hits a shiny (delta or glossy, not diffuse) surface, the ray itself where it
+    misses. (H, W, 3) unit directions, (H, W) shiny, (H, W) background."""
+    ray, (h, w) = camera_rays(scene.sensors()[0])
+    si = scene.ray_intersect(ray)
+    flags = si.bsdf(ray).flags()
+    shiny = si.is_valid() & (mi.has_flag(flags, mi.BSDFFlags.Delta) | mi.has_flag(flags, mi.BSDFFlags.Glossy)) \
+        & ~mi.has_flag(flags, mi.BSDFFlags.Diffuse)
+    wi = -ray.d
+    mirror = 2.0 * dr.dot(wi, si.sh_frame.n) * si.sh_frame.n - wi
+    d = dr.normalize(dr.select(shiny, mirror, ray.d))
+    return (np.array(d, dtype=np.float64).T.reshape(h, w, 3), np.array(shiny).reshape(h, w),
+            np.array(~si.is_valid()).reshape(h, w))
 
 
 def seam_masks(scene, param_names, texel_angles, include_background=True) -> dict[str, np.ndarray]:
@@ -283,22 +376,187 @@ def seam_masks(scene, param_names, texel_angles, include_background=True) -> dic
     seams: the mirror direction where the camera ray hits a shiny (delta or glossy, not
     diffuse) surface and, with ``include_background``, the camera ray itself where it
     sees the environment (which only the emitter mode changes)."""
-    ray, (h, w) = camera_rays(scene.sensors()[0])
-    si = scene.ray_intersect(ray)
-    bsdf = si.bsdf(ray)
-    flags = bsdf.flags()
-    shiny = si.is_valid() & (mi.has_flag(flags, mi.BSDFFlags.Delta) | mi.has_flag(flags, mi.BSDFFlags.Glossy)) \
-        & ~mi.has_flag(flags, mi.BSDFFlags.Diffuse)
-    wi = -ray.d
-    mirror = 2.0 * dr.dot(wi, si.sh_frame.n) * si.sh_frame.n - wi
-    d = dr.select(shiny, mirror, ray.d)
-    relevant = np.array((shiny | ~si.is_valid()) if include_background else shiny).reshape(h, w)
+    d, shiny, background = _environment_directions(scene)
+    relevant = (shiny | background) if include_background else shiny
+    h, w = shiny.shape
+    flat = mi.Vector3f(*(mi.Float(d[..., k].ravel().astype(np.float32)) for k in range(3)))
     out = {}
     for name in param_names:
-        dist = np.array(params.get(name).seam_distance(dr.normalize(d))).reshape(h, w)
+        dist = np.array(params.get(name).seam_distance(flat)).reshape(h, w)
         zone = max(SEAM_TEXELS * texel_angles[name], SINGULAR_ZONE.get(name, 0.0))
         out[name] = relevant & (dist < zone)
     return out
+
+
+def _pixel_footprint(d: np.ndarray, kind: np.ndarray) -> np.ndarray:
+    """(H, W) half the largest angle (rad) between a pixel's direction and those of its
+    4 neighbours of the same kind (shiny, background): how far the directions of the
+    pixel's own area reach beyond its centre's."""
+    reach = np.zeros(kind.shape)
+    for axis in (0, 1):
+        a = [slice(None)] * 2
+        b = [slice(None)] * 2
+        a[axis], b[axis] = slice(None, -1), slice(1, None)
+        a, b = tuple(a), tuple(b)
+        angle = np.arccos(np.clip(np.sum(d[a] * d[b], axis=-1), -1.0, 1.0))
+        angle = np.where(kind[a] == kind[b], angle, 0.0)
+        reach[a] = np.maximum(reach[a], angle)
+        reach[b] = np.maximum(reach[b], angle)
+    return 0.5 * reach
+
+
+def concentrated_mask(scene, cones, widening) -> np.ndarray:
+    """The pixels that see a concentrated source: those whose environment direction (the
+    mirror direction on a shiny surface, the camera ray where it sees the environment;
+    see :func:`seam_masks`) lies inside one of ``cones`` widened by ``widening`` (one
+    angle per cone, rad) and by the pixel's own footprint (:func:`_pixel_footprint`).
+    Pixels of diffuse surfaces, which a sun lights but which do not see it, are not in it;
+    a glossy surface counts by its mirror direction, so its lobe's spread beyond the
+    footprint is not either.
+
+    Returns
+    -------
+    numpy.ndarray
+        (H, W) bool.
+    """
+    d, shiny, background = _environment_directions(scene)
+    kind = np.where(shiny, 1, np.where(background, 2, 0))
+    footprint = _pixel_footprint(d, kind)
+    mask = np.zeros(kind.shape, dtype=bool)
+    for cone, extra in zip(cones, widening):
+        axis = np.asarray(cone.axis, dtype=np.float64) / np.linalg.norm(cone.axis)
+        angle = np.arccos(np.clip(d @ axis, -1.0, 1.0))
+        mask |= angle <= cone.half_angle + extra + footprint
+    return mask & (kind > 0)
+
+
+# ----------------------------------------------------------------------------- estimates
+class Pairs:
+    """K seed pairs of a configuration (or of the second truths) and their ground truths,
+    (K, H, W, 3) each, with the per-pair pixel maps of :mod:`mi_envmap.metrics` computed
+    once (FLIP and CIEDE2000 are the costly ones)."""
+
+    def __init__(self, images: np.ndarray, truths: np.ndarray):
+        self.images, self.truths = images, truths
+        self._maps: dict = {}
+
+    def maps(self, metric: str) -> np.ndarray:
+        """(K, H, W) the pixel map of ``metric`` (a METRICS name) of every pair."""
+        pixel_map = metrics.METRICS[metric].pixel_map
+        if pixel_map not in self._maps:
+            self._maps[pixel_map] = np.stack([pixel_map(c, g) for c, g in zip(self.images, self.truths)])
+        return self._maps[pixel_map]
+
+    def reductions(self, metric: str, mask: np.ndarray) -> np.ndarray:
+        """(K,) the metric of every pair over the pixels of ``mask``."""
+        reduce = metrics.METRICS[metric].reduce
+        return np.array([reduce(m[mask]) for m in self.maps(metric)])
+
+
+def _same(estimate: stats.Estimate) -> stats.Estimate:
+    return estimate
+
+
+def _psnr_reading(estimate: stats.Estimate) -> stats.Estimate:
+    """A mean tone-mapped squared error read as PSNR (decreasing: the ends swap)."""
+    def psnr(x: float) -> float:
+        return math.inf if x <= 0 else 10.0 * math.log10(1.0 / x)
+
+    return stats.Estimate(value=psnr(estimate.value), low=psnr(estimate.high), high=psnr(estimate.low),
+                          standard_error=math.nan, level=estimate.level, method=estimate.method)
+
+
+@dataclass(frozen=True)
+class ImageEstimate:
+    """An image metric as compare estimates it from K seed pairs.
+
+    Attributes
+    ----------
+    name : str
+        Its name in the results (a METRICS name where it is one of those, read over pairs).
+    description, unit, better : str
+        For the report (``better``: ``'lower'`` or ``'higher'``).
+    summarise : callable
+        ``summarise(pairs: Pairs, mask) -> stats.Summary`` over the pixels of ``mask``.
+    read : callable
+        ``read(stats.Estimate) -> stats.Estimate``: the value and interval as reported.
+    """
+
+    name: str
+    description: str
+    unit: str
+    better: str
+    summarise: Callable
+    read: Callable = _same
+
+
+#: Every image estimate, in report order; the aliasing figures (one number per pair,
+#: over the whole image) are :data:`ALIASING_ESTIMATES`.
+ESTIMATES: dict[str, ImageEstimate] = {e.name: e for e in (
+    ImageEstimate("rmse", "RMSE without the noise: sign(S) sqrt|S|, S the unbiased squared bias over "
+                  "seed pairs (mean over pixels of d_k d_l, k < l)", "image units", "lower",
+                  lambda p, m: stats.squared_bias(p.images, p.truths, mask=m), stats.rms_reading),
+    ImageEstimate("relmse", "relMSE without the noise: unbiased relative squared bias "
+                  "(d_k d_l / (g_m^2 + 1e-2), m another pair)", "1", "lower",
+                  lambda p, m: stats.relative_squared_bias(p.images, p.truths, mask=m)),
+    ImageEstimate("rmse_plain", "plain RMSE, noise included: root of the mean over pairs of each pair's MSE",
+                  "image units", "lower", lambda p, m: stats.pair_mean(p.maps("rmse"), m), stats.rms_reading),
+    *(ImageEstimate(name, f"{metrics.METRICS[name].description}, mean over pairs (noise included)",
+                    metrics.METRICS[name].unit, "lower", lambda p, m, name=name: stats.pair_mean(p.maps(name), m))
+      for name in ("smape", "flip", "ciede2000_mean")),
+    ImageEstimate("psnr", "PSNR of the mean over pairs of the tone-mapped MSE (noise included)", "dB", "higher",
+                  lambda p, m: stats.pair_mean(p.maps("psnr"), m), _psnr_reading),
+    *(ImageEstimate(name, f"{metrics.METRICS[name].description}, mean over pairs (noise included)",
+                    metrics.METRICS[name].unit, "lower",
+                    lambda p, m, name=name: stats.pair_values(p.reductions(name, m)))
+      for name in ("ciede2000_p95", "ciede2000_max")),
+)}
+
+#: The aliasing figures (mi_envmap.aliasing) from K pairs: name -> (description, unit,
+#: reading). Raster aliasing, in every region, is the squared bias of the pixel-centre
+#: render C against the pairs' renders S_k (C held fixed: E[(C - S_k)(C - S_l)] =
+#: (C - E[S])^2), so the noise of S does not count; the flicker figures, over the whole
+#: image, are means of one number per pair.
+ALIASING_ESTIMATES = {
+    "raster_aliasing": ("RMS of the 1-spp pixel-centre render minus the supersampled render, without "
+                        "the latter's noise: sign(S) sqrt|S|, S the squared bias over pairs", "image units",
+                        stats.rms_reading),
+    **{name: (f"{aliasing.MEASURES[name][0]}, mean over pairs", aliasing.MEASURES[name][1], _same)
+       for name in ("flicker_excess", "error_flicker", "temporal_flicker")},
+}
+#: How each summary's interval is read, by name.
+_READINGS = {**{name: e.read for name, e in ESTIMATES.items()},
+             **{name: read for name, (_, _, read) in ALIASING_ESTIMATES.items()}}
+
+
+def _reading(name: str, summary: stats.Summary) -> dict:
+    """A summary as the results give it: {value, low, high, kind, unbiased}."""
+    e = _READINGS[name](stats.interval(summary, INTERVAL, LEVEL))
+    return {"value": e.value, "low": e.low, "high": e.high, "kind": summary.kind, "unbiased": summary.unbiased}
+
+
+def measure_pairs(pairs: Pairs, regions: dict) -> dict:
+    """Every image estimate of :data:`ESTIMATES` over each region.
+
+    Parameters
+    ----------
+    pairs : Pairs
+    regions : dict of str to numpy.ndarray or None
+        Region name -> (H, W) bool mask, None for a region without pixels.
+
+    Returns
+    -------
+    dict
+        Region -> {name: stats.Summary}, or None for a region without pixels.
+    """
+    return {region: None if mask is None else {name: e.summarise(pairs, mask) for name, e in ESTIMATES.items()}
+            for region, mask in regions.items()}
+
+
+def readings(summaries: dict) -> dict:
+    """:func:`measure_pairs`'s summaries as the results give them (region -> name -> E)."""
+    return {region: None if by_name is None else {name: _reading(name, s) for name, s in by_name.items()}
+            for region, by_name in summaries.items()}
 
 
 # ----------------------------------------------------------------------------- stages
@@ -317,12 +575,18 @@ class Comparison:
     root: ET.Element
     #: the environment's source: builtin:..., or the absolute path of a map file
     spec: str
+    #: the source loaded (ConcentratedSource or EnvMap)
+    source: object
+    #: its concentrated light: the ConcentratedSource's cones, or bright_cones of a map file
+    cones: list
     renderer: "_Renderer"
     folder: io.OutputFolder
     #: per parameterization, the resolution at the comparison's texel count
     resolutions: dict[str, int]
-    #: the dynamic mode's captured maps: (shape id, parameterization, angle) -> file
+    #: the dynamic mode's captured maps: (shape id, parameterization, angle, seed) -> file
     captures: dict = field(default_factory=dict)
+    #: direction-space errors, once per parameterization: name -> QuadratureError
+    directions: dict = field(default_factory=dict)
 
     @property
     def out(self) -> Path:
@@ -340,31 +604,30 @@ class Comparison:
 
 @dataclass
 class References:
-    """The ground truth's renders and the seam masks (from its first hits)."""
+    """The ground truth's renders, K seed pairs each, and the pixel masks (from its first hits)."""
 
-    image: np.ndarray
-    #: the same with another seed (the noise floor)
-    second: np.ndarray
-    #: one sample at each pixel centre (raster aliasing)
+    #: (K, H, W, 3) pair k's truth, with pair k's seed
+    images: np.ndarray
+    #: (K, H, W, 3) pair k's second truth, with a seed of its own (the noise floor)
+    floor_images: np.ndarray
+    #: (H, W, 3) one sample at each pixel centre (raster aliasing)
     centres: np.ndarray
-    #: the rotating environment's frames (flicker)
-    frames: list
+    #: (K, F, H, W, 3) the rotating environment's frames (flicker), pair k's seed in each
+    frames: np.ndarray
     #: mode -> parameterization -> (H, W) pixels near a seam
     masks: dict
+    #: region name -> (H, W) pixels of the region, or None where it has none
+    regions: dict
     seconds: float
-
-    def raster_aliasing(self) -> "aliasing.AliasingFigure":
-        """The ground truth's own raster aliasing (pixel centres against its render)."""
-        return aliasing.raster_aliasing(self.centres, self.image)
 
 
 @dataclass
 class Renders:
     """One configuration's renders (as :class:`References`)."""
 
-    image: np.ndarray
+    images: np.ndarray
     centres: np.ndarray
-    frames: list
+    frames: np.ndarray
     seconds: float
 
 
@@ -380,6 +643,11 @@ def _check_settings(s: Settings):
     for name, v, lo in (("res", s.res, 2), ("spp", s.spp, 1), ("frames", s.frames, 2)):
         if v < lo:
             raise InputError(f"--{name} must be >= {lo}, got {v}")
+    if not MIN_SEEDS <= s.seeds <= SEED_BLOCK // 4:
+        raise InputError(f"--seeds must lie in {MIN_SEEDS} .. {SEED_BLOCK // 4}, got {s.seeds}: the interval of "
+                         f"the relative squared bias leaves one of at least {MIN_SEEDS} independent seed pairs out")
+    if not 0 <= s.seed <= MAX_SEED:
+        raise InputError(f"--seed must lie in 0 .. {MAX_SEED}, got {s.seed}")
     if s.filter == "mipmap" and "emitter" in s.modes and len(s.modes) == 1:
         raise InputError("the emitter mode has no mipmap filter (an environment is not minified); "
                          "use nearest or bilinear, or add the reflectmap mode")
@@ -390,9 +658,14 @@ def _check_settings(s: Settings):
 
 
 def _check_renders(scene, s: Settings) -> None:
-    """The film of the loaded ground truth at the comparison's samples, and the captures."""
+    """The film of the loaded ground truth at the comparison's samples, the images held at
+    once (the references' and one configuration's), and the captures."""
+    from .limits import BYTES_PER_IMAGE_PIXEL, check_memory
     width, height = (int(c) for c in scene.sensors()[0].film().crop_size())
     check_render(width * height, s.spp, s.scene)
+    held = 2 * (s.seeds * (s.frames + 2) + 1)
+    check_memory(held * width * height * BYTES_PER_IMAGE_PIXEL,
+                 f"{s.scene}: {held} renders of {width} x {height} held at once ({s.seeds} seed pairs)")
     if "dynamic" in s.modes:
         for name, n in resolutions(s.params, s.res).items():
             check_render(params.get(name).texel_count(n), s.capture_spp, f"{s.scene}: capture of {name}")
@@ -414,6 +687,13 @@ def resolutions(names, res: int) -> dict[str, int]:
     return {n: params.get(n).resolution_for_texel_count(total) for n in names}
 
 
+def source_cones(source) -> list:
+    """The concentrated light of a loaded source: a ConcentratedSource's cones, or
+    :func:`mi_envmap.quadrature.bright_cones` of a map file."""
+    from .sources import ConcentratedSource
+    return list(source.cones) if isinstance(source, ConcentratedSource) else quadrature.bright_cones(source)
+
+
 def prepare(settings: Settings) -> Comparison:
     """Every check of a comparison, before the first render: the settings, the scene, the
     source (a map file read whole), the output folder (made by its first file), the
@@ -427,14 +707,14 @@ def prepare(settings: Settings) -> Comparison:
     check_one_environment(root, settings.scene)
     spec = scene_source(root, settings.scene) if settings.source is None else settings.source
     sources.check_source(spec)
+    source = sources.load_source(spec)  # a map file read whole and checked
     if not sources.is_builtin(spec):
-        sources.load_source(spec)  # the whole file read and checked
         spec = os.path.abspath(spec)
     _check_scene(root, settings)
     folder = io.OutputFolder(settings.out, settings.force,
                              inputs=[settings.scene] + ([] if sources.is_builtin(spec) else [spec]))
-    comparison = Comparison(settings, root, spec, _Renderer(settings.scene, settings), folder,
-                            resolutions(settings.params, settings.res))
+    comparison = Comparison(settings, root, spec, source, source_cones(source), _Renderer(settings.scene, settings),
+                            folder, resolutions(settings.params, settings.res))
     _check_renders(comparison.renderer.load(comparison.truth()), settings)
     return comparison
 
@@ -443,50 +723,107 @@ def _no_tick(label: str) -> None:
     """The progress callback of a stage called without one."""
 
 
+def image_regions(c: Comparison, scene) -> dict:
+    """Region name -> (H, W) mask of the loaded ground truth ``scene``'s pixels, None for
+    a region without pixels: ``total`` (all), ``concentrated`` (:func:`concentrated_mask`,
+    each cone widened by :data:`SUN_TEXELS` texels of the coarsest parameterization
+    there), ``rest`` (the others)."""
+    width, height = (int(v) for v in scene.sensors()[0].film().crop_size())
+    everything = np.ones((height, width), dtype=bool)
+    widening = [SUN_TEXELS * max(quadrature.texel_angle(p, c.resolutions[p], cone.axis) for p in c.settings.params)
+                for cone in c.cones]
+    sun = concentrated_mask(scene, c.cones, widening)
+    return {"total": everything, "concentrated": sun if sun.any() else None,
+            "rest": ~sun if sun.any() and not sun.all() else None}
+
+
 def render_references(c: Comparison, tick=_no_tick) -> References:
-    """The ground truth: its render, a second seed, pixel centres, the rotating frames,
-    and the seam masks of every parameterization and mode; ``tick(label)`` after each
-    of the first three renders."""
+    """The ground truth: its K pair renders, K second truths, pixel centres, the rotating
+    frames, the seam masks of every parameterization and mode and the regions;
+    ``tick(label)`` after each set of renders."""
     s = c.settings
+    seeds = pair_seeds(s)
     start = time.perf_counter()
     truth = c.truth()
-    image = c.renderer.render(truth)
+    images = c.renderer.render(truth, seeds)
     tick("reference")
     seconds = time.perf_counter() - start
-    second = c.renderer.render(truth, seed=s.seed + 1_000_003)
+    floor_images = c.renderer.render(truth, pair_seeds(s, "floor"))
     tick("noise reference")
-    centres = c.renderer.render(truth, one_spp_centres=True)
+    centres = c.renderer.render(truth, seeds[:1], one_spp_centres=True)[0]
     tick("reference, pixel centres")
-    frames = [c.renderer.render(c.truth(k * s.frame_step), spp=s.frame_spp) for k in range(s.frames)]
+    frames = []
+    for k in range(s.frames):
+        frames.append(c.renderer.render(c.truth(k * s.frame_step), seeds, spp=s.frame_spp))
+        tick(f"reference, frame {k + 1}")
     texel_angles = {n: math.sqrt(4 * math.pi / params.get(n).texel_count(c.resolutions[n])) for n in s.params}
     scene = c.renderer.load(truth)
     masks = {mode: seam_masks(scene, s.params, texel_angles, include_background=(mode == "emitter"))
              for mode in s.modes}
-    return References(image, second, centres, frames, masks, seconds)
+    return References(images, floor_images, centres, np.stack(frames, axis=1), masks, image_regions(c, scene),
+                      seconds)
 
 
-def reference_results(c: Comparison, refs: References) -> dict:
-    """The results structure (mi_envmap.report's) with the ground truth's figures and
-    images written, and no configuration yet."""
+def _statistics(c: Comparison, refs: References) -> dict:
+    """results["statistics"]: the pairs, their seeds, the intervals, the regions."""
     s = c.settings
-    gt_png = _save(c.out, "reference.exr", refs.image)
-    _save(c.out, "reference_seed2.exr", refs.second)
+    sun = refs.regions["concentrated"]
     return {
+        "pairs": s.seeds, "seeds": pair_seeds(s), "floor_seeds": pair_seeds(s, "floor"),
+        "capture_seeds": pair_seeds(s, "capture") if "dynamic" in s.modes else [],
+        "method": INTERVAL, "level": LEVEL, "headline": list(HEADLINE),
+        "regions": {
+            "total": {"pixels": int(refs.regions["total"].sum())},
+            "concentrated": {"pixels": 0 if sun is None else int(sun.sum()), "sun_texels": SUN_TEXELS,
+                             "cones": [{"axis": list(cone.axis), "half_angle_deg": math.degrees(cone.half_angle)}
+                                       for cone in c.cones],
+                             "cones_from": "source" if c.spec.startswith("builtin:") else
+                             f"texels above {quadrature.BRIGHT_MULTIPLE:g} x the median luminance of the lit texels"},
+            "rest": {"pixels": 0 if refs.regions["rest"] is None else int(refs.regions["rest"].sum())}},
+    }
+
+
+def _definitions() -> dict:
+    """results["definitions"]: what the names of the estimates mean (report.metric_info)."""
+    out = {name: {"description": e.description, "unit": e.unit, "better": e.better} for name, e in ESTIMATES.items()}
+    for name, (description, unit, _) in ALIASING_ESTIMATES.items():
+        out[name] = {"description": description, "unit": unit, "better": "lower"}
+    return out
+
+
+def reference_results(c: Comparison, refs: References) -> tuple[dict, dict]:
+    """The results structure (mi_envmap.report's) with the ground truth's figures, the
+    noise floor and images written, and no configuration yet; and the noise floor's
+    summaries (region -> name -> stats.Summary) for the rankings."""
+    s = c.settings
+    floor = measure_pairs(Pairs(refs.floor_images, refs.images), refs.regions)
+    truth_figures = {region: None if s is None else {"raster_aliasing": s}
+                     for region, s in _raster_aliasing(refs.centres, refs.images, refs.regions).items()}
+    truth_figures["total"]["temporal_flicker"] = stats.pair_values(
+        [aliasing.temporal_flicker(f).value for f in refs.frames])
+    images = {"render": _save(c.out, "reference.exr", refs.images[0])}
+    if refs.regions["concentrated"] is not None:
+        images["concentrated"] = _heat(c.out, "concentrated_mask.png", refs.regions["concentrated"].astype(np.float32),
+                                       "pixels that see a concentrated source", "in mask", vmin=0.0, vmax=1.0)
+    results = {
         "settings": {**s.as_dict(), "source": c.spec, "resolutions": c.resolutions,
                      "texel_count": params.get("cube").texel_count(s.res)},
         "versions": {"mitsuba": mi.__version__, "drjit": dr.__version__, "variant": mi.variant(),
                      "python": platform.python_version()},
         "timings": {"reference": refs.seconds},
-        "noise_floor": metrics.compute_metrics(refs.second, refs.image),
-        "ground_truth": {"metrics": {"raster_aliasing": refs.raster_aliasing().rms,
-                                     "temporal_flicker": aliasing.temporal_flicker(refs.frames).value},
-                         "images": {"render": gt_png}},
+        "statistics": _statistics(c, refs),
+        "definitions": _definitions(),
+        "noise_floor": {"estimates": readings(floor)},
+        "ground_truth": {"estimates": readings(truth_figures),
+                         "images": images},
         "configurations": [],
     }
+    return results, floor
 
 
-def configuration_scene(c: Comparison, p: str, mode: str, angle: float = 0.0) -> ET.Element:
-    """The scene of configuration (p, mode), its environment turned by ``angle`` degrees."""
+def configuration_scene(c: Comparison, p: str, mode: str, angle: float = 0.0, pair: int = 0) -> ET.Element:
+    """The scene of configuration (p, mode), its environment turned by ``angle`` degrees;
+    in the dynamic mode with the maps captured for seed pair ``pair``."""
     s, n = c.settings, c.resolutions[p]
     if mode == "emitter":
         return _replace_environment(c.root, configuration_environment(c.spec, p, n, s.filter, angle))
@@ -496,79 +833,112 @@ def configuration_scene(c: Comparison, p: str, mode: str, angle: float = 0.0) ->
                     _element("integer", {"name": "resolution", "value": n}), _string("filter", s.filter),
                     _rotation(angle)]
         return switch_to_reflectmap(truth, lambda shape_id: children)
-    # dynamic: one capture per object and angle, from the object's centre
+    # dynamic: one capture per object, angle and pair, from the object's centre
+    seed = pair_seeds(s, "capture")[pair]
     return switch_to_reflectmap(truth, lambda shape_id: [
-        _string("filename", _captured(c, truth, shape_id, p, angle)), _string("filter", s.filter)])
+        _string("filename", _captured(c, truth, shape_id, p, angle, seed)), _string("filter", s.filter)])
+
+
+def _render_pairs(c: Comparison, p: str, mode: str, angle: float = 0.0, **options) -> np.ndarray:
+    """(K, H, W, 3) configuration (p, mode) with each pair's seed: one scene for all pairs,
+    or one per pair in the dynamic mode (whose maps are captured per pair)."""
+    seeds = pair_seeds(c.settings)
+    if mode != "dynamic":
+        return c.renderer.render(configuration_scene(c, p, mode, angle), seeds, **options)
+    return np.concatenate([c.renderer.render(configuration_scene(c, p, mode, angle, k), [seed], **options)
+                           for k, seed in enumerate(seeds)])
 
 
 def render_configuration(c: Comparison, p: str, mode: str, tick=_no_tick) -> Renders:
-    """Configuration (p, mode)'s render, pixel centres and frames, with the reference's
-    seed; ``tick(label)`` after each."""
+    """Configuration (p, mode)'s K pair renders, pixel centres (pair 0's seed) and frames;
+    ``tick(label)`` after each set."""
     s, name = c.settings, f"{p}-{mode}"
     start = time.perf_counter()
-    image = c.renderer.render(configuration_scene(c, p, mode))
+    images = _render_pairs(c, p, mode)
     tick(name)
-    centres = c.renderer.render(configuration_scene(c, p, mode), one_spp_centres=True)
+    centres = c.renderer.render(configuration_scene(c, p, mode), pair_seeds(s)[:1], one_spp_centres=True)[0]
     tick(f"{name}, pixel centres")
     frames = []
     for k in range(s.frames):
-        frames.append(c.renderer.render(configuration_scene(c, p, mode, k * s.frame_step), spp=s.frame_spp))
+        frames.append(_render_pairs(c, p, mode, k * s.frame_step, spp=s.frame_spp))
         tick(f"{name}, frame {k + 1}")
-    return Renders(image, centres, frames, time.perf_counter() - start)
+    return Renders(images, centres, np.stack(frames, axis=1), time.perf_counter() - start)
+
+
+def _raster_aliasing(centres: np.ndarray, images: np.ndarray, regions: dict) -> dict:
+    """Region -> the squared bias of the pixel-centre render against the K pair renders
+    (:data:`ALIASING_ESTIMATES`) over its pixels, None for a region without pixels."""
+    held = np.broadcast_to(centres, images.shape)
+    return {region: None if mask is None else stats.squared_bias(held, images, mask=mask)
+            for region, mask in regions.items()}
 
 
 def aliasing_figures(renders: Renders, refs: References) -> tuple[dict, np.ndarray]:
-    """Raster aliasing (the configuration's and the truth's), flicker excess and error
-    flicker; and the raster-aliasing map."""
-    alias = aliasing.raster_aliasing(renders.centres, renders.image)
-    return {"raster_aliasing": alias.rms,
-            "raster_aliasing_truth": refs.raster_aliasing().rms,
-            "flicker_excess": aliasing.flicker_excess(renders.frames, refs.frames),
-            "error_flicker": aliasing.error_flicker(renders.frames, refs.frames).value}, alias.map
+    """The configuration's raster aliasing (a squared bias over the pairs, in every
+    region), flicker excess and error flicker (means of one number per pair, over the whole
+    image): region -> name -> stats.Summary; and pair 0's raster-aliasing map."""
+    pairs = list(zip(renders.frames, refs.frames))
+    figures = {region: None if s is None else {"raster_aliasing": s}
+               for region, s in _raster_aliasing(renders.centres, renders.images, refs.regions).items()}
+    figures["total"].update(
+        flicker_excess=stats.pair_values([aliasing.flicker_excess(f, g) for f, g in pairs]),
+        error_flicker=stats.pair_values([aliasing.error_flicker(f, g).value for f, g in pairs]))
+    return figures, aliasing.raster_aliasing(renders.centres, renders.images[0]).map
 
 
-def direction_error(spec: str, p: str, n: int, settings: Settings):
-    """The map's reconstruction error over uniform directions against the exact source."""
-    from . import sources
-    from .envmap import bake, source_function
-    src = sources.load_source(spec)
-    exact = source_function(src)
-    env = bake(src, p, n)
-    d_np = aliasing.uniform_directions(settings.direction_samples, seed=settings.seed)
-    d = mi.Vector3f(*(mi.Float(d_np[:, k].astype(np.float32)) for k in range(3)))
-    lookup = "bilinear" if settings.filter == "mipmap" else settings.filter
-    got = np.array(env.eval(d, lookup)).T
-    want = np.array(exact(d)).T
-    return aliasing.direction_space_error(got, want, d_np)
+def direction_error(c: Comparison, p: str) -> quadrature.QuadratureError:
+    """The map of parameterization ``p`` at the comparison's texel count against its exact
+    source over the sphere (:func:`mi_envmap.quadrature.direction_error`, the cones
+    integrated apart; a mipmap filter looks up its finest level); once per parameterization."""
+    from .envmap import bake
+    from .sources import ConcentratedSource
+    if p not in c.directions:
+        env = bake(c.source, p, c.resolutions[p])
+        lookup = "bilinear" if c.settings.filter == "mipmap" else c.settings.filter
+        cones = None if isinstance(c.source, ConcentratedSource) else c.cones
+        c.directions[p] = quadrature.direction_error(env, c.source, lookup, cones=cones)
+    return c.directions[p]
 
 
 def compare_configuration(c: Comparison, refs: References, p: str, mode: str,
-                          tick=_no_tick) -> tuple[dict, float]:
+                          tick=_no_tick) -> tuple[dict, dict, float]:
     """One cell of the comparison: configuration (p, mode) rendered, measured against the
-    references and its images written; (its entry of the results, seconds of render)."""
+    references and its images written; (its entry of the results, its summaries region ->
+    name -> stats.Summary, seconds of render)."""
     name, n = f"{p}-{mode}", c.resolutions[p]
     renders = render_configuration(c, p, mode, tick)
-    seam = refs.masks[mode][p]
-    values = metrics.compute_metrics(renders.image, refs.image, masks={"seam": seam})
+    pairs = Pairs(renders.images, refs.images)
+    summaries = measure_pairs(pairs, refs.regions)
     figures, alias_map = aliasing_figures(renders, refs)
-    values.update({**figures, "seam_pixel_share": float(seam.mean()),
-                   "seam_error_share": _error_share(renders.image, refs.image, seam)})
-    direction = direction_error(c.spec, p, n, c.settings) if mode != "dynamic" else None
-    if direction is not None:
-        values["direction_rmse"] = direction.rmse
-    images = _configuration_images(c.out, name, p, n, renders.image, refs.image, alias_map, seam, direction)
-    return {"name": name, "param": p, "mode": mode, "resolution": n, "texels": params.get(p).texel_count(n),
-            "filter": c.settings.filter, "metrics": values, "images": images}, renders.seconds
+    for region, by_name in figures.items():
+        if by_name is not None:
+            summaries[region].update(by_name)
+    seam = refs.masks[mode][p]
+    estimates = readings(summaries)
+    estimates["seam"] = {"rmse": _reading("rmse", stats.squared_bias(renders.images, refs.images, mask=seam))} \
+        if seam.any() else None
+    direction = direction_error(c, p) if mode != "dynamic" else None
+    bias = np.sqrt(np.maximum(stats.squared_bias_map(renders.images, refs.images), 0.0))
+    images = _configuration_images(c.out, name, p, n, renders.images[0], bias, pairs.maps("flip")[0], alias_map,
+                                   seam, direction)
+    entry = {"name": name, "param": p, "mode": mode, "filter": c.settings.filter, "resolution": n,
+             "texels": params.get(p).texel_count(n), "estimates": estimates,
+             "direction": None if direction is None else
+             {region: getattr(direction, region).to_dict() for region in REGIONS},
+             "metrics": {"seam_pixel_share": float(seam.mean()),
+                         "seam_error_share": _error_share(pairs.maps("relmse").mean(axis=0), seam)},
+             "images": images}
+    return entry, summaries, renders.seconds
 
 
-def _configuration_images(out: Path, name: str, p: str, n: int, image, reference, alias_map, seam,
+def _configuration_images(out: Path, name: str, p: str, n: int, image, bias, flip, alias_map, seam,
                           direction) -> dict:
-    """A configuration's render and heatmaps under ``out / name``; {label: relative path}."""
+    """A configuration's render (pair 0) and heatmaps under ``out / name``; {label: relative path}."""
     images = {"render": _save(out, f"{name}/render.exr", image)}
-    images["error"] = _heat(out, f"{name}/abs_error.png", metrics.abs_error_map(image, reference),
-                            f"{name}: |render - reference|", "radiance", log=True, vmin=1e-4)
-    images["flip"] = _heat(out, f"{name}/flip.png", metrics.flip_map(image, reference),
-                           f"{name}: HDR-FLIP", "FLIP", vmin=0.0, vmax=1.0)
+    images["bias"] = _heat(out, f"{name}/bias.png", bias,
+                           f"{name}: per-pixel RMS error without the noise, sqrt(max(S, 0))", "radiance",
+                           log=True, vmin=1e-4)
+    images["flip"] = _heat(out, f"{name}/flip.png", flip, f"{name}: HDR-FLIP (pair 0)", "FLIP", vmin=0.0, vmax=1.0)
     images["raster_aliasing"] = _heat(out, f"{name}/raster_aliasing.png", alias_map,
                                       f"{name}: 1 spp at pixel centres - supersampled", "radiance",
                                       log=True, vmin=1e-4)
@@ -581,11 +951,34 @@ def _configuration_images(out: Path, name: str, p: str, n: int, image, reference
     return images
 
 
+def rank_configurations(c: Comparison, floor: dict, measured: dict) -> dict:
+    """Per mode, region and headline metric, :func:`mi_envmap.stats.rank` over the mode's
+    configurations (all on the same seed pairs and masks): mode -> region -> metric ->
+    Ranking.to_dict(). The noise floor marks "indistinguishable from the truth" for the
+    pair means; an unbiased estimate is so where its interval holds 0.
+
+    Parameters
+    ----------
+    floor : dict
+        The noise floor's summaries (region -> name -> Summary).
+    measured : dict
+        Configuration name -> its summaries (region -> name -> Summary).
+    """
+    out = {}
+    for mode in c.settings.modes:
+        names = [f"{p}-{mode}" for p in c.settings.params]
+        out[mode] = {region: {m: stats.rank({n: measured[n][region][m] for n in names},
+                                            None if floor[region][m].unbiased else floor[region][m],
+                                            INTERVAL, LEVEL).to_dict() for m in HEADLINE}
+                     for region in REGIONS if floor[region] is not None}
+    return out
+
+
 def run(settings: Settings, progress=None) -> Outcome:
     """Run a comparison (see the module docstring): every stage in turn.
-    ``progress(step, total, label)`` is called as renders finish."""
+    ``progress(step, total, label)`` is called as sets of renders finish."""
     c = prepare(settings)
-    total = 3 + len(c.cells) * (2 + settings.frames)
+    total = 3 + settings.frames + len(c.cells) * (2 + settings.frames)
     done = []
 
     def tick(label):
@@ -595,11 +988,13 @@ def run(settings: Settings, progress=None) -> Outcome:
 
     with c.folder:
         refs = render_references(c, tick)
-        results = reference_results(c, refs)
+        results, floor = reference_results(c, refs)
+        measured = {}
         for p, mode in c.cells:
-            entry, seconds = compare_configuration(c, refs, p, mode, tick)
+            entry, measured[entry["name"]], seconds = compare_configuration(c, refs, p, mode, tick)
             results["timings"][entry["name"]] = seconds
             results["configurations"].append(entry)
+        results["rankings"] = rank_configurations(c, floor, measured)
         report.write_report(results, c.out)
     return Outcome(results, {"report": c.out / "report.html"})
 
@@ -635,7 +1030,7 @@ def demo_settings(out, force: bool = False, variant: str | None = None) -> list[
     for name in names:
         io.OutputFolder(out / name, force, inputs=[scene])  # checks it
     return [Settings(scene=str(scene), out=str(out / name), source=source, res=32, spp=16, width=96,
-                     height=96, frames=2, force=force, direction_samples=50_000, variant=variant)
+                     height=96, frames=2, force=force, variant=variant)
             for name, source in DEMO_RUNS]
 
 
@@ -651,18 +1046,17 @@ def _heat(out: Path, rel: str, values, title, units, **kwargs) -> str:
     return rel
 
 
-def _error_share(image, reference, mask) -> float:
-    """The share of the relative squared error (relMSE's per-pixel term, which a sun's
-    few pixels do not swamp) that falls in ``mask``."""
-    err = metrics.rel_squared_error_map(image, reference)
-    total = err.sum()
-    return float(err[mask].sum() / total) if total > 0 else 0.0
+def _error_share(error_map: np.ndarray, mask: np.ndarray) -> float:
+    """The share of a per-pixel error map's sum (relMSE's terms, which a sun's few pixels
+    do not swamp) that falls in ``mask``."""
+    total = error_map.sum()
+    return float(error_map[mask].sum() / total) if total > 0 else 0.0
 
 
-def _captured(c: Comparison, truth: ET.Element, shape_id: str, p: str, angle: float) -> str:
-    """Capture (once per object, parameterization and angle) and return the map's path."""
+def _captured(c: Comparison, truth: ET.Element, shape_id: str, p: str, angle: float, seed: int) -> str:
+    """Capture (once per object, parameterization, angle and seed) and return the map's path."""
     from .capture import capture, remove_shape
-    key = (shape_id, p, angle)
+    key = (shape_id, p, angle, seed)
     if key not in c.captures:
         full = c.renderer.load(truth)
         point = next(s for s in full.shapes() if s.id() == shape_id).bbox().center()
@@ -670,7 +1064,7 @@ def _captured(c: Comparison, truth: ET.Element, shape_id: str, p: str, angle: fl
         without = copy.deepcopy(truth)
         remove_shape(without, shape_id)
         s = c.settings
-        env = capture(c.renderer.load(without), point, p, c.resolutions[p], spp=s.capture_spp, seed=s.seed)
+        env = capture(c.renderer.load(without), point, p, c.resolutions[p], spp=s.capture_spp, seed=seed)
         path = c.out / "captures" / f"{shape_id}_{p}_{len(c.captures)}.exr"
         io.write_map(path, p, env.texels)
         c.captures[key] = str(path)

@@ -7,35 +7,50 @@ The results structure (a plain dict; :func:`validate_results` checks it) is::
       "settings":   {...},                      # every setting of the run (JSON values)
       "versions":   {"mitsuba": "3.x", "drjit": "1.x", "variant": "llvm_ad_rgb", ...},
       "timings":    {"reference": 1.2, ...},    # seconds
-      "noise_floor": {"rmse": 0.001, ...},      # optional: metric between two references
-      "ground_truth": {                         # optional: the reference's own figures
-          "metrics": {"raster_aliasing": 0.01, ...},
-          "images":  {"render": "reference.png", ...}},
+      "statistics": {...},                      # optional: how the estimates were made (shown)
+      "definitions": {NAME: {"description", "unit", "better"}},   # optional, see metric_info
+      "noise_floor": FIGURES,                   # optional: the truth against the truth
+      "ground_truth": FIGURES + {"images": {"render": "reference.png", ...}},   # optional
       "configurations": [
         {"name": "cube-emitter", "param": "cube", "mode": "emitter", ...,  # scalars
-         "metrics": {"rmse": 0.02, "rmse@seam": 0.05, ...},
+         **FIGURES,
          "images":  {"render": "cube/render.png", "error": "cube/abs_error.png", ...}},
-        ...]
+        ...],
+      "rankings": {MODE: {REGION: {NAME: Ranking}}},   # optional (mi_envmap.stats.Ranking.to_dict)
     }
 
-Image paths are relative to the output folder (the folder the report is written to),
-with ``/`` separators, and must exist there. Metric names are those of
-:data:`mi_envmap.metrics.METRICS` and :data:`mi_envmap.aliasing.MEASURES`, ``name@mask``
-for a metric over the pixels of a mask, or any other name (shown without a unit).
+    FIGURES = {"metrics":    {NAME: number, "NAME@mask": number, ...},     # each optional
+               "estimates":  {REGION: {NAME: E, ...} or None, ...},
+               "direction":  {REGION: {"rmse": x, "relative": x, ...}} or None}
+    E = {"value": x, "low": x, "high": x, "kind": str, "unbiased": bool}  # an interval
+
+A FIGURES holder's figures are read as one flat table (:func:`figures`): ``metrics`` as
+they are, ``estimates[REGION][NAME]`` as ``NAME`` for the region ``total`` and
+``NAME@REGION`` otherwise (with their intervals), ``direction[REGION]`` as
+``direction_rmse`` and ``direction_rmse_rel`` likewise. ``None`` stands for a region
+without pixels. Image paths are relative to the output folder (the folder the report is
+written to), with ``/`` separators, and must exist there. A name is described by
+``definitions``, else by :data:`mi_envmap.metrics.METRICS` or
+:data:`mi_envmap.aliasing.MEASURES` (``name@mask``: over the pixels of a mask), else
+shown without a unit.
 
 Files (:func:`write_report`):
 
-* ``report.json``: the results as given, plus ``"schema": "mi-envmap-report/1"``,
-  ``"metric_info"`` (description, unit, which way is better, for every metric present)
+* ``report.json``: the results as given, plus ``"schema": "mi-envmap-report/2"``,
+  ``"metric_info"`` (description, unit, which way is better, for every figure present)
   and ``"contact_sheet"`` (its path, when one is drawn). Strict JSON: non-finite numbers
   are written as the strings ``"inf"``, ``"-inf"``, ``"nan"`` (``float()`` reads them back).
 * ``report.csv``: one row per configuration: ``name``, the configuration's other scalar
-  fields, then one column per metric (registry order first). Numbers in full precision,
+  fields, then one column per figure (registry order first), and for a figure with an
+  interval two more, ``NAME.low`` and ``NAME.high``. Numbers in full precision,
   non-finite ones as in the JSON, a missing value empty.
 * ``report.html``: one page, with its style inline and no scripts: versions and
-  settings, a table of every metric with the noise floor next to each error (a value not
-  above its floor is greyed), timings, every image as an ``<img>`` relative link, and the
-  contact sheet.
+  settings, how the estimates were made, per region a table of the headline figures
+  (``statistics["headline"]``) with their intervals and ranks, the rankings with their
+  ties, the direction-space error split into its regions, a table of every figure with
+  the noise floor next to each (a value not above its floor, or ranked
+  indistinguishable from the truth, is greyed), timings, every image as an ``<img>``
+  relative link, and the contact sheet.
 * ``contact_sheet.png``: the ground truth's render and each configuration's, side by side
   (:func:`contact_sheet`).
 
@@ -68,6 +83,7 @@ __all__ = [
     "CONTACT_SHEET",
     "metric_info",
     "metric_columns",
+    "figures",
     "validate_results",
     "to_json_document",
     "write_report",
@@ -78,26 +94,35 @@ __all__ = [
 ]
 
 #: Schema tag written into report.json.
-SCHEMA = "mi-envmap-report/1"
+SCHEMA = "mi-envmap-report/2"
 #: Names of the report files in the output folder.
 REPORT_FILES = ("report.json", "report.csv", "report.html")
 #: Name of the contact sheet drawn by :func:`write_report`.
 CONTACT_SHEET = "contact_sheet.png"
 
-_CONFIG_RESERVED = ("name", "metrics", "images")
+#: The keys of a FIGURES holder.
+_FIGURE_KEYS = ("metrics", "estimates", "direction")
+_CONFIG_RESERVED = ("name", "images") + _FIGURE_KEYS
 #: How report.json writes the non-finite numbers (and what validation takes for them).
 _NON_FINITE = ("inf", "-inf", "nan")
+#: The region whose figures go without a suffix.
+_TOTAL = "total"
+#: direction[REGION]'s entries shown, by the names they go by.
+_DIRECTION_FIGURES = {"rmse": "direction_rmse", "relative": "direction_rmse_rel"}
 
 
 # ----------------------------------------------------------------- metrics
-def metric_info(name: str) -> dict[str, str]:
-    """Description, unit and better direction of a metric name.
+def metric_info(name: str, definitions: Mapping | None = None) -> dict[str, str]:
+    """Description, unit and better direction of a figure's name.
 
     Parameters
     ----------
     name : str
-        A name of :data:`mi_envmap.metrics.METRICS` or :data:`mi_envmap.aliasing.MEASURES`,
-        ``name@mask`` for a masked metric, or any other name.
+        A name of ``definitions``, :data:`mi_envmap.metrics.METRICS` or
+        :data:`mi_envmap.aliasing.MEASURES`, ``name@mask`` for a figure over the pixels of
+        a mask or region, or any other name.
+    definitions : mapping, optional
+        The results' ``definitions`` (name -> description, unit, better): first choice.
 
     Returns
     -------
@@ -109,7 +134,11 @@ def metric_info(name: str) -> dict[str, str]:
     from .metrics import METRICS
 
     base, _, mask = name.partition("@")
-    if base in METRICS:
+    if definitions and base in definitions:
+        d = definitions[base]
+        info = {"description": str(d.get("description", "")), "unit": str(d.get("unit", "")),
+                "better": str(d.get("better", "lower"))}
+    elif base in METRICS:
         m = METRICS[base]
         info = {"description": m.description, "unit": m.unit, "better": m.better}
     elif base in MEASURES:
@@ -123,22 +152,45 @@ def metric_info(name: str) -> dict[str, str]:
     return info
 
 
+def _suffixed(name: str, region: str) -> str:
+    return name if region == _TOTAL else f"{name}@{region}"
+
+
+def figures(holder: Mapping | None) -> dict[str, Any]:
+    """A FIGURES holder's figures as one flat table (module docstring): name -> number,
+    or an interval dict E."""
+    holder = holder or {}
+    out: dict[str, Any] = dict(holder.get("metrics") or {})
+    for region, by_name in (holder.get("estimates") or {}).items():
+        for name, e in (by_name or {}).items():
+            out[_suffixed(name, region)] = e
+    for region, d in (holder.get("direction") or {}).items():
+        for key, name in _DIRECTION_FIGURES.items():
+            if d is not None and key in d:
+                out[_suffixed(name, region)] = d[key]
+    return out
+
+
+def _holders(results: Mapping) -> list[Mapping]:
+    return [*results.get("configurations", []), results.get("noise_floor") or {},
+            results.get("ground_truth") or {}]
+
+
 def metric_columns(results: Mapping) -> list[str]:
-    """Every metric name in the results, in report order: the registry's order
-    (:data:`~mi_envmap.metrics.METRICS`, then :data:`~mi_envmap.aliasing.MEASURES`),
-    each followed by its masked variants, then the other names as first seen."""
+    """Every figure's name in the results, in report order: the order of
+    ``definitions``, then of :data:`~mi_envmap.metrics.METRICS` and of
+    :data:`~mi_envmap.aliasing.MEASURES`, each followed by its masked variants, then the
+    other names as first seen."""
     from .aliasing import MEASURES
     from .metrics import METRICS
 
     seen: list[str] = []
-    sources = [c.get("metrics", {}) for c in results.get("configurations", [])]
-    sources.append(results.get("noise_floor") or {})
-    sources.append((results.get("ground_truth") or {}).get("metrics", {}))
-    for metrics in sources:
-        for k in metrics:
+    for holder in _holders(results):
+        for k in figures(holder):
             if k not in seen:
                 seen.append(k)
-    order = {n: i for i, n in enumerate(list(METRICS) + list(MEASURES))}
+    registry = list(results.get("definitions") or {}) + list(METRICS) + list(MEASURES)
+    order = {n: i for i, n in reversed(list(enumerate(registry)))}
     first = {n: i for i, n in enumerate(seen)}
 
     def key(name: str):
@@ -154,15 +206,55 @@ def _is_number(v) -> bool:
     return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
 
 
+def _is_value(v) -> bool:
+    """A number, or a non-finite one as report.json writes it."""
+    return _is_number(v) or v in _NON_FINITE
+
+
 def _check_metrics(metrics, where: str) -> None:
     if not isinstance(metrics, Mapping):
         raise InputError(f"results: {where} must be a dict of metric name to number")
     for k, v in metrics.items():
         if not isinstance(k, str) or not k:
             raise InputError(f"results: {where} has a metric name that is not a string: {k!r}")
-        if v is not None and not _is_number(v) and v not in _NON_FINITE:
+        if v is not None and not _is_value(v):
             raise InputError(f"results: {where}[{k!r}] must be a number, None or one of "
                              f"'inf', '-inf', 'nan', got {v!r}")
+
+
+def _check_interval(e, where: str) -> None:
+    if not isinstance(e, Mapping):
+        raise InputError(f"results: {where} must be an interval dict (value, low, high, kind, unbiased)")
+    for key in ("value", "low", "high"):
+        if not _is_value(e.get(key)):
+            raise InputError(f"results: {where}[{key!r}] must be a number, got {e.get(key)!r}")
+    if not isinstance(e.get("kind"), str) or not isinstance(e.get("unbiased"), bool):
+        raise InputError(f"results: {where} needs 'kind' (a string) and 'unbiased' (a bool)")
+
+
+def _check_regions(regions, where: str, check_entry) -> None:
+    if regions is None:
+        return
+    if not isinstance(regions, Mapping):
+        raise InputError(f"results: {where} must be a dict of region to figures (or None)")
+    for region, entry in regions.items():
+        if entry is not None:
+            check_entry(entry, f"{where}[{region!r}]")
+
+
+def _check_estimates(by_name, where: str) -> None:
+    if not isinstance(by_name, Mapping):
+        raise InputError(f"results: {where} must be a dict of figure name to interval")
+    for name, e in by_name.items():
+        _check_interval(e, f"{where}[{name!r}]")
+
+
+def _check_figures(holder: Mapping, where: str) -> None:
+    if "metrics" in holder:
+        _check_metrics(holder["metrics"], f"{where}['metrics']")
+    _check_regions(holder.get("estimates"), f"{where}['estimates']", _check_estimates)
+    _check_regions(holder.get("direction"), f"{where}['direction']",
+                   lambda d, w: _check_metrics(d, w))
 
 
 def _check_images(images, where: str, out_dir: Path | None) -> None:
@@ -177,6 +269,22 @@ def _check_images(images, where: str, out_dir: Path | None) -> None:
                              "relative to the output folder, inside it")
         if out_dir is not None and not (out_dir / p).is_file():
             raise InputError(f"results: {where}[{label!r}]: {out_dir / p} does not exist")
+
+
+def _check_rankings(rankings, names: set[str]) -> None:
+    if not isinstance(rankings, Mapping):
+        raise InputError("results: 'rankings' must be a dict of mode to region to figure to ranking")
+    for mode, regions in rankings.items():
+        for region, by_name in (regions or {}).items():
+            for name, r in (by_name or {}).items():
+                where = f"rankings[{mode!r}][{region!r}][{name!r}]"
+                if not isinstance(r, Mapping) or not isinstance(r.get("text"), str) \
+                        or not isinstance(r.get("groups"), Sequence):
+                    raise InputError(f"results: {where} must be a ranking (text, groups)")
+                for g in r["groups"]:
+                    unknown = set(g.get("members", [])) - names
+                    if unknown:
+                        raise InputError(f"results: {where} ranks {sorted(unknown)[0]!r}, which is no configuration")
 
 
 def validate_results(results: Mapping, out_dir: str | os.PathLike | None = None) -> None:
@@ -200,20 +308,23 @@ def validate_results(results: Mapping, out_dir: str | os.PathLike | None = None)
     for key in ("settings", "versions", "timings"):
         if not isinstance(results.get(key), Mapping):
             raise InputError(f"results: '{key}' must be a dict")
+    for key in ("statistics", "definitions"):
+        if results.get(key) is not None and not isinstance(results[key], Mapping):
+            raise InputError(f"results: '{key}' must be a dict")
     for key in ("mitsuba", "drjit", "variant"):
         if not isinstance(results["versions"].get(key), str):
             raise InputError(f"results: versions['{key}'] must be a string")
     for k, v in results["timings"].items():
         if not _is_number(v):
             raise InputError(f"results: timings[{k!r}] must be a number of seconds, got {v!r}")
-    if results.get("noise_floor") is not None:
-        _check_metrics(results["noise_floor"], "noise_floor")
-    gt = results.get("ground_truth")
-    if gt is not None:
-        if not isinstance(gt, Mapping):
-            raise InputError("results: 'ground_truth' must be a dict")
-        _check_metrics(gt.get("metrics", {}), "ground_truth['metrics']")
-        _check_images(gt.get("images", {}), "ground_truth['images']", root)
+    for key in ("noise_floor", "ground_truth"):
+        holder = results.get(key)
+        if holder is None:
+            continue
+        if not isinstance(holder, Mapping):
+            raise InputError(f"results: '{key}' must be a dict")
+        _check_figures(holder, key)
+        _check_images(holder.get("images", {}), f"{key}['images']", root)
     configs = results.get("configurations")
     if not isinstance(configs, Sequence) or isinstance(configs, (str, bytes)):
         raise InputError("results: 'configurations' must be a list")
@@ -228,13 +339,17 @@ def validate_results(results: Mapping, out_dir: str | os.PathLike | None = None)
         if name in names:
             raise InputError(f"results: two configurations are named {name!r}")
         names.add(name)
-        _check_metrics(c.get("metrics"), f"{where}['metrics']")
+        if not any(k in c for k in _FIGURE_KEYS):
+            raise InputError(f"results: {where} has no figures (metrics, estimates or direction)")
+        _check_figures(c, where)
         _check_images(c.get("images", {}), f"{where}['images']", root)
         for k, v in c.items():
             if k not in _CONFIG_RESERVED and not (v is None or isinstance(v, (str, bool))
                                                   or _is_number(v)):
                 raise InputError(f"results: {where}[{k!r}] must be a scalar "
                                  f"(string, number, bool or None), got {type(v).__name__}")
+    if results.get("rankings") is not None:
+        _check_rankings(results["rankings"], names)
 
 
 # ------------------------------------------------------------------ values
@@ -264,6 +379,8 @@ def _plain(v: Any) -> Any:
 def _as_float(v) -> float | None:
     if v is None:
         return None
+    if isinstance(v, Mapping):
+        return _as_float(v.get("value"))
     try:
         return float(v)
     except (TypeError, ValueError):
@@ -288,11 +405,48 @@ def _fmt(v) -> str:
     return f"{f:.4g}"
 
 
+def _fmt_interval(e: Mapping) -> str:
+    """``[low, high]`` of an interval dict, 3 significant digits."""
+    def short(x) -> str:
+        f = _as_float(x)
+        return _fmt(x) if f is None or not math.isfinite(f) else f"{f:.3g}"
+
+    return f"[{short(e.get('low'))}, {short(e.get('high'))}]"
+
+
 def _within_noise(value, floor, better: str) -> bool:
-    v, f = _as_float(value), _as_float(floor)
+    """A value not above the floor: a number at or below it, or an interval whose upper
+    end is at or below the floor's (for ``better == 'higher'``: the other way round)."""
+    if isinstance(value, Mapping) and isinstance(floor, Mapping):
+        v, f = (_as_float(value.get("high")), _as_float(floor.get("high"))) if better == "lower" else \
+               (_as_float(value.get("low")), _as_float(floor.get("low")))
+    else:
+        v, f = _as_float(value), _as_float(floor)
     if v is None or f is None or not (math.isfinite(v) and math.isfinite(f)):
         return False
     return v >= f if better == "higher" else v <= f
+
+
+# ---------------------------------------------------------------- rankings
+def _rank_labels(results: Mapping) -> dict[tuple[str, str, str], dict[str, str]]:
+    """(mode, region, figure) -> configuration name -> its place in that ranking: ``'~'``
+    (indistinguishable from the truth) or ``'#g'``, g the 1-based ranked group (ties share it)."""
+    out = {}
+    for mode, regions in (results.get("rankings") or {}).items():
+        for region, by_name in (regions or {}).items():
+            for name, r in (by_name or {}).items():
+                labels, g = {}, 0
+                for group in r["groups"]:
+                    if not group.get("indistinguishable"):
+                        g += 1
+                    for member in group["members"]:
+                        labels[member] = "~" if group.get("indistinguishable") else f"#{g}"
+                out[(mode, region, name)] = labels
+    return out
+
+
+def _rank_of(labels: Mapping, config: Mapping, region: str, name: str) -> str | None:
+    return labels.get((config.get("mode"), region, name), {}).get(config["name"])
 
 
 # -------------------------------------------------------------- documents
@@ -301,7 +455,8 @@ def to_json_document(results: Mapping, contact_sheet_path: str | None = None) ->
     ``metric_info`` and (when given) ``contact_sheet``."""
     doc = {"schema": SCHEMA}
     doc.update(_plain(results))
-    doc["metric_info"] = {m: metric_info(m) for m in metric_columns(results)}
+    definitions = results.get("definitions")
+    doc["metric_info"] = {m: metric_info(m, definitions) for m in metric_columns(results)}
     if contact_sheet_path is not None:
         doc["contact_sheet"] = contact_sheet_path
     return doc
@@ -318,13 +473,25 @@ def _config_fields(results: Mapping) -> list[str]:
 
 def _csv_text(results: Mapping) -> str:
     fields = _config_fields(results)
-    metrics = metric_columns(results)
+    names = metric_columns(results)
+    rows = [figures(c) for c in results["configurations"]]
+    with_interval = {m for m in names if any(isinstance(r.get(m), Mapping) for r in rows)}
+    header = ["name"] + fields
+    for m in names:
+        header += [m, f"{m}.low", f"{m}.high"] if m in with_interval else [m]
     buf = _text_io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(["name"] + fields + metrics)
-    for c in results["configurations"]:
-        writer.writerow([c["name"]] + [_csv_value(c.get(f)) for f in fields]
-                        + [_csv_value(c["metrics"].get(m)) for m in metrics])
+    writer.writerow(header)
+    for c, row in zip(results["configurations"], rows):
+        cells = [c["name"]] + [_csv_value(c.get(f)) for f in fields]
+        for m in names:
+            v = row.get(m)
+            if m in with_interval:
+                e = v if isinstance(v, Mapping) else {"value": v}
+                cells += [_csv_value(e.get(k)) for k in ("value", "low", "high")]
+            else:
+                cells.append(_csv_value(v))
+        writer.writerow(cells)
     return buf.getvalue()
 
 
@@ -343,7 +510,10 @@ tr.floor td { background: #fff4d6; }
 tr.truth td { background: #e3f1e6; }
 td.noise { color: #8a8a8a; background: #f1f1f1; }
 span.floor { display: block; color: #8a6d1f; font-size: 11px; }
+span.ci { display: block; color: #555; font-size: 11px; }
+span.rank { color: #24324a; font-weight: 600; margin-left: 4px; }
 span.unit { display: block; font-weight: 400; font-size: 11px; color: #d7deea; }
+ul.rankings { font-family: ui-monospace, 'SF Mono', Menlo, Consolas, monospace; font-size: 13px; }
 table.kv td { text-align: left; }
 div.images { display: flex; flex-wrap: wrap; gap: 12px; margin-bottom: 16px; }
 figure { margin: 0; }
@@ -366,7 +536,7 @@ def _src(rel) -> str:
     return html.escape(quote(Path(rel).as_posix(), safe="/"), quote=True)
 
 
-def _figures(title: str, images: Mapping) -> str:
+def _image_figures(title: str, images: Mapping) -> str:
     if not images:
         return ""
     figs = "".join(f"<figure><img src='{_src(p)}' alt='{html.escape(title)}: "
@@ -375,35 +545,49 @@ def _figures(title: str, images: Mapping) -> str:
     return f"<h3>{html.escape(title)}</h3><div class='images'>{figs}</div>"
 
 
-def _metrics_table(results: Mapping, metrics: Sequence[str], info: Mapping) -> str:
-    """The HTML table of every metric: the noise floor's row, the ground truth's, then one
-    row per configuration (its scalar fields first; a value not above the floor greyed)."""
-    floor = results.get("noise_floor") or {}
-    gt = results.get("ground_truth") or {}
-    fields = _config_fields(results)
+def _header_cell(name: str, info: Mapping) -> str:
+    return (f"<th title='{html.escape(info['description'])}'>{html.escape(name)}"
+            f"<span class='unit'>{html.escape(info['unit']) or '&nbsp;'}"
+            f"{' ↑' if info['better'] == 'higher' else ''}</span></th>")
+
+
+def _value_cell(v, floor=None, better: str = "lower", rank: str | None = None, show_floor: bool = True) -> str:
+    """A table cell: the value, its interval under it, its rank; greyed where not above the
+    floor or ranked indistinguishable from the truth."""
+    grey = rank == "~" or _within_noise(v, floor, better)
+    cls = " class='noise' title='not above the noise floor'" if grey else ""
+    ci = f"<span class='ci'>{html.escape(_fmt_interval(v))}</span>" if isinstance(v, Mapping) else ""
+    mark = f"<span class='rank'>{html.escape(rank)}</span>" if rank else ""
+    fl = f"<span class='floor'>floor {_fmt(floor)}</span>" if show_floor and floor is not None else ""
+    return f"<td{cls}>{_fmt(v)}{mark}{ci}{fl}</td>"
+
+
+def _metrics_table(results: Mapping, names: Sequence[str], info: Mapping, region: str | None = None) -> str:
+    """An HTML table of figures: the noise floor's row, the ground truth's, then one row per
+    configuration (its scalar fields first; a value not above the floor greyed). With a
+    ``region``, ``names`` are base names read in that region, each with its rank, and the
+    configurations go by their names alone."""
+    floor = figures(results.get("noise_floor"))
+    gt = figures(results.get("ground_truth"))
+    fields = [] if region else _config_fields(results)
+    labels = _rank_labels(results)
+    keys = [_suffixed(n, region) if region else n for n in names]
     head = "<tr><th class='row'>configuration</th>" + "".join(
         f"<th class='row'>{html.escape(f)}</th>" for f in fields) + "".join(
-        f"<th title='{html.escape(info[m]['description'])}'>{html.escape(m)}"
-        f"<span class='unit'>{html.escape(info[m]['unit']) or '&nbsp;'}"
-        f"{' ↑' if info[m]['better'] == 'higher' else ''}</span></th>" for m in metrics) + "</tr>"
+        _header_cell(n, info[k]) for n, k in zip(names, keys)) + "</tr>"
     body = []
     blanks = "".join("<td></td>" for _ in fields)
-    if floor:
-        body.append("<tr class='floor'><td class='row'>noise floor (reference vs reference)"
-                    f"</td>{blanks}" + "".join(f"<td>{_fmt(floor.get(m))}</td>"
-                                                for m in metrics) + "</tr>")
-    if gt.get("metrics"):
+    if any(k in floor for k in keys):
+        body.append("<tr class='floor'><td class='row'>noise floor (truth vs truth, other seeds)"
+                    f"</td>{blanks}" + "".join(_value_cell(floor.get(k), show_floor=False) for k in keys) + "</tr>")
+    if any(k in gt for k in keys):
         body.append(f"<tr class='truth'><td class='row'>ground truth</td>{blanks}" + "".join(
-            f"<td>{_fmt(gt['metrics'].get(m))}</td>" for m in metrics) + "</tr>")
+            _value_cell(gt.get(k), show_floor=False) for k in keys) + "</tr>")
     for c in results["configurations"]:
-        cells = []
-        for m in metrics:
-            v = c["metrics"].get(m)
-            f = floor.get(m)
-            cls = " class='noise' title='not above the noise floor'" \
-                if _within_noise(v, f, info[m]["better"]) else ""
-            fl = f"<span class='floor'>floor {_fmt(f)}</span>" if m in floor else ""
-            cells.append(f"<td{cls}>{_fmt(v)}{fl}</td>")
+        values = figures(c)
+        cells = [_value_cell(values.get(k), floor.get(k), info[k]["better"],
+                             _rank_of(labels, c, region, n) if region else None, show_floor=not region)
+                 for n, k in zip(names, keys)]
         body.append(f"<tr><td class='row'>{html.escape(c['name'])}</td>" + "".join(
             f"<td class='row'>{html.escape(_fmt(c.get(f)) if _is_number(c.get(f)) else str(c.get(f, '')))}"
             "</td>" for f in fields) + "".join(cells) + "</tr>")
@@ -411,9 +595,90 @@ def _metrics_table(results: Mapping, metrics: Sequence[str], info: Mapping) -> s
             f"<tbody>{''.join(body)}</tbody></table></div>")
 
 
+def _statistics_text(results: Mapping) -> str:
+    """One paragraph: the pairs, the intervals, what is unbiased, the regions."""
+    s = results.get("statistics")
+    if not s:
+        return ""
+    regions = s.get("regions") or {}
+    sun = regions.get("concentrated") or {}
+    cones = ", ".join(f"{c['half_angle_deg']:.3g}° about ({', '.join(f'{a:.3f}' for a in c['axis'])})"
+                      for c in sun.get("cones", []))
+    parts = [f"K = {s.get('pairs')} independent seed pairs (truth and configuration share a pair's seed: "
+             f"common random numbers); the noise floor compares each pair's truth with a second truth "
+             f"of its own seed. Intervals: {100 * float(s.get('level', 0)):g} % {s.get('method')} over the "
+             "seed pairs (Student's t, K - 1 degrees of freedom). rmse and relmse are unbiased for the "
+             "error without the noise (their noise cancels in expectation; a value can come out negative "
+             "where the error is far below the noise); every other image figure is a mean over the "
+             "pairs, noise included (not unbiased). Direction-space figures are a fixed quadrature: "
+             "no noise, the same for every seed.",
+             f"Regions: total ({regions.get('total', {}).get('pixels', '?')} pixels); concentrated "
+             f"({sun.get('pixels', 0)} pixels whose environment direction lies in a cone of a "
+             f"concentrated source widened by {sun.get('sun_texels', '?')} texels and the pixel's "
+             f"footprint; cones from the {sun.get('cones_from', '?')}: {cones or 'none'}); rest "
+             f"({regions.get('rest', {}).get('pixels', 0)} pixels). '#g': ranked group g (ties share "
+             "it); '~': indistinguishable from the truth."]
+    return "".join(f"<p>{html.escape(p)}</p>" for p in parts)
+
+
+def _rankings_html(results: Mapping) -> str:
+    rankings = results.get("rankings") or {}
+    items = []
+    for mode, regions in rankings.items():
+        for region, by_name in (regions or {}).items():
+            for name, r in (by_name or {}).items():
+                items.append(f"<li>{html.escape(mode)}, {html.escape(region)}, {html.escape(name)}: "
+                             f"{html.escape(r['text'])}</li>")
+    if not items:
+        return ""
+    return ("<h2>Rankings</h2><p>'A &lt; B': A's error is significantly lower (paired difference on "
+            "the same seed pairs, Holm-corrected); '~' between names: tied; '{...} ~ truth': "
+            "indistinguishable from the truth (not ranked).</p>"
+            f"<ul class='rankings'>{''.join(items)}</ul>")
+
+
+def _direction_html(results: Mapping) -> str:
+    """The direction-space error per configuration, total / concentrated / rest."""
+    rows = [c for c in results["configurations"] if c.get("direction")]
+    if not rows:
+        return ""
+    regions = list(rows[0]["direction"])
+    head = "<tr><th class='row'>configuration</th>" + "".join(
+        f"<th>{html.escape(r)}<span class='unit'>RMS (relative)</span></th>" for r in regions) + "</tr>"
+    body = "".join(f"<tr><td class='row'>{html.escape(c['name'])}</td>" + "".join(
+        f"<td>{_fmt(c['direction'][r].get('rmse'))}<span class='ci'>({_fmt(c['direction'][r].get('relative'))})"
+        f"</span></td>" for r in regions) + "</tr>" for c in rows)
+    return ("<h2>Direction space</h2><p>The map against its exact source over the sphere "
+            "(radiance RMS over the region's directions, relative to the source's RMS in brackets): "
+            "concentrated = the directions inside the source's cones.</p>"
+            f"<div class='scroll'><table class='metrics'><thead>{head}</thead><tbody>{body}</tbody></table></div>")
+
+
+def _headline_html(results: Mapping, info_of: Callable[[str], Mapping]) -> str:
+    headline = list((results.get("statistics") or {}).get("headline") or [])
+    if not headline:
+        return ""
+    regions = []
+    for c in results["configurations"]:
+        for region, by_name in (c.get("estimates") or {}).items():
+            if by_name and region not in regions and all(n in by_name for n in headline):
+                regions.append(region)
+    parts = ["<h2>Headline figures</h2>"]
+    for region in regions:
+        names = [_suffixed(n, region) for n in headline]
+        parts += [f"<h3>{html.escape(region)}</h3>",
+                  _metrics_table(results, headline, {k: info_of(k) for k in names}, region)]
+    return "".join(parts)
+
+
 def _html_text(results: Mapping, sheet: str | None) -> str:
-    metrics = metric_columns(results)
-    info = {m: metric_info(m) for m in metrics}
+    names = metric_columns(results)
+    definitions = results.get("definitions")
+
+    def info_of(name: str) -> Mapping:
+        return metric_info(name, definitions)
+
+    info = {m: info_of(m) for m in names}
     gt = results.get("ground_truth") or {}
     versions = results["versions"]
     subtitle = ", ".join(f"{k} {v}" for k, v in versions.items())
@@ -423,24 +688,28 @@ def _html_text(results: Mapping, sheet: str | None) -> str:
         f"<style>{_CSS}</style></head><body>",
         "<h1>mi-envmap comparison report</h1>",
         f"<p>{html.escape(subtitle)}</p>",
+        _statistics_text(results),
+        _headline_html(results, info_of),
+        _rankings_html(results),
+        _direction_html(results),
         "<h2>Metrics</h2>",
-        "<p>Each error with the noise floor under it: the same metric between two "
-        "references rendered with different seeds. Greyed: not above the floor. "
-        "↑: higher is better.</p>",
-        _metrics_table(results, metrics, info),
+        "<p>Every figure, with its interval under it where it has one, and the noise floor "
+        "(the same figure between two truths rendered with different seeds) under that. Greyed: "
+        "not above the floor. ↑: higher is better.</p>",
+        _metrics_table(results, names, info),
     ]
     if sheet:
         parts += ["<h2>Contact sheet</h2>",
                   f"<img class='sheet' src='{_src(sheet)}' alt='contact sheet'>"]
     parts.append("<h2>Images</h2>")
-    parts.append(_figures("ground truth", gt.get("images", {})))
-    parts += [_figures(c["name"], c.get("images", {})) for c in results["configurations"]]
+    parts.append(_image_figures("ground truth", gt.get("images", {})))
+    parts += [_image_figures(c["name"], c.get("images", {})) for c in results["configurations"]]
     parts += ["<h2>Settings</h2>", _kv_table(results["settings"]),
               "<h2>Versions</h2>", _kv_table(versions),
               "<h2>Timings (s)</h2>", _kv_table({k: round(float(v), 3) for k, v in
                                                  results["timings"].items()}),
               "<h2>Metric definitions</h2>",
-              _kv_table({m: f"{info[m]['description']} [{info[m]['unit']}]" for m in metrics}),
+              _kv_table({m: f"{info[m]['description']} [{info[m]['unit']}]" for m in names}),
               "</body></html>\n"]
     return "\n".join(p for p in parts if p)
 
@@ -604,9 +873,12 @@ def write_report(results: Mapping, out_dir: str | os.PathLike,
 
 
 # -------------------------------------------------------------- terminal
-def print_table(results: Mapping, console=None, metrics: Sequence[str] | None = None):
-    """Print the metric table with rich: the noise floor and the ground truth's own
-    figures first, then one row per configuration (values not above the floor dim).
+def print_table(results: Mapping, console=None, metrics: Sequence[str] | None = None,
+                region: str = _TOTAL):
+    """Print the figure table with rich, and the rankings under it: the noise floor and the
+    ground truth's own figures first, then one row per configuration; each cell its value
+    and rank (``#g`` its ranked group, ``~`` indistinguishable from the truth) over its
+    interval; values not above the floor, or indistinguishable, dim.
 
     Parameters
     ----------
@@ -615,7 +887,10 @@ def print_table(results: Mapping, console=None, metrics: Sequence[str] | None = 
     console : rich.console.Console, optional
         Where to print; default a new ``Console()`` (standard output).
     metrics : sequence of str, optional
-        Which columns; default every metric (:func:`metric_columns`).
+        Which figures (base names); default ``statistics["headline"]`` where the results
+        have one, else every figure (:func:`metric_columns`).
+    region : str
+        The region the figures are read in (``total``: the whole image).
 
     Returns
     -------
@@ -627,31 +902,50 @@ def print_table(results: Mapping, console=None, metrics: Sequence[str] | None = 
     from rich.text import Text
 
     validate_results(results)
-    cols = list(metrics) if metrics is not None else metric_columns(results)
-    info = {m: metric_info(m) for m in cols}
-    floor = results.get("noise_floor") or {}
-    gt = (results.get("ground_truth") or {}).get("metrics", {})
-    table = Table(title="mi-envmap compare", header_style="bold")
+    headline = (results.get("statistics") or {}).get("headline")
+    cols = list(metrics) if metrics is not None else list(headline) if headline else metric_columns(results)
+    keys = [_suffixed(m, region) for m in cols]
+    definitions = results.get("definitions")
+    info = {k: metric_info(k, definitions) for k in keys}
+    floor = figures(results.get("noise_floor"))
+    gt = figures(results.get("ground_truth"))
+    labels = _rank_labels(results)
+    table = Table(title=f"mi-envmap compare ({region})", header_style="bold", pad_edge=False)
     table.add_column("configuration", style="bold", no_wrap=True)
-    for m in cols:
-        unit = info[m]["unit"]
-        arrow = " ↑" if info[m]["better"] == "higher" else ""
-        table.add_column(Text(f"{m}\n({unit}){arrow}" if unit else f"{m}{arrow}"),
-                         justify="right")
-    if floor:
-        table.add_row(Text("noise floor"), *[Text(_fmt(floor.get(m))) for m in cols],
-                      style="yellow")
-    if gt:
-        table.add_row(Text("ground truth"), *[Text(_fmt(gt.get(m))) for m in cols],
-                      style="green")
+    for m, k in zip(cols, keys):
+        unit = info[k]["unit"]
+        arrow = " ↑" if info[k]["better"] == "higher" else ""
+        table.add_column(Text(f"{m}\n({unit}){arrow}" if unit else f"{m}{arrow}"), justify="right")
+
+    def cell(v, rank=None) -> str:
+        text = _fmt(v) + (f" {rank}" if rank else "")
+        return f"{text}\n{_fmt_interval(v)}" if isinstance(v, Mapping) else text
+
+    if any(k in floor for k in keys):
+        table.add_row(Text("noise floor"), *[Text(cell(floor.get(k))) for k in keys], style="yellow")
+    if any(k in gt for k in keys):
+        table.add_row(Text("ground truth"), *[Text(cell(gt.get(k))) for k in keys], style="green")
     for c in results["configurations"]:
+        values = figures(c)
         cells = []
-        for m in cols:
-            v = c["metrics"].get(m)
-            dim = _within_noise(v, floor.get(m), info[m]["better"])
-            cells.append(Text(_fmt(v), style="dim" if dim else ""))
+        for m, k in zip(cols, keys):
+            rank = _rank_of(labels, c, region, m)
+            dim = rank == "~" or _within_noise(values.get(k), floor.get(k), info[k]["better"])
+            cells.append(Text(cell(values.get(k), rank), style="dim" if dim else ""))
         table.add_row(Text(c["name"]), *cells)
-    (console or Console()).print(table)
+    console = console or Console()
+    console.print(table)
+    s = results.get("statistics") or {}
+    if s:
+        console.print(f"K = {s.get('pairs')} seed pairs, {100 * float(s.get('level', 0)):g} % {s.get('method')} "
+                      "intervals; rmse, relmse unbiased (noise removed), the others means over pairs; "
+                      "#g ranked group, ~ indistinguishable from the truth. More in report.html.",
+                      highlight=False)
+    for mode, regions in (results.get("rankings") or {}).items():
+        for m in cols:
+            r = ((regions or {}).get(region) or {}).get(m)
+            if r is not None:
+                console.print(f"{mode} {m}: {r['text']}", highlight=False)
     return table
 
 

@@ -1,6 +1,6 @@
-"""Tests of mi_envmap.aliasing: the three aliasing measures on synthetic inputs whose
-values are known by hand (a checker against its blur, static and flickering frame
-sequences, errors placed on chosen parts of the sphere)."""
+"""Tests of mi_envmap.aliasing: raster aliasing and temporal flicker on synthetic inputs
+whose values are known by hand (a checker against its blur, static and flickering frame
+sequences); the lat-long orientation of the direction-space heatmaps; uniform directions."""
 
 from __future__ import annotations
 
@@ -97,48 +97,9 @@ def test_4_flicker_against_ground_truth():
     assert A.flicker_excess(np.stack([truth.mean(axis=0)] * 8), truth) < 0.0
 
 
-# 5. Direction-space error: a constant offset is the RMS everywhere; an error on the
-#    upper hemisphere only shows in the top half of the lat-long heatmap.
-def test_5_direction_space_error():
-    d = A.uniform_directions(40000, seed=5)
-    ref = np.stack([0.5 + 0.5 * d[:, 0], 0.5 + 0.5 * d[:, 1], np.ones(len(d))], axis=1)
-    res = A.direction_space_error(ref + 0.1, ref, d, height=16)
-    assert res.rmse == pytest.approx(0.1, rel=1e-12)
-    assert res.heatmap.shape == (16, 32) and res.counts.shape == (16, 32)
-    assert res.counts.sum() == len(d)
-    filled = res.counts > 0
-    np.testing.assert_allclose(res.heatmap[filled], 0.1, rtol=1e-12)
-    assert np.isnan(res.heatmap[~filled]).all()
-    up = d[:, 1] > 0
-    top = ref + 0.1 * up[:, None]
-    res = A.direction_space_error(top, ref, d, height=16)
-    assert res.rmse == pytest.approx(0.1 * math.sqrt(up.mean()), rel=1e-12)
-    assert res.rmse == pytest.approx(0.1 * math.sqrt(0.5), rel=0.02)
-    assert np.nanmin(res.heatmap[:8]) == pytest.approx(0.1) and np.nanmax(res.heatmap[8:]) == 0.0
-    assert res.relative == pytest.approx(res.rmse / math.sqrt(np.square(ref).mean()), rel=1e-12)
-
-
-# 6. Weights: directions on a lat-long grid weighted by their solid angle give the same
-#    sphere average as uniform directions (here of an error |d_y|: mean of y^2 = 1/3).
-def test_6_direction_space_error_weights():
-    h = 200
-    theta = (np.arange(h) + 0.5) * np.pi / h
-    phi = (np.arange(2 * h) + 0.5) * np.pi / h
-    T, P = np.meshgrid(theta, phi, indexing="ij")
-    d = np.stack([np.sin(P) * np.sin(T), np.cos(T), -np.cos(P) * np.sin(T)], -1).reshape(-1, 3)
-    w = np.sin(T).ravel()
-    err = np.abs(d[:, 1:2]) * np.ones((1, 3))
-    zero = np.zeros_like(err)
-    assert A.direction_space_error(err, zero, d, weights=w).rmse == pytest.approx(
-        math.sqrt(1 / 3), rel=1e-4)
-    assert A.direction_space_error(err, zero, d).rmse > math.sqrt(1 / 3) * 1.05  # unweighted
-    with pytest.raises(InputError, match="weights"):
-        A.direction_space_error(err, zero, d, weights=-w)
-
-
-# 7. The heatmap's lat-long orientation is Mitsuba's envmap: u = atan2(x, -z) / 2 pi,
+# 5. The lat-long orientation of the heatmaps is Mitsuba's envmap: u = atan2(x, -z) / 2 pi,
 #    v = theta / pi (+Y top, +Z centre), the same as mi_envmap.param.latlong.
-def test_7_latlong_convention_matches_param(variant):
+def test_5_latlong_convention_matches_param(variant):
     import mitsuba as mi
 
     from mi_envmap.param.latlong import direction_to_latlong
@@ -154,14 +115,10 @@ def test_7_latlong_convention_matches_param(variant):
     du = np.abs(ours[:, 0] - np.asarray(theirs.x))
     np.testing.assert_array_less(np.minimum(du, 1 - du), 1e-5)
     np.testing.assert_allclose(ours[:, 1], np.asarray(theirs.y), atol=1e-5)
-    # an error at +Z only lands in the heatmap's centre column pair, middle rows
-    vals = np.zeros((1, 3))
-    res = A.direction_space_error(vals + 1, vals, np.array([[0, 0, 1.0]]), height=4)
-    assert res.counts[2, 4] == 1 and res.counts.sum() == 1
 
 
-# 8. Uniform directions are unit vectors, reproducible, with no preferred side.
-def test_8_uniform_directions():
+# 6. Uniform directions are unit vectors, reproducible, with no preferred side.
+def test_6_uniform_directions():
     d = A.uniform_directions(100000, seed=1)
     np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0, rtol=1e-12)
     np.testing.assert_array_equal(d[:10], A.uniform_directions(10, seed=1))
@@ -169,8 +126,8 @@ def test_8_uniform_directions():
     np.testing.assert_allclose(np.square(d).mean(axis=0), 1 / 3, atol=0.01)
 
 
-# 9. Bad input is an InputError that says what is wrong.
-def test_9_input_errors():
+# 7. Bad input is an InputError that says what is wrong.
+def test_7_input_errors():
     img = np.zeros((4, 4, 3))
     with pytest.raises(InputError, match="differ in shape"):
         A.raster_aliasing(img, np.zeros((4, 5, 3)))
@@ -184,8 +141,5 @@ def test_9_input_errors():
         A.temporal_flicker(frames)
     with pytest.raises(InputError, match="differ in shape"):
         A.error_flicker(np.zeros((3, 4, 4, 3)), np.zeros((2, 4, 4, 3)))
-    d = A.uniform_directions(5)
-    with pytest.raises(InputError, match="not unit vectors"):
-        A.direction_space_error(np.zeros((5, 3)), np.zeros((5, 3)), 2 * d)
-    with pytest.raises(InputError, match=r"expected shape \(5, 3\)"):
-        A.direction_space_error(np.zeros((4, 3)), np.zeros((5, 3)), d)
+    with pytest.raises(InputError, match="positive integer"):
+        A.uniform_directions(0)

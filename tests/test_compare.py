@@ -1,13 +1,18 @@
-"""What compare proves, end to end on tiny configurations: the files and the report; the
-emitter-mode error falls with resolution; the sphere map's error gathers where the
-lecture says; raster aliasing orders mipmap < bilinear < nearest; clear errors."""
+"""What compare proves, end to end on tiny configurations: the files, the report and its
+table; K seed pairs with disjoint seeds; the pixels that see a sun; the unbiased
+estimator recovers a known added error where the plain RMSE does not; rankings and
+values agree across two disjoint seed sets; the emitter-mode error falls with
+resolution; the sphere map's error gathers where the lecture says; raster aliasing
+orders mipmap < bilinear < nearest; clear errors."""
 
 from __future__ import annotations
 
 import json
+import math
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from mi_envmap import compare
@@ -16,46 +21,101 @@ from mi_envmap.errors import InputError
 
 ROOT = Path(__file__).resolve().parent.parent
 MIRROR = str(ROOT / "scenes" / "mirror_sphere.xml")
+TINY = ["--res", "8", "--spp", "4", "--width", "32", "--height", "32", "--frames", "2",
+        "--params", "cube", "sphere", "--modes", "emitter", "reflectmap"]
 
 
 def settings(tmp_path, **kw):
     base = dict(scene=MIRROR, out=str(tmp_path / "out"), source="builtin:test", res=8, spp=4,
-                width=32, height=32, frames=2, direction_samples=20_000, params=("cube", "sphere"),
-                modes=("emitter", "reflectmap"))
+                width=32, height=32, frames=2, params=("cube", "sphere"), modes=("emitter", "reflectmap"))
     base.update(kw)
     return compare.Settings(**base)
 
 
-# 1. end to end ---------------------------------------------------------------------------
-def test_1_compare_writes_renders_heatmaps_and_report(tmp_path):
-    outcome = compare.run(settings(tmp_path))
+def _is_interval(e):
+    return (set(e) == {"value", "low", "high", "kind", "unbiased"}
+            and float(e["low"]) <= float(e["value"]) <= float(e["high"]))
+
+
+# 1. end to end, through the CLI -----------------------------------------------------------
+def test_1_compare_writes_renders_heatmaps_report_and_a_table_of_100_columns(tmp_path, capsys):
     out = tmp_path / "out"
+    assert main(["compare", MIRROR, "--out", str(out), "--source", "builtin:test", *TINY]) == 0
+    printed = capsys.readouterr().out
     report = json.loads((out / "report.json").read_text())
+    assert report["schema"] == "mi-envmap-report/2"
+    stats = report["statistics"]
+    assert stats["pairs"] == 4 and stats["method"] == "jackknife" and stats["level"] == 0.95
+    assert not set(stats["seeds"]) & set(stats["floor_seeds"])
+    # builtin:test's sun is seen in the mirror: a few pixels, all the others the rest
+    regions = stats["regions"]
+    assert 0 < regions["concentrated"]["pixels"] < 0.1 * 32 * 32
+    assert regions["concentrated"]["pixels"] + regions["rest"]["pixels"] == 32 * 32
     assert {c["name"] for c in report["configurations"]} == {
         "cube-emitter", "sphere-emitter", "cube-reflectmap", "sphere-reflectmap"}
     for c in report["configurations"]:
-        for key in ("rmse", "relmse", "smape", "psnr", "flip", "ciede2000_mean", "ciede2000_p95",
-                    "ciede2000_max", "rmse@seam", "raster_aliasing", "flicker_excess", "error_flicker",
-                    "direction_rmse"):
-            assert key in c["metrics"], (c["name"], key)
+        assert {"param", "mode", "filter", "resolution", "texels", "estimates", "direction"} <= set(c)
+        for region in compare.REGIONS:
+            for name in compare.ESTIMATES:
+                assert _is_interval(c["estimates"][region][name]), (c["name"], region, name)
+        total = c["estimates"]["total"]
+        assert total["rmse"]["kind"] == "squared_bias" and total["rmse"]["unbiased"]
+        assert total["relmse"]["kind"] == "relative_squared_bias" and total["relmse"]["unbiased"]
+        assert total["flip"]["kind"] == "pair_mean" and not total["flip"]["unbiased"]
+        assert _is_interval(total["raster_aliasing"]) and total["raster_aliasing"]["unbiased"]
+        for name in ("flicker_excess", "error_flicker"):
+            assert _is_interval(total[name]) and total[name]["kind"] == "pair_values"
+        assert _is_interval(c["estimates"]["seam"]["rmse"])
+        # the direction-space error: the cones' part and the rest add up to the total
+        d = c["direction"]
+        assert d["total"]["squared_error"] == pytest.approx(
+            d["concentrated"]["squared_error"] + d["rest"]["squared_error"], rel=1e-12)
+        assert d["concentrated"]["squared_error"] > d["rest"]["squared_error"]  # a 2-degree sun at 200
         for rel in c["images"].values():
             assert (out / rel).is_file()
         # equal stored texel count: that of a cube of 8 x 8 per face, give or take rounding
         assert abs(c["texels"] - 6 * 8 * 8) <= 0.25 * 6 * 8 * 8
+    # the noise floor: truth against truth holds no bias; its plain RMSE is the noise
+    floor = report["noise_floor"]["estimates"]["total"]
+    assert floor["rmse"]["low"] <= 0.0 <= floor["rmse"]["high"] and floor["rmse_plain"]["value"] > 0
+    # a ranking per mode, region and headline metric, over that mode's configurations
+    for mode in ("emitter", "reflectmap"):
+        for region in compare.REGIONS:
+            for name in compare.HEADLINE:
+                r = report["rankings"][mode][region][name]
+                assert sorted(m for g in r["groups"] for m in g["members"]) == [f"cube-{mode}", f"sphere-{mode}"]
     assert set(report["versions"]) >= {"mitsuba", "drjit", "variant"}
-    assert "rmse" in report["noise_floor"]
-    for name in ("report.csv", "report.html", "contact_sheet.png", "reference.exr", "reference_seed2.exr"):
+    header = (out / "report.csv").read_text().splitlines()[0].split(",")
+    assert {"rmse", "rmse.low", "rmse.high", "flip@concentrated.high", "direction_rmse@rest"} <= set(header)
+    for name in ("report.html", "contact_sheet.png", "reference.exr", "concentrated_mask.png"):
         assert (out / name).is_file()
-    assert outcome.paths["report"] == out / "report.html"
+    # the table: its headline figures with intervals and ranks within 100 columns, uncut
+    lines = printed.splitlines()
+    assert max(len(line) for line in lines) <= 100
+    table = "\n".join(lines[:lines.index(next(line for line in lines if line.startswith("K = 4")))])
+    assert "…" not in table
+    for word in ("rmse", "relmse", "flip", "ciede2000_mean", "noise floor", "cube-reflectmap", "["):
+        assert word in table, word
+    assert "emitter rmse: " in printed and "reflectmap flip: " in printed
 
 
-def test_1b_dynamic_mode_captures_from_the_object(tmp_path):
-    compare.run(settings(tmp_path, modes=("dynamic",), params=("cube",)))
+def test_1b_dynamic_mode_captures_from_the_object_for_every_pair(tmp_path):
+    outcome = compare.run(settings(tmp_path, modes=("dynamic",), params=("cube",)))
     out = tmp_path / "out"
-    assert list((out / "captures").glob("ball_cube_*.exr"))
+    captures = sorted((out / "captures").glob("ball_cube_*.exr"))
+    # one map per pair and frame angle (the first frame is the render's angle): 4 x 2
+    assert len(captures) == 4 * 2
+    from mi_envmap.io import read_map
+    first, second = (read_map(str(p)).texels for p in captures[:2])
+    assert not np.array_equal(first, second)   # independent captures
     report = json.loads((out / "report.json").read_text())
+    assert report["statistics"]["capture_seeds"] == compare.pair_seeds(settings(tmp_path), "capture")
+    assert outcome.results["configurations"][0]["name"] == "cube-dynamic"
+    config = report["configurations"][0]
+    assert config["direction"] is None
     # a lone mirror: the captured map is the environment, so the error is that of the map
-    assert report["configurations"][0]["metrics"]["rmse"] < 2 * report["noise_floor"]["rmse"] + 1.0
+    floor = report["noise_floor"]["estimates"]["total"]["rmse_plain"]["value"]
+    assert config["estimates"]["total"]["rmse_plain"]["value"] < 2 * floor + 1.0
 
 
 # 2. errors fall with resolution ------------------------------------------------------------
@@ -68,7 +128,7 @@ def test_2_emitter_mode_error_falls_with_resolution(tmp_path):
         outcome = compare.run(settings(tmp_path, out=str(out), res=res, params=names, modes=("emitter",),
                                        spp=16, width=48, height=48))
         for c in outcome.results["configurations"]:
-            errors[c["param"]].append(c["metrics"]["rmse"])
+            errors[c["param"]].append(c["estimates"]["rest"]["rmse"]["value"])
         shutil.rmtree(out)
     for name, e in errors.items():
         assert e[0] > e[1] > e[2], (name, e)
@@ -97,24 +157,30 @@ def test_3_sphere_map_error_gathers_near_its_singular_direction(tmp_path):
     scene = tmp_path / "sky.xml"
     scene.write_text(SKY_VIEW)
     outcome = compare.run(settings(tmp_path, scene=str(scene), params=("sphere", "cube"), modes=("emitter",),
-                                   width=96, height=96, res=64, spp=16))
+                                   width=64, height=64, res=64, spp=4))
     m = {c["param"]: c["metrics"] for c in outcome.results["configurations"]}
     concentration = {p: m[p]["seam_error_share"] / m[p]["seam_pixel_share"] for p in m}
     assert 0 < m["sphere"]["seam_pixel_share"] < 0.5
-    # measured 2.7 for the sphere map, 0.4 for the cube map's edges
+    # measured 2.8 for the sphere map, 0.4 for the cube map's edges
     assert concentration["sphere"] > 2.0, concentration
     assert concentration["sphere"] > 2.0 * concentration["cube"], concentration
 
 
 # 4. aliasing ordering ------------------------------------------------------------------------
 def test_4_raster_aliasing_orders_the_filters(tmp_path):
+    """Raster aliasing without the noise of the supersampled render (its squared bias over
+    the pairs), reflection-mapped from a cube map of 64 x 64 a face: mipmap < bilinear <
+    nearest."""
     figures = {}
     for filt in ("nearest", "bilinear", "mipmap"):
         out = tmp_path / filt
         outcome = compare.run(settings(tmp_path, out=str(out), filter=filt, params=("cube",),
-                                       modes=("reflectmap",), res=64, width=48, height=48, spp=16))
-        figures[filt] = outcome.results["configurations"][0]["metrics"]["raster_aliasing"]
-    assert figures["mipmap"] < figures["bilinear"] < figures["nearest"], figures
+                                       modes=("reflectmap",), res=64, spp=8))
+        figures[filt] = outcome.results["configurations"][0]["estimates"]["rest"]["raster_aliasing"]
+    # away from the sun, whose few pixels 8 samples mostly miss, the intervals separate them
+    # (measured: mipmap 0.086 [0.069, 0.100], bilinear 0.139 [0.133, 0.144], nearest 0.159 [0.152, 0.166])
+    assert figures["mipmap"]["high"] < figures["bilinear"]["low"], figures
+    assert figures["bilinear"]["high"] < figures["nearest"]["low"], figures
 
 
 # 5. mistakes -----------------------------------------------------------------------------------
@@ -124,11 +190,15 @@ def test_5_bad_input_is_one_clear_error(tmp_path, capsys):
         (["compare", MIRROR, "--out", str(tmp_path / "o2"), "--params", "mercator"], "invalid choice"),
         (["compare", MIRROR, "--out", str(tmp_path / "o3"), "--modes", "raytrace"], "invalid choice"),
         (["compare", MIRROR, "--out", str(tmp_path / "o4"), "--source", "builtin:moon"], "unknown builtin"),
+        (["compare", MIRROR, "--out", str(tmp_path / "o5"), "--seeds", "1"], "--seeds must lie in 4 .."),
+        (["compare", MIRROR, "--out", str(tmp_path / "o6"), "--seeds", "3"], "at least 4 independent seed pairs"),
+        (["compare", MIRROR, "--out", str(tmp_path / "o7"), "--seed", "-1"], "--seed must lie in 0 .."),
     ]
     for argv, message in cases:
         assert main(argv) == 2
         err = capsys.readouterr().err
-        assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+        assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+        assert not Path(argv[3]).exists()
     full = tmp_path / "full"
     full.mkdir()
     (full / "keep.txt").write_text("x")
@@ -151,11 +221,11 @@ def test_5b_a_scene_without_a_shiny_object(tmp_path):
 @pytest.mark.slow
 def test_6_the_compare_report_opens_in_headless_chromium(tmp_path):
     """The report.html of a real (tiny) comparison, rendered by headless Chromium: not
-    blank, its metric table drawn, and its renders loaded through their relative links
-    (the contact sheet's dark-sky pixels appear on the page)."""
+    blank, its tables drawn (the headline tables of each region, the direction-space
+    table and the table of every figure: their dark headers), and its renders loaded
+    through their relative links (the contact sheet's sky pixels appear on the page)."""
     import subprocess
 
-    import numpy as np
     from PIL import Image
 
     from test_report import _chromium
@@ -165,20 +235,141 @@ def test_6_the_compare_report_opens_in_headless_chromium(tmp_path):
         pytest.skip("no chromium on PATH (`make test` installs it via scripts/ensure-chromium.sh)")
     compare.run(settings(tmp_path))
     out = tmp_path / "out"
+    text = (out / "report.html").read_text()
+    for words in ("Headline figures", "Rankings", "Direction space", "concentrated", "rest",
+                  "~ truth", "jackknife"):
+        assert words in text, words
     shot = tmp_path / "shot.png"
     cmd = [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
            "--disable-background-networking", "--disable-component-update", "--disable-sync",
            "--hide-scrollbars", f"--user-data-dir={tmp_path / 'profile'}", f"--screenshot={shot}",
-           "--window-size=1200,1600", (out / "report.html").as_uri()]
+           "--window-size=1200,3200", (out / "report.html").as_uri()]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert shot.is_file(), proc.stderr[-2000:]
     with Image.open(shot) as im:
         px = np.asarray(im.convert("RGB")).astype(int)
     assert px.std() > 20, "the screenshot is blank"
-    header = np.abs(px[:600] - np.array([0x24, 0x32, 0x4A])).sum(axis=2) < 20
-    assert header.sum() > 2000, "no metric table drawn"
+    header = np.abs(px - np.array([0x24, 0x32, 0x4A])).sum(axis=2) < 20
+    rows = np.flatnonzero(header.sum(axis=1) > 300)   # rows crossed by a table's header
+    tables = 1 + np.count_nonzero(np.diff(rows) > 40)
+    assert tables >= 5, f"{tables} table headers drawn (3 regions, direction space, every figure)"
     # the renders reached the page: the light blue of builtin:test's sky (measured: 62,000
     # such pixels with the images, 1,000 - page chrome - with every PNG deleted)
     r, g, b = px[..., 0], px[..., 1], px[..., 2]
     sky = (b > 200) & (g > 140) & (r > 60) & (r < 200) & (g < b - 20)
     assert sky.sum() > 10_000, "no render image on the page"
+
+
+# 7. the pixels that see a sun ------------------------------------------------------------------
+def test_7_the_concentrated_region_holds_the_suns_reflection(tmp_path):
+    """On the mirror sphere under builtin:test, the mask from the sun's cone holds every
+    pixel where a well-sampled ground truth is as bright as the sun's reflection (the sky
+    and ground stay below 2), and at a texel budget of 64 a face little more (measured: 6
+    pixels for 4); maps of 8 texels a face spread the sun over their far larger texels, and
+    the mask grows with them; the same mask from a cone turned away holds none of the
+    sun's pixels (the negative control)."""
+    from mi_envmap.sources import Cone
+
+    c = compare.prepare(settings(tmp_path, width=48, height=48, res=64))
+    scene = c.renderer.load(c.truth())
+    truth = c.renderer.render(c.truth(), [7], spp=256)[0].mean(axis=-1)
+    sunlit = truth > 2.0
+    regions = compare.image_regions(c, scene)
+    sun = regions["concentrated"]
+    assert sunlit.sum() >= 2 and sun[sunlit].all()
+    assert sun.sum() <= 2 * sunlit.sum() and np.array_equal(regions["rest"], ~sun)
+    coarse = compare.image_regions(compare.prepare(settings(tmp_path, width=48, height=48, res=8)), scene)
+    assert coarse["concentrated"][sun].all() and coarse["concentrated"].sum() > 4 * sun.sum()
+    cone = c.cones[0]
+    away = Cone((-cone.axis[0], cone.axis[1], -cone.axis[2]), cone.half_angle, cone.radiance)
+    assert not compare.concentrated_mask(scene, [away], [0.0])[sunlit].any()
+
+
+# 8. seeds ------------------------------------------------------------------------------------------
+def test_8_seed_pairs_are_disjoint_across_roles_and_values_of_seed():
+    seen = set()
+    for seed in (0, 1, 7, compare.MAX_SEED):
+        s = compare.Settings(scene="", out="", seed=seed, seeds=compare.SEED_BLOCK // 4)
+        for role in ("pair", "capture", "floor"):
+            seeds = compare.pair_seeds(s, role)
+            assert len(seeds) == s.seeds and not seen & set(seeds), (seed, role)
+            seen |= set(seeds)
+    assert max(seen) < 2 ** 32
+    with pytest.raises(InputError, match="--seeds must lie in"):
+        compare.prepare(compare.Settings(scene=MIRROR, out="x", seeds=compare.SEED_BLOCK // 4 + 1))
+
+
+# 9. the unbiased estimator recovers a known added error ---------------------------------------------
+def test_9_a_known_added_error_is_recovered_where_the_plain_rmse_is_not(tmp_path, monkeypatch):
+    """The configuration is the ground truth with its environment 10 % brighter (its
+    ``scale``): with common random numbers each pair's difference is 0.1 g_k, the error
+    without noise 0.1 mu per pixel (mu: the truth without noise, from a 4096-spp render).
+    Over the pixels that do not see the sun, the unbiased RMSE's interval holds
+    0.1 sqrt(mean mu^2); the plain RMSE, which also holds 0.1^2 times the noise variance
+    of a 1-spp render, lies above it. (Over the few pixels of the sun, which 4 pairs of 1
+    sample each mostly miss, no estimate from them can be trusted: that is why they are
+    apart.)"""
+    eps = 0.1
+
+    def scaled(c, p, mode, angle=0.0, pair=0):
+        truth = c.truth(angle)
+        [env] = [e for e in truth if e.tag == "emitter"]
+        env.append(compare._element("float", {"name": "scale", "value": 1.0 + eps}))
+        return truth
+
+    monkeypatch.setattr(compare, "configuration_scene", scaled)
+    s = settings(tmp_path, params=("cube",), modes=("emitter",), spp=1, width=24, height=24)
+    outcome = compare.run(s)
+    c = compare.prepare(settings(tmp_path, out=str(tmp_path / "mu"), width=24, height=24))
+    mu = c.renderer.render(c.truth(), [compare.SEED_BLOCK - 1], spp=4096)[0].astype(np.float64)
+    rest = compare.image_regions(c, c.renderer.load(c.truth()))["rest"]
+    target = eps * math.sqrt(np.square(mu[rest]).mean())
+    e = outcome.results["configurations"][0]["estimates"]["rest"]
+    assert e["rmse"]["low"] <= target <= e["rmse"]["high"], (target, e["rmse"])
+    assert e["rmse_plain"]["low"] > target, (target, e["rmse_plain"])
+
+
+# 10. answers that survive a change of seed ----------------------------------------------------------
+def _sun_panorama(folder: Path) -> str:
+    """builtin:sunsky baked into a 128-row lat-long EXR: a panorama with a sun, as a file."""
+    from mi_envmap import io, sources
+    from mi_envmap.envmap import bake
+
+    path = folder / "sunsky_latlong.exr"
+    io.write_map(path, "latlong", bake(sources.load_source("builtin:sunsky"), "latlong", 128).texels)
+    return str(path)
+
+
+def _reversals(first: dict, second: dict) -> list[str]:
+    """The pairs that one ranking orders strictly one way and the other the other way."""
+    def order(r):
+        ranked = [g["members"] for g in r["groups"] if not g["indistinguishable"]]
+        return {(a, b) for i, g in enumerate(ranked) for a in g for h in ranked[i + 1:] for b in h}
+    a, b = order(first), order(second)
+    return [f"{x} < {y}" for x, y in a if (y, x) in b]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("source", ["builtin:test", "panorama"])
+def test_10_rankings_and_values_agree_across_disjoint_seed_sets(tmp_path, source):
+    """Two disjoint seed sets (--seed 0 and --seed 1, 4 pairs each): no ranking orders two
+    configurations one way in one set and the other way in the other, in any region; over
+    the pixels without the sun every headline figure's intervals overlap. Not vacuous: in
+    that region the data do order the configurations (at least two ranked groups)."""
+    spec = _sun_panorama(tmp_path) if source == "panorama" else source
+    runs = [compare.run(settings(tmp_path, out=str(tmp_path / f"s{seed}"), source=spec, seed=seed, spp=8,
+                                 params=("latlong", "cube", "sphere"), modes=("emitter",))).results
+            for seed in (0, 1)]
+    assert not set(runs[0]["statistics"]["seeds"]) & set(runs[1]["statistics"]["seeds"])
+    assert runs[0]["statistics"]["regions"]["concentrated"]["pixels"] > 0
+    for region in compare.REGIONS:
+        for name in compare.HEADLINE:
+            first, second = (r["rankings"]["emitter"][region][name] for r in runs)
+            assert not _reversals(first, second), (region, name, first["text"], second["text"])
+    for name in compare.HEADLINE:
+        for a, b in zip(*(r["configurations"] for r in runs)):
+            ea, eb = a["estimates"]["rest"][name], b["estimates"]["rest"][name]
+            assert ea["low"] <= eb["high"] and eb["low"] <= ea["high"], (a["name"], name, ea, eb)
+        for r in runs:
+            groups = r["rankings"]["emitter"]["rest"][name]["groups"]
+            assert sum(not g["indistinguishable"] for g in groups) >= 2, (name, groups)

@@ -239,7 +239,7 @@ def test_1c_demo_force_replaces_only_the_demos_files(home, capfd, monkeypatch):
 
     def tiny_run(settings, progress=None):  # the demo's own folders and files, at a tiny size
         return real_run(dataclasses.replace(settings, res=4, spp=1, width=8, height=8, frames=2,
-                                            params=("cube",), modes=("emitter",), direction_samples=1000),
+                                            params=("cube",), modes=("emitter",)),
                         progress)
 
     monkeypatch.setattr(compare, "run", tiny_run)

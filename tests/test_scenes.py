@@ -275,8 +275,8 @@ def test_4b_mi_envmap_compare_writes_the_report(tmp_path, name, capsys):
     configs = {c["name"]: c for c in report["configurations"]}
     assert set(configs) == {"cube-reflectmap", "cube-dynamic"}
     for c in configs.values():
-        assert np.isfinite(c["metrics"]["rmse"]) and (out / c["images"]["render"]).is_file()
+        assert np.isfinite(c["estimates"]["total"]["rmse"]["value"]) and (out / c["images"]["render"]).is_file()
     if name == "room_parallax":  # the captured map holds the room, the sky's map does not
-        rmse = {k: c["metrics"]["rmse"] for k, c in configs.items()}
+        rmse = {k: c["estimates"]["total"]["rmse"]["value"] for k, c in configs.items()}
         assert rmse["cube-dynamic"] < rmse["cube-reflectmap"], rmse
     assert any((out / "captures").glob("*.exr"))

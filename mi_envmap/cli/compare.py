@@ -5,13 +5,13 @@ from __future__ import annotations
 
 from .common import add_output_folder, param_names, positive_int, progress_bar
 
-#: The columns of the table printed after a comparison.
-TABLE_METRICS = ("rmse", "relmse", "flip", "ciede2000_mean", "rmse@seam", "seam_error_share",
-                 "raster_aliasing", "temporal_flicker", "flicker_excess", "direction_rmse")
+#: Width of the table printed after a comparison (its headline figures fit it; the
+#: others go to report.html and report.csv).
+TABLE_WIDTH = 100
 
 
 def add_parser(sub) -> None:
-    from ..compare import MODES, Settings
+    from ..compare import MIN_SEEDS, MODES, Settings
     from ..envmap import FILTERS
 
     names = param_names()
@@ -20,8 +20,9 @@ def add_parser(sub) -> None:
                        "heatmaps, report", description="Render the ground truth (stock path, real "
                        "conductors, the exact environment) and every configuration (--params x "
                        "--modes at the texel count of a cube map of --res texels along a face edge) "
-                       "with common random numbers; write EXR/PNG renders, error, FLIP, aliasing "
-                       "and seam heatmaps, report.json/csv/html.")
+                       "with common random numbers, for --seeds independent seed pairs; write "
+                       "EXR/PNG renders, error, FLIP, aliasing and seam heatmaps, report.json/csv/html "
+                       "with every figure's 95 % interval and the rankings with their ties.")
     p.add_argument("scene", metavar="SCENE.xml")
     add_output_folder(p, "output folder")
     p.add_argument("--params", nargs="+", choices=names, default=list(defaults.params), metavar="P",
@@ -34,12 +35,18 @@ def add_parser(sub) -> None:
     p.add_argument("--filter", choices=FILTERS, default=defaults.filter)
     p.add_argument("--spp", type=positive_int, default=defaults.spp, metavar="S",
                    help=f"samples per pixel of every render (default {defaults.spp})")
-    p.add_argument("--seed", type=int, default=defaults.seed, metavar="K")
+    p.add_argument("--seed", type=int, default=defaults.seed, metavar="S",
+                   help="which seeds: each value owns its own block of Mitsuba seeds, so two values "
+                        f"never share one (default {defaults.seed})")
+    p.add_argument("--seeds", type=positive_int, default=defaults.seeds, metavar="K",
+                   help="independent seed pairs (truth and configuration with the same seed) the "
+                        f"errors and their intervals are estimated from, >= {MIN_SEEDS} "
+                        f"(default {defaults.seeds})")
     p.add_argument("--source", metavar="SRC", help="the environment (default: the scene's): a map "
                    "file, builtin:test or builtin:sunsky[?...]")
     p.add_argument("--width", type=positive_int, metavar="W", help="image width (default: the scene's)")
     p.add_argument("--height", type=positive_int, metavar="H", help="image height (default: the scene's)")
-    p.add_argument("--frames", type=positive_int, default=defaults.frames, metavar="K",
+    p.add_argument("--frames", type=positive_int, default=defaults.frames, metavar="F",
                    help=f"frames of the rotating environment for the flicker measure (default {defaults.frames})")
     p.set_defaults(func=run)
 
@@ -48,7 +55,8 @@ def run(args) -> int:
     from ..compare import Settings
 
     settings = Settings(scene=args.scene, out=args.out, params=tuple(args.params), modes=tuple(args.modes),
-                        res=args.res, filter=args.filter, spp=args.spp, seed=args.seed, source=args.source,
+                        res=args.res, filter=args.filter, spp=args.spp, seed=args.seed, seeds=args.seeds,
+                        source=args.source,
                         width=args.width, height=args.height, frames=args.frames, force=args.force,
                         variant=args.variant)
     outcome = run_compare(settings)
@@ -57,7 +65,8 @@ def run(args) -> int:
 
 
 def run_compare(settings):
-    """:func:`mi_envmap.compare.run` with a progress bar on stderr, then its table."""
+    """:func:`mi_envmap.compare.run` with a progress bar on stderr, then its table of the
+    headline figures and the rankings, :data:`TABLE_WIDTH` columns wide."""
     from rich.console import Console
 
     from .. import compare
@@ -70,5 +79,5 @@ def run_compare(settings):
             bar.update(task, completed=done, total=total, description=label)
 
         outcome = compare.run(settings, progress=step)
-    print_table(outcome.results, console=Console(width=150), metrics=list(TABLE_METRICS))
+    print_table(outcome.results, console=Console(width=TABLE_WIDTH))
     return outcome
