@@ -18,7 +18,9 @@ decide the figure, so here nothing is random and the cones are integrated apart:
   edges the grid cuts: the cells within :data:`CAP_TEXELS` of the map's texels of a
   cone are integrated with ``refine x refine`` directions each instead (sub-cells of
   equal solid angle, since the map is equal-area), so that their edges cost no more
-  than the others'.
+  than the others'; fewer where that would exceed :data:`REFINE_BUDGET` directions
+  (a map of a few texels a face, whose caps cover much of the sphere: its texels are
+  then hundreds of cells across, and their edges cost little without it).
 * **Cones.** Each cone of half-angle ``alpha`` is cut into ``rings x sectors`` cells of
   equal solid angle (uniform in ``cos theta`` and in azimuth about the axis), one
   direction at each cell's centre, each standing for ``2 pi (1 - cos alpha) /
@@ -58,7 +60,8 @@ from . import param as params
 from .envmap import EnvMap, source_function
 from .errors import InputError
 
-__all__ = ["DEFAULT_GRID", "DEFAULT_CONE_GRID", "DEFAULT_REFINE", "CAP_TEXELS", "BATCH", "BRIGHT_MULTIPLE",
+__all__ = ["DEFAULT_GRID", "DEFAULT_CONE_GRID", "DEFAULT_REFINE", "CAP_TEXELS", "REFINE_BUDGET", "BATCH",
+           "BRIGHT_MULTIPLE",
            "RegionError", "QuadratureError", "direction_error", "cone_cells", "bright_cones", "texel_angle"]
 
 #: Equal-area grid cells per side (grid^2 directions, 0.1 degrees apart).
@@ -69,6 +72,9 @@ DEFAULT_CONE_GRID = (256, 512)
 DEFAULT_REFINE = 8
 #: Cells within this many of the map's texels of a cone are refined.
 CAP_TEXELS = 4.0
+#: At most this many refined directions: a map of few, large texels (whose caps cover
+#: much of the sphere) has texels far larger than a cell, and gets fewer per cell.
+REFINE_BUDGET = 1 << 22
 #: Directions evaluated per Dr.Jit launch.
 BATCH = 1 << 20
 #: A map file's texel is concentrated light where its luminance exceeds this multiple of
@@ -131,7 +137,7 @@ class QuadratureError:
     cone_grid : tuple of int
         (rings, sectors) per cone.
     refine : int
-        Directions per side of a grid cell near a cone.
+        Directions per side of a grid cell near a cone (as used).
     """
 
     total: RegionError
@@ -240,7 +246,9 @@ def direction_error(env: EnvMap, source, filter: str = "bilinear", grid: int = D
     cone_grid : (int, int)
         (rings, sectors) of each cone, >= 1 each.
     refine : int
-        Grid cells near a cone are integrated with ``refine x refine`` directions each.
+        Grid cells near a cone are integrated with ``refine x refine`` directions each,
+        fewer where that would exceed :data:`REFINE_BUDGET` directions (the result's
+        ``refine`` is the one used).
     heatmap_height : int
         Rows of the lat-long heatmap (2x as many columns), >= 1.
     cones : sequence of Cone, optional
@@ -301,6 +309,7 @@ def direction_error(env: EnvMap, source, filter: str = "bilinear", grid: int = D
         near.append(np.flatnonzero(in_cap) + start)
         integrate(d, np.full(in_cap.size, cell), ~in_cap)
     near = np.concatenate(near).astype(np.uint32)
+    refine = max(1, min(refine, math.isqrt(REFINE_BUDGET // max(near.size, 1))))
     per_cell = refine * refine
     for start in range(0, near.size * per_cell, BATCH):
         lane = dr.arange(mi.UInt32, min(BATCH, near.size * per_cell - start)) + dr.opaque(mi.UInt32, start)

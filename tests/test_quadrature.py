@@ -9,7 +9,8 @@
 4. A source linear in y against a constant map: a^2 4 pi / 3 (the grid's weights, plain
    and refined).
 5. Converged: halving every step changes the total and each part by < 1 % (builtin:test
-   and builtin:sunsky; a few parameterizations here, all of them in the slow test).
+   and builtin:sunsky; a few parameterizations here, all of them in the slow test), also
+   for a map of 4 texels a face, whose refinement the budget cuts.
 6. Agrees with a Monte Carlo estimate over uniform directions where there is no sun,
    within its standard error.
 7. The heatmap: its bins integrate back to the total; the sun's bin is the brightest.
@@ -164,6 +165,19 @@ def test_5a_halving_the_step_changes_little(spec, param):
 def test_5b_converged_at_the_defaults(spec, param, filter):
     change = _halving_change(spec, param, filter, Q.DEFAULT_GRID, Q.DEFAULT_CONE_GRID)
     assert (change < 0.01).all(), change
+
+
+# 5c. A map of 4 texels a face, whose caps around the sun cover much of the sphere: the
+# refinement is cut to REFINE_BUDGET directions, and the result still converged (its
+# texels are hundreds of cells across).
+def test_5c_few_large_texels_refine_within_the_budget():
+    src = sources.load_source("builtin:sunsky")
+    env = bake(src, "cube", 4)
+    coarse = Q.direction_error(env, src, "nearest")
+    assert 1 <= coarse.refine < Q.DEFAULT_REFINE
+    fine = Q.direction_error(env, src, "nearest", grid=2 * Q.DEFAULT_GRID,
+                             cone_grid=tuple(2 * n for n in Q.DEFAULT_CONE_GRID))
+    assert (np.abs(_parts(fine) - _parts(coarse)) / np.abs(_parts(fine)) < 0.01).all()
 
 
 # 6. Without a sun, the Monte Carlo estimate over 2^20 uniform directions agrees within 4
