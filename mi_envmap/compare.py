@@ -562,6 +562,10 @@ def readings(summaries: dict) -> dict:
 # ----------------------------------------------------------------------------- stages
 @dataclass
 class Outcome:
+    """What :func:`run` returns: ``results``, the results structure (the module
+    docstring's "What a caller reads", also ``report.json``), and ``paths``
+    (``{"report": the report.html}``)."""
+
     results: dict
     paths: dict = field(default_factory=dict)
 
