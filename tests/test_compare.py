@@ -161,7 +161,7 @@ def test_3_sphere_map_error_gathers_near_its_singular_direction(tmp_path):
     m = {c["param"]: c["metrics"] for c in outcome.results["configurations"]}
     concentration = {p: m[p]["seam_error_share"] / m[p]["seam_pixel_share"] for p in m}
     assert 0 < m["sphere"]["seam_pixel_share"] < 0.5
-    # measured 2.8 for the sphere map, 0.4 for the cube map's edges
+    # measured 2.9 for the sphere map, 0.5 for the cube map's edges
     assert concentration["sphere"] > 2.0, concentration
     assert concentration["sphere"] > 2.0 * concentration["cube"], concentration
 
