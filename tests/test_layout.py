@@ -26,7 +26,6 @@ PLUGINS = ROOT / "plugins"
 #: the test holds them to exactly these, so that none is added and each removal is seen.
 PENDING = {
     "mi_envmap/compare.py": ["sphere", "latlong", "cube", "cube"],
-    "mi_envmap/quadrature.py": ["equiarea"],
     "mi_envmap/texturing/assets.py": ["latlong", "cube", "latlong", "cube", "cube", "cube"],
 }
 
