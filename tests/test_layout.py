@@ -28,6 +28,8 @@ PENDING = {
     "mi_envmap/compare.py": ["sphere", "latlong", "cube", "cube"],
     "mi_envmap/quadrature.py": ["equiarea"],
     "mi_envmap/texturing/assets.py": ["latlong", "cube", "latlong", "cube", "cube", "cube"],
+    # the bare-mesh method keys ("cube" is the cube-map texture) and its bake
+    "mi_envmap/texturing/bare.py": ["cube"] * 8,
 }
 
 

@@ -143,7 +143,7 @@ def test_2c_cube_level_reads_its_mip_chain(scene_shapes):
     env = tx.texture.env
     level = 2
     texels = env.mip_chain()[level]
-    from mi_envmap.lut import texel_points
+    from mi_envmap.param.base import texel_points
     face, uv_ = texel_points(env.param, texels.shape[1], 1)          # level-2 texel centres
     d = np.array(env.param.map_to_direction(face, uv_), dtype=np.float64).T
     si = dr.zeros(mi.SurfaceInteraction3f, len(d))

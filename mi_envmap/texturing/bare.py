@@ -272,7 +272,7 @@ def _cube_texels(case: MeshCase, resolution: int) -> np.ndarray:
     from scipy import ndimage
 
     from .. import param
-    from ..lut import texel_points
+    from ..param.base import texel_points
     from ..polycube.voxelize import _mitsuba_mesh
 
     cube = param.get("cube")
