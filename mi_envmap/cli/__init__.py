@@ -10,6 +10,8 @@ Subcommands (one module each in this package: arguments and printing only)::
                       [--method texels|cube-passes] -o OUT
     mi-envmap compare SCENE.xml --out DIR [--params P ...] [--modes M ...] [--res N]
                       [--filter F] [--spp S] [--seed K] [--source SRC] [--force] ...
+    mi-envmap sweep SCENE.xml... --out DIR [--res N ...] [--params P ...] [--modes M ...]
+                    [--filters F ...] [--sources SRC ...] [--seeds K] [--jobs N | --scheduler ADDR] ...
     mi-envmap demo [--out DIR] [--force]
     mi-envmap compare-texturing SCENE.xml --out DIR [--force] [-D NAME=VALUE ...]
     mi-envmap lut [--res N ...] [--bits B] [--count C] [--albedo-res N ...] [--json]
@@ -34,13 +36,13 @@ from __future__ import annotations
 import argparse
 
 from .. import _runtime  # first: points Dr.Jit at a usable libLLVM before it loads
-from . import analyze, capture, compare, compare_texturing, convert, demo, lut, polycube, render
+from . import analyze, capture, compare, compare_texturing, convert, demo, lut, polycube, render, sweep
 from .common import PROG, Parser, interrupt_flag, report_error
 
 __all__ = ["COMMANDS", "build_parser", "main"]
 
 #: The commands, in the order ``--help`` lists them.
-COMMANDS = (convert, analyze, render, capture, compare, demo, compare_texturing, lut, polycube)
+COMMANDS = (convert, analyze, render, capture, compare, sweep, demo, compare_texturing, lut, polycube)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,189 @@
+"""``mi-envmap sweep``: error against stored texel count, the curve a user needs to
+choose a parameterization and a memory budget.
+
+Every cell of a sweep is one :func:`mi_envmap.compare.run` (one scene under one source,
+at one texel budget and one filter, every parameterization and mode), so the sweep
+reports exactly what compare reports; its curves join the cells' figures across budgets.
+
+* :mod:`.cells`: the cells, their content-hash keys, computing one (:func:`run_cell`);
+* :mod:`.folder`: the output folder, which is also the cache (resume, ``--force``);
+* :mod:`.curves`: the one reader of compare's results (:func:`cell_figures`), the mean
+  over environments, slopes, texels needed;
+* :mod:`.report`: report.json/csv/html and the plots.
+
+Cells run in this process, in ``jobs`` local worker processes (spawned: each imports
+mi_envmap and sets its Mitsuba variant), or on a Dask cluster (``scheduler``); each
+cell's seeds are fixed by its settings, so the three give the same results bit for bit.
+A cell's files come back to this process and are written into ``DIR/cells/KEY/`` all
+or nothing, its record last: a sweep killed at any point resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+
+from .. import io
+from ..errors import InputError, MiEnvmapError
+from . import report
+from .cells import CELL_RECORD, Cell, CellOutput, SweepSettings, cell_record, check_cells, code_digest, plan, run_cell
+from .curves import cell_figures, fit_slope, target_errors, texels_needed
+from .folder import CELLS, SweepFolder
+
+__all__ = ["SweepSettings", "Outcome", "run", "run_cell", "cell_figures", "fit_slope", "texels_needed",
+           "target_errors", "SCHEDULER_TIMEOUT"]
+
+#: Seconds to wait for a Dask scheduler to answer before giving up.
+SCHEDULER_TIMEOUT = 5.0
+
+
+@dataclass
+class Outcome:
+    """What a sweep did: its report document, its files, which cells it computed."""
+
+    report: dict
+    paths: dict
+    computed: list[str] = field(default_factory=list)
+    cached: list[str] = field(default_factory=list)
+
+
+# ------------------------------------------------------------- executors
+def _serial(cells):
+    for cell in cells:
+        yield run_cell(cell)
+
+
+def _local_pool(cells, jobs: int):
+    """Cells in ``jobs`` spawned worker processes, as they finish."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    pool = ProcessPoolExecutor(max_workers=min(jobs, len(cells)), mp_context=multiprocessing.get_context("spawn"))
+    try:
+        futures = [pool.submit(run_cell, cell) for cell in cells]
+        for future in as_completed(futures):
+            yield future.result()
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in list((pool._processes or {}).values()):  # no public way to stop them before Python 3.14
+            process.terminate()
+        raise
+    finally:
+        pool.shutdown(wait=True)
+
+
+def connect(address: str):
+    """A Dask client of the scheduler at ``address``; InputError (one line) if none
+    answers within :data:`SCHEDULER_TIMEOUT` seconds."""
+    import logging
+
+    from distributed import Client
+
+    quiet = logging.getLogger("distributed")
+    level = quiet.level
+    quiet.setLevel(logging.CRITICAL)  # its own retries and tracebacks: our one line says it
+    try:
+        return Client(address, timeout=SCHEDULER_TIMEOUT, set_as_default=False)
+    except (OSError, TimeoutError, ValueError, TypeError) as e:
+        raise InputError(f"--scheduler {address}: no Dask scheduler answered within "
+                         f"{SCHEDULER_TIMEOUT:g} s ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})") from None
+    finally:
+        quiet.setLevel(level)
+
+
+def _dask(cells, client):
+    """Cells as tasks of a Dask cluster, as they finish."""
+    from distributed import as_completed
+
+    futures = [client.submit(run_cell, cell, pure=False) for cell in cells]
+    try:
+        for future in as_completed(futures, loop=client.loop):
+            yield future.result()
+    except BaseException:
+        client.cancel(futures)
+        raise
+
+
+# ------------------------------------------------------------------ run
+def _bytes(data: bytes):
+    def write(tmp):
+        tmp.write_bytes(data)
+
+    return write
+
+
+def _store(folder: SweepFolder, cell: Cell, output: CellOutput) -> None:
+    """A computed cell's files into its folder, all or nothing, its record last (what
+    marks it complete); files an interrupted earlier try left there go first."""
+    if output.code != code_digest():
+        raise MiEnvmapError(f"cell {cell.key} was computed on {output.host} by other mi-envmap code "
+                            "than this one: install the same version on every worker")
+    where = folder.path / CELLS / cell.key
+    names = [f"{CELLS}/{cell.key}/{rel}" for rel in output.files]
+    folder.remove(sorted(folder.listed_under(f"{CELLS}/{cell.key}") - set(names)))
+    record = cell_record(cell)
+    io.write_atomic([(where / rel, _bytes(data)) for rel, data in output.files.items()]
+                    + [(where / CELL_RECORD, lambda tmp: tmp.write_text(record, encoding="utf-8"))])
+
+
+def _outputs(todo, settings: SweepSettings, client):
+    """The computed cells, as they finish, from where the settings say they run."""
+    if not todo:
+        return iter(())
+    if client is not None:
+        return _dask(todo, client)
+    if settings.jobs > 1:
+        return _local_pool(todo, settings.jobs)
+    return _serial(todo)
+
+
+def run(settings: SweepSettings, progress=None) -> Outcome:
+    """Run a sweep (see the module docstring): plan and check every cell, compute the
+    ones not in the folder yet, write the report.
+
+    Parameters
+    ----------
+    settings : SweepSettings
+    progress : callable, optional
+        ``progress(done, total, cell, seconds)`` after each cell; ``seconds`` None for a
+        cell found in the cache.
+
+    Returns
+    -------
+    Outcome
+    """
+    from .. import _runtime, sources
+    from .cells import runtime_inputs
+
+    variant = _runtime.set_variant(settings.variant)
+    environments, cells = plan(settings, variant)
+    inputs = [e.scene for e in environments] + [e.source for e in environments if not sources.is_builtin(e.source)]
+    folder = SweepFolder(settings.out, settings.force, inputs)
+    complete = folder.complete_cells()
+    todo = [c for c in cells if c.key not in complete]
+    cached = [c.key for c in cells if c.key in complete]
+    check_cells(todo)
+    client = connect(settings.scheduler) if settings.scheduler else None
+    by_key = {c.key: c for c in cells}
+    for done, key in enumerate(cached, 1):
+        if progress:
+            progress(done, len(cells), by_key[key], None)
+    seconds, hosts = {}, {}
+    try:
+        with folder:
+            for output in _outputs(todo, settings, client):
+                _store(folder, by_key[output.key], output)
+                seconds[output.key], hosts[output.key] = round(output.seconds, 3), output.host
+                if progress:
+                    progress(len(cached) + len(seconds), len(cells), by_key[output.key], output.seconds)
+            reports = {c.key: json.loads((folder.path / CELLS / c.key / "report.json").read_text(encoding="utf-8"))
+                       for c in cells}
+            results = {k: v for k, v in settings.as_dict().items() if k not in ("out", "jobs", "scheduler", "force")}
+            doc = report.build(environments, cells, reports, {**results, "variant": variant}, runtime_inputs(variant))
+            run_info = {"out": str(folder.path), "jobs": settings.jobs, "scheduler": settings.scheduler,
+                        "computed": list(seconds), "cached": cached, "seconds": seconds, "hosts": hosts}
+            paths = report.write(folder, doc, run_info)
+    finally:
+        if client is not None:
+            client.close()
+    return Outcome({**doc, "run": run_info}, paths, list(seconds), cached)

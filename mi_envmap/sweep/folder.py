@@ -1,0 +1,160 @@
+"""The output folder of a sweep: issue 9's :class:`mi_envmap.io.OutputFolder` (a
+manifest of what mi-envmap wrote there, listed before it appears; nothing else is ever
+replaced or removed), with one addition: a sweep's folder is also its cache, so a rerun
+into the folder of an earlier sweep resumes it.
+
+* Missing or empty: a new sweep.
+* An earlier sweep's folder (its manifest says ``"command": "sweep"``): without
+  ``--force`` the sweep resumes, keeping every complete cell (of any settings: cells
+  are named by their content); with ``--force`` it starts over, removing every file
+  the earlier sweep wrote, its cells included.
+* Another mi-envmap run's folder (a compare's): refused without ``--force``, its files
+  replaced with it.
+* Anything else: refused, ``--force`` or not, naming a file that mi-envmap did not
+  write. A temporary file that :func:`mi_envmap.io.write_atomic` left beside a listed
+  target when its process was killed counts as mi-envmap's, and goes.
+
+The manifest lists every file of the folder, cells included, in the format every
+:class:`~mi_envmap.io.OutputFolder` reads, so that any mi-envmap command with
+``--force`` may replace a sweep's folder too.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from pathlib import Path
+
+from .. import io
+from ..errors import InputError
+from .cells import CELL_RECORD, is_key
+
+#: What the manifest says of a sweep's folder.
+COMMAND = "sweep"
+#: Where the cells lie in the folder.
+CELLS = "cells"
+#: The temporary file :func:`mi_envmap.io.write_atomic` writes beside ``target`` (and
+#: moves an old target to): ``.{target name}.{8 hex digits}.tmp{target suffix}``.
+_TEMPORARY = re.compile(r"\.(?P<name>.+)\.[0-9a-f]{8}\.tmp(\.[^.]*)?")
+
+
+def _temporary_target(rel: str) -> str | None:
+    """The target of a leftover temporary file (relative path), or None."""
+    path = Path(rel)
+    match = _TEMPORARY.fullmatch(path.name)
+    return (path.parent / match.group("name")).as_posix() if match else None
+
+
+class SweepFolder(io.OutputFolder):
+    """A sweep's output folder (see the module docstring).
+
+    Making one checks the folder and decides what the run does there (:attr:`mode`:
+    ``'new'``, ``'resume'`` or ``'replace'``); nothing is created or removed until the
+    first file is written into it while it is active (``with folder:``).
+
+    Parameters
+    ----------
+    path : str or path-like
+    force : bool
+        ``--force``: start over in an earlier run's folder.
+    inputs : sequence of path-like
+        The input files (scenes, map files): the folder must not hold any.
+    """
+
+    def __init__(self, path, force: bool = False, inputs=()):
+        self.start_over = bool(force)
+        # the base's rules with force: a file, an input inside, a file not listed are refused
+        super().__init__(path, True, inputs)
+        self.mode = self._mode()
+
+    def _present(self) -> list[str]:
+        if not self.path.is_dir():
+            return []
+        return [Path(folder, name).relative_to(self.path).as_posix()
+                for folder, _, names in os.walk(self.path) for name in names]
+
+    def _written(self) -> set[str]:
+        """What the earlier run's manifest lists."""
+        return super()._listed()
+
+    def _listed(self) -> set[str]:
+        """What the earlier run wrote: its manifest's files and the temporary files its
+        killed writes left beside them (or beside the manifest)."""
+        listed = self._written()
+        return listed | {rel for rel in self._present() if _temporary_target(rel) in listed | {io.RUN_MANIFEST}}
+
+    def _mode(self) -> str:
+        if not any(rel != io.RUN_MANIFEST for rel in self._present()):
+            return "new"
+        try:
+            command = json.loads(self.manifest.read_text(encoding="utf-8")).get("command")
+        except OSError:  # no manifest: the base refused the folder unless it is empty
+            command = None
+        if self.start_over:
+            return "replace"
+        if command != COMMAND:
+            raise InputError(f"{self.given}: the output folder is not empty and holds no earlier sweep; "
+                             "use --force to replace the files of an earlier mi-envmap run there "
+                             "(and nothing else)")
+        return "resume"
+
+    def complete_cells(self) -> set[str]:
+        """Keys of the cells an earlier sweep completed here (resume only): a cell is
+        complete once its record, written last, names its key."""
+        if self.mode != "resume":
+            return set()
+        keys = set()
+        for rel in self._written():
+            parts = Path(rel).parts
+            if len(parts) == 3 and parts[0] == CELLS and parts[2] == CELL_RECORD and is_key(parts[1]):
+                try:
+                    record = json.loads((self.path / rel).read_text(encoding="utf-8"))
+                except (OSError, ValueError):
+                    continue
+                if isinstance(record, dict) and record.get("key") == parts[1]:
+                    keys.add(parts[1])
+        return keys
+
+    # ------------------------------------------------------------- writing
+    def _start(self) -> None:
+        """Start the run: as the base (remove the earlier run's files) unless resuming,
+        which keeps them and removes only the leftover temporary files."""
+        if self.mode != "resume":
+            super()._start()
+            return
+        written = self._written()
+        for rel in self._listed() - written:
+            self._unlink(rel)
+        self.files = {rel for rel in written if (self.path / rel).is_file()}
+        self.started = True
+        self._write_manifest()
+
+    def _write_manifest(self) -> None:
+        text = json.dumps({"written_by": "mi-envmap", "command": COMMAND, "files": sorted(self.files)},
+                          indent=1) + "\n"
+        io.write_atomic([(self.manifest, lambda tmp: tmp.write_text(text, encoding="utf-8"))])
+
+    def _unlink(self, rel: str) -> None:
+        """Remove a file and the folders it leaves empty (never the folder itself, which
+        holds the manifest)."""
+        target = self.path / rel
+        target.unlink(missing_ok=True)
+        try:
+            os.removedirs(target.parent)
+        except OSError:
+            pass  # not empty
+
+    def remove(self, rels) -> None:
+        """Remove files this run lists (and the folders they leave empty)."""
+        rels = [rel for rel in rels if rel in self.files]
+        for rel in rels:
+            self._unlink(rel)
+        if rels:
+            self.files.difference_update(rels)
+            self._write_manifest()
+
+    def listed_under(self, prefix: str) -> set[str]:
+        """The files this run lists under the folder ``prefix`` (relative)."""
+        start = prefix.rstrip("/") + "/"
+        return {rel for rel in self.files if rel.startswith(start)}

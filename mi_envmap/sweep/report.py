@@ -1,0 +1,337 @@
+"""The report of a sweep: ``report.json``, ``report.csv``, ``report.html`` and the plots
+under ``plots/``, written all or nothing; and its summary in the terminal.
+
+``report.json`` (schema :data:`SCHEMA`)::
+
+    {"schema", "settings", "versions",
+     "environments": [{"name", "scene", "source"}],
+     "cells":  [{"key", "environment", "res", "filter", "texel_count", "report"}],
+     "points": [{"scope", "mode", "filter", "metric", "param", "res", "texels",
+                 "value", "low", "high", "kind", "unbiased", "resolved"}],
+     "slopes": [{"scope", "mode", "filter", "metric", "param", "points",
+                 "resolved_points", "fit": {"slope", "low", "high", ...} or null}],
+     "texels_needed": [{"scope", "mode", "filter", "metric", "unit", "targets",
+                        "rows": [{"param", "needed": [{"target", "value", "low", "high"}]}]}],
+     "plots":  [{"file", "scope", "mode", "filter", "metric", "unit", "params"}],
+     "run":    {"out", "jobs", "scheduler", "computed", "cached", "seconds", "hosts"}}
+
+``scope`` is an environment's name or ``"all environments"`` (their mean, where there
+are several). Each plot is drawn from the points of its (scope, mode, filter, metric),
+one line per parameterization of ``params``. Everything but ``run`` depends only on
+the cells' content: a sweep computed serially, with ``--jobs`` or on Dask gives the same.
+``report.csv`` holds the points, one per row.
+"""
+
+from __future__ import annotations
+
+import csv
+import html
+import io as _text_io
+import json
+import math
+import re
+
+from .. import report as compare_report
+from . import curves as C
+
+#: Schema tag of a sweep's report.json.
+SCHEMA = "mi-envmap-sweep/1"
+#: The point columns of report.csv, in order.
+POINT_FIELDS = ("scope", "mode", "filter", "metric", "param", "res", "texels", "value", "low", "high",
+                "kind", "unbiased", "resolved")
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._-]+", "-", text.replace("@", "-at-")).strip("-")
+
+
+def _param_order(name: str) -> int:
+    from ..param import PARAMETERIZATIONS
+
+    names = list(PARAMETERIZATIONS)
+    return names.index(name) if name in names else len(names)
+
+
+def _colour(param: str) -> str:
+    """A parameterization's line colour, the same in every plot (matplotlib's cycle)."""
+    return f"C{_param_order(param) % 10}"
+
+
+# --------------------------------------------------------------- document
+def build(environments, cells, reports: dict, settings: dict, versions: dict) -> dict:
+    """The report document (all but ``run``) from the cells' compare reports.
+
+    Parameters
+    ----------
+    environments : list of Environment
+    cells : list of Cell
+    reports : dict
+        Cell key -> its parsed compare ``report.json``.
+    settings, versions : dict
+        What the cells were computed with.
+    """
+    by_name = {e.name: e for e in environments}
+    points = []
+    for cell in cells:
+        for f in C.cell_figures(reports[cell.key]):
+            points.append({"scope": cell.environment.name, "res": cell.res, **f})
+    if len(environments) > 1:
+        points += C.mean_over_environments(points, len(environments))
+    points = [{k: p[k] for k in POINT_FIELDS} for p in points]
+    headline = [p for p in points if p["metric"] in C.HEADLINE_METRICS]
+    grouped = C.curves(headline)
+    slopes = []
+    for (scope, mode, filt, metric, param), pts in grouped.items():
+        resolved = [p for p in pts if p["resolved"]]
+        fit = None
+        if len({p["texels"] for p in resolved}) >= 2:
+            fit = C.fit_slope([p["texels"] for p in resolved], [p["value"] for p in resolved],
+                              _ends(resolved, "low"), _ends(resolved, "high")).to_dict()
+        slopes.append({"scope": scope, "mode": mode, "filter": filt, "metric": metric, "param": param,
+                       "points": len(pts), "resolved_points": len(resolved), "fit": fit})
+    plots, tables = [], []
+    scopes = [e.name for e in environments] + ([C.ALL] if len(environments) > 1 else [])
+    for scope in scopes:
+        slug = "all" if scope == C.ALL else f"env{list(by_name).index(scope) + 1}"
+        for key in sorted({k[1:4] for k in grouped if k[0] == scope}, key=_panel_order):
+            mode, filt, metric = key
+            params = sorted((k[4] for k in grouped if k[:4] == (scope, *key)), key=_param_order)
+            unit = compare_report.metric_info(metric)["unit"]
+            where = {"scope": scope, "mode": mode, "filter": filt, "metric": metric}
+            plots.append({"file": f"plots/{slug}/{mode}_{filt}_{_slug(metric)}.png", **where, "unit": unit,
+                          "params": params})
+            values = [p["value"] for p in headline if p["resolved"] and _at(p, where)]
+            targets = C.target_errors(values)
+            rows = [{"param": param, "needed": [C.needed_row(grouped[(scope, *key, param)], t) for t in targets]}
+                    for param in params]
+            tables.append({**where, "unit": unit, "targets": targets, "rows": rows})
+    return {"schema": SCHEMA, "settings": settings, "versions": versions,
+            "environments": [{"name": e.name, "scene": e.scene, "source": e.source} for e in environments],
+            "cells": [{"key": c.key, "environment": c.environment.name, "res": c.res, "filter": c.filter,
+                       "texel_count": reports[c.key]["settings"]["texel_count"],
+                       "report": f"cells/{c.key}/report.html"} for c in cells],
+            "points": points, "slopes": slopes, "texels_needed": tables, "plots": plots}
+
+
+def _ends(points, side):
+    ends = [p[side] for p in points]
+    return None if any(x is None for x in ends) else ends
+
+
+def _at(point, where) -> bool:
+    return all(point[k] == v for k, v in where.items())
+
+
+def _panel_order(key):
+    mode, filt, metric = key
+    order = list(C.HEADLINE_METRICS)
+    base = metric.partition("@")[0]
+    return (mode, filt, order.index(base) if base in order else len(order), metric)
+
+
+def plot_points(doc: dict, plot: dict) -> dict[str, list[dict]]:
+    """The points a plot of ``doc`` is drawn from: parameterization -> its curve."""
+    where = {k: plot[k] for k in ("scope", "mode", "filter", "metric")}
+    chosen = [p for p in doc["points"] if _at(p, where)]
+    return {param: sorted((p for p in chosen if p["param"] == param), key=lambda p: p["texels"])
+            for param in plot["params"]}
+
+
+def _fit_of(doc, plot, param):
+    for s in doc["slopes"]:
+        if _at(s, {k: plot[k] for k in ("scope", "mode", "filter", "metric")}) and s["param"] == param:
+            return s["fit"]
+    return None
+
+
+def _slope_text(fit) -> str:
+    if fit is None:
+        return "no slope (fewer than 2 resolved points)"
+    if math.isnan(fit["low"]):
+        return f"{fit['slope']:.2f} (no interval)"
+    return f"{fit['slope']:.2f} [{fit['low']:.2f}, {fit['high']:.2f}]"
+
+
+# ------------------------------------------------------------------ plots
+def draw_plot(doc: dict, plot: dict, target) -> None:
+    """Draw one plot (log-log: error against stored texels, a line per parameterization
+    through its resolved points, the band of their intervals, unresolved points hollow)
+    as a PNG at ``target``."""
+    from ..heatmap import _pyplot
+
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7.0, 4.6), dpi=100)
+    banded = False
+    for param, pts in plot_points(doc, plot).items():
+        colour = _colour(param)
+        resolved = [p for p in pts if p["resolved"]]
+        unresolved = [p for p in pts if not p["resolved"] and math.isfinite(p["value"]) and p["value"] > 0]
+        fit = _fit_of(doc, plot, param)
+        label = f"{param}: slope {_slope_text(fit)}" if fit else f"{param}: {len(resolved)} resolved point(s)"
+        t = [p["texels"] for p in resolved]
+        ax.plot(t, [p["value"] for p in resolved], "-o", color=colour, label=label, markersize=4)
+        lows, highs = _ends(resolved, "low"), _ends(resolved, "high")
+        if resolved and lows is not None:
+            floor = min(p["value"] for p in resolved) * 1e-3
+            ax.fill_between(t, [max(x, floor) for x in lows], highs, color=colour, alpha=0.2, linewidth=0)
+            banded = True
+        if unresolved:
+            ax.plot([p["texels"] for p in unresolved], [p["value"] for p in unresolved], "o", color=colour,
+                    markerfacecolor="none", markersize=6)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("stored texels (count)")
+    ax.set_ylabel(f"{plot['metric']} ({plot['unit']})" if plot["unit"] else plot["metric"])
+    band = "bands: 95 % intervals" if banded else "no intervals (one seed pair per point)"
+    ax.set_title(f"{plot['scope']}: {plot['metric']} against stored texels\n{plot['mode']} mode, "
+                 f"{plot['filter']} filter; {band}; hollow: not resolved", fontsize=9)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    fig.savefig(target, format="png")
+    plt.close(fig)
+
+
+# ------------------------------------------------------------- csv, html
+def csv_text(doc: dict) -> str:
+    buf = _text_io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(POINT_FIELDS)
+    for p in doc["points"]:
+        writer.writerow([compare_report._csv_value(p[k]) for k in POINT_FIELDS])
+    return buf.getvalue()
+
+
+def needed_text(needed: dict | None, largest: float) -> str:
+    """A "texels needed" figure as text: '≤ N' (reached at the smallest budget), 'N',
+    'not reached (> largest)'; '–' where not computed."""
+    if needed is None:
+        return "–"
+    if needed["texels"] is None:
+        return f"not reached (> {largest:,.0f})"
+    return f"≤ {needed['texels']:,.0f}" if needed["at_most"] else f"{needed['texels']:,.0f}"
+
+
+def needed_cell(row: dict, largest: float) -> str:
+    """One table cell: the value's texels, with those of the interval's ends where given
+    (the lower error end needs fewer texels)."""
+    text = needed_text(row["value"], largest)
+    if row["low"] is not None and row["high"] is not None:
+        text += f" ({needed_text(row['low'], largest)} – {needed_text(row['high'], largest)})"
+    return text
+
+
+def _table(head, rows) -> str:
+    h = "".join(f"<th class='row'>{html.escape(x)}</th>" for x in head)
+    body = "".join("<tr>" + "".join(f"<td class='row'>{c}</td>" for c in r) + "</tr>" for r in rows)
+    return f"<div class='scroll'><table><thead><tr>{h}</tr></thead><tbody>{body}</tbody></table></div>"
+
+
+def _panel_html(doc, plot, table, largest) -> str:
+    e = html.escape
+    fits = [[e(param), e(_slope_text(_fit_of(doc, plot, param)))] for param in plot["params"]]
+    parts = [f"<h4>{e(plot['metric'])} ({e(plot['unit'])})</h4>",
+             f"<img class='plot' src='{compare_report._src(plot['file'])}' alt='{e(plot['scope'])}: "
+             f"{e(plot['metric'])} against stored texels, {e(plot['mode'])}, {e(plot['filter'])}'>",
+             _table(["parameterization", "convergence slope [95 %]"], fits)]
+    if table["targets"]:
+        head = ["parameterization"] + [f"texels for {plot['metric']} ≤ {t:g}" for t in table["targets"]]
+        rows = [[e(r["param"])] + [e(needed_cell(n, largest)) for n in r["needed"]] for r in table["rows"]]
+        parts.append(_table(head, rows))
+    return "".join(parts)
+
+
+def html_text(doc: dict, run: dict) -> str:
+    e = html.escape
+    largest = max(p["texels"] for p in doc["points"]) if doc["points"] else 0
+    status = {k: "computed" for k in run["computed"]} | {k: "from the cache" for k in run["cached"]}
+    cells = [[e(c["environment"]), str(c["res"]), e(c["filter"]), f"{c['texel_count']:,}",
+              f"<a href='{compare_report._src(c['report'])}'>{e(c['key'])}</a>", e(status.get(c["key"], ""))]
+             for c in doc["cells"]]
+    parts = ["<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
+             "<title>mi-envmap sweep report</title>",
+             f"<style>{compare_report._CSS} img.plot {{ width: 700px; max-width: 100%; "
+             "border: 1px solid #ccc; display: block; }</style></head><body>",
+             "<h1>mi-envmap sweep report</h1>",
+             f"<p>{e(', '.join(f'{k} {v}' for k, v in doc['versions'].items()))}</p>",
+             "<p>Error against stored texel count, one compare per cell (scene, source, texel "
+             "budget, filter). A point is resolved where the error is measurably above zero; "
+             "slopes and texels needed use the resolved points only (log-log least squares; "
+             "log-log interpolation between budgets).</p>",
+             "<h2>Cells</h2>",
+             _table(["environment", "res", "filter", "stored texels (cube)", "compare report", "this run"], cells)]
+    tables = {tuple(t[k] for k in ("scope", "mode", "filter", "metric")): t for t in doc["texels_needed"]}
+    scope = panel = None
+    for plot in doc["plots"]:
+        if plot["scope"] != scope:
+            scope = plot["scope"]
+            parts.append(f"<h2>{e(scope)}</h2>")
+        if (scope, plot["mode"], plot["filter"]) != panel:
+            panel = (scope, plot["mode"], plot["filter"])
+            parts.append(f"<h3>{e(plot['mode'])} mode, {e(plot['filter'])} filter</h3>")
+        parts.append(_panel_html(doc, plot, tables[(*panel, plot["metric"])], largest))
+    parts += ["<h2>Settings</h2>", compare_report._kv_table(doc["settings"]),
+              "<h2>This run</h2>", compare_report._kv_table({k: run[k] for k in ("out", "jobs", "scheduler")}
+                                                            | {"computed": len(run["computed"]),
+                                                               "from the cache": len(run["cached"])}),
+              "</body></html>\n"]
+    return "\n".join(p for p in parts if p)
+
+
+# ------------------------------------------------------------------ write
+def _text(text: str):
+    def write(tmp):
+        tmp.write_text(text, encoding="utf-8")
+
+    return write
+
+
+def write(folder, doc: dict, run: dict) -> dict:
+    """Write the report files and plots into the sweep's (active) folder, all or nothing,
+    and remove the plots of an earlier run that this one does not draw; their paths."""
+    from ..io import write_atomic
+
+    full = compare_report._plain({**doc, "run": run})
+    out = folder.path
+    jobs = [(out / p["file"], lambda tmp, p=p: draw_plot(doc, p, tmp)) for p in doc["plots"]]
+    jobs += [(out / "report.json", _text(json.dumps(full, indent=1, allow_nan=False, ensure_ascii=False) + "\n")),
+             (out / "report.csv", _text(csv_text(doc))),
+             (out / "report.html", _text(html_text(doc, run)))]
+    write_atomic(jobs)
+    drawn = {p["file"] for p in doc["plots"]}
+    folder.remove(sorted(rel for rel in folder.listed_under("plots") if rel not in drawn))
+    return {"json": out / "report.json", "csv": out / "report.csv", "html": out / "report.html"}
+
+
+# --------------------------------------------------------------- terminal
+def print_summary(doc: dict, console=None) -> None:
+    """Per mode and filter, for the mean over environments (the only environment where
+    there is one) and the first headline metric: each parameterization's slope and the
+    texels it needs for each target error; tables that fit 100 columns."""
+    from rich.console import Console
+    from rich.table import Table
+
+    console = console or Console(width=100)
+    scope = C.ALL if len(doc["environments"]) > 1 else doc["environments"][0]["name"]
+    largest = max((p["texels"] for p in doc["points"]), default=0)
+    tables = {tuple(t[k] for k in ("scope", "mode", "filter", "metric")): t for t in doc["texels_needed"]}
+    shown = set()
+    for plot in doc["plots"]:
+        if plot["scope"] != scope or (plot["mode"], plot["filter"]) in shown:
+            continue
+        shown.add((plot["mode"], plot["filter"]))
+        table = tables[(plot["scope"], plot["mode"], plot["filter"], plot["metric"])]
+        t = Table(title=f"{scope}: {plot['metric']} ({plot['unit']}), {plot['mode']} mode, "
+                        f"{plot['filter']} filter", header_style="bold")
+        t.add_column("param", no_wrap=True)
+        t.add_column("slope [95 %]", justify="right")
+        t.add_column("resolved", justify="right")
+        for target in table["targets"]:
+            t.add_column(f"texels for ≤ {target:g}", justify="right")
+        counts = {s["param"]: s for s in doc["slopes"]
+                  if _at(s, {k: plot[k] for k in ("scope", "mode", "filter", "metric")})}
+        for row in table["rows"] or [{"param": p, "needed": []} for p in plot["params"]]:
+            s = counts[row["param"]]
+            t.add_row(row["param"], _slope_text(s["fit"]), f"{s['resolved_points']}/{s['points']}",
+                      *[needed_text(n["value"], largest) for n in row["needed"]])
+        console.print(t)
