@@ -45,43 +45,35 @@ def tiny(out, **kw) -> sweep.SweepSettings:
 
 
 # 1. slopes --------------------------------------------------------------------------------
-def _power_law(rng, slope, texels, claimed, actual):
-    """Errors C t^slope with log-normal noise of sd ``actual`` and 95 % intervals that
-    claim sd ``claimed``."""
-    e = 3.0 * texels ** slope * np.exp(rng.normal(0.0, actual, texels.size))
-    return e, e * np.exp(-1.96 * claimed), e * np.exp(1.96 * claimed)
+BUDGETS = np.array([96.0, 384.0, 1536.0, 6144.0, 24576.0])
+
+
+def _fits(seed, trials, claimed, actual, slope=-0.5):
+    """Slope fits of ``trials`` power laws C t^slope over :data:`BUDGETS`, with log-normal
+    noise of sd ``actual`` and 95 % intervals that claim sd ``claimed``."""
+    rng = np.random.default_rng(seed)
+    for _ in range(trials):
+        e = 3.0 * BUDGETS ** slope * np.exp(rng.normal(0.0, actual, BUDGETS.size))
+        yield curves.fit_slope(BUDGETS, e, e * np.exp(-1.96 * claimed), e * np.exp(1.96 * claimed))
 
 
 def test_1_fit_slope_recovers_a_known_slope():
-    t = np.array([96.0, 384.0, 1536.0, 6144.0, 24576.0])
-    exact = curves.fit_slope(t, 3.0 * t ** -0.5)
+    exact = curves.fit_slope(BUDGETS, 3.0 * BUDGETS ** -0.5)
     assert exact.slope == pytest.approx(-0.5, abs=1e-12) and exact.high - exact.low < 1e-9
-    rng = np.random.default_rng(1)
-    covered = excluded_wrong = 0
-    for _ in range(400):
-        e, lo, hi = _power_law(rng, -0.5, t, 0.1, 0.1)
-        fit = curves.fit_slope(t, e, lo, hi)
-        covered += fit.low <= -0.5 <= fit.high
-        excluded_wrong += not fit.low <= -0.6 <= fit.high
+    fits = list(_fits(1, 400, claimed=0.1, actual=0.1))
+    covered = sum(f.low <= -0.5 <= f.high for f in fits)
     assert 0.91 <= covered / 400 <= 0.99, covered  # nominal 95 % (the chi-square scaling widens a few)
-    assert excluded_wrong / 400 > 0.5, excluded_wrong
+    assert sum(not f.low <= -0.6 <= f.high for f in fits) / 400 > 0.5  # a wrong slope is excluded
 
 
 def test_1b_scatter_beyond_the_intervals_widens_the_slope_interval():
     """Points that scatter 4 times more than their intervals say: the reduced chi-square
     scaling keeps the coverage; the unscaled interval (the negative control) loses it."""
-    t = np.array([96.0, 384.0, 1536.0, 6144.0, 24576.0])
-    rng = np.random.default_rng(2)
-    scaled = unscaled = 0
-    for _ in range(300):
-        e, lo, hi = _power_law(rng, -0.5, t, 0.025, 0.1)
-        fit = curves.fit_slope(t, e, lo, hi)
-        scaled += fit.low <= -0.5 <= fit.high
-        x = np.log(t)
-        half = 1.96 / math.sqrt(((x - x.mean()) ** 2).sum() / 0.025 ** 2)
-        unscaled += abs(fit.slope + 0.5) <= half
-    assert scaled / 300 >= 0.9, scaled
-    assert unscaled / 300 < 0.6, unscaled
+    fits = list(_fits(2, 300, claimed=0.025, actual=0.1))
+    x = np.log(BUDGETS)
+    unscaled_half = 1.96 / math.sqrt(((x - x.mean()) ** 2).sum() / 0.025 ** 2)
+    assert sum(f.low <= -0.5 <= f.high for f in fits) / 300 >= 0.9
+    assert sum(abs(f.slope + 0.5) <= unscaled_half for f in fits) / 300 < 0.6
 
 
 def test_1c_fit_slope_without_intervals_and_bad_input():
