@@ -604,41 +604,6 @@ def run(settings: Settings, progress=None) -> Outcome:
     return Outcome(results, {"report": c.out / "report.html"})
 
 
-#: The demo's scene, in the repository's scenes/ folder.
-DEMO_SCENE = Path(__file__).resolve().parent.parent / "scenes" / "mirror_sphere.xml"
-#: The demo's comparisons: (subfolder of its folder, source).
-DEMO_RUNS = (("sunsky", "builtin:sunsky"), ("test", "builtin:test"))
-
-
-def demo_settings(out, force: bool = False, variant: str | None = None) -> list[Settings]:
-    """The demo's comparisons (``mi-envmap demo``): :data:`DEMO_SCENE` under each source of
-    :data:`DEMO_RUNS`, all parameterizations in the emitter and reflectmap modes at the
-    texel count of a cube map of 32² per face, 96 x 96 pixels, 16 spp, into ``out/NAME``.
-
-    The demo writes only its comparison folders into ``out``: a non-empty ``out`` is
-    refused without ``force``, and with it anything there but an earlier demo's files
-    (InputError), before any work."""
-    out, scene = Path(out), DEMO_SCENE
-    if not scene.is_file():
-        raise InputError(f"{scene}: the demo scene is missing (run the demo from a checkout of the repository)")
-    if out.exists() and not out.is_dir():
-        raise InputError(f"{out}: exists and is not a folder")
-    entries = sorted(out.iterdir()) if out.is_dir() else []
-    if entries and not force:
-        raise InputError(f"{out}: the output folder is not empty; use --force to replace the "
-                         "files of an earlier demo there (and nothing else)")
-    names = [name for name, _ in DEMO_RUNS]
-    for entry in entries:
-        if entry.name not in names:
-            raise InputError(f"{out}: holds {entry.name}, which the demo did not write; --force "
-                             "replaces only an earlier demo's files: choose another folder")
-    for name in names:
-        io.OutputFolder(out / name, force, inputs=[scene])  # checks it
-    return [Settings(scene=str(scene), out=str(out / name), source=source, res=32, spp=16, width=96,
-                     height=96, frames=2, force=force, direction_samples=50_000, variant=variant)
-            for name, source in DEMO_RUNS]
-
-
 def _save(out: Path, rel: str, rgb: np.ndarray) -> str:
     io.write_image(out / rel, rgb)
     png = rel[:-4] + ".png"

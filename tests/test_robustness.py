@@ -184,9 +184,10 @@ FORCE = [
     ("polycube-force-with-a-foreign-file", ["polycube", str(ROOT / "scenes" / "meshes" / "shape_torus.ply"),
                                             "--out", "results", "--force"],
      "results", r"holds keep\.txt"),
-    ("demo-into-a-non-empty-folder", ["demo", "--out", "results"], "results", r"not empty; use --force"),
+    ("demo-into-a-non-empty-folder", ["demo", "--out", "results"], "results",
+     r"holds keep\.txt, which mi-envmap did not write"),
     ("demo-force-with-a-foreign-file", ["demo", "--out", "results", "--force"], "results",
-     r"holds keep\.txt, which the demo did not write"),
+     r"holds keep\.txt, which mi-envmap did not write"),
 ]
 
 
@@ -233,26 +234,27 @@ def test_1b2_analyze_force_replaces_its_own_heatmaps(home, capfd):
 
 
 def test_1c_demo_force_replaces_only_the_demos_files(home, capfd, monkeypatch):
-    from mi_envmap import compare
+    from mi_envmap import sweep
 
-    real_run = compare.run
+    real_settings = sweep.demo_settings
 
-    def tiny_run(settings, progress=None):  # the demo's own folders and files, at a tiny size
-        return real_run(dataclasses.replace(settings, res=4, spp=1, width=8, height=8, frames=2,
-                                            params=("cube",), modes=("emitter",), direction_samples=1000),
-                        progress)
+    def tiny_settings(out, force=False, variant=None):  # the demo's own folder and files, at a tiny size
+        return dataclasses.replace(real_settings(out, force, variant), res=(4, 8), spp=1, width=8, height=8,
+                                   frames=2, params=("cube",), modes=("emitter",), jobs=1)
 
-    monkeypatch.setattr(compare, "run", tiny_run)
+    monkeypatch.setattr(sweep, "demo_settings", tiny_settings)
     status, _, err = run(capfd, "demo", "--out", "demo")
     assert status == 0, err
-    report = home / "demo" / "sunsky" / "report.json"
+    report = sorted((home / "demo" / "cells").glob("*/report.json"))[0]
     os.utime(report, ns=(OLD_MTIME_NS, OLD_MTIME_NS))
-    assert_refused(home, capfd, ["demo", "--out", "demo"], "demo", r"not empty; use --force")
+    status, _, err = run(capfd, "demo", "--out", "demo")  # an earlier demo's folder: resumed, nothing redone
+    assert status == 0, err
+    assert report.stat().st_mtime_ns == OLD_MTIME_NS
     status, _, err = run(capfd, "demo", "--out", "demo", "--force")
     assert status == 0, err
     assert report.stat().st_mtime_ns != OLD_MTIME_NS
-    (home / "demo" / "test" / "mine.txt").write_text("mine")
-    assert_refused(home, capfd, ["demo", "--out", "demo", "--force"], "demo/test", r"holds mine\.txt")
+    (report.parent / "mine.txt").write_text("mine")
+    assert_refused(home, capfd, ["demo", "--out", "demo", "--force"], "demo", r"holds cells/.*/mine\.txt")
 
 
 # --------------------------------------------- 2. all or nothing, folders made last

@@ -231,9 +231,10 @@ def test_6_folder_resumes_an_earlier_sweep_and_force_starts_over(tmp_path):
     # --force: every file of the earlier sweep goes, its cells too
     forced = SweepFolder(out, force=True)
     assert forced.mode == "replace" and forced.complete_cells() == set()
-    _write(forced, "report.html", "newer")
+    forced.begin()  # before writing into a folder that starting removes
+    _write(forced, f"cells/{key}/report.json", "newer")
     assert sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file()) == [
-        mio.RUN_MANIFEST, "report.html"]
+        mio.RUN_MANIFEST, f"cells/{key}/report.json"]
 
 
 def test_6b_folder_refuses_what_is_not_an_earlier_sweep(tmp_path):

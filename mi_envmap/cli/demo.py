@@ -1,35 +1,51 @@
-"""``mi-envmap demo``: the main job on the built-in scene, :func:`mi_envmap.compare.run`
-under ``builtin:sunsky`` and ``builtin:test`` (:func:`mi_envmap.compare.demo_settings`)."""
+"""``mi-envmap demo``: the main job on the built-in scene, a small sweep
+(:func:`mi_envmap.sweep.demo_settings`): compare's reports at its largest budget, and
+each parameterization's error against stored texels."""
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 
 from .common import add_output_folder
-from .compare import run_compare
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("demo", help="the main job on a built-in scene: compare all six "
-                       "parameterizations under builtin:sunsky and builtin:test",
-                       description="mi-envmap compare on scenes/mirror_sphere.xml lit by "
-                                   "builtin:sunsky and by builtin:test, all six parameterizations "
-                                   "in the emitter and reflectmap modes at equal texel count, into "
-                                   "DIR/sunsky and DIR/test; prints the tables and the reports.")
-    add_output_folder(p, "output folder (default out/demo)", required=False, default="out/demo")
+                       "parameterizations under builtin:sunsky and builtin:test at two texel budgets",
+                       description="A sweep of scenes/mirror_sphere.xml lit by builtin:sunsky and by "
+                                   "builtin:test: all six parameterizations in the emitter and "
+                                   "reflectmap modes at the texel budgets of cube maps of 8 and 32 "
+                                   "texels per face edge. Prints compare's tables at 32, the slopes "
+                                   "and the texels needed, and the reports.")
+    add_output_folder(p, "output folder, a sweep's (default out/demo; an earlier demo's is resumed)",
+                      required=False, default="out/demo")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from ..compare import demo_settings
+    from rich.console import Console
+
+    from ..report import print_table
+    from ..sweep import demo_settings
+    from ..sweep.report import print_summary
+    from .compare import TABLE_METRICS
+    from .sweep import run_sweep
 
     start = time.perf_counter()
-    reports = []
-    for settings in demo_settings(args.out, args.force, args.variant):  # both folders checked first
-        print(f"compare {Path(settings.scene).name} under {settings.source}:")
-        reports.append(run_compare(settings).paths["report"])
-    for r in reports:
-        print(f"report: {r}")
+    settings = demo_settings(args.out, args.force, args.variant)
+    outcome = run_sweep(settings)
+    folder = Path(outcome.report["run"]["out"])
+    largest = max(settings.res)
+    compares = [c for c in outcome.report["cells"] if c["res"] == largest]
+    for cell in compares:
+        results = json.loads((folder / "cells" / cell["key"] / "report.json").read_text(encoding="utf-8"))
+        print(f"compare {cell['environment']} at the texel budget of a cube map of {largest}² per face:")
+        print_table(results, console=Console(width=150), metrics=list(TABLE_METRICS))
+    print_summary(outcome.report, console=Console(width=100))
+    for cell in compares:
+        print(f"compare report ({cell['environment']}): {folder / cell['report']}")
+    print(f"sweep report: {outcome.paths['html']}")
     print(f"demo done in {time.perf_counter() - start:.1f} s")
     return 0

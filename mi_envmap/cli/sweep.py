@@ -67,11 +67,9 @@ def settings_from(args):
 
 
 def run_sweep(settings):
-    """:func:`mi_envmap.sweep.run` with a line per cell on stderr, then its summary."""
-    from rich.console import Console
-
+    """:func:`mi_envmap.sweep.run` with a line per cell on stderr, and one saying how
+    many cells were computed."""
     from .. import sweep
-    from ..sweep.report import print_summary
 
     def step(done, total, cell, seconds):
         how = "from the cache" if seconds is None else f"computed in {seconds:.1f} s"
@@ -79,12 +77,16 @@ def run_sweep(settings):
               file=sys.stderr, flush=True)
 
     outcome = sweep.run(settings, progress=step)
-    print_summary(outcome.report, console=Console(width=100))
     print(f"{len(outcome.computed)} cell(s) computed, {len(outcome.cached)} from the cache")
     return outcome
 
 
 def run(args) -> int:
+    from rich.console import Console
+
+    from ..sweep.report import print_summary
+
     outcome = run_sweep(settings_from(args))
+    print_summary(outcome.report, console=Console(width=100))
     print(f"report: {outcome.paths['html']}")
     return 0

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from .. import io
 from ..errors import InputError, MiEnvmapError
@@ -31,10 +32,12 @@ from .curves import cell_figures, fit_slope, target_errors, texels_needed
 from .folder import CELLS, SweepFolder
 
 __all__ = ["SweepSettings", "Outcome", "run", "run_cell", "cell_figures", "fit_slope", "texels_needed",
-           "target_errors", "SCHEDULER_TIMEOUT"]
+           "target_errors", "demo_settings", "SCHEDULER_TIMEOUT", "DEMO_SCENE"]
 
 #: Seconds to wait for a Dask scheduler to answer before giving up.
 SCHEDULER_TIMEOUT = 5.0
+#: The demo's scene, in the repository's scenes/ folder.
+DEMO_SCENE = Path(__file__).resolve().parents[2] / "scenes" / "mirror_sphere.xml"
 
 
 @dataclass
@@ -118,6 +121,7 @@ def _store(folder: SweepFolder, cell: Cell, output: CellOutput) -> None:
     if output.code != code_digest():
         raise MiEnvmapError(f"cell {cell.key} was computed on {output.host} by other mi-envmap code "
                             "than this one: install the same version on every worker")
+    folder.begin()
     where = folder.path / CELLS / cell.key
     names = [f"{CELLS}/{cell.key}/{rel}" for rel in output.files]
     folder.remove(sorted(folder.listed_under(f"{CELLS}/{cell.key}") - set(names)))
@@ -187,3 +191,18 @@ def run(settings: SweepSettings, progress=None) -> Outcome:
         if client is not None:
             client.close()
     return Outcome({**doc, "run": run_info}, paths, list(seconds), cached)
+
+
+def demo_settings(out, force: bool = False, variant: str | None = None) -> SweepSettings:
+    """The demo (``mi-envmap demo``): a sweep of :data:`DEMO_SCENE` under
+    ``builtin:sunsky`` and ``builtin:test``, all six parameterizations in the emitter
+    and reflectmap modes, at the texel budgets of cube maps of 8² and 32² per face,
+    96 x 96 pixels, 16 spp, 2 flicker frames, its four cells in two worker processes.
+    Its cells at 32² are the comparisons the demo has always shown (each with its
+    compare report); those at 8² give each parameterization's curve a second point.
+    ``out`` is a sweep's folder: a rerun resumes there, ``force`` starts over."""
+    if not DEMO_SCENE.is_file():
+        raise InputError(f"{DEMO_SCENE}: the demo scene is missing (run the demo from a checkout of the repository)")
+    return SweepSettings(scenes=(str(DEMO_SCENE),), out=str(out), sources=("builtin:sunsky", "builtin:test"),
+                         res=(8, 32), modes=("emitter", "reflectmap"), spp=16, width=96, height=96, frames=2,
+                         jobs=2, force=force, variant=variant)

@@ -117,6 +117,13 @@ class SweepFolder(io.OutputFolder):
         return keys
 
     # ------------------------------------------------------------- writing
+    def begin(self) -> None:
+        """Start the run now, if it has not started (the first write starts it too, but
+        only after :func:`mi_envmap.io.write_atomic` has looked at the target's folders,
+        which starting may remove: call this before writing into a subfolder)."""
+        if not self.started:
+            self._start()
+
     def _start(self) -> None:
         """Start the run: as the base (remove the earlier run's files) unless resuming,
         which keeps them and removes only the leftover temporary files."""

@@ -147,7 +147,7 @@ def _fit_of(doc, plot, param):
 def _slope_text(fit) -> str:
     if fit is None:
         return "no slope (fewer than 2 resolved points)"
-    if math.isnan(fit["low"]):
+    if math.isnan(float(fit["low"])):
         return f"{fit['slope']:.2f} (no interval)"
     return f"{fit['slope']:.2f} [{fit['low']:.2f}, {fit['high']:.2f}]"
 
@@ -202,13 +202,13 @@ def csv_text(doc: dict) -> str:
     return buf.getvalue()
 
 
-def needed_text(needed: dict | None, largest: float) -> str:
+def needed_text(needed: dict | None, largest: float, short: bool = False) -> str:
     """A "texels needed" figure as text: '≤ N' (reached at the smallest budget), 'N',
-    'not reached (> largest)'; '–' where not computed."""
+    'not reached (> largest)' ('> largest' if ``short``); '–' where not computed."""
     if needed is None:
         return "–"
     if needed["texels"] is None:
-        return f"not reached (> {largest:,.0f})"
+        return f"> {largest:,.0f}" if short else f"not reached (> {largest:,.0f})"
     return f"≤ {needed['texels']:,.0f}" if needed["at_most"] else f"{needed['texels']:,.0f}"
 
 
@@ -291,6 +291,7 @@ def write(folder, doc: dict, run: dict) -> dict:
     and remove the plots of an earlier run that this one does not draw; their paths."""
     from ..io import write_atomic
 
+    folder.begin()
     full = compare_report._plain({**doc, "run": run})
     out = folder.path
     jobs = [(out / p["file"], lambda tmp, p=p: draw_plot(doc, p, tmp)) for p in doc["plots"]]
@@ -304,34 +305,59 @@ def write(folder, doc: dict, run: dict) -> dict:
 
 
 # --------------------------------------------------------------- terminal
+def order_text(points: list[dict]) -> str:
+    """The order of one budget's points (one per parameterization), lowest error first:
+    '<' between neighbours whose 95 % intervals lie apart, '~' where they overlap; the
+    unresolved points first, as indistinguishable from the truth. Without intervals,
+    says that nothing is ordered."""
+    resolved = sorted((p for p in points if p["resolved"]), key=lambda p: p["value"])
+    if any(p["low"] is None or p["high"] is None for p in resolved):
+        return "no intervals (one seed pair per point): no order is resolved"
+    parts = [resolved[0]["param"]] if resolved else []
+    for a, b in zip(resolved, resolved[1:]):
+        parts += ["<" if a["high"] < b["low"] else "~", b["param"]]
+    lost = [p["param"] for p in points if not p["resolved"]]
+    head = "{" + ", ".join(lost) + "} ~ truth" + (" | " if parts else "") if lost else ""
+    return head + " ".join(parts)
+
+
 def print_summary(doc: dict, console=None) -> None:
-    """Per mode and filter, for the mean over environments (the only environment where
-    there is one) and the first headline metric: each parameterization's slope and the
-    texels it needs for each target error; tables that fit 100 columns."""
+    """Per environment, mode and filter, for the first headline metric: each
+    parameterization's slope, resolved points and the texels it needs for each target
+    error, and the order at the largest budget (:func:`order_text`); tables that fit
+    100 columns (the mean over environments is in report.html and report.json)."""
     from rich.console import Console
     from rich.table import Table
 
     console = console or Console(width=100)
-    scope = C.ALL if len(doc["environments"]) > 1 else doc["environments"][0]["name"]
     largest = max((p["texels"] for p in doc["points"]), default=0)
     tables = {tuple(t[k] for k in ("scope", "mode", "filter", "metric")): t for t in doc["texels_needed"]}
     shown = set()
     for plot in doc["plots"]:
-        if plot["scope"] != scope or (plot["mode"], plot["filter"]) in shown:
+        panel = (plot["scope"], plot["mode"], plot["filter"])
+        if plot["scope"] == C.ALL or panel in shown:
             continue
-        shown.add((plot["mode"], plot["filter"]))
-        table = tables[(plot["scope"], plot["mode"], plot["filter"], plot["metric"])]
-        t = Table(title=f"{scope}: {plot['metric']} ({plot['unit']}), {plot['mode']} mode, "
+        shown.add(panel)
+        where = {k: plot[k] for k in ("scope", "mode", "filter", "metric")}
+        table = tables[tuple(where.values())]
+        t = Table(title=f"{plot['scope']}: {plot['metric']} ({plot['unit']}), {plot['mode']} mode, "
                         f"{plot['filter']} filter", header_style="bold")
         t.add_column("param", no_wrap=True)
-        t.add_column("slope [95 %]", justify="right")
+        t.add_column("slope", justify="right")
+        t.add_column("95 %", justify="right")
         t.add_column("resolved", justify="right")
         for target in table["targets"]:
             t.add_column(f"texels for ≤ {target:g}", justify="right")
-        counts = {s["param"]: s for s in doc["slopes"]
-                  if _at(s, {k: plot[k] for k in ("scope", "mode", "filter", "metric")})}
-        for row in table["rows"] or [{"param": p, "needed": []} for p in plot["params"]]:
-            s = counts[row["param"]]
-            t.add_row(row["param"], _slope_text(s["fit"]), f"{s['resolved_points']}/{s['points']}",
-                      *[needed_text(n["value"], largest) for n in row["needed"]])
+        slopes = {s["param"]: s for s in doc["slopes"] if _at(s, where)}
+        needed = {r["param"]: r["needed"] for r in table["rows"]}
+        for param in plot["params"]:
+            s, fit = slopes[param], slopes[param]["fit"]
+            interval = "–" if fit is None or math.isnan(float(fit["low"])) else f"[{fit['low']:.2f}, {fit['high']:.2f}]"
+            t.add_row(param, "–" if fit is None else f"{fit['slope']:.2f}", interval,
+                      f"{s['resolved_points']}/{s['points']}",
+                      *[needed_text(n["value"], largest, short=True) for n in needed.get(param, [])])
         console.print(t)
+        curves = plot_points(doc, plot)
+        top = max(p["res"] for pts in curves.values() for p in pts)
+        console.print(f"  order at res {top}: " + order_text([p for pts in curves.values() for p in pts
+                                                               if p["res"] == top]))
