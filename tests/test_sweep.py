@@ -109,7 +109,7 @@ def test_2_texels_needed_interpolates_in_log_log():
     assert row["value"]["texels"] == pytest.approx(0.03 ** -2)
     assert row["low"]["texels"] == pytest.approx(0.06 ** -2)  # the lower error needs fewer texels
     assert row["high"]["texels"] is None
-    assert sweep_report.needed_cell(row, 1600.0) == "1,111 (278 – not reached (> 1,600))"
+    assert sweep_report.needed_cell(row) == "1,111 (278 – not reached (> 1,600))"
     with pytest.raises(InputError):
         curves.texels_needed(t[::-1], e, 0.07)
 

@@ -67,8 +67,9 @@ def _local_pool(cells, jobs: int):
         for future in as_completed(futures):
             yield future.result()
     except BaseException:
+        running = list((pool._processes or {}).values())  # no public way to stop them before Python 3.14
         pool.shutdown(wait=False, cancel_futures=True)
-        for process in list((pool._processes or {}).values()):  # no public way to stop them before Python 3.14
+        for process in running:
             process.terminate()
         raise
     finally:

@@ -303,11 +303,12 @@ def target_errors(values, count: int = TARGET_COUNT) -> list[float]:
 
 def needed_row(points: list[dict], target: float) -> dict:
     """For one curve's resolved points: the texels needed for ``target`` from the values,
-    and from the interval's lower and upper ends (fewer and more texels) where given."""
+    and from the interval's lower and upper ends (fewer and more texels) where given;
+    ``largest``, the largest budget they span (what "not reached" is beyond)."""
     resolved = [p for p in points if p["resolved"]]
     t = [p["texels"] for p in resolved]
-    row = {"target": target, "value": texels_needed(t, [p["value"] for p in resolved], target).to_dict()
-           if resolved else None}
+    row = {"target": target, "largest": max(t, default=None),
+           "value": texels_needed(t, [p["value"] for p in resolved], target).to_dict() if resolved else None}
     for side in ("low", "high"):
         ends = [p[side] for p in resolved]
         ok = resolved and all(x is not None and x > 0 for x in ends)

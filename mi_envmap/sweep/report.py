@@ -11,7 +11,7 @@ under ``plots/``, written all or nothing; and its summary in the terminal.
      "slopes": [{"scope", "mode", "filter", "metric", "param", "points",
                  "resolved_points", "fit": {"slope", "low", "high", ...} or null}],
      "texels_needed": [{"scope", "mode", "filter", "metric", "unit", "targets",
-                        "rows": [{"param", "needed": [{"target", "value", "low", "high"}]}]}],
+                        "rows": [{"param", "needed": [{"target", "largest", "value", "low", "high"}]}]}],
      "plots":  [{"file", "scope", "mode", "filter", "metric", "unit", "params"}],
      "run":    {"out", "jobs", "scheduler", "computed", "cached", "seconds", "hosts"}}
 
@@ -70,6 +70,8 @@ def build(environments, cells, reports: dict, settings: dict, versions: dict) ->
     settings, versions : dict
         What the cells were computed with.
     """
+    from ..param import get
+
     by_name = {e.name: e for e in environments}
     points = []
     for cell in cells:
@@ -108,7 +110,7 @@ def build(environments, cells, reports: dict, settings: dict, versions: dict) ->
     return {"schema": SCHEMA, "settings": settings, "versions": versions,
             "environments": [{"name": e.name, "scene": e.scene, "source": e.source} for e in environments],
             "cells": [{"key": c.key, "environment": c.environment.name, "res": c.res, "filter": c.filter,
-                       "texel_count": reports[c.key]["settings"]["texel_count"],
+                       "texel_count": get("cube").texel_count(c.res),
                        "report": f"cells/{c.key}/report.html"} for c in cells],
             "points": points, "slopes": slopes, "texels_needed": tables, "plots": plots}
 
@@ -202,7 +204,7 @@ def csv_text(doc: dict) -> str:
     return buf.getvalue()
 
 
-def needed_text(needed: dict | None, largest: float, short: bool = False) -> str:
+def needed_text(needed: dict | None, largest: float | None, short: bool = False) -> str:
     """A "texels needed" figure as text: '≤ N' (reached at the smallest budget), 'N',
     'not reached (> largest)' ('> largest' if ``short``); '–' where not computed."""
     if needed is None:
@@ -212,12 +214,12 @@ def needed_text(needed: dict | None, largest: float, short: bool = False) -> str
     return f"≤ {needed['texels']:,.0f}" if needed["at_most"] else f"{needed['texels']:,.0f}"
 
 
-def needed_cell(row: dict, largest: float) -> str:
-    """One table cell: the value's texels, with those of the interval's ends where given
-    (the lower error end needs fewer texels)."""
-    text = needed_text(row["value"], largest)
+def needed_cell(row: dict) -> str:
+    """One table cell of :func:`mi_envmap.sweep.curves.needed_row`: the value's texels,
+    with those of the interval's ends where given (the lower error end needs fewer)."""
+    text = needed_text(row["value"], row["largest"])
     if row["low"] is not None and row["high"] is not None:
-        text += f" ({needed_text(row['low'], largest)} – {needed_text(row['high'], largest)})"
+        text += f" ({needed_text(row['low'], row['largest'])} – {needed_text(row['high'], row['largest'])})"
     return text
 
 
@@ -227,7 +229,7 @@ def _table(head, rows) -> str:
     return f"<div class='scroll'><table><thead><tr>{h}</tr></thead><tbody>{body}</tbody></table></div>"
 
 
-def _panel_html(doc, plot, table, largest) -> str:
+def _panel_html(doc, plot, table) -> str:
     e = html.escape
     fits = [[e(param), e(_slope_text(_fit_of(doc, plot, param)))] for param in plot["params"]]
     parts = [f"<h4>{e(plot['metric'])} ({e(plot['unit'])})</h4>",
@@ -236,14 +238,13 @@ def _panel_html(doc, plot, table, largest) -> str:
              _table(["parameterization", "convergence slope [95 %]"], fits)]
     if table["targets"]:
         head = ["parameterization"] + [f"texels for {plot['metric']} ≤ {t:g}" for t in table["targets"]]
-        rows = [[e(r["param"])] + [e(needed_cell(n, largest)) for n in r["needed"]] for r in table["rows"]]
+        rows = [[e(r["param"])] + [e(needed_cell(n)) for n in r["needed"]] for r in table["rows"]]
         parts.append(_table(head, rows))
     return "".join(parts)
 
 
 def html_text(doc: dict, run: dict) -> str:
     e = html.escape
-    largest = max(p["texels"] for p in doc["points"]) if doc["points"] else 0
     status = {k: "computed" for k in run["computed"]} | {k: "from the cache" for k in run["cached"]}
     cells = [[e(c["environment"]), str(c["res"]), e(c["filter"]), f"{c['texel_count']:,}",
               f"<a href='{compare_report._src(c['report'])}'>{e(c['key'])}</a>", e(status.get(c["key"], ""))]
@@ -269,7 +270,7 @@ def html_text(doc: dict, run: dict) -> str:
         if (scope, plot["mode"], plot["filter"]) != panel:
             panel = (scope, plot["mode"], plot["filter"])
             parts.append(f"<h3>{e(plot['mode'])} mode, {e(plot['filter'])} filter</h3>")
-        parts.append(_panel_html(doc, plot, tables[(*panel, plot["metric"])], largest))
+        parts.append(_panel_html(doc, plot, tables[(*panel, plot["metric"])]))
     parts += ["<h2>Settings</h2>", compare_report._kv_table(doc["settings"]),
               "<h2>This run</h2>", compare_report._kv_table({k: run[k] for k in ("out", "jobs", "scheduler")}
                                                             | {"computed": len(run["computed"]),
@@ -330,7 +331,6 @@ def print_summary(doc: dict, console=None) -> None:
     from rich.table import Table
 
     console = console or Console(width=100)
-    largest = max((p["texels"] for p in doc["points"]), default=0)
     tables = {tuple(t[k] for k in ("scope", "mode", "filter", "metric")): t for t in doc["texels_needed"]}
     shown = set()
     for plot in doc["plots"]:
@@ -355,7 +355,7 @@ def print_summary(doc: dict, console=None) -> None:
             interval = "–" if fit is None or math.isnan(float(fit["low"])) else f"[{fit['low']:.2f}, {fit['high']:.2f}]"
             t.add_row(param, "–" if fit is None else f"{fit['slope']:.2f}", interval,
                       f"{s['resolved_points']}/{s['points']}",
-                      *[needed_text(n["value"], largest, short=True) for n in needed.get(param, [])])
+                      *[needed_text(n["value"], n["largest"], short=True) for n in needed.get(param, [])])
         console.print(t)
         curves = plot_points(doc, plot)
         top = max(p["res"] for pts in curves.values() for p in pts)
