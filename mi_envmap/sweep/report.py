@@ -159,6 +159,8 @@ def draw_plot(doc: dict, plot: dict, target) -> None:
     """Draw one plot (log-log: error against stored texels, a line per parameterization
     through its resolved points, the band of their intervals, unresolved points hollow)
     as a PNG at ``target``."""
+    from matplotlib.ticker import LogFormatterSciNotation
+
     from ..heatmap import _pyplot
 
     plt = _pyplot()
@@ -182,6 +184,8 @@ def draw_plot(doc: dict, plot: dict, target) -> None:
                     markerfacecolor="none", markersize=6)
     ax.set_xscale("log")
     ax.set_yscale("log")
+    for axis in (ax.xaxis, ax.yaxis):  # curves often span less than a decade: label 2x and 5x too
+        axis.set_minor_formatter(LogFormatterSciNotation(labelOnlyBase=False, minor_thresholds=(2, 0.5)))
     ax.set_xlabel("stored texels (count)")
     ax.set_ylabel(f"{plot['metric']} ({plot['unit']})" if plot["unit"] else plot["metric"])
     band = "bands: 95 % intervals" if banded else "no intervals (one seed pair per point)"
