@@ -279,8 +279,7 @@ def test_4b_texel_layout_follows_the_file_layout():
 def test_5_demo_compares_all_six_under_both_sources(capsys, tmp_path):
     """The demo is a sweep of the mirror sphere under builtin:sunsky and builtin:test at
     two texel budgets: at the larger, a compare of all six parameterizations in the
-    emitter and reflectmap modes under each source; it prints both compare reports and
-    the sweep's."""
+    emitter mode under each source; it prints both compare reports and the sweep's."""
     status, out, err = run_cli(capsys, "demo", "--out", tmp_path / "demo")
     assert status == 0, err
     sweep_doc = json.loads((tmp_path / "demo" / "report.json").read_text())
@@ -292,7 +291,7 @@ def test_5_demo_compares_all_six_under_both_sources(capsys, tmp_path):
         report = json.loads((folder / "report.json").read_text())
         assert report["settings"]["source"] == f"builtin:{source}"
         names = {(c["param"], c["mode"]) for c in report["configurations"]}
-        assert names == {(p, m) for p in NAMES for m in ("emitter", "reflectmap")}
+        assert names == {(p, "emitter") for p in NAMES}
         texels = {c["texels"] for c in report["configurations"]}
         assert max(texels) / min(texels) < 1.05  # equal texel count
         assert str(folder / "report.html") in out

@@ -8,19 +8,18 @@ import json
 import time
 from pathlib import Path
 
-from .common import add_output_folder
-
 
 def add_parser(sub) -> None:
+    from .sweep import add_sweep_folder
+
     p = sub.add_parser("demo", help="the main job on a built-in scene: compare all six "
                        "parameterizations under builtin:sunsky and builtin:test at two texel budgets",
                        description="A sweep of scenes/mirror_sphere.xml lit by builtin:sunsky and by "
-                                   "builtin:test: all six parameterizations in the emitter and "
-                                   "reflectmap modes at the texel budgets of cube maps of 8 and 32 "
-                                   "texels per face edge. Prints compare's tables at 32, the slopes "
-                                   "and the texels needed, and the reports.")
-    add_output_folder(p, "output folder, a sweep's (default out/demo; an earlier demo's is resumed)",
-                      required=False, default="out/demo")
+                                   "builtin:test: all six parameterizations in the emitter mode at the "
+                                   "texel budgets of cube maps of 8 and 32 texels per face edge. Prints "
+                                   "compare's tables at 32, the slopes and the texels needed, and the "
+                                   "reports.")
+    add_sweep_folder(p, required=False, default="out/demo")
     p.set_defaults(func=run)
 
 

@@ -5,7 +5,17 @@ from __future__ import annotations
 
 import sys
 
-from .common import add_output_folder, param_names, positive_int
+from .common import param_names, positive_int
+
+
+def add_sweep_folder(parser, required: bool = True, default: str | None = None) -> None:
+    """``--out DIR`` and ``--force`` of a sweep, whose folder is its cache: the output
+    folder rules of every command, with a rerun into an earlier sweep's folder resuming."""
+    parser.add_argument("--out", required=required, default=default, metavar="DIR",
+                        help="output folder: empty, or an earlier sweep's, which is resumed (its "
+                             "complete cells kept)" + (f" (default {default})" if default else ""))
+    parser.add_argument("--force", action="store_true", help="start over: remove every file of an "
+                        "earlier run in DIR, cells included (a folder that holds other files is refused)")
 
 
 def add_parser(sub) -> None:
@@ -24,7 +34,7 @@ def add_parser(sub) -> None:
                        "against the stored texel count, the fitted slopes, the texels needed to reach "
                        "an error, report.json/csv/html.")
     p.add_argument("scenes", nargs="+", metavar="SCENE.xml")
-    add_output_folder(p, "output folder (an earlier sweep's folder is resumed)")
+    add_sweep_folder(p)
     p.add_argument("--res", nargs="+", type=positive_int, default=list(defaults.res), metavar="N",
                    help="texel budgets: those of cube maps of N x N per face, at least two "
                         f"(default {' '.join(map(str, defaults.res))})")
