@@ -90,6 +90,7 @@ from . import param as params
 from .camera import camera_rays
 from .errors import InputError
 from .limits import check_grid, check_render
+from .param.cube import CubeMap
 from .scene import read_scene_xml
 
 MODES = ("emitter", "reflectmap", "dynamic")
@@ -98,9 +99,6 @@ ENVIRONMENT_TYPES = {"envmap", "constant", "sunsky", "analytic_envmap"} | {f"{p}
 SHINY_TYPES = ("conductor", "roughconductor")
 #: Pixels whose environment direction lies within this many texel angles of a seam.
 SEAM_TEXELS = 2.0
-#: Around the sphere map's singular direction the texels' anisotropy 1 / cos²(θ/2) ~ 4 / ε²
-#: exceeds 16 within ε = 2 asin(1/4) (29 degrees): its zone reaches that far, whatever N.
-SINGULAR_ZONE = {"sphere": 2.0 * math.asin(0.25)}
 #: A concentrated source's pixels: those whose environment direction lies within its cone
 #: widened by this many texels of the coarsest map there (a baked sun spreads over the
 #: texels it touches, a bilinear lookup over one more) and by the pixel's own footprint.
@@ -239,7 +237,8 @@ def ground_truth_environment(spec: str, angle: float = 0.0) -> ET.Element:
     if spec.startswith("builtin:"):
         return _element("emitter", {"type": "analytic_envmap"}, [_string("source", spec), _rotation(angle)])
     mf = io.read_map(spec)
-    kind = "envmap" if mf.param == "latlong" else f"{mf.param}_envmap"
+    p = params.get(mf.param)
+    kind = "envmap" if p.mitsuba_envmap else p.plugin_name  # Mitsuba's own plugin where it reads the file
     return _element("emitter", {"type": kind}, [_string("filename", os.path.abspath(spec)), _rotation(angle)])
 
 
@@ -301,17 +300,15 @@ class _Renderer:
 
     def __init__(self, scene_path: str, settings: Settings):
         self.scene_path = scene_path
-        self.directory = os.path.dirname(os.path.abspath(scene_path))
         self.settings = settings
 
     def load(self, root: ET.Element, one_spp_centres=False, spp=None):
-        from .scene import absolute_paths, load_string, naming
-        root = absolute_paths(copy.deepcopy(root), self.directory)
+        from .scene import load_xml
+        root = copy.deepcopy(root)
         if root.find("integrator") is None:
             root.insert(0, _element("integrator", {"type": "path"}))
         self._set_film(root, one_spp_centres, spp)
-        with naming(self.scene_path):
-            return load_string(ET.tostring(root, encoding="unicode"), name=self.scene_path)
+        return load_xml(root, self.scene_path)
 
     def _set_film(self, root, one_spp_centres, spp):
         sensor = root.find("sensor")
@@ -383,7 +380,7 @@ def seam_masks(scene, param_names, texel_angles, include_background=True) -> dic
     out = {}
     for name in param_names:
         dist = np.array(params.get(name).seam_distance(flat)).reshape(h, w)
-        zone = max(SEAM_TEXELS * texel_angles[name], SINGULAR_ZONE.get(name, 0.0))
+        zone = max(SEAM_TEXELS * texel_angles[name], params.get(name).singular_zone)
         out[name] = relevant & (dist < zone)
     return out
 
@@ -687,7 +684,7 @@ def _check_scene(root: ET.Element, s: Settings) -> None:
 
 def resolutions(names, res: int) -> dict[str, int]:
     """Per parameterization, the resolution at the texel count of a cube map of ``res``."""
-    total = params.get("cube").texel_count(res)
+    total = params.get(CubeMap.name).texel_count(res)
     return {n: params.get(n).resolution_for_texel_count(total) for n in names}
 
 
@@ -812,7 +809,7 @@ def reference_results(c: Comparison, refs: References) -> tuple[dict, dict]:
                                        "pixels that see a concentrated source", "in mask", vmin=0.0, vmax=1.0)
     results = {
         "settings": {**s.as_dict(), "source": c.spec, "resolutions": c.resolutions,
-                     "texel_count": params.get("cube").texel_count(s.res)},
+                     "texel_count": params.get(CubeMap.name).texel_count(s.res)},
         "versions": {"mitsuba": mi.__version__, "drjit": dr.__version__, "variant": mi.variant(),
                      "python": platform.python_version()},
         "timings": {"reference": refs.seconds},

@@ -25,10 +25,8 @@ PLUGINS = ROOT / "plugins"
 #: (``singular_zone``, ``mitsuba_envmap``, ``param.DEFAULT``, the classes' ``name``):
 #: the test holds them to exactly these, so that none is added and each removal is seen.
 PENDING = {
-    "mi_envmap/compare.py": ["sphere", "latlong", "cube", "cube"],
-    "mi_envmap/texturing/assets.py": ["latlong", "cube", "latlong", "cube", "cube", "cube"],
-    # the bare-mesh method keys ("cube" is the cube-map texture) and its bake
-    "mi_envmap/texturing/bare.py": ["cube"] * 8,
+    # the bare-mesh methods' keys (its "cube" method is the cube-map texture)
+    "mi_envmap/texturing/bare.py": ["cube"] * 6,
 }
 
 

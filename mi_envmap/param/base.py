@@ -76,6 +76,10 @@ class Parameterization:
     #: a mirror ball: its frame may follow the camera (eye-space texture generation,
     #: GL_SPHERE_MAP).
     follows_viewer: bool = False
+    #: Angle (radians) about a singular direction within which the texels are too
+    #: stretched to count as ordinary texels (a report's seam zone reaches that far,
+    #: whatever N); 0 for a map without one.
+    singular_zone: float = 0.0
 
     # ------------------------------------------------------------ names
     @property

@@ -26,6 +26,8 @@ for directions its sampler draws); those are pulled back to the disc radius
 
 from __future__ import annotations
 
+import math
+
 import drjit as dr
 import mitsuba as mi
 import numpy as np
@@ -68,6 +70,9 @@ class SphereMap(DiscMap):
     face_names = ("sphere",)
     layouts = (single("disc", aliases=("mirror-ball",)),)
     follows_viewer = True
+    #: the texels' anisotropy 1 / cos²(θ/2) ~ 4 / ε² about the singular direction exceeds
+    #: 16 within ε = 2 asin(1/4) (29 degrees)
+    singular_zone = 2.0 * math.asin(0.25)
 
     def direction_to_map(self, d):
         return dr.zeros(mi.UInt32, dr.width(d)), direction_to_sphere(d)

@@ -1,4 +1,4 @@
-"""The output folder of a sweep: issue 9's :class:`mi_envmap.io.OutputFolder` (a
+"""The output folder of a sweep: an :class:`mi_envmap.io.OutputFolder` (a
 manifest of what mi-envmap wrote there, listed before it appears; nothing else is ever
 replaced or removed), with one addition: a sweep's folder is also its cache, so a rerun
 into the folder of an earlier sweep resumes it.

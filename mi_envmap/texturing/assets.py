@@ -22,6 +22,8 @@ import mitsuba as mi
 import numpy as np
 
 from ..errors import InputError
+from ..param.cube import CubeMap
+from ..param.latlong import LatLong
 
 __all__ = ["pattern", "WAVELENGTH_TEXELS", "position_pattern", "eval_directions", "BOX_FACES",
            "ATLAS_GRID", "box_point", "atlas_shape",
@@ -239,8 +241,8 @@ def bake_sphere_latlong(fn: Callable, height: int = 56, rotation=None, samples: 
 SCENE_ASSETS = {
     "mesh": "rounded_box.ply",
     "atlas": "rounded_box_atlas.exr",
-    "latlong": "sphere_latlong.exr",
-    "cube": "pattern_cube.exr",
+    LatLong.name: "sphere_latlong.exr",
+    CubeMap.name: "pattern_cube.exr",
 }
 #: Settings of the assets: rounded box half size and edge radius, atlas charts and
 #: gutter, lat-long rows, cube-map face edge, area samples per texel.
@@ -265,7 +267,7 @@ def write_scene_assets(folder, fn: Callable = pattern, settings: dict | None = N
     atlas = bake_atlas(fn, s["half"], s["radius"], s["chart_res"], s["gutter"], s["samples"])
     written.append(mio.write_image(folder / SCENE_ASSETS["atlas"], atlas))
     latlong = bake_sphere_latlong(fn, s["latlong_rows"], SPHERE_ROTATION, s["samples"])
-    written.append(mio.write_image(folder / SCENE_ASSETS["latlong"], latlong))
-    cube = bake(fn, "cube", s["cube_res"], samples=s["samples"])
-    written += mio.write_map(folder / SCENE_ASSETS["cube"], "cube", cube.texels)
+    written.append(mio.write_image(folder / SCENE_ASSETS[LatLong.name], latlong))
+    cube = bake(fn, CubeMap.name, s["cube_res"], samples=s["samples"])
+    written += mio.write_map(folder / SCENE_ASSETS[CubeMap.name], CubeMap.name, cube.texels)
     return written

@@ -39,6 +39,7 @@ import mitsuba as mi
 import numpy as np
 
 from ..errors import InputError
+from ..param.cube import CubeMap
 from .assets import WAVELENGTH_TEXELS, position_pattern
 
 __all__ = ["MESH_METHODS", "METHOD_LABELS", "DEFAULT_TEXELS", "VIEW_DIRECTION", "FIELD_OF_VIEW", "FILM",
@@ -275,7 +276,7 @@ def _cube_texels(case: MeshCase, resolution: int) -> np.ndarray:
     from ..param.base import texel_points
     from ..polycube.voxelize import _mitsuba_mesh
 
-    cube = param.get("cube")
+    cube = param.get(CubeMap.name)
     centre = 0.5 * (case.mesh.vertices.min(axis=0) + case.mesh.vertices.max(axis=0))
     scene = mi.load_dict({"type": "scene", "mesh": _mitsuba_mesh(case.mesh.vertices, case.mesh.faces)})
     face, uv = texel_points(cube, resolution, BAKE_SAMPLES)
@@ -352,7 +353,7 @@ def write_views(case: MeshCase, out: Path) -> list[tuple[str, str, Path]]:
             n = m * int(math.isqrt(case.budget // 6) // m) or math.isqrt(case.budget // 6)
             files = {"mesh.ply": _ply(case.mesh.vertices, case.mesh.faces, case.mesh.normals,
                                       comment=f"mi-envmap {case.name}"),
-                     "cube.exr": ("cube", _cube_texels(case, n))}
+                     "cube.exr": (CubeMap.name, _cube_texels(case, n))}
             centre = 0.5 * (case.mesh.vertices.min(axis=0) + case.mesh.vertices.max(axis=0))
             texture = ('            <texture type="cubemap_texture" name="reflectance">\n'
                        '                <string name="filename" value="cube.exr"/>\n'
