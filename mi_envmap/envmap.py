@@ -49,10 +49,10 @@ class EnvMap(MapSource):
         texels = np.ascontiguousarray(texels, dtype=np.float32)
         if texels.ndim != 4 or texels.shape[-1] != 3:
             raise InputError(f"{self.param.name}: texels must have shape (faces, H, W, 3), got {texels.shape}")
-        n = texels.shape[1]
-        if texels.shape[:3] != self.param.shape(n):
+        n = self.param.resolution_of(texels.shape[:3])
+        if n is None:
             raise InputError(f"{self.param.name}: texels of shape {texels.shape[:3]} do not fit; "
-                             f"resolution {n} needs {self.param.shape(n)}")
+                             f"{self.param.name} needs {self.param.shape_text()}")
         try:
             self.param.check_resolution(n)
         except InputError as e:
@@ -77,7 +77,7 @@ class EnvMap(MapSource):
 
     def solid_angles(self) -> np.ndarray:
         """Exact texel solid angles, (faces, H, W) float64."""
-        return self.param.texel_solid_angles(self.resolution)
+        return self.param.grid_solid_angles(self.shape)
 
     def power(self) -> np.ndarray:
         """∫ L dω over the sphere per channel, from the texels (sum of texel x solid angle)."""

@@ -301,8 +301,8 @@ def check_texels(plugin: str, texels: np.ndarray, what: str, param: Parameteriza
     negative values are clamped to 0. InputError naming plugin and ``what`` otherwise."""
     texels = np.asarray(texels, dtype=np.float32)
     if param is not None:
-        n = texels.shape[1] if texels.ndim == 4 else 0
-        if texels.ndim != 4 or texels.shape[-1] != 3 or n < 1 or texels.shape[:3] != param.shape(n):
+        n = param.resolution_of(texels.shape[:3]) if texels.ndim == 4 else None
+        if n is None or texels.shape[-1] != 3:
             raise fail(plugin, f"{what} must have shape {param.shape_text()} for {param.name}, got {texels.shape}")
         with within(plugin, what):
             param.check_resolution(n)

@@ -429,8 +429,8 @@ def test_7c_nan_texels_in_a_file_and_in_data(tmp_path):
         params.update()
     assert str(e.value) == ("latlong_envmap: parameter 'data' holds 1 NaN or infinite texel(s), the first "
                             "at (face 0, row 2, col 4)")
-    params["data"] = mi.TensorXf(np.ones((1, 8, 8, 3), np.float32))
-    with pytest.raises(InputError, match=r"latlong_envmap: parameter 'data' must have shape \(1, N, 2N, 3\)"):
+    params["data"] = mi.TensorXf(np.ones((1, 8, 16, 4), np.float32))
+    with pytest.raises(InputError, match=r"latlong_envmap: parameter 'data' must have shape \(1, H, W, 3\)"):
         params.update()
 
 

@@ -352,8 +352,9 @@ def test_05_negative_texels_clamped_with_warning(tmp_path):
 def test_05_write_wrong_shape_or_extension(tmp_path):
     with pytest.raises(InputError, match=r"\(6, N, N, 3\)"):
         io.write_map(tmp_path / "c.exr", "cube", np.zeros((5, 4, 4, 3), np.float32))
-    with pytest.raises(InputError, match=r"\(1, N, 2N, 3\)"):
-        io.write_map(tmp_path / "l.exr", "latlong", np.zeros((1, 4, 4, 3), np.float32))
+    # a lat-long grid may have any aspect (as Mitsuba's envmap), but at least 2 columns
+    with pytest.raises(InputError, match=r"\(1, H, W, 3\) \(H >= 3 rows, W >= 2 columns\)"):
+        io.write_map(tmp_path / "l.exr", "latlong", np.zeros((1, 4, 1, 3), np.float32))
     with pytest.raises(InputError, match=r"\.tif"):
         io.write_map(tmp_path / "c.tif", "cube", texels_for("cube"))
     assert files_in(tmp_path) == []

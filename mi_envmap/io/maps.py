@@ -161,11 +161,11 @@ def unpack_layout(param, layout: str, images: Sequence[np.ndarray]) -> np.ndarra
     if lay.per_face_files:
         return lay.unpack(images, images[0].shape[:2])
     (image,) = images
-    n = p.layout_resolution(lay, image.shape[0], image.shape[1])
-    if n is None:
+    face_shape = p.image_face_shape(lay, image.shape[0], image.shape[1])
+    if face_shape is None:
         raise InputError(f"a {image.shape[1]} x {image.shape[0]} image does not fit layout "
                          f"{lay.name!r} ({p.image_size_text(lay)})")
-    return lay.unpack([image], p.face_shape(n))
+    return lay.unpack([image], face_shape)
 
 
 # ---------------------------------------------------------------- face files
@@ -350,7 +350,7 @@ def _infer_single(path: Path, p: Parameterization | None, layout: str | None,
     if layout is not None:
         p = p or _layout_owner(path, layout)
         lay = p.layout(layout)
-        if p.layout_resolution(lay, height, width) is None:
+        if p.image_face_shape(lay, height, width) is None:
             raise InputError(f"{path}: layout {lay.name!r} needs an image of "
                              f"{p.image_size_text(lay)} pixels (width x height), "
                              f"but this one is {size}")
@@ -358,7 +358,7 @@ def _infer_single(path: Path, p: Parameterization | None, layout: str | None,
     if p is not None:
         singles = [lay for lay in p.layouts if not lay.per_face_files]
         for lay in singles:
-            if p.layout_resolution(lay, height, width):
+            if p.image_face_shape(lay, height, width):
                 return p, lay
         shapes = ", ".join(f"{lay.name} {p.image_size_text(lay)}" for lay in singles)
         raise InputError(f"{path}: a {size} image fits no layout of {p.name} "
@@ -463,8 +463,7 @@ def write_map(path: str | os.PathLike, param, texels: np.ndarray, layout: str | 
     texels = np.asarray(texels)
     if texels.ndim == 3 and p.face_count == 1:
         texels = texels[None]
-    n = texels.shape[1] if texels.ndim == 4 else 0
-    if texels.ndim != 4 or n < 1 or texels.shape != (*p.shape(n), 3):
+    if texels.ndim != 4 or texels.shape[-1] != 3 or p.resolution_of(texels.shape[:3]) is None:
         raise InputError(f"{path}: {p.name} texels must have shape {p.shape_text()}, got {texels.shape}")
     texels = check_texels(texels, str(path))
     attributes = {HEADER_PARAMETERIZATION: p.name, HEADER_LAYOUT: lay.name}

@@ -118,11 +118,19 @@ class Parameterization:
         return size_text(layout.image_shape(self.face_shape(1)))
 
     def layout_resolution(self, layout: Layout, height: int, width: int) -> int | None:
-        """The face edge N at which one file of ``layout`` is ``height x width``, or None."""
+        """The face edge N at which one file of ``layout`` is ``height x width`` in the
+        canonical face shape ``face_shape(N)``, or None."""
         h1, w1 = layout.image_shape(self.face_shape(1))
         if height % h1 or width % w1 or height // h1 != width // w1 or height < h1:
             return None
         return height // h1
+
+    def image_face_shape(self, layout: Layout, height: int, width: int) -> tuple[int, int] | None:
+        """The face shape (H, W) of one file of ``layout`` that is ``height x width``
+        when this parameterization reads it, or None (default: the canonical shape
+        only, see :meth:`layout_resolution`)."""
+        n = self.layout_resolution(layout, height, width)
+        return None if n is None else self.face_shape(n)
 
     # ------------------------------------------------------------------ sizes
 
@@ -140,6 +148,14 @@ class Parameterization:
         faces, h, w = self.shape(1)
         term = lambda k: "N" if k == 1 else f"{k}N"  # noqa: E731 - a two-line helper
         return f"({faces}, {term(h)}, {term(w)}, 3)"
+
+    def resolution_of(self, shape) -> int | None:
+        """The face edge N of a texel array of shape ``(faces, H, W)``, or None when this
+        parameterization does not take that grid (default: exactly ``shape(N)``, N = H;
+        whether N is usable is :meth:`check_resolution`'s to say)."""
+        shape = tuple(int(k) for k in shape)
+        n = shape[1] if len(shape) == 3 else 0
+        return n if n >= 1 and shape == self.shape(n) else None
 
     def texel_count(self, resolution: int) -> int:
         """Total stored texels at resolution N (unused corners of discs included)."""
@@ -235,6 +251,11 @@ class Parameterization:
     def texel_solid_angles(self, resolution: int) -> np.ndarray:
         """Exact solid angle of every texel (its valid part), shape (faces, H, W), float64."""
         raise NotImplementedError
+
+    def grid_solid_angles(self, shape) -> np.ndarray:
+        """:meth:`texel_solid_angles` of a texel array of shape ``(faces, H, W)`` that
+        :meth:`resolution_of` takes."""
+        return self.texel_solid_angles(self.resolution_of(shape))
 
     def texel_valid(self, resolution: int) -> np.ndarray:
         """Texels that hold some part of the sphere (solid angle > 0), (faces, H, W) bool."""

@@ -5,9 +5,11 @@ Map frame: +Y up. A direction with polar angle θ from +Y and azimuth φ has
     u = φ / 2π,  φ = atan2(x, -z) mod 2π,      v = θ / π,
 
 so the image centre (u = 1/2) looks along +Z and the top row is the +Y pole.
-Texel grid (Mitsuba's): a map of H rows and W = 2H columns has column i centred at
+Texel grid (Mitsuba's): a map of H rows and W columns has column i centred at
 u = (i + 1/2) / W and row j centred at v = j / (H - 1), i.e. the first and last rows
-sit on the poles. Row j covers θ in [(j - 1/2) π / (H - 1), (j + 1/2) π / (H - 1)]
+sit on the poles. The grid is the file's (*free aspect*): as Mitsuba's ``envmap``,
+any image of at least 3 rows and 2 columns is a lat-long map (100 x 10, 8 x 16, ...);
+N is its row count, and a map made at resolution N (a bake) is N x 2N. Row j covers θ in [(j - 1/2) π / (H - 1), (j + 1/2) π / (H - 1)]
 clipped to [0, π]. Horizontally the map wraps; one column (a copy of column 0) pads
 the right edge, as Mitsuba's plugin stores it.
 
@@ -54,12 +56,25 @@ class LatLong(Parameterization):
     # a 2:1 image without a header is a panorama
     inferred_layouts = ("latlong",)
     min_resolution = 3
+    #: Fewest columns of a grid (Mitsuba's envmap pads narrower images with black).
+    min_columns = 2
     mitsuba_envmap = True
     # one copy of column 0 on the right; rows sit on the poles and need no border
     padding = (0, 0, 0, 1)
 
     def face_shape(self, resolution):
         return (resolution, 2 * resolution)
+
+    # free aspect: N rows, any number of columns from min_columns on
+    def resolution_of(self, shape):
+        faces, h, w = (int(k) for k in shape) if len(shape) == 3 else (0, 0, 0)
+        return h if faces == 1 and h >= 1 and w >= self.min_columns else None
+
+    def image_face_shape(self, layout, height, width):
+        return (height, width) if height >= 1 and width >= self.min_columns else None
+
+    def shape_text(self):
+        return f"(1, H, W, 3) (H >= {self.min_resolution} rows, W >= {self.min_columns} columns)"
 
     def direction_to_map(self, d):
         return dr.zeros(mi.UInt32, dr.width(d)), direction_to_latlong(d)
@@ -98,7 +113,10 @@ class LatLong(Parameterization):
         return np.meshgrid((np.arange(w) + 0.5) / w, np.arange(h) / (h - 1))
 
     def texel_solid_angles(self, resolution):
-        h, w = self.face_shape(resolution)
+        return self.grid_solid_angles(self.shape(resolution))
+
+    def grid_solid_angles(self, shape):
+        _, h, w = shape
         _, v = self.texel_bounds((h, w))
         band = np.cos(np.pi * v[:-1]) - np.cos(np.pi * v[1:])  # per row, integral of sin θ dθ
         return np.broadcast_to((2.0 * np.pi / w) * band[:, None], (1, h, w)).copy()
