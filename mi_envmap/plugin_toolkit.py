@@ -44,7 +44,8 @@ from .param.base import Parameterization
 __all__ = ["PluginImpl", "TextureImpl", "plugin_class", "is_plugin", "check_variant", "fail",
            "recorded", "within", "in_parameter", "pop_plugin_error", "check_parameters", "get_int", "get_float", "get_bool",
            "get_string", "get_enum", "get_transform", "get_point", "get_resolution", "resolve_path",
-           "check_texels", "MapProperties", "map_from_properties", "MAP_PARAMETERS"]
+           "check_texels", "MapProperties", "map_from_properties", "MAP_PARAMETERS", "SAMPLING_PARAMETERS",
+           "get_sampling"]
 
 
 # ------------------------------------------------------------------ classes
@@ -427,6 +428,18 @@ def _bake_source(plugin: str, spec: str, target: Parameterization, resolution: i
     with in_parameter(plugin, "source"):
         source = load_source(spec if is_builtin(spec) else resolve_path(spec))
         return bake(source, target, resolution, samples=samples).texels
+
+
+# ------------------------------------------------------------------ sampling
+#: The properties :func:`get_sampling` reads (every environment emitter's).
+SAMPLING_PARAMETERS = ("mis_compensation",)
+
+
+def get_sampling(plugin: str, props) -> dict:
+    """An environment emitter's importance-sampling options, keyword arguments of
+    :func:`mi_envmap.sampling.make_sampler`: ``mis_compensation`` (bool, default False,
+    as Mitsuba's envmap: sample the luminance minus its mean, clamped at 0)."""
+    return {"mis_compensation": get_bool(plugin, props, "mis_compensation", False)}
 
 
 # ------------------------------------------------------------------ textures

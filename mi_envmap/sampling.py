@@ -32,6 +32,13 @@ what Mitsuba's ``envmap`` draws. Every other parameterization uses
   a quintic, the marginal that of the polynomial through 6 Gauss nodes (exact on a
   whole cell, whose marginal has degree 4).
 
+MIS compensation (``mis_compensation``, Karlik et al. 2019, as Mitsuba's ``envmap``
+has it): the sampled luminance is the map's minus its mean, clamped at 0, and the
+density renormalised, so that light samples leave the dim parts to BSDF sampling.
+Lat-long subtracts, as envmap, the plain mean of its texels' luminance; the cell
+sampler the mean per steradian of its bilinear luminance (``∫ L D / ∫ D``) from its
+corner values. Either leaves a nearly constant map alone (:func:`compensation_offset`).
+
 Measured (``bench/sampling.py``): on Mitsuba's sparse test map baked at N = 32 the
 weights' max/min is 1.0002 (sphere, equal-area) to 1.019 (octahedral, whose Jacobian
 also kinks along the inner diamond, diagonally through cells); envmap's is 1.022.
@@ -66,6 +73,19 @@ _LUMINANCE = np.array([0.212671, 0.715160, 0.072169], dtype=np.float32)
 _NEWTON_STEPS, _FEW_NEWTON_STEPS, _FEW_STEPS_DENSITY_RATIO = 3, 2, 1.3
 #: Newton steps of the quintic conditional CDF with the rim factor.
 _RIM_FACTOR_STEPS = 6
+
+
+#: MIS compensation leaves a map alone whose luminance spread, (mean - min) / mean, is at
+#: most this (a nearly constant map), as Mitsuba's envmap does.
+_COMPENSATION_MIN_SPREAD = 0.01
+
+
+def compensation_offset(mean: float, least: float) -> float:
+    """What MIS compensation (Karlik et al. 2019, "MIS Compensation: Optimizing Sampling
+    Techniques in Multiple Importance Sampling") subtracts from a map's luminance before
+    it is clamped at 0: its ``mean`` (>= 0), or 0 when the map is nearly constant (its
+    least luminance ``least`` within 1 % of the mean)."""
+    return 0.0 if mean - least <= _COMPENSATION_MIN_SPREAD * mean else float(mean)
 
 
 def luminance(texels: np.ndarray) -> np.ndarray:
@@ -445,7 +465,7 @@ class CellSampler:
     """Sampling density ``L D / total`` over the cells of every face (module
     docstring). ``eval`` and ``sample`` give densities in uv, per face."""
 
-    def __init__(self, param, texels: np.ndarray):
+    def __init__(self, param, texels: np.ndarray, mis_compensation: bool = False):
         self.param = param
         n = texels.shape[1]
         if tuple(param.padding) != (1, 1, 1, 1):
@@ -466,6 +486,15 @@ class CellSampler:
         lum = node_luminance(param, texels, grid)
         dens = density_nodes(param, n)
         pieces = piece_masses(param, grid, lum, dens)
+        #: What MIS compensation subtracted from the corner luminances (0: none).
+        self.compensation = 0.0
+        if mis_compensation:
+            # the mean per steradian of the bilinear luminance: its integral over that of 1
+            solid_angle = float(piece_masses(param, grid, np.ones_like(lum), dens).sum())
+            self.compensation = compensation_offset(float(pieces.sum()) / solid_angle, float(lum.min()))
+            if self.compensation > 0.0:
+                lum = np.maximum(lum - self.compensation, 0.0)
+                pieces = piece_masses(param, grid, lum, dens)
         total = float(pieces.sum())
         self.black = not (total > 0.0 and math.isfinite(total))
         if self.black:
@@ -626,13 +655,22 @@ def _conditional(patch: _Patch, sigma, extent, fraction, steps: int):
 
 class LatLongSampler:
     """Mitsuba's own ``envmap`` warp: ``Hierarchical2D0`` over the padded (W + 1) x H
-    grid of luminance x sin(theta_j), shifted by half a texel in u."""
+    grid of luminance x sin(theta_j), shifted by half a texel in u. With
+    ``mis_compensation`` the luminance is first that minus its mean over the W x H texels
+    (:func:`compensation_offset`), clamped at 0, as envmap computes it."""
 
-    def __init__(self, param, texels: np.ndarray):
+    def __init__(self, param, texels: np.ndarray, mis_compensation: bool = False):
         self.param = param
         h, w = texels.shape[1:3]
         self.h, self.w = h, w
         lum = np.maximum(luminance(param.pad(texels))[0], 0.0)  # (H, W + 1)
+        #: What MIS compensation subtracted from the luminance (0: none).
+        self.compensation = 0.0
+        if mis_compensation:
+            real = lum[:, :w]  # the padded column repeats column 0
+            mean = float(np.float32(real.astype(np.float64).mean()))
+            self.compensation = compensation_offset(mean, float(real.min()))
+            lum = np.maximum(lum - np.float32(self.compensation), np.float32(0.0))
         theta_scale = np.float32(1.0) / np.float32(h - 1) * np.float32(np.pi)
         sin_theta = np.sin(np.arange(h, dtype=np.float32) * theta_scale).astype(np.float32)
         data = lum * sin_theta[:, None]
@@ -654,12 +692,13 @@ class LatLongSampler:
         return self._warp.eval(mi.Point2f(u, dr.clip(uv.y, 0.0, 1.0)), active=active)
 
 
-def make_sampler(param, texels: np.ndarray):
+def make_sampler(param, texels: np.ndarray, mis_compensation: bool = False):
     """The sampler for a parameterization: Mitsuba's warp for Mitsuba's own lat-long
-    (``param.mitsuba_envmap``), cells otherwise."""
+    (``param.mitsuba_envmap``), cells otherwise; ``mis_compensation`` samples the
+    luminance minus its mean, clamped at 0 (:func:`compensation_offset`)."""
     if param.mitsuba_envmap:
-        return LatLongSampler(param, texels)
-    return CellSampler(param, texels)
+        return LatLongSampler(param, texels, mis_compensation)
+    return CellSampler(param, texels, mis_compensation)
 
 
 # ------------------------------------------------------------------ measures

@@ -14,6 +14,8 @@ Environment emitters (:monosp:`<name>_envmap` for every parameterization of
      that ``mi_envmap.io`` reads (a cube cross or strip, six face files, a mirror ball,
      a side-by-side dual paraboloid, ...). Relative paths are resolved like Mitsuba's
      own (next to the scene file). Give exactly one of ``filename`` and ``source``.
+     A lat-long file may have any size from 2 x 3 (width x height) on, as Mitsuba's
+     ``envmap`` reads it: the texel grid is the file's.
 
  * - layout
    - |string|
@@ -53,12 +55,21 @@ Environment emitters (:monosp:`<name>_envmap` for every parameterization of
    - Map frame to world frame, a rotation (a mirror is allowed; translation is
      ignored). (Default: none, i.e. map frame = world frame, +Y up)
 
+ * - mis_compensation
+   - |bool|
+   - Sample the luminance minus its mean, clamped at 0 (Karlik et al. 2019, as
+     Mitsuba's ``envmap``), so that BSDF sampling takes the dim parts under multiple
+     importance sampling; the emitter's own samples then miss those parts, so use it
+     with integrators that combine both (``path``, ``volpath``). A nearly constant
+     map is sampled as without. (Default: false)
+
  * - data
    - |tensor|
    - The texels, a tensor of shape (faces, H, W, 3): linear RGB in the plugin's
-     parameterization (``param.shape(N)``: lat-long (1, N, 2N, 3), cube (6, N, N, 3),
-     ...). Writing it through ``mi.traverse`` rebuilds the padded storage and the sampling
-     distribution (``parameters_changed``); N may change, the face count may not.
+     parameterization (``param.shape(N)``: lat-long (1, H, W, 3), any H >= 3 and
+     W >= 2, cube (6, N, N, 3), ...). Writing it through ``mi.traverse`` rebuilds the
+     padded storage and the sampling distribution (``parameters_changed``); N (lat-long:
+     H and W) may change, the face count may not.
      Bad data (another shape, NaN or infinite texels) raises an InputError and the
      emitter keeps rendering its previous map. Not differentiable: the padded
      storage and the distribution are rebuilt on the host.
@@ -121,9 +132,9 @@ import numpy as np
 
 from mi_envmap import param as params
 from mi_envmap.envmap import EnvMap
-from mi_envmap.plugin_toolkit import (MAP_PARAMETERS, PluginImpl, check_parameters, check_texels, get_enum,
-                                      get_float, get_transform, is_plugin, map_from_properties, plugin_class,
-                                      recorded)
+from mi_envmap.plugin_toolkit import (MAP_PARAMETERS, SAMPLING_PARAMETERS, PluginImpl, check_parameters,
+                                      check_texels, get_enum, get_float, get_sampling, get_transform, is_plugin,
+                                      map_from_properties, plugin_class, recorded)
 from mi_envmap.sampling import make_sampler
 
 #: Filters the emitters accept (the first is the default).
@@ -131,7 +142,7 @@ FILTERS = ("bilinear", "nearest")
 #: Bounding-sphere radius assumed until ``set_scene`` is called (see the doc block).
 DEFAULT_BSPHERE_RADIUS = 1e6
 #: Parameters the constructor reads.
-PARAMETERS = (*MAP_PARAMETERS, "filter", "scale", "to_world")
+PARAMETERS = (*MAP_PARAMETERS, "filter", "scale", "to_world", *SAMPLING_PARAMETERS)
 
 
 def _no_wavelengths(width: int):
@@ -166,6 +177,7 @@ class EnvMapEmitterImpl(PluginImpl):
         self._filter = get_enum(plugin, props, "filter", FILTERS)
         scale = get_float(plugin, props, "scale", 1.0, minimum=0.0, why="a negative scale makes negative radiance")
         self._to_world = get_transform(plugin, props, "to_world")
+        self._sampling = get_sampling(plugin, props)
         found = map_from_properties(plugin, props, self.param, fixed=True)
         self._origin = found.origin
         self._finish(found.texels, scale)
@@ -188,6 +200,7 @@ class EnvMapEmitterImpl(PluginImpl):
         self._filter = FILTERS[0]
         self._origin = ("source", "<failed to load>")
         self._to_world = mi.ScalarTransform4f()
+        self._sampling = {}
         self._finish(np.zeros((*self.param.shape(self.param.smallest_resolution()), 3), dtype=np.float32), 0.0)
 
     def _rebuild(self, texels: np.ndarray):
@@ -196,7 +209,7 @@ class EnvMapEmitterImpl(PluginImpl):
         env = EnvMap(self.param, texels, to_world=self._to_world)
         env.upload()
         self._env = env
-        self._sampler = make_sampler(self.param, texels)
+        self._sampler = make_sampler(self.param, texels, **self._sampling)
         self._resolution = int(texels.shape[1])
         # map frame <-> world frame, as opaque JIT transforms (None: identity)
         lin = np.array(self._to_world.matrix, dtype=np.float64)
@@ -340,6 +353,8 @@ class EnvMapEmitterImpl(PluginImpl):
         m = np.array(self._to_world.matrix)
         scale = float(dr.slice(self.scale)) if dr.width(self.scale) == 1 else self.scale
         black = " (all black: by solid angle)" if self._sampler.black else ""
+        if self._sampler.compensation > 0.0:
+            black += f" (MIS compensation: luminance - {self._sampler.compensation:.6g})"
         where = "scene" if self._scene_set else "default"
         centre = [float(c) for c in np.array(self._bs_center).ravel()]
         lines = [

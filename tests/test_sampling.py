@@ -296,3 +296,51 @@ def test_5b_rim_factor_samples_follow_the_density(n):
     plain = sampling.CellSampler(get("sphere"), random_texels("sphere", n, 1))
     face, uv, _ = plain.sample(mi.Point2f(rs[0], rs[1]))
     assert abs(np.mean(1.0 / np.array(sampler.eval(face, uv), dtype=np.float64)) - np.pi / 4) > 0.1
+
+
+# 6. MIS compensation ------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", NAMES)
+def test_6_stock_chi2_accepts_every_plugin_with_mis_compensation(name, monkeypatch, tmp_path):
+    monkeypatch.chdir(tmp_path)
+    spec = {"type": f"{name}_envmap", "source": "builtin:test", "resolution": 8, "mis_compensation": True}
+    emitter = load_dict(spec)
+    assert emitter.sampler.compensation > 0.0  # builtin:test is far from constant: compensated
+    del emitter
+    sample_func, pdf_func = EmitterAdapter(f"{name}_envmap", spec)
+    chi2 = ChiSquareTest(domain=SphericalDomain(), sample_func=sample_func, pdf_func=pdf_func,
+                         sample_dim=2, ires=32)
+    assert chi2.run(significance_level=0.01, test_count=len(NAMES), quiet=True), chi2.messages
+
+
+@pytest.mark.parametrize("name", CELL_NAMES)
+def test_6b_cell_compensation_subtracts_the_mean_per_steradian(name):
+    """The density with compensation is max(L - c, 0) D / total', c the solid-angle mean
+    of the bilinear luminance (piece masses of L over those of 1); without, L D / total."""
+    p, n = get(name), 8
+    texels = random_texels(name, n, seed=3) ** 3
+    grid = sampling.cell_grid(p, n)
+    lum = sampling.node_luminance(p, texels, grid)
+    dens = sampling.density_nodes(p, n)
+    mean = sampling.piece_masses(p, grid, lum, dens).sum() / sampling.piece_masses(p, grid, np.ones_like(lum), dens).sum()
+    plain, compensated = sampling.CellSampler(p, texels), sampling.CellSampler(p, texels, mis_compensation=True)
+    assert plain.compensation == 0.0
+    assert compensated.compensation == pytest.approx(mean, rel=1e-12)
+    # at the texel centres (cell corners) the density ratio is max(L - c, 0) / L times a constant
+    u, v = p.texel_centers_uv(p.face_shape(n))
+    faces = np.repeat(np.arange(p.face_count), u.size)
+    uv = mi.Point2f(np.tile(u.ravel(), p.face_count), np.tile(v.ravel(), p.face_count))
+    face = mi.UInt32(faces.astype(np.uint32))
+    keep = np.array(p.valid(face, uv)) & (np.array(plain.eval(face, uv)) > 0)
+    ratio = (np.array(compensated.eval(face, uv)) / np.maximum(np.array(plain.eval(face, uv)), 1e-30))[keep]
+    lum_centre = sampling.luminance(texels).reshape(-1).astype(np.float64)[keep]
+    expected = np.maximum(lum_centre - mean, 0.0) / lum_centre
+    scale = plain.total / compensated.total
+    assert np.allclose(ratio, expected * scale, rtol=2e-4, atol=1e-6)
+    assert (ratio == 0).mean() > 0.3  # the dim half is left to BSDF sampling
+
+
+def test_6c_a_constant_map_is_not_compensated():
+    for name in NAMES:
+        p = get(name)
+        texels = np.ones((*p.shape(8), 3), np.float32)
+        assert sampling.make_sampler(p, texels, mis_compensation=True).compensation == 0.0, name
