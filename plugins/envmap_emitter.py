@@ -93,9 +93,16 @@ An all-black map renders black (it is sampled by solid angle).
 
 Mitsuba does not call ``set_scene`` on emitters written in Python, so the scene's
 bounding sphere (which sizes shadow rays and light-tracing rays) is set by the
-package's loaders, ``mi_envmap.load_file`` and ``mi_envmap.load_dict``. Before that
-the emitter assumes a bounding sphere of radius 1e6 around the origin (shadow rays
-long enough for any common scene; light tracing inefficient but unbiased).
+package's loaders, ``mi_envmap.load_file`` and ``mi_envmap.load_dict`` (or by calling
+``set_scene(scene)`` on the emitter); from then on ``sample_direction`` and
+``sample_ray`` are Mitsuba's envmap's for the same scene. Before that the emitter
+assumes a bounding sphere of radius R = 1e6 around the origin, where Mitsuba's envmap
+assumes the unit sphere (which its scene always replaces): shadow rays are then long
+enough for any common scene loaded by ``mi.load_file`` or ``mi.load_dict``, and light
+tracing is unbiased but inefficient. So, before ``set_scene``, ``sample_ray`` gives
+envmap's ray directions, origins ``(offset - d) R`` instead of ``offset - d`` and
+weights R² times envmap's (``pi R² L / pdf``); ``sample_direction``'s weights and pdfs
+are envmap's, its ``ds.dist`` is ``2 max(R, |p|)``.
 
 Register the plugins with ``mi_envmap.register()`` after choosing a JIT RGB variant
 (``llvm_ad_rgb``, ``cuda_ad_rgb``, ...).
@@ -269,19 +276,27 @@ class EnvMapEmitterImpl(PluginImpl):
         face, uv = self.param.direction_to_map(self.to_map(ds.d))
         return self.radiance(face, uv, active)
 
-    def pdf_direction(self, it, ds, active=True):
-        face, uv = self.param.direction_to_map(self.to_map(ds.d))
+    def _pdf_map(self, face, uv, active):
+        """Density in solid angle of the sampling at map coordinates ``(face, uv)``."""
         pdf_uv = self._sampler.eval(face, uv, active)
         jac = self.param.jacobian(face, uv)
         return dr.select(active & (jac > 0.0), pdf_uv / jac, 0.0)
 
+    def pdf_direction(self, it, ds, active=True):
+        face, uv = self.param.direction_to_map(self.to_map(ds.d))
+        return self._pdf_map(face, uv, active)
+
     def _sample_map(self, sample, active):
-        """(face, uv, unit map direction, pdf in solid angle, active)."""
+        """(face, uv, unit map direction, pdf in solid angle, active) of sampled directions.
+        face, uv and pdf are those of the direction, as ``eval`` and ``pdf_direction`` find
+        them, not of the sampled point that float32 round-off puts ~1e-7 away from it:
+        where the bilinear density is steep that moves it by up to 3e-3 relative, and
+        upstream's check weight == eval / pdf_direction (1e-3) would see it."""
         face, uv, pdf_uv = self._sampler.sample(sample, active)
-        jac = self.param.jacobian(face, uv)
-        active = active & (pdf_uv > 0.0) & (jac > 0.0)
-        pdf = dr.select(active, pdf_uv / jac, 0.0)
-        return face, uv, self.param.map_to_direction(face, uv), pdf, active
+        d_map = self.param.map_to_direction(face, uv)
+        face, uv = self.param.direction_to_map(d_map)
+        pdf = self._pdf_map(face, uv, active & (pdf_uv > 0.0))
+        return face, uv, d_map, pdf, active & (pdf > 0.0)
 
     def sample_direction(self, it, sample, active=True):
         face, uv, d_map, pdf, active = self._sample_map(sample, active)

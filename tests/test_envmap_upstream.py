@@ -1,0 +1,412 @@
+"""Mitsuba's own emitter test suite for ``envmap`` (mitsuba3 v3.9.1,
+src/emitters/tests/test_envmap.py), ported to our plugins: our own code, upstream's
+images and bounds.
+
+``latlong_envmap`` is Mitsuba's map: it takes upstream's very files (100 x 10, 8 x 16,
+64 x 8, 3 x 2 ...: the grid follows the file) and must give envmap's numbers, sample for
+sample. Every other plugin takes what applies to it, on upstream's maps baked into its
+parameterization (N = 32) or on a map of the same idea in its own grid:
+
+01. chi2 (sparse 100 x 10, constant 100 x 100 and 3 x 2): the stock harness accepts;
+02. sampling weights (sparse map): weight == eval / pdf_direction == eval_direction /
+    ds.pdf, within upstream's bounds (0.018, 0.02); sample_ray's weights ==
+    eval / pdf * pi R^2 (R: the bounding sphere; ours 1e6 before set_scene, documented,
+    envmap's after set_scene on the same scene);
+03. (the ``bitmap`` parameter: tested with that parameter, not here);
+04. parameters_changed on a 191 x 23 map: data set to ones reads back ones, renders 1;
+05. an update with 4 channels is refused with one message, the old map stays;
+06. pixel shift: a ramp reads back its texel-centre coordinate, no shift;
+07. seam continuity: across the phi seam (lat-long) and every seam of the others;
+08. pole clamp: the poles read their own rows (no wrap to the other pole);
+09. (data gradients: our ``data`` is not differentiable, documented);
+10. pad_to: envmap pads a 1 x 2 image to 2 x 3 with black; ours refuses it with one line.
+"""
+
+from __future__ import annotations
+
+import gc
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+import pytest
+from mitsuba.python.chi2 import ChiSquareTest, EmitterAdapter, SphericalDomain
+
+from mi_envmap import io
+from mi_envmap.envmap import EnvMap, bake
+from mi_envmap.errors import InputError
+from mi_envmap.param import PARAMETERIZATIONS, get
+from mi_envmap.plugins import envmap_emitter
+from mi_envmap.plugins_registry import register
+from mi_envmap.sampling import sparse_map
+from mi_envmap.scene import load_dict
+
+NAMES = list(PARAMETERIZATIONS)
+OTHERS = [n for n in NAMES if n != "latlong"]
+#: Face edge of the bakes of upstream's maps.
+BAKE_N = 32
+#: Upstream's sample count (mi.PCG32(size=102400)).
+COUNT = 102400
+#: Upstream's tolerance of its weight checks: dr.allclose(rtol=1e-3), whose atol is 1e-5.
+WEIGHT_TOL = {"rtol": 1e-3, "atol": 1e-5}
+
+
+@pytest.fixture(autouse=True)
+def _registered_and_clean():
+    register()
+    yield
+    gc.collect()
+
+
+def image_file(tmp_path, image, name="out.exr"):
+    """``image`` (H, W, 3) written by mi.Bitmap, as upstream writes its maps."""
+    path = str(tmp_path / name)
+    mi.Bitmap(np.ascontiguousarray(image, dtype=np.float32)).write(path)
+    return path
+
+
+def envmap_of(image):
+    return mi.load_dict({"type": "envmap", "bitmap": mi.Bitmap(np.ascontiguousarray(image, dtype=np.float32))})
+
+
+def plugin_on(name, tmp_path, image, **props):
+    """Our ``<name>_envmap`` on upstream's lat-long ``image``: the file itself for
+    lat-long, its bake at BAKE_N (area filter) for the others."""
+    if name == "latlong":
+        return load_dict({"type": "latlong_envmap", "filename": image_file(tmp_path, image), **props})
+    texels = bake(EnvMap("latlong", image[None]), name, BAKE_N).texels
+    path = str(tmp_path / f"{name}.exr")
+    io.write_map(path, name, texels)
+    return load_dict({"type": f"{name}_envmap", "filename": path, **props})
+
+
+def upstream_samples():
+    """Upstream's two sample sets: the first 2 x 102400 floats of mi.PCG32(size=102400)."""
+    rng = mi.PCG32(size=COUNT)
+    first = mi.Point2f(rng.next_float32(), rng.next_float32())
+    return first, mi.Point2f(rng.next_float32(), rng.next_float32())
+
+
+def latlong_directions(u, v):
+    """Upstream's eval_radiance directions: (u, v) -> (sin phi sin theta, cos theta, -cos phi sin theta)."""
+    phi, theta = np.asarray(u, np.float64) * 2 * np.pi, np.asarray(v, np.float64) * np.pi
+    d = np.stack([np.sin(phi) * np.sin(theta), np.cos(theta), -np.cos(phi) * np.sin(theta)])
+    return mi.Vector3f(*(mi.Float(c.astype(np.float32)) for c in d))
+
+
+def red(emitter, d):
+    return np.array(mi.Color3f(emitter.eval(_miss(d))).x)
+
+
+def _miss(d):
+    si = dr.zeros(mi.SurfaceInteraction3f, dr.width(d))
+    si.wi = -d
+    return si
+
+
+# 01. chi2 ---------------------------------------------------------------------------------------
+def constant_image(h, w):
+    return np.ones((h, w, 3), np.float32)
+
+
+CHI2_MAPS = {"sparse": sparse_map, "constant-100x100": lambda: constant_image(100, 100),
+             "constant-3x2": lambda: constant_image(3, 2)}
+CHI2_CASES = [("latlong", m) for m in CHI2_MAPS] + [(n, m) for n in OTHERS for m in ("sparse", "constant-100x100")]
+
+
+@pytest.mark.parametrize("name,kind", CHI2_CASES, ids=[f"{n}-{m}" for n, m in CHI2_CASES])
+def test_01_chi2(name, kind, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # a failing run writes chi2_data.py into the working folder
+    emitter = plugin_on(name, tmp_path, CHI2_MAPS[kind](), mis_compensation=False)
+    spec = {"type": f"{name}_envmap", "filename": str(tmp_path / ("out.exr" if name == "latlong" else f"{name}.exr")),
+            "mis_compensation": False}
+    del emitter
+    sample_func, pdf_func = EmitterAdapter(f"{name}_envmap", spec)
+    chi2 = ChiSquareTest(domain=SphericalDomain(), sample_func=sample_func, pdf_func=pdf_func, sample_dim=2, ires=32)
+    assert chi2.run(significance_level=0.01, test_count=len(CHI2_CASES), quiet=True), chi2.messages
+
+
+@pytest.mark.parametrize("shape", [(100, 10), (8, 16), (64, 8), (3, 2)])
+def test_01b_latlong_with_mis_compensation_is_envmaps_sample_for_sample(shape, tmp_path):
+    """Upstream's grids, a map far from constant: with compensation on, the same samples and
+    pdfs as envmap's with it on; off, envmap's with it off (a control: the two differ)."""
+    image = (np.random.default_rng(7).random((*shape, 3)) ** 4).astype(np.float32)
+    first, _ = upstream_samples()
+    it = dr.zeros(mi.Interaction3f)
+    pdfs = {}
+    for on in (False, True):
+        ours = plugin_on("latlong", tmp_path, image, mis_compensation=on)
+        theirs = mi.load_dict({"type": "envmap", "filename": str(tmp_path / "out.exr"), "mis_compensation": on})
+        (ds, _), (ds_m, _) = ours.sample_direction(it, first), theirs.sample_direction(it, first)
+        # compensated, a few lanes sit where the density has just been clamped to 0: there
+        # float32 round-off (envmap's luminance, its halo lookup) moves them (measured: at
+        # most 1e-5 of the lanes beyond 2e-4, the 99.9th percentile of the pdf 2.7e-4 apart)
+        moved = np.abs(np.array(ds.d) - np.array(ds_m.d)).max(axis=0) > 2e-4
+        assert moved.mean() < 1e-4
+        apart = np.abs(np.array(ds.pdf) / np.array(ds_m.pdf) - 1.0)
+        assert np.percentile(apart, 99.9) < 1e-3
+        pdfs[on] = np.array(ds.pdf)
+    assert not np.allclose(pdfs[False], pdfs[True], rtol=0.1)
+
+
+def test_01c_bakes_into_latlong_keep_2n_x_n(tmp_path):
+    emitter = load_dict({"type": "latlong_envmap", "source": "builtin:test", "resolution": 12})
+    assert tuple(mi.traverse(emitter)["data"].shape) == (1, 12, 24, 3)
+    # a file written with our header keeps its own grid, any aspect
+    path = str(tmp_path / "wide.exr")
+    io.write_map(path, "latlong", np.ones((1, 8, 64, 3), np.float32))
+    assert io.read_map(path).texels.shape == (1, 8, 64, 3)
+
+
+# 02. sampling weights ---------------------------------------------------------------------------
+def weights_and_checks(emitter, sample):
+    """Upstream's test02 on one emitter: (weights, eval / pdf_direction, eval_direction / ds.pdf)."""
+    si = dr.zeros(mi.SurfaceInteraction3f)
+    ds, w = emitter.sample_direction(si, sample)
+    si.wi = -ds.d
+    w2 = emitter.eval(si) / emitter.pdf_direction(si, ds)
+    w3 = emitter.eval_direction(si, ds) / ds.pdf
+    return (np.array(w), np.array(w2), np.array(w3)), ds
+
+
+def test_02_latlong_sampling_weights_are_envmaps_sample_for_sample(tmp_path):
+    first, _ = upstream_samples()
+    (w, w2, w3), ds = weights_and_checks(plugin_on("latlong", tmp_path, sparse_map()), first)
+    (wm, _, _), ds_m = weights_and_checks(envmap_of(sparse_map()), first)
+    for other in (w2, w3):
+        assert np.allclose(w, other, **WEIGHT_TOL)
+    assert w[0].min() > 0.018 and w[0].max() < 0.02  # upstream's bounds
+    assert np.allclose(np.array(ds.d), np.array(ds_m.d), atol=1e-4)
+    # the same directions; radiance and pdf are ours at the direction, envmap's at the
+    # sampled uv and from its halo storage: float32 round-off of the lookup position, up to
+    # 3e-3 relative where the bilinear hat is ~1e-3 of the lit texel
+    assert np.allclose(np.array(ds.pdf), np.array(ds_m.pdf), rtol=5e-3)
+    assert np.allclose(w, wm, rtol=5e-3)
+
+
+@pytest.mark.parametrize("name", OTHERS)
+def test_02b_sampling_weights_on_the_sparse_bake(name, tmp_path):
+    first, _ = upstream_samples()
+    (w, w2, w3), _ = weights_and_checks(plugin_on(name, tmp_path, sparse_map()), first)
+    for other in (w2, w3):
+        assert np.allclose(w, other, **WEIGHT_TOL)
+    # the bake keeps the sparse map's power (the weights' mean): upstream's bounds hold
+    assert w[0].min() > 0.018 and w[0].max() < 0.02, (w[0].min(), w[0].max())
+
+
+def sample_rays(emitter, first, second):
+    ray, w = emitter.sample_ray(0.0, 0.0, first, second)
+    return ray, np.array(w)
+
+
+def upstream_ray_check(emitter, ray, w, radius):
+    """Upstream's last check: sample_ray's weight == eval / pdf_direction * pi R^2 (in
+    units of R^2, where upstream's tolerance applies: its R is 1)."""
+    si = dr.zeros(mi.SurfaceInteraction3f)
+    si.wi = ray.d
+    ds = dr.zeros(mi.DirectionSample3f)
+    ds.d = -ray.d
+    w4 = np.array(emitter.eval(si) / emitter.pdf_direction(si, ds)) * np.pi
+    return np.allclose(w4, w / radius ** 2, **WEIGHT_TOL)
+
+
+def test_02c_sample_ray_before_set_scene_is_envmaps_on_a_sphere_of_radius_1e6(tmp_path):
+    """Documented: before set_scene our bounding sphere has radius R = 1e6 (envmap's: 1),
+    so rays go the same way from R times as far, with R^2 times the weight."""
+    first, second = upstream_samples()
+    ours, theirs = plugin_on("latlong", tmp_path, sparse_map()), envmap_of(sparse_map())
+    (ray, w), (ray_m, w_m) = sample_rays(ours, first, second), sample_rays(theirs, first, second)
+    radius = envmap_emitter.DEFAULT_BSPHERE_RADIUS
+    assert upstream_ray_check(theirs, ray_m, w_m, 1.0)
+    assert upstream_ray_check(ours, ray, w, radius)
+    assert not upstream_ray_check(ours, ray, w, 1.0)  # upstream's own check sees the radius
+    assert np.allclose(np.array(ray.d), np.array(ray_m.d), atol=1e-4)
+    assert np.allclose(np.array(ray.o) / radius, np.array(ray_m.o), atol=1e-4)
+    assert np.allclose(w / radius ** 2, w_m, **WEIGHT_TOL)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_02d_after_set_scene_sample_ray_and_sample_direction_are_envmaps(name, tmp_path):
+    """Given the same scene, both take its bounding sphere: the same rays and weights
+    (lat-long sample for sample; every plugin: upstream's ray check at that radius)."""
+    first, second = upstream_samples()
+    scene = mi.load_dict({"type": "scene", "ball": {"type": "sphere", "center": [1, 2, 3], "radius": 2}})
+    radius = float(scene.bbox().bounding_sphere().radius)
+    ours, theirs = plugin_on(name, tmp_path, sparse_map()), envmap_of(sparse_map())
+    ours.set_scene(scene)
+    theirs.set_scene(scene)
+    (ray, w), (ray_m, w_m) = sample_rays(ours, first, second), sample_rays(theirs, first, second)
+    assert upstream_ray_check(ours, ray, w, radius * (1 + float(mi.math.RayEpsilon)))
+    it = dr.zeros(mi.Interaction3f)
+    it.p = mi.Point3f(0.5, 1.5, 2.0)
+    ds, _ = ours.sample_direction(it, first)
+    ds_m, _ = theirs.sample_direction(it, first)
+    assert np.allclose(np.array(ds.dist), np.array(ds_m.dist), rtol=1e-5)
+    if name == "latlong":
+        assert np.allclose(np.array(ray.o), np.array(ray_m.o), atol=1e-3)
+        assert np.allclose(np.array(ray.d), np.array(ray_m.d), atol=1e-4)
+        assert np.allclose(w, w_m, **WEIGHT_TOL)
+
+
+# 04. / 05. parameters_changed -------------------------------------------------------------------
+def test_04_parameters_changed_on_a_191_x_23_map(tmp_path):
+    emitter = plugin_on("latlong", tmp_path, np.zeros((191, 23, 3), np.float32))
+    params = mi.traverse(emitter)
+    shape = tuple(params["data"].shape)
+    assert shape == (1, 191, 23, 3)  # the file's grid, not 2N x N
+    params["data"] = mi.TensorXf(np.ones(shape, np.float32))
+    params.update()
+    assert np.all(np.array(mi.traverse(emitter)["data"]) == 1.0)
+    d = mi.warp.square_to_uniform_sphere(upstream_samples()[0])
+    assert np.allclose(red(emitter, d), 1.0, atol=1e-6)
+
+
+@pytest.mark.parametrize("name", OTHERS)
+def test_04b_parameters_changed_on_every_plugin(name):
+    p = get(name)
+    emitter = load_dict({"type": f"{name}_envmap", "source": "builtin:test", "resolution": 8})
+    params = mi.traverse(emitter)
+    shape = tuple(params["data"].shape)
+    params["data"] = mi.TensorXf(np.ones(shape, np.float32))
+    params.update()
+    assert np.all(np.array(mi.traverse(emitter)["data"]) == 1.0)
+    d = mi.warp.square_to_uniform_sphere(upstream_samples()[0])
+    assert np.allclose(red(emitter, d), 1.0, atol=1e-5), p.name
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_05_an_update_with_four_channels_is_refused(name):
+    emitter = load_dict({"type": f"{name}_envmap", "source": "builtin:test", "resolution": 8})
+    d = mi.warp.square_to_uniform_sphere(upstream_samples()[0])
+    before = red(emitter, d)
+    params = mi.traverse(emitter)
+    shape = tuple(params["data"].shape)
+    params["data"] = mi.TensorXf(np.ones((*shape[:3], 4), np.float32))
+    with pytest.raises(InputError, match=rf"^{name}_envmap: parameter 'data' must have shape .* got "
+                                         rf"\({', '.join(map(str, shape[:3]))}, 4\)$"):
+        params.update()
+    assert np.array_equal(red(emitter, d), before)  # the previous map stays
+
+
+# 06. pixel shift ----------------------------------------------------------------------------------
+@pytest.mark.parametrize("axis", ["u", "v"])
+def test_06_pixel_shift(axis, tmp_path):
+    if axis == "u":
+        w, h = 16, 8
+        image = np.broadcast_to(np.arange(w, dtype=np.float32)[None, :, None], (h, w, 3))
+        t = np.linspace(1.0 / w, 1.0 - 1.0 / w, 50)
+        u, v, expected = t, np.full_like(t, 0.5), t * w - 0.5
+    else:
+        w, h = 8, 16
+        image = np.broadcast_to(np.arange(h, dtype=np.float32)[:, None, None], (h, w, 3))
+        t = np.linspace(1.0 / h, 1.0 - 1.0 / h, 50)
+        u, v, expected = np.zeros_like(t), t, t * (h - 1)
+    d = latlong_directions(u, v)
+    ours = red(plugin_on("latlong", tmp_path, image), d)
+    assert np.max(np.abs(ours - expected)) < 1e-4
+    assert np.allclose(ours, red(envmap_of(image), d), atol=1e-4)
+
+
+@pytest.mark.parametrize("name", OTHERS)
+@pytest.mark.parametrize("axis", ["u", "v"])
+def test_06b_every_grid_reads_a_ramp_back_at_its_texel_centres(name, axis):
+    """The index of a texel, stored in it, reads back at the direction of its centre."""
+    p, n = get(name), 16
+    faces, h, w = p.shape(n)
+    cols, rows = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+    ramp = cols if axis == "u" else rows
+    texels = np.repeat(np.broadcast_to(ramp, (faces, h, w))[..., None], 3, axis=-1)
+    emitter = load_dict({"type": f"{name}_envmap", "source": "builtin:test", "resolution": n})
+    params = mi.traverse(emitter)
+    params["data"] = mi.TensorXf(np.ascontiguousarray(texels))
+    params.update()
+    u, v = p.texel_centers_uv((h, w))
+    face = np.repeat(np.arange(faces), u.size)
+    uv = mi.Point2f(np.tile(u.ravel(), faces), np.tile(v.ravel(), faces))
+    inside = np.asarray(p.texel_wholly_valid(n)).ravel()
+    d = p.map_to_direction(mi.UInt32(face.astype(np.uint32)), uv)
+    got = red(emitter, d)[inside]
+    assert np.max(np.abs(got - np.tile(ramp.ravel(), faces)[inside])) < 2e-3
+
+
+# 07. seam continuity ------------------------------------------------------------------------------
+def test_07_phi_seam_continuity(tmp_path):
+    # upstream's cosine plus 1: radiance >= 0 (our files clamp negative texels), same seam
+    w, h = 64, 8
+    column = 1.0 + np.cos(2 * np.pi * np.arange(w) / w).astype(np.float32)
+    image = np.broadcast_to(column[None, :, None], (h, w, 3))
+    u = np.linspace(-0.1, 0.1, 201)
+    wrapped = u - np.floor(u)
+    got = red(plugin_on("latlong", tmp_path, image), latlong_directions(wrapped, np.full_like(u, 0.5)))
+    assert np.max(np.abs(got - 1.0 - np.cos(2 * np.pi * (wrapped * w - 0.5) / w))) < 5e-3
+
+
+def smooth(d):
+    """A smooth radiance without symmetry along any seam: linear in x, y, z."""
+    return 1.0 + 0.5 * d.x + 0.3 * d.y - 0.4 * d.z
+
+
+def seam_error(name, n):
+    """Max error of the bilinear lookup of a bake of :func:`smooth` (texel-centre values)
+    within 1.5 texels of a seam or singular point (``param.seam_distance``)."""
+    p = get(name)
+    texels = bake(lambda d: mi.Color3f(smooth(d)), name, n, samples=1).texels
+    emitter = load_dict({"type": f"{name}_envmap", "source": "builtin:test", "resolution": n})
+    params = mi.traverse(emitter)
+    params["data"] = mi.TensorXf(texels)
+    params.update()
+    d = mi.warp.square_to_uniform_sphere(upstream_samples()[0])
+    near = np.array(p.seam_distance(d)) < 1.5 * np.pi / n
+    return float(np.abs(red(emitter, d) - np.array(smooth(d)))[near].max())
+
+
+def seam_error_decrease(name):
+    """How much the error next to the seams falls from N = 16 to N = 128: a continuous
+    reconstruction converges there; a seam that reads the wrong texels keeps an error of
+    the function's size."""
+    return seam_error(name, 16) / seam_error(name, 128)
+
+
+@pytest.mark.parametrize("name", OTHERS)
+def test_07b_every_seam_is_continuous(name):
+    assert seam_error_decrease(name) > 2.5  # measured 3.05 (sphere) to 12.3 (angular)
+
+
+def test_07c_a_broken_seam_is_seen(monkeypatch):
+    """Negative control: the cube map with black padding (no neighbour face across the
+    edges) fails the seam check."""
+    cube = type(get("cube"))
+    monkeypatch.setattr(cube, "pad", lambda self, texels: np.pad(texels, ((0, 0), (1, 1), (1, 1), (0, 0))))
+    assert seam_error_decrease("cube") < 2.0  # measured 1.45
+
+
+# 08. poles ----------------------------------------------------------------------------------------
+def test_08_theta_pole_clamp(tmp_path):
+    w, h, a, b = 8, 16, 10.0, 20.0
+    image = np.zeros((h, w, 3), np.float32)
+    image[0], image[h - 1] = a, b
+    d = latlong_directions([0.0, 0.0], [0.0, 1.0])
+    top, bottom = red(plugin_on("latlong", tmp_path, image), d)
+    assert abs(top - a) < 1e-3 and abs(bottom - b) < 1e-3
+
+
+@pytest.mark.parametrize("name", OTHERS)
+def test_08b_the_poles_read_their_own_hemisphere(name):
+    """A map of A over the upper hemisphere and B over the lower one reads A at +Y, B at -Y."""
+    a, b, n = 10.0, 20.0, 16
+    texels = bake(lambda d: mi.Color3f(dr.select(d.y > 0.0, a, b)), name, n, samples=1).texels
+    emitter = load_dict({"type": f"{name}_envmap", "source": "builtin:test", "resolution": n})
+    params = mi.traverse(emitter)
+    params["data"] = mi.TensorXf(texels)
+    params.update()
+    top, bottom = red(emitter, mi.Vector3f([0.0, 0.0], [1.0, -1.0], [0.0, 0.0]))
+    assert abs(top - a) < 1e-3 and abs(bottom - b) < 1e-3, (top, bottom)
+
+
+# 10. smallest maps --------------------------------------------------------------------------------
+def test_10_a_map_below_3_x_2_is_refused(tmp_path):
+    """envmap pads a 1 x 2 (width x height) image to 2 x 3 with black; ours says it is too small."""
+    with pytest.raises(InputError, match=r"fits no layout of latlong|must have shape"):
+        load_dict({"type": "latlong_envmap", "filename": image_file(tmp_path, np.ones((2, 1, 3)))})
+    smallest = load_dict({"type": "latlong_envmap", "filename": image_file(tmp_path, np.ones((3, 2, 3)), "s.exr")})
+    assert tuple(mi.traverse(smallest)["data"].shape) == (1, 3, 2, 3)
