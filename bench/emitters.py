@@ -1,4 +1,4 @@
-"""Emitter benchmark: our six *_envmap plugins against Mitsuba's C++ ``envmap``.
+"""Emitter benchmark: our seven *_envmap plugins against Mitsuba's C++ ``envmap``.
 
 The scene: 256 x 256 pixels, ``path`` with max_depth 4, a rough gold sphere
 (``roughconductor``, alpha 0.2) over a diffuse floor, lit by the environment alone.
@@ -22,7 +22,15 @@ resolution with the default 4 x 4 samples per texel for the sky; the sub-texel s
 integrated exactly by ``bake`` (a cone splatted into its texels), so every bake keeps
 its power: the column ``power`` is the map's luminance integral over the anchor's.
 
-    python bench/emitters.py [--runs 5] [--seeds 8] [--ref-spp 4096] [--part time|relmse|all]
+Part 3 (``--part mis``), MIS compensation (``mis_compensation``, Karlik et al. 2019)
+on the same scene: relMSE at ``MIS_SPP`` spp of every emitter without and with it, for
+``--seeds`` seeds (common to both), against the emitter's converged reference without
+it (the same expectation). Per emitter: the median relMSE without and with, and the
+per-seed ratio with / without: median and range. Compensation "helps ours as much as
+envmap" when the median ratio of each of ours is within the range of envmap's.
+
+    python bench/emitters.py [--runs 5] [--seeds 8] [--ref-spp 4096] [--size 256]
+                             [--part time|relmse|mis|all]
 
 Goals: time ratio <= 1.0 (> 1.10 is a defect), relMSE ratio <= 1.1.
 """
@@ -42,17 +50,18 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from mi_envmap import _runtime  # noqa: E402  (before drjit: picks a libLLVM >= 16)
 
-NAMES = ("latlong", "sphere", "paraboloid", "cube", "octahedral", "equiarea")
+NAMES = ("latlong", "sphere", "paraboloid", "cube", "octahedral", "equiarea", "angular")
 ANCHOR_ROWS = 256  # Mitsuba envmap 512 x 256
 SIZE = 256
 TIME_SPP = 64
 QUALITY_SPP = (16, 64)
+MIS_SPP = 16
 #: per axis and texel, for the sky (bake integrates the sun's cone exactly)
 BAKE_SAMPLES = 4
 GOAL_TIME, DEFECT_TIME, GOAL_RELMSE = 1.0, 1.10, 1.1
 
 
-def scene_dict(emitter: dict, spp: int) -> dict:
+def scene_dict(emitter: dict, spp: int, size: int = SIZE) -> dict:
     import mitsuba as mi
     T = mi.ScalarTransform4f
     return {
@@ -61,7 +70,7 @@ def scene_dict(emitter: dict, spp: int) -> dict:
         "sensor": {
             "type": "perspective", "fov": 40,
             "to_world": T().look_at([0, 1.5, 5], [0, 0.6, 0], [0, 1, 0]),
-            "film": {"type": "hdrfilm", "width": SIZE, "height": SIZE, "rfilter": {"type": "box"}},
+            "film": {"type": "hdrfilm", "width": size, "height": size, "rfilter": {"type": "box"}},
             "sampler": {"type": "independent", "sample_count": spp},
         },
         "sphere": {"type": "sphere", "center": [0, 1, 0], "radius": 1,
@@ -77,7 +86,8 @@ def main(argv=None) -> int:
     parser.add_argument("--runs", type=int, default=5, help="timed rounds (default 5)")
     parser.add_argument("--seeds", type=int, default=8, help="renders averaged per relMSE (default 8)")
     parser.add_argument("--ref-spp", type=int, default=4096, help="spp of the references (default 4096)")
-    parser.add_argument("--part", choices=("time", "relmse", "all"), default="all")
+    parser.add_argument("--size", type=int, default=SIZE, help=f"image edge in pixels (default {SIZE})")
+    parser.add_argument("--part", choices=("time", "relmse", "mis", "all"), default="all")
     parser.add_argument("--variant", default=None, help="Mitsuba variant (default llvm_ad_rgb)")
     args = parser.parse_args(argv)
     variant = _runtime.set_variant(args.variant)
@@ -117,16 +127,16 @@ def main(argv=None) -> int:
     texels, res, files, bitmap, power = prepare()
     gc.collect()
 
-    def emitter(key):
+    def emitter(key, compensation=False):
         if key == "envmap":
-            return {"type": "envmap", "bitmap": mi.Bitmap(bitmap)}
-        return {"type": f"{key}_envmap", "filename": files[key]}
+            return {"type": "envmap", "bitmap": mi.Bitmap(bitmap), "mis_compensation": compensation}
+        return {"type": f"{key}_envmap", "filename": files[key], "mis_compensation": compensation}
 
     misses: dict[str, int] = {}
     dr.set_flag(dr.JitFlag.KernelHistory, True)
 
-    def render(key, spp, seed):
-        scene = load_dict(scene_dict(emitter(key), spp))
+    def render(key, spp, seed, compensation=False):
+        scene = load_dict(scene_dict(emitter(key, compensation), spp, args.size))
         dr.sync_thread()
         dr.kernel_history()  # clears it
         start = time.perf_counter()
@@ -142,7 +152,7 @@ def main(argv=None) -> int:
         return out, seconds
 
     keys = ["envmap", *NAMES]
-    print(f"variant {variant}; scene {SIZE}x{SIZE}, path max_depth 4, rough gold sphere over a "
+    print(f"variant {variant}; scene {args.size}x{args.size}, path max_depth 4, rough gold sphere over a "
           f"diffuse floor; builtin:sunsky; anchor Mitsuba envmap {2 * ANCHOR_ROWS}x{ANCHOR_ROWS} "
           f"({texels} texels)")
     rows = {k: {} for k in keys}
@@ -169,17 +179,40 @@ def main(argv=None) -> int:
         print("kernel cache misses in timed renders: "
               + (", ".join(f"{k} {n}" for k, n in compiled.items()) if compiled else "none"))
 
+    def relmse(image, ref):
+        return float(np.mean((image - ref) ** 2 / (ref ** 2 + 1e-2)))
+
+    refs = {}
+
+    def reference(k):
+        if k not in refs:
+            refs[k] = render(k, args.ref_spp, 10_000)[0]
+        return refs[k]
+
     if args.part in ("relmse", "all"):
-        refs = {k: render(k, args.ref_spp, 10_000)[0] for k in keys}
         for spp in QUALITY_SPP:
             for k in keys:
-                ref = refs[k]
-                errs = [np.mean((render(k, spp, 100 + s)[0] - ref) ** 2 / (ref ** 2 + 1e-2))
-                        for s in range(max(1, args.seeds))]
+                errs = [relmse(render(k, spp, 100 + s)[0], reference(k)) for s in range(max(1, args.seeds))]
                 rows[k][f"relmse{spp}"] = float(np.mean(errs))
             for k in keys:
                 rows[k][f"relmse{spp}_ratio"] = rows[k][f"relmse{spp}"] / rows["envmap"][f"relmse{spp}"]
 
+    if args.part in ("mis", "all"):
+        print(f"MIS compensation: relMSE at {MIS_SPP} spp, {max(1, args.seeds)} seeds, reference "
+              f"{args.ref_spp} spp without it")
+        print("| emitter | relMSE without (median) | relMSE with (median) | ratio with/without: median | range |")
+        print("|---|---|---|---|---|")
+        for k in keys:
+            pairs = [[relmse(render(k, MIS_SPP, 200 + s, c)[0], reference(k)) for c in (False, True)]
+                     for s in range(max(1, args.seeds))]
+            off, on = np.array(pairs).T
+            ratio = on / off
+            name = "Mitsuba `envmap`" if k == "envmap" else f"`{k}_envmap`"
+            print(f"| {name} | {np.median(off):.4g} | {np.median(on):.4g} | {np.median(ratio):.3f} | "
+                  f"{ratio.min():.3f} .. {ratio.max():.3f} |")
+
+    if args.part == "mis":
+        return 0
     header = "| emitter | texels (shape) | power |"
     rule = "|---|---|---|"
     if "time" in rows["envmap"]:
