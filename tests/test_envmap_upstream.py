@@ -406,7 +406,7 @@ def test_08b_the_poles_read_their_own_hemisphere(name):
 # 10. smallest maps --------------------------------------------------------------------------------
 def test_10_a_map_below_3_x_2_is_refused(tmp_path):
     """envmap pads a 1 x 2 (width x height) image to 2 x 3 with black; ours says it is too small."""
-    with pytest.raises(InputError, match=r"fits no layout of latlong|must have shape"):
+    with pytest.raises(InputError, match=r"a 1 x 2 image fits no layout of latlong \(latlong W x H, any from 2 x 3"):
         load_dict({"type": "latlong_envmap", "filename": image_file(tmp_path, np.ones((2, 1, 3)))})
     smallest = load_dict({"type": "latlong_envmap", "filename": image_file(tmp_path, np.ones((3, 2, 3)), "s.exr")})
     assert tuple(mi.traverse(smallest)["data"].shape) == (1, 3, 2, 3)

@@ -50,7 +50,7 @@ def latlong_jacobian(uv: mi.Point2f) -> mi.Float:
 class LatLong(Parameterization):
     name = "latlong"
     face_count = 1
-    description = "latitude-longitude, Mitsuba's envmap convention (2N x N)"
+    description = "latitude-longitude, Mitsuba's envmap convention (any W x H; bakes 2N x N)"
     face_names = ("latlong",)
     layouts = (single("latlong"),)
     # a 2:1 image without a header is a panorama
@@ -72,6 +72,10 @@ class LatLong(Parameterization):
 
     def image_face_shape(self, layout, height, width):
         return (height, width) if height >= 1 and width >= self.min_columns else None
+
+    def image_size_text(self, layout):
+        return (f"W x H, any from {self.min_columns} x {self.min_resolution} (without a header only "
+                "2N x N is taken for lat-long)")
 
     def shape_text(self):
         return f"(1, H, W, 3) (H >= {self.min_resolution} rows, W >= {self.min_columns} columns)"
