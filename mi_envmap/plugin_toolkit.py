@@ -44,7 +44,8 @@ from .param.base import Parameterization
 __all__ = ["PluginImpl", "TextureImpl", "plugin_class", "is_plugin", "check_variant", "fail",
            "recorded", "within", "in_parameter", "pop_plugin_error", "check_parameters", "get_int", "get_float", "get_bool",
            "get_string", "get_enum", "get_transform", "get_point", "get_resolution", "resolve_path",
-           "check_texels", "MapProperties", "map_from_properties", "MAP_PARAMETERS"]
+           "check_texels", "MapProperties", "map_from_properties", "MAP_PARAMETERS", "SAMPLING_PARAMETERS",
+           "get_sampling"]
 
 
 # ------------------------------------------------------------------ classes
@@ -301,8 +302,8 @@ def check_texels(plugin: str, texels: np.ndarray, what: str, param: Parameteriza
     negative values are clamped to 0. InputError naming plugin and ``what`` otherwise."""
     texels = np.asarray(texels, dtype=np.float32)
     if param is not None:
-        n = texels.shape[1] if texels.ndim == 4 else 0
-        if texels.ndim != 4 or texels.shape[-1] != 3 or n < 1 or texels.shape[:3] != param.shape(n):
+        n = param.resolution_of(texels.shape[:3]) if texels.ndim == 4 else None
+        if n is None or texels.shape[-1] != 3:
             raise fail(plugin, f"{what} must have shape {param.shape_text()} for {param.name}, got {texels.shape}")
         with within(plugin, what):
             param.check_resolution(n)
@@ -427,6 +428,18 @@ def _bake_source(plugin: str, spec: str, target: Parameterization, resolution: i
     with in_parameter(plugin, "source"):
         source = load_source(spec if is_builtin(spec) else resolve_path(spec))
         return bake(source, target, resolution, samples=samples).texels
+
+
+# ------------------------------------------------------------------ sampling
+#: The properties :func:`get_sampling` reads (every environment emitter's).
+SAMPLING_PARAMETERS = ("mis_compensation",)
+
+
+def get_sampling(plugin: str, props) -> dict:
+    """An environment emitter's importance-sampling options, keyword arguments of
+    :func:`mi_envmap.sampling.make_sampler`: ``mis_compensation`` (bool, default False,
+    as Mitsuba's envmap: sample the luminance minus its mean, clamped at 0)."""
+    return {"mis_compensation": get_bool(plugin, props, "mis_compensation", False)}
 
 
 # ------------------------------------------------------------------ textures

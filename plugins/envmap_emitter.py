@@ -14,6 +14,8 @@ Environment emitters (:monosp:`<name>_envmap` for every parameterization of
      that ``mi_envmap.io`` reads (a cube cross or strip, six face files, a mirror ball,
      a side-by-side dual paraboloid, ...). Relative paths are resolved like Mitsuba's
      own (next to the scene file). Give exactly one of ``filename`` and ``source``.
+     A lat-long file may have any size from 2 x 3 (width x height) on, as Mitsuba's
+     ``envmap`` reads it: the texel grid is the file's.
 
  * - layout
    - |string|
@@ -53,12 +55,21 @@ Environment emitters (:monosp:`<name>_envmap` for every parameterization of
    - Map frame to world frame, a rotation (a mirror is allowed; translation is
      ignored). (Default: none, i.e. map frame = world frame, +Y up)
 
+ * - mis_compensation
+   - |bool|
+   - Sample the luminance minus its mean, clamped at 0 (Karlik et al. 2019, as
+     Mitsuba's ``envmap``), so that BSDF sampling takes the dim parts under multiple
+     importance sampling; the emitter's own samples then miss those parts, so use it
+     with integrators that combine both (``path``, ``volpath``). A nearly constant
+     map is sampled as without. (Default: false)
+
  * - data
    - |tensor|
    - The texels, a tensor of shape (faces, H, W, 3): linear RGB in the plugin's
-     parameterization (``param.shape(N)``: lat-long (1, N, 2N, 3), cube (6, N, N, 3),
-     ...). Writing it through ``mi.traverse`` rebuilds the padded storage and the sampling
-     distribution (``parameters_changed``); N may change, the face count may not.
+     parameterization (``param.shape(N)``: lat-long (1, H, W, 3), any H >= 3 and
+     W >= 2, cube (6, N, N, 3), ...). Writing it through ``mi.traverse`` rebuilds the
+     padded storage and the sampling distribution (``parameters_changed``); N (lat-long:
+     H and W) may change, the face count may not.
      Bad data (another shape, NaN or infinite texels) raises an InputError and the
      emitter keeps rendering its previous map. Not differentiable: the padded
      storage and the distribution are rebuilt on the host.
@@ -82,9 +93,16 @@ An all-black map renders black (it is sampled by solid angle).
 
 Mitsuba does not call ``set_scene`` on emitters written in Python, so the scene's
 bounding sphere (which sizes shadow rays and light-tracing rays) is set by the
-package's loaders, ``mi_envmap.load_file`` and ``mi_envmap.load_dict``. Before that
-the emitter assumes a bounding sphere of radius 1e6 around the origin (shadow rays
-long enough for any common scene; light tracing inefficient but unbiased).
+package's loaders, ``mi_envmap.load_file`` and ``mi_envmap.load_dict`` (or by calling
+``set_scene(scene)`` on the emitter); from then on ``sample_direction`` and
+``sample_ray`` are Mitsuba's envmap's for the same scene. Before that the emitter
+assumes a bounding sphere of radius R = 1e6 around the origin, where Mitsuba's envmap
+assumes the unit sphere (which its scene always replaces): shadow rays are then long
+enough for any common scene loaded by ``mi.load_file`` or ``mi.load_dict``, and light
+tracing is unbiased but inefficient. So, before ``set_scene``, ``sample_ray`` gives
+envmap's ray directions, origins ``(offset - d) R`` instead of ``offset - d`` and
+weights R² times envmap's (``pi R² L / pdf``); ``sample_direction``'s weights and pdfs
+are envmap's, its ``ds.dist`` is ``2 max(R, |p|)``.
 
 Register the plugins with ``mi_envmap.register()`` after choosing a JIT RGB variant
 (``llvm_ad_rgb``, ``cuda_ad_rgb``, ...).
@@ -121,9 +139,9 @@ import numpy as np
 
 from mi_envmap import param as params
 from mi_envmap.envmap import EnvMap
-from mi_envmap.plugin_toolkit import (MAP_PARAMETERS, PluginImpl, check_parameters, check_texels, get_enum,
-                                      get_float, get_transform, is_plugin, map_from_properties, plugin_class,
-                                      recorded)
+from mi_envmap.plugin_toolkit import (MAP_PARAMETERS, SAMPLING_PARAMETERS, PluginImpl, check_parameters,
+                                      check_texels, get_enum, get_float, get_sampling, get_transform, is_plugin,
+                                      map_from_properties, plugin_class, recorded)
 from mi_envmap.sampling import make_sampler
 
 #: Filters the emitters accept (the first is the default).
@@ -131,7 +149,7 @@ FILTERS = ("bilinear", "nearest")
 #: Bounding-sphere radius assumed until ``set_scene`` is called (see the doc block).
 DEFAULT_BSPHERE_RADIUS = 1e6
 #: Parameters the constructor reads.
-PARAMETERS = (*MAP_PARAMETERS, "filter", "scale", "to_world")
+PARAMETERS = (*MAP_PARAMETERS, "filter", "scale", "to_world", *SAMPLING_PARAMETERS)
 
 
 def _no_wavelengths(width: int):
@@ -166,6 +184,7 @@ class EnvMapEmitterImpl(PluginImpl):
         self._filter = get_enum(plugin, props, "filter", FILTERS)
         scale = get_float(plugin, props, "scale", 1.0, minimum=0.0, why="a negative scale makes negative radiance")
         self._to_world = get_transform(plugin, props, "to_world")
+        self._sampling = get_sampling(plugin, props)
         found = map_from_properties(plugin, props, self.param, fixed=True)
         self._origin = found.origin
         self._finish(found.texels, scale)
@@ -188,6 +207,7 @@ class EnvMapEmitterImpl(PluginImpl):
         self._filter = FILTERS[0]
         self._origin = ("source", "<failed to load>")
         self._to_world = mi.ScalarTransform4f()
+        self._sampling = {}
         self._finish(np.zeros((*self.param.shape(self.param.smallest_resolution()), 3), dtype=np.float32), 0.0)
 
     def _rebuild(self, texels: np.ndarray):
@@ -196,7 +216,7 @@ class EnvMapEmitterImpl(PluginImpl):
         env = EnvMap(self.param, texels, to_world=self._to_world)
         env.upload()
         self._env = env
-        self._sampler = make_sampler(self.param, texels)
+        self._sampler = make_sampler(self.param, texels, **self._sampling)
         self._resolution = int(texels.shape[1])
         # map frame <-> world frame, as opaque JIT transforms (None: identity)
         lin = np.array(self._to_world.matrix, dtype=np.float64)
@@ -256,19 +276,27 @@ class EnvMapEmitterImpl(PluginImpl):
         face, uv = self.param.direction_to_map(self.to_map(ds.d))
         return self.radiance(face, uv, active)
 
-    def pdf_direction(self, it, ds, active=True):
-        face, uv = self.param.direction_to_map(self.to_map(ds.d))
+    def _pdf_map(self, face, uv, active):
+        """Density in solid angle of the sampling at map coordinates ``(face, uv)``."""
         pdf_uv = self._sampler.eval(face, uv, active)
         jac = self.param.jacobian(face, uv)
         return dr.select(active & (jac > 0.0), pdf_uv / jac, 0.0)
 
+    def pdf_direction(self, it, ds, active=True):
+        face, uv = self.param.direction_to_map(self.to_map(ds.d))
+        return self._pdf_map(face, uv, active)
+
     def _sample_map(self, sample, active):
-        """(face, uv, unit map direction, pdf in solid angle, active)."""
+        """(face, uv, unit map direction, pdf in solid angle, active) of sampled directions.
+        face, uv and pdf are those of the direction, as ``eval`` and ``pdf_direction`` find
+        them, not of the sampled point that float32 round-off puts ~1e-7 away from it:
+        where the bilinear density is steep that moves it by up to 3e-3 relative, and
+        upstream's check weight == eval / pdf_direction (1e-3) would see it."""
         face, uv, pdf_uv = self._sampler.sample(sample, active)
-        jac = self.param.jacobian(face, uv)
-        active = active & (pdf_uv > 0.0) & (jac > 0.0)
-        pdf = dr.select(active, pdf_uv / jac, 0.0)
-        return face, uv, self.param.map_to_direction(face, uv), pdf, active
+        d_map = self.param.map_to_direction(face, uv)
+        face, uv = self.param.direction_to_map(d_map)
+        pdf = self._pdf_map(face, uv, active & (pdf_uv > 0.0))
+        return face, uv, d_map, pdf, active & (pdf > 0.0)
 
     def sample_direction(self, it, sample, active=True):
         face, uv, d_map, pdf, active = self._sample_map(sample, active)
@@ -340,6 +368,8 @@ class EnvMapEmitterImpl(PluginImpl):
         m = np.array(self._to_world.matrix)
         scale = float(dr.slice(self.scale)) if dr.width(self.scale) == 1 else self.scale
         black = " (all black: by solid angle)" if self._sampler.black else ""
+        if self._sampler.compensation > 0.0:
+            black += f" (MIS compensation: luminance - {self._sampler.compensation:.6g})"
         where = "scene" if self._scene_set else "default"
         centre = [float(c) for c in np.array(self._bs_center).ravel()]
         lines = [
