@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import os
 import secrets
+import threading
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -45,13 +46,22 @@ def check_output_path(final: str | os.PathLike) -> list[Path]:
     return missing[::-1]
 
 
-#: Temporary files being written by :func:`write_atomic` now.
+#: Temporary files (and moved-aside old targets) of the :func:`write_atomic` call running
+#: now, registered before they are created.
 _partial_files: set[Path] = set()
+#: Held by :func:`write_atomic` for its whole run (it nests: a manifest is written inside
+#: a write), and kept for good by :func:`discard_partial_files`.
+_write_lock = threading.RLock()
+#: Longest wait of :func:`discard_partial_files` for a write to end by itself.
+DISCARD_WAIT = 5.0
 
 
 def discard_partial_files() -> None:
-    """Remove the temporary files :func:`write_atomic` is writing now: for a process that
-    must end at once (a second thread's last act after Ctrl-C)."""
+    """Remove the temporary files :func:`write_atomic` is writing: for a process that must
+    end at once (a second thread's last act after Ctrl-C). Waits up to
+    :data:`DISCARD_WAIT` s for a running write (which cleans up after itself on Ctrl-C),
+    then keeps the writers' lock, so that no write starts before the process ends."""
+    _write_lock.acquire(timeout=DISCARD_WAIT)
     for tmp in list(_partial_files):
         _remove_quietly(tmp)
 
@@ -70,6 +80,11 @@ def write_atomic(jobs: Sequence[tuple[Path, Callable[[Path], None]]]) -> list[Pa
     The targets are announced to the :class:`OutputFolder` being written, if any,
     before they appear. Returns the targets.
     """
+    with _write_lock:
+        return _write_atomic(jobs)
+
+
+def _write_atomic(jobs: Sequence[tuple[Path, Callable[[Path], None]]]) -> list[Path]:
     finals = [Path(final) for final, _ in jobs]
     created = [f for final in finals for f in check_output_path(final)]
     for folder in _active_folders:
@@ -81,12 +96,14 @@ def write_atomic(jobs: Sequence[tuple[Path, Callable[[Path], None]]]) -> list[Pa
             folder.mkdir(exist_ok=True)
         for final, (_, write) in zip(finals, jobs):
             tmp = _temp_path(final)
+            temps.append(tmp)  # before it exists: a Ctrl-C between the two lines leaves nothing
+            _partial_files.add(tmp)
             try:
                 os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
             except OSError as e:
+                temps.pop()
+                _partial_files.discard(tmp)
                 raise OSError(e.errno, e.strerror, str(final)) from None
-            temps.append(tmp)
-            _partial_files.add(tmp)
             try:
                 write(tmp)
             except RuntimeError as e:
@@ -96,12 +113,11 @@ def write_atomic(jobs: Sequence[tuple[Path, Callable[[Path], None]]]) -> list[Pa
                 raise InputError(f"{final}: cannot write the file: "
                                  f"{str(e).replace(str(tmp), str(final))}") from e
         for final, tmp in zip(finals, temps):
-            backup = None
+            backup = _temp_path(final) if os.path.lexists(final) else None
+            moved.append((final, backup))  # before the renames: undoing one not yet done is harmless
             try:
-                if os.path.lexists(final):
-                    backup = _temp_path(final)
+                if backup is not None:
                     os.replace(final, backup)
-                moved.append((final, backup))
                 os.replace(tmp, final)
             except OSError as e:
                 raise OSError(e.errno, e.strerror, str(final)) from None
