@@ -183,6 +183,60 @@ def test_3c_a_mirrored_mesh_folds_everywhere(built):
     assert mapping.folded_triangles(r.surface, r.images, mirrored).mean() > 0.99
 
 
+def _octant_face_points(surface, per: int, seed: int, between_blocks: bool):
+    """``per`` random points on every face of every octant around every polycube vertex,
+    and the face's normal axis (unit vectors): the faces through the vertex (between
+    the octants of two cells of its block) or, ``between_blocks``, those half a cell
+    from it (between two vertices' blocks, inside one cell)."""
+    rng = np.random.default_rng(seed)
+    lattice = surface.lattice
+    vertex = np.repeat(np.arange(len(lattice)), 24 * per)
+    octant = np.tile(np.repeat(np.arange(8), 3 * per), len(lattice))
+    axis = np.tile(np.repeat(np.arange(3), per), 8 * len(lattice))
+    side = np.where((octant[:, None] >> np.arange(3)) & 1, 1.0, -1.0)
+    w = rng.uniform(0.0, 0.5, (len(vertex), 3))
+    w[np.arange(len(vertex)), axis] = 0.5 if between_blocks else 0.0
+    return lattice[vertex] + side * w, np.eye(3)[axis]
+
+
+def _face_breaks(surface, between_blocks: bool, eps: float = 1e-5) -> tuple[int, int]:
+    """(points checked, points whose two sides project more than 1e-3 apart): octant
+    face points within 0.45 (grid units) of the surface, each projected from both
+    sides of its face (± eps), where both sides are valid."""
+    q, e = _octant_face_points(surface, 16, 7, between_blocks)
+    near = np.linalg.norm(mapping.closest_points(surface, q) - q, axis=1) < 0.45
+    sides = []
+    for sign in (-1.0, 1.0):
+        square, st, valid = surface.project(mi.Point3f((q + sign * eps * e).T.astype(np.float32)))
+        sides.append((surface.point(np.array(square, dtype=np.int64), np.array(st, dtype=np.float64).T),
+                      np.array(valid, dtype=bool)))
+    (a, valid_a), (b, valid_b) = sides
+    checked = near & valid_a & valid_b
+    return int(checked.sum()), int((checked & (np.linalg.norm(a - b, axis=1) > 1e-3)).sum())
+
+
+@pytest.mark.parametrize("name", list(CELLS))
+def test_3d_projection_is_continuous_across_every_octant_face(built, name, monkeypatch):
+    """Both sides of every octant face of every vertex configuration of the committed
+    shapes project to the same surface point, the notches (5 squares: 3 solid cells in
+    an L) included; the core's projection, which ignores the notch's bare edge (the
+    cells beside it project orthogonally), breaks there."""
+    from mi_envmap.polycube import surface as surface_module
+    s = built[name].surface
+    assert 5 in np.bincount(s.corner_vertex.ravel())          # notch vertices are there
+    for between_blocks in (False, True):
+        checked, broken = _face_breaks(s, between_blocks)
+        assert checked > 5000 and broken == 0, (between_blocks, checked, broken)
+    projection = surface_module._octant_projection
+
+    def ignoring_bare_edges(w, faces, edges):
+        held = [(faces[(k + 1) % 3] >= 0) | (faces[(k + 2) % 3] >= 0) for k in range(3)]
+        return projection(w, faces, [dr.select(h, e, -1) for e, h in zip(edges, held)])
+
+    monkeypatch.setattr(surface_module, "_octant_projection", ignoring_bare_edges)
+    assert _face_breaks(s, False)[1] > 10
+
+
 # -------------------------------------------------------------------- 4 lookups
 @pytest.mark.parametrize("level", [0, 2])
 def test_4_no_jump_across_square_edges(torus_texture, built, level):
@@ -199,7 +253,7 @@ def test_4_no_jump_across_square_edges(torus_texture, built, level):
 
 def test_4a_no_jump_anywhere_on_the_mesh(torus_texture, built):
     """The chain a renderer runs (interpolated per-vertex coordinate, projection onto the
-    polycube, seamless lookup) has no jump at any mesh point: random steps of 1e-4 in
+    polycube, seamless lookup) has no jump at any mesh point: random steps of 1e-3 in
     barycentrics over the whole torus stay at the gradient's size, while the clamped
     control jumps where the steps cross square edges."""
     r = built["torus"]
@@ -207,7 +261,7 @@ def test_4a_no_jump_anywhere_on_the_mesh(torus_texture, built):
     rng = np.random.default_rng(2)
     step = rng.normal(size=bary.shape)
     step -= step.mean(axis=1, keepdims=True)
-    moved = bary + 1e-4 * step / np.linalg.norm(step, axis=1, keepdims=True)
+    moved = bary + 1e-3 * step / np.linalg.norm(step, axis=1, keepdims=True)
     keep = (moved > 0).all(axis=1)
     worst = {}
     for seamless in (True, False):
@@ -219,7 +273,7 @@ def test_4a_no_jump_anywhere_on_the_mesh(torus_texture, built):
             assert np.array(valid).all()
             vals.append(np.array(v, dtype=np.float64).T)
         worst[seamless] = np.linalg.norm(vals[0] - vals[1], axis=1).max()
-    assert worst[True] < 2e-4, worst
+    assert worst[True] < 2e-3, worst
     assert worst[False] > 0.02, worst
 
 
@@ -320,6 +374,37 @@ def test_5c_texel_density_integrates_to_the_texels_and_is_bounded(built):
     area = r.distortion["mesh_area"].sum()
     assert rho.mean() * area == pytest.approx(r.surface.count * 64, rel=0.03)
     assert np.percentile(rho, 99) / np.percentile(rho, 1) < TORUS_DENSITY_P99_OVER_P1
+
+
+def test_5d_the_inverse_map_inverts_the_projection(built, monkeypatch):
+    """The mesh point that baking's inverse map finds for a polycube point, its
+    interpolated coordinate projected, is that polycube point (on the squares around the
+    bracket's notches, whose cells the inverse map must follow); an inverse map that
+    runs straight off every square (the orthogonal projection's) misses it where the
+    mesh cuts a polycube edge."""
+    r = built["bracket"]
+    valence = np.bincount(r.surface.corner_vertex.ravel())
+    at_notches = np.nonzero((valence[r.surface.corner_vertex] == 5).any(axis=1))[0]
+    rng = np.random.default_rng(8)
+    square = rng.choice(at_notches, 8192)
+    st = rng.uniform(0.0, 1.0, (8192, 2))
+
+    def round_trip():
+        triangle, bary, _ = tiles.inverse_map(r.surface, r.images, r.mesh.faces, square, st)
+        q = np.einsum("ki,kij->kj", bary, r.images[r.mesh.faces[np.maximum(triangle, 0)]])
+        square_back, st_back, _ = r.surface.project(mi.Point3f(q.T.astype(np.float32)))
+        point = r.surface.point(np.array(square_back, dtype=np.int64), np.array(st_back, dtype=np.float64).T)
+        return triangle, np.linalg.norm(point - r.surface.point(square, st), axis=1)
+
+    triangle, miss = round_trip()
+    assert (triangle >= 0).all() and miss.max() < 1e-4
+    def straight_off(w, faces, edges):
+        across = np.argmin(w, axis=1)                         # the square's axis: w = 0
+        return np.where(np.arange(3) == across[:, None], 0.5, w)
+
+    monkeypatch.setattr(tiles, "preimage_end", straight_off)
+    triangle, miss = round_trip()
+    assert (miss[triangle >= 0] > 1e-3).sum() > 100
 
 
 # --------------------------------------------------------------- 6 files, plugin

@@ -2,13 +2,17 @@
 
 Every mesh vertex gets a point on the polycube surface (grid coordinates): first where
 the line through it along its normal meets the surface (the nearer hit, forwards or
-backwards, within 1.5 cells; else the closest point of the surface), then Laplacian relaxation constrained to the surface:
-a vertex moves halfway to the mean of its neighbours' points and back onto the surface
-(by the projection below, which is continuous where such means lie): a few rounds
-for every vertex, then, while triangles fold, for each vertex of a folded triangle and
-of its two rings. Inside a triangle the map is the linear interpolation of its
-three points projected onto the surface (:meth:`Surface.project`), which is exactly
-what a renderer does with the interpolated per-vertex coordinate.
+backwards, within 1.5 cells; else the closest point of the surface), then Laplacian
+relaxation constrained to the surface: a vertex moves halfway to the mean of its
+neighbours' points and back onto the surface (by the projection below, which is
+continuous where such means lie): a few rounds for every vertex; then each polycube
+vertex shared by 5 or 6 squares gets a mesh vertex pinned to it and the mesh around it
+a Tutte embedding in the cone there (``cones``), the other vertices a few more rounds;
+then, while triangles fold, the vertices of folded triangles and of their two rings
+relax again (the cones' regions re-embedded after each round). Inside a triangle the
+map is the linear interpolation of its three points projected onto the surface
+(:meth:`Surface.project`), which is exactly what a renderer does with the
+interpolated per-vertex coordinate.
 
 A triangle *folds* where that map reverses orientation: the determinant of
 d(s, t) / d(b1, b2) (local square coordinates against the triangle's barycentrics,
@@ -25,6 +29,7 @@ import numpy as np
 from scipy import sparse
 from scipy.spatial import cKDTree
 
+from . import cones
 from .surface import Surface
 from .voxelize import Mesh
 
@@ -134,8 +139,9 @@ def map_vertices(mesh: Mesh, surface: Surface, smoothing: int = 10, max_rounds: 
                  alpha: float = 0.5):
     """Polycube points (V, 3, grid coordinates) of the mesh vertices and the number of
     fold relaxation rounds run (module docstring): after the normal projection,
-    ``smoothing`` rounds of relaxation of every vertex, then rounds on the vertices near
-    folded triangles until none folds (at most ``max_rounds``)."""
+    ``smoothing`` rounds of relaxation of every vertex, the cones pinned, ``smoothing``
+    rounds of every other vertex, the cones' regions embedded, then rounds on the
+    vertices near folded triangles until none folds (at most ``max_rounds``)."""
     g = surface.voxels.to_grid(mesh.vertices)
     images = normal_points(surface, g, mesh.normals)
     adj = vertex_adjacency(mesh.faces, len(g))
@@ -148,6 +154,16 @@ def map_vertices(mesh: Mesh, surface: Surface, smoothing: int = 10, max_rounds: 
     everything = np.ones(len(g), dtype=bool)
     for _ in range(smoothing):
         relax(everything)
+    pins = cones.cone_vertices(surface, images, degree)
+    images[pins[:, 1]] = surface.lattice[pins[:, 0]]
+    free = np.ones(len(g), dtype=bool)
+    free[pins[:, 1]] = False
+    for _ in range(smoothing):
+        relax(free)
+    regions = cones.cone_regions(surface, images, adj, pins)
+    for region in regions:
+        free[region.inner] = False
+    cones.untangle(images, adj, regions)
     rounds = 0
     for rounds in range(1, max_rounds + 1):
         folded = folded_triangles(surface, images, mesh.faces)
@@ -157,7 +173,8 @@ def map_vertices(mesh: Mesh, surface: Surface, smoothing: int = 10, max_rounds: 
         move[mesh.faces[folded].ravel()] = True
         for _ in range(2):
             move |= (adj @ move.astype(np.float64)) > 0
-        relax(move)
+        relax(move & free)
+        cones.untangle(images, adj, regions)
     return images, rounds
 
 

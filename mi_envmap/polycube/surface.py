@@ -22,16 +22,39 @@ beyond edge k: (-1/2, 1/2), (3/2, 1/2), (1/2, -1/2), (1/2, 3/2).
 Projection (:meth:`Surface.project`), after Tarini et al. (PolyCube-Maps, 2004): the
 interpolated 3-D coordinate of a point inside a mesh triangle lies off the surface
 where the triangle spans a polycube edge (inside the solid at convex edges, outside at
-concave ones). It is taken onto the surface within the eighth of a cell ("octant")
-that holds it: with V the nearest grid vertex, w = |q - V| per axis in [0, 1/2]³, and
-A the axes across which the octant's cell has a surface square through V, q moves in
-the subspace of A along the line from the cell's centre through q (central
-projection) until it meets the nearest of those squares; the other coordinates stay.
-With one axis in A that is the orthogonal projection; with two or three, at convex
-edges and corners, lines through the cell centre. On every octant face inside a cell
-the two sides agree (exactly), so the projection is continuous in the shell where
-chords of the surface lie; an octant with A empty has no square to reach and is
-reported invalid.
+concave ones). It is taken onto the surface by a projection that depends on the
+configuration of the 2 x 2 x 2 block of cells around the nearest grid vertex V: q lies
+in the eighth of one of these cells at V (its *octant*; :meth:`Surface.octant_table`),
+w = |q - V| per axis in [0, 1/2]³. The surface touches the octant in its *squares*
+(those of its three faces through V that are squares, axes A) and in its *bare edges*
+(the grid edges from V along axis k that lie on the surface although neither of the
+octant's faces beside them is a square: the concave edge of a notch seen from the solid
+cell diagonal to it, or a convex edge seen from the empty cell diagonal to it, axes X).
+Up to symmetry the 2 x 2 x 2 configurations give an octant one of four cases:
+
+* squares only (X empty): in the subspace of A, central projection from the cell's
+  centre (1/2 there) onto the nearest square; the other coordinates stay (one square:
+  the orthogonal projection; two or three: convex or concave edges and corners);
+* one square, across k, and the bare edge along k at right angles to it (the cells
+  beside a notch, whose vertex has 5 squares): with rho the larger of the two other w
+  (the distance from the edge), central projection from (1/2, 1/2) in the half-plane
+  of (rho, w_k): onto the square, the two other coordinates scaled about the edge, or
+  onto the edge;
+* bare edges only: the coordinates along no bare edge go to 0, then the point goes
+  onto the bare edge of the largest w, that w moved by the central projection from 1/2
+  over its distance from the edge (the larger other w along a bare edge);
+* neither (the octant touches the surface at V alone: outside a convex corner, inside
+  a concave one): invalid.
+
+On each octant face through V that is not a square every case reduces to one rule that
+depends on that face alone (central projection onto its two edges where both lie on
+the surface, orthogonal onto one, nothing with none), and on each face between blocks
+(a mid-plane of a cell) to the rule of that cross-section: the two sides of every
+octant face agree, so the projection is continuous wherever a point lies within half a
+cell (L∞) of the surface, where chords of a mapped mesh lie; deeper in a cell it may
+jump, and an invalid octant is reported. Points that :meth:`Surface.project` takes to a
+square come, in each of the two octants beside it, from one segment
+(:func:`preimage_end`): what the inverse map for baking follows.
 """
 
 from __future__ import annotations
@@ -286,72 +309,101 @@ class Surface:
         return q, st
 
     # -------------------------------------------------------- projection
+    def octant_table(self):
+        """The surface as each octant of the cells around every lattice vertex sees it
+        (module docstring), made once: (vertex_id, faces, edges, touches).
+
+        ``vertex_id`` (nx + 1, ny + 1, nz + 1) int64: the :attr:`lattice` index of each
+        grid vertex, -1 off the surface. Octant o of a vertex lies on the + side of it
+        along axis k where bit k of o is set (its cell's index there is the vertex's),
+        else on the - side. ``faces`` (m, 8, 3): the square through the vertex across
+        axis k that bounds the octant, -1 for none; ``edges`` (m, 8, 3): a square
+        holding the grid edge from the vertex along axis k on the octant's side, -1
+        where that edge is not on the surface; ``touches`` (m,): bit o set where octant
+        o has a square or an edge (the others touch the surface at the vertex alone).
+        """
+        if getattr(self, "_octants", None) is None:
+            vertex_id = np.full(self.face_square.shape[1:], -1, dtype=np.int64)
+            vertex_id[tuple(self.lattice.T)] = np.arange(len(self.lattice))
+            octant = np.arange(8)
+            side = (octant[:, None] >> np.arange(3)) & 1                  # (8, 3)
+            cells = self.lattice[:, None, :] + side[None] - 1             # (m, 8, 3)
+            hi = np.array(self.voxels.solid.shape) - 1
+            cells = np.clip(cells, 0, hi)
+            faces = np.empty(cells.shape, dtype=np.int64)
+            for k in range(3):
+                idx = [cells[..., j] for j in range(3)]
+                idx[k] = np.broadcast_to(self.lattice[:, None, k], idx[k].shape)
+                faces[..., k] = self.face_square[k][tuple(idx)]
+            edges = np.empty_like(faces)
+            for k in range(3):
+                i, j = (k + 1) % 3, (k + 2) % 3
+                # the four quarter faces around the edge: the octant's own two, and those
+                # of its neighbours across i and across j that meet on the edge
+                around = np.stack([faces[:, :, i], faces[:, :, j], faces[:, octant ^ (1 << i), j],
+                                   faces[:, octant ^ (1 << j), i]], axis=-1)
+                first = np.argmax(around >= 0, axis=-1)
+                edges[..., k] = np.take_along_axis(around, first[..., None], axis=-1)[..., 0]
+            touches = ((edges >= 0).any(axis=2) << octant[None]).sum(axis=1)
+            self._octants = (vertex_id, faces, edges, touches)
+        return self._octants
+
+    def octants(self, vertex: np.ndarray, cell: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(faces, edges) (k, 3) of :meth:`octant_table` for the octants of cells ``cell``
+        (k, 3) at grid vertices ``vertex`` (k, 3), both on the surface."""
+        vertex_id, faces, edges, _ = self.octant_table()
+        v = vertex_id[tuple(vertex.T)]
+        o = ((cell == vertex).astype(np.int64) << np.arange(3)).sum(axis=1)
+        return faces[v, o], edges[v, o]
+
     def _jit_tables(self):
-        """Dr.Jit copies of ``face_square`` and of the frames (flat), made once."""
+        """Dr.Jit copies of :meth:`octant_table` (the faces and edges of each octant
+        interleaved, 6 per octant) and of the frames (flat), made once."""
         if getattr(self, "_tables", None) is None:
-            self._tables = (mi.Int32(self.face_square.ravel().astype(np.int32)),
+            vertex_id, faces, edges, touches = self.octant_table()
+            record = np.concatenate([faces, edges], axis=2)
+            self._tables = (mi.Int32(vertex_id.ravel().astype(np.int32)),
+                            mi.UInt32(touches.astype(np.uint32)),
+                            mi.Int32(record.ravel().astype(np.int32)),
                             *(mi.Float(a.astype(np.float32).ravel())
                               for a in (self.origin, self.u, self.v)))
         return self._tables
 
-    def faces_through(self, vertex, cell) -> list:
-        """The squares (mi.Int32, -1 for none) through grid vertex ``vertex`` across axes
-        0, 1, 2 at the octant of cell ``cell`` around it (each a list of 3 mi.Int32):
-        the faces in the planes of the vertex, at the cell's other two indices."""
-        table = self._jit_tables()[0]
-        nx, ny, nz = self.face_square.shape[1:]
-        dims = (nx - 1, ny - 1, nz - 1)
-        cell = [dr.clip(cell[k], 0, dims[k] - 1) for k in range(3)]
-        plane = [dr.clip(vertex[k], 0, dims[k]) for k in range(3)]
-        size = nx * ny * nz
-        out = []
-        for k in range(3):
-            idx = [plane[j] if j == k else cell[j] for j in range(3)]
-            out.append(dr.gather(mi.Int32, table, k * size + (idx[0] * ny + idx[1]) * nz + idx[2]))
-        return out
-
     def project(self, q: mi.Point3f):
         """Polycube coordinates (grid units) -> (square mi.UInt32, (s, t) mi.Point2f in
         [0, 1]², valid mi.Bool): the projection of the module docstring, whole-array."""
-        flat_origin, flat_u, flat_v = self._jit_tables()[1:]
+        vertex_table, touch_table, record, flat_origin, flat_u, flat_v = self._jit_tables()
+        dims = self.face_square.shape[1:]
         V = [dr.round(q.x), dr.round(q.y), dr.round(q.z)]
         d = [q.x - V[0], q.y - V[1], q.z - V[2]]
-        w = [dr.abs(dk) for dk in d]
-        vertex = [mi.Int32(vk) for vk in V]
-        # a point on an edge or at a vertex of the grid touches several octants; the
-        # projection agrees on all that have a square, so take the first that does
-        pos, sq, has = None, None, None
+        vi = [mi.Int32(vk) for vk in V]
+        inside = (vi[0] >= 0) & (vi[1] >= 0) & (vi[2] >= 0) & \
+            (vi[0] < dims[0]) & (vi[1] < dims[1]) & (vi[2] < dims[2])
+        flat = dr.select(inside, (vi[0] * dims[1] + vi[1]) * dims[2] + vi[2], 0)
+        vid = dr.select(inside, dr.gather(mi.Int32, vertex_table, flat), -1)
+        touches = dr.select(vid >= 0, dr.gather(mi.UInt32, touch_table, mi.UInt32(dr.maximum(vid, 0))),
+                            mi.UInt32(0))
+        # the octant of q; a point on a plane through V (some d = 0) lies in several:
+        # the first of them that touches the surface (the projection agrees on all)
+        octant, valid = mi.UInt32(0), mi.Bool(False)
         for flips in range(8):
-            p_try = [(d[k] >= 0.0) ^ (w[k] == 0.0) if (flips >> k) & 1 else d[k] >= 0.0
-                     for k in range(3)]
-            cell = [vertex[k] - dr.select(p_try[k], 0, 1) for k in range(3)]
-            s_try = self.faces_through(vertex, cell)
-            h_try = [s_k >= 0 for s_k in s_try]
-            if pos is None:
-                pos, sq, has = p_try, s_try, h_try
-                continue
-            take = ~(has[0] | has[1] | has[2]) & (h_try[0] | h_try[1] | h_try[2])
-            pos = [dr.select(take, a, b) for a, b in zip(p_try, pos)]
-            sq = [dr.select(take, a, b) for a, b in zip(s_try, sq)]
-            has = [dr.select(take, a, b) for a, b in zip(h_try, has)]
+            o = mi.UInt32(0)
+            for k in range(3):
+                plus = d[k] >= 0.0
+                if (flips >> k) & 1:
+                    plus = plus ^ (d[k] == 0.0)
+                o = o | dr.select(plus, mi.UInt32(1 << k), mi.UInt32(0))
+            ok = ((touches >> o) & 1) != 0
+            octant = dr.select(~valid & ok, o, octant) if flips else o
+            valid = valid | ok
+        plus = [((octant >> k) & 1) != 0 for k in range(3)]
+        base = (mi.UInt32(dr.maximum(vid, 0)) * 8 + octant) * 6
+        faces = [dr.gather(mi.Int32, record, base + k) for k in range(3)]
+        edges = [dr.gather(mi.Int32, record, base + 3 + k) for k in range(3)]
         # |q - V| on the octant's side (not dr.abs: its derivative at 0 is 0)
-        w = [dr.select(pos[k], d[k], -d[k]) for k in range(3)]
-        big = mi.Float(dr.inf)
-        wa = [dr.select(has[k], w[k], big) for k in range(3)]
-        m = dr.minimum(wa[0], dr.minimum(wa[1], wa[2]))
-        exit_x = has[0] & (wa[0] == m)
-        exit_y = ~exit_x & has[1] & (wa[1] == m)
-        exit_axis = dr.select(exit_x, 0, dr.select(exit_y, 1, 2))
-        valid = has[0] | has[1] | has[2]
-        scale = 0.5 / dr.maximum(0.5 - dr.select(valid, m, 0.0), 1e-6)
-        x = []
-        for k in range(3):
-            moved = 0.5 + (w[k] - 0.5) * scale
-            xk = dr.select(has[k], moved, w[k])
-            xk = dr.select(exit_axis == k, 0.0, xk)
-            x.append(_clamp(xk, 0.0, 0.5))
-        g = mi.Point3f(*[V[k] + dr.select(pos[k], x[k], -x[k]) for k in range(3)])
-        square = dr.select(exit_axis == 0, sq[0], dr.select(exit_axis == 1, sq[1], sq[2]))
+        w = [dr.select(plus[k], d[k], -d[k]) for k in range(3)]
+        x, square = _octant_projection(w, faces, edges)
+        g = mi.Point3f(*[V[k] + dr.select(plus[k], x[k], -x[k]) for k in range(3)])
         square = mi.UInt32(dr.maximum(dr.select(valid, square, 0), 0))
         o = dr.gather(mi.Vector3f, flat_origin, square)
         u = dr.gather(mi.Vector3f, flat_u, square)
@@ -359,3 +411,96 @@ class Surface:
         rel = g - o
         st = mi.Point2f(_clamp(dr.dot(rel, u), 0.0, 1.0), _clamp(dr.dot(rel, v), 0.0, 1.0))
         return square, st, valid
+
+
+def _first(flags: list) -> list:
+    """One-hot masks of the first true flag of three (all false where none is)."""
+    return [flags[0], ~flags[0] & flags[1], ~flags[0] & ~flags[1] & flags[2]]
+
+
+def _pick(masks: list, values: list):
+    """The value of the set mask of three one-hot masks (``values[2]`` where none is)."""
+    return dr.select(masks[0], values[0], dr.select(masks[1], values[1], values[2]))
+
+
+def _away_from_centre(w, reach):
+    """Coordinate w in [0, 1/2] moved along the line from the octant's far corner (1/2
+    in it) through the point until the coordinate that is ``reach`` reaches 0: the
+    central projection's factor, 1/2 - (1/2 - w) / (1 - 2 reach)."""
+    return 0.5 + (w - 0.5) * (0.5 / dr.maximum(0.5 - reach, 1e-6))
+
+
+def _octant_projection(w: list, faces: list, edges: list):
+    """The projection within one octant (module docstring), per lane.
+
+    Parameters
+    ----------
+    w : list of 3 mi.Float
+        |q - V| per axis, in [0, 1/2].
+    faces, edges : lists of 3 mi.Int32
+        The octant's square across each axis and a square holding its edge along each
+        axis, -1 for none (:meth:`Surface.octant_table`).
+
+    Returns
+    -------
+    (x, square): the projected point's |g - V| per axis (list of 3 mi.Float) and a
+    square it lies on (mi.Int32).
+    """
+    square = [f >= 0 for f in faces]
+    edge = [e >= 0 for e in edges]
+    # edges along k that none of the octant's own squares holds
+    bare = [edge[k] & ~square[(k + 1) % 3] & ~square[(k + 2) % 3] for k in range(3)]
+    squares = mi.UInt32(0)
+    for k in range(3):
+        squares += dr.select(square[k], mi.UInt32(1), mi.UInt32(0))
+    with_edge = bare[0] | bare[1] | bare[2]
+    # squares only: central projection in the subspace of the squares' axes
+    reach = dr.minimum(dr.select(square[0], w[0], dr.inf),
+                       dr.minimum(dr.select(square[1], w[1], dr.inf), dr.select(square[2], w[2], dr.inf)))
+    exit_axis = _first([square[k] & (w[k] == reach) for k in range(3)])
+    central = [dr.select(exit_axis[k], 0.0, dr.select(square[k], _away_from_centre(w[k], reach), w[k]))
+               for k in range(3)]
+    central_square = _pick(exit_axis, faces)
+    # bare edges only: across them to 0, then onto the one of the largest w
+    far = dr.maximum(dr.select(bare[0], w[0], -1.0),
+                     dr.maximum(dr.select(bare[1], w[1], -1.0), dr.select(bare[2], w[2], -1.0)))
+    keep = _first([bare[k] & (w[k] == far) for k in range(3)])
+    rest = dr.maximum(dr.select(bare[0] & ~keep[0], w[0], 0.0),
+                      dr.maximum(dr.select(bare[1] & ~keep[1], w[1], 0.0),
+                                 dr.select(bare[2] & ~keep[2], w[2], 0.0)))
+    along = [dr.select(keep[k], _away_from_centre(w[k], rest), 0.0) for k in range(3)]
+    along_square = _pick(keep, edges)
+    # one square and the bare edge at right angles to it: central projection in the
+    # half-plane of (rho, w_k), rho the distance from the edge (the larger other w)
+    w_k = _pick(square, w)
+    rho = dr.maximum(dr.select(square[0], 0.0, w[0]),
+                     dr.maximum(dr.select(square[1], 0.0, w[1]), dr.select(square[2], 0.0, w[2])))
+    onto_square = w_k <= rho
+    scale = _away_from_centre(rho, w_k) / dr.maximum(rho, 1e-12)
+    up = _away_from_centre(w_k, rho)
+    notch = [dr.select(square[k], dr.select(onto_square, 0.0, up), dr.select(onto_square, w[k] * scale, 0.0))
+              for k in range(3)]
+    notch_square = dr.select(onto_square, _pick(square, faces), _pick(square, edges))
+    is_notch = with_edge & (squares == 1)
+    is_along = with_edge & (squares == 0)
+    x = [_clamp(dr.select(is_notch, notch[k], dr.select(is_along, along[k], central[k])), 0.0, 0.5)
+         for k in range(3)]
+    return x, dr.select(is_notch, notch_square, dr.select(is_along, along_square, central_square))
+
+
+def preimage_end(w: np.ndarray, faces: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """The far end (k, 3), as |q - V| per axis, of the segment of the points of an
+    octant that :meth:`Surface.project` takes to a point of one of its squares (``w``
+    (k, 3): the point's |g - V|, 0 across that square; ``faces``, ``edges`` (k, 3): the
+    octant's, :meth:`Surface.octant_table`). The segment runs from the point to that
+    end: the inverse of the projection's cases with a square (module docstring)."""
+    square = faces >= 0
+    bare = (edges >= 0) & ~np.roll(square, -1, axis=1) & ~np.roll(square, -2, axis=1)
+    # squares only: towards 1/2 along the squares' axes (the cell centre's coordinates)
+    central = np.where(square, 0.5, w)
+    # a square and the bare edge at right angles to it: the other coordinates scaled
+    # about the edge until the larger reaches 1/2
+    rho = np.where(square, 0.0, w).max(axis=1, keepdims=True)
+    notch = np.where(square, 0.5, w * 0.5 / np.maximum(rho, 1e-12))
+    is_notch = bare.any(axis=1, keepdims=True) & (square.sum(axis=1, keepdims=True) == 1)
+    return np.where(is_notch, notch, central)

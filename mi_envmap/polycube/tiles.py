@@ -24,10 +24,10 @@ Mip level l halves T (down to 1): each texel the mean of the 2 x 2 texels below 
 Baking (:func:`bake`): each texel the mean of a function over ``samples``² stratum
 centres of its area on the polycube, each carried back to the mesh by the inverse map:
 within the octant (see ``surface``) on each side of the square, the points that
-project onto a polycube point x form the segment from x towards the octant's cell
-centre in the subspace of its surface axes; the mesh triangle whose image (the
-interpolation of its vertices' polycube points) that segment meets holds the mesh
-point (barycentrics of the hit).
+project onto a polycube point x form a segment from x (towards
+``surface.preimage_end``); the mesh triangle whose image (the interpolation of its
+vertices' polycube points) that segment meets holds the mesh point (barycentrics of the
+hit).
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ import mitsuba as mi
 import numpy as np
 
 from ..errors import InputError
-from .surface import CORNERS, Surface
+from .surface import CORNERS, Surface, preimage_end
 
 __all__ = ["FILTERS", "tile_grid", "pack_tiles", "pad_tiles", "mip_chain", "PackedTexture", "BakeReport",
            "inverse_map", "stratum_points", "bake", "edge_points", "edge_jumps"]
@@ -274,9 +274,7 @@ def _octant_hits(scene, surface: Surface, x: np.ndarray, vertex: np.ndarray, cel
     """(hit, triangle, hit point) of the inverse-map segments of polycube points ``x``
     within the octants of ``cell`` at grid vertices ``vertex`` (module docstring)."""
     side = np.where(cell == vertex, 1.0, -1.0)          # the octant's side of V, per axis
-    sq = surface.faces_through([mi.Int32(vertex[:, k].astype(np.int32)) for k in range(3)],
-                               [mi.Int32(cell[:, k].astype(np.int32)) for k in range(3)])
-    has = np.stack([np.array(s) >= 0 for s in sq], axis=1)
+    faces, edges = surface.octants(vertex, cell)
     hit = np.zeros(len(x), dtype=bool)
     tri = np.full(len(x), -1, dtype=np.int64)
     point = np.zeros_like(x)
@@ -293,7 +291,7 @@ def _octant_hits(scene, surface: Surface, x: np.ndarray, vertex: np.ndarray, cel
         xn[rows, order[:, 0]] += nudge[0]
         xn[rows, order[:, 1]] += nudge[1]
         w = np.abs(xn - vertex)
-        direction = side * (np.where(has, 0.5, w) - w)
+        direction = side * (preimage_end(w, faces, edges) - w)
         length = np.linalg.norm(direction, axis=1)
         d = direction / np.maximum(length, 1e-300)[:, None]
         ray = mi.Ray3f(mi.Point3f((xn - _BEHIND * d)[todo].T.astype(np.float32)),
