@@ -6,9 +6,10 @@ map, on bare meshes (issue 13; mi_envmap.texturing: bare, atlas, polycube, measu
 2. the lookups the measures read: the atlas's levels are Mitsuba's bitmap at level 0
    (its wrap mode found, repeat or clamp; the wrong one differs), the cube map's level
    L is the texel of its mip chain;
-3. the polycube map on the torus: no seam jump above the interior control while its
-   seamless=false control jumps by a texel step; texel density p99/p1 within the bound
-   measured by the polycube core; zero wasted texels; no fold-over;
+3. the polycube map on the torus: no seam jump above the interior control, and no seam
+   point that breaks (a jump over a quarter of a texel step), while its seamless=false
+   control jumps by a texel step at nearly every seam point; texel density p99/p1
+   within the bound measured by the polycube core; zero wasted texels; no fold-over;
 4. shared texels (where a method fails): the cube map on the torus shares most of the
    surface's texels, on the sphere and the box none; an atlas whose charts overlap
    shares them, its proper atlas does not;
@@ -19,7 +20,7 @@ map, on bare meshes (issue 13; mi_envmap.texturing: bare, atlas, polycube, measu
    a texture follows its content;
 7. every user mistake is one line with exit status 2, and writes nothing;
 8. (slow) the bracket and the genus-2 shape: the polycube map works where the cube map
-   fails.
+   fails, with no seam point that breaks (its seamless=false control breaks).
 """
 
 from __future__ import annotations
@@ -74,6 +75,12 @@ def main_results(out: Path, args: list[str]) -> dict:
 
 def rows(results: dict) -> dict:
     return {c["name"]: c for c in results["configurations"]}
+
+
+def breaks(jumps: dict) -> int:
+    """Seam points whose jump exceeds :data:`measure.SEAM_BREAK` (a quarter) of the mean
+    neighbouring-texel step."""
+    return int((jumps["seam"] > measure.SEAM_BREAK * jumps["seam_texel"].mean()).sum())
 
 
 def shape_of(xml: Path, **params):
@@ -164,15 +171,15 @@ def test_3_polycube_torus_has_no_seam_jump_and_its_control_does(torus_run):
     jumps = measure.seam_jumps(tx)
     seam, interior = jumps["seam"], jumps["interior"]
     assert len(seam) > 1000 and jumps["seam_texel"].mean() > 0.05      # the texels do differ there
-    # no seam jump above the interior control: the jumps at 95 % of the seam points are
-    # the interior's (the last few: the core's projection, see the README)
-    assert np.percentile(seam, 95) <= 1.5 * np.percentile(interior, 95)
-    assert np.median(seam) <= 1.5 * np.median(interior)
+    # no seam jump above the interior control, at any seam point: none breaks
+    assert seam.max() <= 2.0 * interior.max()
+    assert breaks(jumps) == 0 and m["seam_breaks"] == 0.0 and m["mip_seam_breaks"] == 0.0
     # the negative control: each tile filtered alone, clamped to its own border
     clamped = shape_of(out / "shape_torus-polycube" / "scene.xml", seamless="false", **TINY)
     c = measure.seam_jumps(clamped)
     assert c["seam"].mean() > 0.5 * c["seam_texel"].mean()
-    assert np.median(c["seam"]) > 20 * np.percentile(interior, 95)
+    assert np.median(c["seam"]) > 20 * interior.max()
+    assert breaks(c) > 0.9 * len(c["seam"])
 
 
 def test_3b_polycube_torus_density_waste_and_folds(torus_run):
@@ -340,11 +347,14 @@ def test_8_bracket_and_genus_2(tmp_path):
     for shape in ("shape_bracket", "shape_double_torus"):
         poly, cube, atlas = (r[f"{shape}-{m}"] for m in ("polycube", "cube", "xatlas"))
         assert poly["fold_overs"] == 0 and poly["metrics"]["wasted_texels"] == 0.0
-        # a point in 10^4 at most (the bracket: 1 of 8192, a lookup at the projection's rare
-        # breaks), far below the cube map's failure
-        assert poly["metrics"]["shared_texel_area"] < 1e-3 and poly["failure"] is None
+        assert poly["metrics"]["shared_texel_area"] == 0.0 and poly["failure"] is None
         assert poly["metrics"]["seam_jump_over_texel_jump"] < 0.05
         assert poly["metrics"]["mip_seam_jump_over_texel_jump"] < 0.05
+        # no seam point breaks, at level 0 or at the coarse level; seamless=false does
+        assert poly["metrics"]["seam_breaks"] == 0.0 and poly["metrics"]["mip_seam_breaks"] == 0.0
+        clamped = measure.seam_jumps(shape_of(out / f"{shape}-polycube" / "scene.xml", seamless="false",
+                                              **TINY))
+        assert breaks(clamped) > 0.9 * len(clamped["seam"])
         assert cube["metrics"]["shared_texel_area"] > 0.3 and cube["failure"]
         assert atlas["metrics"]["mip_seam_jump_over_texel_jump"] > 0.3
         assert atlas["metrics"]["wasted_texels"] > 0.1

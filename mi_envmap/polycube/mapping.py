@@ -2,14 +2,17 @@
 
 Every mesh vertex gets a point on the polycube surface (grid coordinates): first where
 the line through it along its normal meets the surface (the nearer hit, forwards or
-backwards, within 1.5 cells; else the closest point of the surface), then Laplacian
+backwards, within 1.5 cells; else the closest point of the surface; a *stray*, more
+than :data:`STRAY` from its neighbours' mean because its normal met another sheet of
+the surface, takes the closest point to that mean instead), then Laplacian
 relaxation constrained to the surface: a vertex moves halfway to the mean of its
 neighbours' points and back onto the surface (by the projection below, which is
 continuous where such means lie): a few rounds for every vertex; then each polycube
 vertex shared by 5 or 6 squares gets a mesh vertex pinned to it and the mesh around it
 a Tutte embedding in the cone there (``cones``), the other vertices a few more rounds;
 then, while triangles fold, the vertices of folded triangles and of their two rings
-relax again (the cones' regions re-embedded after each round). Inside a triangle the
+relax again (the cones' regions re-embedded after each round), until none folds or
+every folded triangle lies in a cone's region (nothing left to move). Inside a triangle the
 map is the linear interpolation of its three points projected onto the surface
 (:meth:`Surface.project`), which is exactly what a renderer does with the
 interpolated per-vertex coordinate.
@@ -135,17 +138,29 @@ def onto_surface(surface: Surface, g: np.ndarray) -> np.ndarray:
     return out
 
 
+#: Distance (cells) from its neighbours' mean beyond which a vertex's first point is
+#: taken for a stray. Measured (``scripts/polycube_folds.py``): without it the torus
+#: folds at cell 0.4 (24 triangles), with it not.
+STRAY = 0.75
+
+
 def map_vertices(mesh: Mesh, surface: Surface, smoothing: int = 10, max_rounds: int = 200,
                  alpha: float = 0.5):
     """Polycube points (V, 3, grid coordinates) of the mesh vertices and the number of
     fold relaxation rounds run (module docstring): after the normal projection,
     ``smoothing`` rounds of relaxation of every vertex, the cones pinned, ``smoothing``
     rounds of every other vertex, the cones' regions embedded, then rounds on the
-    vertices near folded triangles until none folds (at most ``max_rounds``)."""
+    vertices near folded triangles until none folds, none of them can move (all in
+    the cones' regions) or ``max_rounds`` have run."""
     g = surface.voxels.to_grid(mesh.vertices)
     images = normal_points(surface, g, mesh.normals)
     adj = vertex_adjacency(mesh.faces, len(g))
     degree = np.asarray(adj.sum(axis=1)).ravel()
+    # a normal that met the wrong sheet of the surface: the closest point to its
+    # neighbours' points instead
+    mean = (adj @ images) / degree[:, None]
+    stray = np.linalg.norm(images - mean, axis=1) > STRAY
+    images[stray] = closest_points(surface, mean[stray])
 
     def relax(move):
         mean = (adj @ images) / degree[:, None]
@@ -173,7 +188,10 @@ def map_vertices(mesh: Mesh, surface: Surface, smoothing: int = 10, max_rounds: 
         move[mesh.faces[folded].ravel()] = True
         for _ in range(2):
             move |= (adj @ move.astype(np.float64)) > 0
-        relax(move & free)
+        move &= free
+        if not move.any():                             # the folds lie in the cones' regions
+            return images, rounds - 1
+        relax(move)
         cones.untangle(images, adj, regions)
     return images, rounds
 
