@@ -8,7 +8,9 @@
    3-D point; the torus's polycube has Euler characteristic 0 (genus 1), the committed
    bracket 2 and the double torus -2, all 2-manifold;
 3. the map: every vertex lands on the surface; no triangle folds on the committed shapes
-   (and a mirrored mesh folds everywhere: the check can fail);
+   (and a mirrored mesh folds everywhere: the check can fail), nor on the torus at a
+   finer and a coarser cell, where the map without the cones' embedding or without the
+   strays' repair folds;
 4. lookups: bilinear filtering shows no jump across square edges beyond the interior
    jump, at level 0 and at a coarse mip level, while seamless=False jumps by the
    neighbouring-texel step; around every vertex, whatever its number of squares, all
@@ -38,7 +40,7 @@ from mi_envmap import io
 from mi_envmap import polycube as pc
 from mi_envmap.errors import InputError
 from mi_envmap.plugins_registry import register
-from mi_envmap.polycube import files, mapping, shapes, tiles
+from mi_envmap.polycube import cones, files, mapping, shapes, tiles
 from mi_envmap.polycube.surface import EDGE_CENTRES
 from mi_envmap.polycube.voxelize import Voxels, nonmanifold_blocks, nonmanifold_edges, repair
 from mi_envmap.scene import load_dict
@@ -181,6 +183,21 @@ def test_3c_a_mirrored_mesh_folds_everywhere(built):
     r = built["torus"]
     mirrored = r.mesh.faces[:, ::-1]
     assert mapping.folded_triangles(r.surface, r.images, mirrored).mean() > 0.99
+
+
+@pytest.mark.parametrize("cell, switch_off, folds_without", [(0.1, ("cones", "REGION_REACH", 0.0), 50),
+                                                              (0.4, ("mapping", "STRAY", np.inf), 10)])
+def test_3e_the_torus_at_other_cells_does_not_fold(cell, switch_off, folds_without, monkeypatch):
+    """The torus at cell 0.1 (mesh edges about a cell long: each cone's region reaches
+    beyond its squares) and at 0.4 (normals that meet the far side of the tube) maps
+    without a fold; without the cones' regions (only the pinned vertices) or without
+    the strays' repair it folds (measured: 96 and 24 triangles, the same after 20
+    relaxation rounds as after 200)."""
+    mesh = MESHES / shapes.shape_files("torus")[0]
+    assert pc.build(mesh, cell).report()["fold_overs"] == 0
+    module, name, value = switch_off
+    monkeypatch.setattr({"cones": cones, "mapping": mapping}[module], name, value)
+    assert pc.build(mesh, cell, max_rounds=20).report()["fold_overs"] > folds_without
 
 
 def _octant_face_points(surface, per: int, seed: int, between_blocks: bool):

@@ -14,10 +14,14 @@ convex), then back onto the squares. Consecutive neighbours of the pinned vertex
 then lie less than 180° apart on the cone (a vertex of 4 or more neighbours spread
 evenly), so that no chord of its triangles passes V on the wrong side.
 
-The region of a cone (:func:`cone_regions`): the mesh vertices whose images lie in
-V's 2 x 2 x 2 block of cells (the octants around V) and are joined to the pinned vertex
-through such vertices, and the pinned vertex's ring; its ring of fixed vertices must
-lie on V's squares (else the cone is left as it is).
+The region of a cone (:func:`cone_regions`): the mesh vertices whose images lie on V's
+squares within :data:`REGION_REACH` of V and are joined to the pinned vertex through
+such vertices. Its ring of fixed vertices (their neighbours outside it) may lie beyond
+V's squares: a ring point there takes the angle of its closest point on them and its
+distance from V, which keeps the ring around the origin in the order it has on the
+surface, so that the mesh around a cone is embedded whatever the size of its triangles
+against the cells (a ring confined to V's squares left no region at all where mesh
+edges are about a cell long).
 """
 
 from __future__ import annotations
@@ -31,12 +35,20 @@ from scipy.spatial import cKDTree
 
 from .surface import Surface
 
-__all__ = ["CONE_SQUARES", "ConeChart", "cone_vertices", "cone_regions", "untangle"]
+__all__ = ["CONE_SQUARES", "REGION_REACH", "ConeChart", "cone_vertices", "cone_regions", "untangle"]
 
 #: Polycube vertices shared by this many squares or more are cone points.
 CONE_SQUARES = 5
 #: Distance (grid units) within which a point counts as lying on a square's plane.
 _ON_PLANE = 1e-5
+#: Farthest (grid units) a region's vertex lies from its cone point: three quarters of
+#: the way to the next polycube vertex, so that neighbouring cones' regions (cone points
+#: 1 apart) keep a band of relaxed vertices between them. Measured
+#: (``scripts/polycube_folds.py``): of 0.5, 0.6, 0.75, 0.9 and 1.0 the one that leaves
+#: the committed shapes and the torus at every cell fold-free (0.9 and 1.0 fold the
+#: genus-2 shape at 0.2: 12 and 2 triangles; 0.5 and 0.6 fold the box at 0.1: 14 and 8
+#: against 5).
+REGION_REACH = 0.75
 
 
 @dataclass
@@ -66,7 +78,8 @@ class ConeChart:
 
     def to_chart(self, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Chart points (m, 2) of grid points ``g`` (m, 3) and a mask of those that lie on
-        one of the chart's squares (the others' chart points are 0)."""
+        one of the chart's squares. A point off them (on the surface beyond the chart's
+        squares) gets the angle of its closest point on them and its distance from V."""
         rel = g[:, None, :] - self.vertex[None, None, :]
         a = (rel * self.first[None]).sum(-1)                          # (m, k)
         b = (rel * self.second[None]).sum(-1)
@@ -75,11 +88,13 @@ class ConeChart:
         inside = (off < _ON_PLANE) & (a > -_ON_PLANE) & (b > -_ON_PLANE) & \
             (a < 1 + _ON_PLANE) & (b < 1 + _ON_PLANE)
         on = inside.any(axis=1)
-        i = np.argmax(inside, axis=1)
+        a, b = np.clip(a, 0.0, 1.0), np.clip(b, 0.0, 1.0)
+        closest = a[..., None] * self.first[None] + b[..., None] * self.second[None]
+        i = np.argmin(((rel - closest) ** 2).sum(-1), axis=1)
         rows = np.arange(len(g))
-        a, b = np.maximum(a[rows, i], 0.0), np.maximum(b[rows, i], 0.0)
+        a, b = a[rows, i], b[rows, i]
         theta = (0.5 * np.pi * i + np.arctan2(b, a)) * (2.0 * np.pi / self.angle)
-        r = np.where(on, np.hypot(a, b), 0.0)
+        r = np.linalg.norm(rel[:, 0], axis=1)
         return np.stack([r * np.cos(theta), r * np.sin(theta)], axis=1), on
 
     def from_chart(self, xy: np.ndarray) -> np.ndarray:
@@ -158,8 +173,7 @@ def cone_regions(surface: Surface, images: np.ndarray, adj: sparse.csr_matrix, p
     for lattice_vertex, pinned in pins:
         chart = ConeChart.around(surface, lattice_vertex)
         _, on = chart.to_chart(images)
-        # vertices on the cone's squares whose neighbours all are: their ring is there too
-        inside = on & ~claimed & ~((adj @ (~on).astype(np.float64)) > 0)
+        inside = on & ~claimed & (np.linalg.norm(images - chart.vertex, axis=1) < REGION_REACH)
         region = np.zeros(len(images), dtype=bool)
         region[pinned] = True
         while True:
@@ -179,15 +193,11 @@ def cone_regions(surface: Surface, images: np.ndarray, adj: sparse.csr_matrix, p
 
 def untangle(images: np.ndarray, adj: sparse.csr_matrix, regions: list) -> None:
     """Place the inner vertices of every region by its Tutte embedding (module
-    docstring), in ``images`` (in place); regions whose ring has left their squares
-    are kept as they are."""
+    docstring), in ``images`` (in place)."""
     for region in regions:
         chart = region.chart
-        ring_xy, on = chart.to_chart(images[region.ring])
-        if not on.all():
-            continue
-        n = len(images)
-        xy = np.zeros((n, 2))
+        ring_xy, _ = chart.to_chart(images[region.ring])
+        xy = np.zeros((len(images), 2))
         xy[region.ring] = ring_xy                          # the pinned vertex: the origin
         sub = adj[region.inner][:, region.inner]
         degree = np.asarray(adj[region.inner].sum(axis=1)).ravel()
