@@ -10,10 +10,10 @@ texture tile per surface square into one image, bakes content into it through th
 inverse map and looks it up (nearest, bilinear seamless across square edges, mip-mapped);
 ``shapes`` makes the test meshes; ``command`` is ``mi-envmap polycube``.
 
-Measured on the committed shapes (``scenes/meshes/shape_*.ply``, cells 0.2 / 0.25 /
-0.2): 0 fold-overs; at finer cells (e.g. the torus at 0.1) some triangles at
-polycube vertices shared by 5 or 6 squares still fold after relaxation, and the
-report lists them.
+Measured (``scripts/polycube_folds.py``): 0 fold-overs on the committed shapes
+(``scenes/meshes/shape_*.ply``, cells 0.2 / 0.25 / 0.2) and on the torus at every cell
+from 0.1 to 0.4; at some cells of the other shapes a few triangles next to polycube
+vertices shared by 5 or 6 squares still fold, and the report lists them.
 """
 
 from __future__ import annotations
