@@ -1,4 +1,4 @@
-"""What the polycube maps prove (issue 13; mi_envmap.polycube, plugins/polycube_texture.py).
+"""What the polycube maps prove (mi_envmap.polycube, plugins/polycube_texture.py).
 
 1. the cells: a sphere at a coarse cell is one cube, a box is its block of cells;
    cubes touching only along an edge or at a vertex are found and repaired into a

@@ -1,5 +1,5 @@
 """What ``compare-texturing`` proves about the polycube map against the atlas and the cube
-map, on bare meshes (issue 13; mi_envmap.texturing: bare, atlas, polycube, measure).
+map, on bare meshes (mi_envmap.texturing: bare, atlas, polycube, measure).
 
 1. equal budgets: the polycube takes the largest power-of-two tile within --texels, the
    cube map and the atlas at most its texel count and not far below it;
