@@ -8,7 +8,7 @@ between the two runs' rankings of the configurations, and the largest relative c
 of a configuration's value between the runs, ``max |b - a| / |a|``. A report of schema
 ``mi-envmap-report/2`` (K seed pairs) is ranked by its own rankings, ties and "~ truth"
 included (``mi_envmap.stats.ranking_tau``), and the share of configurations whose two
-intervals overlap is given; a report of schema ``/1`` (one seed, before issue 12) is
+intervals overlap is given; a report of schema ``/1`` (one seed pair, mi-envmap 0.1) is
 ranked by its plain values. The issue's measurement: the mirror sphere at ``--res 64
 --spp 16``, emitter mode, ``--seed 0`` against ``--seed 1``.
 """
