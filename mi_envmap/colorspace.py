@@ -123,7 +123,16 @@ def exr_to_rec709(rgb: np.ndarray, header: dict, half: bool, source: str) -> tup
     out = (rgb.astype(np.float64) @ matrix.T).astype(np.float32)
     if half:
         out = out.astype(np.float16).astype(np.float32)
+    return np.ascontiguousarray(out), converted_header(header, source)
+
+
+def converted_header(header: dict, source: str) -> dict:
+    """The header of an EXR file whose texels were taken to Rec. 709 (by
+    :func:`exr_to_rec709` or by ``mi.Bitmap``): ``chromaticities`` moved to
+    :data:`HEADER_CONVERTED_FROM`; the header as it is when they are Rec. 709's or absent."""
+    if EXR_CHROMATICITIES not in header or conversion_matrix(header[EXR_CHROMATICITIES], source) is None:
+        return header
     header = dict(header)
     original = _as_chromaticities(header.pop(EXR_CHROMATICITIES), source)
     header[HEADER_CONVERTED_FROM] = "chromaticities " + " ".join(f"{v:.6g}" for v in original)
-    return np.ascontiguousarray(out), header
+    return header

@@ -13,9 +13,10 @@
 * **Typed property getters** (:func:`get_int`, :func:`get_float`, :func:`get_bool`,
   :func:`get_string`, :func:`get_enum`, :func:`get_transform`, :func:`get_point`) and
   :func:`check_parameters`: each refusal is one InputError naming plugin and parameter.
-* **Maps from properties** (:func:`map_from_properties`): ``filename`` (+ ``layout``) or
-  ``source`` + ``resolution`` (+ ``samples``), into a parameterization, checked by the
-  one texel validator :func:`check_texels`.
+* **Maps from properties** (:func:`map_from_properties`): ``filename`` or ``bitmap``
+  (+ ``layout``), or ``source`` + ``resolution`` (+ ``samples``), into a
+  parameterization, checked by the one texel validator :func:`check_texels`; the map's
+  frame (:func:`get_map_transform`: ``to_world`` and ``convention``).
 * **What the surface textures share** (:class:`TextureImpl`).
 
 This module lives in the library, not in ``plugins/``: the library needs parts of it
@@ -43,7 +44,7 @@ from .param.base import Parameterization
 
 __all__ = ["PluginImpl", "TextureImpl", "plugin_class", "is_plugin", "check_variant", "fail",
            "recorded", "within", "in_parameter", "pop_plugin_error", "check_parameters", "get_int", "get_float", "get_bool",
-           "get_string", "get_enum", "get_transform", "get_point", "get_resolution", "resolve_path",
+           "get_string", "get_enum", "get_transform", "get_map_transform", "get_point", "get_resolution", "resolve_path",
            "check_texels", "MapProperties", "map_from_properties", "MAP_PARAMETERS"]
 
 
@@ -268,6 +269,23 @@ def get_transform(plugin: str, props, key: str = "to_world", rotation: bool = Tr
     return mi.ScalarTransform4f(np.ascontiguousarray(m, dtype=np.float32))
 
 
+#: The ``convention`` of a map whose frame is the world frame (Mitsuba's axes, +Y up).
+OWN_CONVENTION = "mitsuba"
+
+
+def get_map_transform(plugin: str, props, param: Parameterization) -> "mi.ScalarTransform4f":
+    """A map's frame: ``to_world`` (:func:`get_transform`, a rotation or mirror) and, on
+    its right, the matrix of ``convention``: :data:`OWN_CONVENTION` (the default) or one
+    of ``param.conventions`` (equiarea: ``pbrt``, with which ``to_world`` is pbrt's own
+    light transform)."""
+    to_world = get_transform(plugin, props, "to_world")
+    convention = get_enum(plugin, props, "convention", (OWN_CONVENTION, *param.conventions))
+    if convention == OWN_CONVENTION:
+        return to_world
+    m = np.array(to_world.matrix, dtype=np.float64) @ param.conventions[convention]
+    return mi.ScalarTransform4f(np.ascontiguousarray(m, dtype=np.float32))
+
+
 def get_point(plugin: str, props, key: str, default=(0.0, 0.0, 0.0)) -> tuple[float, float, float]:
     """A point property (``default`` when absent) as three finite floats."""
     value = tuple(float(c) for c in props[key]) if key in props else tuple(default)
@@ -318,13 +336,16 @@ def check_texels(plugin: str, texels: np.ndarray, what: str, param: Parameteriza
 
 # ---------------------------------------------------------------------- maps
 #: The properties :func:`map_from_properties` reads.
-MAP_PARAMETERS = ("filename", "layout", "source", "resolution", "samples")
+MAP_PARAMETERS = ("filename", "bitmap", "layout", "source", "resolution", "samples")
+#: The properties that name a map, one of which is given.
+_MAP_ORIGINS = ("filename", "bitmap", "source")
 
 
 @dataclass
 class MapProperties:
     """What :func:`map_from_properties` read: the map's parameterization, its checked
-    texels (F, H, W, 3) and where they came from, ``("filename" | "source", value)``."""
+    texels (F, H, W, 3) and where they came from, ``("filename" | "bitmap" | "source",
+    value)``."""
 
     param: Parameterization
     texels: np.ndarray
@@ -333,8 +354,14 @@ class MapProperties:
 
 def map_from_properties(plugin: str, props, param: Parameterization | None = None,
                         fixed: bool = False, any_file: bool = False, required: bool = True):
-    """The map a plugin's properties name: ``filename`` (+ ``layout``) or ``source`` +
-    ``resolution`` (+ ``samples``, default 4).
+    """The map a plugin's properties name: ``filename`` or ``bitmap`` (+ ``layout``), or
+    ``source`` + ``resolution`` (+ ``samples``, default 4).
+
+    A ``bitmap`` (mi.Bitmap, for Python users, as Mitsuba's ``envmap`` takes one) is
+    converted as ``envmap`` converts it (``convert(RGB, Float32, srgb_gamma=False)``: grey
+    replicated, alpha dropped, 8-bit sRGB decoded; a bitmap read from a file was taken
+    to Rec. 709 primaries when Mitsuba read it) and read as a file holding that image
+    would be, its metadata as the file header.
 
     Parameters
     ----------
@@ -342,8 +369,9 @@ def map_from_properties(plugin: str, props, param: Parameterization | None = Non
         The plugin name, for messages.
     props : mitsuba.Properties
     param : Parameterization, optional
-        What the map must be: a file must hold it (a file whose header names another is
-        refused; one that says nothing is read as it) and a source is baked into it.
+        What the map must be: a file or bitmap must hold it (one whose header names
+        another is refused; one that says nothing is read as it) and a source is baked
+        into it.
         None: :data:`mi_envmap.param.DEFAULT`, or with ``any_file`` whatever the file holds.
     fixed : bool
         Whether ``param`` is the plugin's own (the refusal then suggests the plugin of the
@@ -351,35 +379,41 @@ def map_from_properties(plugin: str, props, param: Parameterization | None = Non
     any_file : bool
         A file may hold any parameterization when ``param`` is None.
     required : bool
-        Whether one of ``filename`` and ``source`` must be given (else None without them).
+        Whether one of ``filename``, ``bitmap`` and ``source`` must be given (else None
+        without them).
 
     Returns
     -------
     MapProperties or None
     """
-    has_file, has_source = "filename" in props, "source" in props
-    if has_file and has_source:
-        raise fail(plugin, "give either 'filename' or 'source', not both")
+    given = [key for key in _MAP_ORIGINS if key in props]
+    if len(given) > 1:
+        named = [repr(key) for key in given]
+        raise fail(plugin, f"give either {', '.join(named[:-1])} or {named[-1]}, "
+                           f"not {'both' if len(given) == 2 else 'all three'}")
     want = param or (None if any_file else params.get(params.DEFAULT))
-    if not has_file and not has_source:
+    if not given:
         if not required:
             return None
-        raise fail(plugin, f"give 'filename' (a {(want or params.get(params.DEFAULT)).name} map file) or "
-                           "'source' (with 'resolution'); neither was given")
+        raise fail(plugin, f"give 'filename' (a {(want or params.get(params.DEFAULT)).name} map file), "
+                           "'bitmap' (a mi.Bitmap) or 'source' (with 'resolution'); none was given")
     resolution = get_int(plugin, props, "resolution")
     samples = get_int(plugin, props, "samples")
-    if has_file:
+    if given[0] != "source":
         for key, value in (("resolution", resolution), ("samples", samples)):
             if value is not None:
-                raise fail(plugin, f"parameter '{key}' applies to 'source' only; a 'filename' keeps "
-                                   "its own resolution (give the file as 'source' to resample it)")
-        filename = get_string(plugin, props, "filename", what="the path of a map file")
+                raise fail(plugin, f"parameter '{key}' applies to 'source' only; a '{given[0]}' keeps "
+                                   "its own resolution (give a file as 'source' to resample it)")
         layout = get_string(plugin, props, "layout", what="a layout name")
+        if given[0] == "bitmap":
+            found, texels, label = _read_bitmap(plugin, props["bitmap"], layout, want, fixed)
+            return MapProperties(found, check_texels(plugin, texels, "parameter 'bitmap'", found), ("bitmap", label))
+        filename = get_string(plugin, props, "filename", what="the path of a map file")
         found, texels = _read_file(plugin, filename, layout, want, fixed)
         return MapProperties(found, check_texels(plugin, texels, f"parameter 'filename': {filename}", found),
                              ("filename", filename))
     if "layout" in props:
-        raise fail(plugin, "parameter 'layout' applies to 'filename' only")
+        raise fail(plugin, "parameter 'layout' applies to 'filename' and 'bitmap' only")
     spec = get_string(plugin, props, "source", what="a map file or builtin:NAME")
     if resolution is None:
         raise fail(plugin, "parameter 'source' needs 'resolution' (the face edge of the baked map, in texels)")
@@ -392,31 +426,45 @@ def map_from_properties(plugin: str, props, param: Parameterization | None = Non
 
 
 def _read_file(plugin: str, filename: str, layout, want: Parameterization | None, fixed: bool):
-    """(parameterization, texels) of a map file (see :func:`map_from_properties`)."""
+    """(parameterization, texels) of a map file (see :func:`map_from_properties`), read once."""
     from . import io
 
-    path = resolve_path(filename)
-    with in_parameter(plugin, "filename"):
-        if want is None:
-            mf = io.read_map(path, layout=layout)
-            return params.get(mf.param), mf.texels
-        found = None
-        if layout is None:
-            try:
-                found = io.read_map(path)
-            except MiEnvmapError:
-                found = None  # the file does not say; read it as the wanted parameterization
-        said = None if found is None else found.header.get(io.HEADER_PARAMETERIZATION)
-        if said not in (None, want.name):
-            other = params.get(found.param)
-            remedy = (f"use {other.plugin_name}" if fixed else
-                      f"set parameterization = '{other.name}' to use it as it is")
-            raise InputError(f"{filename} holds a {other.name} map (layout {found.layout}), not a "
-                             f"{want.name} map; {remedy}, or give it as 'source' (with 'resolution') "
-                             "to resample it")
-        if found is None or found.param != want.name:
-            found = io.read_map(path, param=want, layout=layout)
-    return want, found.texels
+    with in_parameter(plugin, "filename"), _mismatch(filename, fixed, resample=True):
+        mf = io.read_map(resolve_path(filename), param=want, layout=layout)
+    return params.get(mf.param), mf.texels
+
+
+def _read_bitmap(plugin: str, bitmap, layout, want: Parameterization | None, fixed: bool):
+    """(parameterization, texels, label) of a ``bitmap`` property, converted as Mitsuba's
+    envmap converts its bitmap (see :func:`map_from_properties`)."""
+    from . import io
+
+    if not isinstance(bitmap, mi.Bitmap):
+        raise fail(plugin, f"parameter 'bitmap' must be a mi.Bitmap, got {type(bitmap).__name__}")
+    label = f"<bitmap {bitmap.width()} x {bitmap.height()}>"
+    rgb = np.array(bitmap.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32, False), dtype=np.float32)
+    metadata = bitmap.metadata()
+    header = {key: metadata[key] for key in metadata.keys()}
+    with in_parameter(plugin, "bitmap"), _mismatch(label, fixed, resample=False):
+        mf = io.map_from_image(rgb, param=want, layout=layout, header=header, source=label)
+    return params.get(mf.param), mf.texels, label
+
+
+@contextlib.contextmanager
+def _mismatch(what: str, fixed: bool, resample: bool):
+    """A map whose header names another parameterization than the plugin's: the refusal
+    says which plugin takes it (and, with ``resample``, how to resample it)."""
+    from .io import ParameterizationMismatch
+
+    try:
+        yield
+    except ParameterizationMismatch as e:
+        other = params.get(e.found)
+        remedy = (f"use {other.plugin_name}" if fixed else
+                  f"set parameterization = '{other.name}' to use it as it is")
+        layout = f" (layout {e.layout})" if e.layout else ""
+        how = ", or give it as 'source' (with 'resolution') to resample it" if resample else ""
+        raise InputError(f"{what} holds a {other.name} map{layout}, not a {e.asked} map; {remedy}{how}") from None
 
 
 def _bake_source(plugin: str, spec: str, target: Parameterization, resolution: int, samples: int) -> np.ndarray:

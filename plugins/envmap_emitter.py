@@ -13,11 +13,19 @@ Environment emitters (:monosp:`<name>_envmap` for every parameterization of
    - A map file in the plugin's parameterization: EXR, HDR, PNG or JPEG, in any layout
      that ``mi_envmap.io`` reads (a cube cross or strip, six face files, a mirror ball,
      a side-by-side dual paraboloid, ...). Relative paths are resolved like Mitsuba's
-     own (next to the scene file). Give exactly one of ``filename`` and ``source``.
+     own (next to the scene file). Give exactly one of ``filename``, ``bitmap`` and
+     ``source``.
+
+ * - bitmap
+   - |bitmap|
+   - A ``mi.Bitmap`` holding the map in one image (Python only, as ``envmap``'s
+     ``bitmap``): converted as ``envmap`` converts it (linear float RGB: grey
+     replicated, alpha dropped, 8-bit sRGB decoded), then read as a file of that image
+     (its metadata as the header; ``layout`` applies).
 
  * - layout
    - |string|
-   - Layout of a ``filename`` whose header does not record it, e.g. ``cross-h``,
+   - Layout of a ``filename`` or ``bitmap`` whose header does not record it, e.g. ``cross-h``,
      ``strip``, ``faces``, ``disc``, ``side-by-side``. (Default: from the file header or
      the image size)
 
@@ -52,6 +60,12 @@ Environment emitters (:monosp:`<name>_envmap` for every parameterization of
    - |transform|
    - Map frame to world frame, a rotation (a mirror is allowed; translation is
      ignored). (Default: none, i.e. map frame = world frame, +Y up)
+
+ * - convention
+   - |string|
+   - Whose frame the map's texels are in: ``mitsuba`` (this package's map frame) or,
+     for ``equiarea_envmap``, ``pbrt`` (pbrt-v4's equal-area images, +Z up: its light
+     transform is then the ``to_world``). (Default: mitsuba)
 
  * - data
    - |tensor|
@@ -122,7 +136,7 @@ import numpy as np
 from mi_envmap import param as params
 from mi_envmap.envmap import EnvMap
 from mi_envmap.plugin_toolkit import (MAP_PARAMETERS, PluginImpl, check_parameters, check_texels, get_enum,
-                                      get_float, get_transform, is_plugin, map_from_properties, plugin_class,
+                                      get_float, get_map_transform, is_plugin, map_from_properties, plugin_class,
                                       recorded)
 from mi_envmap.sampling import make_sampler
 
@@ -131,7 +145,7 @@ FILTERS = ("bilinear", "nearest")
 #: Bounding-sphere radius assumed until ``set_scene`` is called (see the doc block).
 DEFAULT_BSPHERE_RADIUS = 1e6
 #: Parameters the constructor reads.
-PARAMETERS = (*MAP_PARAMETERS, "filter", "scale", "to_world")
+PARAMETERS = (*MAP_PARAMETERS, "filter", "scale", "to_world", "convention")
 
 
 def _no_wavelengths(width: int):
@@ -165,7 +179,7 @@ class EnvMapEmitterImpl(PluginImpl):
         check_parameters(plugin, props, PARAMETERS)
         self._filter = get_enum(plugin, props, "filter", FILTERS)
         scale = get_float(plugin, props, "scale", 1.0, minimum=0.0, why="a negative scale makes negative radiance")
-        self._to_world = get_transform(plugin, props, "to_world")
+        self._to_world = get_map_transform(plugin, props, self.param)
         found = map_from_properties(plugin, props, self.param, fixed=True)
         self._origin = found.origin
         self._finish(found.texels, scale)

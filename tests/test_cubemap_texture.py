@@ -238,7 +238,7 @@ def test_4b_a_map_that_is_not_a_cube_map(tmp_path):
 
 
 def test_4c_missing_and_conflicting_sources(tmp_path):
-    for props, message in (({}, "neither was given"),
+    for props, message in (({}, "none was given"),
                            ({"filename": "a.exr", "source": "builtin:test"}, "not both"),
                            ({"source": "builtin:test"}, "needs 'resolution'"),
                            ({"filename": str(tmp_path / "none.exr")}, "parameter 'filename'")):

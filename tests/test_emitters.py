@@ -360,8 +360,8 @@ def test_6b_latlong_envmap_is_mitsubas_envmap_on_the_same_texels(rows, tmp_path)
 BAD = [
     ("cube", {"filename": "x.exr", "source": "builtin:test", "resolution": 8},
      "cube_envmap: give either 'filename' or 'source', not both"),
-    ("sphere", {}, "sphere_envmap: give 'filename' (a sphere map file) or 'source' (with 'resolution'); "
-                   "neither was given"),
+    ("sphere", {}, "sphere_envmap: give 'filename' (a sphere map file), 'bitmap' (a mi.Bitmap) or 'source' "
+                   "(with 'resolution'); none was given"),
     ("cube", {"source": "builtin:test", "resolution": 8, "filter": "cubic"},
      "cube_envmap: unknown filter 'cubic'; choose one of: bilinear, nearest"),
     ("cube", {"source": "builtin:test", "resolution": 0},

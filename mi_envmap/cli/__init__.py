@@ -21,7 +21,8 @@ input files or the values, and any :class:`~mi_envmap.errors.MiEnvmapError` - en
 with one line ``mi-envmap: error: ...`` on stderr and exit status 2: the message of the
 outermost error of ours, however deep Mitsuba or Dr.Jit wrapped it (a plugin's error
 raised inside a kernel, a scene file Mitsuba's parser refused). Ctrl-C ends with
-``mi-envmap: error: interrupted`` and status 130. Anything else that goes wrong is a bug,
+``mi-envmap: error: interrupted`` and status 130. A warning about the input (negative
+texels clamped, ...) is one line ``mi-envmap: warning: ...``. Anything else that goes wrong is a bug,
 reported the same way with status 1. ``MI_ENVMAP_TRACEBACK=1`` prints the whole
 traceback (Mitsuba's own text included) before the line.
 
@@ -35,7 +36,7 @@ import argparse
 
 from .. import _runtime  # first: points Dr.Jit at a usable libLLVM before it loads
 from . import analyze, capture, compare, compare_texturing, convert, demo, lut, polycube, render
-from .common import PROG, Parser, interrupt_flag, report_error
+from .common import PROG, Parser, interrupt_flag, report_error, warnings_as_lines
 
 __all__ = ["COMMANDS", "build_parser", "main"]
 
@@ -63,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     ``argv`` None means the program itself (``sys.argv``): then Ctrl-C also stops a
     command stuck in a long kernel (see :func:`.common.interrupt_flag`); a caller that
     passes ``argv`` keeps its process."""
-    with interrupt_flag(stop_stuck=argv is None) as interrupted:
+    with interrupt_flag(stop_stuck=argv is None) as interrupted, warnings_as_lines():
         try:
             args = build_parser().parse_args(argv)
             _runtime.set_variant(args.variant)

@@ -9,9 +9,10 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import warnings
 from contextlib import contextmanager, nullcontext
 
-from ..errors import MiEnvmapError
+from ..errors import InputWarning, MiEnvmapError
 
 PROG = "mi-envmap"
 #: Exit status of every user mistake and every MiEnvmapError.
@@ -153,6 +154,24 @@ def _message(e: BaseException) -> str:
         return _one_line(str(e))
     lines = str(e).strip().splitlines()
     return f"{type(e).__name__}: {lines[0] if lines else ''}"
+
+
+@contextmanager
+def warnings_as_lines():
+    """While the block runs, each :class:`~mi_envmap.errors.InputWarning` prints as one
+    line ``mi-envmap: warning: MESSAGE`` on stderr (no source line); other warnings as
+    Python prints them."""
+    with warnings.catch_warnings():
+        python_shows = warnings.showwarning
+
+        def show(message, category, filename, lineno, file=None, line=None):
+            if issubclass(category, InputWarning):
+                print(f"{PROG}: warning: {' '.join(str(message).split())}", file=sys.stderr)
+            else:
+                python_shows(message, category, filename, lineno, file, line)
+
+        warnings.showwarning = show
+        yield
 
 
 def fail(message: str, status: int) -> int:

@@ -25,13 +25,14 @@ from __future__ import annotations
 from .atomic import (RUN_MANIFEST, OutputFolder, check_output_path, discard_partial_files, write_atomic,
                      write_bytes_atomic)
 from .images import linear_to_srgb, read_image, read_image_and_header, srgb_to_linear, write_image
-from .maps import (HEADER_FACE, HEADER_LAYOUT, HEADER_PARAMETERIZATION, MapFile, canonical_layout,
-                   face_file_paths, layout_image_shape, layouts_for, pack_layout, read_map, unpack_layout,
-                   write_map)
+from .maps import (HEADER_FACE, HEADER_LAYOUT, HEADER_PARAMETERIZATION, MapFile, ParameterizationMismatch,
+                   canonical_layout, face_file_paths, layout_image_shape, layouts_for, map_from_image, pack_layout,
+                   read_map, unpack_layout, write_map)
 from .validation import check_texels
 
 __all__ = [
-    "HEADER_PARAMETERIZATION", "HEADER_LAYOUT", "HEADER_FACE", "MapFile", "layouts_for",
+    "HEADER_PARAMETERIZATION", "HEADER_LAYOUT", "HEADER_FACE", "MapFile", "ParameterizationMismatch",
+    "map_from_image", "layouts_for",
     "canonical_layout", "layout_image_shape", "pack_layout", "unpack_layout", "face_file_paths",
     "read_map", "write_map", "read_image", "read_image_and_header", "write_image", "write_atomic",
     "write_bytes_atomic", "check_output_path", "discard_partial_files", "OutputFolder", "RUN_MANIFEST",

@@ -11,15 +11,14 @@ from __future__ import annotations
 import os
 import re
 import sys
-import warnings
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-from ..colorspace import exr_to_rec709
-from ..errors import InputError
+from ..colorspace import converted_header, exr_to_rec709
+from ..errors import InputError, warn
 from .atomic import write_atomic
 
 __all__ = ["READ_EXTENSIONS", "WRITE_EXTENSIONS", "read_image", "read_image_and_header", "write_image",
@@ -97,14 +96,30 @@ def _captured_output():
             text.append(sink.read().decode("utf-8", "replace"))
 
 
+def _has_levels(header: dict) -> bool:
+    """Whether an EXR header describes a tiled file with mip or rip levels."""
+    import OpenEXR
+
+    tiles = header.get("tiles")
+    return tiles is not None and tiles.mode != OpenEXR.ONE_LEVEL
+
+
 def _read_exr(path: Path) -> tuple[np.ndarray, dict]:
+    """OpenEXR files: OpenEXR's Python module (any compression it knows, scanline or
+    tiled, half, float or uint channels, the data window as the image, as ``mi.Bitmap``),
+    then Mitsuba's colour conversion (:func:`~mi_envmap.colorspace.exr_to_rec709`); the
+    first level of a mip- or rip-mapped file, which that module cannot read, by
+    ``mi.Bitmap`` itself."""
     import OpenEXR
 
     with _captured_output() as printed:
         try:
-            with OpenEXR.File(str(path), separate_channels=True) as f:
+            with OpenEXR.File(str(path), header_only=True) as f:
                 header = dict(f.header())
-                channels = {name: ch.pixels for name, ch in f.channels().items()}
+            channels = None
+            if not _has_levels(header):
+                with OpenEXR.File(str(path), separate_channels=True) as f:
+                    channels = {name: ch.pixels for name, ch in f.channels().items()}
             failure = None
         except Exception as e:  # OpenEXR raises RuntimeError or ValueError with little detail
             failure = e
@@ -114,6 +129,8 @@ def _read_exr(path: Path) -> tuple[np.ndarray, dict]:
                 if str(path) in line and line.strip()]
         reason = said[0] if said else str(failure)
         raise InputError(f"{path}: cannot read EXR file (corrupt or truncated?): {reason}") from failure
+    if channels is None:
+        return _read_exr_first_level(path, header)
     has_rgb = {"R", "G", "B"} <= channels.keys()
     if has_rgb:
         planes = [channels["R"], channels["G"], channels["B"]]
@@ -129,6 +146,28 @@ def _read_exr(path: Path) -> tuple[np.ndarray, dict]:
     if has_rgb:  # other primaries to Mitsuba's Rec. 709, as mi.Bitmap reads the file
         rgb, header = exr_to_rec709(rgb, header, all(p.dtype == np.float16 for p in planes), str(path))
     return rgb, header
+
+
+def _read_exr_first_level(path: Path, header: dict) -> tuple[np.ndarray, dict]:
+    """The first (full-resolution) level of a mip- or rip-mapped EXR file, as ``mi.Bitmap``
+    reads it (its primaries taken to Rec. 709 by Bitmap), R, G, B (alpha dropped) or Y
+    replicated, as :func:`_read_exr` takes one-level files."""
+    import mitsuba as mi
+
+    try:
+        with _captured_output():
+            bitmap = mi.Bitmap(str(path))
+    except RuntimeError as e:
+        reason = " ".join(str(e).split("\n")[-1].split()) or "unknown"
+        raise InputError(f"{path}: cannot read EXR file (corrupt or truncated?): {reason}") from None
+    formats = {mi.Bitmap.PixelFormat.Y: [0, 0, 0], mi.Bitmap.PixelFormat.YA: [0, 0, 0],
+               mi.Bitmap.PixelFormat.RGB: [0, 1, 2], mi.Bitmap.PixelFormat.RGBA: [0, 1, 2]}
+    if bitmap.pixel_format() not in formats:
+        raise InputError(f"{path}: EXR file has no R, G, B or Y channels "
+                         f"(Mitsuba reads its channels as {bitmap.pixel_format().name})")
+    pixels = np.array(bitmap, dtype=np.float32).reshape(bitmap.height(), bitmap.width(), -1)
+    rgb = np.ascontiguousarray(pixels[..., formats[bitmap.pixel_format()]])
+    return rgb, converted_header(header, str(path))
 
 
 _RES_RE = re.compile(rb"^([-+])([XY]) (\d+) ([-+])([XY]) (\d+)$")
@@ -239,9 +278,8 @@ def _read_ldr(path: Path) -> tuple[np.ndarray, dict]:
                 rgb = np.repeat(srgb_to_linear(np.clip(gray, 0, 1))[..., None], 3, axis=-1)
                 return rgb.astype(np.float32), header
             if mode in ("RGB", "RGBA") and ";16" in rawmode:
-                warnings.warn(f"{path}: 16-bit colour PNG read at 8-bit precision "
-                              "(a limit of Pillow); save it as EXR to keep all bits",
-                              stacklevel=3)
+                warn(f"{path}: 16-bit colour PNG read at 8-bit precision "
+                     "(a limit of Pillow); save it as EXR to keep all bits")
             rgb8 = np.asarray(im.convert("RGB"), dtype=np.uint8)
     except InputError:
         raise

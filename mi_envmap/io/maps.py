@@ -14,9 +14,12 @@ holding them, and the other suffix sets (cube: ``px nx py ny pz nz``, as py360co
 and cmft write them), with ``_``, ``-``, ``.`` or nothing before them.
 
 Files written here record ``mi_envmap_parameterization`` and ``mi_envmap_layout``
-(string attributes of the EXR header; ``tEXt`` chunks in PNG) and read back with no
-further arguments. Files from elsewhere are recognised by their size, as each
-parameterization's ``inferred_layouts`` says (2:1 a lat-long panorama, 4:3 a cube's
+(string attributes of the EXR header; ``tEXt`` chunks in PNG), and what the
+parameterization's ``file_attributes`` adds (paraboloid: ``mi_envmap_paraboloid_faces``),
+and read back with no further arguments; a file with our header is read in today's
+convention (``texels_from_file``: a paraboloid file of 0.1.0 is mirrored back). Files
+from elsewhere are recognised by their size, as each parameterization's
+``inferred_layouts`` says (2:1 a lat-long panorama, 4:3 a cube's
 horizontal cross, ...); other images need the parameterization to be named.
 
 Writes are atomic (:mod:`mi_envmap.io.atomic`). Every mistake in the input raises
@@ -40,9 +43,9 @@ from .atomic import write_atomic
 from .images import READ_EXTENSIONS, given_path, image_writer, read_image_and_header
 from .validation import check_texels
 
-__all__ = ["HEADER_PARAMETERIZATION", "HEADER_LAYOUT", "HEADER_FACE", "MapFile", "layouts_for",
-           "canonical_layout", "layout_image_shape", "pack_layout", "unpack_layout",
-           "face_file_paths", "read_map", "write_map"]
+__all__ = ["HEADER_PARAMETERIZATION", "HEADER_LAYOUT", "HEADER_FACE", "MapFile", "ParameterizationMismatch",
+           "layouts_for", "canonical_layout", "layout_image_shape", "pack_layout", "unpack_layout",
+           "face_file_paths", "read_map", "map_from_image", "write_map"]
 
 #: EXR header attribute (string) naming the parameterization of a map file.
 HEADER_PARAMETERIZATION = "mi_envmap_parameterization"
@@ -52,6 +55,16 @@ HEADER_LAYOUT = "mi_envmap_layout"
 HEADER_FACE = "mi_envmap_face"
 
 _SEPARATORS = ("_", "-", ".", "")
+
+
+class ParameterizationMismatch(InputError):
+    """A file whose header names another parameterization than the one ``asked`` for:
+    ``found`` and ``layout`` are the names its header gives (``layout`` may be None)."""
+
+    def __init__(self, message: str, found: str | None = None, layout: str | None = None,
+                 asked: str | None = None):
+        super().__init__(message)
+        self.found, self.layout, self.asked = found, layout, asked
 
 
 @dataclass
@@ -298,12 +311,19 @@ def _read_face_files(path: Path, p: Parameterization | None) -> MapFile:
         if im.shape[:2] != (n, n):
             raise InputError(f"{f}: face is {im.shape[1]} x {im.shape[0]} pixels; every "
                              f"face must be square and of one size ({n} x {n} for {files[0].name})")
-    texels = check_texels(np.stack(images), str(path))
+    texels = check_texels(_as_written_now(q, headers[0], np.stack(images), path), str(path))
     face_layout = next(lay for lay in q.layouts if lay.per_face_files)
     return MapFile(q.name, face_layout.name, texels, path, dict(headers[0]), tuple(files))
 
 
 # ---------------------------------------------------------------- maps
+def _as_written_now(p: Parameterization, header: dict, texels: np.ndarray, path: Path) -> np.ndarray:
+    """Texels of a file in today's convention: files with our header may be of an older one."""
+    if header.get(HEADER_PARAMETERIZATION) is None:
+        return texels
+    return p.texels_from_file(texels, header, str(path))
+
+
 def _header_names(header: dict) -> tuple[str | None, str | None]:
     p = header.get(HEADER_PARAMETERIZATION)
     l_ = header.get(HEADER_LAYOUT)
@@ -318,8 +338,9 @@ def _agree(path: Path, p: Parameterization | None, layout: Layout | None,
         if hp not in params.PARAMETERIZATIONS:
             raise InputError(f"{path}: header names an unknown parameterization {hp!r}")
         if p is not None and p.name != hp:
-            raise InputError(f"{path}: the file header says parameterization {hp!r}, "
-                             f"but {p.name!r} was asked for")
+            _, hl = _header_names(header)
+            raise ParameterizationMismatch(f"{path}: the file header says parameterization {hp!r}, "
+                                           f"but {p.name!r} was asked for", hp, hl, p.name)
         p = params.get(hp)
     if hl is not None:
         try:
@@ -422,10 +443,55 @@ def read_map(path: str | os.PathLike, param=None, layout: str | None = None) -> 
     p, named = _agree(path, p, named, header)
     if named is not None and named.per_face_files:  # one face of a set, named alone
         return read_map(path, p, named.name)
+    return _image_map(path, rgb, header, p, named, layout, (path,))
+
+
+def _image_map(path: Path, rgb: np.ndarray, header: dict, p: Parameterization | None, named: Layout | None,
+               layout: str | None, files: tuple[Path, ...]) -> MapFile:
+    """The map one image holds, names and header already agreed (:func:`_agree`)."""
     given = layout if layout is not None else (named.name if named is not None else None)
     p, lay = _infer_single(path, p, given, rgb.shape[0], rgb.shape[1])
-    texels = check_texels(unpack_layout(p, lay.name, [rgb]), str(path))
-    return MapFile(p.name, lay.name, texels, path, header, (path,))
+    texels = _as_written_now(p, header, unpack_layout(p, lay.name, [rgb]), path)
+    return MapFile(p.name, lay.name, check_texels(texels, str(path)), path, header, files)
+
+
+def map_from_image(rgb: np.ndarray, param=None, layout: str | None = None, header: dict | None = None,
+                   source: str = "<image>") -> MapFile:
+    """The map held by an image in memory, read as :func:`read_map` reads a file holding it.
+
+    Parameters
+    ----------
+    rgb : numpy.ndarray
+        ``(H, W, 3)`` linear RGB, one image of a single-image layout.
+    param, layout
+        As for :func:`read_map`.
+    header : dict, optional
+        The image's header attributes (a ``mi.Bitmap``'s metadata): ours name the
+        parameterization and layout, as a file's do.
+    source : str
+        Names the image in messages and is the returned map's ``path``.
+
+    Returns
+    -------
+    MapFile
+        With ``files`` empty.
+
+    Raises
+    ------
+    InputError
+        As :func:`read_map`; a ``faces`` layout (one image holds one face only).
+    """
+    where = Path(source)
+    p = _param(param)
+    named = None if layout is None else _find_layout(canonical_layout(layout, p), p)
+    header = dict(header or {})
+    p, named = _agree(where, p, named, header)
+    if named is not None and named.per_face_files:
+        raise InputError(f"{source}: one image cannot hold the layout {named.name!r} (one file a face)")
+    rgb = np.asarray(rgb, dtype=np.float32)
+    if rgb.ndim != 3 or rgb.shape[2] != 3 or 0 in rgb.shape:
+        raise InputError(f"{source}: expected an image of shape (H, W, 3), got {rgb.shape}")
+    return _image_map(where, rgb, header, p, named, layout, ())
 
 
 def write_map(path: str | os.PathLike, param, texels: np.ndarray, layout: str | None = None) -> list[Path]:
@@ -467,7 +533,7 @@ def write_map(path: str | os.PathLike, param, texels: np.ndarray, layout: str | 
     if texels.ndim != 4 or n < 1 or texels.shape != (*p.shape(n), 3):
         raise InputError(f"{path}: {p.name} texels must have shape {p.shape_text()}, got {texels.shape}")
     texels = check_texels(texels, str(path))
-    attributes = {HEADER_PARAMETERIZATION: p.name, HEADER_LAYOUT: lay.name}
+    attributes = {HEADER_PARAMETERIZATION: p.name, HEADER_LAYOUT: lay.name, **p.file_attributes()}
     images = lay.pack(texels)
     if lay.per_face_files:
         targets = face_file_paths(path, p)

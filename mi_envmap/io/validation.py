@@ -6,11 +6,9 @@ finite, and a negative value (which radiance cannot be) is clamped to 0.
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, warn
 
 __all__ = ["nonfinite_texels", "check_texels"]
 
@@ -26,7 +24,8 @@ def nonfinite_texels(texels: np.ndarray) -> tuple[int, tuple[int, int, int]] | N
 
 
 def check_texels(texels: np.ndarray, source: str) -> np.ndarray:
-    """Validate map texels: reject NaN/Inf, clamp negative values to 0 with a warning.
+    """Validate map texels: reject NaN/Inf, clamp negative values to 0 with one warning
+    (:class:`~mi_envmap.errors.InputWarning`, at the caller's line outside the package).
 
     Parameters
     ----------
@@ -54,7 +53,7 @@ def check_texels(texels: np.ndarray, source: str) -> np.ndarray:
                          f"the first at (face {f}, row {r}, col {c})")
     negative = (texels < 0).any(axis=-1)
     if negative.any():
-        warnings.warn(f"{source}: {int(negative.sum())} texel(s) had negative values, "
-                      "clamped to 0", stacklevel=3)
+        warn(f"{source}: {int(negative.sum())} texel(s) had negative values (the lowest "
+             f"{float(texels.min()):.3g}), clamped to 0")
         texels = np.maximum(texels, 0.0)
     return texels

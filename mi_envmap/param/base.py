@@ -76,6 +76,10 @@ class Parameterization:
     #: a mirror ball: its frame may follow the camera (eye-space texture generation,
     #: GL_SPHERE_MAP).
     follows_viewer: bool = False
+    #: Frames in which other renderers store this map, by name: the 4 x 4 matrix from this
+    #: map frame to that renderer's frame, with which its files show right (the plugins'
+    #: ``convention`` parameter puts it on the right of ``to_world``).
+    conventions: dict[str, np.ndarray] = {}
 
     # ------------------------------------------------------------ names
     @property
@@ -124,7 +128,17 @@ class Parameterization:
             return None
         return height // h1
 
-    # ------------------------------------------------------------------ sizes
+    # ------------------------------------------------------------ files
+    def file_attributes(self) -> dict[str, str]:
+        """Header attributes that map files of this parameterization record beside its
+        name: conventions that a later version may change (default: none)."""
+        return {}
+
+    def texels_from_file(self, texels: np.ndarray, header: dict, source: str) -> np.ndarray:
+        """The texels ``(F, H, W, 3)`` of a file whose header is ours, in today's
+        convention given what :meth:`file_attributes` the header records or lacks
+        (default: as they are). ``source`` names the file in messages."""
+        return texels
 
     # ------------------------------------------------------------------ sizes
     def face_shape(self, resolution: int) -> tuple[int, int]:

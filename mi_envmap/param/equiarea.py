@@ -18,8 +18,10 @@ half of float32's digits next to the poles.
 pbrt-v4's equal-area images (``EqualAreaSquareToSphere``: +Z the pole, u along x and v
 along y, row 0 at v = 0 as here) hold the same texels in another frame: its direction
 (x, y, z) is this map frame's (x, z, y). They load texel for texel with ``to_world =``
-:data:`PBRT_TO_WORLD`, a mirror; a rotation (such as the usual z-up to y-up turn) shows a
-mirrored environment (tests/test_conventions.py).
+:data:`PBRT_TO_WORLD`, a mirror, or with the emitter's ``convention = "pbrt"``, which puts it
+on the right of ``to_world`` (then pbrt's own light transform is the ``to_world``); a
+rotation (such as the usual z-up to y-up turn) shows a mirrored environment
+(tests/test_conventions.py, tests/test_file_conventions.py).
 """
 
 from __future__ import annotations
@@ -73,6 +75,7 @@ class EquiArea(Parameterization):
     description = "equal-area octahedral map, Clarberg 2008 / pbrt-v4 (N x N)"
     face_names = ("equiarea",)
     layouts = (SQUARE,)
+    conventions = {"pbrt": PBRT_TO_WORLD}
 
     def direction_to_map(self, d):
         return dr.zeros(mi.UInt32, dr.width(d)), direction_to_equiarea(d)

@@ -19,6 +19,11 @@ towards what lies beyond it on the sphere, never towards black. The two discs' t
 grids do not line up along the equator, though, so the two reconstructions still
 differ there by up to about one texel step: the dual paraboloid's seam. Jacobian: dω/(dx dy) = 4 / (1 + r²)², so dω = 16 / (1 + r²)² du dv;
 the density ratio over a face is 4 (centre vs rim).
+
+Files: mi-envmap 0.1.0 wrote each face mirrored (Heidrich & Seidel's image). Files written
+now record ``mi_envmap_paraboloid_faces = camera`` (:data:`HEADER_FACES`); a paraboloid file
+with our header but without that attribute is one of 0.1.0, and its faces are mirrored
+back on reading, with one warning. Files without our header are read as camera faces.
 """
 
 from __future__ import annotations
@@ -27,8 +32,15 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from ..errors import InputError, warn
 from .disc import DiscMap, disc_valid, texel_disc_integrals
 from .layouts import FACES, Cell, Layout
+
+#: Header attribute (string) of paraboloid files: how each face is oriented.
+HEADER_FACES = "mi_envmap_paraboloid_faces"
+#: Its value in the files written since mi-envmap 0.2.0: each face as a camera at the
+#: centre sees it. (0.1.0 wrote no such attribute, and mirrored faces.)
+FACES_CAMERA = "camera"
 
 #: The two faces side by side in one image, front on the left (2N x N).
 SIDE_BY_SIDE = Layout("side-by-side", rows=1, cols=2, cells=(Cell(0, 0, 0), Cell(1, 0, 1)))
@@ -80,6 +92,21 @@ class DualParaboloid(DiscMap):
     def jacobian_continued(self, face, uv):
         r2 = dr.square(2.0 * uv.x - 1.0) + dr.square(2.0 * uv.y - 1.0)
         return 16.0 * dr.square(dr.rcp(1.0 + r2))
+
+    def file_attributes(self):
+        return {HEADER_FACES: FACES_CAMERA}
+
+    def texels_from_file(self, texels, header, source):
+        """Faces of a 0.1.0 file (no :data:`HEADER_FACES`) mirrored back, with a warning."""
+        faces = header.get(HEADER_FACES)
+        if faces is None:
+            warn(f"{source}: a paraboloid map written by mi-envmap 0.1.0 (its header has no "
+                 f"'{HEADER_FACES}'): its mirrored faces are read mirrored back")
+            return np.ascontiguousarray(texels[:, :, ::-1])
+        if str(faces).strip().lower() != FACES_CAMERA:
+            raise InputError(f"{source}: unknown header attribute {HEADER_FACES} = {faces!r}; "
+                             f"mi-envmap writes {FACES_CAMERA!r}")
+        return texels
 
     def seam_distance(self, d):
         """The rims, where the two discs meet (the z = 0 circle)."""
