@@ -12,7 +12,7 @@ from . import _runtime  # first: it must run before drjit loads a libLLVM
 from ._runtime import set_variant
 from .errors import InputError, MiEnvmapError, SetupError
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 #: Names resolved on first use, so that importing the package needs no variant.
 _LAZY = {
