@@ -3,7 +3,8 @@
 1. half and float channels, every compression of OpenEXR (ZIP, ZIPS, PIZ, PXR24, RLE,
    DWAA, DWAB, B44, B44A, none), scanline and tiled: the texels of mi.Bitmap exactly;
    ZSTD and HTJ2K, which Mitsuba 3.9.1's OpenEXR cannot decode, are read as written;
-2. tiled with mip levels (what maketx writes): the first level, as mi.Bitmap;
+2. tiled with mip levels (what maketx writes): the first level, as mi.Bitmap, its
+   primaries converted once (by Bitmap) and the conversion recorded in the header;
 3. a data window that is not the display window: the data window, as mi.Bitmap; uint
    channels, mixed half/float channels, RGBA and decreasing line order likewise;
 4. a truncated or corrupt file: one InputError naming the file;
@@ -84,6 +85,16 @@ def test_2_first_level_of_a_mip_mapped_file(tmp_path):
     assert np.array_equal(io.read_image(path), rgb)
     # and as a map: a 2:1 lat-long panorama
     assert io.read_map(path).texels.shape == (1, 16, 32, 3)
+
+
+def test_2b_mip_mapped_wide_gamut_file_is_converted_once(tmp_path):
+    rgb = panorama(16, 32, seed=4) + 1.0  # inside Rec. 709's gamut after the conversion
+    p3 = (0.680, 0.320, 0.265, 0.690, 0.150, 0.060, 0.3127, 0.3290)
+    path = write(tmp_path / "mip_p3.exr", {"RGB": rgb}, tiled=True, levels=True, chromaticities=p3)
+    ours, header = io.read_image_and_header(path)
+    assert np.array_equal(ours, bitmap_rgb(path))
+    assert np.abs(ours - rgb).max() > 0.1  # converted (by Bitmap), not the raw numbers
+    assert "chromaticities" not in header and header["mi_envmap_converted_from"].startswith("chromaticities 0.68 0.32")
 
 
 # 3. windows, pixel types, channel sets, line order ---------------------------------------

@@ -145,6 +145,18 @@ def test_2b_old_paraboloid_file_is_mirrored_back_with_one_warning(tmp_path):
     del em, bitmap_em
 
 
+def test_2b2_old_face_files_are_mirrored_back_too(tmp_path):
+    texels = old_paraboloid_texels(8)
+    for image, face in zip(io.pack_layout("paraboloid", "faces", texels), ("front", "back")):
+        io.write_image(tmp_path / f"old_{face}.exr", image, {io.HEADER_PARAMETERIZATION: "paraboloid",
+                                                               io.HEADER_LAYOUT: "faces", io.HEADER_FACE: face})
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        m = io.read_map(tmp_path / "old.exr")
+    assert len([w for w in seen if issubclass(w.category, InputWarning)]) == 1
+    assert np.array_equal(m.texels, texels[:, :, ::-1])
+
+
 def test_2c_unknown_face_convention_is_refused(tmp_path):
     path = tmp_path / "odd.exr"
     write_old_file(path, old_paraboloid_texels(4), **{HEADER_FACES: "sideways"})
