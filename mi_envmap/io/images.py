@@ -317,7 +317,9 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
     Parameters
     ----------
     path : str or path-like
-        An OpenEXR file (R, G, B channels of any pixel type, or Y alone), a Radiance
+        An OpenEXR file (R, G, B channels of any pixel type, or Y alone; any compression
+        OpenEXR knows, scanline or tiled, the first level of a mip-mapped file, the data
+        window as the image: texels as ``mi.Bitmap`` reads them), a Radiance
         HDR file (RGBE, flat or RLE scanlines, any orientation; its EXPOSURE is
         not applied; old-style RLE is not supported), or a PNG/JPEG file
         (8 or 16 bits; sRGB-decoded; alpha dropped; grey replicated). The format is
