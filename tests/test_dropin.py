@@ -4,7 +4,8 @@
    clear line: at construction (Mitsuba's parser, and our loaders) and from
    ``params.update()``; the CLI still prints one line and exits 2;
 2. a ``bitmap`` (mi.Bitmap) on every map plugin, as ``envmap`` has: 8-bit sRGB grey,
-   half RGBA and float RGB bitmaps and a bitmap Mitsuba read from a wide-gamut EXR give
+   half RGBA and float RGB bitmaps, a bitmap Mitsuba read from a wide-gamut EXR and
+   bitmaps of upstream's sizes (100 x 10, 8 x 16) give
    ``latlong_envmap`` the radiance ``envmap`` has from the same bitmap; a cube cross as
    a bitmap is the same map as the file (emitter, ``cubemap_texture``, ``reflectmap``); a bitmap of one of our files keeps its header
    (metadata); bad values and conflicting parameters are refused in one line.
@@ -109,7 +110,11 @@ def bitmaps(tmp_path):
     # outside it, which we clamp)
     with OpenEXR.File(header, {"RGB": rng.uniform(1, 3, (16, 32, 3)).astype(np.float32)}) as f:
         f.write(str(wide))
-    return {"grey8": grey8, "half_rgba": half_rgba, "float_rgb": float_rgb, "display_p3": mi.Bitmap(str(wide))}
+    # any W x H, as envmap takes it (upstream's test sizes)
+    wide_and_flat = mi.Bitmap(rng.uniform(0, 3, (10, 100, 3)).astype(np.float32))
+    tall = mi.Bitmap(rng.uniform(0, 3, (16, 8, 3)).astype(np.float32))
+    return {"grey8": grey8, "half_rgba": half_rgba, "float_rgb": float_rgb, "display_p3": mi.Bitmap(str(wide)),
+            "100x10": wide_and_flat, "8x16": tall}
 
 
 def test_2_bitmap_renders_as_envmap_with_the_same_bitmap(tmp_path):
@@ -117,7 +122,8 @@ def test_2_bitmap_renders_as_envmap_with_the_same_bitmap(tmp_path):
     for name, bitmap in bitmaps(tmp_path).items():
         ours = radiance(mi.load_dict({"type": "latlong_envmap", "bitmap": bitmap}), d)
         stock = radiance(mi.load_dict({"type": "envmap", "bitmap": bitmap}), d)
-        assert np.abs(ours - stock).max() < 2e-5, name  # seen: 9e-6 (float32 bilinear weights)
+        # float32 bilinear weights: seen up to 7e-6 of the largest value (100 x 10)
+        assert np.abs(ours - stock).max() < 1e-5 * stock.max(), name
     # negative control: the same pixels taken without Mitsuba's conversion (8-bit values
     # as they are, not sRGB-decoded) are another map
     raw = np.array(bitmaps(tmp_path)["grey8"], dtype=np.float32).reshape(16, 32, 1) / 255.0
