@@ -27,9 +27,15 @@ as for every cube map of the package; see ``mi_envmap.param.cube``).
        cube map unless ``parameterization`` names another one. Relative paths are
        resolved next to the scene file.
      - none
+   * - bitmap
+     - mi.Bitmap
+     - From Python, instead of ``filename``: one image of the map, converted as
+       Mitsuba's ``envmap`` converts its ``bitmap`` and read as a file of it
+       (``mi_envmap.plugin_toolkit.map_from_properties``)
+     - none
    * - layout
      - string
-     - Layout of a ``filename`` whose header does not record it (``cross-h``, ``strip``,
+     - Layout of a ``filename`` or ``bitmap`` whose header does not record it (``cross-h``, ``strip``,
        ``faces``, ...)
      - from the file
    * - source, resolution, samples
@@ -37,7 +43,7 @@ as for every cube map of the package; see ``mi_envmap.param.cube``).
      - Anything ``mi-envmap convert`` accepts (``builtin:test``, a map file in any
        parameterization), baked at load time into ``parameterization`` at face edge
        ``resolution`` with ``samples`` x ``samples`` area samples per texel. Give
-       exactly one of ``filename`` and ``source``.
+       exactly one of ``filename``, ``bitmap`` and ``source``.
      - none, -, 4
    * - parameterization
      - string

@@ -23,7 +23,8 @@ measures against the path-traced conductor.
    * - filename, layout
      - string, string
      - A map file (any layout the files module reads; ``layout`` for a file whose header
-       does not say)
+       does not say); from Python a ``bitmap`` (mi.Bitmap) instead, read as a file of
+       that image (as the emitters' ``bitmap``)
      - none
    * - source, resolution, samples
      - string, integer, integer
