@@ -80,6 +80,10 @@ class Parameterization:
     #: stretched to count as ordinary texels (a report's seam zone reaches that far,
     #: whatever N); 0 for a map without one.
     singular_zone: float = 0.0
+    #: Frames in which other renderers store this map, by name: the 4 x 4 matrix from this
+    #: map frame to that renderer's frame, with which its files show right (the plugins'
+    #: ``convention`` parameter puts it on the right of ``to_world``).
+    conventions: dict[str, np.ndarray] = {}
 
     # ------------------------------------------------------------ names
     @property
@@ -136,7 +140,17 @@ class Parameterization:
         n = self.layout_resolution(layout, height, width)
         return None if n is None else self.face_shape(n)
 
-    # ------------------------------------------------------------------ sizes
+    # ------------------------------------------------------------ files
+    def file_attributes(self) -> dict[str, str]:
+        """Header attributes that map files of this parameterization record beside its
+        name: conventions that a later version may change (default: none)."""
+        return {}
+
+    def texels_from_file(self, texels: np.ndarray, header: dict, source: str) -> np.ndarray:
+        """The texels ``(F, H, W, 3)`` of a file whose header is ours, in today's
+        convention given what :meth:`file_attributes` the header records or lacks
+        (default: as they are). ``source`` names the file in messages."""
+        return texels
 
     # ------------------------------------------------------------------ sizes
     def face_shape(self, resolution: int) -> tuple[int, int]:
