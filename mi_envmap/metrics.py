@@ -37,7 +37,12 @@ clamped to 0 first (FLIP takes non-negative radiance); a reference whose largest
 luminance is below ``FLIP_BLACK = 1e-6`` gets the fixed exposure range [0, 0] (FLIP
 cannot derive one from a black image and would end the process).
 Because FLIP filters the image spatially, its pixel map is computed on the whole image
-and only then restricted by a mask.
+and only then restricted by a mask. FLIP runs on OpenMP threads, which by default spin
+while they wait: on a machine whose cores other work (a second worker, Dr.Jit) keeps
+busy, a spinning thread holds a core its partner needs and one 96 x 96 HDR-FLIP took
+seconds instead of a tenth of one. :func:`flip_map` therefore imports FLIP with
+``OMP_WAIT_POLICY=PASSIVE`` (waiting threads sleep) unless the environment names a
+policy; the numbers are the same either way.
 
 **Noise floor.** :func:`noise_floor` is a metric between two references rendered with
 different seeds: the error that pure Monte Carlo noise makes. A configuration's error
@@ -53,6 +58,7 @@ The metrics:
 from __future__ import annotations
 
 import inspect
+import os
 from dataclasses import dataclass, field
 from typing import Callable, Mapping, Sequence, Union
 
@@ -280,6 +286,15 @@ def _flip_inputs(a: np.ndarray, b: np.ndarray,
     return test, ref, parameters
 
 
+def _flip_evaluator():
+    """The ``flip_evaluator`` module, its OpenMP runtime (loaded with it, which reads the
+    variable then) told to let waiting threads sleep, not spin, unless the user chose."""
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    import flip_evaluator
+
+    return flip_evaluator
+
+
 def flip_map(image: ArrayLike, reference: ArrayLike, ppd: float | None = FLIP_PPD) -> np.ndarray:
     """HDR-FLIP error map (NVIDIA FLIP, package ``flip-evaluator``).
 
@@ -297,11 +312,9 @@ def flip_map(image: ArrayLike, reference: ArrayLike, ppd: float | None = FLIP_PP
         reference, image, 'HDR', applyMagma=False)``, with FLIP's exposure range from the
         reference (or [0, 0] for a reference whose luminance stays below 1e-6).
     """
-    import flip_evaluator
-
     a, b = _pair(image, reference)
     test, ref, parameters = _flip_inputs(a, b, ppd)
-    error, _, _ = flip_evaluator.evaluate(ref, test, "HDR", applyMagma=False,
+    error, _, _ = _flip_evaluator().evaluate(ref, test, "HDR", applyMagma=False,
                                           computeMeanError=False, parameters=parameters)
     return np.asarray(error, dtype=np.float64).reshape(a.shape[:2])
 

@@ -112,6 +112,27 @@ def test_7_flip_black_reference_and_negative_values():
     assert M.flip(-a, b) == 0.0
 
 
+# 7b. FLIP's OpenMP threads sleep while they wait (OMP_WAIT_POLICY=PASSIVE, which the
+# OpenMP runtime reports with OMP_DISPLAY_ENV when FLIP loads it), unless the user
+# named a policy: then that one (the negative control, which shows the check reads it).
+@pytest.mark.parametrize("user_policy, seen", [(None, "PASSIVE"), ("ACTIVE", "ACTIVE")])
+def test_7b_flip_threads_wait_passively(user_policy, seen):
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    env["OMP_DISPLAY_ENV"] = "TRUE"
+    if user_policy:
+        env["OMP_WAIT_POLICY"] = user_policy
+    code = ("import numpy as np; from mi_envmap import metrics as M; "
+            "a = np.ones((8, 8, 3)); print(M.flip_map(1.5 * a, a).max() > 0)")
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.strip() == "True"
+    assert f"OMP_WAIT_POLICY = '{seen}'" in proc.stderr
+
+
 # 8. CIEDE2000 by hand: white against black is dE00 = 100; 18 % grey against black
 #    follows the lightness term alone (S_L of Sharma et al. 2005).
 def test_8_ciede2000_hand_values():
