@@ -54,11 +54,73 @@ def pyplot():
     return plt
 
 
+#: The figure's layout, in inches: its width, the margins around the image, the colour
+#: bar's gap, width and room for its tick labels and units, the tallest image drawn.
+#: Fixed (no layout engine, which measured every text twice and took half of a
+#: heatmap's time) and wide enough for the longest tick label and a one-line title.
+FIGURE_WIDTH = 8.0
+_LEFT, _BOTTOM, _TITLE = 0.15, 0.15, 0.45
+_BAR_GAP, _BAR_WIDTH, _BAR_LABELS = 0.3, 0.25, 1.0
+_MAX_IMAGE_HEIGHT = 9.2
+_MIN_FIGURE_HEIGHT = 2.5
+_SUPERSCRIPTS = str.maketrans("0123456789-\u2212", "\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079\u207b\u207b")
+
+
+def _plain_log_label(label: str) -> str:
+    """A label of matplotlib's LogFormatterSciNotation (mathtext, e.g. ``$\\mathdefault
+    {2\\times10^{-4}}$``) as plain text with Unicode superscripts (``2×10⁻⁴``): the same
+    text without the mathtext parser, which cost a log colour bar a tenth of a second."""
+    body = label.removeprefix("$\\mathdefault{").removesuffix("}$") if label.startswith("$") else label
+    base, _, exponent = body.partition("^{")
+    return base.replace("\\times", "\u00d7") + exponent.removesuffix("}").translate(_SUPERSCRIPTS)
+
+
+def _plain_log_formatter(inner):
+    """A tick formatter that gives ``inner``'s labels as :func:`_plain_log_label`."""
+    from matplotlib import ticker
+
+    class PlainLogFormatter(ticker.Formatter):
+        def set_axis(self, axis):
+            super().set_axis(axis)
+            inner.set_axis(axis)
+
+        def set_locs(self, locs):
+            super().set_locs(locs)
+            inner.set_locs(locs)
+
+        def __call__(self, x, pos=None):
+            return _plain_log_label(inner(x, pos))
+
+    return PlainLogFormatter()
+
+
+def _figure_boxes(h: int, w: int) -> tuple[tuple[float, float], tuple, tuple]:
+    """The figure size and the image's and colour bar's boxes (figure fractions) for an
+    (h, w) image: the image as wide as the figure allows, at most
+    :data:`_MAX_IMAGE_HEIGHT` tall, its pixels square; the bar beside it, 0.9 of its
+    height (at least 1.5 in), centred."""
+    aspect = w / max(h, 1)
+    image_w = FIGURE_WIDTH - _LEFT - _BAR_GAP - _BAR_WIDTH - _BAR_LABELS
+    image_h = image_w / aspect
+    if image_h > _MAX_IMAGE_HEIGHT:
+        image_h, image_w = _MAX_IMAGE_HEIGHT, _MAX_IMAGE_HEIGHT * aspect
+    fig_h = max(_MIN_FIGURE_HEIGHT, image_h + _BOTTOM + _TITLE)
+    bottom = _BOTTOM + 0.5 * (fig_h - _BOTTOM - _TITLE - image_h)
+    bar_h = min(max(0.9 * image_h, 1.5), fig_h - _BOTTOM - _TITLE)
+    bar_bottom = bottom + 0.5 * (image_h - bar_h)
+    image_box = (_LEFT / FIGURE_WIDTH, bottom / fig_h, image_w / FIGURE_WIDTH, image_h / fig_h)
+    bar_box = ((_LEFT + image_w + _BAR_GAP) / FIGURE_WIDTH, bar_bottom / fig_h, _BAR_WIDTH / FIGURE_WIDTH,
+               bar_h / fig_h)
+    return (FIGURE_WIDTH, fig_h), image_box, bar_box
+
+
 def _render_png(values: np.ndarray, show: np.ndarray, title: str, units: str, log: bool,
                 vmin, vmax, cmap: str, labels, dpi: int) -> bytes:
-    """The figure as PNG bytes."""
-    plt = pyplot()
-    from matplotlib import colors
+    """The figure as PNG bytes: a matplotlib Figure of its own (no pyplot state), laid
+    out by :func:`_figure_boxes`."""
+    pyplot()  # the Agg backend
+    from matplotlib import colormaps, colors
+    from matplotlib.figure import Figure
 
     finite = show & np.isfinite(values)
     over = show & np.isposinf(values)
@@ -72,16 +134,14 @@ def _render_png(values: np.ndarray, show: np.ndarray, title: str, units: str, lo
         lo, hi = (mid / 1.01, mid * 1.01) if log else (mid - max(abs(mid) * 0.01, 1e-12),
                                                       mid + max(abs(mid) * 0.01, 1e-12))
     norm = colors.LogNorm(vmin=lo, vmax=hi) if log else colors.Normalize(vmin=lo, vmax=hi)
-    colour_map = plt.get_cmap(cmap).with_extremes(bad=BAD_COLOUR, over=OVER_COLOUR)
+    colour_map = colormaps[cmap].with_extremes(bad=BAD_COLOUR, over=OVER_COLOUR)
     data = np.where(finite, values, np.nan)
     data = np.where(over, np.inf, data)
     masked = np.ma.masked_where(~(finite | over), data)
 
-    h, w = values.shape
-    aspect = w / max(h, 1)
-    fig_w = 8.0
-    fig_h = max(2.5, min(0.82 * fig_w / aspect, 10.0) + 0.8)
-    fig, ax = plt.subplots(figsize=(fig_w, fig_h), dpi=dpi, layout="constrained")
+    size, image_box, bar_box = _figure_boxes(*values.shape)
+    fig = Figure(figsize=size, dpi=dpi)
+    ax = fig.add_axes(image_box)
     image = ax.imshow(masked, cmap=colour_map, norm=norm, interpolation="nearest")
     ax.set_title(title)
     ax.set_xticks([])
@@ -92,11 +152,14 @@ def _render_png(values: np.ndarray, show: np.ndarray, title: str, units: str, lo
     below, above = (finite & (values < lo)).any(), over.any() | (finite & (values > hi)).any()
     extend = {(False, False): "neither", (True, False): "min", (False, True): "max",
               (True, True): "both"}[(bool(below), bool(above))]
-    bar = fig.colorbar(image, ax=ax, extend=extend, shrink=0.9)
+    bar = fig.colorbar(image, cax=fig.add_axes(bar_box), extend=extend)
+    if log:
+        axis = bar.ax.yaxis
+        axis.set_major_formatter(_plain_log_formatter(axis.get_major_formatter()))
+        axis.set_minor_formatter(_plain_log_formatter(axis.get_minor_formatter()))
     bar.set_label(units)
     buffer = _bytes_io.BytesIO()
     fig.savefig(buffer, format="png", dpi=dpi)
-    plt.close(fig)
     return buffer.getvalue()
 
 

@@ -261,6 +261,32 @@ def test_4_save_heatmap_writes_png_and_raw_exr(tmp_path):
         heatmap.save_heatmap(tmp_path / "bad.png", np.zeros(5), "t", "u")
 
 
+@pytest.mark.parametrize("shape", [(96, 96), (64, 128), (1, 100), (300, 20), (3, 4)])
+def test_4c_heatmap_layout_keeps_pixels_square_and_the_bar_beside(shape):
+    h, w = shape
+    (fig_w, fig_h), image, bar = heatmap._figure_boxes(h, w)
+    for x, y, bw, bh in (image, bar):
+        assert 0.0 <= x and 0.0 <= y and x + bw <= 1.0 and y + bh <= 1.0 and bw > 0 and bh > 0
+    assert (image[2] * fig_w) / (image[3] * fig_h) == pytest.approx(w / h, rel=1e-12)
+    assert bar[0] > image[0] + image[2]  # right of the image, not over it
+    assert bar[3] * fig_h >= min(1.5, 0.9 * image[3] * fig_h)
+    # room above the image for the title
+    assert (1.0 - image[1] - image[3]) * fig_h >= heatmap._TITLE - 1e-9
+
+
+def test_4d_log_colour_bar_labels_are_plain_text():
+    from matplotlib import ticker
+
+    assert heatmap._plain_log_label(r"$\mathdefault{10^{-4}}$") == "10\u207b\u2074"
+    assert heatmap._plain_log_label(r"$\mathdefault{2\times10^{3}}$") == "2\u00d710\u00b3"
+    assert heatmap._plain_log_label("") == ""
+    inner = ticker.LogFormatterSciNotation()
+    plain = heatmap._plain_log_formatter(inner)
+    assert [plain(x) for x in (1e-12, 0.01, 1.0, 20.0)] == ["10\u207b\u00b9\u00b2", "10\u207b\u00b2",
+                                                          "10\u2070", "2\u00d710\u00b9"]
+    assert all("$" not in plain(x) for x in np.geomspace(1e-5, 1e5, 23))
+
+
 def test_4b_texel_layout_follows_the_file_layout():
     n = 4
     p = get("cube")
