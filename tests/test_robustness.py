@@ -518,6 +518,38 @@ def test_6b_ctrl_c_in_the_middle_of_a_comparison(home):
     assert present - {mio.RUN_MANIFEST} <= listed  # a rerun with --force may replace all of it
 
 
+def _interrupt_in_a_finalizer() -> bool:
+    """Send SIGINT from inside a finalizer (where matplotlib frees its figures); True if a
+    KeyboardInterrupt reached the code that follows."""
+    class FreedDuringCtrlC:
+        def __del__(self):
+            signal.raise_signal(signal.SIGINT)
+
+    try:
+        FreedDuringCtrlC()
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            pass
+    except KeyboardInterrupt:
+        return True
+    return False
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the control's
+def test_6b2_ctrl_c_in_a_finalizer_is_delivered_again_and_silently(capfd):
+    from mi_envmap.cli.common import interrupt_flag
+
+    with interrupt_flag(stop_stuck=False) as seen:
+        assert _interrupt_in_a_finalizer() and seen
+    assert "Exception ignored" not in capfd.readouterr().err
+    # negative control: with Python's own handler the interrupt is lost there
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        assert not _interrupt_in_a_finalizer()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def test_6c_ctrl_c_in_a_capture(home):
     before = snapshot(home)
     proc = _start(home, "capture", "scenes/scene.xml", "--at", "0,0,0.5", "--to", "cube", "--res", "128",

@@ -24,6 +24,8 @@ EXIT_INTERRUPTED = 130
 #: Seconds a command has, after Ctrl-C, to stop by itself (Python sees the interrupt only
 #: between two of its own instructions: not inside a Dr.Jit kernel that runs for minutes).
 INTERRUPT_GRACE = 2.0
+#: Seconds after which a Ctrl-C that a finalizer swallowed is delivered again.
+REDELIVERY_DELAY = 0.01
 
 
 class UsageError(Exception):
@@ -220,6 +222,7 @@ def interrupt_flag(stop_stuck: bool):
     ended :data:`INTERRUPT_GRACE` seconds later, it removes the temporary files being
     written, prints the one line and ends the process with status 130. Outside the main
     thread (where signals cannot be caught) nothing changes."""
+    import _thread
     import signal
     import threading
 
@@ -232,7 +235,19 @@ def interrupt_flag(stop_stuck: bool):
         seen.append(True)
         raise KeyboardInterrupt
 
+    previous_hook = sys.unraisablehook
+
+    def on_unraisable(report):
+        # a KeyboardInterrupt raised inside a finalizer (matplotlib freeing a figure) is
+        # swallowed and printed by Python: deliver it again, silently, once the main
+        # thread has left the finalizer
+        if isinstance(report.exc_value, KeyboardInterrupt):
+            threading.Timer(REDELIVERY_DELAY, _thread.interrupt_main).start()
+        else:
+            previous_hook(report)
+
     previous = signal.signal(signal.SIGINT, on_interrupt)
+    sys.unraisablehook = on_unraisable
     ended = threading.Event()
     wake_read = wake_write = None
     if stop_stuck:
@@ -261,6 +276,7 @@ def interrupt_flag(stop_stuck: bool):
         if stop_stuck:
             signal.set_wakeup_fd(-1)  # before the watcher may close its end of the pipe
         signal.signal(signal.SIGINT, previous)
+        sys.unraisablehook = previous_hook
         ended.set()
         if stop_stuck:
             os.close(wake_write)  # the watcher's read returns empty and it ends
