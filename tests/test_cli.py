@@ -304,22 +304,22 @@ def test_4b_texel_layout_follows_the_file_layout():
 
 # ------------------------------------------------------------ 5: demo
 @pytest.mark.slow
-def test_5_demo_compares_all_six_under_both_sources(capsys, tmp_path):
-    """The demo is a sweep of the mirror sphere under builtin:sunsky and builtin:test at
-    two texel budgets: at the larger, a compare of all six parameterizations in the
-    emitter mode under each source; it prints both compare reports and the sweep's."""
+def test_5_demo_compares_every_parameterization(capsys, tmp_path):
+    """The demo is a sweep of the mirror sphere under builtin:test at two texel budgets:
+    at the larger, a compare of every parameterization in the emitter mode; it prints the
+    compare report and the sweep's."""
     status, out, err = run_cli(capsys, "demo", "--out", tmp_path / "demo")
     assert status == 0, err
     sweep_doc = json.loads((tmp_path / "demo" / "report.json").read_text())
     assert str(tmp_path / "demo" / "report.html") in out
-    largest = max(c["res"] for c in sweep_doc["cells"])
-    for source in ("sunsky", "test"):
-        cell, = [c for c in sweep_doc["cells"] if c["res"] == largest and c["environment"].endswith(source)]
-        folder = tmp_path / "demo" / "cells" / cell["key"]
-        report = json.loads((folder / "report.json").read_text())
-        assert report["settings"]["source"] == f"builtin:{source}"
-        names = {(c["param"], c["mode"]) for c in report["configurations"]}
-        assert names == {(p, "emitter") for p in NAMES}
-        texels = {c["texels"] for c in report["configurations"]}
-        assert max(texels) / min(texels) < 1.05  # equal texel count
-        assert str(folder / "report.html") in out
+    assert sorted(c["res"] for c in sweep_doc["cells"]) == [8, 32]
+    cell, = [c for c in sweep_doc["cells"] if c["res"] == 32 and c["environment"].endswith("test")]
+    folder = tmp_path / "demo" / "cells" / cell["key"]
+    report = json.loads((folder / "report.json").read_text())
+    assert report["settings"]["source"] == "builtin:test"
+    assert report["statistics"]["regions"]["concentrated"]["pixels"] > 0  # the sun is apart
+    names = {(c["param"], c["mode"]) for c in report["configurations"]}
+    assert names == {(p, "emitter") for p in NAMES}
+    texels = {c["texels"] for c in report["configurations"]}
+    assert max(texels) / min(texels) < 1.05  # equal texel count
+    assert str(folder / "report.html") in out

@@ -13,11 +13,11 @@ def add_parser(sub) -> None:
     from .sweep import add_sweep_folder
 
     p = sub.add_parser("demo", help="the main job on a built-in scene: compare every "
-                       "parameterization under builtin:sunsky and builtin:test at two texel budgets",
-                       description="A sweep of scenes/mirror_sphere.xml lit by builtin:sunsky and by "
-                                   "builtin:test: every parameterization in the emitter mode at the "
+                       "parameterization under builtin:test at two texel budgets",
+                       description="A sweep of scenes/mirror_sphere.xml lit by builtin:test (a sky "
+                                   "with a small sun): every parameterization in the emitter mode at the "
                                    "texel budgets of cube maps of 8 and 32 texels per face edge. Prints "
-                                   "compare's tables at 32, the slopes and the texels needed, and the "
+                                   "compare's table at 32, the slopes and the texels needed, and the "
                                    "reports.")
     add_sweep_folder(p, required=False, default="out/demo")
     p.set_defaults(func=run)

@@ -196,16 +196,18 @@ def run(settings: SweepSettings, progress=None) -> Outcome:
 
 def demo_settings(out, force: bool = False, variant: str | None = None) -> SweepSettings:
     """The demo (``mi-envmap demo``): a sweep of :data:`DEMO_SCENE` under
-    ``builtin:sunsky`` and ``builtin:test``, every parameterization in the emitter
-    mode, at the texel budgets of cube maps of 8² and 32² per face, 96 x 96 pixels,
-    16 spp, 2 flicker frames, its four cells in two worker processes. Its cells at 32²
-    are comparisons as the demo has always shown them (each with its compare report);
-    those at 8² give each parameterization's curve a second point. The reflectmap mode
-    is left out: on a lone mirror it differs from the emitter mode only where the
-    camera sees the sky, and it would double the demo's time. ``out`` is a sweep's
-    folder: a rerun resumes there, ``force`` starts over."""
+    ``builtin:test`` (a sky with a small sun, so that compare's concentrated/rest split
+    shows), every parameterization in the emitter mode, at the texel budgets of cube maps
+    of 8² and 32² per face, 96 x 96 pixels, 16 spp, 2 flicker frames, its two cells in
+    two worker processes. Its cell at 32² is a full comparison (with its compare report);
+    the one at 8² gives each parameterization's curve a second point. builtin:sunsky
+    (whose sun, a fraction of a texel at these budgets, makes a total error that grows
+    with the texels until the sun is resolved) and the reflectmap mode (which on a lone
+    mirror differs from the emitter mode only where the camera sees the sky) are left to
+    ``mi-envmap sweep``: each would double the demo's time. ``out`` is a sweep's folder:
+    a rerun resumes there, ``force`` starts over."""
     if not DEMO_SCENE.is_file():
         raise InputError(f"{DEMO_SCENE}: the demo scene is missing (run the demo from a checkout of the repository)")
-    return SweepSettings(scenes=(str(DEMO_SCENE),), out=str(out), sources=("builtin:sunsky", "builtin:test"),
+    return SweepSettings(scenes=(str(DEMO_SCENE),), out=str(out), sources=("builtin:test",),
                          res=(8, 32), modes=("emitter",), spp=16, width=96, height=96, frames=2, jobs=2,
                          force=force, variant=variant)
