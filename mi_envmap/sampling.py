@@ -28,9 +28,13 @@ what Mitsuba's ``envmap`` draws. Every other parameterization uses
   (1 - r²) times a smooth rest, which ``jacobian_continued`` gives) has the density
   ``L D (1 - r²)``, D the bilinear interpolant of the rest: the factor is exact, so the
   density per steradian stays bounded next to the rim (with D alone it would grow as
-  1 / (1 - r) there). Every cell is then sampled as a rim cell: the conditional CDF is
-  a quintic, the marginal that of the polynomial through 6 Gauss nodes (exact on a
-  whole cell, whose marginal has degree 4).
+  1 / (1 - r) there). A cell wholly on the disc is sampled as any whole cell, from the
+  explicit coefficients of its marginal (degree 4) and conditional (degree 4) densities,
+  with the few Newton steps of a Jacobian D (1 - r²) that varies by at most 30 % over
+  its corners (float32 round-off, ``tests/test_sampling.py``); the cells next to the rim
+  where it varies more (it falls to 0 on the rim) take the rim cells' way, with 6 steps:
+  the conditional CDF a quintic, the marginal that of the polynomial through 6 Gauss
+  nodes (exact on a whole cell).
 
 MIS compensation (``mis_compensation``, Karlik et al. 2019, as Mitsuba's ``envmap``
 has it): the sampled luminance is the map's minus its mean, clamped at 0, and the
@@ -71,7 +75,8 @@ _LUMINANCE = np.array([0.212671, 0.715160, 0.072169], dtype=np.float32)
 #: a cell) while D varies by at most 30 % inside a cell, 3 while by a factor 2 (N = 2);
 #: a rim piece starts from a linear density and takes 3.
 _NEWTON_STEPS, _FEW_NEWTON_STEPS, _FEW_STEPS_DENSITY_RATIO = 3, 2, 1.3
-#: Newton steps of the quintic conditional CDF with the rim factor.
+#: Newton steps of the quintic conditional CDF with the rim factor, in the cells that
+#: take the rim cells' way.
 _RIM_FACTOR_STEPS = 6
 
 
@@ -198,6 +203,21 @@ def _poly(c, x):
     return acc
 
 
+def _poly_mul(p, q):
+    """Coefficients of the product of two polynomials (coefficient lists, lowest first)."""
+    out = [None] * (len(p) + len(q) - 1)
+    for i, a in enumerate(p):
+        for j, b in enumerate(q):
+            out[i + j] = a * b if out[i + j] is None else out[i + j] + a * b
+    return out
+
+
+def _poly_add(p, q):
+    """Coefficients of the sum of two polynomials."""
+    short, long = sorted((p, q), key=len)
+    return [a + b for a, b in zip(short, long)] + list(long[len(short):])
+
+
 def _poly_integral(c, x):
     """∫_0^x sum_k c_k y^k dy (Horner)."""
     acc = c[-1] * (1.0 / len(c))
@@ -243,14 +263,21 @@ class _Patch:
         """∫_0^extent density dρ at σ = s."""
         return _poly_integral(self.rows(s), extent)
 
+    def whole_marginal(self):
+        """Coefficients in σ of ∫_0^1 density dρ, the marginal of a cell whose whole ρ
+        range is valid: degree 2, or 4 with the rim factor."""
+        lum, dens = [list(c) for c in self.lum], [list(c) for c in self.dens]
+        f = [_poly_mul(lum[0], dens[0]), _poly_add(_poly_mul(lum[0], dens[1]), _poly_mul(lum[1], dens[0])),
+             _poly_mul(lum[1], dens[1])]  # in ρ, each a polynomial in σ
+        if self.rim is not None:
+            q = self.rim.factor_coefficients()
+            f = [functools.reduce(_poly_add, [_poly_mul(f[i], q[k - i]) for i in range(3) if 0 <= k - i < 3])
+                 for k in range(5)]
+        return functools.reduce(_poly_add, [[c * (1.0 / (k + 1)) for c in fk] for k, fk in enumerate(f)])
+
     def whole_cdf(self, s):
-        """∫_0^s ∫_0^1 L D dρ dσ: a cubic in s (the whole cell valid; no rim factor)."""
-        (a0, a1), (b0, b1) = self.lum
-        (c0, c1), (e0, e1) = self.dens
-        k0 = a0 * c0 + (a0 * e0 + b0 * c0) * 0.5 + b0 * e0 * (1.0 / 3.0)
-        k1 = a0 * c1 + a1 * c0 + (a0 * e1 + a1 * e0 + b0 * c1 + b1 * c0) * 0.5 + (b0 * e1 + b1 * e0) * (1.0 / 3.0)
-        k2 = a1 * c1 + (a1 * e1 + b1 * c1) * 0.5 + b1 * e1 * (1.0 / 3.0)
-        return s * (k0 + s * (k1 * 0.5 + s * k2 * (1.0 / 3.0)))
+        """∫_0^s ∫_0^1 density dρ dσ (the whole cell valid)."""
+        return _poly_integral(self.whole_marginal(), s)
 
 
 class _Rim:
@@ -286,10 +313,15 @@ class _Rim:
         """∫_0^extent L D dρ at σ = s."""
         return patch.marginal(s, self.extent(s))
 
+    def factor_coefficients(self):
+        """The rim factor 1 - a² - b² (>= 0 on the valid part) as coefficients in ρ, each
+        a polynomial in σ."""
+        return ([1.0 - self.a0 * self.a0 - self.b_in * self.b_in, -2.0 * self.a0 * self.ha, -self.ha * self.ha],
+                [-2.0 * self.b_in * self.hb], [-self.hb * self.hb])
+
     def factor_rows(self, s):
-        """Coefficients in ρ of the rim factor 1 - a² - b² at σ = s (>= 0 on the valid part)."""
-        a = self.a0 + s * self.ha
-        return (1.0 - a * a - self.b_in * self.b_in, -2.0 * self.b_in * self.hb, -self.hb * self.hb)
+        """Coefficients in ρ of the rim factor at σ = s."""
+        return [_poly(c, s) for c in self.factor_coefficients()]
 
 
 class _PieceRule:
@@ -438,6 +470,14 @@ def piece_masses(param, grid: CellGrid, lum: np.ndarray, dens: np.ndarray) -> np
     return np.maximum(np.stack(pieces, axis=-1), 0.0) * area[..., None]
 
 
+def _cell_corner_ratio(nodes: np.ndarray) -> np.ndarray:
+    """max / min over the four corners of every cell of node values (..., rows + 1,
+    columns + 1) >= 0: (..., rows, columns), inf or nan where a corner is 0."""
+    corners = np.stack([nodes[..., :-1, :-1], nodes[..., :-1, 1:], nodes[..., 1:, :-1], nodes[..., 1:, 1:]])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return corners.max(axis=0) / corners.min(axis=0)
+
+
 # -------------------------------------------------------------------- inversion
 def _solve(cdf, target, lo, hi, x, steps: int):
     """x in [lo, hi] with cdf(x) = target, for an increasing cdf(x) -> (value,
@@ -505,11 +545,20 @@ class CellSampler:
         self.total = total
         mass = pieces.sum(axis=-1)
         self._shared_density = dens.shape[0] == 1
-        corners = np.stack([dens[:, :-1, :-1], dens[:, :-1, 1:], dens[:, 1:, :-1], dens[:, 1:, 1:]])
-        ratio = float((corners.max(axis=0) / corners.min(axis=0)).max())
-        # a constant Jacobian (sphere, equal-area) leaves L alone, whose inverses are exact
-        self._steps = (_RIM_FACTOR_STEPS if self.rim_factor else 0 if ratio == 1.0
-                       else _FEW_NEWTON_STEPS if ratio <= _FEW_STEPS_DENSITY_RATIO else _NEWTON_STEPS)
+        if self.rim_factor:
+            # whole cells where the Jacobian D (1 - r²) varies by more than the few steps
+            # allow (next to the rim) take the rim cells' way, with its steps
+            x, y = 2.0 * grid.lines_u - 1.0, 1.0 - 2.0 * grid.lines_v
+            jac = dens * np.maximum(1.0 - x[None, None, :] ** 2 - y[None, :, None] ** 2, 0.0)
+            jac_ratio = _cell_corner_ratio(jac)
+            steep = ~(jac_ratio <= _FEW_STEPS_DENSITY_RATIO)  # a corner on the rim: inf or nan
+            self._steps, self._rim_steps = _FEW_NEWTON_STEPS, _RIM_FACTOR_STEPS
+        else:
+            ratio = float(_cell_corner_ratio(dens).max())
+            # a constant Jacobian (sphere, equal-area) leaves L alone, whose inverses are exact
+            self._steps = (0 if ratio == 1.0 else _FEW_NEWTON_STEPS if ratio <= _FEW_STEPS_DENSITY_RATIO
+                           else _NEWTON_STEPS)
+            self._rim_steps, steep = self._steps, False
         self._lum = mi.Float(lum.astype(np.float32).ravel())
         self._dens = mi.Float(dens.astype(np.float32).ravel())
         self._lines_u = mi.Float(grid.lines_u.astype(np.float32))
@@ -521,8 +570,12 @@ class CellSampler:
         if self.disc:
             # where each cell's first two pieces end, as fractions of its mass
             ends = np.cumsum(pieces, axis=-1)[..., :2] / np.maximum(mass, 1e-300)[..., None]
-            self._piece_ends = [mi.Float(ends[..., k].astype(np.float32).ravel()) for k in range(2)]
-            dr.make_opaque(*self._piece_ends)
+            ends = ends.astype(np.float32)
+            self._piece_ends = [mi.Float(ends[..., k].ravel()) for k in range(2)]
+            #: cells sampled the rim cells' way: on the rim, or steep (rim factor)
+            long_way = (ends[..., 0] > 0.0) | (ends[..., 1] < 1.0) | np.broadcast_to(steep, mass.shape)
+            self._long_way = mi.Bool(long_way.ravel())
+            dr.make_opaque(*self._piece_ends, self._long_way)
 
     # ------------------------------------------------------------ cell data
     def _corners(self, face, ci, cj, active):
@@ -580,16 +633,12 @@ class CellSampler:
         lum, dens = self._corners(face, ci, cj, active)
         u0, u1, v0, v1 = self._cell_bounds(ci, cj, active)
         if self.disc:
-            index = (face * self.rows + cj) * self.cols + ci
-            first, second = (dr.gather(mi.Float, ends, index, active) for ends in self._piece_ends)
-        if self.rim_factor:
-            s, t, value = self._sample_rim_cell(lum, dens, (u0, u1, v0, v1), (first, second), rs)
-        elif self.disc:
             # rim cells take the longer way, and only they (a symbolic branch skips it elsewhere)
+            index = (face * self.rows + cj) * self.cols + ci
             s, t, value = dr.if_stmt(
-                args=(), cond=(first > 0.0) | (second < 1.0),
-                true_fn=lambda: self._sample_rim_cell(lum, dens, (u0, u1, v0, v1), (first, second), rs),
-                false_fn=lambda: self._sample_whole_cell(_Patch(lum, dens), rs),
+                args=(), cond=dr.gather(mi.Bool, self._long_way, index, active),
+                true_fn=lambda: self._sample_rim_cell(lum, dens, (u0, u1, v0, v1), index, rs),
+                false_fn=lambda: self._sample_whole_cell(_Patch(lum, dens, self._local_rim(u0, u1, v0, v1)), rs),
                 rv_labels=("s", "t", "value"), label="rim cell")
         else:
             s, t, value = self._sample_whole_cell(_Patch(lum, dens), rs)
@@ -598,25 +647,36 @@ class CellSampler:
             uv = onto_disc(uv)  # where float32 rounding put it a hair outside
         return face, uv, value * self._inv_total
 
+    def _local_rim(self, u0, u1, v0, v1):
+        """The rim factor's geometry in a cell's local (s, t), for maps of
+        ``jacobian_rim_factor`` (None otherwise): a = x along s, b = y along t."""
+        if not self.rim_factor:
+            return None
+        return _Rim(2.0 * u0 - 1.0, 2.0 * (u1 - u0), 1.0 - 2.0 * v0, -2.0 * (v1 - v0), _DR)
+
     def _sample_whole_cell(self, patch: _Patch, rs):
-        """(s, t, L D there) in a cell whose whole area is valid: the cubic marginal CDF,
-        then the conditional one, each from the inverse of L alone."""
+        """(s, t, density there) in a cell whose whole area is valid, in its local (s, t):
+        the marginal CDF (a cubic, a quintic with the rim factor), then the conditional
+        one, each from the inverse of L alone."""
         (a0, a1), (b0, b1) = patch.lum
+        marginal = patch.whole_marginal()
         start = _linear_inverse(a0 + 0.5 * b0, a1 + 0.5 * b1, 1.0, rs.x)
-        s = _solve(lambda x: (patch.whole_cdf(x), patch.marginal(x)), rs.x * patch.whole_cdf(1.0),
+        s = _solve(lambda x: (_poly_integral(marginal, x), _poly(marginal, x)), rs.x * _poly_integral(marginal, 1.0),
                    mi.Float(0.0), mi.Float(1.0), start, self._steps)
         t, value = _conditional(patch, s, mi.Float(1.0), rs.y, self._steps)
         return s, t, value
 
-    def _sample_rim_cell(self, lum, dens, bounds, ends, rs):
-        """(s, t, L D there) in a rim cell, in its canonical frame (module docstring)."""
+    def _sample_rim_cell(self, lum, dens, bounds, index, rs):
+        """(s, t, density there) in rim cell ``index`` (or a steep one), in its canonical
+        frame (module docstring)."""
+        ends = [dr.gather(mi.Float, e, index) for e in self._piece_ends]
         masks, rim = _orient(*bounds, _DR)
         patch = _Patch(_canonical(lum, masks, _DR), _canonical(dens, masks, _DR), rim if self.rim_factor else None)
         lo, hi, fraction = self._piece(rim.breakpoints(), ends, rs.x)
         rule = _RIM_FACTOR_RULE if self.rim_factor else _RIM_RULE
         values = rule.values(lambda x: rim.marginal(patch, x), lo, hi)
         sigma = lo + (hi - lo) * rule.invert(values, fraction, _NEWTON_STEPS)
-        rho, value = _conditional(patch, sigma, rim.extent(sigma), rs.y, self._steps)
+        rho, value = _conditional(patch, sigma, rim.extent(sigma), rs.y, self._rim_steps)
         s, t = _to_local("y-", sigma, rho)
         for case in _CASES[:-1]:
             cs, ct = _to_local(case, sigma, rho)

@@ -13,7 +13,8 @@
    they are not;
 5. a disc map whose Jacobian vanishes on the rim (``jacobian_rim_factor``): the cell
    masses are the integrals of L D (1 - r²), the samples follow the density that
-   ``eval`` gives (E[h / p] = ∫ h over the disc), and none is lost.
+   ``eval`` gives (E[h / p] = ∫ h over the disc), and none is lost; the cells wholly on
+   the disc, sampled with 2 Newton steps, reach what 12 give to float32 round-off.
 """
 
 from __future__ import annotations
@@ -296,6 +297,30 @@ def test_5b_rim_factor_samples_follow_the_density(n):
     plain = sampling.CellSampler(get("sphere"), random_texels("sphere", n, 1))
     face, uv, _ = plain.sample(mi.Point2f(rs[0], rs[1]))
     assert abs(np.mean(1.0 / np.array(sampler.eval(face, uv), dtype=np.float64)) - np.pi / 4) > 0.1
+
+
+@pytest.mark.parametrize("name", ["angular", "rim-factor disc"])
+def test_5c_rim_factor_whole_cells_reach_round_off(name):
+    """Most samples at N = 32 (3 in 4 on random texels) fall in whole cells, sampled
+    with the few Newton steps: their points are those of 12 steps to a few float32 steps
+    of uv; 0 steps (the inverse of L alone) miss by far more (negative control)."""
+    n = 32
+    p = get(name) if name == "angular" else RimFactorDisc()
+    sampler = sampling.CellSampler(p, random_texels("sphere", n, 2))
+    rs = np.random.default_rng(7).random((2, 200_000), dtype=np.float32)
+    sample = mi.Point2f(rs[0], rs[1])
+    cell, _, _ = sampler._distr.sample(sample)
+    short_way = ~np.array(sampler._long_way)[np.array(cell.y * sampler.cols + cell.x)]
+    assert short_way.mean() > 0.6
+
+    def points(steps):
+        sampler._steps = steps
+        _, uv, _ = sampler.sample(sample)
+        return np.stack([np.array(uv.x, np.float64), np.array(uv.y, np.float64)])[:, short_way]
+
+    few, exact, none = points(sampling._FEW_NEWTON_STEPS), points(12), points(0)
+    assert np.abs(few - exact).max() < 4 * 2.0 ** -24
+    assert np.abs(none - exact).max() > 1e-3 / n
 
 
 # 6. MIS compensation ------------------------------------------------------------------------------
