@@ -26,6 +26,8 @@ quadrature to float64 rounding (1e-14 against adaptive quadrature).
 
 from __future__ import annotations
 
+import math
+
 import drjit as dr
 import mitsuba as mi
 import numpy as np
@@ -36,6 +38,40 @@ from .layouts import single
 _LEGENDRE = np.polynomial.legendre.leggauss(32)
 #: Gauss-Legendre nodes and weights on [0, 1] for the edge integrals.
 _NODES, _WEIGHTS = 0.5 * (_LEGENDRE[0] + 1.0), 0.5 * _LEGENDRE[1]
+
+#: Taylor coefficients in x² of sin(π x) / x and of cos(π x), for |x| <= 1/2: the first
+#: terms left out are below 1e-9 and 7e-9 there.
+_SIN_PI_OVER_X = tuple((-1) ** k * math.pi ** (2 * k + 1) / math.factorial(2 * k + 1) for k in range(7))
+_COS_PI = tuple((-1) ** k * math.pi ** (2 * k) / math.factorial(2 * k) for k in range(7))
+
+
+def _even_poly(coefficients, x2):
+    """sum_k c_k x^(2k) from x² (Horner)."""
+    acc = coefficients[-1]
+    for c in reversed(coefficients[:-1]):
+        acc = dr.fma(acc, x2, c)
+    return acc
+
+
+def _from_nearer_end(r):
+    """(beyond, δ) for r in [0, 1.5]: δ = r up to 1/2, else 1 - r (exact in float32),
+    |δ| <= 1/2, so that sin(π r) = sin(π δ) and cos(π r) = ±cos(π δ)."""
+    beyond = r > 0.5
+    return beyond, dr.select(beyond, 1.0 - r, r)
+
+
+def _sin_pi_over_r(r):
+    """sin(π r) / r for r in (0, 1.5] (π at r = 0), to float32 round-off relative to the
+    value also next to r = 1, where it vanishes (dr.sin(dr.pi * r) is -8.7e-8 at r = 1)."""
+    beyond, delta = _from_nearer_end(r)
+    return _even_poly(_SIN_PI_OVER_X, dr.square(delta)) * dr.select(beyond, delta * dr.rcp(r), 1.0)
+
+
+def _cos_pi(r):
+    """cos(π r) for r in [0, 1.5]."""
+    beyond, delta = _from_nearer_end(r)
+    cos = _even_poly(_COS_PI, dr.square(delta))
+    return dr.select(beyond, -cos, cos)
 
 
 def direction_to_angular(d: mi.Vector3f) -> mi.Point2f:
@@ -60,28 +96,23 @@ def angular_to_direction(uv: mi.Point2f) -> mi.Vector3f:
     x = 2.0 * uv.x - 1.0
     y = 1.0 - 2.0 * uv.y
     r = dr.minimum(dr.sqrt(dr.square(x) + dr.square(y)), 1.0)
-    sin_theta, cos_theta = dr.sincos(dr.pi * r)
-    k = dr.select(r > 0.0, sin_theta * dr.rcp(r), dr.pi)  # sin θ / r
-    k = dr.select(r < 1.0, k, 0.0)
-    return mi.Vector3f(k * x, k * y, cos_theta)
+    k = dr.select(r < 1.0, _sin_pi_over_r(r), 0.0)  # sin θ / r
+    return mi.Vector3f(k * x, k * y, _cos_pi(r))
 
 
 def angular_density(r):
     """dω/(du dv) = 4 π sin(π r) / r at disc radius r in [0, 1] (4 π² at the centre, 0 on
     the rim, as 1 - r² vanishes there)."""
-    # float32 sin(π) is -8.7e-8: the rim itself is 0, not a hair below
-    return 4.0 * dr.pi * dr.select(r > 0.0, dr.maximum(dr.sin(dr.pi * r), 0.0) * dr.rcp(r), dr.pi)
+    return 4.0 * dr.pi * dr.maximum(_sin_pi_over_r(r), 0.0)
 
 
 def angular_density_rest(r):
     """The density over its rim factor, 4 π sin(π r) / (r (1 - r²)), for r in [0, sqrt 2]:
-    smooth and > 0, 2 π² on the rim and continued past it. Near the rim it is written with
-    sinc(δ) = sin(π δ) / (π δ), δ = 1 - r, as 4 π² sinc(δ) / (r (1 + r))."""
-    delta = 1.0 - r
-    sinc = dr.select(dr.abs(delta) > 1e-4, dr.sin(dr.pi * delta) * dr.rcp(dr.pi * delta),
-                     1.0 - dr.square(dr.pi * delta) * (1.0 / 6.0))
-    near_rim = 4.0 * dr.square(dr.pi) * sinc * dr.rcp(dr.maximum(r, 0.5) * (1.0 + r))
-    return dr.select(r < 0.5, angular_density(r) * dr.rcp(1.0 - dr.square(r)), near_rim)
+    smooth and > 0, 2 π² on the rim and continued past it. Beyond r = 1/2 it is written
+    with δ = 1 - r as 4 π (sin(π δ) / δ) / (r (1 + r))."""
+    beyond, delta = _from_nearer_end(r)
+    sin_over = _even_poly(_SIN_PI_OVER_X, dr.square(delta))  # sin(π δ) / δ
+    return 4.0 * dr.pi * sin_over * dr.rcp(dr.select(beyond, r * (1.0 + r), 1.0 - dr.square(r)))
 
 
 def angular_edge_integral(p, t):
