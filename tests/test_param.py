@@ -131,6 +131,25 @@ def test_1d_angular_map_radius_is_the_angle_and_its_rim_the_direction_behind():
                        atol=1e-3)
 
 
+def test_1e_angular_map_keeps_its_digits_up_to_the_rim():
+    """On the rim the Jacobian and the distance to the direction behind vanish, as
+    δ = 1 - r: both stay exact relative to δ at the radii 1 - 2^-k (exact in uv, and
+    on the axis r = sqrt(x²) is exact); dr.sin(π r) loses them (negative control)."""
+    p = get("angular")
+    r = (1.0 - 2.0 ** -np.arange(1, 24)).astype(np.float32)
+    uv = mi.Point2f(0.5 + 0.5 * r, np.full(r.size, 0.5, np.float32))
+    delta = 1.0 - (2.0 * np.array(uv.x, np.float64) - 1.0)
+    assert np.array_equal(delta, 2.0 ** -np.arange(1, 24))
+    r64 = 1.0 - delta
+    jacobian = 4.0 * np.pi * np.sin(np.pi * delta) / r64
+    face = mi.UInt32(np.zeros(r.size, np.uint32))
+    np.testing.assert_allclose(np.array(p.jacobian(face, uv), np.float64), jacobian, rtol=1e-6)
+    d = to_np(p.map_to_direction(face, uv))
+    np.testing.assert_allclose(np.arctan2(np.hypot(d[:, 0], d[:, 1]), -d[:, 2]), np.pi * delta, rtol=1e-6)
+    bare = 4.0 * dr.pi * dr.sin(dr.pi * mi.Float(r)) / mi.Float(r)
+    assert np.max(np.abs(np.array(bare, np.float64) / jacobian - 1.0)) > 1e-2
+
+
 # 2. texel solid angles sum to 4π ------------------------------------------------------
 @pytest.mark.parametrize("name", NAMES)
 @pytest.mark.parametrize("n", [2, 4, 6, 16, 50, 64, 256, 512])
