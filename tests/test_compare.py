@@ -224,30 +224,15 @@ def test_6_the_compare_report_opens_in_headless_chromium(tmp_path):
     blank, its tables drawn (the headline tables of each region, the direction-space
     table and the table of every figure: their dark headers), and its renders loaded
     through their relative links (the contact sheet's sky pixels appear on the page)."""
-    import subprocess
+    from test_report import screenshot
 
-    from PIL import Image
-
-    from test_report import _chromium
-
-    browser = _chromium()
-    if browser is None:
-        pytest.skip("no chromium on PATH (`make test` installs it via scripts/ensure-chromium.sh)")
     compare.run(settings(tmp_path))
     out = tmp_path / "out"
     text = (out / "report.html").read_text()
     for words in ("Headline figures", "Rankings", "Direction space", "concentrated", "rest",
                   "~ truth", "jackknife"):
         assert words in text, words
-    shot = tmp_path / "shot.png"
-    cmd = [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-           "--disable-background-networking", "--disable-component-update", "--disable-sync",
-           "--hide-scrollbars", f"--user-data-dir={tmp_path / 'profile'}", f"--screenshot={shot}",
-           "--window-size=1200,3200", (out / "report.html").as_uri()]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    assert shot.is_file(), proc.stderr[-2000:]
-    with Image.open(shot) as im:
-        px = np.asarray(im.convert("RGB")).astype(int)
+    px = screenshot(out / "report.html", tmp_path, 1200, 3200)
     assert px.std() > 20, "the screenshot is blank"
     header = np.abs(px - np.array([0x24, 0x32, 0x4A])).sum(axis=2) < 20
     rows = np.flatnonzero(header.sum(axis=1) > 300)   # rows crossed by a table's header

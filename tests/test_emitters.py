@@ -27,7 +27,6 @@ import numpy as np
 import pytest
 from mitsuba.python.chi2 import ChiSquareTest, EmitterAdapter, SphericalDomain
 
-import mi_envmap
 from mi_envmap import io
 from mi_envmap.envmap import bake
 from mi_envmap.errors import InputError, SetupError

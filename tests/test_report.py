@@ -362,31 +362,36 @@ def _chromium() -> str | None:
     return None
 
 
-# 9. report.html in a real browser: headless Chromium renders the page, the screenshot
-#    has content; the tables' dark headers are on it, one for each table (the headline
-#    figures of three regions, the direction-space split, every figure), the first near
-#    the top; and the linked images (the red reference, the green latlong render).
-@pytest.mark.slow
-def test_9_html_in_headless_chromium(results, tmp_path):
+def screenshot(page: Path, folder: Path, width: int, height: int) -> np.ndarray:
+    """The (height, width, 3) int RGB pixels of ``page`` (an HTML file) as headless
+    Chromium draws it, its profile and screenshot kept in ``folder``; skips the test
+    where no Chromium is installed."""
     from PIL import Image
 
     browser = _chromium()
     if browser is None:
         pytest.skip("no chromium on PATH (Debian: apt-get install chromium chromium-driver; "
                     "`make test` installs it via scripts/ensure-chromium.sh)")
-    R.write_report(results, tmp_path)
-    shot = tmp_path / "shot.png"
-    profile = tmp_path / "profile"
+    shot = folder / "shot.png"
     cmd = [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
            "--no-first-run", "--disable-background-networking", "--disable-component-update",
-           "--disable-sync", "--hide-scrollbars", f"--user-data-dir={profile}",
-           f"--screenshot={shot}", "--window-size=1200,3000",
-           (tmp_path / "report.html").as_uri()]
+           "--disable-sync", "--hide-scrollbars", f"--user-data-dir={folder / 'profile'}",
+           f"--screenshot={shot}", f"--window-size={width},{height}", page.as_uri()]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert shot.is_file(), f"chromium wrote no screenshot (exit {proc.returncode}):\n{proc.stderr[-2000:]}"
     with Image.open(shot) as im:
-        assert im.size == (1200, 3000)
-        px = np.asarray(im.convert("RGB")).astype(int)
+        assert im.size == (width, height)
+        return np.asarray(im.convert("RGB")).astype(int)
+
+
+# 9. report.html in a real browser: headless Chromium renders the page, the screenshot
+#    has content; the tables' dark headers are on it, one for each table (the headline
+#    figures of three regions, the direction-space split, every figure), the first near
+#    the top; and the linked images (the red reference, the green latlong render).
+@pytest.mark.slow
+def test_9_html_in_headless_chromium(results, tmp_path):
+    R.write_report(results, tmp_path)
+    px = screenshot(tmp_path / "report.html", tmp_path, 1200, 3000)
     assert px.std() > 20, "the screenshot is blank"
     # the headline table lies in the top part of the page: non-white, with its header colour
     top = px[:600]

@@ -419,23 +419,10 @@ def test_9b_a_killed_sweep_resumes_where_it_stopped(tmp_path):
 def test_9c_the_sweep_report_opens_in_headless_chromium(tiny_sweep, tmp_path):
     """The sweep's report.html rendered by headless Chromium: its tables drawn, and its
     plots loaded through their relative links (the lines' colours on the page)."""
-    from PIL import Image
+    from test_report import screenshot
 
-    from test_report import _chromium
-
-    browser = _chromium()
-    if browser is None:
-        pytest.skip("no chromium on PATH (`make test` installs it via scripts/ensure-chromium.sh)")
     out = tiny_sweep[0]
-    shot = tmp_path / "shot.png"
-    cmd = [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-           "--disable-background-networking", "--disable-component-update", "--disable-sync",
-           "--hide-scrollbars", f"--user-data-dir={tmp_path / 'profile'}", f"--screenshot={shot}",
-           "--window-size=1000,2400", (out / "report.html").as_uri()]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    assert shot.is_file(), proc.stderr[-2000:]
-    with Image.open(shot) as im:
-        px = np.asarray(im.convert("RGB")).astype(int)
+    px = screenshot(out / "report.html", tmp_path, 1000, 2400)
     assert px.std() > 20, "the screenshot is blank"
     header = np.abs(px - np.array([0x24, 0x32, 0x4A])).sum(axis=2) < 20
     assert header.sum() > 2000, "no table drawn"
@@ -445,7 +432,5 @@ def test_9c_the_sweep_report_opens_in_headless_chromium(tiny_sweep, tmp_path):
     bare = tmp_path / "bare"
     shutil.copytree(out, bare)
     shutil.rmtree(bare / "plots")
-    subprocess.run(cmd[:-1] + [(bare / "report.html").as_uri()], capture_output=True, text=True, timeout=120)
-    with Image.open(shot) as im:
-        px = np.asarray(im.convert("RGB")).astype(int)
+    px = screenshot(bare / "report.html", bare, 1000, 2400)
     assert (np.abs(px - np.asarray(COLOURS["cube"])).sum(axis=2) < 40).sum() < 100

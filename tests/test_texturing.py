@@ -39,7 +39,7 @@ from mi_envmap.cli import main
 from mi_envmap.meshes import write_ply
 from mi_envmap.scene import load_file
 from mi_envmap.texturing import bare, measure, report, uv
-from mi_envmap.texturing.surface import arr, sample_surface
+from mi_envmap.texturing.surface import sample_surface
 
 ROOT = Path(__file__).resolve().parents[1]
 MESHES = ROOT / "scenes" / "meshes"

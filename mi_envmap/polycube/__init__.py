@@ -25,7 +25,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
 from . import files, mapping, tiles
 from .surface import Surface
 from .tiles import BakeReport, PackedTexture, bake, inverse_map
