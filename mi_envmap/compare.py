@@ -715,9 +715,13 @@ def prepare(settings: Settings) -> Comparison:
     _check_scene(root, settings)
     folder = io.OutputFolder(settings.out, settings.force,
                              inputs=[settings.scene] + ([] if sources.is_builtin(spec) else [spec]))
-    comparison = Comparison(settings, root, spec, source, source_cones(source), _Renderer(settings.scene, settings),
-                            folder, resolutions(settings.params, settings.res))
-    _check_renders(comparison.renderer.load(comparison.truth()), settings)
+    try:
+        comparison = Comparison(settings, root, spec, source, source_cones(source),
+                                _Renderer(settings.scene, settings), folder, resolutions(settings.params, settings.res))
+        _check_renders(comparison.renderer.load(comparison.truth()), settings)
+    except BaseException:
+        folder.release()  # the folder as it was, for the next run
+        raise
     return comparison
 
 

@@ -53,9 +53,22 @@ def bake_and_write(source, to, resolution: int, output, layout: str | None = Non
     return env, files
 
 
+def _source_files(spec) -> list[Path]:
+    """Every file the map source ``spec`` may be read from: the file, the files of a
+    folder, and the face files its name stands for (none for a builtin)."""
+    from . import param, sources
+
+    if sources.is_builtin(spec) or not os.fspath(spec).strip():
+        return []
+    path = Path(os.fspath(spec))
+    if path.is_dir():
+        return sorted(path.iterdir())
+    return [path] + [f for p in param.with_face_files() for f in mio.face_file_paths(path, p)]
+
+
 def convert(spec, output, to, resolution: int, layout: str | None = None, samples: int = 4,
             filter: str = "bilinear", in_param: str | None = None, in_layout: str | None = None,
-            progress: Callable[[str], ContextManager] = nullcontext):
+            progress: Callable[[str], ContextManager] = nullcontext, force: bool = False):
     """Bake the source ``spec`` into ``to`` and write it to ``output``.
 
     Parameters
@@ -64,6 +77,9 @@ def convert(spec, output, to, resolution: int, layout: str | None = None, sample
         A map file or ``builtin:NAME[?...]`` (see :mod:`mi_envmap.sources`).
     in_param, in_layout : str, optional
         Parameterization and layout of a map file whose header does not say.
+    force : bool
+        Replace existing output files that mi-envmap did not write (never a file of the
+        source: see :func:`mi_envmap.io.check_replaceable`).
     The others : as :func:`bake_and_write`.
 
     Returns
@@ -83,6 +99,7 @@ def convert(spec, output, to, resolution: int, layout: str | None = None, sample
     outputs = mio.face_file_paths(output, p) if lay.per_face_files else [Path(os.fspath(output))]
     for path in outputs:
         mio.check_output_path(path)
+        mio.check_replaceable(path, force, _source_files(spec))
     source = load_source(spec, param=in_param, layout=in_layout)
     env, files = bake_and_write(source, p, resolution, output, lay.name, samples, filter, progress)
     return env, files, lay.name

@@ -46,7 +46,7 @@ def output_path(scene_path, out=None) -> Path:
 
 
 def render_file(path, out=None, spp: int | None = None, seed: int = 0, sensor: int = 0,
-                variant: str | None = None, params: dict | None = None) -> RenderResult:
+                variant: str | None = None, params: dict | None = None, force: bool = False) -> RenderResult:
     """Render a scene file and write the image.
 
     Parameters
@@ -66,6 +66,9 @@ def render_file(path, out=None, spp: int | None = None, seed: int = 0, sensor: i
         Mitsuba variant (default: the active one, else ``llvm_ad_rgb``).
     params : dict, optional
         ``$`` parameters of the scene file (name -> value).
+    force : bool
+        Replace an existing output that mi-envmap did not write (never a file the scene
+        names: see :func:`mi_envmap.io.check_replaceable`).
 
     Returns
     -------
@@ -80,8 +83,9 @@ def render_file(path, out=None, spp: int | None = None, seed: int = 0, sensor: i
     import time
 
     from ._runtime import set_variant
-    from .io import check_output_path
+    from .io import check_output_path, check_replaceable
     from .limits import check_render
+    from .scene import referenced_files
 
     if spp is not None and (isinstance(spp, bool) or int(spp) != spp or spp < 1):
         raise InputError(f"--spp must be an integer >= 1, got {spp}")
@@ -89,6 +93,7 @@ def render_file(path, out=None, spp: int | None = None, seed: int = 0, sensor: i
         raise InputError(f"--seed must be an integer >= 0, got {seed}")
     target = output_path(path, out)
     check_output_path(target)
+    check_replaceable(target, force, referenced_files(path, params))
     if variant is not None:
         set_variant(variant)
     scene, camera = _load(path, sensor, params or {})
@@ -150,10 +155,12 @@ def _write(film, target: Path) -> None:
     import mitsuba as mi
 
     from .io import write_atomic
+    from .io.images import WRITER, WRITER_ATTRIBUTE
 
     bitmap = film.bitmap()
     if target.suffix.lower() in (".png", ".jpg", ".jpeg"):
         bitmap = bitmap.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt8, srgb_gamma=True)
     elif target.suffix.lower() == ".hdr":
         bitmap = bitmap.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32, srgb_gamma=False)
+    bitmap.metadata()[WRITER_ATTRIBUTE] = WRITER  # EXR attribute or PNG text; .hdr and .jpg keep none
     write_atomic([(target, lambda tmp: bitmap.write(os.fspath(tmp)))])

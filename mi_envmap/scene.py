@@ -27,7 +27,7 @@ from contextlib import contextmanager
 from .errors import InputError, MiEnvmapError
 
 __all__ = ["load_file", "load_dict", "load_string", "load_xml", "absolute_paths", "attach_scene",
-           "plugin_error", "mitsuba_reason", "read_scene_xml", "naming"]
+           "plugin_error", "mitsuba_reason", "read_scene_xml", "naming", "referenced_files"]
 
 
 def plugin_error(err: BaseException) -> MiEnvmapError | None:
@@ -156,6 +156,33 @@ def read_scene_xml(path) -> "ET.Element":
         return ET.parse(path).getroot()
     except ET.ParseError as e:
         raise InputError(f"{path}: not a readable XML scene ({e})") from None
+
+
+def referenced_files(path, params: dict | None = None) -> list[str]:
+    """The scene file ``path`` and every file it names, through ``<include>`` files too
+    (``filename`` and ``source`` strings, ``<include filename>``): what a command that
+    renders the scene reads, so must never write. ``$name`` is replaced by ``params``,
+    else by the scene's ``<default>``; relative paths resolve against the folder of the
+    file that names them. Files that cannot be read as XML name nothing more."""
+    found, todo = [], [os.path.abspath(path)]
+    while todo:
+        current = todo.pop()
+        if current in found:
+            continue
+        found.append(current)
+        try:
+            root = ET.parse(current).getroot()
+        except (OSError, ET.ParseError):
+            continue
+        values = {d.get("name"): d.get("value", "") for d in root.iter("default")} | dict(params or {})
+        named = [(e.get("value", ""), found) for e in root.iter("string") if e.get("name") in ("filename", "source")]
+        named += [(e.get("filename", ""), todo) for e in root.iter("include")]
+        for value, into in named:
+            for key, replacement in values.items():
+                value = value.replace(f"${key}", str(replacement))
+            if value and not value.startswith("builtin:"):
+                into.append(os.path.abspath(os.path.join(os.path.dirname(current), value)))
+    return found
 
 
 def absolute_paths(root: "ET.Element", directory: str) -> "ET.Element":

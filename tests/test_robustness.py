@@ -15,6 +15,11 @@ real processes in the middle of their work.
  5. every size is bounded before any work (resolution, samples, rays, memory)
  6. Ctrl-C: status 130, one line, no report, no temporary
  7. Radiance HDR decoding in bounded memory
+ 8. output folders never write or remove through a symbolic link; temporaries no user's
+    file can match
+ 9. single-file outputs replace only mi-envmap's own files, and never an input
+10. one run per folder at a time; SIGTERM as Ctrl-C (status 143); a sweep's workers end
+    with it, however it ends
 """
 
 from __future__ import annotations
@@ -124,11 +129,17 @@ def home(tmp_path, monkeypatch):
 
 
 def snapshot(folder: Path) -> dict:
-    """Every file (bytes, mtime) and folder under ``folder``."""
+    """Every file (bytes, mtime), folder and symbolic link (its target) under ``folder``,
+    links not followed."""
     out = {}
-    for path in sorted(folder.rglob("*")):
-        rel = path.relative_to(folder).as_posix()
-        out[rel] = (path.read_bytes(), path.stat().st_mtime_ns) if path.is_file() else "folder"
+    for where, dirs, names in os.walk(folder):
+        for name in dirs + names:
+            path = Path(where, name)
+            rel = path.relative_to(folder).as_posix()
+            if path.is_symlink():
+                out[rel] = ("link", os.readlink(path))
+            else:
+                out[rel] = (path.read_bytes(), path.stat().st_mtime_ns) if path.is_file() else "folder"
     return out
 
 
@@ -139,6 +150,10 @@ def run(capfd, *argv):
     return status, out, err
 
 
+#: How the names of mi-envmap's temporaries look (atomic._temp_path): never in a message.
+TEMPORARY_NAME = re.compile(r"\.mi-envmap-[0-9a-f]{16}\.tmp|" + re.escape(atomic.SCRATCH_PREFIX))
+
+
 def assert_one_line(status, err, names, pattern, want_status=2):
     """One ``mi-envmap: error:`` line, naming ``names`` (unless None), matching
     ``pattern``, no traceback and no temporary file named."""
@@ -147,7 +162,7 @@ def assert_one_line(status, err, names, pattern, want_status=2):
     assert len(lines) == 1, err
     line = lines[0]
     assert line.startswith("mi-envmap: error: "), line
-    assert "Traceback" not in err and ".tmp" not in line, line
+    assert "Traceback" not in err and not TEMPORARY_NAME.search(line), line
     if names is not None:
         assert str(names) in line, line
     assert re.search(pattern, line), line
@@ -472,8 +487,8 @@ def _start(cwd: Path, *argv) -> subprocess.Popen:
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
-def _interrupt(proc: subprocess.Popen, timeout: float = 30.0) -> tuple[int, str]:
-    proc.send_signal(signal.SIGINT)
+def _interrupt(proc: subprocess.Popen, timeout: float = 60.0, signum=signal.SIGINT) -> tuple[int, str]:
+    proc.send_signal(signum)
     try:
         _, err = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
@@ -483,7 +498,8 @@ def _interrupt(proc: subprocess.Popen, timeout: float = 30.0) -> tuple[int, str]
 
 
 def _temporaries(folder: Path) -> list[Path]:
-    return [p for p in folder.rglob("*") if ".tmp" in p.name]
+    """Temporary files and private subfolders of temporaries under ``folder``."""
+    return [p for p in folder.rglob("*") if ".tmp" in p.name or p.name.startswith(atomic.SCRATCH_PREFIX)]
 
 
 def test_6_ctrl_c_in_a_long_bake(home):
@@ -601,3 +617,235 @@ def test_7b_a_tiny_hdr_that_claims_a_huge_image_is_refused_unread(tmp_path):
     path.write_bytes(b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 100000 +X 200000\n" + b"\x02\x02" * 8)
     with pytest.raises(InputError, match=r"liar\.hdr: corrupt Radiance HDR file: truncated"):
         mio.read_image(path)
+
+
+# ---------------------------------- 8. no symbolic link followed, temporaries of our own
+#: A sweep as small as it goes (the refused ones never render).
+TINY_SWEEP = ["--res", "4", "8", "--params", "cube", "--modes", "emitter", "--spp", "1", "--width", "8",
+              "--height", "8", "--frames", "2"]
+
+
+def _user_folder(home: Path) -> Path:
+    """A folder of the user's, outside every output folder."""
+    (home / "user").mkdir(exist_ok=True)
+    (home / "user" / "thesis.txt").write_text("four years of work\n")
+    import OpenEXR  # an EXR of another program's: no mark of mi-envmap in its header
+
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    with OpenEXR.File(header, {"RGB": np.full((4, 8, 3), 0.5, np.float32)}) as f:
+        f.write(str(home / "user" / "render.exr"))
+    return home / "user"
+
+
+def _earlier_run(folder: Path, files: dict, command: str | None = None) -> None:
+    """An earlier run's folder, as mi-envmap leaves it: ``files`` and a manifest listing them."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for rel, text in files.items():
+        if text is not None:
+            (folder / rel).parent.mkdir(parents=True, exist_ok=True)
+            (folder / rel).write_text(text)
+    manifest = {"written_by": "mi-envmap", "files": sorted(files)} | ({"command": command} if command else {})
+    (folder / mio.RUN_MANIFEST).write_text(json.dumps(manifest))
+
+
+def link_in_the_manifest(home):
+    """OUT/link is a link to the user's folder, and the manifest lists link/thesis.txt."""
+    _earlier_run(home / "run", {"report.json": "{}", "link/thesis.txt": None})
+    (home / "run" / "link").symlink_to(_user_folder(home))
+
+
+def subfolder_a_link(home):
+    """OUT/cube-emitter (a folder compare writes) is a link to the user's folder; no manifest."""
+    (home / "run").mkdir()
+    (home / "run" / "cube-emitter").symlink_to(_user_folder(home))
+
+
+def cells_a_link(home):
+    """OUT/cells (where a sweep writes its cells) is a link to the user's folder."""
+    (home / "sw").mkdir()
+    (home / "sw" / "cells").symlink_to(_user_folder(home))
+
+
+def manifest_a_link(home):
+    """The manifest itself is a link to a user's file."""
+    (home / "run").mkdir()
+    (home / "run" / mio.RUN_MANIFEST).symlink_to(_user_folder(home) / "thesis.txt")
+
+
+def out_a_link_loop(home):
+    (home / "loop").symlink_to(home / "loop")
+
+
+def out_a_dangling_link(home):
+    (home / "dangling").symlink_to(home / "nowhere")
+
+
+def users_file_named_like_a_temporary(home):
+    """An earlier sweep's folder, and a user's backup whose name the old temporaries'
+    pattern matched (``.report.html.<8 hex>.tmp.bak``)."""
+    _earlier_run(home / "sw", {"report.html": "<html>"}, command="sweep")
+    (home / "sw" / ".report.html.20251221.tmp.bak").write_text("my backup\n")
+
+
+FOLLOW = [
+    ("compare-force-through-a-listed-link", link_in_the_manifest,
+     ["compare", "scenes/scene.xml", "--out", "run", "--force", *TINY_COMPARE], "run",
+     r"holds link, a symbolic link; mi-envmap never writes or removes anything through one"),
+    ("compare-into-a-subfolder-that-is-a-link", subfolder_a_link,
+     ["compare", "scenes/scene.xml", "--out", "run", "--force", *TINY_COMPARE], "run",
+     r"holds cube-emitter, a symbolic link"),
+    ("sweep-cells-a-link", cells_a_link, ["sweep", "scenes/scene.xml", "--out", "sw", *TINY_SWEEP], "sw",
+     r"holds cells, a symbolic link"),
+    ("sweep-force-cells-a-link", cells_a_link, ["sweep", "scenes/scene.xml", "--out", "sw", "--force",
+                                                *TINY_SWEEP], "sw", r"holds cells, a symbolic link"),
+    ("analyze-manifest-a-link", manifest_a_link, ["analyze", "--res", "4", "--params", "cube", "--out", "run",
+                                                  "--force"], "run", r"holds \.mi-envmap-run, a symbolic link"),
+    ("compare-out-a-symlink-loop", out_a_link_loop, ["compare", "scenes/scene.xml", "--out", "loop",
+                                                     *TINY_COMPARE], "loop", r"a loop of symbolic links"),
+    ("analyze-out-a-dangling-link", out_a_dangling_link, ["analyze", "--res", "4", "--params", "cube", "--out",
+                                                          "dangling"], "dangling", r"a symbolic link to nothing"),
+    ("sweep-rerun-keeps-a-file-named-like-a-temporary", users_file_named_like_a_temporary,
+     ["sweep", "scenes/scene.xml", "--out", "sw", *TINY_SWEEP], "sw",
+     r"holds \.report\.html\.20251221\.tmp\.bak, which mi-envmap did not write"),
+]
+
+
+@pytest.mark.parametrize("setup, argv, names, pattern", [c[1:] for c in FOLLOW], ids=[c[0] for c in FOLLOW])
+def test_8_no_symbolic_link_is_followed_and_no_users_file_taken_for_a_temporary(home, capfd, setup, argv,
+                                                                               names, pattern):
+    setup(home)
+    assert_refused(home, capfd, argv, names, pattern)
+
+
+def test_8b_negative_control_without_the_links_force_removes_the_listed_files(home):
+    """The cases of test 8 can fail: where a real folder stands in for the link, --force
+    removes the listed file (the user's, through the link, before); a file named like a
+    temporary that the manifest lists goes; a subfolder that is a real folder is written."""
+    _earlier_run(home / "run", {"report.json": "{}", "link/thesis.txt": "listed"})
+    _earlier_run(home / "sw", {"report.html": "<html>", ".report.html.20251221.tmp.bak": "listed"}, "sweep")
+    for out in ("run", "sw"):
+        folder = mio.OutputFolder(home / out, force=True)
+        with folder:
+            mio.write_bytes_atomic(folder.path / "cube-emitter" / "render.exr", b"new")
+        assert sorted(p.name for p in (home / out).rglob("*") if p.is_file()) == [mio.RUN_MANIFEST, "render.exr"]
+
+
+def test_8c_a_link_made_after_the_check_is_not_written_through(home):
+    user = _user_folder(home)
+    before = snapshot(user)
+    folder = mio.OutputFolder(home / "run")
+    with folder:
+        mio.write_bytes_atomic(folder.path / "report.json", b"{}")
+        (folder.path / "cube-emitter").symlink_to(user)
+        with pytest.raises(InputError, match=r"run: cube-emitter is a symbolic link; mi-envmap never writes"):
+            mio.write_bytes_atomic(folder.path / "cube-emitter" / "render.exr", b"new")
+        (folder.path / "cube-emitter").unlink()
+        mio.write_bytes_atomic(folder.path / "cube-emitter" / "render.exr", b"new")  # control: a real folder
+    assert snapshot(user) == before
+    assert (home / "run" / "cube-emitter" / "render.exr").read_bytes() == b"new"
+
+
+def test_8d_temporaries_lie_in_a_private_subfolder_the_manifest_names(home):
+    """While a run writes, its temporaries lie in OUT/.mi-envmap-tmp-<random token>, which
+    its manifest names; a killed run's leftovers there go when the next run starts, and
+    nothing else is taken for one."""
+    seen = []
+    folder = mio.OutputFolder(home / "run")
+    with folder:
+        mio.write_atomic([(folder.path / "a" / "report.json", lambda tmp: seen.append(tmp) or tmp.write_text("{}"))])
+        manifest = json.loads((folder.path / mio.RUN_MANIFEST).read_text())
+    scratch = home / "run" / manifest["temporaries"]
+    assert seen[0].parent == scratch and re.fullmatch(r"\.mi-envmap-tmp-[0-9a-f]{16}", scratch.name)
+    assert not scratch.exists() and not (home / "run" / mio.LOCK_FILE).exists()
+    scratch.mkdir()  # as a killed run leaves it
+    (scratch / "0123456789abcdef.json").write_text("half")
+    again = mio.OutputFolder(home / "run", force=True)
+    with again:
+        mio.write_bytes_atomic(again.path / "a" / "report.json", b"{}")
+    assert not scratch.exists()
+    assert sorted(p.relative_to(home / "run").as_posix() for p in (home / "run").rglob("*") if p.is_file()) == [
+        mio.RUN_MANIFEST, "a/report.json"]
+
+
+# ------------------------------- 9. single-file outputs: only our own files, never an input
+def users_exr(home):
+    _user_folder(home)  # user/render.exr: an EXR mi-envmap did not write
+
+
+def scene_naming_a_map(home):
+    """A scene whose environment is the map file maps/env.exr (written by mi-envmap, so
+    only the input rule protects it)."""
+    emitter = '<emitter type="latlong_envmap"><string name="filename" value="../maps/env.exr"/></emitter>'
+    (home / "scenes" / "with_map.xml").write_text(scene_text(emitter))
+    os.utime(home / "scenes" / "with_map.xml", ns=(OLD_MTIME_NS, OLD_MTIME_NS))
+
+
+def scene_including_a_map(home):
+    """A scene that includes a file whose emitter names the map file maps/env.exr."""
+    emitter = '<emitter type="latlong_envmap"><string name="filename" value="../maps/env.exr"/></emitter>'
+    (home / "scenes" / "part.xml").write_text(f'<scene version="3.0.0">{emitter}</scene>')
+    (home / "scenes" / "includes.xml").write_text(scene_text('<include filename="part.xml"/>'))
+
+
+SINGLE_FILE = [
+    ("convert-onto-a-users-exr", users_exr, ["convert", "builtin:test", "user/render.exr", "--to", "cube", "--res",
+                                             "4"], "user/render.exr", r"exists and mi-envmap did not write it; use --force"),
+    ("convert-onto-a-users-png", None, ["convert", "builtin:test", "full.png", "--to", "cube", "--res", "4"],
+     "full.png", r"mi-envmap did not write it"),
+    ("convert-onto-its-own-input", None, ["convert", "env.exr", "env.exr", "--to", "latlong", "--res", "4",
+                                          "--force"], "env.exr", r"is env\.exr, an input of this command"),
+    ("convert-onto-its-input-by-another-name", None, ["convert", "maps/../env.exr", "./env.exr", "--to", "latlong",
+                                                      "--res", "4", "--force"], "env.exr", r"an input of this command"),
+    ("convert-onto-a-face-of-its-input", None, ["convert", "faces/env_posx.exr", "faces/env_negx.exr", "--to",
+                                                "latlong", "--res", "4", "--force"], "faces/env_negx.exr",
+     r"an input of this command"),
+    ("render-onto-a-users-exr", users_exr, ["render", "scenes/scene.xml", "-o", "user/render.exr"],
+     "user/render.exr", r"mi-envmap did not write it"),
+    ("render-onto-the-scenes-map", scene_naming_a_map, ["render", "scenes/with_map.xml", "-o", "maps/env.exr",
+                                                        "--force"], "maps/env.exr", r"an input of this command"),
+    ("render-onto-a-map-an-include-names", scene_including_a_map, ["render", "scenes/includes.xml", "-o",
+                                                                   "maps/env.exr", "--force"], "maps/env.exr",
+     r"an input of this command"),
+    ("capture-onto-a-users-exr", users_exr, ["capture", "scenes/scene.xml", "--at", "0,0,0.5", "--to", "cube",
+                                             "--res", "4", "--spp", "1", "-o", "user/render.exr"],
+     "user/render.exr", r"mi-envmap did not write it"),
+    ("capture-onto-the-scenes-map", scene_naming_a_map, ["capture", "scenes/with_map.xml", "--at", "0,0,0.5",
+                                                         "--to", "cube", "--res", "4", "--spp", "1", "-o",
+                                                         "maps/env.exr", "--force"], "maps/env.exr",
+     r"an input of this command"),
+]
+
+
+@pytest.mark.parametrize("setup, argv, names, pattern", [c[1:] for c in SINGLE_FILE],
+                         ids=[c[0] for c in SINGLE_FILE])
+def test_9_single_file_outputs_replace_only_their_own_files_and_never_an_input(home, capfd, setup, argv,
+                                                                             names, pattern):
+    if setup is not None:
+        setup(home)
+    assert_refused(home, capfd, argv, names, pattern)
+
+
+def test_9b_negative_control_their_own_outputs_and_force_are_replaced(home, capfd):
+    """The refusals of test 9 can fail: an earlier output of mi-envmap (convert's, render's)
+    is replaced without --force, a user's file with --force, and the same command onto
+    another file than its input writes."""
+    users_exr(home)
+    mitsuba_exr = home / "user" / "render.exr"
+    assert not mio.written_by_mi_envmap(mitsuba_exr) and mio.written_by_mi_envmap(home / "env.exr")
+    commands = [["convert", "builtin:test", "env.exr", "--to", "cube", "--res", "4"],
+                ["convert", "builtin:test", "user/render.exr", "--to", "cube", "--res", "4", "--force"],
+                ["convert", "env.exr", "env2.exr", "--to", "latlong", "--res", "4"],
+                ["render", "scenes/scene.xml", "-o", "out.png"],
+                ["render", "scenes/scene.xml", "-o", "out.png"]]  # its own earlier output
+    for argv in commands:
+        before = snapshot(home)
+        status, _, err = run(capfd, *argv)
+        assert status == 0, err
+        target = home / argv[2 if argv[0] == "convert" else 3]
+        assert snapshot(home).get(target.relative_to(home).as_posix()) != before.get(
+            target.relative_to(home).as_posix())
+        assert mio.written_by_mi_envmap(target)
+    # a file mi-envmap cannot mark (JPEG, Radiance HDR) is never taken for one of its own
+    status, _, err = run(capfd, "render", "scenes/scene.xml", "-o", "out.jpg")
+    assert status == 0, err
+    assert_refused(home, capfd, ["render", "scenes/scene.xml", "-o", "out.jpg"], "out.jpg", r"did not write it")

@@ -209,12 +209,12 @@ def test_5b_the_code_digest_is_part_of_the_key(tmp_path, monkeypatch):
 
 
 # 6. the output folder -----------------------------------------------------------------------------
-def _earlier_run(folder: Path, files: dict, command="sweep") -> None:
+def _earlier_run(folder: Path, files: dict, command="sweep", temporaries=None) -> None:
     for rel, text in files.items():
         (folder / rel).parent.mkdir(parents=True, exist_ok=True)
         (folder / rel).write_text(text)
     manifest = {"written_by": "mi-envmap", "files": sorted(files)} | ({"command": command} if command else {})
-    (folder / mio.RUN_MANIFEST).write_text(json.dumps(manifest))
+    (folder / mio.RUN_MANIFEST).write_text(json.dumps(manifest | ({"temporaries": temporaries} if temporaries else {})))
 
 
 def _write(folder: SweepFolder, rel: str, text: str) -> None:
@@ -227,16 +227,17 @@ def test_6_folder_resumes_an_earlier_sweep_and_force_starts_over(tmp_path):
     record = json.dumps({"key": key})
     out = tmp_path / "out"
     assert SweepFolder(out).mode == "new"
+    scratch = io_atomic.SCRATCH_PREFIX + "0123456789abcdef"
     _earlier_run(out, {f"cells/{key}/cell.json": record, f"cells/{key}/report.json": "{}",
-                       f"cells/{'f' * 20}/report.json": "{}", "report.html": "old"})
-    # a temporary file that a killed write left beside a listed target is mi-envmap's
-    leftover = io_atomic._temp_path(out / f"cells/{key}/report.json")
-    leftover.write_text("half")
+                       f"cells/{'f' * 20}/report.json": "{}", "report.html": "old"}, temporaries=scratch)
+    # what a killed write left in the earlier run's private subfolder (its manifest names it) is mi-envmap's
+    (out / scratch).mkdir()
+    (out / scratch / "89abcdef01234567.json").write_text("half")
     folder = SweepFolder(out)
     assert folder.mode == "resume"
     assert folder.complete_cells() == {key}  # the other cell has no record: incomplete
     _write(folder, "report.html", "new")
-    assert not leftover.exists() and (out / f"cells/{key}/cell.json").read_text() == record
+    assert not (out / scratch).exists() and (out / f"cells/{key}/cell.json").read_text() == record
     assert json.loads((out / mio.RUN_MANIFEST).read_text())["command"] == "sweep"
     assert f"cells/{key}/cell.json" in json.loads((out / mio.RUN_MANIFEST).read_text())["files"]
     # --force: every file of the earlier sweep goes, its cells too

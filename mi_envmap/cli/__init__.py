@@ -23,7 +23,8 @@ input files or the values, and any :class:`~mi_envmap.errors.MiEnvmapError` - en
 with one line ``mi-envmap: error: ...`` on stderr and exit status 2: the message of the
 outermost error of ours, however deep Mitsuba or Dr.Jit wrapped it (a plugin's error
 raised inside a kernel, a scene file Mitsuba's parser refused). Ctrl-C ends with
-``mi-envmap: error: interrupted`` and status 130. A warning about the input (negative
+``mi-envmap: error: interrupted`` and status 130, SIGTERM with ``mi-envmap: error:
+terminated`` and status 143 (each after removing the temporaries being written). A warning about the input (negative
 texels clamped, ...) is one line ``mi-envmap: warning: ...``. Anything else that goes wrong is a bug,
 reported the same way with status 1. ``MI_ENVMAP_TRACEBACK=1`` prints the whole
 traceback (Mitsuba's own text included) before the line.
@@ -61,7 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status (0; 1: a bug; 2: a mistake in the
-    arguments, files or values; 130: interrupted).
+    arguments, files or values; 130: interrupted; 143: terminated).
 
     ``argv`` None means the program itself (``sys.argv``): then Ctrl-C also stops a
     command stuck in a long kernel (see :func:`.common.interrupt_flag`); a caller that
@@ -72,4 +73,4 @@ def main(argv: list[str] | None = None) -> int:
             _runtime.set_variant(args.variant)
             return args.func(args)
         except (Exception, KeyboardInterrupt) as e:  # noqa: BLE001 - the CLI's one place that turns errors into lines
-            return report_error(e, bool(interrupted))
+            return report_error(e, interrupted[0] if interrupted else None)

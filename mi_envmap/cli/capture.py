@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import time
 
-from .common import param_names, point, positive_int, status
+from .common import add_replace_file, param_names, point, positive_int, status
 
 
 def add_parser(sub) -> None:
@@ -26,15 +26,18 @@ def add_parser(sub) -> None:
                         "perspective renders (cube only)")
     p.add_argument("--seed", type=int, default=0, metavar="K")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="map file (.exr)")
+    add_replace_file(p)
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     from .. import io as mio
     from ..capture import capture, capture_point, check_capture
+    from ..scene import referenced_files
 
     check_capture(args.to, args.res, args.spp, args.method)  # before loading the scene
     mio.check_output_path(args.output)
+    mio.check_replaceable(args.output, args.force, referenced_files(args.scene))
     start = time.perf_counter()
     with status(f"capturing {args.scene}"):
         where, scene = capture_point(args.scene, at=args.at, object_id=args.object)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import warnings
 from contextlib import contextmanager, nullcontext
@@ -19,8 +20,10 @@ PROG = "mi-envmap"
 EXIT_USAGE = 2
 #: Exit status of an unexpected failure (a bug).
 EXIT_INTERNAL = 1
-#: Exit status after Ctrl-C (128 + SIGINT, as shells report it).
+#: Exit status after Ctrl-C (128 + SIGINT, as shells report it); after SIGTERM, 143.
 EXIT_INTERRUPTED = 130
+#: The signals that end a command as Ctrl-C does (cleaning up first), and their words.
+STOP_SIGNALS = {signal.SIGINT: "interrupted", signal.SIGTERM: "terminated"}
 #: Seconds a command has, after Ctrl-C, to stop by itself (Python sees the interrupt only
 #: between two of its own instructions: not inside a Dr.Jit kernel that runs for minutes).
 INTERRUPT_GRACE = 2.0
@@ -105,6 +108,14 @@ def add_output_folder(parser: argparse.ArgumentParser, help: str, required: bool
                         "(and nothing else: a folder that holds other files is refused)")
 
 
+def add_replace_file(parser: argparse.ArgumentParser) -> None:
+    """``--force`` of a command that writes one file (see io.check_replaceable), the same
+    in each of them."""
+    parser.add_argument("--force", action="store_true", help="replace the output file even if mi-envmap "
+                        "did not write it (without: only an earlier output of mi-envmap is replaced; never "
+                        "an input of the command)")
+
+
 # ----------------------------------------------------------------- printing
 def stderr_console():
     """A rich console on stderr (progress and spinners; stdout keeps the results)."""
@@ -182,14 +193,23 @@ def fail(message: str, status: int) -> int:
     return status
 
 
-def status_of(e: BaseException, interrupted: bool) -> tuple[int, str]:
-    """Exit status and message of an exception that ended a command.
+def signal_status(signum: int) -> tuple[int, str]:
+    """Exit status (128 + the signal's number, as shells report it) and message of a
+    command ended by one of :data:`STOP_SIGNALS`."""
+    return 128 + signum, STOP_SIGNALS[signum]
 
-    Ctrl-C wins over whatever it broke (Dr.Jit and Mitsuba may wrap the KeyboardInterrupt
+
+def status_of(e: BaseException, signum: int | None) -> tuple[int, str]:
+    """Exit status and message of an exception that ended a command; ``signum`` the
+    signal (of :data:`STOP_SIGNALS`) that came while it ran, if any.
+
+    A signal wins over whatever it broke (Dr.Jit and Mitsuba may wrap the KeyboardInterrupt
     raised in a plugin, or lose it for a RuntimeError); then the outermost error of ours
     (the one that names the user's file or setting); then a file-system error; anything
     else is a bug."""
-    if interrupted or any(isinstance(x, KeyboardInterrupt) for x in _chain(e, contexts=True)):
+    if signum is not None:
+        return signal_status(signum)
+    if any(isinstance(x, KeyboardInterrupt) for x in _chain(e, contexts=True)):
         return EXIT_INTERRUPTED, "interrupted"
     for x in _chain(e):
         if isinstance(x, (MiEnvmapError, UsageError)):
@@ -201,10 +221,10 @@ def status_of(e: BaseException, interrupted: bool) -> tuple[int, str]:
     return EXIT_INTERNAL, f"internal error: {_message(innermost)} (MI_ENVMAP_TRACEBACK=1 shows where)"
 
 
-def report_error(e: BaseException, interrupted: bool) -> int:
+def report_error(e: BaseException, signum: int | None) -> int:
     """The one line of an exception that ended a command (the traceback first with
     ``MI_ENVMAP_TRACEBACK=1``); returns the exit status."""
-    code, message = status_of(e, interrupted)
+    code, message = status_of(e, signum)
     if os.environ.get("MI_ENVMAP_TRACEBACK"):
         import traceback
         traceback.print_exception(e)
@@ -213,26 +233,26 @@ def report_error(e: BaseException, interrupted: bool) -> int:
 
 @contextmanager
 def interrupt_flag(stop_stuck: bool):
-    """Note Ctrl-C (SIGINT) while a command runs, and raise KeyboardInterrupt as Python
-    does; yields a list that is non-empty once it came.
+    """Note Ctrl-C (SIGINT) or SIGTERM while a command runs, and raise KeyboardInterrupt
+    as Python does for Ctrl-C (so that every write cleans up after itself); yields a list
+    of the signals' numbers that came.
 
     With ``stop_stuck`` (the program itself, not a caller of ``main``), a watcher
     thread also hears the signal at once (through ``signal.set_wakeup_fd``, which works
     while the main thread is inside C++ with the GIL released); if the command has not
     ended :data:`INTERRUPT_GRACE` seconds later, it removes the temporary files being
-    written, prints the one line and ends the process with status 130. Outside the main
-    thread (where signals cannot be caught) nothing changes."""
+    written, prints the one line and ends the process with status 130 (143 after
+    SIGTERM). Outside the main thread (where signals cannot be caught) nothing changes."""
     import _thread
-    import signal
     import threading
 
-    seen: list[bool] = []
+    seen: list[int] = []
     if threading.current_thread() is not threading.main_thread():
         yield seen
         return
 
     def on_interrupt(signum, frame):
-        seen.append(True)
+        seen.append(signum)
         raise KeyboardInterrupt
 
     previous_hook = sys.unraisablehook
@@ -246,7 +266,7 @@ def interrupt_flag(stop_stuck: bool):
         else:
             previous_hook(report)
 
-    previous = signal.signal(signal.SIGINT, on_interrupt)
+    previous = {signum: signal.signal(signum, on_interrupt) for signum in STOP_SIGNALS}
     sys.unraisablehook = on_unraisable
     ended = threading.Event()
     wake_read = wake_write = None
@@ -257,7 +277,8 @@ def interrupt_flag(stop_stuck: bool):
 
         def watch():
             try:
-                if not os.read(wake_read, 1) or ended.wait(INTERRUPT_GRACE):
+                woken = os.read(wake_read, 1)  # the signal's number
+                if not woken or ended.wait(INTERRUPT_GRACE):
                     return
             except OSError:
                 return
@@ -265,9 +286,10 @@ def interrupt_flag(stop_stuck: bool):
                 os.close(wake_read)
             from ..io import discard_partial_files
             discard_partial_files()
-            fail("interrupted", EXIT_INTERRUPTED)
+            code, message = signal_status(woken[0] if woken[0] in STOP_SIGNALS else signal.SIGINT)
+            fail(message, code)
             sys.stderr.flush()
-            os._exit(EXIT_INTERRUPTED)
+            os._exit(code)
 
         threading.Thread(target=watch, name="mi-envmap interrupt", daemon=True).start()
     try:
@@ -275,7 +297,8 @@ def interrupt_flag(stop_stuck: bool):
     finally:
         if stop_stuck:
             signal.set_wakeup_fd(-1)  # before the watcher may close its end of the pipe
-        signal.signal(signal.SIGINT, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
         sys.unraisablehook = previous_hook
         ended.set()
         if stop_stuck:

@@ -3,7 +3,7 @@ a parameterization and write it."""
 
 from __future__ import annotations
 
-from .common import param_names, positive_int, status
+from .common import add_replace_file, param_names, positive_int, status
 
 
 def add_parser(sub) -> None:
@@ -31,6 +31,7 @@ def add_parser(sub) -> None:
     p.add_argument("--in-param", choices=names, metavar="P",
                    help="parameterization of IN, if its header does not say")
     p.add_argument("--in-layout", metavar="L", help="layout of IN, if its header does not say")
+    add_replace_file(p)
     p.set_defaults(func=run)
 
 
@@ -38,7 +39,8 @@ def run(args) -> int:
     from ..convert import convert
 
     env, files, layout = convert(args.input, args.output, args.to, args.res, args.layout, args.samples,
-                                 args.filter, args.in_param, args.in_layout, progress=status)
+                                 args.filter, args.in_param, args.in_layout, progress=status,
+                                 force=args.force)
     f, h, w = env.shape
     power = env.power()
     print(f"wrote {', '.join(str(x) for x in files)}: {args.to} ({layout}), N = {args.res}")

@@ -27,10 +27,13 @@ def run(args) -> int:
     from ..io import OutputFolder
     from ..polycube import build, default_cell, read_mesh
 
-    OutputFolder(args.out, args.force, inputs=[args.mesh])  # checked before any work
-    cell = default_cell(read_mesh(args.mesh)) if args.cell is None else args.cell
-    result = build(args.mesh, cell, samples=args.samples)
-    result.write(args.out, force=args.force)
+    folder = OutputFolder(args.out, args.force, inputs=[args.mesh])  # checked and locked before any work
+    try:
+        cell = default_cell(read_mesh(args.mesh)) if args.cell is None else args.cell
+        result = build(args.mesh, cell, samples=args.samples)
+        result.write(args.out, force=args.force)
+    finally:
+        folder.release()
     r = result.report()
     area, angle = r["area_distortion"], r["angle_distortion"]
     print(f"polycube of {args.mesh}: cell {cell:g}, {r['cells']} cells, {r['squares']} squares, "

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .common import add_defines, positive_int, status
+from .common import add_defines, add_replace_file, positive_int, status
 
 
 def add_parser(sub) -> None:
@@ -15,6 +15,7 @@ def add_parser(sub) -> None:
     p.add_argument("--spp", type=positive_int, metavar="S", help="samples per pixel (default: the scene's)")
     p.add_argument("--seed", type=int, default=0, metavar="K")
     add_defines(p)
+    add_replace_file(p)
     p.set_defaults(func=run)
 
 
@@ -22,6 +23,7 @@ def run(args) -> int:
     from ..render import render_file
 
     with status(f"rendering {args.scene}"):
-        result = render_file(args.scene, args.output, spp=args.spp, seed=args.seed, params=dict(args.defines))
+        result = render_file(args.scene, args.output, spp=args.spp, seed=args.seed, params=dict(args.defines),
+                             force=args.force)
     print(f"{result.path} ({result.width} x {result.height}, {result.spp} spp, {result.seconds:.1f} s)")
     return 0

@@ -21,7 +21,8 @@ from ..colorspace import converted_header, exr_to_rec709
 from ..errors import InputError, warn
 from .atomic import write_atomic
 
-__all__ = ["READ_EXTENSIONS", "WRITE_EXTENSIONS", "read_image", "read_image_and_header", "write_image",
+__all__ = ["READ_EXTENSIONS", "WRITE_EXTENSIONS", "WRITER_ATTRIBUTE", "WRITER", "written_by_mi_envmap",
+           "read_image", "read_image_and_header", "write_image",
            "image_writer", "given_path", "srgb_to_linear", "linear_to_srgb"]
 
 #: File extensions of the images read (the content decides the format).
@@ -42,6 +43,12 @@ def linear_to_srgb(x: np.ndarray) -> np.ndarray:
     x = np.clip(np.asarray(x, dtype=np.float64), 0.0, 1.0)
     return np.where(x <= 0.0031308, x * 12.92, 1.055 * x ** (1.0 / 2.4) - 0.055)
 
+
+#: The EXR header attribute (PNG text chunk) that marks every image file mi-envmap
+#: writes, and its value: how a command that writes one file tells its own earlier
+#: output, which it may replace, from a user's file (:func:`written_by_mi_envmap`).
+WRITER_ATTRIBUTE = "mi_envmap_writer"
+WRITER = "mi-envmap"
 
 _SRGB8_LUT = srgb_to_linear(np.arange(256) / 255.0).astype(np.float32)
 
@@ -339,6 +346,34 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
     return read_image_and_header(path)[0]
 
 
+def written_by_mi_envmap(path: str | os.PathLike) -> bool:
+    """Whether ``path`` is a plain file (not a link) whose header says mi-envmap wrote it
+    (:data:`WRITER_ATTRIBUTE`): an EXR or PNG file of ours. Radiance HDR and JPEG files
+    carry no such mark, so never count as ours; only the header is read."""
+    path = Path(path)
+    if path.is_symlink() or not path.is_file():
+        return False
+    try:
+        kind = _sniff(path)
+        if kind == "exr":
+            import OpenEXR
+
+            with _captured_output(), OpenEXR.File(str(path), header_only=True) as f:
+                value = f.header().get(WRITER_ATTRIBUTE)
+        elif kind == "png":
+            from PIL import Image
+
+            with Image.open(path) as image:  # text chunks before the pixels: read at open
+                value = image.info.get(WRITER_ATTRIBUTE)
+        else:
+            return False
+    except Exception:  # noqa: BLE001 - a file no reader accepts is no file of ours
+        return False
+    if isinstance(value, bytes):
+        value = value.decode("utf-8", "replace")
+    return isinstance(value, str) and value.strip('"') == WRITER  # Mitsuba quotes its PNG text
+
+
 # ------------------------------------------------------------- image writing
 def _as_rgb(rgb: np.ndarray, what: str) -> np.ndarray:
     rgb = np.asarray(rgb)
@@ -355,7 +390,7 @@ def _exr_writer(rgb: np.ndarray, attributes: dict[str, str]) -> Callable[[Path],
     def write(tmp: Path) -> None:
         import OpenEXR
 
-        header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+        header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage, WRITER_ATTRIBUTE: WRITER}
         header.update({str(k): str(v) for k, v in attributes.items()})
         data = np.ascontiguousarray(rgb, dtype=np.float32)
         with _captured_output(), OpenEXR.File(header, {"RGB": data}) as f:
@@ -372,7 +407,7 @@ def _png_writer(rgb: np.ndarray, attributes: dict[str, str]) -> Callable[[Path],
         encoded = linear_to_srgb(np.nan_to_num(rgb, nan=0.0, posinf=1.0, neginf=0.0))
         rgb8 = np.round(encoded * 255.0).astype(np.uint8)
         info = PngInfo()
-        for k, v in attributes.items():
+        for k, v in {WRITER_ATTRIBUTE: WRITER, **attributes}.items():
             info.add_text(str(k), str(v))
         Image.fromarray(rgb8, "RGB").save(tmp, format="PNG", pnginfo=info)
 

@@ -12,7 +12,8 @@ reports exactly what compare reports; its curves join the cells' figures across 
 * :mod:`.report`: report.json/csv/html and the plots.
 
 Cells run in this process, in ``jobs`` local worker processes (spawned: each imports
-mi_envmap and sets its Mitsuba variant), or on a Dask cluster (``scheduler``); each
+mi_envmap and sets its Mitsuba variant; each ends when the sweep's process ends, however
+it ends: :func:`end_with_parent`), or on a Dask cluster (``scheduler``); each
 cell's seeds are fixed by its settings, so the three give the same results bit for bit.
 A cell's files come back to this process and are written into ``DIR/cells/KEY/`` all
 or nothing, its record last: a sweep killed at any point resumes where it stopped.
@@ -21,6 +22,7 @@ or nothing, its record last: a sweep killed at any point resumes where it stoppe
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -32,10 +34,14 @@ from .curves import cell_figures, fit_slope, target_errors, texels_needed
 from .folder import CELLS, SweepFolder
 
 __all__ = ["SweepSettings", "Outcome", "run", "run_cell", "cell_figures", "fit_slope", "texels_needed",
-           "target_errors", "demo_settings", "SCHEDULER_TIMEOUT", "DEMO_SCENE"]
+           "target_errors", "demo_settings", "end_with_parent", "SCHEDULER_TIMEOUT", "DEMO_SCENE"]
 
 #: Seconds to wait for a Dask scheduler to answer before giving up.
 SCHEDULER_TIMEOUT = 5.0
+#: Seconds between two looks of a local worker at whether its parent still lives.
+PARENT_POLL = 0.5
+#: ``prctl`` option that has Linux signal a process when its parent ends (linux/prctl.h).
+PR_SET_PDEATHSIG = 1
 #: The demo's scene, in the repository's scenes/ folder.
 DEMO_SCENE = Path(__file__).resolve().parents[2] / "scenes" / "mirror_sphere.xml"
 
@@ -56,24 +62,58 @@ def _serial(cells):
         yield run_cell(cell)
 
 
+def end_with_parent(parent: int) -> None:
+    """Initializer of a local worker process: it ends when ``parent`` (the sweep's
+    process, which started it) ends, however that ends, SIGKILL included.
+
+    On Linux the kernel kills it then (``prctl(PR_SET_PDEATHSIG, SIGKILL)``); everywhere,
+    a thread that finds it re-parented ends it within :data:`PARENT_POLL` s. Ctrl-C is
+    left to the parent, which stops its workers itself. A worker holds nothing to clean
+    up: its cell's files lie in a folder of the parent's, which the parent removes."""
+    import ctypes
+    import signal
+    import sys
+    import threading
+    import time
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL)
+        os._exit(1)
+
+    if os.getppid() != parent:  # it ended before the line above took effect
+        os._exit(1)
+    threading.Thread(target=watch, name="mi-envmap parent watch", daemon=True).start()
+
+
 def _local_pool(cells, jobs: int):
-    """Cells in ``jobs`` spawned worker processes, as they finish."""
+    """Cells in ``jobs`` spawned worker processes (:func:`end_with_parent`), as they
+    finish; the cells' temporary folders in one of this process, removed at the end."""
     import multiprocessing
+    import shutil
+    import tempfile
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    pool = ProcessPoolExecutor(max_workers=min(jobs, len(cells)), mp_context=multiprocessing.get_context("spawn"))
+    scratch = tempfile.mkdtemp(prefix="mi-envmap-sweep-")
+    pool = ProcessPoolExecutor(max_workers=min(jobs, len(cells)), mp_context=multiprocessing.get_context("spawn"),
+                               initializer=end_with_parent, initargs=(os.getpid(),))
     try:
-        futures = [pool.submit(run_cell, cell) for cell in cells]
+        futures = [pool.submit(run_cell, cell, scratch) for cell in cells]
         for future in as_completed(futures):
             yield future.result()
     except BaseException:
         running = list((pool._processes or {}).values())  # no public way to stop them before Python 3.14
         pool.shutdown(wait=False, cancel_futures=True)
         for process in running:
-            process.terminate()
+            process.kill()  # it holds nothing to clean up (see end_with_parent)
         raise
     finally:
         pool.shutdown(wait=True)
+        shutil.rmtree(scratch, ignore_errors=True)
 
 
 def connect(address: str):
@@ -164,11 +204,15 @@ def run(settings: SweepSettings, progress=None) -> Outcome:
     environments, cells = plan(settings, variant)
     inputs = [e.scene for e in environments] + [e.source for e in environments if not sources.is_builtin(e.source)]
     folder = SweepFolder(settings.out, settings.force, inputs)
-    complete = folder.complete_cells()
-    todo = [c for c in cells if c.key not in complete]
-    cached = [c.key for c in cells if c.key in complete]
-    check_cells(todo)
-    client = connect(settings.scheduler) if settings.scheduler else None
+    try:
+        complete = folder.complete_cells()
+        todo = [c for c in cells if c.key not in complete]
+        cached = [c.key for c in cells if c.key in complete]
+        check_cells(todo)
+        client = connect(settings.scheduler) if settings.scheduler else None
+    except BaseException:
+        folder.release()  # the folder as it was, for the next run
+        raise
     by_key = {c.key: c for c in cells}
     for done, key in enumerate(cached, 1):
         if progress:

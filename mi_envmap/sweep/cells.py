@@ -308,10 +308,11 @@ def _check_inputs(cell: Cell) -> None:
                             "sweep was planned with (workers need the inputs at the same paths)")
 
 
-def run_cell(cell: Cell) -> CellOutput:
-    """Compute one cell: :func:`mi_envmap.compare.run` into a temporary folder, whose
-    files are returned (the caller writes them into the sweep's folder, all or nothing).
-    Sets the cell's Mitsuba variant in this process first."""
+def run_cell(cell: Cell, scratch: str | None = None) -> CellOutput:
+    """Compute one cell: :func:`mi_envmap.compare.run` into a temporary folder (in the
+    folder ``scratch``, default the system's temporary folder), whose files are returned
+    (the caller writes them into the sweep's folder, all or nothing). Sets the cell's
+    Mitsuba variant in this process first."""
     import platform
 
     from .. import _runtime, compare
@@ -320,7 +321,7 @@ def run_cell(cell: Cell) -> CellOutput:
     _runtime.set_variant(cell.compare["variant"])
     with _ONE_CELL:
         _check_inputs(cell)
-        with tempfile.TemporaryDirectory(prefix=f"mi-envmap-cell-{cell.key}-") as tmp:
+        with tempfile.TemporaryDirectory(prefix=f"mi-envmap-cell-{cell.key}-", dir=scratch) as tmp:
             out = Path(tmp) / cell.key
             start = time.perf_counter()
             compare.run(compare.Settings(**cell.compare, out=str(out)))

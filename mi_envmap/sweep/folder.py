@@ -11,8 +11,8 @@ into the folder of an earlier sweep resumes it.
 * Another mi-envmap run's folder (a compare's): refused without ``--force``, its files
   replaced with it.
 * Anything else: refused, ``--force`` or not, naming a file that mi-envmap did not
-  write. A temporary file that :func:`mi_envmap.io.write_atomic` left beside a listed
-  target when its process was killed counts as mi-envmap's, and goes.
+  write, or a symbolic link. The temporaries a killed sweep left in its private
+  subfolder (named in its manifest) go when the next run starts.
 
 The manifest lists every file of the folder, cells included, in the format every
 :class:`~mi_envmap.io.OutputFolder` reads, so that any mi-envmap command with
@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import json
 import os
-import re
 from pathlib import Path
 
 from .. import io
@@ -34,16 +33,6 @@ from .cells import CELL_RECORD, is_key
 COMMAND = "sweep"
 #: Where the cells lie in the folder.
 CELLS = "cells"
-#: The temporary file :func:`mi_envmap.io.write_atomic` writes beside ``target`` (and
-#: moves an old target to): ``.{target name}.{8 hex digits}.tmp{target suffix}``.
-_TEMPORARY = re.compile(r"\.(?P<name>.+)\.[0-9a-f]{8}\.tmp(\.[^.]*)?")
-
-
-def _temporary_target(rel: str) -> str | None:
-    """The target of a leftover temporary file (relative path), or None."""
-    path = Path(rel)
-    match = _TEMPORARY.fullmatch(path.name)
-    return (path.parent / match.group("name")).as_posix() if match else None
 
 
 class SweepFolder(io.OutputFolder):
@@ -62,30 +51,20 @@ class SweepFolder(io.OutputFolder):
         The input files (scenes, map files): the folder must not hold any.
     """
 
+    command = COMMAND
+
     def __init__(self, path, force: bool = False, inputs=()):
         self.start_over = bool(force)
-        # the base's rules with force: a file, an input inside, a file not listed are refused
+        # the base's rules with force: a file, an input inside, a link, a file not listed are refused
         super().__init__(path, True, inputs)
-        self.mode = self._mode()
-
-    def _present(self) -> list[str]:
-        if not self.path.is_dir():
-            return []
-        return [Path(folder, name).relative_to(self.path).as_posix()
-                for folder, _, names in os.walk(self.path) for name in names]
-
-    def _written(self) -> set[str]:
-        """What the earlier run's manifest lists."""
-        return super()._listed()
-
-    def _listed(self) -> set[str]:
-        """What the earlier run wrote: its manifest's files and the temporary files its
-        killed writes left beside them (or beside the manifest)."""
-        listed = self._written()
-        return listed | {rel for rel in self._present() if _temporary_target(rel) in listed | {io.RUN_MANIFEST}}
+        try:
+            self.mode = self._mode()
+        except BaseException:
+            self.release()
+            raise
 
     def _mode(self) -> str:
-        if not any(rel != io.RUN_MANIFEST for rel in self._present()):
+        if not any(rel != io.RUN_MANIFEST for rel in self._contents(self._earlier_run()[1])):
             return "new"
         try:
             command = json.loads(self.manifest.read_text(encoding="utf-8")).get("command")
@@ -105,7 +84,7 @@ class SweepFolder(io.OutputFolder):
         if self.mode != "resume":
             return set()
         keys = set()
-        for rel in self._written():
+        for rel in self._earlier_run()[0]:
             parts = Path(rel).parts
             if len(parts) == 3 and parts[0] == CELLS and parts[2] == CELL_RECORD and is_key(parts[1]):
                 try:
@@ -126,29 +105,18 @@ class SweepFolder(io.OutputFolder):
 
     def _start(self) -> None:
         """Start the run: as the base (remove the earlier run's files) unless resuming,
-        which keeps them and removes only the leftover temporary files."""
+        which keeps them and removes only the earlier run's temporaries."""
         if self.mode != "resume":
             super()._start()
             return
-        written = self._written()
-        for rel in self._listed() - written:
-            self._unlink(rel)
-        self.files = {rel for rel in written if (self.path / rel).is_file()}
-        self.started = True
-        self._write_manifest()
-
-    def _write_manifest(self) -> None:
-        text = json.dumps({"written_by": "mi-envmap", "command": COMMAND, "files": sorted(self.files)},
-                          indent=1) + "\n"
-        io.write_atomic([(self.manifest, lambda tmp: tmp.write_text(text, encoding="utf-8"))])
+        self._begin(self.check())
 
     def _unlink(self, rel: str) -> None:
         """Remove a file and the folders it leaves empty (never the folder itself, which
         holds the manifest)."""
-        target = self.path / rel
-        target.unlink(missing_ok=True)
+        self._remove_file(rel)
         try:
-            os.removedirs(target.parent)
+            os.removedirs((self.path / rel).parent)
         except OSError:
             pass  # not empty
 

@@ -352,28 +352,28 @@ def compare_texturing(inputs, out_dir, methods=None, texels: int | None = None, 
     inputs = [str(inputs)] if isinstance(inputs, (str, Path)) else [str(i) for i in inputs]
     scene_file, meshes = _check_inputs(inputs, methods, texels, cells)
     folder = mio.OutputFolder(out_dir, force, inputs=inputs)
-    check_memory(samples * BYTES_PER_SURFACE_POINT, f"{inputs[0]}: {samples:,} surface points")
-    scene_params = dict(scene_params or {})
-    timings = {}
-    cases = []
-    for i, mesh in enumerate(meshes):           # every check and every polycube before any file
-        start = time.perf_counter()
-        cell = None if cells is None else cells[0 if len(cells) == 1 else i]
-        cases.append(bare.prepare(mesh, methods or bare.MESH_METHODS,
-                                  bare.DEFAULT_TEXELS if texels is None else texels, cell, mip_level))
-        timings[f"prepare {cases[-1].name}"] = time.perf_counter() - start
-    names = [n for case in cases for n in bare.view_names(case)]
-    if len(set(names)) < len(names):
-        raise InputError("two meshes have the same file name; give each its own (the outputs are "
-                         "named after it)")
-    views = []
-    if scene_file is not None:
-        start = time.perf_counter()
-        scene, shapes = _load(scene_file, scene_params)
-        timings["load"] = time.perf_counter() - start
-        views.append((scene, shapes, {tx.name: (tx.name, KIND_LABELS[tx.kind]) for tx in shapes},
-                      "scene_render"))
-    with folder:  # created by its first file
+    with folder:  # checked and locked now; created by its first file
+        check_memory(samples * BYTES_PER_SURFACE_POINT, f"{inputs[0]}: {samples:,} surface points")
+        scene_params = dict(scene_params or {})
+        timings = {}
+        cases = []
+        for i, mesh in enumerate(meshes):           # every check and every polycube before any file
+            start = time.perf_counter()
+            cell = None if cells is None else cells[0 if len(cells) == 1 else i]
+            cases.append(bare.prepare(mesh, methods or bare.MESH_METHODS,
+                                      bare.DEFAULT_TEXELS if texels is None else texels, cell, mip_level))
+            timings[f"prepare {cases[-1].name}"] = time.perf_counter() - start
+        names = [n for case in cases for n in bare.view_names(case)]
+        if len(set(names)) < len(names):
+            raise InputError("two meshes have the same file name; give each its own (the outputs are "
+                             "named after it)")
+        views = []
+        if scene_file is not None:
+            start = time.perf_counter()
+            scene, shapes = _load(scene_file, scene_params)
+            timings["load"] = time.perf_counter() - start
+            views.append((scene, shapes, {tx.name: (tx.name, KIND_LABELS[tx.kind]) for tx in shapes},
+                          "scene_render"))
         for case in cases:
             start = time.perf_counter()
             for name, label, xml, filtered in bare.write_views(case, folder.path):
