@@ -28,6 +28,7 @@ import dataclasses
 import json
 import os
 import re
+import select
 import signal
 import subprocess
 import sys
@@ -37,11 +38,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mi_envmap import cli, limits
+from mi_envmap import cli, limits, sweep
 from mi_envmap.cli import analyze as cli_analyze
 from mi_envmap import io as mio
 from mi_envmap.io import atomic, images
 from mi_envmap.errors import InputError
+from mi_envmap.sweep.folder import SweepFolder
 
 ROOT = Path(__file__).resolve().parent.parent
 #: Modification time of every file the user had (2001-09-09), so that a rewrite shows.
@@ -481,8 +483,11 @@ def test_5b_available_memory_is_this_machines():
 
 
 # ------------------------------------------------------------------ 6. Ctrl-C
-def _start(cwd: Path, *argv) -> subprocess.Popen:
+def _start(cwd: Path, *argv, tmpdir: Path | None = None) -> subprocess.Popen:
+    """``mi-envmap ARGV`` in a process of its own (its temporary folder ``tmpdir``, if given)."""
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    if tmpdir is not None:
+        env["TMPDIR"] = str(tmpdir)
     return subprocess.Popen([sys.executable, "-m", "mi_envmap", *map(str, argv)], cwd=cwd, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
@@ -849,3 +854,246 @@ def test_9b_negative_control_their_own_outputs_and_force_are_replaced(home, capf
     status, _, err = run(capfd, "render", "scenes/scene.xml", "-o", "out.jpg")
     assert status == 0, err
     assert_refused(home, capfd, ["render", "scenes/scene.xml", "-o", "out.jpg"], "out.jpg", r"did not write it")
+
+
+# ------------------------------- 10. one run per folder, SIGTERM, workers end with their sweep
+def _hold_lock(folder: Path):
+    """Lock ``folder`` as a run in another process would (the open lock file, to be closed)."""
+    import fcntl
+
+    folder.mkdir(exist_ok=True)
+    lock = open(folder / mio.LOCK_FILE, "w")
+    fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    lock.write("4242\n")
+    lock.flush()
+    os.utime(folder / mio.LOCK_FILE, ns=(OLD_MTIME_NS, OLD_MTIME_NS))
+    return lock
+
+
+MESH = str(ROOT / "scenes" / "meshes" / "shape_torus.ply")
+LOCKED = [
+    ("compare", ["compare", "scenes/scene.xml", "--out", "run", "--force", *TINY_COMPARE]),
+    ("sweep", ["sweep", "scenes/scene.xml", "--out", "run", *TINY_SWEEP]),
+    ("demo", ["demo", "--out", "run", "--force"]),
+    ("analyze", ["analyze", "--res", "4", "--params", "cube", "--out", "run", "--force"]),
+    ("compare-texturing", ["compare-texturing", MESH, "--out", "run", "--force", "--methods", "cube"]),
+    ("polycube", ["polycube", MESH, "--out", "run", "--force"]),
+]
+
+
+@pytest.mark.parametrize("argv", [c[1] for c in LOCKED], ids=[c[0] for c in LOCKED])
+def test_10_a_folder_another_run_holds_is_refused_at_once(home, capfd, argv):
+    lock = _hold_lock(home / "run")
+    try:
+        start = time.perf_counter()
+        assert_refused(home, capfd, argv, "run", r"another mi-envmap run \(process 4242\) is writing into this "
+                                                 r"folder; wait for it to end or choose another folder")
+        assert time.perf_counter() - start < 5.0  # before any work
+    finally:
+        lock.close()
+    # negative control: once the other run ended, the same folder is accepted
+    status, _, err = run(capfd, "analyze", "--res", "4", "--params", "cube", "--out", "run", "--force")
+    assert status == 0, err
+    assert not (home / "run" / mio.LOCK_FILE).exists()
+
+
+def _wait_for(proc: subprocess.Popen, ready, what: str, timeout: float = 180.0) -> None:
+    """Wait until ``ready()`` while ``proc`` runs (AssertionError if it ends first)."""
+    deadline = time.monotonic() + timeout
+    while not (done := ready()) and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert done, f"no {what} within {timeout:.0f} s" if proc.poll() is None else \
+        f"the run ended before {what}: {proc.stderr.read()}"
+
+
+def _listed_and_present(out: Path) -> tuple[set, set]:
+    listed = set(json.loads((out / mio.RUN_MANIFEST).read_text())["files"])
+    present = {p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file()} - {mio.RUN_MANIFEST}
+    return listed, present
+
+
+CONCURRENT = [
+    ("compare", ["compare", "scenes/scene.xml", "--out", "run", "--force", "--width", "32", "--height", "32",
+                 "--res", "8", "--spp", "4", "--frames", "3", "--params", "cube", "latlong", "--modes", "emitter"]),
+    ("sweep", ["sweep", "scenes/scene.xml", "--out", "run", *TINY_SWEEP]),
+]
+
+
+@pytest.mark.slow  # two runs each, one in a process of its own
+@pytest.mark.parametrize("argv", [c[1] for c in CONCURRENT], ids=[c[0] for c in CONCURRENT])
+def test_10b_a_second_run_into_the_same_folder_is_refused_and_the_first_stays_whole(home, capfd, argv):
+    first = _start(home, *argv)
+    try:
+        _wait_for(first, (home / "run" / mio.RUN_MANIFEST).exists, "its first file")
+        status, _, err = run(capfd, *argv)
+        assert_one_line(status, err, "run", r"another mi-envmap run \(process \d+\) is writing into this folder")
+        assert first.wait(timeout=300) == 0, first.stderr.read()
+    finally:
+        first.kill()
+    listed, present = _listed_and_present(home / "run")
+    assert present == listed and "report.json" in {Path(rel).name for rel in listed}
+    rerun = argv if argv[0] == "sweep" else argv[:5] + TINY_COMPARE  # the sweep resumes: nothing to compute
+    status, _, err = run(capfd, *rerun)  # the first's folder accepts a rerun
+    assert status == 0, err
+    assert _listed_and_present(home / "run")[0] == _listed_and_present(home / "run")[1]
+
+
+def test_10c_sigterm_while_a_map_is_written(home):
+    """SIGTERM while the temporary of a large map is being written (it lives for seconds
+    there): status 143, one line, and the temporary is gone."""
+    before = snapshot(home)
+    proc = _start(home, "convert", "builtin:test", "big.exr", "--to", "cube", "--res", "1024", "--samples", "1")
+    _wait_for(proc, lambda: bool(_temporaries(home)), "temporary of big.exr")
+    status, err = _interrupt(proc, signum=signal.SIGTERM)
+    assert_one_line(status, err, None, r"^mi-envmap: error: terminated$", want_status=143)
+    assert snapshot(home) == before  # no .big.exr.*.tmp.exr, no big.exr
+
+
+def test_10d_sigterm_in_the_middle_of_a_comparison(home, capfd):
+    proc = _start(home, "compare", "scenes/scene.xml", "--out", "run", "--width", "32", "--height", "32",
+                  "--res", "8", "--spp", "4", "--frames", "3")
+    _wait_for(proc, (home / "run" / mio.RUN_MANIFEST).exists, "its first file")
+    status, err = _interrupt(proc, signum=signal.SIGTERM)
+    assert_one_line(status, err, None, r"^mi-envmap: error: terminated$", want_status=143)
+    assert _temporaries(home) == [] and not (home / "run" / mio.LOCK_FILE).exists()
+    listed, present = _listed_and_present(home / "run")
+    assert present <= listed and "report.json" not in present
+    status, _, err = run(capfd, "compare", "scenes/scene.xml", "--out", "run", "--force", *TINY_COMPARE)
+    assert status == 0, err
+
+
+SLOW_WRITE = """
+import sys, time
+from pathlib import Path
+from mi_envmap import io
+def write(tmp):
+    tmp.write_text("half")
+    print("writing", flush=True)
+    time.sleep(60)
+io.write_atomic([(Path(sys.argv[1]), write)])
+"""
+
+
+def test_10e_negative_control_python_alone_leaves_a_temporary_on_sigterm(home):
+    """What test 10c and 10d rule out happens without mi-envmap's handler: a write killed
+    by SIGTERM leaves its temporary beside the target."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.Popen([sys.executable, "-c", SLOW_WRITE, str(home / "big.exr")], env=env,
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "writing"
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=60) == -signal.SIGTERM
+    finally:
+        proc.kill()
+    assert [p.name for p in _temporaries(home)] and re.fullmatch(r"\.big\.exr\.mi-envmap-[0-9a-f]{16}\.tmp\.exr",
+                                                                 _temporaries(home)[0].name)
+
+
+def _workers(pid: int) -> list[int]:
+    """The processes ``pid`` started (their parent is ``pid``), zombies left out."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                state, parent = (entry / "stat").read_text().rsplit(")", 1)[1].split()[:2]
+            except (OSError, ValueError):
+                continue
+            if int(parent) == pid and state != "Z":
+                found.append(int(entry.name))
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def _ended(pids, timeout: float = 30.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while any(_alive(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return not any(_alive(p) for p in pids)
+
+
+def _ignores_ctrl_c(pid: int) -> bool:
+    """Whether process ``pid`` ignores SIGINT (what :func:`mi_envmap.sweep.end_with_parent`
+    does first)."""
+    try:
+        status = (Path("/proc") / str(pid) / "status").read_text()
+    except OSError:
+        return False
+    ignored = int(re.search(r"^SigIgn:\s*([0-9a-f]+)", status, re.M).group(1), 16)
+    return bool(ignored >> (signal.SIGINT - 1) & 1)
+
+
+#: A sweep whose cells run in two workers.
+WORKER_SWEEP = ["sweep", "scenes/scene.xml", "--out", "sw", "--res", "4", "8", "--params", "cube", "--modes",
+                "emitter", "--spp", "4", "--width", "32", "--height", "32", "--frames", "3", "--jobs", "2"]
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").is_file(), reason="needs /proc")
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM, signal.SIGKILL], ids=["SIGINT", "SIGTERM", "SIGKILL"])
+def test_10f_a_sweeps_workers_end_with_it_however_it_ends(home, signum):
+    """Stopped while its two workers compute their cells (each in a temporary folder),
+    a sweep leaves no worker running; stopped by SIGINT or SIGTERM, also no temporary
+    folder and no lock; after SIGKILL its folder is taken again at once."""
+    (home / "tmp").mkdir()
+    proc = _start(home, *WORKER_SWEEP, tmpdir=home / "tmp")
+    try:
+        def computing():
+            workers = [p for p in _workers(proc.pid) if _ignores_ctrl_c(p)]
+            return len(workers) == 2 and list((home / "tmp").glob("mi-envmap-sweep-*/mi-envmap-cell-*"))
+
+        _wait_for(proc, computing, "two workers computing cells")
+        workers = [p for p in _workers(proc.pid) if _ignores_ctrl_c(p)]
+        proc.send_signal(signum)
+        status = proc.wait(timeout=60)
+        assert _ended(workers), f"workers {workers} outlived the sweep ({signal.Signals(signum).name})"
+    finally:
+        proc.kill()
+    if signum == signal.SIGKILL:  # nothing of the sweep's runs after it
+        SweepFolder(home / "sw").release()
+        return
+    err = proc.stderr.read()
+    assert_one_line(status, err.strip().splitlines()[-1], None,
+                    "interrupted" if signum == signal.SIGINT else "terminated", want_status=128 + signum)
+    assert list((home / "tmp").iterdir()) == []  # no mi-envmap-sweep-* or mi-envmap-cell-* folder
+    assert _temporaries(home / "sw") == [] and not (home / "sw" / mio.LOCK_FILE).exists()
+
+
+BOUND_WORKER = """
+import concurrent.futures, multiprocessing, os, sys, time
+from mi_envmap.sweep import end_with_parent
+if __name__ == "__main__":
+    bound = dict(initializer=end_with_parent, initargs=(os.getpid(),)) if sys.argv[1] == "bound" else {}
+    pool = concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"), **bound)
+    print(pool.submit(os.getpid).result(), flush=True)  # its initializer has run
+    pool.submit(time.sleep, 120)
+    time.sleep(120)
+"""
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").is_file(), reason="needs /proc")
+@pytest.mark.parametrize("how", ["bound", "unbound"])
+def test_10g_a_worker_ends_when_its_parent_is_killed_and_without_end_with_parent_it_does_not(how):
+    """The mechanism of test 10f, and its negative control: a spawned worker outlives its
+    parent's SIGKILL unless it ran :func:`mi_envmap.sweep.end_with_parent`."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    parent = subprocess.Popen([sys.executable, "-c", BOUND_WORKER, how], env=env, stdout=subprocess.PIPE, text=True)
+    worker = None
+    try:
+        worker = int(parent.stdout.readline())
+        parent.kill()
+        parent.wait(timeout=30)
+        if how == "bound":
+            assert _ended([worker], timeout=10.0)
+        else:
+            time.sleep(2 * sweep.PARENT_POLL)
+            assert _alive(worker), "the control: an unbound worker outlives its parent"
+    finally:
+        parent.kill()
+        if worker is not None and _alive(worker):
+            os.kill(worker, signal.SIGKILL)

@@ -73,4 +73,4 @@ def main(argv: list[str] | None = None) -> int:
             _runtime.set_variant(args.variant)
             return args.func(args)
         except (Exception, KeyboardInterrupt) as e:  # noqa: BLE001 - the CLI's one place that turns errors into lines
-            return report_error(e, interrupted[0] if interrupted else None)
+            return report_error(e, interrupted)

@@ -10,6 +10,7 @@ import argparse
 import os
 import signal
 import sys
+import threading
 import warnings
 from contextlib import contextmanager, nullcontext
 
@@ -221,21 +222,43 @@ def status_of(e: BaseException, signum: int | None) -> tuple[int, str]:
     return EXIT_INTERNAL, f"internal error: {_message(innermost)} (MI_ENVMAP_TRACEBACK=1 shows where)"
 
 
-def report_error(e: BaseException, signum: int | None) -> int:
+class Stops:
+    """What :func:`interrupt_flag` noted while a command ran: the numbers of the stop
+    signals that came (true once one came), and whether the command's one last line has
+    been printed (by the main thread or by the watcher: only the first of them prints)."""
+
+    def __init__(self):
+        self.signals: list[int] = []
+        self._lock = threading.Lock()
+        self._said = False
+
+    def __bool__(self) -> bool:
+        return bool(self.signals)
+
+    def last_line(self, message: str, status: int) -> int:
+        """:func:`fail`, unless a last line was printed already; returns ``status``."""
+        with self._lock:
+            if not self._said:
+                self._said = True
+                fail(message, status)
+        return status
+
+
+def report_error(e: BaseException, stops: Stops) -> int:
     """The one line of an exception that ended a command (the traceback first with
     ``MI_ENVMAP_TRACEBACK=1``); returns the exit status."""
-    code, message = status_of(e, signum)
+    code, message = status_of(e, stops.signals[0] if stops.signals else None)
     if os.environ.get("MI_ENVMAP_TRACEBACK"):
         import traceback
         traceback.print_exception(e)
-    return fail(message, code)
+    return stops.last_line(message, code)
 
 
 @contextmanager
 def interrupt_flag(stop_stuck: bool):
     """Note Ctrl-C (SIGINT) or SIGTERM while a command runs, and raise KeyboardInterrupt
-    as Python does for Ctrl-C (so that every write cleans up after itself); yields a list
-    of the signals' numbers that came.
+    as Python does for Ctrl-C (so that every write cleans up after itself); yields the
+    :class:`Stops` of the command.
 
     With ``stop_stuck`` (the program itself, not a caller of ``main``), a watcher
     thread also hears the signal at once (through ``signal.set_wakeup_fd``, which works
@@ -244,15 +267,14 @@ def interrupt_flag(stop_stuck: bool):
     written, prints the one line and ends the process with status 130 (143 after
     SIGTERM). Outside the main thread (where signals cannot be caught) nothing changes."""
     import _thread
-    import threading
 
-    seen: list[int] = []
+    seen = Stops()
     if threading.current_thread() is not threading.main_thread():
         yield seen
         return
 
     def on_interrupt(signum, frame):
-        seen.append(signum)
+        seen.signals.append(signum)
         raise KeyboardInterrupt
 
     previous_hook = sys.unraisablehook
@@ -287,7 +309,7 @@ def interrupt_flag(stop_stuck: bool):
             from ..io import discard_partial_files
             discard_partial_files()
             code, message = signal_status(woken[0] if woken[0] in STOP_SIGNALS else signal.SIGINT)
-            fail(message, code)
+            seen.last_line(message, code)
             sys.stderr.flush()
             os._exit(code)
 
