@@ -3,11 +3,11 @@
 Subcommands (one module each in this package: arguments and printing only)::
 
     mi-envmap convert IN OUT --to P --res N [--layout L] [--samples S] [--filter F]
-                             [--in-param P] [--in-layout L]
+                             [--in-param P] [--in-layout L] [--force]
     mi-envmap analyze [--res N] [--params P ...] [--json] [--out DIR [--force]]
-    mi-envmap render SCENE.xml [-o OUT] [--spp S] [--seed K] [-D NAME=VALUE ...]
+    mi-envmap render SCENE.xml [-o OUT] [--spp S] [--seed K] [-D NAME=VALUE ...] [--force]
     mi-envmap capture SCENE.xml (--at X,Y,Z | --object ID) --to P --res N [--spp S]
-                      [--method texels|cube-passes] -o OUT
+                      [--method texels|cube-passes] -o OUT [--force]
     mi-envmap compare SCENE.xml --out DIR [--params P ...] [--modes M ...] [--res N]
                       [--filter F] [--spp S] [--seed K] [--source SRC] [--force] ...
     mi-envmap sweep SCENE.xml... --out DIR [--res N ...] [--params P ...] [--modes M ...]

@@ -97,9 +97,8 @@ class SweepFolder(io.OutputFolder):
 
     # ------------------------------------------------------------- writing
     def begin(self) -> None:
-        """Start the run now, if it has not started (the first write starts it too, but
-        only after :func:`mi_envmap.io.write_atomic` has looked at the target's folders,
-        which starting may remove: call this before writing into a subfolder)."""
+        """Start the run now, if it has not started (the first write starts it too):
+        before :meth:`remove`, which works on this run's list of files."""
         if not self.started:
             self._start()
 
