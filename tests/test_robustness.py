@@ -28,7 +28,6 @@ import dataclasses
 import json
 import os
 import re
-import select
 import signal
 import subprocess
 import sys

@@ -254,6 +254,25 @@ def report_error(e: BaseException, stops: Stops) -> int:
     return stops.last_line(message, code)
 
 
+def _watch(wake_read: int, ended: threading.Event, stops: Stops) -> None:
+    """The watcher of :func:`interrupt_flag`: woken by a signal (its number arrives on
+    ``wake_read``), it ends the process unless the command ends within the grace."""
+    try:
+        woken = os.read(wake_read, 1)
+        if not woken or ended.wait(INTERRUPT_GRACE):
+            return
+    except OSError:
+        return
+    finally:
+        os.close(wake_read)
+    from ..io import discard_partial_files
+    discard_partial_files()
+    code, message = signal_status(woken[0] if woken[0] in STOP_SIGNALS else signal.SIGINT)
+    stops.last_line(message, code)
+    sys.stderr.flush()
+    os._exit(code)
+
+
 @contextmanager
 def interrupt_flag(stop_stuck: bool):
     """Note Ctrl-C (SIGINT) or SIGTERM while a command runs, and raise KeyboardInterrupt
@@ -297,23 +316,8 @@ def interrupt_flag(stop_stuck: bool):
         os.set_blocking(wake_write, False)
         signal.set_wakeup_fd(wake_write)
 
-        def watch():
-            try:
-                woken = os.read(wake_read, 1)  # the signal's number
-                if not woken or ended.wait(INTERRUPT_GRACE):
-                    return
-            except OSError:
-                return
-            finally:
-                os.close(wake_read)
-            from ..io import discard_partial_files
-            discard_partial_files()
-            code, message = signal_status(woken[0] if woken[0] in STOP_SIGNALS else signal.SIGINT)
-            seen.last_line(message, code)
-            sys.stderr.flush()
-            os._exit(code)
-
-        threading.Thread(target=watch, name="mi-envmap interrupt", daemon=True).start()
+        threading.Thread(target=_watch, args=(wake_read, ended, seen), name="mi-envmap interrupt",
+                         daemon=True).start()
     try:
         yield seen
     finally:

@@ -21,7 +21,6 @@ import errno
 import json
 import os
 import secrets
-import stat
 import threading
 from pathlib import Path
 from typing import Callable, Sequence
@@ -221,11 +220,11 @@ def _abandon_folders() -> None:
     """For a process that ends at once (see :func:`discard_partial_files`): the private
     subfolders of the folders being written (emptied by then) and their lock files go."""
     for folder in _active_folders:
-        for path in (folder.scratch, folder.path / LOCK_FILE):
-            try:
-                path.rmdir() if path == folder.scratch else path.unlink()
-            except OSError:
-                pass
+        try:
+            folder.scratch.rmdir()
+        except OSError:
+            pass  # never made, or a write still in it
+        _remove_quietly(folder.path / LOCK_FILE)
 
 
 def _link_below(top: Path, target: Path) -> Path | None:
