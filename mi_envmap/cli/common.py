@@ -276,7 +276,8 @@ def _watch(wake_read: int, ended: threading.Event, stops: Stops) -> None:
 @contextmanager
 def interrupt_flag(stop_stuck: bool):
     """Note Ctrl-C (SIGINT) or SIGTERM while a command runs, and raise KeyboardInterrupt
-    as Python does for Ctrl-C (so that every write cleans up after itself); yields the
+    as Python does for Ctrl-C (so that every write cleans up after itself, and none puts
+    a file in place after it: :func:`mi_envmap.io.atomic.stop_writes`); yields the
     :class:`Stops` of the command.
 
     With ``stop_stuck`` (the program itself, not a caller of ``main``), a watcher
@@ -287,6 +288,8 @@ def interrupt_flag(stop_stuck: bool):
     SIGTERM). Outside the main thread (where signals cannot be caught) nothing changes."""
     import _thread
 
+    from ..io.atomic import stop_writes
+
     seen = Stops()
     if threading.current_thread() is not threading.main_thread():
         yield seen
@@ -294,6 +297,7 @@ def interrupt_flag(stop_stuck: bool):
 
     def on_interrupt(signum, frame):
         seen.signals.append(signum)
+        stop_writes()
         raise KeyboardInterrupt
 
     previous_hook = sys.unraisablehook
@@ -325,6 +329,7 @@ def interrupt_flag(stop_stuck: bool):
             signal.set_wakeup_fd(-1)  # before the watcher may close its end of the pipe
         for signum, handler in previous.items():
             signal.signal(signum, handler)
+        stop_writes(False)
         sys.unraisablehook = previous_hook
         ended.set()
         if stop_stuck:

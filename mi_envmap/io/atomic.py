@@ -28,7 +28,7 @@ from typing import Callable, Sequence
 from ..errors import InputError
 
 __all__ = ["write_atomic", "write_bytes_atomic", "check_output_path", "check_replaceable",
-           "discard_partial_files", "OutputFolder", "RUN_MANIFEST", "LOCK_FILE"]
+           "discard_partial_files", "stop_writes", "OutputFolder", "RUN_MANIFEST", "LOCK_FILE"]
 
 
 def _temp_path(final: Path) -> Path:
@@ -92,6 +92,21 @@ _write_lock = threading.RLock()
 DISCARD_WAIT = 5.0
 
 
+#: Set while a stop signal is being answered (:func:`stop_writes`).
+_stopped = threading.Event()
+
+
+def stop_writes(stopped: bool = True) -> None:
+    """From now on (``stopped``; until called with False), every :func:`write_atomic`
+    ends with KeyboardInterrupt before it puts any file in place: what a stop signal
+    (Ctrl-C, SIGTERM) does, for a write whose C++ writer (OpenEXR's) swallowed the
+    KeyboardInterrupt that the signal raised inside it."""
+    if stopped:
+        _stopped.set()
+    else:
+        _stopped.clear()
+
+
 def discard_partial_files() -> None:
     """Remove the temporary files :func:`write_atomic` is writing: for a process that must
     end at once (a second thread's last act after Ctrl-C). Waits up to
@@ -153,6 +168,8 @@ def _write_atomic(jobs: Sequence[tuple[Path, Callable[[Path], None]]]) -> list[P
                 # a C++ writer (OpenEXR, Mitsuba) that could not write the file names it
                 raise InputError(f"{final}: cannot write the file: "
                                  f"{str(e).replace(str(tmp), str(final))}") from e
+        if _stopped.is_set():  # a C++ writer may swallow the KeyboardInterrupt of a stop signal
+            raise KeyboardInterrupt
         for final, tmp in zip(finals, temps):
             backup = _temp_path(final) if os.path.lexists(final) else None
             moved.append((final, backup))  # before the renames: undoing one not yet done is harmless
