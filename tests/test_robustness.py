@@ -15,6 +15,11 @@ real processes in the middle of their work.
  5. every size is bounded before any work (resolution, samples, rays, memory)
  6. Ctrl-C: status 130, one line, no report, no temporary
  7. Radiance HDR decoding in bounded memory
+ 8. output folders never write or remove through a symbolic link; temporaries no user's
+    file can match
+ 9. single-file outputs replace only mi-envmap's own files, and never an input
+10. one run per folder at a time; SIGTERM as Ctrl-C (status 143); a sweep's workers end
+    with it, however it ends
 """
 
 from __future__ import annotations
@@ -32,11 +37,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mi_envmap import cli, limits
+from mi_envmap import cli, limits, sweep
 from mi_envmap.cli import analyze as cli_analyze
 from mi_envmap import io as mio
 from mi_envmap.io import atomic, images
 from mi_envmap.errors import InputError
+from mi_envmap.sweep.folder import SweepFolder
 
 ROOT = Path(__file__).resolve().parent.parent
 #: Modification time of every file the user had (2001-09-09), so that a rewrite shows.
@@ -124,11 +130,17 @@ def home(tmp_path, monkeypatch):
 
 
 def snapshot(folder: Path) -> dict:
-    """Every file (bytes, mtime) and folder under ``folder``."""
+    """Every file (bytes, mtime), folder and symbolic link (its target) under ``folder``,
+    links not followed."""
     out = {}
-    for path in sorted(folder.rglob("*")):
-        rel = path.relative_to(folder).as_posix()
-        out[rel] = (path.read_bytes(), path.stat().st_mtime_ns) if path.is_file() else "folder"
+    for where, dirs, names in os.walk(folder):
+        for name in dirs + names:
+            path = Path(where, name)
+            rel = path.relative_to(folder).as_posix()
+            if path.is_symlink():
+                out[rel] = ("link", os.readlink(path))
+            else:
+                out[rel] = (path.read_bytes(), path.stat().st_mtime_ns) if path.is_file() else "folder"
     return out
 
 
@@ -139,6 +151,10 @@ def run(capfd, *argv):
     return status, out, err
 
 
+#: How the names of mi-envmap's temporaries look (atomic._temp_path): never in a message.
+TEMPORARY_NAME = re.compile(r"\.mi-envmap-[0-9a-f]{16}\.tmp|" + re.escape(atomic.SCRATCH_PREFIX))
+
+
 def assert_one_line(status, err, names, pattern, want_status=2):
     """One ``mi-envmap: error:`` line, naming ``names`` (unless None), matching
     ``pattern``, no traceback and no temporary file named."""
@@ -147,7 +163,7 @@ def assert_one_line(status, err, names, pattern, want_status=2):
     assert len(lines) == 1, err
     line = lines[0]
     assert line.startswith("mi-envmap: error: "), line
-    assert "Traceback" not in err and ".tmp" not in line, line
+    assert "Traceback" not in err and not TEMPORARY_NAME.search(line), line
     if names is not None:
         assert str(names) in line, line
     assert re.search(pattern, line), line
@@ -466,14 +482,17 @@ def test_5b_available_memory_is_this_machines():
 
 
 # ------------------------------------------------------------------ 6. Ctrl-C
-def _start(cwd: Path, *argv) -> subprocess.Popen:
+def _start(cwd: Path, *argv, tmpdir: Path | None = None) -> subprocess.Popen:
+    """``mi-envmap ARGV`` in a process of its own (its temporary folder ``tmpdir``, if given)."""
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    if tmpdir is not None:
+        env["TMPDIR"] = str(tmpdir)
     return subprocess.Popen([sys.executable, "-m", "mi_envmap", *map(str, argv)], cwd=cwd, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
-def _interrupt(proc: subprocess.Popen, timeout: float = 30.0) -> tuple[int, str]:
-    proc.send_signal(signal.SIGINT)
+def _interrupt(proc: subprocess.Popen, timeout: float = 60.0, signum=signal.SIGINT) -> tuple[int, str]:
+    proc.send_signal(signum)
     try:
         _, err = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
@@ -483,7 +502,8 @@ def _interrupt(proc: subprocess.Popen, timeout: float = 30.0) -> tuple[int, str]
 
 
 def _temporaries(folder: Path) -> list[Path]:
-    return [p for p in folder.rglob("*") if ".tmp" in p.name]
+    """Temporary files and private subfolders of temporaries under ``folder``."""
+    return [p for p in folder.rglob("*") if ".tmp" in p.name or p.name.startswith(atomic.SCRATCH_PREFIX)]
 
 
 def test_6_ctrl_c_in_a_long_bake(home):
@@ -601,3 +621,478 @@ def test_7b_a_tiny_hdr_that_claims_a_huge_image_is_refused_unread(tmp_path):
     path.write_bytes(b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 100000 +X 200000\n" + b"\x02\x02" * 8)
     with pytest.raises(InputError, match=r"liar\.hdr: corrupt Radiance HDR file: truncated"):
         mio.read_image(path)
+
+
+# ---------------------------------- 8. no symbolic link followed, temporaries of our own
+#: A sweep as small as it goes (the refused ones never render).
+TINY_SWEEP = ["--res", "4", "8", "--params", "cube", "--modes", "emitter", "--spp", "1", "--width", "8",
+              "--height", "8", "--frames", "2"]
+
+
+def _user_folder(home: Path) -> Path:
+    """A folder of the user's, outside every output folder."""
+    (home / "user").mkdir(exist_ok=True)
+    (home / "user" / "thesis.txt").write_text("four years of work\n")
+    import OpenEXR  # an EXR of another program's: no mark of mi-envmap in its header
+
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    with OpenEXR.File(header, {"RGB": np.full((4, 8, 3), 0.5, np.float32)}) as f:
+        f.write(str(home / "user" / "render.exr"))
+    return home / "user"
+
+
+def _earlier_run(folder: Path, files: dict, command: str | None = None) -> None:
+    """An earlier run's folder, as mi-envmap leaves it: ``files`` and a manifest listing them."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for rel, text in files.items():
+        if text is not None:
+            (folder / rel).parent.mkdir(parents=True, exist_ok=True)
+            (folder / rel).write_text(text)
+    manifest = {"written_by": "mi-envmap", "files": sorted(files)} | ({"command": command} if command else {})
+    (folder / mio.RUN_MANIFEST).write_text(json.dumps(manifest))
+
+
+def link_in_the_manifest(home):
+    """OUT/link is a link to the user's folder, and the manifest lists link/thesis.txt."""
+    _earlier_run(home / "run", {"report.json": "{}", "link/thesis.txt": None})
+    (home / "run" / "link").symlink_to(_user_folder(home))
+
+
+def subfolder_a_link(home):
+    """OUT/cube-emitter (a folder compare writes) is a link to the user's folder; no manifest."""
+    (home / "run").mkdir()
+    (home / "run" / "cube-emitter").symlink_to(_user_folder(home))
+
+
+def cells_a_link(home):
+    """OUT/cells (where a sweep writes its cells) is a link to the user's folder."""
+    (home / "sw").mkdir()
+    (home / "sw" / "cells").symlink_to(_user_folder(home))
+
+
+def manifest_a_link(home):
+    """The manifest itself is a link to a user's file."""
+    (home / "run").mkdir()
+    (home / "run" / mio.RUN_MANIFEST).symlink_to(_user_folder(home) / "thesis.txt")
+
+
+def out_a_link_loop(home):
+    (home / "loop").symlink_to(home / "loop")
+
+
+def out_a_dangling_link(home):
+    (home / "dangling").symlink_to(home / "nowhere")
+
+
+def users_file_named_like_a_temporary(home):
+    """An earlier sweep's folder, and a user's backup whose name the old temporaries'
+    pattern matched (``.report.html.<8 hex>.tmp.bak``)."""
+    _earlier_run(home / "sw", {"report.html": "<html>"}, command="sweep")
+    (home / "sw" / ".report.html.20251221.tmp.bak").write_text("my backup\n")
+
+
+FOLLOW = [
+    ("compare-force-through-a-listed-link", link_in_the_manifest,
+     ["compare", "scenes/scene.xml", "--out", "run", "--force", *TINY_COMPARE], "run",
+     r"holds link, a symbolic link; mi-envmap never writes or removes anything through one"),
+    ("compare-into-a-subfolder-that-is-a-link", subfolder_a_link,
+     ["compare", "scenes/scene.xml", "--out", "run", "--force", *TINY_COMPARE], "run",
+     r"holds cube-emitter, a symbolic link"),
+    ("sweep-cells-a-link", cells_a_link, ["sweep", "scenes/scene.xml", "--out", "sw", *TINY_SWEEP], "sw",
+     r"holds cells, a symbolic link"),
+    ("sweep-force-cells-a-link", cells_a_link, ["sweep", "scenes/scene.xml", "--out", "sw", "--force",
+                                                *TINY_SWEEP], "sw", r"holds cells, a symbolic link"),
+    ("analyze-manifest-a-link", manifest_a_link, ["analyze", "--res", "4", "--params", "cube", "--out", "run",
+                                                  "--force"], "run", r"holds \.mi-envmap-run, a symbolic link"),
+    ("compare-out-a-symlink-loop", out_a_link_loop, ["compare", "scenes/scene.xml", "--out", "loop",
+                                                     *TINY_COMPARE], "loop", r"a loop of symbolic links"),
+    ("analyze-out-a-dangling-link", out_a_dangling_link, ["analyze", "--res", "4", "--params", "cube", "--out",
+                                                          "dangling"], "dangling", r"a symbolic link to nothing"),
+    ("sweep-rerun-keeps-a-file-named-like-a-temporary", users_file_named_like_a_temporary,
+     ["sweep", "scenes/scene.xml", "--out", "sw", *TINY_SWEEP], "sw",
+     r"holds \.report\.html\.20251221\.tmp\.bak, which mi-envmap did not write"),
+]
+
+
+@pytest.mark.parametrize("setup, argv, names, pattern", [c[1:] for c in FOLLOW], ids=[c[0] for c in FOLLOW])
+def test_8_no_symbolic_link_is_followed_and_no_users_file_taken_for_a_temporary(home, capfd, setup, argv,
+                                                                               names, pattern):
+    setup(home)
+    assert_refused(home, capfd, argv, names, pattern)
+
+
+def test_8b_negative_control_without_the_links_force_removes_the_listed_files(home):
+    """The cases of test 8 can fail: where a real folder stands in for the link, --force
+    removes the listed file (the user's, through the link, before); a file named like a
+    temporary that the manifest lists goes; a subfolder that is a real folder is written."""
+    _earlier_run(home / "run", {"report.json": "{}", "link/thesis.txt": "listed"})
+    _earlier_run(home / "sw", {"report.html": "<html>", ".report.html.20251221.tmp.bak": "listed"}, "sweep")
+    for out in ("run", "sw"):
+        folder = mio.OutputFolder(home / out, force=True)
+        with folder:
+            mio.write_bytes_atomic(folder.path / "cube-emitter" / "render.exr", b"new")
+        assert sorted(p.name for p in (home / out).rglob("*") if p.is_file()) == [mio.RUN_MANIFEST, "render.exr"]
+
+
+def test_8c_a_link_made_after_the_check_is_not_written_through(home):
+    user = _user_folder(home)
+    before = snapshot(user)
+    folder = mio.OutputFolder(home / "run")
+    with folder:
+        mio.write_bytes_atomic(folder.path / "report.json", b"{}")
+        (folder.path / "cube-emitter").symlink_to(user)
+        with pytest.raises(InputError, match=r"run: cube-emitter is a symbolic link; mi-envmap never writes"):
+            mio.write_bytes_atomic(folder.path / "cube-emitter" / "render.exr", b"new")
+        (folder.path / "cube-emitter").unlink()
+        mio.write_bytes_atomic(folder.path / "cube-emitter" / "render.exr", b"new")  # control: a real folder
+    assert snapshot(user) == before
+    assert (home / "run" / "cube-emitter" / "render.exr").read_bytes() == b"new"
+
+
+def test_8d_temporaries_lie_in_a_private_subfolder_the_manifest_names(home):
+    """While a run writes, its temporaries lie in OUT/.mi-envmap-tmp-<random token>, which
+    its manifest names; a killed run's leftovers there go when the next run starts, and
+    nothing else is taken for one."""
+    seen = []
+    folder = mio.OutputFolder(home / "run")
+    with folder:
+        mio.write_atomic([(folder.path / "a" / "report.json", lambda tmp: seen.append(tmp) or tmp.write_text("{}"))])
+        manifest = json.loads((folder.path / mio.RUN_MANIFEST).read_text())
+    scratch = home / "run" / manifest["temporaries"]
+    assert seen[0].parent == scratch and re.fullmatch(r"\.mi-envmap-tmp-[0-9a-f]{16}", scratch.name)
+    assert not scratch.exists() and not (home / "run" / mio.LOCK_FILE).exists()
+    scratch.mkdir()  # as a killed run leaves it
+    (scratch / "0123456789abcdef.json").write_text("half")
+    again = mio.OutputFolder(home / "run", force=True)
+    with again:
+        mio.write_bytes_atomic(again.path / "a" / "report.json", b"{}")
+    assert not scratch.exists()
+    assert sorted(p.relative_to(home / "run").as_posix() for p in (home / "run").rglob("*") if p.is_file()) == [
+        mio.RUN_MANIFEST, "a/report.json"]
+
+
+# ------------------------------- 9. single-file outputs: only our own files, never an input
+def users_exr(home):
+    _user_folder(home)  # user/render.exr: an EXR mi-envmap did not write
+
+
+def scene_naming_a_map(home):
+    """A scene whose environment is the map file maps/env.exr (written by mi-envmap, so
+    only the input rule protects it)."""
+    emitter = '<emitter type="latlong_envmap"><string name="filename" value="../maps/env.exr"/></emitter>'
+    (home / "scenes" / "with_map.xml").write_text(scene_text(emitter))
+    os.utime(home / "scenes" / "with_map.xml", ns=(OLD_MTIME_NS, OLD_MTIME_NS))
+
+
+def scene_including_a_map(home):
+    """A scene that includes a file whose emitter names the map file maps/env.exr."""
+    emitter = '<emitter type="latlong_envmap"><string name="filename" value="../maps/env.exr"/></emitter>'
+    (home / "scenes" / "part.xml").write_text(f'<scene version="3.0.0">{emitter}</scene>')
+    (home / "scenes" / "includes.xml").write_text(scene_text('<include filename="part.xml"/>'))
+
+
+SINGLE_FILE = [
+    ("convert-onto-a-users-exr", users_exr, ["convert", "builtin:test", "user/render.exr", "--to", "cube", "--res",
+                                             "4"], "user/render.exr", r"exists and mi-envmap did not write it; use --force"),
+    ("convert-onto-a-users-png", None, ["convert", "builtin:test", "full.png", "--to", "cube", "--res", "4"],
+     "full.png", r"mi-envmap did not write it"),
+    ("convert-onto-its-own-input", None, ["convert", "env.exr", "env.exr", "--to", "latlong", "--res", "4",
+                                          "--force"], "env.exr", r"is env\.exr, an input of this command"),
+    ("convert-onto-its-input-by-another-name", None, ["convert", "maps/../env.exr", "./env.exr", "--to", "latlong",
+                                                      "--res", "4", "--force"], "env.exr", r"an input of this command"),
+    ("convert-onto-a-face-of-its-input", None, ["convert", "faces/env_posx.exr", "faces/env_negx.exr", "--to",
+                                                "latlong", "--res", "4", "--force"], "faces/env_negx.exr",
+     r"an input of this command"),
+    ("render-onto-a-users-exr", users_exr, ["render", "scenes/scene.xml", "-o", "user/render.exr"],
+     "user/render.exr", r"mi-envmap did not write it"),
+    ("render-onto-the-scenes-map", scene_naming_a_map, ["render", "scenes/with_map.xml", "-o", "maps/env.exr",
+                                                        "--force"], "maps/env.exr", r"an input of this command"),
+    ("render-onto-a-map-an-include-names", scene_including_a_map, ["render", "scenes/includes.xml", "-o",
+                                                                   "maps/env.exr", "--force"], "maps/env.exr",
+     r"an input of this command"),
+    ("capture-onto-a-users-exr", users_exr, ["capture", "scenes/scene.xml", "--at", "0,0,0.5", "--to", "cube",
+                                             "--res", "4", "--spp", "1", "-o", "user/render.exr"],
+     "user/render.exr", r"mi-envmap did not write it"),
+    ("capture-onto-the-scenes-map", scene_naming_a_map, ["capture", "scenes/with_map.xml", "--at", "0,0,0.5",
+                                                         "--to", "cube", "--res", "4", "--spp", "1", "-o",
+                                                         "maps/env.exr", "--force"], "maps/env.exr",
+     r"an input of this command"),
+]
+
+
+@pytest.mark.parametrize("setup, argv, names, pattern", [c[1:] for c in SINGLE_FILE],
+                         ids=[c[0] for c in SINGLE_FILE])
+def test_9_single_file_outputs_replace_only_their_own_files_and_never_an_input(home, capfd, setup, argv,
+                                                                             names, pattern):
+    if setup is not None:
+        setup(home)
+    assert_refused(home, capfd, argv, names, pattern)
+
+
+def test_9b_negative_control_their_own_outputs_and_force_are_replaced(home, capfd):
+    """The refusals of test 9 can fail: an earlier output of mi-envmap (convert's, render's)
+    is replaced without --force, a user's file with --force, and the same command onto
+    another file than its input writes."""
+    users_exr(home)
+    mitsuba_exr = home / "user" / "render.exr"
+    assert not mio.written_by_mi_envmap(mitsuba_exr) and mio.written_by_mi_envmap(home / "env.exr")
+    commands = [["convert", "builtin:test", "env.exr", "--to", "cube", "--res", "4"],
+                ["convert", "builtin:test", "user/render.exr", "--to", "cube", "--res", "4", "--force"],
+                ["convert", "env.exr", "env2.exr", "--to", "latlong", "--res", "4"],
+                ["render", "scenes/scene.xml", "-o", "out.png"],
+                ["render", "scenes/scene.xml", "-o", "out.png"]]  # its own earlier output
+    for argv in commands:
+        before = snapshot(home)
+        status, _, err = run(capfd, *argv)
+        assert status == 0, err
+        target = home / argv[2 if argv[0] == "convert" else 3]
+        assert snapshot(home).get(target.relative_to(home).as_posix()) != before.get(
+            target.relative_to(home).as_posix())
+        assert mio.written_by_mi_envmap(target)
+    # a file mi-envmap cannot mark (JPEG, Radiance HDR) is never taken for one of its own
+    status, _, err = run(capfd, "render", "scenes/scene.xml", "-o", "out.jpg")
+    assert status == 0, err
+    assert_refused(home, capfd, ["render", "scenes/scene.xml", "-o", "out.jpg"], "out.jpg", r"did not write it")
+
+
+# ------------------------------- 10. one run per folder, SIGTERM, workers end with their sweep
+def _hold_lock(folder: Path):
+    """Lock ``folder`` as a run in another process would (the open lock file, to be closed)."""
+    import fcntl
+
+    folder.mkdir(exist_ok=True)
+    lock = open(folder / mio.LOCK_FILE, "w")
+    fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    lock.write("4242\n")
+    lock.flush()
+    os.utime(folder / mio.LOCK_FILE, ns=(OLD_MTIME_NS, OLD_MTIME_NS))
+    return lock
+
+
+MESH = str(ROOT / "scenes" / "meshes" / "shape_torus.ply")
+LOCKED = [
+    ("compare", ["compare", "scenes/scene.xml", "--out", "run", "--force", *TINY_COMPARE]),
+    ("sweep", ["sweep", "scenes/scene.xml", "--out", "run", *TINY_SWEEP]),
+    ("demo", ["demo", "--out", "run", "--force"]),
+    ("analyze", ["analyze", "--res", "4", "--params", "cube", "--out", "run", "--force"]),
+    ("compare-texturing", ["compare-texturing", MESH, "--out", "run", "--force", "--methods", "cube"]),
+    ("polycube", ["polycube", MESH, "--out", "run", "--force"]),
+]
+
+
+@pytest.mark.parametrize("argv", [c[1] for c in LOCKED], ids=[c[0] for c in LOCKED])
+def test_10_a_folder_another_run_holds_is_refused_at_once(home, capfd, argv):
+    lock = _hold_lock(home / "run")
+    try:
+        start = time.perf_counter()
+        assert_refused(home, capfd, argv, "run", r"another mi-envmap run \(process 4242\) is writing into this "
+                                                 r"folder; wait for it to end or choose another folder")
+        assert time.perf_counter() - start < 5.0  # before any work
+    finally:
+        lock.close()
+    # negative control: once the other run ended, the same folder is accepted
+    status, _, err = run(capfd, "analyze", "--res", "4", "--params", "cube", "--out", "run", "--force")
+    assert status == 0, err
+    assert not (home / "run" / mio.LOCK_FILE).exists()
+
+
+def _wait_for(proc: subprocess.Popen, ready, what: str, timeout: float = 180.0) -> None:
+    """Wait until ``ready()`` while ``proc`` runs (AssertionError if it ends first)."""
+    deadline = time.monotonic() + timeout
+    while not (done := ready()) and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert done, f"no {what} within {timeout:.0f} s" if proc.poll() is None else \
+        f"the run ended before {what}: {proc.stderr.read()}"
+
+
+def _listed_and_present(out: Path) -> tuple[set, set]:
+    listed = set(json.loads((out / mio.RUN_MANIFEST).read_text())["files"])
+    present = {p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file()} - {mio.RUN_MANIFEST}
+    return listed, present
+
+
+CONCURRENT = [
+    ("compare", ["compare", "scenes/scene.xml", "--out", "run", "--force", "--width", "32", "--height", "32",
+                 "--res", "8", "--spp", "4", "--frames", "3", "--params", "cube", "latlong", "--modes", "emitter"]),
+    ("sweep", ["sweep", "scenes/scene.xml", "--out", "run", *TINY_SWEEP]),
+]
+
+
+@pytest.mark.slow  # two runs each, one in a process of its own
+@pytest.mark.parametrize("argv", [c[1] for c in CONCURRENT], ids=[c[0] for c in CONCURRENT])
+def test_10b_a_second_run_into_the_same_folder_is_refused_and_the_first_stays_whole(home, capfd, argv):
+    first = _start(home, *argv)
+    try:
+        _wait_for(first, (home / "run" / mio.RUN_MANIFEST).exists, "its first file")
+        status, _, err = run(capfd, *argv)
+        assert_one_line(status, err, "run", r"another mi-envmap run \(process \d+\) is writing into this folder")
+        assert first.wait(timeout=300) == 0, first.stderr.read()
+    finally:
+        first.kill()
+    listed, present = _listed_and_present(home / "run")
+    assert present == listed and "report.json" in {Path(rel).name for rel in listed}
+    rerun = argv if argv[0] == "sweep" else argv[:5] + TINY_COMPARE  # the sweep resumes: nothing to compute
+    status, _, err = run(capfd, *rerun)  # the first's folder accepts a rerun
+    assert status == 0, err
+    assert _listed_and_present(home / "run")[0] == _listed_and_present(home / "run")[1]
+
+
+def test_10c_sigterm_while_a_map_is_written(home):
+    """SIGTERM while the temporary of a large map is being written (it lives for seconds
+    there): status 143, one line, and the temporary is gone."""
+    before = snapshot(home)
+    proc = _start(home, "convert", "builtin:test", "big.exr", "--to", "cube", "--res", "1024", "--samples", "1")
+    _wait_for(proc, lambda: bool(_temporaries(home)), "temporary of big.exr")
+    status, err = _interrupt(proc, signum=signal.SIGTERM)
+    assert_one_line(status, err, None, r"^mi-envmap: error: terminated$", want_status=143)
+    assert snapshot(home) == before  # no .big.exr.*.tmp.exr, no big.exr
+
+
+def test_10d_sigterm_in_the_middle_of_a_comparison(home, capfd):
+    proc = _start(home, "compare", "scenes/scene.xml", "--out", "run", "--width", "32", "--height", "32",
+                  "--res", "8", "--spp", "4", "--frames", "3")
+    _wait_for(proc, (home / "run" / mio.RUN_MANIFEST).exists, "its first file")
+    status, err = _interrupt(proc, signum=signal.SIGTERM)
+    assert_one_line(status, err, None, r"^mi-envmap: error: terminated$", want_status=143)
+    assert _temporaries(home) == [] and not (home / "run" / mio.LOCK_FILE).exists()
+    listed, present = _listed_and_present(home / "run")
+    assert present <= listed and "report.json" not in present
+    status, _, err = run(capfd, "compare", "scenes/scene.xml", "--out", "run", "--force", *TINY_COMPARE)
+    assert status == 0, err
+
+
+SLOW_WRITE = """
+import sys, time
+from pathlib import Path
+from mi_envmap import io
+def write(tmp):
+    tmp.write_text("half")
+    print("writing", flush=True)
+    time.sleep(60)
+io.write_atomic([(Path(sys.argv[1]), write)])
+"""
+
+
+def test_10e_negative_control_python_alone_leaves_a_temporary_on_sigterm(home):
+    """What test 10c and 10d rule out happens without mi-envmap's handler: a write killed
+    by SIGTERM leaves its temporary beside the target."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.Popen([sys.executable, "-c", SLOW_WRITE, str(home / "big.exr")], env=env,
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "writing"
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=60) == -signal.SIGTERM
+    finally:
+        proc.kill()
+    assert [p.name for p in _temporaries(home)] and re.fullmatch(r"\.big\.exr\.mi-envmap-[0-9a-f]{16}\.tmp\.exr",
+                                                                 _temporaries(home)[0].name)
+
+
+def _workers(pid: int) -> list[int]:
+    """The processes ``pid`` started (their parent is ``pid``), zombies left out."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                state, parent = (entry / "stat").read_text().rsplit(")", 1)[1].split()[:2]
+            except (OSError, ValueError):
+                continue
+            if int(parent) == pid and state != "Z":
+                found.append(int(entry.name))
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def _ended(pids, timeout: float = 30.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while any(_alive(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return not any(_alive(p) for p in pids)
+
+
+def _ignores_ctrl_c(pid: int) -> bool:
+    """Whether process ``pid`` ignores SIGINT (what :func:`mi_envmap.sweep.end_with_parent`
+    does first)."""
+    try:
+        status = (Path("/proc") / str(pid) / "status").read_text()
+    except OSError:
+        return False
+    ignored = int(re.search(r"^SigIgn:\s*([0-9a-f]+)", status, re.M).group(1), 16)
+    return bool(ignored >> (signal.SIGINT - 1) & 1)
+
+
+#: A sweep whose cells run in two workers.
+WORKER_SWEEP = ["sweep", "scenes/scene.xml", "--out", "sw", "--res", "4", "8", "--params", "cube", "--modes",
+                "emitter", "--spp", "4", "--width", "32", "--height", "32", "--frames", "3", "--jobs", "2"]
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").is_file(), reason="needs /proc")
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM, signal.SIGKILL], ids=["SIGINT", "SIGTERM", "SIGKILL"])
+def test_10f_a_sweeps_workers_end_with_it_however_it_ends(home, signum):
+    """Stopped while its two workers compute their cells (each in a temporary folder),
+    a sweep leaves no worker running; stopped by SIGINT or SIGTERM, also no temporary
+    folder and no lock; after SIGKILL its folder is taken again at once."""
+    (home / "tmp").mkdir()
+    proc = _start(home, *WORKER_SWEEP, tmpdir=home / "tmp")
+    try:
+        def computing():
+            workers = [p for p in _workers(proc.pid) if _ignores_ctrl_c(p)]
+            return len(workers) == 2 and list((home / "tmp").glob("mi-envmap-sweep-*/mi-envmap-cell-*"))
+
+        _wait_for(proc, computing, "two workers computing cells")
+        workers = [p for p in _workers(proc.pid) if _ignores_ctrl_c(p)]
+        proc.send_signal(signum)
+        status = proc.wait(timeout=60)
+        assert _ended(workers), f"workers {workers} outlived the sweep ({signal.Signals(signum).name})"
+    finally:
+        proc.kill()
+    if signum == signal.SIGKILL:  # nothing of the sweep's runs after it
+        SweepFolder(home / "sw").release()
+        return
+    err = proc.stderr.read()
+    assert_one_line(status, err.strip().splitlines()[-1], None,
+                    "interrupted" if signum == signal.SIGINT else "terminated", want_status=128 + signum)
+    assert list((home / "tmp").iterdir()) == []  # no mi-envmap-sweep-* or mi-envmap-cell-* folder
+    assert _temporaries(home / "sw") == [] and not (home / "sw" / mio.LOCK_FILE).exists()
+
+
+BOUND_WORKER = """
+import concurrent.futures, multiprocessing, os, sys, time
+from mi_envmap.sweep import end_with_parent
+if __name__ == "__main__":
+    bound = dict(initializer=end_with_parent, initargs=(os.getpid(),)) if sys.argv[1] == "bound" else {}
+    pool = concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"), **bound)
+    print(pool.submit(os.getpid).result(), flush=True)  # its initializer has run
+    pool.submit(time.sleep, 120)
+    time.sleep(120)
+"""
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").is_file(), reason="needs /proc")
+@pytest.mark.parametrize("how", ["bound", "unbound"])
+def test_10g_a_worker_ends_when_its_parent_is_killed_and_without_end_with_parent_it_does_not(how):
+    """The mechanism of test 10f, and its negative control: a spawned worker outlives its
+    parent's SIGKILL unless it ran :func:`mi_envmap.sweep.end_with_parent`."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    parent = subprocess.Popen([sys.executable, "-c", BOUND_WORKER, how], env=env, stdout=subprocess.PIPE, text=True)
+    worker = None
+    try:
+        worker = int(parent.stdout.readline())
+        parent.kill()
+        parent.wait(timeout=30)
+        if how == "bound":
+            assert _ended([worker], timeout=10.0)
+        else:
+            time.sleep(2 * sweep.PARENT_POLL)
+            assert _alive(worker), "the control: an unbound worker outlives its parent"
+    finally:
+        parent.kill()
+        if worker is not None and _alive(worker):
+            os.kill(worker, signal.SIGKILL)
