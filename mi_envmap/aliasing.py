@@ -59,6 +59,7 @@ __all__ = [
     "temporal_flicker",
     "flicker_excess",
     "error_flicker",
+    "frame_steps",
     "directions_to_latlong_uv",
     "uniform_directions",
 ]
@@ -233,6 +234,28 @@ def error_flicker(config_frames: np.ndarray | Sequence[np.ndarray],
     """
     c, t = _pair_frames(config_frames, truth_frames)
     return _flicker(c - t)
+
+
+def frame_steps(frames) -> np.ndarray:
+    """Each seed pair's frame-to-frame steps, stacked as rows of one image, for a squared
+    bias over the pairs (:func:`mi_envmap.stats.squared_bias` of a configuration's steps
+    against the truth's: the error flicker without the noise).
+
+    Parameters
+    ----------
+    frames : numpy.ndarray
+        (K, F, H, W, 3) F >= 2 frames of each of K seed pairs.
+
+    Returns
+    -------
+    numpy.ndarray
+        (K, (F - 1) H, W, 3): pair k's ``f_{j+1} - f_j`` for j = 0 .. F-2, one above the other.
+    """
+    arr = np.asarray(frames, dtype=np.float64)
+    if arr.ndim != 5 or arr.shape[1] < 2:
+        raise InputError(f"frames: expected (K, F >= 2, H, W, C) frames of K seed pairs, got {arr.shape}")
+    steps = np.diff(arr, axis=1)
+    return steps.reshape(arr.shape[0], -1, *arr.shape[3:])
 
 
 # ------------------------------------------------------------ directions

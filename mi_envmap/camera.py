@@ -41,13 +41,19 @@ def pixel_angle(sensor) -> float:
     return 2.0 * math.tan(math.radians(fov) / 2.0) / int(sensor.film().crop_size()[0])
 
 
-def camera_rays(sensor) -> tuple["mi.Ray3f", tuple[int, int]]:
+def camera_rays(sensor, differential: bool = False) -> tuple["mi.Ray3f", tuple[int, int]]:
     """One ray through the centre of every pixel of ``sensor``'s film (time 0, the
     middle of the wavelength range and of the aperture).
 
+    Parameters
+    ----------
+    sensor : mitsuba.Sensor
+    differential : bool
+        Ray differentials to the neighbouring pixels' centres as well (a pixel's footprint).
+
     Returns
     -------
-    (mi.Ray3f, (H, W))
+    (mi.Ray3f or mi.RayDifferential3f, (H, W))
         ``H * W`` rays, pixel ``(row, col)`` at index ``row * W + col``, and the film's
         crop size.
     """
@@ -55,7 +61,8 @@ def camera_rays(sensor) -> tuple["mi.Ray3f", tuple[int, int]]:
     row, col = np.mgrid[0:height, 0:width]
     centres = mi.Point2f(((col.ravel() + 0.5) / width).astype(np.float32),
                          ((row.ravel() + 0.5) / height).astype(np.float32))
-    ray, _ = sensor.sample_ray(0.0, 0.5, centres, mi.Point2f(0.5))
+    sample = sensor.sample_ray_differential if differential else sensor.sample_ray
+    ray, _ = sample(0.0, 0.5, centres, mi.Point2f(0.5))
     return ray, (height, width)
 
 

@@ -49,6 +49,7 @@ ground truth), :func:`compare_configuration` for each (parameterization, mode) c
     results["statistics"] = {"pairs": K, "seeds": [...], "floor_seeds": [...],
                              "method": "jackknife", "level": 0.95, "headline": [...],
                              "regions": {"concentrated": {"pixels": n, "cones": [...], ...}, ...}}
+                             # "pixels": None, "empty": "no pixels" for a region without pixels
     results["configurations"][i] = {
         "name": "cube-emitter", "param": "cube", "mode": "emitter", "filter": "bilinear",
         "resolution": 23, "texels": 3174,                 # stored texel count
@@ -62,7 +63,9 @@ ground truth), :func:`compare_configuration` for each (parameterization, mode) c
     E = {"value": v, "low": lo, "high": hi, "kind": "squared_bias" | "relative_squared_bias"
          | "pair_mean" | "pair_values", "unbiased": bool}
     D = {"rmse": ..., "relative": ..., "solid_angle": ..., "squared_error": ...,
-         "squared_radiance": ...}   (mi_envmap.quadrature.RegionError; rmse NaN where empty)
+         "squared_radiance": ...} or None for a region without directions
+         (mi_envmap.quadrature.RegionError; relative = sqrt(squared_error / the sphere's
+         squared radiance), so the parts add in quadrature to the total)
     results["noise_floor"] = {"estimates": {region: {METRIC: E}}}
     results["rankings"] = {mode: {region: {METRIC: mi_envmap.stats.Ranking.to_dict()}}}
 
@@ -72,6 +75,7 @@ METRIC is a name of :data:`ESTIMATES`; the headline ones are :data:`HEADLINE`.
 from __future__ import annotations
 
 import copy
+import functools
 import math
 import os
 import platform
@@ -114,6 +118,9 @@ MAX_SEED = (1 << 32) // SEED_BLOCK - 1
 REGIONS = ("total", "concentrated", "rest")
 #: The metrics of the terminal table and of the rankings.
 HEADLINE = ("rmse", "relmse", "flip", "ciede2000_mean")
+#: "Indistinguishable from the truth": an unbiased estimate whose interval's upper end lies
+#: below this fraction of the signal (of the truth's RMS over the region; 1 for relmse).
+INDISTINGUISHABLE = 0.01
 #: Interval method and level of every estimate (mi_envmap.stats).
 INTERVAL = stats.DEFAULT_METHOD
 LEVEL = stats.DEFAULT_LEVEL
@@ -302,15 +309,15 @@ class _Renderer:
         self.scene_path = scene_path
         self.settings = settings
 
-    def load(self, root: ET.Element, one_spp_centres=False, spp=None):
+    def load(self, root: ET.Element, spp=None):
         from .scene import load_xml
         root = copy.deepcopy(root)
         if root.find("integrator") is None:
             root.insert(0, _element("integrator", {"type": "path"}))
-        self._set_film(root, one_spp_centres, spp)
+        self._set_film(root, spp)
         return load_xml(root, self.scene_path)
 
-    def _set_film(self, root, one_spp_centres, spp):
+    def _set_film(self, root, spp):
         sensor = root.find("sensor")
         if sensor is None:
             raise InputError(f"{self.settings.scene}: the scene has no sensor")
@@ -331,23 +338,41 @@ class _Renderer:
         for c in list(sensor):
             if c.tag == "sampler":
                 sensor.remove(c)
-        if one_spp_centres:
-            # one sample at each pixel centre, as a rasterizer computes it
-            sensor.append(_element("sampler", {"type": "stratified"}, [
-                _element("integer", {"name": "sample_count", "value": 1}),
-                _element("boolean", {"name": "jitter", "value": "false"})]))
-        else:
-            sensor.append(_element("sampler", {"type": "independent"}, [
-                _element("integer", {"name": "sample_count", "value": spp or self.settings.spp})]))
+        sensor.append(_element("sampler", {"type": "independent"}, [
+            _element("integer", {"name": "sample_count", "value": spp or self.settings.spp})]))
 
-    def render(self, root, seeds, one_spp_centres=False, spp=None) -> np.ndarray:
+    def render(self, root, seeds, spp=None) -> np.ndarray:
         """The scene loaded once and rendered with each seed: (len(seeds), H, W, 3) float32."""
         from .scene import naming
-        scene = self.load(root, one_spp_centres, spp)
+        scene = self.load(root, spp)
         out = []
         with naming(self.scene_path):
             for seed in seeds:
                 out.append(np.array(mi.render(scene, seed=seed), dtype=np.float32)[..., :3])
+        del scene
+        return np.stack(out)
+
+    def render_centres(self, root, seeds) -> np.ndarray:
+        """The pixel-centre render, as a rasterizer's camera sees the scene: every one of
+        the ``spp`` samples of a pixel through its centre (with the pixel's ray
+        differentials), the light transport sampled by the scene's integrator as in
+        :meth:`render`, so that its mean is the radiance through the centre and its noise
+        is independent across seeds. (len(seeds), H, W, 3) float32."""
+        from .scene import naming
+        scene = self.load(root)
+        sensor = scene.sensors()[0]
+        ray, (height, width) = camera_rays(sensor, differential=True)
+        spp = self.settings.spp
+        lanes = dr.arange(mi.UInt32, height * width * spp) // spp
+        ray = dr.gather(type(ray), ray, lanes)
+        out = []
+        with naming(self.scene_path):
+            for seed in seeds:
+                sampler = sensor.sampler().clone()
+                sampler.seed(seed, height * width * spp)
+                radiance, _, _ = scene.integrator().sample(scene, sampler, ray)
+                samples = np.array(radiance, dtype=np.float64)[:3].T
+                out.append(samples.reshape(height, width, spp, 3).mean(axis=2).astype(np.float32))
         del scene
         return np.stack(out)
 
@@ -368,11 +393,21 @@ def _environment_directions(scene) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             np.array(~si.is_valid()).reshape(h, w))
 
 
+def emitters_visible(root: ET.Element) -> bool:
+    """Whether the camera sees the environment where its rays miss: not where the scene's
+    integrator hides emitters (``hide_emitters``), whose background is black."""
+    integrator = root.find("integrator")
+    hidden = _prop(integrator, "hide_emitters") if integrator is not None else None
+    return _substitute(hidden, root).strip().lower() != "true" if hidden else True
+
+
 def seam_masks(scene, param_names, texel_angles, include_background=True) -> dict[str, np.ndarray]:
-    """Per parameterization, the pixels whose environment direction lies near one of its
-    seams: the mirror direction where the camera ray hits a shiny (delta or glossy, not
-    diffuse) surface and, with ``include_background``, the camera ray itself where it
-    sees the environment (which only the emitter mode changes)."""
+    """Per parameterization, the pixels that see the environment across one of its seams:
+    whose environment direction lies near the seam, the mirror direction where the camera
+    ray hits a shiny (delta or glossy, not diffuse) surface and, with
+    ``include_background`` (the emitter mode, where the camera sees the environment:
+    :func:`emitters_visible`), the camera ray itself where it misses. Background that the
+    camera does not see, and diffuse surfaces, are never in it."""
     d, shiny, background = _environment_directions(scene)
     relevant = (shiny | background) if include_background else shiny
     h, w = shiny.shape
@@ -490,12 +525,13 @@ class ImageEstimate:
 #: Every image estimate, in report order; the aliasing figures (one number per pair,
 #: over the whole image) are :data:`ALIASING_ESTIMATES`.
 ESTIMATES: dict[str, ImageEstimate] = {e.name: e for e in (
-    ImageEstimate("rmse", "RMSE without the noise: sign(S) sqrt|S|, S the unbiased squared bias over "
-                  "seed pairs (mean over pixels of d_k d_l, k < l)", "image units", "lower",
+    ImageEstimate("rmse", "RMSE without the noise: sqrt(max(S, 0)), S the unbiased squared bias over "
+                  "seed pairs (mean over pixels of d_k d_l, k < l); S <= 0 reads as its upper bound, "
+                  "below the noise", "image units", "lower",
                   lambda p, m: stats.squared_bias(p.images, p.truths, mask=m), stats.rms_reading),
     ImageEstimate("relmse", "relMSE without the noise: unbiased relative squared bias "
                   "(d_k d_l / (g_m^2 + 1e-2), m another pair)", "1", "lower",
-                  lambda p, m: stats.relative_squared_bias(p.images, p.truths, mask=m)),
+                  lambda p, m: stats.relative_squared_bias(p.images, p.truths, mask=m), stats.clamped_reading),
     ImageEstimate("rmse_plain", "plain RMSE, noise included: root of the mean over pairs of each pair's MSE",
                   "image units", "lower", lambda p, m: stats.pair_mean(p.maps("rmse"), m), stats.rms_reading),
     *(ImageEstimate(name, f"{metrics.METRICS[name].description}, mean over pairs (noise included)",
@@ -510,26 +546,47 @@ ESTIMATES: dict[str, ImageEstimate] = {e.name: e for e in (
 )}
 
 #: The aliasing figures (mi_envmap.aliasing) from K pairs: name -> (description, unit,
-#: reading). Raster aliasing, in every region, is the squared bias of the pixel-centre
-#: render C against the pairs' renders S_k (C held fixed: E[(C - S_k)(C - S_l)] =
-#: (C - E[S])^2), so the noise of S does not count; the flicker figures, over the whole
-#: image, are means of one number per pair.
+#: reading). The first three are squared biases over the pairs, without the noise (for
+#: k != l the noise of independent pairs cancels: E[a_k a_l] = (E a)^2). Raster aliasing
+#: (every region) is the deviation a_k = C_k - S_k of pair k's pixel-centre render from
+#: its supersampled render: the render's own, geometric aliasing (silhouettes) included,
+#: the truth's the baseline. Its excess and the error flicker (the whole image) are a
+#: deviation against the truth's alpha_k of the same seed, E[(a_k - alpha_k)(a_l -
+#: alpha_l)] = (E a - E alpha)^2: what the configuration adds to the scene's own, 0 in
+#: expectation for the truth against a second truth. The other two are means of one
+#: number per pair, noise included.
 ALIASING_ESTIMATES = {
-    "raster_aliasing": ("RMS of the 1-spp pixel-centre render minus the supersampled render, without "
-                        "the latter's noise: sign(S) sqrt|S|, S the squared bias over pairs", "image units",
-                        stats.rms_reading),
-    **{name: (f"{aliasing.MEASURES[name][0]}, mean over pairs", aliasing.MEASURES[name][1], _same)
-       for name in ("flicker_excess", "error_flicker", "temporal_flicker")},
+    "raster_aliasing": ("RMS of the pixel-centre render minus the supersampled render, without the noise: "
+                        "sqrt(max(S, 0)), S the squared bias over seed pairs of C_k - S_k (every sample of C "
+                        "through the pixel centre)", "image units", stats.rms_reading),
+    "raster_aliasing_excess": ("RMS of the pixel-centre render's deviation from the supersampled render beyond "
+                               "the truth's, without the noise: sqrt(max(S, 0)), S the squared bias over seed "
+                               "pairs of (C_k - S_k) - (C_truth,k - S_truth,k)", "image units", stats.rms_reading),
+    "error_flicker": ("RMS of the frame-to-frame change beyond the truth's, without the noise: sqrt(max(S, 0)), "
+                      "S the squared bias over seed pairs of the frame steps", "image units", stats.rms_reading),
+    **{name: (f"{aliasing.MEASURES[name][0]}, mean over pairs (noise included)", aliasing.MEASURES[name][1], _same)
+       for name in ("flicker_excess", "temporal_flicker")},
 }
 #: How each summary's interval is read, by name.
 _READINGS = {**{name: e.read for name, e in ESTIMATES.items()},
              **{name: read for name, (_, _, read) in ALIASING_ESTIMATES.items()}}
 
 
-def _reading(name: str, summary: stats.Summary) -> dict:
-    """A summary as the results give it: {value, low, high, kind, unbiased}."""
-    e = _READINGS[name](stats.interval(summary, INTERVAL, LEVEL))
-    return {"value": e.value, "low": e.low, "high": e.high, "kind": summary.kind, "unbiased": summary.unbiased}
+def _reading(name: str, summary: stats.Summary, threshold: float = math.nan,
+             floor: stats.Summary | None = None) -> dict:
+    """A summary as the results give it: {value, low, high, kind, unbiased, verdict,
+    reason}, and for an unbiased estimate ``signed`` (the squared estimate and its
+    interval as estimated, for averaging) and ``below_noise`` (it is <= 0: shown as its
+    upper bound). ``threshold``: of :func:`mi_envmap.stats.verdict`, in the summary's units."""
+    raw = stats.interval(summary, INTERVAL, LEVEL)
+    e = _READINGS[name](raw)
+    verdict = stats.verdict(raw, summary.unbiased, threshold,
+                            None if floor is None or floor.unbiased else stats.interval(floor, INTERVAL, LEVEL))
+    out = {"value": e.value, "low": e.low, "high": e.high, "kind": summary.kind, "unbiased": summary.unbiased,
+           "verdict": verdict.kind, "reason": verdict.reason}
+    if summary.unbiased:
+        out.update(signed={"value": raw.value, "low": raw.low, "high": raw.high}, below_noise=raw.value <= 0.0)
+    return out
 
 
 def measure_pairs(pairs: Pairs, regions: dict) -> dict:
@@ -550,10 +607,31 @@ def measure_pairs(pairs: Pairs, regions: dict) -> dict:
             for region, mask in regions.items()}
 
 
-def readings(summaries: dict) -> dict:
-    """:func:`measure_pairs`'s summaries as the results give them (region -> name -> E)."""
-    return {region: None if by_name is None else {name: _reading(name, s) for name, s in by_name.items()}
+def readings(summaries: dict, thresholds: dict | None = None, floor: dict | None = None) -> dict:
+    """:func:`measure_pairs`'s summaries as the results give them (region -> name -> E),
+    their verdicts against ``thresholds`` (:func:`verdict_thresholds`) and, for the pair
+    means, the noise ``floor``'s summaries (region -> name -> Summary)."""
+    thresholds, floor = thresholds or {}, floor or {}
+    return {region: None if by_name is None else
+            {name: _reading(name, s, (thresholds.get(region) or {}).get(name, math.nan),
+                            (floor.get(region) or {}).get(name)) for name, s in by_name.items()}
             for region, by_name in summaries.items()}
+
+
+def verdict_thresholds(truths: np.ndarray, regions: dict) -> dict:
+    """Region -> figure -> the threshold below which an unbiased estimate's upper end is
+    "indistinguishable from the truth": (:data:`INDISTINGUISHABLE` x the truth's RMS over
+    the region)^2 for the squared errors in image units (the truth's mean square without
+    its noise: the cross-seed mean of g_k g_l), :data:`INDISTINGUISHABLE`^2 for relmse."""
+    out = {}
+    for region, mask in regions.items():
+        if mask is None:
+            continue
+        signal = max(stats.squared_bias(truths, np.zeros_like(truths), mask=mask).value, 0.0)
+        absolute = INDISTINGUISHABLE ** 2 * signal
+        out[region] = {"rmse": absolute, "raster_aliasing_excess": absolute, "error_flicker": absolute,
+                       "relmse": INDISTINGUISHABLE ** 2}
+    return out
 
 
 # ----------------------------------------------------------------------------- stages
@@ -611,15 +689,30 @@ class References:
     images: np.ndarray
     #: (K, H, W, 3) pair k's second truth, with a seed of its own (the noise floor)
     floor_images: np.ndarray
-    #: (H, W, 3) one sample at each pixel centre (raster aliasing)
+    #: (K, H, W, 3) every sample through its pixel's centre, pair k's seed (raster aliasing)
     centres: np.ndarray
+    #: (K, H, W, 3) the same with the second truths' seeds
+    floor_centres: np.ndarray
     #: (K, F, H, W, 3) the rotating environment's frames (flicker), pair k's seed in each
     frames: np.ndarray
-    #: mode -> parameterization -> (H, W) pixels near a seam
+    #: (K, F, H, W, 3) the same with the second truths' seeds
+    floor_frames: np.ndarray
+    #: mode -> parameterization -> (H, W) pixels that see the environment across a seam
     masks: dict
     #: region name -> (H, W) pixels of the region, or None where it has none
     regions: dict
     seconds: float
+
+    @functools.cached_property
+    def floor(self) -> dict:
+        """The noise floor's summaries: :func:`measure_pairs` of the second truths against
+        the truths (region -> name -> stats.Summary)."""
+        return measure_pairs(Pairs(self.floor_images, self.images), self.regions)
+
+    @functools.cached_property
+    def thresholds(self) -> dict:
+        """:func:`verdict_thresholds` of the truths over the regions."""
+        return verdict_thresholds(self.images, self.regions)
 
 
 @dataclass
@@ -750,20 +843,24 @@ def render_references(c: Comparison, tick=_no_tick) -> References:
     images = c.renderer.render(truth, seeds)
     tick("reference")
     seconds = time.perf_counter() - start
-    floor_images = c.renderer.render(truth, pair_seeds(s, "floor"))
+    floor_seeds = pair_seeds(s, "floor")
+    floor_images = c.renderer.render(truth, floor_seeds)
     tick("noise reference")
-    centres = c.renderer.render(truth, seeds[:1], one_spp_centres=True)[0]
+    centres, floor_centres = (c.renderer.render_centres(truth, k) for k in (seeds, floor_seeds))
     tick("reference, pixel centres")
-    frames = []
+    frames, floor_frames = [], []
     for k in range(s.frames):
-        frames.append(c.renderer.render(c.truth(k * s.frame_step), seeds, spp=s.frame_spp))
+        turned = c.truth(k * s.frame_step)
+        frames.append(c.renderer.render(turned, seeds, spp=s.frame_spp))
+        floor_frames.append(c.renderer.render(turned, floor_seeds, spp=s.frame_spp))
         tick(f"reference, frame {k + 1}")
     texel_angles = {n: math.sqrt(4 * math.pi / params.get(n).texel_count(c.resolutions[n])) for n in s.params}
     scene = c.renderer.load(truth)
-    masks = {mode: seam_masks(scene, s.params, texel_angles, include_background=(mode == "emitter"))
+    masks = {mode: seam_masks(scene, s.params, texel_angles,
+                              include_background=(mode == "emitter" and emitters_visible(c.root)))
              for mode in s.modes}
-    return References(images, floor_images, centres, np.stack(frames, axis=1), masks, image_regions(c, scene),
-                      seconds)
+    return References(images, floor_images, centres, floor_centres, np.stack(frames, axis=1),
+                      np.stack(floor_frames, axis=1), masks, image_regions(c, scene), seconds)
 
 
 def _statistics(c: Comparison, refs: References) -> dict:
@@ -774,15 +871,22 @@ def _statistics(c: Comparison, refs: References) -> dict:
         "pairs": s.seeds, "seeds": pair_seeds(s), "floor_seeds": pair_seeds(s, "floor"),
         "capture_seeds": pair_seeds(s, "capture") if "dynamic" in s.modes else [],
         "method": INTERVAL, "level": LEVEL, "headline": list(HEADLINE),
+        "indistinguishable": {"fraction": INDISTINGUISHABLE,
+                              "text": f"{100 * INDISTINGUISHABLE:g} % of the truth's RMS over the region "
+                                      f"({100 * INDISTINGUISHABLE:g} % relative for relmse)"},
         "regions": {
-            "total": {"pixels": int(refs.regions["total"].sum())},
-            "concentrated": {"pixels": 0 if sun is None else int(sun.sum()), "sun_texels": SUN_TEXELS,
+            "total": _region_pixels(refs.regions["total"]),
+            "concentrated": {**_region_pixels(sun), "sun_texels": SUN_TEXELS,
                              "cones": [{"axis": list(cone.axis), "half_angle_deg": math.degrees(cone.half_angle)}
                                        for cone in c.cones],
-                             "cones_from": "source" if c.spec.startswith("builtin:") else
-                             f"texels above {quadrature.BRIGHT_MULTIPLE:g} x the median luminance of the lit texels"},
-            "rest": {"pixels": 0 if refs.regions["rest"] is None else int(refs.regions["rest"].sum())}},
+                             "cones_from": "source" if c.spec.startswith("builtin:") else quadrature.concentration_rule()},
+            "rest": _region_pixels(refs.regions["rest"])},
     }
+
+
+def _region_pixels(mask) -> dict:
+    """A region's pixel count, None (with why) for a region without pixels."""
+    return {"pixels": None, "empty": "no pixels"} if mask is None else {"pixels": int(mask.sum())}
 
 
 def _definitions() -> dict:
@@ -793,14 +897,13 @@ def _definitions() -> dict:
     return out
 
 
-def reference_results(c: Comparison, refs: References) -> tuple[dict, dict]:
+def reference_results(c: Comparison, refs: References) -> dict:
     """The results structure (mi_envmap.report's) with the ground truth's figures, the
-    noise floor and images written, and no configuration yet; and the noise floor's
-    summaries (region -> name -> stats.Summary) for the rankings."""
+    noise floor and images written, and no configuration yet."""
     s = c.settings
-    floor = measure_pairs(Pairs(refs.floor_images, refs.images), refs.regions)
-    truth_figures = {region: None if s is None else {"raster_aliasing": s}
-                     for region, s in _raster_aliasing(refs.centres, refs.images, refs.regions).items()}
+    # the truth against a second truth (other seeds): 0 in expectation
+    truth_figures = _aliasing_against_truth(refs.floor_centres, refs.floor_images, refs.floor_frames, refs)
+    truth_figures["total"].pop("flicker_excess")
     truth_figures["total"]["temporal_flicker"] = stats.pair_values(
         [aliasing.temporal_flicker(f).value for f in refs.frames])
     images = {"render": _save(c.out, "reference.exr", refs.images[0])}
@@ -815,12 +918,12 @@ def reference_results(c: Comparison, refs: References) -> tuple[dict, dict]:
         "timings": {"reference": refs.seconds},
         "statistics": _statistics(c, refs),
         "definitions": _definitions(),
-        "noise_floor": {"estimates": readings(floor)},
-        "ground_truth": {"estimates": readings(truth_figures),
+        "noise_floor": {"estimates": readings(refs.floor, refs.thresholds)},
+        "ground_truth": {"estimates": readings(truth_figures, refs.thresholds),
                          "images": images},
         "configurations": [],
     }
-    return results, floor
+    return results
 
 
 def configuration_scene(c: Comparison, p: str, mode: str, angle: float = 0.0, pair: int = 0) -> ET.Element:
@@ -841,13 +944,16 @@ def configuration_scene(c: Comparison, p: str, mode: str, angle: float = 0.0, pa
         _string("filename", _captured(c, truth, shape_id, p, angle, seed)), _string("filter", s.filter)])
 
 
-def _render_pairs(c: Comparison, p: str, mode: str, angle: float = 0.0, **options) -> np.ndarray:
-    """(K, H, W, 3) configuration (p, mode) with each pair's seed: one scene for all pairs,
-    or one per pair in the dynamic mode (whose maps are captured per pair)."""
+def _render_pairs(c: Comparison, p: str, mode: str, angle: float = 0.0, centres: bool = False,
+                  **options) -> np.ndarray:
+    """(K, H, W, 3) configuration (p, mode) with each pair's seed (its pixel-centre
+    render with ``centres``): one scene for all pairs, or one per pair in the dynamic
+    mode (whose maps are captured per pair)."""
     seeds = pair_seeds(c.settings)
+    render = c.renderer.render_centres if centres else c.renderer.render
     if mode != "dynamic":
-        return c.renderer.render(configuration_scene(c, p, mode, angle), seeds, **options)
-    return np.concatenate([c.renderer.render(configuration_scene(c, p, mode, angle, k), [seed], **options)
+        return render(configuration_scene(c, p, mode, angle), seeds, **options)
+    return np.concatenate([render(configuration_scene(c, p, mode, angle, k), [seed], **options)
                            for k, seed in enumerate(seeds)])
 
 
@@ -858,7 +964,7 @@ def render_configuration(c: Comparison, p: str, mode: str, tick=_no_tick) -> Ren
     start = time.perf_counter()
     images = _render_pairs(c, p, mode)
     tick(name)
-    centres = c.renderer.render(configuration_scene(c, p, mode), pair_seeds(s)[:1], one_spp_centres=True)[0]
+    centres = _render_pairs(c, p, mode, centres=True)
     tick(f"{name}, pixel centres")
     frames = []
     for k in range(s.frames):
@@ -867,25 +973,30 @@ def render_configuration(c: Comparison, p: str, mode: str, tick=_no_tick) -> Ren
     return Renders(images, centres, np.stack(frames, axis=1), time.perf_counter() - start)
 
 
-def _raster_aliasing(centres: np.ndarray, images: np.ndarray, regions: dict) -> dict:
-    """Region -> the squared bias of the pixel-centre render against the K pair renders
-    (:data:`ALIASING_ESTIMATES`) over its pixels, None for a region without pixels."""
-    held = np.broadcast_to(centres, images.shape)
-    return {region: None if mask is None else stats.squared_bias(held, images, mask=mask)
-            for region, mask in regions.items()}
+def _aliasing_against_truth(centres: np.ndarray, images: np.ndarray, frames: np.ndarray,
+                            refs: References) -> dict:
+    """Region -> name -> stats.Summary: raster aliasing and its excess (every region), error
+    flicker and flicker excess (the whole image) of renders made with the pairs' seeds (a
+    configuration's, or the second truths' for the truth's own) against the truth's
+    (:data:`ALIASING_ESTIMATES`); None for a region without pixels."""
+    deviation, truth_deviation = centres - images, refs.centres - refs.images
+    figures = {region: None if mask is None else
+               {"raster_aliasing": stats.squared_bias(centres, images, mask=mask),
+                "raster_aliasing_excess": stats.squared_bias(deviation, truth_deviation, mask=mask)}
+               for region, mask in refs.regions.items()}
+    figures["total"].update(
+        error_flicker=stats.squared_bias(aliasing.frame_steps(frames), aliasing.frame_steps(refs.frames)),
+        flicker_excess=stats.pair_values([aliasing.flicker_excess(f, g) for f, g in zip(frames, refs.frames)]))
+    return figures
 
 
 def aliasing_figures(renders: Renders, refs: References) -> tuple[dict, np.ndarray]:
-    """The configuration's raster aliasing (a squared bias over the pairs, in every
-    region), flicker excess and error flicker (means of one number per pair, over the whole
-    image): region -> name -> stats.Summary; and pair 0's raster-aliasing map."""
-    pairs = list(zip(renders.frames, refs.frames))
-    figures = {region: None if s is None else {"raster_aliasing": s}
-               for region, s in _raster_aliasing(renders.centres, renders.images, refs.regions).items()}
-    figures["total"].update(
-        flicker_excess=stats.pair_values([aliasing.flicker_excess(f, g) for f, g in pairs]),
-        error_flicker=stats.pair_values([aliasing.error_flicker(f, g).value for f, g in pairs]))
-    return figures, aliasing.raster_aliasing(renders.centres, renders.images[0]).map
+    """The configuration's aliasing figures against the truth's
+    (:func:`_aliasing_against_truth`) and its raster-aliasing map without the noise
+    (per pixel ``sqrt(max(S, 0))``)."""
+    figures = _aliasing_against_truth(renders.centres, renders.images, renders.frames, refs)
+    bias = stats.squared_bias_map(renders.centres, renders.images)
+    return figures, np.sqrt(np.maximum(bias, 0.0))
 
 
 def direction_error(c: Comparison, p: str) -> quadrature.QuadratureError:
@@ -916,8 +1027,9 @@ def compare_configuration(c: Comparison, refs: References, p: str, mode: str,
         if by_name is not None:
             summaries[region].update(by_name)
     seam = refs.masks[mode][p]
-    estimates = readings(summaries)
-    estimates["seam"] = {"rmse": _reading("rmse", stats.squared_bias(renders.images, refs.images, mask=seam))} \
+    estimates = readings(summaries, refs.thresholds, refs.floor)
+    estimates["seam"] = {"rmse": _reading("rmse", stats.squared_bias(renders.images, refs.images, mask=seam),
+                                          verdict_thresholds(refs.images, {"seam": seam})["seam"]["rmse"])} \
         if seam.any() else None
     direction = direction_error(c, p) if mode != "dynamic" else None
     bias = np.sqrt(np.maximum(stats.squared_bias_map(renders.images, refs.images), 0.0))
@@ -925,8 +1037,7 @@ def compare_configuration(c: Comparison, refs: References, p: str, mode: str,
                                    seam, direction)
     entry = {"name": name, "param": p, "mode": mode, "filter": c.settings.filter, "resolution": n,
              "texels": params.get(p).texel_count(n), "estimates": estimates,
-             "direction": None if direction is None else
-             {region: getattr(direction, region).to_dict() for region in REGIONS},
+             "direction": None if direction is None else direction.regions(),
              "metrics": {"seam_pixel_share": float(seam.mean()),
                          "seam_error_share": _error_share(pairs.maps("relmse").mean(axis=0), seam)},
              "images": images}
@@ -942,10 +1053,12 @@ def _configuration_images(out: Path, name: str, p: str, n: int, image, bias, fli
                            log=True, vmin=1e-4)
     images["flip"] = _heat(out, f"{name}/flip.png", flip, f"{name}: HDR-FLIP (pair 0)", "FLIP", vmin=0.0, vmax=1.0)
     images["raster_aliasing"] = _heat(out, f"{name}/raster_aliasing.png", alias_map,
-                                      f"{name}: 1 spp at pixel centres - supersampled", "radiance",
+                                      f"{name}: pixel centres - supersampled, without the noise, "
+                                      "sqrt(max(S, 0))", "radiance",
                                       log=True, vmin=1e-4)
     images["seam_mask"] = _heat(out, f"{name}/seam_mask.png", seam.astype(np.float32),
-                                f"{name}: pixels near a seam of {p}", "in mask", vmin=0.0, vmax=1.0)
+                                f"{name}: pixels that see the environment across a seam of {p}", "in mask",
+                                vmin=0.0, vmax=1.0)
     if direction is not None:
         images["direction_error"] = _heat(out, f"{name}/direction_error.png", direction.heatmap,
                                           f"{p} at N={n}: map - source over the sphere (lat-long view)",
@@ -953,25 +1066,27 @@ def _configuration_images(out: Path, name: str, p: str, n: int, image, bias, fli
     return images
 
 
-def rank_configurations(c: Comparison, floor: dict, measured: dict) -> dict:
+def rank_configurations(c: Comparison, refs: References, measured: dict) -> dict:
     """Per mode, region and headline metric, :func:`mi_envmap.stats.rank` over the mode's
     configurations (all on the same seed pairs and masks): mode -> region -> metric ->
-    Ranking.to_dict(). The noise floor marks "indistinguishable from the truth" for the
-    pair means; an unbiased estimate is so where its interval holds 0.
+    Ranking.to_dict(). An unbiased estimate is "indistinguishable from the truth" where its
+    interval's upper end lies below :func:`verdict_thresholds`; the pair means are judged
+    against the noise floor (``refs.floor``), never indistinguishable.
 
     Parameters
     ----------
-    floor : dict
-        The noise floor's summaries (region -> name -> Summary).
+    refs : References
     measured : dict
         Configuration name -> its summaries (region -> name -> Summary).
     """
-    out = {}
+    floor, out = refs.floor, {}
     for mode in c.settings.modes:
         names = [f"{p}-{mode}" for p in c.settings.params]
         out[mode] = {region: {m: stats.rank({n: measured[n][region][m] for n in names},
                                             None if floor[region][m].unbiased else floor[region][m],
-                                            INTERVAL, LEVEL).to_dict() for m in HEADLINE}
+                                            INTERVAL, LEVEL,
+                                            threshold=refs.thresholds[region].get(m, math.nan)).to_dict()
+                              for m in HEADLINE}
                      for region in REGIONS if floor[region] is not None}
     return out
 
@@ -990,13 +1105,13 @@ def run(settings: Settings, progress=None) -> Outcome:
 
     with c.folder:
         refs = render_references(c, tick)
-        results, floor = reference_results(c, refs)
+        results = reference_results(c, refs)
         measured = {}
         for p, mode in c.cells:
             entry, measured[entry["name"]], seconds = compare_configuration(c, refs, p, mode, tick)
             results["timings"][entry["name"]] = seconds
             results["configurations"].append(entry)
-        results["rankings"] = rank_configurations(c, floor, measured)
+        results["rankings"] = rank_configurations(c, refs, measured)
         report.write_report(results, c.out)
     return Outcome(results, {"report": c.out / "report.html"})
 

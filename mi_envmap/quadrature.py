@@ -12,34 +12,41 @@ decide the figure, so here nothing is random and the cones are integrated apart:
 
 * **Grid.** The equal-area octahedral map's ``grid x grid`` cells (each exactly
   ``4 pi / grid^2`` sr, ``EquiArea.texel_solid_angles``), one direction at each cell's
-  centre: the midpoint rule. It integrates the *smooth* part ``s`` of the source
-  everywhere, cones included, so its integrand has no edge at a cone's rim. Around a
-  cone the map holds the sun's power in texels far brighter than anything else, whose
-  edges the grid cuts: the cells within :data:`CAP_TEXELS` of the map's texels of a
-  cone are integrated with ``refine x refine`` directions each instead (sub-cells of
-  equal solid angle, since the map is equal-area), so that their edges cost no more
-  than the others'; fewer where that would exceed :data:`REFINE_BUDGET` directions
-  (a map of a few texels a face, whose caps cover much of the sphere: its texels are
-  then hundreds of cells across, and their edges cost little without it).
+  centre: the midpoint rule. Around a cone the map holds the sun's power in texels far
+  brighter than anything else, whose edges the grid cuts: the cells within
+  :data:`CAP_TEXELS` of the map's texels of a cone are integrated with ``refine x
+  refine`` directions each instead (sub-cells of equal solid angle, since the map is
+  equal-area), fewer where that would exceed :data:`REFINE_BUDGET` directions (a map of
+  a few texels a face, whose caps cover much of the sphere: its texels are then hundreds
+  of cells across, and their edges cost little without it). Of these, the directions
+  inside a cone are dropped (the cone's own cells stand for them) and the others share
+  the cells' solid angle less the cones'.
 * **Cones.** Each cone of half-angle ``alpha`` is cut into ``rings x sectors`` cells of
   equal solid angle (uniform in ``cos theta`` and in azimuth about the axis), one
   direction at each cell's centre, each standing for ``2 pi (1 - cos alpha) /
-  (rings sectors)`` sr. There the exact radiance ``L`` (smooth part plus sun) is known.
+  (rings sectors)`` sr.
 
-Then, with ``G[f]`` the grid sum and ``C[f]`` the sum over the cones' cells::
+So the nodes and their (positive) weights form **one partition**: every node is in the
+concentrated part (a cone's cells) or in the rest (grid directions outside every cone),
+never both, and each part's figures are sums of non-negative terms over its own nodes::
 
-    E(concentrated) = C[(m - L)^2]
-    E(rest)         = G[(m - s)^2] - C[(m - s)^2]
-    E(total)        = E(concentrated) + E(rest)
+    E(concentrated) = C[(m - L)^2]      E(rest) = G_out[(m - L)^2]
+    E(total)        = E(concentrated) + E(rest)     (also for solid angle and L^2)
 
-so a sun is counted once, exactly where it is. A source without cones (a map file, an
-emitter) has only the grid term. The same for ``integral L^2``, the denominator of the
-relative figure. Every RMS is ``sqrt(E(R) / solid angle of R)``: ``total.rmse`` is the
+with ``L`` the exact radiance (a ConcentratedSource's smooth part plus its suns). A
+sun is counted once, exactly where it is; the rest's solid angle is exactly ``4 pi``
+less the cones'. A source without cones has an empty concentrated part (solid angle 0,
+reported as None). Every RMS is ``sqrt(E(R) / solid angle of R)``: ``total.rmse`` is the
 quantity the Monte Carlo ``aliasing.direction_space_error`` estimates with uniform
-directions. The heatmap bins the same integrands in a lat-long view (rows ``h``,
-columns ``2 h``, ``aliasing.directions_to_latlong_uv``'s orientation) and shows the RMS
-error of each bin, NaN where no grid direction falls. Directions are evaluated in
-batches of :data:`BATCH` lanes; sums are float64.
+directions. Every relative figure is ``sqrt(E(R) / integral over the sphere of L^2)``:
+the parts add in quadrature to the total. The heatmap bins the same integrands in a
+lat-long view (rows ``h``, columns ``2 h``, ``aliasing.directions_to_latlong_uv``'s
+orientation) and shows the RMS error of each bin, NaN where no direction falls.
+Directions are evaluated in batches of :data:`BATCH` lanes; sums are float64.
+
+A map file states no cones: :func:`bright_cones` finds them by a stated rule (a cone of
+at most :data:`CONCENTRATED_HALF_ANGLE` holding at least :data:`CONCENTRATED_SHARE` of
+the power).
 
 Convergence (``tests/test_quadrature.py``): halving every step (``grid`` and
 ``cone_grid``; ``refine`` is relative to the grid) from the defaults changes the total and
@@ -63,7 +70,7 @@ from .param.equiarea import EquiArea
 from .param.latlong import LatLong
 
 __all__ = ["DEFAULT_GRID", "DEFAULT_CONE_GRID", "DEFAULT_REFINE", "CAP_TEXELS", "REFINE_BUDGET", "BATCH",
-           "BRIGHT_MULTIPLE",
+           "CONCENTRATED_SHARE", "CONCENTRATED_HALF_ANGLE", "CORE_FRACTION", "concentration_rule",
            "RegionError", "QuadratureError", "direction_error", "cone_cells", "bright_cones", "texel_angle"]
 
 #: Equal-area grid cells per side (grid^2 directions, 0.1 degrees apart).
@@ -79,11 +86,22 @@ CAP_TEXELS = 4.0
 REFINE_BUDGET = 1 << 22
 #: Directions evaluated per Dr.Jit launch.
 BATCH = 1 << 20
-#: A map file's texel is concentrated light where its luminance exceeds this multiple of
-#: the median luminance of the map's lit texels (weighted by solid angle).
-BRIGHT_MULTIPLE = 100.0
-#: Bright texels whose centres lie closer than this many texel edges are one source.
-BRIGHT_NEIGHBOUR = 1.5
+#: A map file's light is concentrated where a cone of at most CONCENTRATED_HALF_ANGLE
+#: holds at least this share of its power (bright_cones).
+CONCENTRATED_SHARE = 0.10
+#: The widest cone of concentrated light, rad (5 degrees: 0.024 sr, 0.19 % of the sphere).
+CONCENTRATED_HALF_ANGLE = math.radians(5.0)
+#: A concentrated cone's core holds its texels brighter than this fraction of its brightest.
+CORE_FRACTION = 0.01
+
+
+def concentration_rule() -> str:
+    """The rule of :func:`bright_cones`, in words, for reports."""
+    return (f"a cone of at most {math.degrees(CONCENTRATED_HALF_ANGLE):g} degrees holding at least "
+            f"{100 * CONCENTRATED_SHARE:g} % of the map's power (luminance x solid angle); its region the cone of "
+            f"its texels brighter than {100 * CORE_FRACTION:g} % of its brightest")
+
+
 #: Rec. 709 luminance weights.
 _LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 
@@ -95,30 +113,46 @@ class RegionError:
     Attributes
     ----------
     solid_angle : float
-        Of the region, sr, in [0, 4 pi].
+        Of the region, sr, in [0, 4 pi]; 0 for an empty region.
     squared_error : float
-        ``integral over the region of (1/3) sum_c (m - L)^2 dw``, radiance^2 sr, >= 0 up
-        to the quadrature's error.
+        ``integral over the region of (1/3) sum_c (m - L)^2 dw``, radiance^2 sr, >= 0.
     squared_radiance : float
-        ``integral over the region of (1/3) sum_c L^2 dw``, radiance^2 sr.
+        ``integral over the region of (1/3) sum_c L^2 dw``, radiance^2 sr, >= 0.
+    sphere_squared_radiance : float
+        The same over the whole sphere, the denominator of :attr:`relative`.
     """
 
     solid_angle: float
     squared_error: float
     squared_radiance: float
+    sphere_squared_radiance: float
+
+    @property
+    def empty(self) -> bool:
+        """Whether the region holds no direction."""
+        return self.solid_angle <= 0.0
 
     @property
     def rmse(self) -> float:
         """RMS error over the region's directions, radiance; NaN for an empty region."""
-        return math.sqrt(max(self.squared_error, 0.0) / self.solid_angle) if self.solid_angle > 0 else math.nan
+        return math.sqrt(self.squared_error / self.solid_angle) if not self.empty else math.nan
 
     @property
     def relative(self) -> float:
-        """``sqrt(squared_error / squared_radiance)``, dimensionless; NaN where the source is black."""
-        return (math.sqrt(max(self.squared_error, 0.0) / self.squared_radiance)
-                if self.squared_radiance > 0 else math.nan)
+        """``sqrt(squared_error / sphere_squared_radiance)``: the region's error relative
+        to the whole source's squared radiance, so that the parts add in quadrature to the
+        total (``relative_total^2 = relative_concentrated^2 + relative_rest^2``) and a
+        region of faint light next to a sun's leak is not divided by its own faintness.
+        In [0, 2] for a map whose integral of m^2 does not exceed the source's; NaN for
+        an empty region or a black source."""
+        if self.empty or self.sphere_squared_radiance <= 0.0:
+            return math.nan
+        return math.sqrt(self.squared_error / self.sphere_squared_radiance)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict | None:
+        """JSON-ready figures; None for an empty region (it has no figures, not 0)."""
+        if self.empty:
+            return None
         return {"solid_angle": self.solid_angle, "squared_error": self.squared_error,
                 "squared_radiance": self.squared_radiance, "rmse": self.rmse, "relative": self.relative}
 
@@ -130,8 +164,10 @@ class QuadratureError:
     Attributes
     ----------
     total, concentrated, rest : RegionError
-        The whole sphere; the directions inside the source's cones; the others.
-        ``total.squared_error = concentrated.squared_error + rest.squared_error``.
+        The whole sphere; the directions inside the source's cones; the others: one
+        partition of the quadrature's nodes, so each is >= 0 and
+        ``total = concentrated + rest`` (solid angle, squared error, squared radiance)
+        to rounding. A region without directions is empty (``solid_angle`` 0).
     heatmap : numpy.ndarray
         (h, 2h) lat-long view, RMS error per bin (radiance), NaN in empty bins.
     grid : int
@@ -150,11 +186,13 @@ class QuadratureError:
     cone_grid: tuple[int, int]
     refine: int
 
+    def regions(self) -> dict:
+        """Region name -> its :meth:`RegionError.to_dict` (None where empty)."""
+        return {name: getattr(self, name).to_dict() for name in ("total", "concentrated", "rest")}
+
     def to_dict(self) -> dict:
         """JSON-ready figures (the heatmap left out)."""
-        return {"total": self.total.to_dict(), "concentrated": self.concentrated.to_dict(),
-                "rest": self.rest.to_dict(), "grid": self.grid, "cone_grid": list(self.cone_grid),
-                "refine": self.refine}
+        return {**self.regions(), "grid": self.grid, "cone_grid": list(self.cone_grid), "refine": self.refine}
 
 
 def _positive_int(value, what: str) -> int:
@@ -205,11 +243,13 @@ def _mean_square(x: mi.Color3f) -> np.ndarray:
 
 
 class _Accumulator:
-    """Weighted sums of the integrands, whole and per heatmap bin."""
+    """Weighted sums of the integrands per region (each quadrature node in exactly one),
+    and of the error per heatmap bin."""
 
     def __init__(self, height: int):
         self.height = height
-        self.sums = {"error_smooth": 0.0, "radiance_smooth": 0.0, "error_full": 0.0, "radiance_full": 0.0}
+        self.sums = {(region, key): 0.0 for region in ("concentrated", "rest")
+                     for key in ("error", "radiance", "solid_angle")}
         self.bins = np.zeros(2 * height * height)       # error integral per bin
         self.bin_solid_angle = np.zeros(2 * height * height)
 
@@ -222,10 +262,20 @@ class _Accumulator:
         row = dr.minimum(mi.UInt32(dr.maximum(uv.y, 0.0) * self.height), self.height - 1)
         return np.array(row * width + col, dtype=np.int64)
 
-    def add(self, key: str, values: np.ndarray, weight, bins: np.ndarray | None = None, sign: float = 1.0):
-        self.sums[key] += sign * float(np.sum(values * weight))
-        if bins is not None:
-            self.bins += sign * np.bincount(bins, weights=values * weight, minlength=self.bins.size)
+    def add(self, region: str, d: mi.Vector3f, looked_up: mi.Color3f, exact: mi.Color3f, weight: np.ndarray):
+        """Nodes ``d`` of ``region`` with their weights (sr, >= 0)."""
+        error = _mean_square(looked_up - exact) * weight
+        bins = self.bin_of(d)
+        self.sums[region, "error"] += float(np.sum(error))
+        self.sums[region, "radiance"] += float(np.sum(_mean_square(exact) * weight))
+        self.sums[region, "solid_angle"] += float(np.sum(weight))
+        self.bins += np.bincount(bins, weights=error, minlength=self.bins.size)
+        self.bin_solid_angle += np.bincount(bins, weights=weight, minlength=self.bins.size)
+
+    def region(self, name: str) -> RegionError:
+        sphere = self.sums["concentrated", "radiance"] + self.sums["rest", "radiance"]
+        return RegionError(self.sums[name, "solid_angle"], self.sums[name, "error"], self.sums[name, "radiance"],
+                           sphere)
 
 
 def direction_error(env: EnvMap, source, filter: str = "bilinear", grid: int = DEFAULT_GRID,
@@ -262,7 +312,8 @@ def direction_error(env: EnvMap, source, filter: str = "bilinear", grid: int = D
     Returns
     -------
     QuadratureError
-        The same numbers for every call: no randomness.
+        The same numbers for every call: no randomness. Every part >= 0 and
+        ``concentrated + rest = total`` to rounding (one partition of the nodes).
     """
     from .sources import ConcentratedSource
     if not isinstance(env, EnvMap):
@@ -279,71 +330,81 @@ def direction_error(env: EnvMap, source, filter: str = "bilinear", grid: int = D
         raise InputError("direction_error: a ConcentratedSource brings its own cones; give cones "
                          "only for another source")
     cones = list(source.cones) if concentrated else list(cones or [])
-    smooth = source_function(source.smooth if concentrated else source)
-    full = source_function(source)
+    exact = source_function(source)
     _check_disjoint(cones)
     acc = _Accumulator(height)
-    # caps around the cones, where the map holds a sun's power in texels whose edges
-    # the plain grid would cut: (unit axis, cos of the cap's radius)
-    caps = [(np.asarray(c.axis, dtype=np.float64) / np.linalg.norm(c.axis),
-             math.cos(min(math.pi, c.half_angle + CAP_TEXELS * _map_texel_angle(env, c.axis)))) for c in cones]
 
-    def integrate(d: mi.Vector3f, weight: np.ndarray, keep: np.ndarray | None = None) -> None:
-        looked_up, radiance = env.eval(d, filter), smooth(d)
+    def integrate(region: str, d: mi.Vector3f, weight: np.ndarray) -> None:
+        looked_up, radiance = env.eval(d, filter), exact(d)
         dr.eval(looked_up, radiance)
-        weight = weight if keep is None else weight * keep
-        bins = acc.bin_of(d)
-        acc.add("error_smooth", _mean_square(looked_up - radiance), weight, bins)
-        acc.add("radiance_smooth", _mean_square(radiance), weight)
-        acc.bin_solid_angle += np.bincount(bins, weights=weight, minlength=acc.bins.size)
+        acc.add(region, d, looked_up, radiance, weight)
 
     equiarea = params.get(EquiArea.name)
     cell = 4.0 * math.pi / (grid * grid)  # EquiArea.texel_solid_angles: every cell alike
+    # caps around the cones, where the map holds a sun's power in texels whose edges
+    # the plain grid would cut: (axis, cos of the cap's radius)
+    caps = [(_vector(c.axis), math.cos(min(math.pi, c.half_angle + CAP_TEXELS * _map_texel_angle(env, c.axis))))
+            for c in cones]
     count = grid * grid
     near = []  # indices of the cells near a cone, integrated finer below
     for start in range(0, count, BATCH):
         idx = dr.arange(mi.UInt32, min(BATCH, count - start)) + dr.opaque(mi.UInt32, start)
         d = _grid_directions(equiarea, grid, idx, 1, 0)
-        in_cap = dr.zeros(mi.Bool, dr.width(idx))
-        for axis, cos_radius in caps:
-            in_cap |= dr.dot(d, mi.Vector3f(*(float(c) for c in axis))) >= cos_radius
-        in_cap = np.array(in_cap, dtype=bool)
+        in_cap = np.array(_inside(d, caps), dtype=bool)
         near.append(np.flatnonzero(in_cap) + start)
-        integrate(d, np.full(in_cap.size, cell), ~in_cap)
+        integrate("rest", d, np.where(in_cap, 0.0, cell))
     near = np.concatenate(near).astype(np.uint32)
     refine = max(1, min(refine, math.isqrt(REFINE_BUDGET // max(near.size, 1))))
-    per_cell = refine * refine
-    for start in range(0, near.size * per_cell, BATCH):
-        lane = dr.arange(mi.UInt32, min(BATCH, near.size * per_cell - start)) + dr.opaque(mi.UInt32, start)
-        idx = dr.gather(mi.UInt32, mi.UInt32(near), lane // per_cell)
-        d = _grid_directions(equiarea, grid, idx, refine, lane % per_cell)
-        integrate(d, np.full(dr.width(lane), cell / per_cell))
-
-    cone_solid_angle = 0.0
+    _integrate_caps(integrate, equiarea, grid, near, refine, cones, cell)
     for cone in cones:
         d, weight = cone_cells(cone.axis, cone.half_angle, rings, sectors)
-        looked_up, exact, radiance = env.eval(d, filter), full(d), smooth(d)
-        dr.eval(looked_up, exact, radiance)
-        bins = acc.bin_of(d)
-        acc.add("error_full", _mean_square(looked_up - exact), weight, bins)
-        acc.add("radiance_full", _mean_square(exact), weight)
-        acc.add("error_smooth", _mean_square(looked_up - radiance), weight, bins, sign=-1.0)
-        acc.add("radiance_smooth", _mean_square(radiance), weight, sign=-1.0)
-        cone_solid_angle += _cone_solid_angle(cone.half_angle)
+        integrate("concentrated", d, np.full(dr.width(d), weight))
 
-    s = acc.sums
-    concentrated = RegionError(cone_solid_angle, s["error_full"], s["radiance_full"])
-    rest = RegionError(4.0 * math.pi - cone_solid_angle, s["error_smooth"], s["radiance_smooth"])
-    total = RegionError(4.0 * math.pi, concentrated.squared_error + rest.squared_error,
-                        concentrated.squared_radiance + rest.squared_radiance)
+    concentrated, rest = acc.region("concentrated"), acc.region("rest")
+    total = RegionError(concentrated.solid_angle + rest.solid_angle, concentrated.squared_error + rest.squared_error,
+                        concentrated.squared_radiance + rest.squared_radiance, rest.sphere_squared_radiance)
     with np.errstate(invalid="ignore", divide="ignore"):
-        # a bin's grid and cone sums of the smooth error cancel up to the quadrature's
-        # error: a bin with (almost) none left reads 0, not the root of a tiny negative
-        heat = np.where(acc.bin_solid_angle > 0,
-                        np.sqrt(np.maximum(acc.bins, 0.0) / acc.bin_solid_angle), np.nan)
+        heat = np.where(acc.bin_solid_angle > 0, np.sqrt(acc.bins / acc.bin_solid_angle), np.nan)
     return QuadratureError(total=total, concentrated=concentrated, rest=rest,
                            heatmap=heat.reshape(height, 2 * height), grid=grid, cone_grid=(rings, sectors),
                            refine=refine)
+
+
+def _vector(axis) -> mi.Vector3f:
+    return dr.normalize(mi.Vector3f(*(float(c) for c in axis)))
+
+
+def _inside(d: mi.Vector3f, caps) -> mi.Bool:
+    """Whether each direction lies within one of ``caps`` ((axis, cos radius) pairs)."""
+    hit = dr.zeros(mi.Bool, dr.width(d))
+    for axis, cos_radius in caps:
+        hit |= dr.dot(d, axis) >= cos_radius
+    return hit
+
+
+def _integrate_caps(integrate, equiarea, grid: int, near: np.ndarray, refine: int, cones, cell: float) -> None:
+    """The grid cells ``near`` a cone, ``refine x refine`` directions each, into the rest:
+    the directions inside a cone are left to its own cells, and the others weighted
+    alike so that they hold exactly the cells' solid angle less the cones' (the cones lie
+    inside the caps), which makes the rest's solid angle exactly 4 pi less theirs."""
+    per_cell = refine * refine
+    cone_caps = [(_vector(c.axis), math.cos(c.half_angle)) for c in cones]
+    lanes = near.size * per_cell
+    outside = []
+    for start in range(0, lanes, BATCH):
+        lane = dr.arange(mi.UInt32, min(BATCH, lanes - start)) + dr.opaque(mi.UInt32, start)
+        d = _grid_directions(equiarea, grid, dr.gather(mi.UInt32, mi.UInt32(near), lane // per_cell),
+                             refine, lane % per_cell)
+        outside.append(~np.array(_inside(d, cone_caps), dtype=bool))
+    kept = sum(int(o.sum()) for o in outside)
+    if kept == 0:
+        return
+    weight = (near.size * cell - sum(_cone_solid_angle(c.half_angle) for c in cones)) / kept
+    for start, keep in zip(range(0, lanes, BATCH), outside):
+        lane = dr.arange(mi.UInt32, keep.size) + dr.opaque(mi.UInt32, start)
+        d = _grid_directions(equiarea, grid, dr.gather(mi.UInt32, mi.UInt32(near), lane // per_cell),
+                             refine, lane % per_cell)
+        integrate("rest", d, np.where(keep, max(weight, 0.0), 0.0))
 
 
 def _grid_directions(equiarea, grid: int, cell, refine: int, sub) -> mi.Vector3f:
@@ -391,94 +452,100 @@ def _check_disjoint(cones) -> None:
                 raise InputError("direction_error: two cones of the source overlap; merge them into one")
 
 
-def bright_cones(env: EnvMap, multiple: float = BRIGHT_MULTIPLE) -> list:
+def bright_cones(env: EnvMap, share: float = CONCENTRATED_SHARE,
+                 max_half_angle: float = CONCENTRATED_HALF_ANGLE) -> list:
     """The concentrated light of a map file (suns, lamps) as cones, for a source that
     does not state its own (a :class:`~mi_envmap.sources.ConcentratedSource` does).
 
-    A texel is bright where its Rec. 709 luminance exceeds ``multiple`` times the median
-    luminance of the map's lit (non-black) texels, weighted by texel solid angle: half
-    of the lit sphere is darker. (A sky over a black ground is judged by the sky.) Bright texels whose centres lie within :data:`BRIGHT_NEIGHBOUR`
-    texel edges of each other are one source: its cone's axis is the mean of their
-    centres weighted by luminance times solid angle, its half-angle reaches past the
-    farthest of them by half a texel diagonal. Cones that overlap are merged; a group
-    wider than a hemisphere is no concentrated light and is left out.
+    **The rule.** Light is concentrated where a cone of half-angle at most
+    ``max_half_angle`` holds at least ``share`` of the map's power (Rec. 709 luminance
+    times solid angle, over the sphere). Such a cone's region is its *core*: about the
+    power centroid of the cone's texels, the smallest cone that holds every one of them
+    brighter than :data:`CORE_FRACTION` of the brightest, reaching half a texel diagonal
+    past the farthest (at most ``max_half_angle``). A sky, an overcast sky, a window or a
+    soft box wider than the cone, a city of many lamps none of which holds the share:
+    none. Candidates are centred on the brightest texels in turn (each at least
+    ``max_half_angle`` from those tried); a candidate that would overlap a core already
+    found is left to it.
 
     Parameters
     ----------
     env : EnvMap
         The map (its ``to_world`` applies).
-    multiple : float
-        > 0.
+    share : float
+        In (0, 1].
+    max_half_angle : float
+        In (0, pi / 2), radians.
 
     Returns
     -------
     list of Cone
-        World frame; each cone's radiance is the map's inside it, 0 outside. Empty for
-        a map without concentrated light.
+        World frame, disjoint; each cone's radiance is the map's inside it, 0 outside.
+        Empty for a map without concentrated light.
     """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
 
-    if not multiple > 0:
-        raise InputError(f"bright_cones: the multiple must be positive, got {multiple}")
+    if not 0.0 < share <= 1.0:
+        raise InputError(f"bright_cones: the share of the power must lie in (0, 1], got {share}")
+    if not 0.0 < max_half_angle < 0.5 * math.pi:
+        raise InputError(f"bright_cones: the largest half-angle must lie in (0, pi/2), got {max_half_angle}")
+    d, luminance, omega = _texel_directions(env)
+    power = luminance * omega
+    total = float(power.sum())
+    if not total > 0:
+        return []
+    tree = cKDTree(d)
+    chord = 2.0 * math.sin(0.5 * max_half_angle)
+    enough = share * total
+    tried = np.zeros(luminance.size, dtype=bool)
+    cores: list[tuple[np.ndarray, float]] = []
+    for seed in np.argsort(-luminance, kind="stable"):
+        # no cone whose brightest untried texel is this one can hold the share
+        if luminance[seed] * _cone_solid_angle(max_half_angle + float(np.sqrt(omega.max()))) < enough:
+            break
+        if tried[seed]:
+            continue
+        around = np.asarray(tree.query_ball_point(d[seed], chord), dtype=np.int64)
+        tried[around] = True
+        axis = _unit(power[around] @ d[around])
+        inside = np.asarray(tree.query_ball_point(axis, chord), dtype=np.int64)
+        if power[inside].sum() < enough:
+            continue
+        core = _core(d[inside], luminance[inside], omega[inside], power[inside], max_half_angle)
+        if all(_angle(core[0], a) >= core[1] + alpha for a, alpha in cores):
+            cores.append(core)
+    return [_map_cone(env, axis, alpha) for axis, alpha in cores]
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> float:
+    return math.acos(float(np.clip(a @ b, -1.0, 1.0)))
+
+
+def _core(d, luminance, omega, power, max_half_angle: float) -> tuple[np.ndarray, float]:
+    """(axis, half-angle) of the core of a concentrated cone's texels (:func:`bright_cones`)."""
+    bright = luminance >= CORE_FRACTION * luminance.max()
+    axis = _unit(power[bright] @ d[bright])
+    reach = np.arccos(np.clip(d[bright] @ axis, -1.0, 1.0)) + np.sqrt(omega[bright]) / math.sqrt(2.0)
+    return axis, min(float(reach.max()), max_half_angle)
+
+
+def _texel_directions(env: EnvMap) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The map's texels of positive solid angle: (n, 3) world directions of their
+    centres, (n,) Rec. 709 luminance (>= 0), (n,) solid angle (sr)."""
     p, n = env.param, env.resolution
     omega = p.texel_solid_angles(n)
-    luminance = env.texels.astype(np.float64) @ _LUMINANCE
-    lit = (omega > 0) & (luminance > 0)
-    if not lit.any():
-        return []
-    order = np.argsort(luminance[lit], kind="stable")
-    cumulative = np.cumsum(omega[lit][order])
-    median = luminance[lit][order][np.searchsorted(cumulative, 0.5 * cumulative[-1])]
-    face, row, col = np.nonzero(lit & (luminance > multiple * median))
-    if face.size == 0:
-        return []
+    face, row, col = np.nonzero(omega > 0)
     h, w = p.face_shape(n)
     local = p.map_to_direction(mi.UInt32(face.astype(np.uint32)),
                                mi.Point2f(((col + 0.5) / w).astype(np.float32), ((row + 0.5) / h).astype(np.float32)))
     d = np.array(mi.Transform4f(env.to_world) @ local, dtype=np.float64).T
     d /= np.linalg.norm(d, axis=1, keepdims=True)
-    edge = np.sqrt(omega[face, row, col])
-    power = luminance[face, row, col] * omega[face, row, col]
-    near = cKDTree(d).query_pairs(BRIGHT_NEIGHBOUR * float(edge.max()), output_type="ndarray")
-    if near.size:
-        chord = np.linalg.norm(d[near[:, 0]] - d[near[:, 1]], axis=1)
-        near = near[chord < BRIGHT_NEIGHBOUR * np.maximum(edge[near[:, 0]], edge[near[:, 1]])]
-    graph = coo_matrix((np.ones(len(near)), (near[:, 0], near[:, 1])), shape=(len(d), len(d))) \
-        if near.size else coo_matrix((len(d), len(d)))
-    count, label = connected_components(graph, directed=False)
-    axes = np.stack([np.bincount(label, weights=power * d[:, k], minlength=count) for k in range(3)], axis=1)
-    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
-    reach = np.arccos(np.clip(np.sum(d * axes[label], axis=1), -1.0, 1.0)) + edge / math.sqrt(2.0)
-    half = np.zeros(count)
-    np.maximum.at(half, label, reach)
-    groups = list(zip(axes, half.tolist(), np.bincount(label, weights=power, minlength=count).tolist()))
-    return [_map_cone(env, axis, angle) for axis, angle, _ in _merge_overlapping(groups) if angle < 0.5 * math.pi]
-
-
-def _merge_overlapping(groups: list) -> list:
-    """(axis, half-angle, power) cones, overlapping ones merged into one that holds both
-    (axis the power-weighted mean), until none overlap."""
-    groups = list(groups)
-    merged = True
-    while merged:
-        merged = False
-        for i, (a, alpha, pa) in enumerate(groups):
-            for j in range(i + 1, len(groups)):
-                b, beta, pb = groups[j]
-                if math.acos(float(np.clip(a @ b, -1.0, 1.0))) < alpha + beta:
-                    axis = pa * a + pb * b
-                    axis = axis / np.linalg.norm(axis) if np.linalg.norm(axis) > 0 else a
-                    reach = max(math.acos(float(np.clip(axis @ a, -1.0, 1.0))) + alpha,
-                                math.acos(float(np.clip(axis @ b, -1.0, 1.0))) + beta)
-                    groups[i] = (axis, min(reach, math.pi), pa + pb)
-                    del groups[j]
-                    merged = True
-                    break
-            if merged:
-                break
-    return groups
+    luminance = np.maximum(env.texels[face, row, col].astype(np.float64) @ _LUMINANCE, 0.0)
+    return d, luminance, omega[face, row, col]
 
 
 def _map_cone(env: EnvMap, axis: np.ndarray, half_angle: float):

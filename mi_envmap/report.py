@@ -22,7 +22,11 @@ The results structure (a plain dict; :func:`validate_results` checks it) is::
     FIGURES = {"metrics":    {NAME: number, "NAME@mask": number, ...},     # each optional
                "estimates":  {REGION: {NAME: E, ...} or None, ...},
                "direction":  {REGION: {"rmse": x, "relative": x, ...}} or None}
-    E = {"value": x, "low": x, "high": x, "kind": str, "unbiased": bool}  # an interval
+    E = {"value": x, "low": x, "high": x, "kind": str, "unbiased": bool,  # an interval
+         "verdict": "resolved" | "indistinguishable" | "unresolved", "reason": str,   # optional
+         "signed": {"value", "low", "high"}, "below_noise": bool}   # optional, unbiased ones
+    # signed: the unbiased (squared) estimate as estimated, for averaging; below_noise: it
+    # is <= 0, and the figure is shown as its upper bound ("< 0.34, below the noise")
 
 A FIGURES holder's figures are read as one flat table (:func:`figures`): ``metrics`` as
 they are, ``estimates[REGION][NAME]`` as ``NAME`` for the region ``total`` and
@@ -42,7 +46,8 @@ Files (:func:`write_report`):
   are written as the strings ``"inf"``, ``"-inf"``, ``"nan"`` (``float()`` reads them back).
 * ``report.csv``: one row per configuration: ``name``, the configuration's other scalar
   fields, then one column per figure (registry order first), and for a figure with an
-  interval two more, ``NAME.low`` and ``NAME.high``. Numbers in full precision,
+  interval two more, ``NAME.low`` and ``NAME.high``, and where it has them
+  ``NAME.signed`` (the signed unbiased estimate) and ``NAME.verdict``. Numbers in full precision,
   non-finite ones as in the JSON, a missing value empty.
 * ``report.html``: one page, with its style inline and no scripts: versions and
   settings, how the estimates were made, per region a table of the headline figures
@@ -394,7 +399,15 @@ def _csv_value(v) -> str:
     return repr(p) if isinstance(p, float) else str(p)
 
 
+def _short(x) -> str:
+    f = _as_float(x)
+    return _fmt(x) if f is None or not math.isfinite(f) else f"{f:.3g}"
+
+
 def _fmt(v) -> str:
+    """A number, 4 significant digits; an estimate below the noise as its upper bound."""
+    if isinstance(v, Mapping) and v.get("below_noise"):
+        return f"< {_short(v.get('high'))}, below the noise"
     f = _as_float(v)
     if f is None:
         return "–" if v is None else str(v)
@@ -407,11 +420,15 @@ def _fmt(v) -> str:
 
 def _fmt_interval(e: Mapping) -> str:
     """``[low, high]`` of an interval dict, 3 significant digits."""
-    def short(x) -> str:
-        f = _as_float(x)
-        return _fmt(x) if f is None or not math.isfinite(f) else f"{f:.3g}"
+    return f"[{_short(e.get('low'))}, {_short(e.get('high'))}]"
 
-    return f"[{short(e.get('low'))}, {short(e.get('high'))}]"
+
+#: How a verdict other than "resolved" is marked beside a value.
+_VERDICT_MARKS = {"indistinguishable": "≈ truth", "unresolved": "unresolved"}
+
+
+def _verdict_mark(v) -> str:
+    return _VERDICT_MARKS.get(v.get("verdict"), "") if isinstance(v, Mapping) else ""
 
 
 def _within_noise(value, floor, better: str) -> bool:
@@ -476,9 +493,13 @@ def _csv_text(results: Mapping) -> str:
     names = metric_columns(results)
     rows = [figures(c) for c in results["configurations"]]
     with_interval = {m for m in names if any(isinstance(r.get(m), Mapping) for r in rows)}
+    signed = {m for m in names if any(isinstance(r.get(m), Mapping) and "signed" in r[m] for r in rows)}
+    judged = {m for m in names if any(isinstance(r.get(m), Mapping) and "verdict" in r[m] for r in rows)}
     header = ["name"] + fields
     for m in names:
         header += [m, f"{m}.low", f"{m}.high"] if m in with_interval else [m]
+        header += [f"{m}.signed"] if m in signed else []
+        header += [f"{m}.verdict"] if m in judged else []
     buf = _text_io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(header)
@@ -486,11 +507,15 @@ def _csv_text(results: Mapping) -> str:
         cells = [c["name"]] + [_csv_value(c.get(f)) for f in fields]
         for m in names:
             v = row.get(m)
+            e = v if isinstance(v, Mapping) else {"value": v}
             if m in with_interval:
-                e = v if isinstance(v, Mapping) else {"value": v}
                 cells += [_csv_value(e.get(k)) for k in ("value", "low", "high")]
             else:
                 cells.append(_csv_value(v))
+            if m in signed:
+                cells.append(_csv_value((e.get("signed") or {}).get("value")))
+            if m in judged:
+                cells.append(_csv_value(e.get("verdict")))
         writer.writerow(cells)
     return buf.getvalue()
 
@@ -552,14 +577,19 @@ def _header_cell(name: str, info: Mapping) -> str:
 
 
 def _value_cell(v, floor=None, better: str = "lower", rank: str | None = None, show_floor: bool = True) -> str:
-    """A table cell: the value, its interval under it, its rank; greyed where not above the
-    floor or ranked indistinguishable from the truth."""
-    grey = rank == "~" or _within_noise(v, floor, better)
-    cls = " class='noise' title='not above the noise floor'" if grey else ""
+    """A table cell: the value (an estimate below the noise as its upper bound), its
+    interval under it, its rank, its verdict where not resolved (its reason the cell's
+    title); greyed where not above the floor or indistinguishable from the truth."""
+    grey = rank == "~" or _within_noise(v, floor, better) or _verdict_mark(v) == _VERDICT_MARKS["indistinguishable"]
+    reason = v.get("reason") if isinstance(v, Mapping) else None
+    title = reason or ("not above the noise floor" if grey else None)
+    cls = (" class='noise'" if grey else "") + (f" title='{html.escape(title)}'" if title else "")
     ci = f"<span class='ci'>{html.escape(_fmt_interval(v))}</span>" if isinstance(v, Mapping) else ""
+    if _verdict_mark(v):
+        ci += f"<span class='ci'>{html.escape(_verdict_mark(v))}</span>"
     mark = f"<span class='rank'>{html.escape(rank)}</span>" if rank else ""
     fl = f"<span class='floor'>floor {_fmt(floor)}</span>" if show_floor and floor is not None else ""
-    return f"<td{cls}>{_fmt(v)}{mark}{ci}{fl}</td>"
+    return f"<td{cls}>{html.escape(_fmt(v))}{mark}{ci}{fl}</td>"
 
 
 def _metrics_table(results: Mapping, names: Sequence[str], info: Mapping, region: str | None = None) -> str:
@@ -595,8 +625,18 @@ def _metrics_table(results: Mapping, names: Sequence[str], info: Mapping, region
             f"<tbody>{''.join(body)}</tbody></table></div>")
 
 
+def _indistinguishable_text(statistics: Mapping) -> str:
+    """The stated threshold of "indistinguishable from the truth", in words."""
+    return (statistics.get("indistinguishable") or {}).get("text", "a stated fraction of the signal")
+
+
+def _pixels_text(region: Mapping | None) -> str:
+    pixels = (region or {}).get("pixels")
+    return (region or {}).get("empty", "no pixels") if pixels is None else f"{pixels} pixels"
+
+
 def _statistics_text(results: Mapping) -> str:
-    """One paragraph: the pairs, the intervals, what is unbiased, the regions."""
+    """One paragraph: the pairs, the intervals, what is unbiased, the verdicts, the regions."""
     s = results.get("statistics")
     if not s:
         return ""
@@ -607,17 +647,23 @@ def _statistics_text(results: Mapping) -> str:
     parts = [f"K = {s.get('pairs')} independent seed pairs (truth and configuration share a pair's seed: "
              f"common random numbers); the noise floor compares each pair's truth with a second truth "
              f"of its own seed. Intervals: {100 * float(s.get('level', 0)):g} % {s.get('method')} over the "
-             "seed pairs (Student's t, K - 1 degrees of freedom). rmse and relmse are unbiased for the "
-             "error without the noise (their noise cancels in expectation; a value can come out negative "
-             "where the error is far below the noise); every other image figure is a mean over the "
-             "pairs, noise included (not unbiased). Direction-space figures are a fixed quadrature: "
-             "no noise, the same for every seed.",
-             f"Regions: total ({regions.get('total', {}).get('pixels', '?')} pixels); concentrated "
-             f"({sun.get('pixels', 0)} pixels whose environment direction lies in a cone of a "
+             "seed pairs (Student's t, K - 1 degrees of freedom). rmse, relmse, raster_aliasing, "
+             "raster_aliasing_excess and error_flicker are unbiased (their noise cancels in expectation); "
+             "raster_aliasing is the render's own (silhouettes included: the truth's is the baseline), the "
+             "excess and error flicker what the configuration adds to the truth's, so that the truth's "
+             "against a second truth is 0 in expectation. An estimate that comes out <= 0 "
+             "is shown as its upper bound ('< x, below the noise'; report.json and report.csv keep the "
+             "signed estimate); every other image figure is a mean over the pairs, noise included (not "
+             "unbiased). Direction-space figures are a fixed quadrature: no noise, the same for every seed.",
+             "Verdicts: resolved (an unbiased interval that excludes 0, or a mean above its noise floor); "
+             f"indistinguishable from the truth ('~', '≈ truth': the upper end below "
+             f"{_indistinguishable_text(s)}); unresolved (neither: the interval is merely wide, or a mean lies "
+             "within the noise floor; the cell's title says what would resolve it).",
+             f"Regions: total ({_pixels_text(regions.get('total'))}); concentrated "
+             f"({_pixels_text(sun)} whose environment direction lies in a cone of a "
              f"concentrated source widened by {sun.get('sun_texels', '?')} texels and the pixel's "
              f"footprint; cones from the {sun.get('cones_from', '?')}: {cones or 'none'}); rest "
-             f"({regions.get('rest', {}).get('pixels', 0)} pixels). '#g': ranked group g (ties share "
-             "it); '~': indistinguishable from the truth."]
+             f"({_pixels_text(regions.get('rest'))}). '#g': ranked group g (ties share it)."]
     return "".join(f"<p>{html.escape(p)}</p>" for p in parts)
 
 
@@ -633,8 +679,16 @@ def _rankings_html(results: Mapping) -> str:
         return ""
     return ("<h2>Rankings</h2><p>'A &lt; B': A's error is significantly lower (paired difference on "
             "the same seed pairs, Holm-corrected); '~' between names: tied; '{...} ~ truth': "
-            "indistinguishable from the truth (not ranked).</p>"
+            "indistinguishable from the truth (upper end below "
+            f"{html.escape(_indistinguishable_text(results.get('statistics') or {}))}; not ranked). "
+            "Unresolved configurations are ranked by their paired differences like the others.</p>"
             f"<ul class='rankings'>{''.join(items)}</ul>")
+
+
+def _direction_cell(d: Mapping | None) -> str:
+    if d is None:
+        return "<td class='noise'>empty<span class='ci'>no directions</span></td>"
+    return f"<td>{_fmt(d.get('rmse'))}<span class='ci'>({_fmt(d.get('relative'))})</span></td>"
 
 
 def _direction_html(results: Mapping) -> str:
@@ -646,11 +700,13 @@ def _direction_html(results: Mapping) -> str:
     head = "<tr><th class='row'>configuration</th>" + "".join(
         f"<th>{html.escape(r)}<span class='unit'>RMS (relative)</span></th>" for r in regions) + "</tr>"
     body = "".join(f"<tr><td class='row'>{html.escape(c['name'])}</td>" + "".join(
-        f"<td>{_fmt(c['direction'][r].get('rmse'))}<span class='ci'>({_fmt(c['direction'][r].get('relative'))})"
-        f"</span></td>" for r in regions) + "</tr>" for c in rows)
-    return ("<h2>Direction space</h2><p>The map against its exact source over the sphere "
-            "(radiance RMS over the region's directions, relative to the source's RMS in brackets): "
-            "concentrated = the directions inside the source's cones.</p>"
+        _direction_cell(c["direction"][r]) for r in regions) + "</tr>" for c in rows)
+    return ("<h2>Direction space</h2><p>The map against its exact source over the sphere, one "
+            "quadrature whose nodes each belong to one region, so the parts add up to the total: "
+            "radiance RMS over the region's directions, and in brackets the relative error "
+            "sqrt(integral over the region of |m - L|^2 / integral over the sphere of |L|^2), "
+            "whose squares add up to the total's. Concentrated = the directions inside the "
+            "source's cones; empty where it has none.</p>"
             f"<div class='scroll'><table class='metrics'><thead>{head}</thead><tbody>{body}</tbody></table></div>")
 
 
@@ -911,8 +967,10 @@ def print_table(results: Mapping, console=None, metrics: Sequence[str] | None = 
         table.add_column(Text(f"{m}\n({unit}){arrow}" if unit else f"{m}{arrow}"), justify="right")
 
     def cell(v, rank=None) -> str:
-        text = _fmt(v) + (f" {rank}" if rank else "")
-        return f"{text}\n{_fmt_interval(v)}" if isinstance(v, Mapping) else text
+        text = _fmt(v).replace(", below", "\nbelow") + (f" {rank}" if rank else "")
+        if not isinstance(v, Mapping):
+            return text
+        return "\n".join(part for part in (text, _fmt_interval(v), _verdict_mark(v)) if part)
 
     if any(k in floor for k in keys):
         table.add_row(Text("noise floor"), *[Text(cell(floor.get(k))) for k in keys], style="yellow")
@@ -923,7 +981,8 @@ def print_table(results: Mapping, console=None, metrics: Sequence[str] | None = 
         cells = []
         for m, k in zip(cols, keys):
             rank = _rank_of(labels, c, region, m)
-            dim = rank == "~" or _within_noise(values.get(k), floor.get(k), info[k]["better"])
+            dim = rank == "~" or _within_noise(values.get(k), floor.get(k), info[k]["better"]) \
+                or _verdict_mark(values.get(k)) == _VERDICT_MARKS["indistinguishable"]
             cells.append(Text(cell(values.get(k), rank), style="dim" if dim else ""))
         table.add_row(Text(c["name"]), *cells)
     console = console or Console()
@@ -931,8 +990,11 @@ def print_table(results: Mapping, console=None, metrics: Sequence[str] | None = 
     s = results.get("statistics") or {}
     if s:
         console.print(f"K = {s.get('pairs')} seed pairs, {100 * float(s.get('level', 0)):g} % {s.get('method')} "
-                      "intervals; rmse, relmse unbiased (noise removed), the others means over pairs; "
-                      "#g ranked group, ~ indistinguishable from the truth. More in report.html.",
+                      "intervals; rmse, relmse and the aliasing figures unbiased (noise removed; '< x, below the noise': "
+                      "an estimate <= 0, shown as its upper bound), the others means over pairs; #g ranked group, "
+                      "~ / ≈ truth: indistinguishable from the truth (upper end below "
+                      f"{_indistinguishable_text(s)}); unresolved: the interval is merely wide. "
+                      "More in report.html.",
                       highlight=False)
     for mode, regions in (results.get("rankings") or {}).items():
         for m in cols:

@@ -48,15 +48,24 @@ that intervals and the p-values of paired tests agree and Holm's correction appl
   where K is too small for the jackknife.
 
 **Readings.** :func:`rms_reading` maps an estimate of a squared error and its interval
-through ``sign(S) sqrt(|S|)`` (monotone, so the interval maps to the interval).
+through ``sqrt(max(S, 0))`` (monotone, so the interval maps to the interval; a negative
+estimate is no negative error: it reads as its upper bound, "< sqrt(high), below the
+noise", and the signed ``S`` is kept beside it for averaging); :func:`clamped_reading`
+is the same without the root.
+
+**Verdicts** (:func:`verdict`), three, not two: *resolved* (an unbiased interval that
+excludes 0; a pair mean above its noise floor's interval), *indistinguishable from the
+truth* (an unbiased interval whose upper end lies below a stated threshold, such as
+(1 % of the truth's RMS)^2), *unresolved* (neither: the interval is merely wide, with
+the factor of seed pairs x spp that would at least be needed to resolve it).
 
 **Rankings** (:func:`compare`, :func:`rank`): configurations measured on the same seed
 pairs (and the same mask) are compared through the difference of their estimates,
 whose replicates are the differences of theirs (the jackknife and bootstrap are linear
 in the pixel maps), so the noise common to both cancels. ``A < B`` is stated only where
 the difference is significant after Holm's correction over the comparisons made; a
-configuration whose interval includes 0 (unbiased estimators) or lies at or below the
-noise floor's upper bound is "indistinguishable from the truth" and is not ranked.
+configuration indistinguishable from the truth (its verdict) is not ranked; an
+unresolved one is ranked by its paired differences like the others.
 :func:`kendall_tau` (tau-b, ties allowed) measures how far two rankings agree.
 
 Every mistake in the input raises :class:`~mi_envmap.errors.InputError`.
@@ -96,7 +105,10 @@ __all__ = [
     "noise_floor",
     "difference",
     "interval",
+    "clamped_reading",
     "rms_reading",
+    "Verdict",
+    "verdict",
     "compare",
     "holm",
     "rank",
@@ -295,6 +307,8 @@ class Ranking:
         configurations), Holm-corrected together.
     level : float
     method : str
+    verdicts : dict of str to Verdict
+        Every configuration's (:func:`verdict`).
     """
 
     groups: tuple[RankGroup, ...]
@@ -302,6 +316,7 @@ class Ranking:
     comparisons: tuple[Comparison, ...]
     level: float
     method: str
+    verdicts: dict
 
     def positions(self) -> dict[str, int]:
         """Name -> index of its group (0 first); tied configurations share it."""
@@ -323,7 +338,8 @@ class Ranking:
         return {"text": self.text(), "level": self.level, "method": self.method,
                 "groups": [g.to_dict() for g in self.groups],
                 "estimates": {k: v.to_dict() for k, v in self.estimates.items()},
-                "comparisons": [c.to_dict() for c in self.comparisons]}
+                "comparisons": [c.to_dict() for c in self.comparisons],
+                "verdicts": {k: v.to_dict() for k, v in self.verdicts.items()}}
 
 
 # ------------------------------------------------------------------- inputs
@@ -681,24 +697,100 @@ def interval(summary: Summary, method: str = DEFAULT_METHOD, level: float = DEFA
     return _estimate(summary, method, level, resamples, seed)[0]
 
 
-def rms_reading(estimate: Estimate) -> Estimate:
-    """An estimate of a squared error read in image units: ``sign(x) sqrt(|x|)`` of the
-    value and of both ends of its interval (the map is monotone).
+def clamped_reading(estimate: Estimate) -> Estimate:
+    """An unbiased estimate of a quantity >= 0 (a squared error) as reported: ``max(x, 0)``
+    of the value and of both ends (a negative estimate is no negative error: its reading
+    is 0 and its upper end the bound; keep the signed estimate for averaging).
 
     Returns
     -------
     Estimate
-        Same level and method; ``standard_error`` NaN (the map is not linear).
+        Same level, method and standard error; every field in [0, inf).
     """
-    def signed_root(x: float) -> float:
-        return math.copysign(math.sqrt(abs(x)), x)
-
-    return Estimate(value=signed_root(estimate.value), low=signed_root(estimate.low),
-                    high=signed_root(estimate.high), standard_error=math.nan,
-                    level=estimate.level, method=estimate.method)
+    return Estimate(value=max(estimate.value, 0.0), low=max(estimate.low, 0.0), high=max(estimate.high, 0.0),
+                    standard_error=estimate.standard_error, level=estimate.level, method=estimate.method)
 
 
-# ---------------------------------------------------------- t distribution
+def rms_reading(estimate: Estimate) -> Estimate:
+    """An estimate of a squared error read in image units: ``sqrt(max(x, 0))`` of the
+    value and of both ends of its interval (monotone, so the interval maps to the
+    interval; a lower end below 0 becomes 0).
+
+    Returns
+    -------
+    Estimate
+        Same level and method, every field in [0, inf); ``standard_error`` NaN (the map
+        is not linear).
+    """
+    e = clamped_reading(estimate)
+    return Estimate(value=math.sqrt(e.value), low=math.sqrt(e.low), high=math.sqrt(e.high),
+                    standard_error=math.nan, level=estimate.level, method=estimate.method)
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """What an estimate says about a configuration against the truth.
+
+    Attributes
+    ----------
+    kind : str
+        ``'resolved'`` (an unbiased interval that excludes 0, or a pair mean above the
+        noise floor's interval), ``'indistinguishable'`` (an unbiased interval whose upper
+        end lies below the threshold: the error is below the stated fraction of the
+        signal) or ``'unresolved'`` (neither: the interval is merely wide, or a pair mean
+        lies within the noise).
+    reason : str
+        Why, and for ``'unresolved'`` what would resolve it.
+    """
+
+    kind: str
+    reason: str
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, "reason": self.reason}
+
+
+def verdict(estimate: Estimate, unbiased: bool, threshold: float = math.nan,
+            floor: Estimate | None = None) -> Verdict:
+    """The three verdicts of an estimate (:class:`Verdict`).
+
+    Parameters
+    ----------
+    estimate : Estimate
+        The estimate as estimated (a squared bias signed, not its reading).
+    unbiased : bool
+        Whether it is unbiased for a quantity that is 0 for the truth itself.
+    threshold : float
+        In the estimate's units, >= 0: an unbiased estimate whose upper end lies below it
+        is indistinguishable from the truth (e.g. ``(0.01 RMS(truth))^2`` for a squared
+        error: 1 % of the truth's RMS). NaN: never.
+    floor : Estimate, optional
+        The noise floor of a pair mean (the same figure between two truths).
+
+    Returns
+    -------
+    Verdict
+    """
+    lo, hi = estimate.low, estimate.high
+    if unbiased:
+        if hi < threshold:
+            return Verdict("indistinguishable", f"upper end {hi:.3g} below {threshold:.3g}")
+        if lo > 0.0:
+            return Verdict("resolved", f"interval [{lo:.3g}, {hi:.3g}] excludes 0")
+        # the half-width shrinks as 1 / (K spp) where the noise dominates, as
+        # 1 / sqrt(K spp) where the error does: the factor is a lower bound
+        margin = estimate.value if estimate.value >= threshold else threshold - max(estimate.value, 0.0)
+        half = 0.5 * (hi - lo)
+        need = f"at least {half / margin:.2g} x the seed pairs x spp" if margin > 0 and math.isfinite(margin) \
+            else "more seed pairs (--seeds) or samples (--spp)"
+        reach = f" and reaches above {threshold:.3g}" if math.isfinite(threshold) else ""
+        return Verdict("unresolved", f"interval [{lo:.3g}, {hi:.3g}] holds 0{reach}: {need} would resolve it")
+    if floor is not None and lo <= floor.high:
+        return Verdict("unresolved", f"interval [{lo:.3g}, {hi:.3g}] within the noise floor's "
+                       f"[{floor.low:.3g}, {floor.high:.3g}] (noise included): more samples (--spp) lower the floor")
+    return Verdict("resolved", "above the noise floor" if floor is not None else "no floor to compare with")
+
+
 def student_t_cdf(t: float, dof: float) -> float:
     """CDF of Student's t with an integer number of degrees of freedom (or inf: the
     standard normal), in closed form (Abramowitz & Stegun 26.7.3-4).
@@ -816,14 +908,15 @@ def holm(p_values: Sequence[float]) -> np.ndarray:
 
 
 def rank(summaries: Mapping[str, Summary], floor: Summary | None = None, method: str = DEFAULT_METHOD,
-         level: float = DEFAULT_LEVEL, resamples: int = DEFAULT_RESAMPLES, seed: int = 0) -> Ranking:
+         level: float = DEFAULT_LEVEL, resamples: int = DEFAULT_RESAMPLES, seed: int = 0,
+         threshold: float = math.nan) -> Ranking:
     """Rank configurations (lower estimate is better) with ties where the data do not
     separate them.
 
-    1. A configuration is *indistinguishable from the truth* where its interval
-       includes 0 (for unbiased summaries, whose value is 0 for the truth) or where its
-       interval's upper end lies at or below the upper end of ``floor``'s interval.
-       These form the first group and are not ranked.
+    1. A configuration is *indistinguishable from the truth* where its summary is
+       unbiased (its value is 0 for the truth) and its interval's upper end lies below
+       ``threshold`` (:func:`verdict`). These form the first group and are not ranked.
+       An interval that merely holds 0 is unresolved, and ranked like the others.
     2. The others are compared pairwise (paired differences on the same seed pairs),
        with Holm's correction over all these comparisons.
     3. In ascending order of their estimates, each configuration starts a new group
@@ -837,13 +930,16 @@ def rank(summaries: Mapping[str, Summary], floor: Summary | None = None, method:
     summaries : mapping of str to Summary
         Name -> summary, all of one kind, the same seed pairs and mask.
     floor : Summary, optional
-        The noise floor of the same estimator (e.g. ``noise_floor(...).squared_bias``).
+        The noise floor of the same estimator, for the verdicts of pair means.
     method, level, resamples, seed
         As :func:`interval`.
+    threshold : float
+        In the summaries' units (:func:`verdict`); NaN: none is indistinguishable.
 
     Returns
     -------
     Ranking
+        With every configuration's :class:`Verdict`.
     """
     if not summaries:
         raise InputError("rank: no configuration to rank")
@@ -853,14 +949,8 @@ def rank(summaries: Mapping[str, Summary], floor: Summary | None = None, method:
                          f"a {summaries[names[0]].kind}")
     estimates = {n: interval(summaries[n], method, level, resamples, seed) for n in names}
     floor_est = interval(floor, method, level, resamples, seed) if floor is not None else None
-    lost: dict[str, str] = {}
-    for n in names:
-        e = estimates[n]
-        if summaries[n].unbiased and e.low <= 0.0:
-            lost[n] = f"{n}: interval [{e.low:.4g}, {e.high:.4g}] includes 0"
-        elif floor_est is not None and e.high <= floor_est.high:
-            lost[n] = (f"{n}: interval [{e.low:.4g}, {e.high:.4g}] at or below the noise floor's "
-                       f"[{floor_est.low:.4g}, {floor_est.high:.4g}]")
+    verdicts = {n: verdict(estimates[n], summaries[n].unbiased, threshold, floor_est) for n in names}
+    lost = {n: f"{n}: {v.reason}" for n, v in verdicts.items() if v.kind == "indistinguishable"}
     ranked = sorted((n for n in names if n not in lost), key=lambda n: summaries[n].value)
 
     couples = [(a, b) for i, a in enumerate(ranked) for b in ranked[i + 1:]]
@@ -895,7 +985,7 @@ def rank(summaries: Mapping[str, Summary], floor: Summary | None = None, method:
     if current:
         groups.append(RankGroup(tuple(current), False, "; ".join(notes)))
     return Ranking(groups=tuple(groups), estimates=estimates, comparisons=comparisons,
-                   level=level, method=method)
+                   level=level, method=method, verdicts=verdicts)
 
 
 def kendall_tau(x: Sequence[float], y: Sequence[float]) -> float:

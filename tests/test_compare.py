@@ -33,8 +33,13 @@ def settings(tmp_path, **kw):
 
 
 def _is_interval(e):
-    return (set(e) == {"value", "low", "high", "kind", "unbiased"}
-            and float(e["low"]) <= float(e["value"]) <= float(e["high"]))
+    """An estimate as the results give it; an unbiased one with its signed estimate, its
+    reading never below 0."""
+    base = {"value", "low", "high", "kind", "unbiased", "verdict", "reason"}
+    keys = base | {"signed", "below_noise"} if e.get("unbiased") else base
+    ordered = float(e["low"]) <= float(e["value"]) <= float(e["high"])
+    return set(e) == keys and ordered and e["verdict"] in ("resolved", "indistinguishable", "unresolved") \
+        and (not e["unbiased"] or (float(e["low"]) >= 0.0 and e["below_noise"] == (e["signed"]["value"] <= 0.0)))
 
 
 # 1. end to end, through the CLI -----------------------------------------------------------
@@ -63,8 +68,8 @@ def test_1_compare_writes_renders_heatmaps_report_and_a_table_of_100_columns(tmp
         assert total["relmse"]["kind"] == "relative_squared_bias" and total["relmse"]["unbiased"]
         assert total["flip"]["kind"] == "pair_mean" and not total["flip"]["unbiased"]
         assert _is_interval(total["raster_aliasing"]) and total["raster_aliasing"]["unbiased"]
-        for name in ("flicker_excess", "error_flicker"):
-            assert _is_interval(total[name]) and total[name]["kind"] == "pair_values"
+        assert _is_interval(total["flicker_excess"]) and total["flicker_excess"]["kind"] == "pair_values"
+        assert _is_interval(total["error_flicker"]) and total["error_flicker"]["kind"] == "squared_bias"
         assert _is_interval(c["estimates"]["seam"]["rmse"])
         # the direction-space error: the cones' part and the rest add up to the total
         d = c["direction"]
@@ -77,7 +82,8 @@ def test_1_compare_writes_renders_heatmaps_report_and_a_table_of_100_columns(tmp
         assert abs(c["texels"] - 6 * 8 * 8) <= 0.25 * 6 * 8 * 8
     # the noise floor: truth against truth holds no bias; its plain RMSE is the noise
     floor = report["noise_floor"]["estimates"]["total"]
-    assert floor["rmse"]["low"] <= 0.0 <= floor["rmse"]["high"] and floor["rmse_plain"]["value"] > 0
+    assert floor["rmse"]["signed"]["low"] <= 0.0 <= floor["rmse"]["signed"]["high"]
+    assert floor["rmse_plain"]["value"] > 0
     # a ranking per mode, region and headline metric, over that mode's configurations
     for mode in ("emitter", "reflectmap"):
         for region in compare.REGIONS:
@@ -358,3 +364,62 @@ def test_10_rankings_and_values_agree_across_disjoint_seed_sets(tmp_path, source
         for r in runs:
             groups = r["rankings"]["emitter"]["rest"][name]["groups"]
             assert sum(not g["indistinguishable"] for g in groups) >= 2, (name, groups)
+
+
+# 8. aliasing without the noise -----------------------------------------------------------------
+DIFFUSE_BALL = '''    <shape type="sphere">
+        <transform name="to_world"><scale value="0.5"/><translate x="1.2" y="-0.4"/></transform>
+        <bsdf type="diffuse"/>
+    </shape>
+</scene>'''
+
+
+def test_8_the_truths_aliasing_against_itself_is_zero_within_its_interval(tmp_path):
+    """On a scene with a diffuse object (path-tracing noise in every pixel), the ground
+    truth's raster-aliasing excess and error flicker (a second truth against the truth,
+    cross-seed products) hold 0 within their intervals, in every region. Control: the plain mean over
+    pairs of the squared difference of the same deviations, which keeps the noise (as the
+    truth's 0.29 on the diffuse LEGO scene did), reads far above that interval's upper end."""
+    from mi_envmap import stats
+
+    scene = tmp_path / "diffuse.xml"
+    scene.write_text(Path(MIRROR).read_text().replace("</scene>", DIFFUSE_BALL))
+    c = compare.prepare(settings(tmp_path, scene=str(scene), params=("cube",), modes=("reflectmap",),
+                                 width=24, height=24))
+    refs = compare.render_references(c)
+    truth = compare.reference_results(c, refs)["ground_truth"]["estimates"]
+    for region, figures in truth.items():
+        if figures is None:
+            continue
+        names = ("raster_aliasing_excess", "error_flicker") if region == "total" else ("raster_aliasing_excess",)
+        for name in names:
+            signed = figures[name]["signed"]
+            assert signed["low"] <= 0.0 <= signed["high"], (region, name, signed)
+    rest = refs.regions["rest"]
+    plain = stats.pair_mean(np.square((refs.floor_centres - refs.floor_images)
+                                      - (refs.centres - refs.images)).mean(axis=-1), rest)
+    assert plain.value > 10.0 * (truth["rest"]["raster_aliasing_excess"]["signed"]["high"])  # measured: 0.24, 0.0026
+
+
+# 9. seam masks hold pixels that see the environment ----------------------------------------------
+def test_9_seam_masks_hold_no_hidden_background(tmp_path):
+    """With the integrator hiding the emitters (a black background), the emitter mode's seam
+    mask of the cube map holds only mirror pixels; control: the scene as it is (the
+    environment seen) puts background pixels near the cube's edges into it."""
+    # looking along a cube edge (between -X and -Z), so the background lies near a seam
+    diagonal = Path(MIRROR).read_text().replace('origin="0, 0.6, 6"', 'origin="4.2, 0.4, 4.2"')
+    seen, hidden = tmp_path / "seen.xml", tmp_path / "hidden.xml"
+    seen.write_text(diagonal)
+    hidden.write_text(diagonal.replace('<integer name="max_depth" value="8"/>',
+                                       '<integer name="max_depth" value="8"/><boolean name="hide_emitters" value="true"/>'))
+    share = {}
+    for name, path in (("hidden", hidden), ("seen", seen)):
+        c = compare.prepare(settings(tmp_path, scene=str(path), out=str(tmp_path / name), params=("cube",),
+                                     modes=("emitter",), width=48, height=48))
+        scene = c.renderer.load(c.truth())
+        _, shiny, background = compare._environment_directions(scene)
+        angles = {"cube": math.sqrt(4 * math.pi / (6 * 8 * 8))}
+        mask = compare.seam_masks(scene, ("cube",), angles, compare.emitters_visible(c.root))["cube"]
+        assert mask.any() and not (mask & ~shiny & ~background).any()
+        share[name] = (mask & background).sum()
+    assert share["hidden"] == 0 and share["seen"] > 0

@@ -122,8 +122,10 @@ def test_3b_wide_cone_split_exactly():
 
 
 # 4. A source linear in y against a constant map: integral of (a y)^2 = a^2 4 pi / 3; near
-# a cone the grid's cells are refined (everywhere, for a map of 2 texels a face edge).
-@pytest.mark.parametrize("map_resolution, tolerance", [(64, 1e-3), (2, 2e-5)])
+# a cone the grid's cells are refined (everywhere, for a map of 2 texels a face edge); the
+# cone's rim is an edge of the grid's nodes (each counted by its centre), hence 1e-4 at a
+# grid of 64.
+@pytest.mark.parametrize("map_resolution, tolerance", [(64, 1e-3), (2, 1e-4)])
 def test_4_linear_source(map_resolution, tolerance):
     a = 0.8
 
@@ -286,3 +288,140 @@ def test_10_texel_angle():
     assert Q.texel_angle("cube", 64, (0.0, 0.0, 1.0)) == pytest.approx(2 / 64, rel=1e-3)
     # at a corner the Jacobian is 3^(-3/2) of the centre's
     assert Q.texel_angle("cube", 64, (1.0, 1.0, 1.0)) == pytest.approx(2 / 64 * 3 ** -0.75, rel=1e-3)
+
+
+# ---------------------------------------------------------------- synthetic panoramas
+def _panorama(radiance, rows: int = 256, sub: int = 4) -> EnvMap:
+    """A lat-long map file of ``radiance`` ((n, 3) unit directions -> (n, 3) RGB, numpy),
+    each texel the mean of ``sub x sub`` directions across it (a sub-texel sun keeps
+    about its power)."""
+    p = params.get("latlong")
+    h, w = rows, 2 * rows
+    rows_, cols = np.meshgrid((np.arange(h * sub) + 0.5) / (h * sub), (np.arange(w * sub) + 0.5) / (w * sub),
+                              indexing="ij")
+    d = p.map_to_direction(dr.zeros(mi.UInt32, rows_.size),
+                           mi.Point2f(cols.ravel().astype(np.float32), rows_.ravel().astype(np.float32)))
+    rgb = radiance(np.array(d, dtype=np.float64).T).reshape(h, sub, w, sub, 3).mean(axis=(1, 3))
+    return EnvMap(p, rgb[None].astype(np.float32))
+
+
+def _disc(d, axis, half_angle_deg, value):
+    """``value`` inside the cone, 0 outside: (n, 1)."""
+    return np.where(d @ (np.asarray(axis) / np.linalg.norm(axis)) >= math.cos(math.radians(half_angle_deg)),
+                    value, 0.0)[:, None]
+
+
+def _sky(d):
+    up = np.clip(d[:, 1:2], 0.0, 1.0)
+    return np.where(d[:, 1:2] > 0, np.array([0.3, 0.45, 0.7]) * (0.5 + up), 0.1)
+
+
+def _sun_sky(sun=3e4):
+    return lambda d: _sky(d) + _disc(d, SUN, 0.25, sun)
+
+
+def _overcast(d):
+    return np.where(d[:, 1:2] > 0, (1.0 + 2.0 * np.clip(d[:, 1:2], 0, 1)) / 3.0, 0.2) * np.ones(3)
+
+
+def _interior(d):
+    """Walls 0.05; a window 60 x 40 degrees at 20 (most of the power, far wider than 5 degrees)."""
+    azimuth, elevation = np.degrees(np.arctan2(d[:, 0], d[:, 2])), np.degrees(np.arcsin(np.clip(d[:, 1], -1, 1)))
+    window = (np.abs(azimuth - 40.0) < 30.0) & (np.abs(elevation - 15.0) < 20.0)
+    return np.where(window, 20.0, 0.05)[:, None] * np.ones(3)
+
+
+def _lamp_directions(count, seed=3):
+    rng = np.random.default_rng(seed)
+    azimuth, elevation = rng.uniform(-math.pi, math.pi, count), rng.uniform(-0.5, 0.05, count)
+    return np.stack([np.cos(elevation) * np.sin(azimuth), np.sin(elevation), np.cos(elevation) * np.cos(azimuth)], 1)
+
+
+def _city(brightest=2e3):
+    """A night city: a dark sky and 300 lamps of 0.2 degrees at 2e3; the first at ``brightest``."""
+    lamps = _lamp_directions(300)
+
+    value = np.where(np.arange(len(lamps)) == 0, brightest, 2e3)
+
+    def radiance(d):
+        from scipy.spatial import cKDTree
+        nearest, lamp = cKDTree(lamps).query(d, distance_upper_bound=2 * math.sin(math.radians(0.2)))
+        lit = np.isfinite(nearest)
+        out = np.where(d[:, 1:2] > 0, 0.005, 0.02) * np.ones(3)
+        out[lit] += value[lamp[lit], None] * np.array([1.0, 0.8, 0.5])
+        return out
+    return radiance, lamps[0]
+
+
+def _studio(d):
+    """Three soft boxes of 25 degrees at 15 over a grey floor, black walls."""
+    boxes = [(1.0, 0.6, 0.3), (-1.0, 0.5, 0.4), (0.0, 1.0, -0.2)]
+    return np.where(d[:, 1:2] < 0, 0.3, 0.0) + sum(_disc(d, b, 25.0, 15.0) for b in boxes) * np.ones(3)
+
+
+SUN = (0.3, 0.5, 0.812404)
+
+
+# 11. The rule for concentrated light on synthetic panoramas: the sun of a sun sky is one
+# cone at the sun; an overcast sky, a window-lit interior, a city of many lamps and a
+# studio of soft boxes have none. Controls (the rule's boundary): the same sun at a tenth
+# of its radiance holds less than the share (none), and one lamp of the city made bright
+# enough to hold it is found (one cone, at that lamp).
+@pytest.mark.parametrize("case", ["sun", "overcast", "interior", "city", "studio", "dim sun", "one bright lamp"])
+def test_11_the_rule_for_concentrated_light(case):
+    city, first_lamp = _city()
+    bright_city, _ = _city(brightest=2e5)
+    radiance, axis = {"sun": (_sun_sky(), SUN), "overcast": (_overcast, None), "interior": (_interior, None),
+                      "city": (city, None), "studio": (_studio, None), "dim sun": (_sun_sky(3e3), None),
+                      "one bright lamp": (bright_city, first_lamp)}[case]
+    cones = Q.bright_cones(_panorama(radiance))
+    if axis is None:
+        assert cones == []
+        return
+    assert len(cones) == 1
+    texel = math.pi / 256
+    assert math.acos(min(1.0, float(np.dot(cones[0].axis, np.asarray(axis) / np.linalg.norm(axis))))) < texel
+    assert cones[0].half_angle < Q.CONCENTRATED_HALF_ANGLE
+
+
+# 12. Regions that add up, on a real-like panorama (a cathedral: a dim textured interior and
+# one bright window of tracery, as found by the rule): each part >= 0 and concentrated +
+# rest = total to rounding, solid angles included. Control: the split the module used to
+# make, the grid over the whole sphere less the cone's own cells, gives a rest whose squared
+# radiance is below 0 on the same panorama (as on the real cathedral of issue 18).
+def test_12_regions_add_up_on_a_real_like_panorama():
+    rng = np.random.default_rng(7)
+    texture = rng.uniform(0.02, 0.3, (64, 128))
+
+    def cathedral(d):
+        azimuth, elevation = np.arctan2(d[:, 0], d[:, 2]), np.arcsin(np.clip(d[:, 1], -1, 1))
+        row = np.clip(((0.5 - elevation / math.pi) * 64).astype(int), 0, 63)
+        col = np.clip(((azimuth / (2 * math.pi) + 0.5) * 128).astype(int), 0, 127)
+        a, e = np.degrees(azimuth) - 20.0, np.degrees(elevation) - 35.0
+        window = (np.abs(a) < 1.5) & (np.abs(e) < 3.0) & (np.abs(np.sin(np.radians(a) * 400.0)) > 0.3)
+        return (texture[row, col] + np.where(window, 3e3, 0.0))[:, None] * np.array([1.0, 0.9, 0.7])
+
+    file = _panorama(cathedral)
+    cones = Q.bright_cones(file)
+    assert len(cones) == 1
+    env = bake(file, "cube", 16)
+    q = Q.direction_error(env, file, cones=cones, **COARSE)
+    for region in (q.concentrated, q.rest):
+        assert region.squared_error >= 0.0 and region.squared_radiance >= 0.0 and region.solid_angle > 0.0
+    for key in ("squared_error", "squared_radiance", "solid_angle"):
+        parts = getattr(q.concentrated, key) + getattr(q.rest, key)
+        assert getattr(q.total, key) == pytest.approx(parts, rel=1e-12)
+    assert q.total.solid_angle == pytest.approx(4 * math.pi, rel=1e-9)
+    assert q.concentrated.squared_error <= q.total.squared_error
+    assert q.total.relative ** 2 == pytest.approx(q.concentrated.relative ** 2 + q.rest.relative ** 2, rel=1e-12)
+    # control: two quadratures of the cone's directions subtracted
+    whole_grid = Q.direction_error(env, file, **COARSE).total
+    assert whole_grid.squared_radiance - q.concentrated.squared_radiance < 0.0
+
+
+# 13. A region without directions is empty: None in the results, NaN figures, not 0.
+def test_13_an_empty_region_is_none():
+    q = Q.direction_error(_constant_map("cube", 8, (1.0, 1.0, 1.0)), _constant((0.5, 0.6, 0.7)), **COARSE)
+    assert q.concentrated.empty and q.to_dict()["concentrated"] is None
+    assert math.isnan(q.concentrated.rmse) and math.isnan(q.concentrated.relative)
+    assert q.to_dict()["rest"]["rmse"] == pytest.approx(q.total.rmse)   # control: the rest is all of it

@@ -404,3 +404,37 @@ def test_9_html_in_headless_chromium(results, tmp_path):
     # the images loaded through their relative links
     for colour in ([255, 0, 0], [0, 255, 0]):
         assert (np.abs(px - colour).sum(axis=2) < 40).sum() > 200, f"no {colour} image on the page"
+
+
+# 10. An unbiased estimate below zero is shown as its upper bound, never as a negative
+# error: in the terminal, in report.html; report.json and report.csv keep the signed
+# estimate beside it; an unresolved verdict is marked, its reason the cell's title.
+# Control: the same estimate not flagged below the noise prints its value.
+def test_10_a_negative_estimate_reads_as_its_upper_bound(results, tmp_path):
+    from rich.console import Console
+
+    below = {"value": 0.0, "low": 0.0, "high": 0.34, "kind": "squared_bias", "unbiased": True,
+             "signed": {"value": -0.28, "low": -0.6, "high": 0.1156}, "below_noise": True,
+             "verdict": "unresolved", "reason": "interval [-0.6, 0.116] holds 0: more seed pairs would resolve it"}
+    results["configurations"][1]["estimates"]["total"]["rmse"] = below
+    R.write_report(results, tmp_path)
+    page = (tmp_path / "report.html").read_text()
+    assert "&lt; 0.34, below the noise" in page and "-0.53" not in page and "-0.28" not in page
+    assert "more seed pairs would resolve it" in page and ">unresolved<" in page
+    console = Console(record=True, width=200)
+    R.print_table(results, console=console, metrics=["rmse"])
+    printed = console.export_text()
+    table = printed.split("K = 4")[0]
+    assert "< 0.34" in table and "below the noise" in table and "unresolved" in table
+    assert "-0.28" not in printed
+    doc = json.loads((tmp_path / "report.json").read_text())
+    assert doc["configurations"][1]["estimates"]["total"]["rmse"]["signed"]["value"] == -0.28
+    rows = {r["name"]: r for r in csv.DictReader(io.StringIO((tmp_path / "report.csv").read_text()))}
+    assert float(rows["cube-emitter"]["rmse.signed"]) == -0.28 and rows["cube-emitter"]["rmse.verdict"] == "unresolved"
+    assert float(rows["cube-emitter"]["rmse"]) == 0.0
+    # control: not below the noise, the value itself
+    results["configurations"][1]["estimates"]["total"]["rmse"] = dict(below, below_noise=False, value=0.2)
+    console = Console(record=True, width=200)
+    R.print_table(results, console=console, metrics=["rmse"])
+    table = console.export_text().split("K = 4")[0]
+    assert "below the noise" not in table and "0.2" in table

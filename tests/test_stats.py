@@ -59,7 +59,7 @@ def test_1a_unbiased_estimator_recovers_added_error_where_plain_mse_does_not():
     assert plain.low > 25.0 * target  # the noise variance, 0.25, swamps it
     rms = S.rms_reading(est)
     assert rms.low <= math.sqrt(target) <= rms.high
-    assert rms.value == pytest.approx(math.copysign(math.sqrt(abs(est.value)), est.value))
+    assert rms.value == pytest.approx(math.sqrt(max(est.value, 0.0)))
 
 
 # 1b. The same within a mask: the perturbation only where the mask is set.
@@ -194,24 +194,63 @@ def test_4a_ranking_agrees_across_disjoint_seed_sets():
     assert first.text() == "a < b < c < d < e"
 
 
-# 4b. Equal biases are ties; no bias is indistinguishable from the truth.
+# 4b. Equal biases are ties; no bias is indistinguishable from the truth where its
+# interval's upper end lies below the threshold, and unresolved (ranked, not set apart)
+# where the threshold is below it; a pair mean at the noise floor is unresolved, never
+# indistinguishable.
 def test_4b_ties_and_indistinguishable():
     biases = {"zero": 0.0, "p": 0.3, "q": 0.3, "r": 0.3, "big": 0.6}
     for seed in (42, 43):
-        r = S.rank(_configurations(biases, seed))
+        summaries = _configurations(biases, seed)
+        r = S.rank(summaries, threshold=0.02)          # a bias of 0.14 counts as none
         assert r.groups[0].indistinguishable and r.groups[0].members == ("zero",)
-        assert "includes 0" in r.groups[0].reason
+        assert "below 0.02" in r.groups[0].reason and r.verdicts["zero"].kind == "indistinguishable"
         assert set(r.groups[1].members) == {"p", "q", "r"} and not r.groups[1].indistinguishable
         assert r.groups[2].members == ("big",)
         assert "tied with" in r.groups[1].reason
         assert all(c.a != "zero" and c.b != "zero" for c in r.comparisons)
-    # a floor wider than a configuration's interval makes it indistinguishable too
-    summaries = _configurations({"small": 0.15, "large": 0.6}, 44)
+        assert {r.verdicts[n].kind for n in ("p", "q", "r", "big")} == {"resolved"}
+        # control: a threshold below zero's upper end leaves it unresolved and ranked first
+        tight = S.rank(summaries, threshold=1e-9)
+        assert not any(g.indistinguishable for g in tight.groups) and "zero" in tight.groups[0].members
+        assert tight.verdicts["zero"].kind == "unresolved" and "seed pairs x spp" in tight.verdicts["zero"].reason
     rng = np.random.default_rng(45)
-    wide = S.noise_floor(rng.standard_normal((K, *SHAPE)), rng.standard_normal((K, *SHAPE)))
-    r = S.rank(summaries, floor=wide.squared_bias)
-    assert r.groups[0].members == ("small",) and "noise floor" in r.groups[0].reason
-    assert S.rank(summaries).groups[0].members == ("small",) and not S.rank(summaries).groups[0].indistinguishable
+    floor = S.pair_mean(rng.uniform(0.0, 1.0, (K, 32, 32)))
+    at_floor = S.pair_mean(rng.uniform(0.0, 1.0, (K, 32, 32)))
+    above = S.pair_mean(rng.uniform(0.5, 1.5, (K, 32, 32)))
+    r = S.rank({"at": at_floor, "above": above}, floor=floor, threshold=10.0)
+    assert not any(g.indistinguishable for g in r.groups)
+    assert r.verdicts["at"].kind == "unresolved" and "noise floor" in r.verdicts["at"].reason
+    assert r.verdicts["above"].kind == "resolved"
+
+
+# 4d. The wording rule on constructed intervals: indistinguishable only below the
+# threshold, an interval merely wide (holding 0) unresolved with what would resolve it,
+# one that excludes 0 resolved. Control: the old rule ("holds 0: indistinguishable")
+# calls the merely wide interval indistinguishable, which this rule does not.
+@pytest.mark.parametrize("low, value, high, threshold, kind", [
+    (-0.5, -0.1, 0.3, 1.0, "indistinguishable"),     # holds 0, whole interval below 1
+    (0.005, 0.01, 0.02, 0.1, "indistinguishable"),   # excludes 0 but negligible
+    (-5.0, 0.2, 5.0, 0.1, "unresolved"),             # merely wide
+    (-0.5, -0.1, 0.3, 0.1, "unresolved"),            # below the noise, not below the threshold
+    (0.2, 0.5, 0.8, 0.1, "resolved"),
+    (0.2, 0.5, 0.8, math.nan, "resolved"),
+    (-0.2, 0.5, 1.2, math.nan, "unresolved"),
+])
+def test_4d_verdicts_on_constructed_intervals(low, value, high, threshold, kind):
+    e = S.Estimate(value, low, high, (high - low) / 4, 0.95, "jackknife")
+    v = S.verdict(e, True, threshold)
+    assert v.kind == kind
+    if kind == "unresolved":
+        assert "would resolve it" in v.reason
+    old_rule = "indistinguishable" if low <= 0.0 else "resolved"
+    if (low, high, threshold) == (-5.0, 5.0, 0.1):
+        assert old_rule != v.kind      # control: the rule it replaces reads this backwards
+    wide = S.verdict(S.Estimate(0.2, -5.0, 5.0, 2.5, 0.95, "jackknife"), True, 0.1)
+    assert "at least 25 x the seed pairs x spp" in wide.reason
+    # a negative estimate reads as 0 with its bound, in squared units and as an RMS
+    reading = S.rms_reading(S.Estimate(-0.09, -0.25, 0.1156, 0.1, 0.95, "jackknife"))
+    assert (reading.value, reading.low) == (0.0, 0.0) and reading.high == pytest.approx(0.34)
 
 
 # 4c. Holm's adjustment by hand; a lone comparison is not adjusted.
