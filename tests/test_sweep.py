@@ -434,3 +434,31 @@ def test_9c_the_sweep_report_opens_in_headless_chromium(tiny_sweep, tmp_path):
     shutil.rmtree(bare / "plots")
     px = screenshot(bare / "report.html", bare, 1000, 2400)
     assert (np.abs(px - np.asarray(COLOURS["cube"])).sum(axis=2) < 40).sum() < 100
+
+
+# 8c. Every unbiased estimate below zero (issue 17's --spp 4 sweep): the log-scale plot is
+# drawn, each point a downward triangle at its upper bound, the CSV keeps the signed
+# estimate, the order says "unresolved" with the bounds. Control: points with no bound
+# above 0 either draw nothing but the legend in the line's colour (and the plot is still
+# written, where the log axis used to raise "Data cannot be log-scaled").
+def test_8c_points_below_the_noise_plot_as_upper_bounds(tmp_path):
+    def point(param, res, high):
+        return {"scope": "env", "mode": "emitter", "filter": "bilinear", "metric": "rmse", "param": param,
+                "res": res, "texels": 6 * res * res, "value": 0.0, "low": 0.0, "high": high, "kind": "squared_bias",
+                "unbiased": True, "resolved": False, "below_noise": True, "signed": -0.25 * high ** 2}
+
+    plot = {"file": "plots/x.png", "scope": "env", "mode": "emitter", "filter": "bilinear", "metric": "rmse",
+            "unit": "image units", "params": ["cube", "sphere"]}
+    drawn = {}
+    for name, high in (("bounds", 0.3), ("nothing", 0.0)):
+        doc = {"points": [point(p, r, high / r / k) for k, p in ((1, "cube"), (3, "sphere")) for r in (8, 16)],
+               "slopes": []}
+        png = tmp_path / f"{name}.png"
+        sweep_report.draw_plot(doc, plot, png)
+        drawn[name] = _pixels_near(png, COLOURS["cube"])
+        assert sweep_report.plot_series(doc["points"][:2])[2] == (doc["points"][:2] if high else [])
+    assert drawn["bounds"] > drawn["nothing"] + 30, drawn   # the triangles, beyond the legend's line
+    rows = sweep_report.csv_text(doc).splitlines()
+    assert rows[0].endswith("below_noise,signed") and rows[1].endswith("True,-0.0")
+    bounded = [point("cube", 8, 0.3), point("sphere", 8, 0.1)]
+    assert sweep_report.order_text(bounded) == "unresolved {cube < 0.3, sphere < 0.1}"

@@ -58,29 +58,35 @@ def cell_figures(report_doc: dict) -> list[dict]:
     -------
     list of dict
         ``{"param", "mode", "filter", "texels", "metric", "value", "low", "high",
-        "kind", "unbiased", "resolved"}``; values are floats (NaN where missing),
-        ``low <= value <= high`` where given.
+        "kind", "unbiased", "resolved", "below_noise", "signed"}``; values are floats
+        (NaN where missing), ``low <= value <= high`` where given; ``below_noise``: an
+        unbiased estimate <= 0, whose figure is its upper bound ``high``; ``signed``: that
+        estimate as estimated (squared units), None where compare gives none.
     """
     out = []
 
-    def add(c: dict, metric: str, value, low, high, kind: str, unbiased: bool) -> None:
-        value = _number(value)
+    def add(c: dict, metric: str, e: dict, kind: str, unbiased: bool) -> None:
+        value = _number(e.get("value"))
+        low, high = e.get("low"), e.get("high")
         low, high = (None, None) if low is None or high is None else (_number(low), _number(high))
         bottom = value if low is None else low
         resolved = math.isfinite(value) and math.isfinite(bottom) and bottom > 0
+        signed = e.get("signed")
         out.append({"param": c["param"], "mode": c["mode"], "filter": c["filter"],
                     "texels": int(c["texels"]), "metric": metric, "value": value, "low": low,
-                    "high": high, "kind": kind, "unbiased": bool(unbiased), "resolved": bool(resolved)})
+                    "high": high, "kind": kind, "unbiased": bool(unbiased), "resolved": bool(resolved),
+                    "below_noise": bool(e.get("below_noise", False)),
+                    "signed": None if signed is None else _number(signed.get("value"))})
 
     for c in report_doc["configurations"]:
         for region, figures in (c.get("estimates") or {}).items():
             for figure, e in (figures or {}).items():
                 name = figure if region == "total" else f"{figure}@{region}"
-                add(c, name, e["value"], e.get("low"), e.get("high"), e["kind"], e["unbiased"])
+                add(c, name, e, e["kind"], e["unbiased"])
         for region, d in (c.get("direction") or {}).items():
             if d is not None:
                 name = "direction_rmse" if region == "total" else f"direction_rmse@{region}"
-                add(c, name, d["rmse"], None, None, "quadrature", True)
+                add(c, name, {"value": d["rmse"]}, "quadrature", True)
     return out
 
 
@@ -115,7 +121,10 @@ def mean_over_environments(points: list[dict], environments: int) -> list[dict]:
                     "res": res, "texels": members[0]["texels"], "value": value, "low": low, "high": high,
                     "kind": kinds.pop() if len(kinds) == 1 else "mixed",
                     "unbiased": all(m["unbiased"] for m in members),
-                    "resolved": all(m["resolved"] for m in members) and (low is None or low > 0)})
+                    "resolved": all(m["resolved"] for m in members) and (low is None or low > 0),
+                    "below_noise": all(m.get("below_noise", False) for m in members),
+                    "signed": None if any(m.get("signed") is None for m in members)
+                    else float(np.mean([m["signed"] for m in members]))})
     return out
 
 

@@ -7,7 +7,7 @@ under ``plots/``, written all or nothing; and its summary in the terminal.
      "environments": [{"name", "scene", "source"}],
      "cells":  [{"key", "environment", "res", "filter", "texel_count", "report"}],
      "points": [{"scope", "mode", "filter", "metric", "param", "res", "texels",
-                 "value", "low", "high", "kind", "unbiased", "resolved"}],
+                 "value", "low", "high", "kind", "unbiased", "resolved", "below_noise", "signed"}],
      "slopes": [{"scope", "mode", "filter", "metric", "param", "points",
                  "resolved_points", "fit": {"slope", "low", "high", ...} or null}],
      "texels_needed": [{"scope", "mode", "filter", "metric", "unit", "targets",
@@ -19,7 +19,10 @@ under ``plots/``, written all or nothing; and its summary in the terminal.
 are several). Each plot is drawn from the points of its (scope, mode, filter, metric),
 one line per parameterization of ``params``. Everything but ``run`` depends only on
 the cells' content: a sweep computed serially, with ``--jobs`` or on Dask gives the same.
-``report.csv`` holds the points, one per row.
+``report.csv`` holds the points, one per row. A point ``below_noise`` (an unbiased
+estimate <= 0) is its upper bound ``high``: a downward triangle in the plots, never a
+point on the curve; ``signed`` keeps the estimate as estimated (squared units, for
+averaging).
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ from . import curves as C
 SCHEMA = "mi-envmap-sweep/1"
 #: The point columns of report.csv, in order.
 POINT_FIELDS = ("scope", "mode", "filter", "metric", "param", "res", "texels", "value", "low", "high",
-                "kind", "unbiased", "resolved")
+                "kind", "unbiased", "resolved", "below_noise", "signed")
 
 
 def _slug(text: str) -> str:
@@ -116,6 +119,10 @@ def build(environments, cells, reports: dict, settings: dict, versions: dict) ->
             "points": points, "slopes": slopes, "texels_needed": tables, "plots": plots}
 
 
+def _positive(x) -> bool:
+    return x is not None and math.isfinite(x) and x > 0
+
+
 def _ends(points, side):
     ends = [p[side] for p in points]
     return None if any(x is None for x in ends) else ends
@@ -140,6 +147,16 @@ def plot_points(doc: dict, plot: dict) -> dict[str, list[dict]]:
             for param in plot["params"]}
 
 
+def plot_series(points: list[dict]) -> tuple[list[dict], list[dict], list[dict]]:
+    """A curve's points as drawn: (resolved, on the line; unresolved above 0, hollow; below
+    the noise with an upper bound above 0, drawn at that bound). Points with nothing
+    above 0 to show are not drawn."""
+    resolved = [p for p in points if p["resolved"]]
+    unresolved = [p for p in points if not p["resolved"] and not p.get("below_noise") and _positive(p["value"])]
+    bounds = [p for p in points if not p["resolved"] and p.get("below_noise") and _positive(p["high"])]
+    return resolved, unresolved, bounds
+
+
 def _fit_of(doc, plot, param):
     for s in doc["slopes"]:
         if _at(s, {k: plot[k] for k in ("scope", "mode", "filter", "metric")}) and s["param"] == param:
@@ -158,19 +175,19 @@ def _slope_text(fit) -> str:
 # ------------------------------------------------------------------ plots
 def draw_plot(doc: dict, plot: dict, target) -> None:
     """Draw one plot (log-log: error against stored texels, a line per parameterization
-    through its resolved points, the band of their intervals, unresolved points hollow)
-    as a PNG at ``target``."""
+    through its resolved points, the band of their intervals, unresolved points hollow,
+    points below the noise as downward triangles at their upper bounds) as a PNG at
+    ``target``; with nothing above 0 to draw, an empty log axis that says so."""
     from matplotlib.ticker import LogFormatterSciNotation
 
     from ..heatmap import pyplot
 
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.0, 4.6), dpi=100)
-    banded = False
+    banded, drawn = False, 0
     for param, pts in plot_points(doc, plot).items():
         colour = _colour(param)
-        resolved = [p for p in pts if p["resolved"]]
-        unresolved = [p for p in pts if not p["resolved"] and math.isfinite(p["value"]) and p["value"] > 0]
+        resolved, unresolved, bounds = plot_series(pts)
         fit = _fit_of(doc, plot, param)
         label = f"{param}: slope {_slope_text(fit)}" if fit else f"{param}: {len(resolved)} resolved point(s)"
         t = [p["texels"] for p in resolved]
@@ -183,15 +200,26 @@ def draw_plot(doc: dict, plot: dict, target) -> None:
         if unresolved:
             ax.plot([p["texels"] for p in unresolved], [p["value"] for p in unresolved], "o", color=colour,
                     markerfacecolor="none", markersize=6)
+        if bounds:
+            ax.plot([p["texels"] for p in bounds], [p["high"] for p in bounds], "v", color=colour, markersize=7)
+        drawn += len(resolved) + len(unresolved) + len(bounds)
     ax.set_xscale("log")
     ax.set_yscale("log")
+    if not drawn:  # every estimate at or below 0 without a bound above it: nothing on a log axis
+        texels = [p["texels"] for pts in plot_points(doc, plot).values() for p in pts] or [1]
+        ax.set_xlim(0.5 * min(texels), 2.0 * max(texels))
+        ax.set_ylim(1e-3, 1.0)
+        ax.text(0.5, 0.5, "no estimate above 0 (all below the noise)", transform=ax.transAxes, ha="center")
     for axis in (ax.xaxis, ax.yaxis):  # curves often span less than a decade: label 2x and 5x too
         axis.set_minor_formatter(LogFormatterSciNotation(labelOnlyBase=False, minor_thresholds=(2, 0.5)))
     ax.set_xlabel("stored texels (count)")
     ax.set_ylabel(f"{plot['metric']} ({plot['unit']})" if plot["unit"] else plot["metric"])
-    band = "bands: 95 % intervals" if banded else "no intervals (a deterministic figure)"
+    with_intervals = any(p["high"] is not None for pts in plot_points(doc, plot).values() for p in pts)
+    band = "bands: 95 % intervals" if banded else "no resolved interval" if with_intervals else \
+        "no intervals (a deterministic figure)"
     ax.set_title(f"{plot['scope']}: {plot['metric']} against stored texels\n{plot['mode']} mode, "
-                 f"{plot['filter']} filter; {band}; hollow: not resolved", fontsize=9)
+                 f"{plot['filter']} filter; {band}\nhollow: not resolved; ▼: below the noise, at its upper bound",
+                 fontsize=9)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
@@ -314,16 +342,17 @@ def write(folder, doc: dict, run: dict) -> dict:
 def order_text(points: list[dict]) -> str:
     """The order of one budget's points (one per parameterization), lowest error first:
     '<' between neighbours whose 95 % intervals lie apart, '~' where they overlap; the
-    unresolved points first, as indistinguishable from the truth. Without intervals,
-    says that nothing is ordered."""
+    points not resolved above 0 first, as unresolved (below the noise: '< upper bound').
+    Without intervals, says that nothing is ordered."""
     resolved = sorted((p for p in points if p["resolved"]), key=lambda p: p["value"])
     if any(p["low"] is None or p["high"] is None for p in resolved):
         return "no intervals: no order is resolved"
     parts = [resolved[0]["param"]] if resolved else []
     for a, b in zip(resolved, resolved[1:]):
         parts += ["<" if a["high"] < b["low"] else "~", b["param"]]
-    lost = [p["param"] for p in points if not p["resolved"]]
-    head = "{" + ", ".join(lost) + "} ~ truth" + (" | " if parts else "") if lost else ""
+    lost = [p["param"] + (f" < {p['high']:.3g}" if p.get("below_noise") and _positive(p["high"]) else "")
+            for p in points if not p["resolved"]]
+    head = "unresolved {" + ", ".join(lost) + "}" + (" | " if parts else "") if lost else ""
     return head + " ".join(parts)
 
 
