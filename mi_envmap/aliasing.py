@@ -36,6 +36,12 @@ The direction-space error of a map (no rendering, no noise) is
 :func:`directions_to_latlong_uv` is the orientation of its heatmap and
 :func:`uniform_directions` the random directions other measures draw.
 
+These functions read single renders, so their figures hold the renders' Monte Carlo
+noise as well; ``mi-envmap compare`` removes it as it does for the errors, with squared
+biases over independent seed pairs of the same deviations (:func:`frame_steps` for the
+flicker; ``compare.ALIASING_ESTIMATES``), so that the truth's own against a second
+truth is 0 within its interval.
+
 :data:`MEASURES` names these figures, with a description and unit, as the report's
 columns read them. Every mistake in the input raises
 :class:`~mi_envmap.errors.InputError`.

@@ -19,23 +19,30 @@ dynamic mode captures its maps anew for every pair, with a third seed, so that t
 pairs stay independent. ``--seed S`` owns the Mitsuba seeds ``S * SEED_BLOCK`` to
 ``(S + 1) * SEED_BLOCK - 1`` (:func:`pair_seeds`): two values of ``--seed`` never share
 a seed. From the K pairs (:mod:`mi_envmap.stats`): ``rmse`` and ``relmse`` are the
-unbiased squared-bias estimates (``rmse`` read as ``sign(S) sqrt|S|``), in which the
-noise cancels in expectation; the other image metrics are means over the pairs (noise
+unbiased squared-bias estimates S (``rmse`` read as ``sqrt(max(S, 0))``, ``relmse`` as
+``max(S, 0)``, with S itself kept as ``signed``; S <= 0 is ``below_noise``, shown as its
+upper bound), in which the noise cancels in expectation; the aliasing figures likewise
+(:data:`ALIASING_ESTIMATES`); the other image metrics are means over the pairs (noise
 included, flagged ``unbiased: false``); every one with its 95 % jackknife interval over
-the pairs. The noise floor is the same estimates on (second truth, truth). The
+the pairs and its verdict (:func:`mi_envmap.stats.verdict`: resolved, indistinguishable
+from the truth below :data:`INDISTINGUISHABLE` of the truth's RMS, or unresolved). The
+noise floor is the same estimates on (second truth, truth). The
 direction-space error is :func:`mi_envmap.quadrature.direction_error`: no noise, the
 same for every seed.
 
 **Regions.** Every image estimate is given over all pixels (``total``), over the pixels
 that see a concentrated source (``concentrated``: :func:`concentrated_mask`, from the
-source's cones: a ConcentratedSource's own, :func:`mi_envmap.quadrature.bright_cones`
-for a map file) and over the others (``rest``); the direction-space error likewise.
+source's cones: a ConcentratedSource's own, :func:`mi_envmap.quadrature.bright_cones`'s
+stated rule for a map file) and over the others (``rest``); a region without pixels is
+None (``statistics.regions``: ``"pixels": None, "empty": "no pixels"``); the
+direction-space error likewise, from one partition of its quadrature.
 
 **Rankings.** Per mode, region and headline metric (:data:`HEADLINE`):
 :func:`mi_envmap.stats.rank` over that mode's configurations on the same seed pairs,
 ``A < B`` only where the Holm-corrected paired difference is significant; an unbiased
-estimate whose interval holds 0, or a pair mean at or below the noise floor, is
-"indistinguishable from the truth".
+estimate whose interval's upper end lies below (:data:`INDISTINGUISHABLE` x the truth's
+RMS)^2 (:func:`verdict_thresholds`) is "indistinguishable from the truth" and not
+ranked; an unresolved one (its interval merely wide) is ranked like the others.
 
 :func:`run` is its stages in turn, each callable on its own: :func:`prepare` (every
 check, before any render), :func:`render_references` and :func:`reference_results` (the
@@ -61,7 +68,9 @@ ground truth), :func:`compare_configuration` for each (parameterization, mode) c
         "metrics": {"seam_pixel_share": x, "seam_error_share": x},
         "images": {...}}
     E = {"value": v, "low": lo, "high": hi, "kind": "squared_bias" | "relative_squared_bias"
-         | "pair_mean" | "pair_values", "unbiased": bool}
+         | "pair_mean" | "pair_values", "unbiased": bool,
+         "verdict": "resolved" | "indistinguishable" | "unresolved", "reason": str,
+         "signed": {"value", "low", "high"}, "below_noise": bool}   # the last two: unbiased ones
     D = {"rmse": ..., "relative": ..., "solid_angle": ..., "squared_error": ...,
          "squared_radiance": ...} or None for a region without directions
          (mi_envmap.quadrature.RegionError; relative = sqrt(squared_error / the sphere's
@@ -822,14 +831,14 @@ def image_regions(c: Comparison, scene) -> dict:
     """Region name -> (H, W) mask of the loaded ground truth ``scene``'s pixels, None for
     a region without pixels: ``total`` (all), ``concentrated`` (:func:`concentrated_mask`,
     each cone widened by :data:`SUN_TEXELS` texels of the coarsest parameterization
-    there), ``rest`` (the others)."""
+    there), ``rest`` (the others: every pixel where none sees a concentrated source)."""
     width, height = (int(v) for v in scene.sensors()[0].film().crop_size())
     everything = np.ones((height, width), dtype=bool)
     widening = [SUN_TEXELS * max(quadrature.texel_angle(p, c.resolutions[p], cone.axis) for p in c.settings.params)
                 for cone in c.cones]
     sun = concentrated_mask(scene, c.cones, widening)
     return {"total": everything, "concentrated": sun if sun.any() else None,
-            "rest": ~sun if sun.any() and not sun.all() else None}
+            "rest": None if sun.all() else ~sun}
 
 
 def render_references(c: Comparison, tick=_no_tick) -> References:

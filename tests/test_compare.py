@@ -174,9 +174,9 @@ def test_3_sphere_map_error_gathers_near_its_singular_direction(tmp_path):
 
 # 4. aliasing ordering ------------------------------------------------------------------------
 def test_4_raster_aliasing_orders_the_filters(tmp_path):
-    """Raster aliasing without the noise of the supersampled render (its squared bias over
-    the pairs), reflection-mapped from a cube map of 64 x 64 a face: mipmap < bilinear <
-    nearest."""
+    """Raster aliasing without the noise (the squared bias over the pairs of each pair's
+    pixel-centre render minus its supersampled render), reflection-mapped from a cube map
+    of 64 x 64 a face: mipmap < bilinear < nearest."""
     figures = {}
     for filt in ("nearest", "bilinear", "mipmap"):
         out = tmp_path / filt
@@ -184,7 +184,7 @@ def test_4_raster_aliasing_orders_the_filters(tmp_path):
                                        modes=("reflectmap",), res=64, spp=8))
         figures[filt] = outcome.results["configurations"][0]["estimates"]["rest"]["raster_aliasing"]
     # away from the sun, whose few pixels 8 samples mostly miss, the intervals separate them
-    # (measured: mipmap 0.086 [0.069, 0.100], bilinear 0.139 [0.133, 0.144], nearest 0.159 [0.152, 0.166])
+    # (the pixel-centre renders of every pair: all 8 samples through the centre)
     assert figures["mipmap"]["high"] < figures["bilinear"]["low"], figures
     assert figures["bilinear"]["high"] < figures["nearest"]["low"], figures
 
