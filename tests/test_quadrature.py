@@ -20,6 +20,12 @@
    ones one. Given as cones, they take the error of a map that lacks the sun into the
    concentrated part, the total unchanged.
 10. texel_angle: a cube map's texel at a face centre is 2 / N across, at a corner 3^(-3/4) of that.
+11. The rule for concentrated light on synthetic panoramas: a sun sky's sun is one cone; an
+    overcast sky, a window-lit interior, a city of many lamps and a studio have none; a dim
+    sun and one lamp bright enough are the rule's boundary (controls).
+12. Regions that add up on a real-like panorama (a cathedral's window), relative errors
+    below 1; control: the two-quadrature split it replaces leaves the rest below 0.
+13. A region without directions is None, not 0.
 """
 
 from __future__ import annotations
@@ -386,7 +392,7 @@ def test_11_the_rule_for_concentrated_light(case):
 
 # 12. Regions that add up, on a real-like panorama (a cathedral: a dim textured interior and
 # one bright window of tracery, as found by the rule): each part >= 0 and concentrated +
-# rest = total to rounding, solid angles included. Control: the split the module used to
+# rest = total to rounding, solid angles included; the relative errors stay below 1. Control: the split the module used to
 # make, the grid over the whole sphere less the cone's own cells, gives a rest whose squared
 # radiance is below 0 on the same panorama (as on the real cathedral of issue 18).
 def test_12_regions_add_up_on_a_real_like_panorama():
@@ -414,6 +420,10 @@ def test_12_regions_add_up_on_a_real_like_panorama():
     assert q.total.solid_angle == pytest.approx(4 * math.pi, rel=1e-9)
     assert q.concentrated.squared_error <= q.total.squared_error
     assert q.total.relative ** 2 == pytest.approx(q.concentrated.relative ** 2 + q.rest.relative ** 2, rel=1e-12)
+    # relative errors that stay meaningful: over the sphere's squared radiance, the rest's
+    # (the window's leak into the dim interior) is a fraction; over its own region's, the
+    # definition it replaces, it reads tens (measured 0.23 against 48)
+    assert q.rest.relative < 1.0 < 10.0 < math.sqrt(q.rest.squared_error / q.rest.squared_radiance)
     # control: two quadratures of the cone's directions subtracted
     whole_grid = Q.direction_error(env, file, **COARSE).total
     assert whole_grid.squared_radiance - q.concentrated.squared_radiance < 0.0
