@@ -36,6 +36,12 @@ The direction-space error of a map (no rendering, no noise) is
 :func:`directions_to_latlong_uv` is the orientation of its heatmap and
 :func:`uniform_directions` the random directions other measures draw.
 
+These functions read single renders, so their figures hold the renders' Monte Carlo
+noise as well; ``mi-envmap compare`` removes it as it does for the errors, with squared
+biases over independent seed pairs of the same deviations (:func:`frame_steps` for the
+flicker; ``compare.ALIASING_ESTIMATES``), so that the truth's own against a second
+truth is 0 within its interval.
+
 :data:`MEASURES` names these figures, with a description and unit, as the report's
 columns read them. Every mistake in the input raises
 :class:`~mi_envmap.errors.InputError`.
@@ -59,6 +65,7 @@ __all__ = [
     "temporal_flicker",
     "flicker_excess",
     "error_flicker",
+    "frame_steps",
     "directions_to_latlong_uv",
     "uniform_directions",
 ]
@@ -233,6 +240,28 @@ def error_flicker(config_frames: np.ndarray | Sequence[np.ndarray],
     """
     c, t = _pair_frames(config_frames, truth_frames)
     return _flicker(c - t)
+
+
+def frame_steps(frames) -> np.ndarray:
+    """Each seed pair's frame-to-frame steps, stacked as rows of one image, for a squared
+    bias over the pairs (:func:`mi_envmap.stats.squared_bias` of a configuration's steps
+    against the truth's: the error flicker without the noise).
+
+    Parameters
+    ----------
+    frames : numpy.ndarray
+        (K, F, H, W, 3) F >= 2 frames of each of K seed pairs.
+
+    Returns
+    -------
+    numpy.ndarray
+        (K, (F - 1) H, W, 3): pair k's ``f_{j+1} - f_j`` for j = 0 .. F-2, one above the other.
+    """
+    arr = np.asarray(frames, dtype=np.float64)
+    if arr.ndim != 5 or arr.shape[1] < 2:
+        raise InputError(f"frames: expected (K, F >= 2, H, W, C) frames of K seed pairs, got {arr.shape}")
+    steps = np.diff(arr, axis=1)
+    return steps.reshape(arr.shape[0], -1, *arr.shape[3:])
 
 
 # ------------------------------------------------------------ directions
