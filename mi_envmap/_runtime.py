@@ -52,6 +52,8 @@ __all__ = [
     "llvm_version",
     "check_llvm",
     "set_variant",
+    "is_package_variant",
+    "PACKAGE_VARIANTS",
     "describe",
 ]
 
@@ -231,6 +233,17 @@ def check_llvm() -> tuple[int, int, int]:
     return version
 
 
+#: The variants the package runs in, for messages (its arrays are Dr.Jit's JIT arrays).
+PACKAGE_VARIANTS = "JIT RGB variant (llvm_ad_rgb, llvm_rgb, cuda_ad_rgb, cuda_rgb)"
+
+
+def is_package_variant(name: str) -> bool:
+    """Whether mi_envmap runs in the Mitsuba variant ``name``: a JIT (llvm or cuda) RGB
+    variant, not polarized. Scalar variants hand plugins one ray at a time as Python
+    floats, which the package's whole-array code cannot take."""
+    return name.split("_")[0] in ("llvm", "cuda") and name.endswith("_rgb")
+
+
 def set_variant(name: str | None = None) -> str:
     """Activate a Mitsuba variant, checking first that this machine can run it.
 
@@ -248,7 +261,8 @@ def set_variant(name: str | None = None) -> str:
     Raises
     ------
     InputError
-        The name is not a variant of this Mitsuba build (the message lists them).
+        The name is not a variant of this Mitsuba build (the message lists them), or
+        not one the package runs in (:func:`is_package_variant`).
     SetupError
         An ``llvm_*`` variant without libLLVM >= 16, or a ``cuda_*`` variant
         without a CUDA device; the message names the fix.
@@ -262,6 +276,8 @@ def set_variant(name: str | None = None) -> str:
     if name not in mi.variants():
         raise InputError(f"unknown Mitsuba variant {name!r}; this Mitsuba build has: "
                          f"{', '.join(mi.variants())}")
+    if not is_package_variant(name):
+        raise InputError(f"Mitsuba variant {name!r}: mi_envmap needs a {PACKAGE_VARIANTS}")
     if name.startswith("llvm_"):
         check_llvm()
     elif name.startswith("cuda_"):

@@ -69,10 +69,11 @@ def capture_point(scene_path: str, at=None, object_id: str | None = None):
     return point, scene
 
 
-def check_capture(param, resolution, spp, method="texels"):
+def check_capture(param, resolution, spp, method="texels", seed=0):
     """The parameterization of a capture, after checking every argument and that the
     capture fits in memory (InputError otherwise), before any scene is loaded."""
-    from .limits import check_grid, check_render
+    from .limits import check_grid, check_render, check_seed
+    check_seed(seed)
     if method not in METHODS:
         raise InputError(f"unknown capture method {method!r}; choose one of: {', '.join(METHODS)}")
     p = check_grid(param, resolution, work="capture")
@@ -104,7 +105,7 @@ def capture(scene, point, param=params.DEFAULT, resolution=64, spp=64, method="t
     -------
     EnvMap
     """
-    p = check_capture(param, resolution, spp, method)
+    p = check_capture(param, resolution, spp, method, seed)
     from .plugins_registry import register
     register()
     integrator = scene.integrator() or mi.load_dict({"type": "path"})

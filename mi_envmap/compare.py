@@ -89,7 +89,7 @@ from . import aliasing, heatmap, io, metrics, quadrature, report, stats
 from . import param as params
 from .camera import camera_rays
 from .errors import InputError
-from .limits import check_grid, check_render
+from .limits import MAX_RESOLUTION, check_grid, check_render
 from .param.cube import CubeMap
 from .scene import read_scene_xml
 
@@ -632,6 +632,14 @@ class Renders:
     seconds: float
 
 
+def check_unique(option: str, names) -> None:
+    """InputError if a name is given twice to ``--option`` (two configurations would be
+    rendered under one name, and refused only after all the work)."""
+    twice = sorted({n for n in names if list(names).count(n) > 1})
+    if twice:
+        raise InputError(f"--{option}: {', '.join(twice)} given twice; give each once")
+
+
 def _check_settings(s: Settings):
     unknown = [p for p in s.params if p not in params.PARAMETERIZATIONS]
     if unknown:
@@ -639,11 +647,15 @@ def _check_settings(s: Settings):
     bad = [m for m in s.modes if m not in MODES]
     if bad:
         raise InputError(f"unknown mode {bad[0]!r}; choose from: {', '.join(MODES)}")
+    check_unique("params", s.params)
+    check_unique("modes", s.modes)
     if s.filter not in ("nearest", "bilinear", "mipmap"):
         raise InputError(f"unknown filter {s.filter!r}; choose from: nearest, bilinear, mipmap")
     for name, v, lo in (("res", s.res, 2), ("spp", s.spp, 1), ("frames", s.frames, 2)):
         if v < lo:
             raise InputError(f"--{name} must be >= {lo}, got {v}")
+    if s.res > MAX_RESOLUTION:  # before the budget is turned into each parameterization's N
+        raise InputError(f"--res must be at most {MAX_RESOLUTION} (a cube map's N per face), got {s.res}")
     if not MIN_SEEDS <= s.seeds <= SEED_BLOCK // 4:
         raise InputError(f"--seeds must lie in {MIN_SEEDS} .. {SEED_BLOCK // 4}, got {s.seeds}: the interval of "
                          f"the relative squared bias leaves one of at least {MIN_SEEDS} independent seed pairs out")

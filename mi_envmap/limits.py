@@ -9,7 +9,11 @@ Sizes:
 * area samples per texel axis lie in ``1 .. MAX_SAMPLES`` (64), as the emitter plugins'
   ``samples``: a bake unrolls one lookup per sample of a row, so the kernel grows with it;
 * a render traces at most ``MAX_RAYS`` rays (pixels x samples per pixel): Dr.Jit indexes
-  an array with 32 bits, and on a CPU more rays than that are hours of work.
+  an array with 32 bits, and on a CPU more rays than that are hours of work;
+* a seed lies in ``0 .. MAX_SEED`` (Mitsuba's samplers take a 32-bit seed);
+* a scene file nests its elements at most ``MAX_XML_DEPTH`` deep: Mitsuba's parser
+  recurses once per level and crashed the process (a segmentation fault) on 20,000
+  nested BSDFs, long before any render.
 
 Memory: each kind of work needs about so many bytes per texel, ray, pixel or point.
 The figures are the growth of the peak resident memory over the size of the work,
@@ -29,14 +33,18 @@ import os
 from .errors import InputError
 from .param.base import MAX_RESOLUTION
 
-__all__ = ["MAX_RESOLUTION", "MAX_SAMPLES", "MAX_RAYS", "BYTES_PER_TEXEL", "BYTES_PER_IMAGE_PIXEL",
+__all__ = ["MAX_RESOLUTION", "MAX_SAMPLES", "MAX_RAYS", "MAX_SEED", "MAX_XML_DEPTH", "BYTES_PER_TEXEL", "BYTES_PER_IMAGE_PIXEL",
            "BYTES_PER_SURFACE_POINT", "available_memory", "check_memory", "check_grid",
-           "check_samples", "check_render"]
+           "check_samples", "check_render", "check_seed"]
 
 #: Largest number of area samples per texel axis (S x S per texel).
 MAX_SAMPLES = 64
 #: Largest number of rays of one render (Dr.Jit's 32-bit array indices).
 MAX_RAYS = 2**32 - 1
+#: Largest seed of a render (Mitsuba's samplers take an unsigned 32-bit seed).
+MAX_SEED = 2**32 - 1
+#: Deepest nesting of elements in a scene file (real scenes nest fewer than 10 deep).
+MAX_XML_DEPTH = 64
 #: Bytes of memory per texel, by kind of work (measured, rounded up; module docstring).
 BYTES_PER_TEXEL = {"bake": 160, "analysis": 256, "capture": 112}
 #: Bytes of memory per ray of a render, and per pixel of its image (film, copies).
@@ -150,3 +158,10 @@ def check_render(pixels: int, spp: int, what: str) -> None:
                          f"than one render can trace ({MAX_RAYS:,}); lower the samples or the size")
     check_memory(rays * BYTES_PER_RAY + int(pixels) * BYTES_PER_PIXEL,
                  f"{what}: a render of {int(pixels):,} pixels x {int(spp)} samples")
+
+
+def check_seed(seed, what: str = "--seed") -> int:
+    """A render's seed: an integer in ``0 .. MAX_SEED`` (InputError otherwise)."""
+    if isinstance(seed, bool) or int(seed) != seed or not 0 <= seed <= MAX_SEED:
+        raise InputError(f"{what} must be an integer in 0 .. {MAX_SEED}, got {seed}")
+    return int(seed)

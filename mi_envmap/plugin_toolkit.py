@@ -37,6 +37,7 @@ import mitsuba as mi
 import numpy as np
 
 from . import param as params
+from ._runtime import PACKAGE_VARIANTS, is_package_variant
 from .errors import InputError, MiEnvmapError, SetupError
 from .io.validation import nonfinite_texels
 from .limits import MAX_RESOLUTION, MAX_SAMPLES, check_grid
@@ -60,9 +61,8 @@ def check_variant() -> str:
     variant = mi.variant()
     if variant is None:
         raise SetupError("no Mitsuba variant is active: call mi_envmap.set_variant() first")
-    if not dr.is_jit_v(mi.Float) or not mi.is_rgb or mi.is_polarized:
-        raise SetupError(f"the mi_envmap plugins need a JIT RGB variant (llvm_ad_rgb, llvm_rgb, "
-                         f"cuda_ad_rgb, cuda_rgb); the active variant is {variant}")
+    if not is_package_variant(variant):
+        raise SetupError(f"the mi_envmap plugins need a {PACKAGE_VARIANTS}; the active variant is {variant}")
     return variant
 
 

@@ -81,12 +81,11 @@ def render_file(path, out=None, spp: int | None = None, seed: int = 0, sensor: i
 
     from ._runtime import set_variant
     from .io import check_output_path
-    from .limits import check_render
+    from .limits import check_render, check_seed
 
     if spp is not None and (isinstance(spp, bool) or int(spp) != spp or spp < 1):
         raise InputError(f"--spp must be an integer >= 1, got {spp}")
-    if isinstance(seed, bool) or int(seed) != seed or seed < 0:
-        raise InputError(f"--seed must be an integer >= 0, got {seed}")
+    check_seed(seed)
     target = output_path(path, out)
     check_output_path(target)
     if variant is not None:

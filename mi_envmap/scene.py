@@ -19,6 +19,7 @@ what a scene with these plugins needs:
 
 from __future__ import annotations
 
+import codecs
 import os
 import re
 import xml.etree.ElementTree as ET
@@ -27,7 +28,8 @@ from contextlib import contextmanager
 from .errors import InputError, MiEnvmapError
 
 __all__ = ["load_file", "load_dict", "load_string", "load_xml", "absolute_paths", "attach_scene",
-           "plugin_error", "mitsuba_reason", "read_scene_xml", "naming"]
+           "plugin_error", "mitsuba_reason", "read_scene_xml", "read_scene_text", "check_scene_xml",
+           "reached_files", "naming"]
 
 
 def plugin_error(err: BaseException) -> MiEnvmapError | None:
@@ -132,10 +134,8 @@ def load_file(path, **kwargs):
     import mitsuba as mi
     from .reflection import rewrite_xml
     path = os.fspath(path)
-    if not os.path.isfile(path):
-        raise InputError(f"{path}: no such scene file")
-    with open(path, encoding="utf-8") as f:
-        text = f.read()
+    reached_files(path)  # every XML file Mitsuba will parse, checked before it does
+    text = read_scene_text(path)
     try:
         rewritten = rewrite_xml(text)
     except ET.ParseError as e:
@@ -148,14 +148,116 @@ def load_file(path, **kwargs):
 
 
 def read_scene_xml(path) -> "ET.Element":
-    """The root element of a scene file, for editing (InputError if missing or unreadable)."""
+    """The root element of a scene file, for editing (InputError if missing, unreadable
+    or refused by :func:`check_scene_xml`)."""
     path = os.fspath(path)
+    data = _scene_bytes(path)
+    check_scene_xml(data, path)
+    return ET.fromstring(data)
+
+
+def _scene_bytes(path: str) -> bytes:
     if not os.path.isfile(path):
         raise InputError(f"{path}: no such scene file")
+    with open(path, "rb") as f:
+        return f.read()
+
+
+#: Byte-order marks and their encodings, UTF-32 first (its little-endian mark starts
+#: with UTF-16's).
+_BOMS = ((codecs.BOM_UTF32_LE, "utf-32"), (codecs.BOM_UTF32_BE, "utf-32"), (codecs.BOM_UTF16_LE, "utf-16"),
+         (codecs.BOM_UTF16_BE, "utf-16"), (codecs.BOM_UTF8, "utf-8-sig"))
+
+
+def read_scene_text(path) -> str:
+    """The text of a scene file decoded as Mitsuba's parser decodes it: UTF-8, or UTF-16
+    or UTF-32 after a byte-order mark (InputError for other bytes)."""
+    path = os.fspath(path)
+    data = _scene_bytes(path)
+    encoding = next((name for bom, name in _BOMS if data.startswith(bom)), "utf-8")
     try:
-        return ET.parse(path).getroot()
-    except ET.ParseError as e:
-        raise InputError(f"{path}: not a readable XML scene ({e})") from None
+        return data.decode(encoding)
+    except UnicodeDecodeError as e:
+        raise InputError(f"{path}: not {encoding.upper()} text (byte {data[e.start]:#04x} at offset {e.start}); "
+                         "save the scene as UTF-8") from None
+
+
+def check_scene_xml(data: bytes | str, name) -> None:
+    """InputError unless ``data`` (a scene file's bytes, or text) is XML that Mitsuba's
+    parser can take whole: well formed, nested at most :data:`~mi_envmap.limits.MAX_XML_DEPTH`
+    deep, and no ``twosided`` BSDF inside another (Mitsuba builds a twosided's child once
+    per side, so n nested ones build 2^n BSDFs: 24 took 17 s to load, 40 more than a
+    minute). ``name`` is what the message calls the file."""
+    from xml.parsers import expat
+
+    from .limits import MAX_XML_DEPTH
+
+    parser = expat.ParserCreate()
+    open_elements: list[tuple[str, str | None]] = []
+
+    def start(tag, attributes):
+        open_elements.append((tag, attributes.get("type")))
+        where = f"{name}: line {parser.CurrentLineNumber}"
+        if len(open_elements) > MAX_XML_DEPTH:
+            raise InputError(f"{where}: elements nested more than {MAX_XML_DEPTH} deep; mi-envmap refuses "
+                             "such a scene before Mitsuba's parser, which crashes on deep nesting")
+        if (tag, attributes.get("type")) == ("bsdf", "twosided") and ("bsdf", "twosided") in open_elements[:-1]:
+            raise InputError(f"{where}: a twosided BSDF inside another twosided BSDF; Mitsuba builds 2^n "
+                             "BSDFs for n nested ones (one twosided BSDF is enough)")
+
+    parser.StartElementHandler = start
+    parser.EndElementHandler = lambda tag: open_elements.pop()
+    try:
+        parser.Parse(data, True)
+    except expat.ExpatError as e:
+        raise InputError(f"{name}: not a readable XML scene ({e})") from None
+
+
+#: Parameters and attributes that name a file in a Mitsuba scene (meshes, textures,
+#: maps, spectra, volumes, included scene files; ``source``: ours).
+_FILE_PARAMETERS = ("filename", "source")
+
+
+def reached_files(path) -> list[str]:
+    """Every file a scene file reaches: itself, the files it ``<include>``s and the files
+    each of those names (meshes, textures, maps, spectra; includes recursively), as
+    absolute paths, each once, the scene first. Each XML file is checked
+    (:func:`check_scene_xml`) on the way, before Mitsuba's parser sees it.
+
+    A relative name resolves, as Mitsuba's file resolver may resolve it, against the
+    folder of the file that names it and against the scene's folder: every one that
+    exists is listed. ``$name`` takes the ``<default>`` values of the scene and of the
+    naming file; names that are no file (``builtin:``, an unresolved ``$name``, a file
+    that does not exist) are left out (Mitsuba reports a missing one when it loads)."""
+    scene = os.path.abspath(os.fspath(path))
+    found, todo, defaults = [scene], [scene], {}
+    while todo:
+        current = todo.pop(0)
+        data = _scene_bytes(current)
+        check_scene_xml(data, os.fspath(path) if current == scene else current)
+        root = ET.fromstring(data)
+        defaults = {**{d.get("name"): d.get("value", "") for d in root.iter("default")}, **defaults}
+        for value, is_include in _named_files(root):
+            for key, default in defaults.items():
+                value = value.replace(f"${key}", default)
+            if not value or value.startswith("builtin:"):
+                continue
+            for folder in dict.fromkeys((os.path.dirname(current), os.path.dirname(scene))):
+                candidate = os.path.normpath(os.path.join(folder, value))
+                if os.path.isfile(candidate) and candidate not in found:
+                    found.append(candidate)
+                    if is_include:
+                        todo.append(candidate)
+    return found
+
+
+def _named_files(root: "ET.Element"):
+    """(name, is an include) of every file name in a scene's element tree."""
+    for e in root.iter():
+        if e.tag == "string" and e.get("name") in _FILE_PARAMETERS:
+            yield e.get("value", ""), False
+        elif e.get("filename") is not None:
+            yield e.get("filename"), e.tag == "include"
 
 
 def absolute_paths(root: "ET.Element", directory: str) -> "ET.Element":
@@ -181,10 +283,8 @@ def load_string(text: str, name: str = "scene text", **kwargs):
     messages call the text (the file it was edited from)."""
     import mitsuba as mi
     from .reflection import rewrite_xml
-    try:
-        rewritten = rewrite_xml(text)
-    except ET.ParseError as e:
-        raise InputError(f"{name}: not readable XML ({e})") from None
+    check_scene_xml(text, name)
+    rewritten = rewrite_xml(text)
     return _load(mi.load_string, name, rewritten, **kwargs)
 
 

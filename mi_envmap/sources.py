@@ -170,10 +170,7 @@ def sunsky_emitter(elevation: float = 30.0, azimuth: float = 60.0, turbidity: fl
     Parameters are in degrees; turbidity in [1, 10] (Mitsuba's range); the scales switch
     the sun or the sky off (0) for :func:`sunsky_source`.
     """
-    if not 1.0 <= turbidity <= 10.0:
-        raise InputError(f"builtin:sunsky: turbidity must lie in [1, 10], got {turbidity}")
-    if not -90.0 <= elevation <= 90.0:
-        raise InputError(f"builtin:sunsky: elevation must lie in [-90, 90] degrees, got {elevation}")
+    check_sunsky(elevation, azimuth, turbidity)
     return mi.load_dict({
         "type": "sunsky",
         # sunsky's zenith is +Z of its frame; this rotation sends it to +Y
@@ -198,6 +195,18 @@ def sunsky_source(elevation: float = 30.0, azimuth: float = 60.0, turbidity: flo
 SUNSKY_DEFAULTS = {"elevation": 30.0, "azimuth": 60.0, "turbidity": 3.0}
 
 
+def check_sunsky(elevation: float, azimuth: float, turbidity: float) -> None:
+    """InputError unless the options of ``builtin:sunsky`` are finite and in range: a NaN
+    azimuth would make a black sky, an infinite one a math domain error."""
+    for name, value in (("elevation", elevation), ("azimuth", azimuth), ("turbidity", turbidity)):
+        if not math.isfinite(value):
+            raise InputError(f"builtin:sunsky: {name} must be a finite number, got {value}")
+    if not 1.0 <= turbidity <= 10.0:
+        raise InputError(f"builtin:sunsky: turbidity must lie in [1, 10], got {turbidity}")
+    if not -90.0 <= elevation <= 90.0:
+        raise InputError(f"builtin:sunsky: elevation must lie in [-90, 90] degrees, got {elevation}")
+
+
 def _split(spec: str) -> tuple[str, dict]:
     name, _, query = spec[len("builtin:"):].partition("?")
     return name, (dict(parse_qsl(query, keep_blank_values=True)) if query else {})
@@ -213,9 +222,14 @@ def sunsky_options(spec: str) -> dict[str, float]:
         raise InputError(f"{spec}: unknown option(s) {', '.join(sorted(unknown))}; "
                          f"builtin:sunsky takes {', '.join(sorted(SUNSKY_DEFAULTS))}")
     try:
-        return {**SUNSKY_DEFAULTS, **{k: float(v) for k, v in options.items()}}
+        values = {**SUNSKY_DEFAULTS, **{k: float(v) for k, v in options.items()}}
     except ValueError:
         raise InputError(f"{spec}: option values must be numbers") from None
+    try:
+        check_sunsky(**values)
+    except InputError as e:
+        raise InputError(f"{spec}: {str(e).removeprefix('builtin:sunsky: ')}") from None
+    return values
 
 
 def parse_builtin(spec: str):

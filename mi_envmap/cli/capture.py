@@ -33,7 +33,7 @@ def run(args) -> int:
     from .. import io as mio
     from ..capture import capture, capture_point, check_capture
 
-    check_capture(args.to, args.res, args.spp, args.method)  # before loading the scene
+    check_capture(args.to, args.res, args.spp, args.method, args.seed)  # before loading the scene
     mio.check_output_path(args.output)
     start = time.perf_counter()
     with status(f"capturing {args.scene}"):

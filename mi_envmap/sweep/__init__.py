@@ -7,6 +7,7 @@ reports exactly what compare reports; its curves join the cells' figures across 
 
 * :mod:`.cells`: the cells, their content-hash keys, computing one (:func:`run_cell`);
 * :mod:`.folder`: the output folder, which is also the cache (resume, ``--force``);
+* :mod:`.cluster`: the cells on a Dask cluster, bad addresses given up on in bounded time;
 * :mod:`.curves`: the one reader of compare's results (:func:`cell_figures`), the mean
   over environments, slopes, texels needed;
 * :mod:`.report`: report.json/csv/html and the plots.
@@ -25,17 +26,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .. import io
-from ..errors import InputError, MiEnvmapError
+from ..errors import InputError, MiEnvmapError, warn
 from . import report
-from .cells import CELL_RECORD, Cell, CellOutput, SweepSettings, cell_record, check_cells, code_digest, plan, run_cell
+from .cells import (CELL_RECORD, Cell, CellOutput, SweepSettings, cell_record, check_cells, code_digest, plan, run_cell,
+                    stored_cell_fault)
 from .curves import cell_figures, fit_slope, target_errors, texels_needed
+from .cluster import SCHEDULER_TIMEOUT, client_of, run_on_cluster
 from .folder import CELLS, SweepFolder
 
 __all__ = ["SweepSettings", "Outcome", "run", "run_cell", "cell_figures", "fit_slope", "texels_needed",
            "target_errors", "demo_settings", "SCHEDULER_TIMEOUT", "DEMO_SCENE"]
 
-#: Seconds to wait for a Dask scheduler to answer before giving up.
-SCHEDULER_TIMEOUT = 5.0
 #: The demo's scene, in the repository's scenes/ folder.
 DEMO_SCENE = Path(__file__).resolve().parents[2] / "scenes" / "mirror_sphere.xml"
 
@@ -76,38 +77,6 @@ def _local_pool(cells, jobs: int):
         pool.shutdown(wait=True)
 
 
-def connect(address: str):
-    """A Dask client of the scheduler at ``address``; InputError (one line) if none
-    answers within :data:`SCHEDULER_TIMEOUT` seconds."""
-    import logging
-
-    from distributed import Client
-
-    quiet = logging.getLogger("distributed")
-    level = quiet.level
-    quiet.setLevel(logging.CRITICAL)  # its own retries and tracebacks: our one line says it
-    try:
-        return Client(address, timeout=SCHEDULER_TIMEOUT, set_as_default=False)
-    except (OSError, TimeoutError, ValueError, TypeError) as e:
-        raise InputError(f"--scheduler {address}: no Dask scheduler answered within "
-                         f"{SCHEDULER_TIMEOUT:g} s ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})") from None
-    finally:
-        quiet.setLevel(level)
-
-
-def _dask(cells, client):
-    """Cells as tasks of a Dask cluster, as they finish."""
-    from distributed import as_completed
-
-    futures = [client.submit(run_cell, cell, pure=False) for cell in cells]
-    try:
-        for future in as_completed(futures, loop=client.loop):
-            yield future.result()
-    except BaseException:
-        client.cancel(futures)
-        raise
-
-
 # ------------------------------------------------------------------ run
 def _bytes(data: bytes):
     def write(tmp):
@@ -126,9 +95,29 @@ def _store(folder: SweepFolder, cell: Cell, output: CellOutput) -> None:
     where = folder.path / CELLS / cell.key
     names = [f"{CELLS}/{cell.key}/{rel}" for rel in output.files]
     folder.remove(sorted(folder.listed_under(f"{CELLS}/{cell.key}") - set(names)))
-    record = cell_record(cell)
+    record = cell_record(cell, output.files)
     io.write_atomic([(where / rel, _bytes(data)) for rel, data in output.files.items()]
                     + [(where / CELL_RECORD, lambda tmp: tmp.write_text(record, encoding="utf-8"))])
+
+
+def _verified(folder: SweepFolder, cells) -> set[str]:
+    """The keys of the cells the folder holds complete and intact; one warning for each
+    cell that an earlier run completed but that is no longer intact (computed again)."""
+    if folder.mode != "resume":
+        return set()
+    complete = folder.complete_cells()
+    intact = set()
+    for cell in cells:
+        where = folder.path / CELLS / cell.key
+        if cell.key not in complete and not (where / CELL_RECORD).is_file():
+            continue  # never completed here
+        fault = stored_cell_fault(cell, where)
+        if fault is None:
+            intact.add(cell.key)
+        else:
+            warn(f"{where}: {fault}; computing the cell ({cell.environment.name}, res {cell.res}, "
+                 f"{cell.filter}) again")
+    return intact
 
 
 def _outputs(todo, settings: SweepSettings, client):
@@ -136,7 +125,7 @@ def _outputs(todo, settings: SweepSettings, client):
     if not todo:
         return iter(())
     if client is not None:
-        return _dask(todo, client)
+        return run_on_cluster(todo, client, settings.scheduler, run_cell)
     if settings.jobs > 1:
         return _local_pool(todo, settings.jobs)
     return _serial(todo)
@@ -164,17 +153,16 @@ def run(settings: SweepSettings, progress=None) -> Outcome:
     environments, cells = plan(settings, variant)
     inputs = [e.scene for e in environments] + [e.source for e in environments if not sources.is_builtin(e.source)]
     folder = SweepFolder(settings.out, settings.force, inputs)
-    complete = folder.complete_cells()
+    complete = _verified(folder, cells)
     todo = [c for c in cells if c.key not in complete]
     cached = [c.key for c in cells if c.key in complete]
     check_cells(todo)
-    client = connect(settings.scheduler) if settings.scheduler else None
     by_key = {c.key: c for c in cells}
-    for done, key in enumerate(cached, 1):
-        if progress:
-            progress(done, len(cells), by_key[key], None)
     seconds, hosts = {}, {}
-    try:
+    with client_of(settings.scheduler if todo else None) as client:
+        for done, key in enumerate(cached, 1):
+            if progress:
+                progress(done, len(cells), by_key[key], None)
         with folder:
             for output in _outputs(todo, settings, client):
                 _store(folder, by_key[output.key], output)
@@ -188,9 +176,6 @@ def run(settings: SweepSettings, progress=None) -> Outcome:
             run_info = {"out": str(folder.path), "jobs": settings.jobs, "scheduler": settings.scheduler,
                         "computed": list(seconds), "cached": cached, "seconds": seconds, "hosts": hosts}
             paths = report.write(folder, doc, run_info)
-    finally:
-        if client is not None:
-            client.close()
     return Outcome({**doc, "run": run_info}, paths, list(seconds), cached)
 
 

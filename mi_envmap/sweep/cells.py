@@ -24,10 +24,11 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import InputError, MiEnvmapError
+from ..errors import InputError, MiEnvmapError, warn
 
-#: Bumped when what a cell folder holds, or how its key is made, changes.
-CELL_FORMAT = 1
+#: Bumped when what a cell folder holds, or how its key is made, changes (2: the
+#: record holds its files' checksums; the key covers every file the scene reaches).
+CELL_FORMAT = 2
 #: The file that marks a cell folder complete (written last, all or nothing).
 CELL_RECORD = "cell.json"
 #: Hex digits of the key that name a cell folder (80 bits).
@@ -139,24 +140,13 @@ def code_digest() -> str:
 
 
 def scene_files(scene: str) -> dict[str, str]:
-    """The files a scene names (``filename`` and ``source`` strings, ``<include>``), as
-    written in it, -> their digests; those that are no file (a builtin, a ``$name``
-    unresolved) are left out. Paths resolve against the scene's folder."""
-    from ..scene import read_scene_xml
+    """Every file the scene reaches but itself (:func:`mi_envmap.scene.reached_files`:
+    its includes and every file they name, recursively, meshes, textures and maps),
+    by path relative to the scene's folder, -> its digest."""
+    from ..scene import reached_files
 
-    root = read_scene_xml(scene)
-    defaults = {d.get("name"): d.get("value", "") for d in root.iter("default")}
     base = os.path.dirname(os.path.abspath(scene))
-    named = [e.get("value", "") for e in root.iter("string") if e.get("name") in ("filename", "source")]
-    named += [e.get("filename", "") for e in root.iter("include")]
-    out = {}
-    for value in named:
-        for key, default in defaults.items():
-            value = value.replace(f"${key}", default)
-        path = os.path.join(base, value)
-        if value and not value.startswith("builtin:") and os.path.isfile(path):
-            out[value] = file_digest(path)
-    return out
+    return {os.path.relpath(path, base): file_digest(path) for path in reached_files(scene)[1:]}
 
 
 def source_inputs(spec: str) -> dict:
@@ -215,16 +205,49 @@ def _environments(s: SweepSettings) -> list[Environment]:
     return out
 
 
-def check_resolutions(res) -> tuple[int, ...]:
-    """The texel budgets of a sweep, ascending: at least two distinct whole numbers >= 2."""
+def check_resolutions(res, params) -> tuple[int, ...]:
+    """The texel budgets of a sweep, ascending: whole numbers in 2 ..
+    :data:`~mi_envmap.limits.MAX_RESOLUTION`, at least two that give each of ``params``
+    a resolution of its own (:func:`mi_envmap.compare.resolutions`). A budget that
+    gives every parameterization the maps of a larger one (a cube's N is even: --res 3
+    is the cube of --res 4) is dropped with a warning; one that gives only some of them
+    the same resolution is refused (a curve needs distinct points)."""
+    from ..compare import resolutions
+    from ..limits import MAX_RESOLUTION
+
     values = tuple(res)
+    typed = " ".join(map(str, values))
     if len(values) < 2:
         raise InputError(f"--res: a curve needs at least two budgets, got {len(values)}")
     if len(set(values)) != len(values):
-        raise InputError(f"--res: a budget is given twice: {' '.join(map(str, values))}")
+        raise InputError(f"--res: a budget is given twice: {typed}")
     if min(values) < 2:
         raise InputError(f"--res: every budget must be >= 2, got {min(values)}")
-    return tuple(sorted(values))
+    if max(values) > MAX_RESOLUTION:
+        raise InputError(f"--res: every budget must be at most {MAX_RESOLUTION}, got {max(values)}")
+    kept: dict[int, dict] = {}
+    dropped = []
+    for n in sorted(values, reverse=True):  # the larger of two is kept: a cube's N rounds up to even
+        maps = resolutions(params, n)
+        same = next((k for k, m in kept.items() if m == maps), None)
+        if same is None:
+            kept[n] = maps
+        else:
+            dropped.append((n, same))
+    maps_of = lambda n: ", ".join(f"{p} N = {k}" for p, k in kept[n].items())  # noqa: E731
+    if len(kept) < 2:
+        raise InputError(f"--res {typed}: every budget gives the same maps ({maps_of(max(values))}); "
+                         "a curve needs at least two budgets that differ")
+    for p in params:
+        first: dict[int, int] = {}  # resolution -> the budget that gave it
+        for n, m in kept.items():
+            if m[p] in first:
+                raise InputError(f"--res {first[m[p]]} and {n} give {p} the same resolution N = {m[p]}; "
+                                 "choose budgets further apart")
+            first[m[p]] = n
+    for n, same in dropped:
+        warn(f"--res {n} gives the maps of --res {same} ({maps_of(same)}): computed once, as --res {same}")
+    return tuple(sorted(kept))
 
 
 def _compare_keywords(s: SweepSettings, environment: Environment, res: int, filt: str, variant: str) -> dict:
@@ -245,13 +268,20 @@ def plan(s: SweepSettings, variant: str) -> tuple[list[Environment], list[Cell]]
     """The environments and cells of a sweep, the sweep's own settings checked
     (InputError; :func:`check_cells` makes compare's checks), the cells ordered
     environment by environment, filter by filter, budget by budget."""
-    res = check_resolutions(s.res)
+    from .. import compare
+
+    params = s.params if s.params is not None else compare.Settings(scene="", out="").params
+    compare.check_unique("params", params)  # before the budgets, checked per parameterization
+    res = check_resolutions(s.res, params)
     if not s.filters or len(set(s.filters)) != len(s.filters):
         raise InputError("--filters: give each filter once")
     if s.jobs < 1:
         raise InputError(f"--jobs must be >= 1, got {s.jobs}")
     if s.jobs > 1 and s.scheduler:
         raise InputError("--jobs and --scheduler: choose one (the scheduler's workers run the cells)")
+    if s.scheduler:
+        from .cluster import check_address
+        check_address(s.scheduler)
     environments = _environments(s)
     runtime = runtime_inputs(variant)
     cells = []
@@ -299,7 +329,8 @@ _ONE_CELL = threading.Lock()
 
 def _check_inputs(cell: Cell) -> None:
     """The scene and source this process sees are those the key was made from."""
-    if file_digest(cell.environment.scene) != cell.inputs["scene"]["sha256"]:
+    scene = cell.inputs["scene"]
+    if file_digest(cell.environment.scene) != scene["sha256"] or scene_files(cell.environment.scene) != scene["files"]:
         raise MiEnvmapError(f"{cell.environment.scene}: this worker sees another file than the "
                             "sweep was planned with (workers need the inputs at the same paths)")
     source = cell.inputs["source"]
@@ -330,10 +361,34 @@ def run_cell(cell: Cell) -> CellOutput:
     return CellOutput(cell.key, files, seconds, code_digest(), platform.node())
 
 
-def cell_record(cell: Cell) -> str:
-    """The text of a complete cell's :data:`CELL_RECORD`: its key and what it hashes."""
+def cell_record(cell: Cell, files: dict) -> str:
+    """The text of a complete cell's :data:`CELL_RECORD`: its key, what it hashes, and
+    the SHA-256 of each of its ``files`` (path relative to the cell folder -> bytes),
+    which :func:`stored_cell_fault` checks before the cell is reused."""
+    checksums = {rel: hashlib.sha256(data).hexdigest() for rel, data in files.items()}
     return json.dumps({"key": cell.key, "environment": cell.environment.name, "res": cell.res,
-                       "filter": cell.filter, "inputs": cell.inputs}, indent=1, sort_keys=True) + "\n"
+                       "filter": cell.filter, "inputs": cell.inputs, "sha256": checksums},
+                      indent=1, sort_keys=True) + "\n"
+
+
+def stored_cell_fault(cell: Cell, folder: Path) -> str | None:
+    """Why the cell stored in ``folder`` cannot be reused, or None: its record must be
+    readable and name its key, and every file it lists must be there with the bytes
+    whose checksum it holds (a report edited by hand, truncated or removed is not)."""
+    try:
+        record = json.loads((folder / CELL_RECORD).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return f"its record {CELL_RECORD} is missing or unreadable"
+    checksums = record.get("sha256") if isinstance(record, dict) else None
+    if not isinstance(checksums, dict) or record.get("key") != cell.key or "report.json" not in checksums:
+        return f"its record {CELL_RECORD} is not this cell's"
+    for rel, digest in sorted(checksums.items()):
+        path = folder / rel
+        if not path.is_file():
+            return f"{rel} is missing"
+        if file_digest(path) != digest:
+            return f"{rel} does not match its checksum (edited or truncated)"
+    return None
 
 
 def is_key(name: str) -> bool:
