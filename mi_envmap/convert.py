@@ -20,7 +20,8 @@ __all__ = ["convert", "bake_and_write"]
 
 
 def bake_and_write(source, to, resolution: int, output, layout: str | None = None, samples: int = 4,
-                   filter: str = "bilinear", progress: Callable[[str], ContextManager] = nullcontext):
+                   filter: str = "bilinear", progress: Callable[[str], ContextManager] = nullcontext,
+                   name: str | None = None):
     """Bake ``source`` into ``to`` (an EnvMap source looked up with ``filter``) and write it.
 
     Parameters
@@ -37,6 +38,8 @@ def bake_and_write(source, to, resolution: int, output, layout: str | None = Non
     progress : callable
         ``progress(label)`` is a context manager around the bake (a spinner, say;
         default: nothing shown).
+    name : str, optional
+        What an error of the bake calls the source (its file), as its first word.
 
     Returns
     -------
@@ -44,10 +47,12 @@ def bake_and_write(source, to, resolution: int, output, layout: str | None = Non
         The baked map and the files written.
     """
     from .envmap import bake
+    from .scene import naming
 
     p = check_grid(to, resolution, samples)
     layout = mio.canonical_layout(layout, p) if layout else None
-    with progress(f"baking {p.name} at N = {resolution} ({samples} x {samples} samples per texel)"):
+    with progress(f"baking {p.name} at N = {resolution} ({samples} x {samples} samples per texel)"), \
+            (naming(name) if name else nullcontext()):
         env = bake(source, p, resolution, samples=samples, filter=filter)
     files = mio.write_map(output, p, env.texels, layout=layout)
     return env, files
@@ -84,5 +89,5 @@ def convert(spec, output, to, resolution: int, layout: str | None = None, sample
     for path in outputs:
         mio.check_output_path(path)
     source = load_source(spec, param=in_param, layout=in_layout)
-    env, files = bake_and_write(source, p, resolution, output, lay.name, samples, filter, progress)
+    env, files = bake_and_write(source, p, resolution, output, lay.name, samples, filter, progress, os.fspath(spec))
     return env, files, lay.name

@@ -321,7 +321,24 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
         texels[~p.texel_valid(resolution)] = 0.0
     if concentrated:
         texels = splat_cones(texels, p, source.cones, frame)
+    _check_baked(texels, source, p, resolution)
     return EnvMap(p, texels, to_world=frame)
+
+
+def _check_baked(texels: np.ndarray, source, p: Parameterization, resolution: int) -> None:
+    """InputError blaming the source if a bake made NaN or infinite texels: finite texels
+    near float32's largest value (3.4e38) overflow in the bake's weighted sums."""
+    from .io.validation import nonfinite_texels
+
+    found = nonfinite_texels(texels)
+    if found is None:
+        return
+    what = f"the bake to {p.name} at N = {resolution} made {found[0]} texel(s) infinite or NaN"
+    peak = float(np.max(source.texels)) if isinstance(source, EnvMap) else None
+    if peak is not None and np.isfinite(peak):
+        raise InputError(f"{what}: its texels reach {peak:.3g}, too near float32's largest value "
+                         f"({float(np.finfo(np.float32).max):.3g}) for the bake's weighted sums; scale the map down")
+    raise InputError(f"{what}: its radiance is not finite there")
 
 
 def _area_filter(p: Parameterization, radiance, resolution: int, samples: int, to_world_jit):

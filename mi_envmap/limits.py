@@ -35,7 +35,7 @@ from .param.base import MAX_RESOLUTION
 
 __all__ = ["MAX_RESOLUTION", "MAX_SAMPLES", "MAX_RAYS", "MAX_SEED", "MAX_XML_DEPTH", "BYTES_PER_TEXEL", "BYTES_PER_IMAGE_PIXEL",
            "BYTES_PER_SURFACE_POINT", "available_memory", "check_memory", "check_grid",
-           "check_samples", "check_render", "check_seed"]
+           "check_samples", "check_render", "check_seed", "check_count", "check_texel_budget"]
 
 #: Largest number of area samples per texel axis (S x S per texel).
 MAX_SAMPLES = 64
@@ -54,6 +54,12 @@ BYTES_PER_PIXEL = 64
 BYTES_PER_IMAGE_PIXEL = 12
 #: Bytes per surface point of compare-texturing's measures (all shapes of a scene).
 BYTES_PER_SURFACE_POINT = 640
+#: Bytes per direction of a look-up table's error measure (mi-envmap lut --count; the
+#: peak grew by 172 bytes per direction at 2^22 directions).
+BYTES_PER_DIRECTION = 192
+#: Bytes per inside test of the polycube's occupancy (counted from the arrays it makes:
+#: an int64 count, the comparisons with each ray's crossings, a mask).
+BYTES_PER_INSIDE_TEST = 16
 
 
 def available_memory() -> int:
@@ -165,3 +171,22 @@ def check_seed(seed, what: str = "--seed") -> int:
     if isinstance(seed, bool) or int(seed) != seed or not 0 <= seed <= MAX_SEED:
         raise InputError(f"{what} must be an integer in 0 .. {MAX_SEED}, got {seed}")
     return int(seed)
+
+
+def check_count(count, what: str) -> int:
+    """A number of points of a measure (directions, samples): an integer in
+    ``1 .. MAX_RAYS`` (Dr.Jit's 32-bit indices) whose ``BYTES_PER_DIRECTION`` each fit
+    in memory (InputError otherwise)."""
+    if isinstance(count, bool) or int(count) != count or not 1 <= count <= MAX_RAYS:
+        raise InputError(f"{what} must be an integer in 1 .. {MAX_RAYS:,}, got {count}")
+    check_memory(int(count) * BYTES_PER_DIRECTION, f"{what} {int(count):,}")
+    return int(count)
+
+
+def check_texel_budget(texels, what: str) -> int:
+    """A texel budget of compare-texturing (each method's texture holds up to that many
+    texels): an integer in ``1 .. MAX_RAYS`` whose bake fits in memory."""
+    if isinstance(texels, bool) or int(texels) != texels or not 1 <= texels <= MAX_RAYS:
+        raise InputError(f"{what} must be an integer in 1 .. {MAX_RAYS:,} texels, got {texels}")
+    check_memory(int(texels) * BYTES_PER_TEXEL["bake"], f"{what} {int(texels):,}: a bake of that many texels")
+    return int(texels)

@@ -51,6 +51,7 @@ from . import param as params
 from .aliasing import uniform_directions
 from .envmap import FILTERS, EnvMap, bake
 from .errors import InputError
+from .limits import check_count
 from .param.base import Parameterization
 
 __all__ = ["Encoding", "IDENTITY", "OFFSET", "choose_encoding", "DirectionLUT", "tabulate",
@@ -344,6 +345,7 @@ def measure_normalization(lut: DirectionLUT, filter: str = "bilinear", count: in
     """
     if filter not in FILTERS:
         raise InputError(f"unknown filter {filter!r}; choose one of: {', '.join(FILTERS)}")
+    check_count(count, "--count")
     dirs = uniform_directions(count, seed).astype(np.float32)
     d = mi.Vector3f(dirs.T)
     fp = _footprint_for(lut, d, mip_texels) if filter == "mipmap" else None
@@ -373,6 +375,7 @@ def normalization_error_table(resolutions: Sequence[int] = (8, 16, 32, 64, 128, 
                               bits: int | None = None, param: str = params.DEFAULT,
                               mip_texels: float = 2.0) -> list[dict]:
     """:func:`measure_normalization` for every resolution and filter (same directions)."""
+    check_count(count, "--count")  # before any table is made
     rows = []
     for n in resolutions:
         lut = normalization_cubemap(n, param, bits)

@@ -15,6 +15,10 @@ real processes in the middle of their work.
  5. every size is bounded before any work (resolution, samples, rays, memory)
  6. Ctrl-C: status 130, one line, no report, no temporary
  7. Radiance HDR decoding in bounded memory
+ 8. a sweep's cache cannot lie: cells checked on reuse, keys over every file a scene reaches
+ 9. every value checked before the work it sizes (budgets, names given twice, seeds, counts,
+    non-finite options, variants, scene files Mitsuba's parser cannot take, full disks)
+10. --scheduler given up on within its timeout, whatever answers (loopback servers only)
 """
 
 from __future__ import annotations
@@ -66,6 +70,15 @@ def scene_text(environment=ENVIRONMENT, bsdf=MIRROR) -> str:
     return SCENE.replace("ENVIRONMENT", environment).replace("BSDF", bsdf)
 
 
+def nested_bsdfs(depth: int, outer: str = "twosided") -> str:
+    """A BSDF nested ``depth`` deep: twosided in twosided, or blends of a diffuse BSDF."""
+    inner = '<bsdf type="diffuse"/>'
+    for _ in range(depth):
+        inner = (f'<bsdf type="twosided">{inner}</bsdf>' if outer == "twosided" else
+                 f'<bsdf type="blendbsdf"><float name="weight" value="0.5"/>{inner}<bsdf type="diffuse"/></bsdf>')
+    return inner
+
+
 SCENES = {
     "scene.xml": scene_text(),
     "two_env.xml": scene_text(ENVIRONMENT + '\n    <emitter type="constant"/>'),
@@ -78,6 +91,10 @@ SCENES = {
     "missing_map.xml": scene_text('<emitter type="latlong_envmap"><string name="filename" value="nothere.exr"/>'
                                   '</emitter>'),
     "empty_name.xml": scene_text('<emitter type="latlong_envmap"><string name="filename" value=""/></emitter>'),
+    "nested.xml": scene_text(bsdf=nested_bsdfs(20_000)),
+    "deep.xml": scene_text(bsdf=nested_bsdfs(100, "blendbsdf")),
+    "includes_nested.xml": scene_text(ENVIRONMENT + '\n    <include filename="nested_part.xml"/>'),
+    "nested_part.xml": f'<scene version="3.0.0"><shape type="sphere">{nested_bsdfs(30)}</shape></scene>',
 }
 #: A comparison as small as it goes (the refused ones never render).
 TINY_COMPARE = ["--width", "8", "--height", "8", "--res", "4", "--spp", "1", "--frames", "2",
@@ -117,6 +134,7 @@ def home(tmp_path, monkeypatch):
     (tmp_path / "faces" / "env_negy.exr").unlink()
     (tmp_path / "faces" / "env_negy.exr").mkdir()
     (tmp_path / "adir.exr").mkdir()
+    mio.write_map(tmp_path / "huge.exr", "latlong", np.full((1, 4, 8, 3), 3e38, np.float32))  # finite
     for path in tmp_path.rglob("*"):
         if path.is_file():
             os.utime(path, ns=(OLD_MTIME_NS, OLD_MTIME_NS))
@@ -367,9 +385,9 @@ ONE_LINE = [
     ("one-pixel-sphere-map", ["convert", "one.png", "out.exr", "--to", "cube", "--res", "4", "--in-param",
                               "sphere"], "one.png", r"sphere: resolution must be"),
     ("render-truncated-scene", ["render", "scenes/trunc.xml", "-o", "out.exr"], "scenes/trunc.xml",
-     r"Mitsuba cannot load the scene: .*trunc\.xml.* failed"),
+     r"not a readable XML scene \(unclosed token: line 8"),
     ("compare-texturing-truncated-scene", ["compare-texturing", "scenes/trunc.xml", "--out", "new"],
-     "scenes/trunc.xml", r"Mitsuba cannot load the scene"),
+     "scenes/trunc.xml", r"not a readable XML scene"),
     ("compare-truncated-scene", ["compare", "scenes/trunc.xml", "--out", "new", *TINY_COMPARE],
      "scenes/trunc.xml", r"not a readable XML"),
     ("render-unused-parameter", ["render", "scenes/scene.xml", "-o", "out.exr", "-D", "nosuch=1"],
@@ -601,3 +619,421 @@ def test_7b_a_tiny_hdr_that_claims_a_huge_image_is_refused_unread(tmp_path):
     path.write_bytes(b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 100000 +X 200000\n" + b"\x02\x02" * 8)
     with pytest.raises(InputError, match=r"liar\.hdr: corrupt Radiance HDR file: truncated"):
         mio.read_image(path)
+
+
+# ------------------------------------------------------ 8. a sweep's cache cannot lie
+#: The smallest sweep: two cells of one configuration.
+SWEEP_SIZE = ["--modes", "emitter", "--sources", "builtin:test", "--spp", "1", "--width", "8", "--height", "8",
+              "--frames", "2"]
+TINY_SWEEP = ["--res", "4", "8", "--params", "cube", *SWEEP_SIZE]
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory):
+    """A tiny sweep's folder, computed once (each test alters a copy)."""
+    out = tmp_path_factory.mktemp("swept") / "sweep"
+    assert cli.main(["sweep", str(ROOT / "scenes" / "mirror_sphere.xml"), "--out", str(out), *TINY_SWEEP]) == 0
+    return out
+
+
+def _edit_rmse(path: Path) -> None:
+    """Multiply every rmse in a compare report by 1000 (a hand edit that stays valid JSON)."""
+    doc = json.loads(path.read_text())
+
+    def scale(node):
+        if isinstance(node, dict):
+            return {k: ({**v, "value": v["value"] * 1000} if k == "rmse" and isinstance(v, dict)
+                        and isinstance(v.get("value"), float) else scale(v)) for k, v in node.items()}
+        return [scale(v) for v in node] if isinstance(node, list) else node
+
+    edited = scale(doc)
+    assert edited != doc
+    path.write_text(json.dumps(edited))
+
+
+ALTERED_CELLS = [
+    ("report-edited-by-hand", lambda cell: _edit_rmse(cell / "report.json"),
+     r"report\.json does not match its checksum"),
+    ("report-truncated", lambda cell: (cell / "report.json").write_bytes((cell / "report.json").read_bytes()[:100]),
+     r"report\.json does not match its checksum"),
+    ("report-missing", lambda cell: (cell / "report.json").unlink(), r"report\.json is missing"),
+    ("record-truncated", lambda cell: (cell / "cell.json").write_text('{"key": '),
+     r"its record cell\.json is missing or unreadable"),
+]
+
+
+def _rerun(capfd, out: Path):
+    status, stdout, err = run(capfd, "sweep", ROOT / "scenes" / "mirror_sphere.xml", "--out", out, *TINY_SWEEP)
+    assert status == 0, err
+    return stdout, [line for line in err.splitlines() if line.startswith("mi-envmap:")]
+
+
+@pytest.mark.parametrize("alter, pattern", [c[1:] for c in ALTERED_CELLS], ids=[c[0] for c in ALTERED_CELLS])
+def test_8_an_altered_cell_is_computed_again_with_one_warning(swept, tmp_path, capfd, alter, pattern):
+    import shutil
+
+    out = tmp_path / "sweep"
+    shutil.copytree(swept, out)
+    cell = sorted((out / "cells").iterdir())[0]
+    original = json.loads((cell / "report.json").read_text())
+    alter(cell)
+    stdout, lines = _rerun(capfd, out)
+    assert len(lines) == 1 and lines[0].startswith(f"mi-envmap: warning: {cell}: "), lines
+    assert re.search(pattern, lines[0]) and "computing the cell" in lines[0], lines[0]
+    assert "1 cell(s) computed, 1 from the cache" in stdout
+    again = json.loads((cell / "report.json").read_text())
+    assert again["configurations"] == original["configurations"]  # the same seeds: the same figures
+    assert _rerun(capfd, out)[1] == []  # and now intact
+
+
+def test_8a_negative_control_without_the_check_the_edited_cell_is_reused(swept, tmp_path, capfd, monkeypatch):
+    """The check of test 8 is what catches the edit: with it off, the edited figures are
+    reused as they are (what the sweep did before)."""
+    import shutil
+
+    from mi_envmap import sweep
+
+    out = tmp_path / "sweep"
+    shutil.copytree(swept, out)
+    cell = sorted((out / "cells").iterdir())[0]
+    _edit_rmse(cell / "report.json")
+    edited = (cell / "report.json").read_bytes()
+    monkeypatch.setattr(sweep, "stored_cell_fault", lambda cell, folder: None)
+    stdout, lines = _rerun(capfd, out)
+    assert lines == [] and "0 cell(s) computed, 2 from the cache" in stdout
+    assert (cell / "report.json").read_bytes() == edited
+
+
+INCLUDING_SCENE = scene_text(ENVIRONMENT, bsdf=MIRROR).replace(
+    '<shape type="sphere" id="ball">', '<include filename="parts/objects.xml"/>\n    <shape type="sphere" id="ball">')
+OBJECTS = """<scene version="3.0.0">
+    <include filename="floor.xml"/>
+    <shape type="ply"><string name="filename" value="$mesh"/></shape>
+</scene>"""
+FLOOR = """<scene version="3.0.0"><shape type="rectangle"><bsdf type="diffuse">
+    <texture type="bitmap" name="reflectance"><string name="filename" value="wood.png"/></texture>
+</bsdf></shape></scene>"""
+
+
+def _including_scene(folder: Path) -> Path:
+    """A scene that includes parts/objects.xml, which names a mesh (through a $default of
+    the scene) and includes floor.xml, which names a texture."""
+    (folder / "parts").mkdir(parents=True)
+    scene = folder / "scene.xml"
+    scene.write_text(INCLUDING_SCENE.replace('<default name="res" value="4"/>',
+                                             '<default name="res" value="4"/>\n    <default name="mesh" value="parts/bunny.ply"/>'))
+    (folder / "parts" / "objects.xml").write_text(OBJECTS)
+    (folder / "parts" / "floor.xml").write_text(FLOOR)
+    (folder / "parts" / "bunny.ply").write_bytes(b"ply mesh 1")
+    (folder / "parts" / "wood.png").write_bytes(b"png texture 1")
+    return scene
+
+
+@pytest.mark.parametrize("changed", ["parts/objects.xml", "parts/floor.xml", "parts/bunny.ply", "parts/wood.png"])
+def test_8b_a_cells_key_covers_every_file_the_scene_reaches(tmp_path, changed, monkeypatch):
+    from mi_envmap import scene as mscene
+    from mi_envmap import sweep
+    from mi_envmap.sweep import cells as sweep_cells
+
+    scene = _including_scene(tmp_path)
+    settings = sweep.SweepSettings(scenes=(str(scene),), out=str(tmp_path / "out"), res=(4, 8),
+                                   params=("cube",), modes=("emitter",))
+    keys = lambda: [c.key for c in sweep_cells.plan(settings, "llvm_ad_rgb")[1]]  # noqa: E731
+    before = keys()
+    assert sorted(sweep_cells.scene_files(str(scene))) == ["parts/bunny.ply", "parts/floor.xml",
+                                                           "parts/objects.xml", "parts/wood.png"]
+    target = tmp_path / changed
+    target.write_bytes(target.read_bytes() + b" ")
+    assert not set(keys()) & set(before)
+    # negative control: a key over the scene's own names only (the old key) misses it
+    own_names = mscene.reached_files
+    monkeypatch.setattr(mscene, "reached_files", lambda path: own_names(path)[:1])
+    unchanged = keys()
+    target.write_bytes(target.read_bytes() + b" ")
+    assert keys() == unchanged
+
+
+# ------------------------------------------- 9. every value checked before the work
+CHECKED_FIRST = [
+    # (id, argv, named path or None, pattern, control: an accepted value of the same check)
+    ("sweep-res-3-4-same-maps", ["sweep", "scenes/scene.xml", "--out", "new", "--res", "3", "4",
+                                 "--params", "cube", "latlong", *SWEEP_SIZE],
+     None, r"--res 3 4: every budget gives the same maps \(cube N = 4, latlong N = 6\)",
+     lambda: _sweep_check(res=(4, 8), params=("cube", "latlong"))),
+    ("sweep-res-7-8-one-map-twice", ["sweep", "scenes/scene.xml", "--out", "new", "--res", "7", "8", "--params",
+                                     "cube", "latlong", *SWEEP_SIZE],
+     None, r"--res 7 and 8 give cube the same resolution N = 8", lambda: _sweep_check(res=(6, 8))),
+    ("sweep-params-twice", ["sweep", "scenes/scene.xml", "--out", "new", "--res", "4", "8", "--params", "cube",
+                            "cube", *SWEEP_SIZE], None, r"--params: cube given twice",
+     lambda: _sweep_check(params=("cube", "latlong"))),
+    ("compare-params-twice", ["compare", "scenes/scene.xml", "--out", "new", *TINY_COMPARE, "--params", "cube",
+                              "cube"], None, r"--params: cube given twice",
+     lambda: _compare_unique(("cube", "latlong"))),
+    ("compare-modes-twice", ["compare", "scenes/scene.xml", "--out", "new", *TINY_COMPARE, "--modes", "emitter",
+                             "emitter"], None, r"--modes: emitter given twice",
+     lambda: _compare_unique(("emitter", "reflectmap"), "modes")),
+    ("sweep-res-as-typed", ["sweep", "scenes/scene.xml", "--out", "new", "--res", "4", "99999999999999999999",
+                            "--params", "cube"], None, r"at most 16384, got 99999999999999999999$",
+     lambda: _sweep_check(res=(4, 16384), params=("cube",))),
+    ("compare-res-as-typed", ["compare", "scenes/scene.xml", "--out", "new", "--res", "99999999999999999999"],
+     None, r"--res must be at most 16384 .*, got 99999999999999999999$", None),
+    ("lut-count", ["lut", "--count", "1000000000000"], None,
+     r"--count must be an integer in 1 \.\. 4,294,967,295, got 1000000000000",
+     lambda: limits.check_count(1 << 18, "--count")),
+    ("lut-count-memory", ["lut", "--count", "1000000000"], None,
+     r"--count 1,000,000,000 needs about 178\.8 GiB of memory; 8\.0 GiB are available",
+     lambda: limits.check_count(1 << 24, "--count")),
+    ("polycube-samples", ["polycube", str(ROOT / "scenes" / "meshes" / "shape_torus.ply"), "--out", "new",
+                          "--samples", "100000"], None, r"the occupancy of [\d,]+ cells at 100000\^3 inside tests",
+     None),
+    ("compare-texturing-texels", ["compare-texturing", str(ROOT / "scenes" / "meshes" / "shape_torus.ply"),
+                                  "--out", "new", "--texels", "1000000000000"], None,
+     r"--texels must be an integer in 1 \.\. 4,294,967,295 texels, got 1000000000000",
+     lambda: limits.check_texel_budget(1 << 16, "--texels")),
+    ("compare-texturing-texel-memory", ["compare-texturing", str(ROOT / "scenes" / "meshes" / "shape_torus.ply"),
+                                        "--out", "new", "--texels", "1000000000"], None,
+     r"--texels 1,000,000,000: a bake of that many texels needs about", None),
+    ("capture-negative-seed", ["capture", "scenes/scene.xml", "--at", "0,0,0.5", "--to", "cube", "--res", "4",
+                               "--spp", "1", "--seed", "-5", "-o", "out.exr"], None,
+     r"--seed must be an integer in 0 \.\. 4294967295, got -5", lambda: limits.check_seed(5)),
+    ("render-seed-beyond-32-bits", ["render", "scenes/scene.xml", "-o", "out.exr", "--seed", str(2**32)], None,
+     r"--seed must be an integer in 0 \.\. 4294967295, got 4294967296", lambda: limits.check_seed(2**32 - 1)),
+    *[(f"sunsky-{option}-{value}", ["convert", f"builtin:sunsky?{option}={value}", "out.exr", "--to", "latlong",
+                                    "--res", "8"], None,
+       rf"builtin:sunsky\?{option}={value}: {option} must be a finite number, got {value}",
+       lambda: _sunsky(azimuth="45", elevation="10", turbidity="3"))
+      for option, value in (("azimuth", "inf"), ("azimuth", "nan"), ("azimuth", "-inf"), ("elevation", "nan"),
+                            ("turbidity", "inf"))],
+    ("compare-source-sunsky-nan", ["compare", "scenes/scene.xml", "--out", "new", "--source",
+                                   "builtin:sunsky?azimuth=nan", *TINY_COMPARE], None,
+     r"azimuth must be a finite number, got nan", None),
+    ("scalar-variant", ["--variant", "scalar_rgb", "analyze", "--res", "4", "--params", "cube"], None,
+     r"Mitsuba variant 'scalar_rgb': mi_envmap needs a JIT RGB variant", lambda: _variant_ok("llvm_ad_rgb")),
+    ("spectral-variant", ["--variant", "llvm_ad_spectral", "lut", "--count", "16"], None,
+     r"Mitsuba variant 'llvm_ad_spectral': mi_envmap needs a JIT RGB variant", None),
+    # Mitsuba's parser segfaulted on this one (20,000 nested twosided BSDFs)
+    ("render-20000-nested-twosided", ["render", "scenes/nested.xml", "-o", "out.exr"], "scenes/nested.xml",
+     r"scenes/nested\.xml: line \d+: a twosided BSDF inside another twosided BSDF",
+     lambda: _xml_ok(nested_bsdfs(1))),
+    ("render-100-deep-blend", ["render", "scenes/deep.xml", "-o", "out.exr"], "scenes/deep.xml",
+     r"scenes/deep\.xml: line \d+: elements nested more than 64 deep", lambda: _xml_ok(nested_bsdfs(50, "blend"))),
+    ("render-nesting-in-an-include", ["render", "scenes/includes_nested.xml", "-o", "out.exr"], "nested_part.xml",
+     r"a twosided BSDF inside another", None),
+    ("compare-nesting", ["compare", "scenes/nested.xml", "--out", "new", *TINY_COMPARE], "scenes/nested.xml",
+     r"a twosided BSDF inside another", None),
+    # finite texels that overflow float32 in the bake: the input is at fault, not the output
+    ("convert-texels-near-float32-max", ["convert", "huge.exr", "out.exr", "--to", "cube", "--res", "4"],
+     "huge.exr", r"^mi-envmap: error: huge\.exr: the bake to cube at N = 4 made 96 texel\(s\) infinite or NaN: "
+                 r"its texels reach 3e\+38", None),
+]
+
+
+def _sweep_check(res=(4, 8), params=("cube",)):
+    from mi_envmap.sweep import cells as sweep_cells
+
+    assert sweep_cells.check_resolutions(res, params) == tuple(sorted(res))
+
+
+def _compare_unique(names, option="params"):
+    from mi_envmap import compare
+
+    compare.check_unique(option, names)
+
+
+def _sunsky(**options):
+    from mi_envmap import sources
+
+    sources.check_source("builtin:sunsky?" + "&".join(f"{k}={v}" for k, v in options.items()))
+
+
+def _variant_ok(name):
+    from mi_envmap import _runtime
+
+    assert _runtime.is_package_variant(name)
+
+
+def _xml_ok(bsdf):
+    from mi_envmap.scene import check_scene_xml
+
+    check_scene_xml(scene_text(bsdf=bsdf), "control.xml")
+
+
+@pytest.mark.parametrize("argv, names, pattern, control", [c[1:] for c in CHECKED_FIRST],
+                         ids=[c[0] for c in CHECKED_FIRST])
+def test_9_every_value_is_checked_before_the_work_it_sizes(home, capfd, monkeypatch, argv, names, pattern,
+                                                           control):
+    monkeypatch.setattr(limits, "available_memory", lambda: 8 * 2**30)  # the same on every machine
+    start = time.perf_counter()
+    assert_refused(home, capfd, argv, names, pattern)
+    assert time.perf_counter() - start < 10.0  # refused before the work, not after it
+    if control is not None:  # the same check lets an acceptable value through
+        control()
+
+
+def test_9a_negative_control_a_nested_scene_the_check_lets_through_reaches_mitsuba(home):
+    """Without the nesting check, the nested twosided BSDFs of case
+    'render-20000-nested-twosided' reach Mitsuba's parser (whose crash a test process
+    cannot survive: only the check's verdict is shown here), and what the check passes
+    Mitsuba loads."""
+    from mi_envmap import scene as mscene
+
+    with pytest.raises(InputError, match="twosided BSDF inside another"):
+        mscene.check_scene_xml((home / "scenes" / "nested.xml").read_bytes(), "nested.xml")
+    mscene.check_scene_xml(scene_text(bsdf=nested_bsdfs(1)), "one.xml")
+    mscene.load_string(scene_text(bsdf=nested_bsdfs(1)), "one.xml")
+
+
+def test_9b_a_utf16_scene_renders_as_its_utf8_twin(home, capfd):
+    """Mitsuba's parser reads UTF-16 with a byte-order mark; so does every reader of ours
+    (it was a UnicodeDecodeError, status 1)."""
+    text = (home / "scenes" / "scene.xml").read_text()
+    (home / "scenes" / "utf16.xml").write_bytes(text.encode("utf-16"))
+    with pytest.raises(UnicodeDecodeError):  # the control: not UTF-8 bytes
+        (home / "scenes" / "utf16.xml").read_bytes().decode("utf-8")
+    for name in ("scene", "utf16"):
+        status, _, err = run(capfd, "render", f"scenes/{name}.xml", "-o", f"{name}.exr", "--spp", "1")
+        assert status == 0, err
+    assert np.array_equal(mio.read_image(home / "utf16.exr"), mio.read_image(home / "scene.exr"))
+    # bytes that are no UTF-16 after its mark: one line
+    (home / "scenes" / "bad16.xml").write_bytes(b"\xff\xfe<\x00s\x00\x00\xd8")
+    status, _, err = run(capfd, "render", "scenes/bad16.xml", "-o", "bad.exr")
+    assert_one_line(status, err, "scenes/bad16.xml", r"not a readable XML scene|not UTF-16 text")
+
+
+def test_9c_a_full_disk_names_the_file(home, capfd, monkeypatch):
+    """A write into a full disk (the kernel's own ENOSPC: /dev/full) names the target; the
+    error Python raises there names no file at all (the control)."""
+    def full_disk_writer(rgb, attributes):
+        def write(tmp):
+            with open("/dev/full", "wb", buffering=0) as f:
+                f.write(b"exr bytes")
+        return write
+
+    if not Path("/dev/full").exists():
+        pytest.skip("no /dev/full")
+    with pytest.raises(OSError) as raw:
+        full_disk_writer(None, None)(None)
+    assert raw.value.errno == 28 and raw.value.filename is None
+    monkeypatch.setattr(images, "_exr_writer", full_disk_writer)
+    assert_refused(home, capfd, ["convert", "builtin:test", "out.exr", "--to", "cube", "--res", "4"],
+                   "out.exr", r"^mi-envmap: error: out\.exr: No space left on device$")
+
+
+# ------------------------------------ 10. --scheduler: given up on within its timeout
+def _serve(behaviour: str, deadline: float = 30.0):
+    """A loopback TCP server on a free port, in a daemon thread that stops by itself after
+    ``deadline`` seconds: ``silent`` accepts and never answers; ``garbage`` answers what
+    it reads with bytes that are not Dask's protocol. Returns its address."""
+    import socket
+    import threading
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(4)
+    server.settimeout(0.2)
+    end = time.monotonic() + deadline
+    held = []
+
+    def serve():
+        while time.monotonic() < end:
+            try:
+                conn, _ = server.accept()
+            except socket.timeout:
+                continue
+            held.append(conn)
+            if behaviour == "garbage":
+                conn.settimeout(2.0)
+                try:
+                    conn.recv(4096)
+                    conn.sendall(b"MemoryError 3.07 EiB\n" * 4)
+                except OSError:
+                    pass
+        for conn in held:
+            conn.close()
+        server.close()
+
+    threading.Thread(target=serve, daemon=True).start()
+    return f"tcp://127.0.0.1:{server.getsockname()[1]}"
+
+
+SCHEDULERS = [
+    ("accepts-and-never-answers", lambda: _serve("silent"), r"no Dask scheduler answered within 5 s"),
+    ("answers-garbage", lambda: _serve("garbage"), r"what answered there is not a Dask scheduler"),
+    ("name-that-does-not-resolve", lambda: "tcp://no-such-scheduler.invalid:8786",
+     r"the name 'no-such-scheduler\.invalid' does not resolve"),
+    ("port-out-of-range", lambda: "tcp://127.0.0.1:99999", r"not a scheduler address \(port 99999"),
+    ("unknown-scheme", lambda: "gopher://127.0.0.1:70", r"not a scheduler address \(unknown scheme 'gopher'"),
+]
+
+
+@pytest.mark.parametrize("address, pattern", [c[1:] for c in SCHEDULERS], ids=[c[0] for c in SCHEDULERS])
+def test_10_a_bad_scheduler_is_one_line_within_its_timeout(home, capfd, monkeypatch, address, pattern):
+    import socket
+
+    from mi_envmap import sweep
+
+    real_lookup = socket.getaddrinfo
+
+    def offline_lookup(host, *args, **kwargs):  # no name server is asked: loopback only
+        if host.endswith(".invalid"):
+            raise socket.gaierror(socket.EAI_NONAME, "Name or service not known")
+        return real_lookup(host, *args, **kwargs)
+
+    monkeypatch.setattr(socket, "getaddrinfo", offline_lookup)
+    where = address()
+    start = time.perf_counter()
+    assert_refused(home, capfd, ["sweep", "scenes/scene.xml", "--out", "new", *TINY_SWEEP, "--scheduler", where],
+                   where, pattern)
+    assert time.perf_counter() - start < sweep.SCHEDULER_TIMEOUT + 8.0
+
+
+def test_10a_negative_control_dasks_own_handshake_waits_on_a_silent_peer():
+    """Dask's connect alone does not give up on a peer that accepts and never answers
+    (what hung the sweep): still waiting after twice its own timeout."""
+    import asyncio
+
+    from distributed.comm import connect
+
+    async def attempt():
+        try:
+            await asyncio.wait_for(connect(_serve("silent", deadline=10.0), timeout=1.0), 3.0)
+        except asyncio.TimeoutError:
+            return "still waiting"
+        return "answered"
+
+    assert asyncio.run(attempt()) == "still waiting"
+
+
+def test_10b_a_scheduler_lost_mid_sweep_is_one_line(monkeypatch):
+    """The client's futures cancelled by a lost scheduler (what distributed raises once its
+    reconnection gives up) end the sweep with one error of ours naming the scheduler."""
+    from distributed.client import FutureCancelledError
+
+    from mi_envmap.errors import MiEnvmapError
+    from mi_envmap.sweep import cluster
+
+    class LostFuture:
+        def result(self):
+            raise FutureCancelledError("run_cell-1", reason="scheduler-connection-lost")
+
+    class Client:
+        loop = None
+
+        def submit(self, *args, **kwargs):
+            return LostFuture()
+
+        def cancel(self, futures):
+            raise AssertionError("a lost scheduler cannot cancel")
+
+    monkeypatch.setattr("distributed.as_completed", lambda futures, loop=None: iter(futures))
+    with pytest.raises(MiEnvmapError, match=r"--scheduler tcp://127\.0\.0\.1:8786: the scheduler was lost"):
+        list(cluster.run_on_cluster(["cell"], Client(), "tcp://127.0.0.1:8786", lambda cell: cell))
+    # the control: a cell's own error is not taken for a lost scheduler
+    class FailingFuture:
+        def result(self):
+            raise InputError("a cell's own mistake")
+
+    Client.submit = lambda self, *a, **k: FailingFuture()
+    Client.cancel = lambda self, futures: None
+    with pytest.raises(InputError, match="a cell's own mistake"):
+        list(cluster.run_on_cluster(["cell"], Client(), "tcp://127.0.0.1:8786", lambda cell: cell))

@@ -106,6 +106,8 @@ def _write_atomic(jobs: Sequence[tuple[Path, Callable[[Path], None]]]) -> list[P
                 raise OSError(e.errno, e.strerror, str(final)) from None
             try:
                 write(tmp)
+            except OSError as e:  # a full disk names no file, or the temporary: name the target
+                raise OSError(e.errno, e.strerror or str(e), str(final)) from None
             except RuntimeError as e:
                 if str(tmp) not in str(e):
                     raise

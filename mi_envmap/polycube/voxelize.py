@@ -30,6 +30,7 @@ import numpy as np
 from scipy import ndimage
 
 from ..errors import InputError
+from ..limits import BYTES_PER_INSIDE_TEST, check_memory
 
 __all__ = ["Mesh", "read_mesh", "Voxels", "voxelize", "occupancy_fractions", "repair",
            "nonmanifold_edges", "nonmanifold_blocks"]
@@ -182,6 +183,8 @@ def voxelize(mesh: Mesh, cell_size: float, samples: int = 3) -> Voxels:
     if np.max(cells) < 1:
         raise InputError(f"cell size {cell_size} is larger than the mesh")
     shape = tuple(int(c) + 2 * MARGIN for c in cells)
+    check_memory(float(np.prod(shape)) * float(samples) ** 3 * BYTES_PER_INSIDE_TEST,
+                 f"the occupancy of {int(np.prod(shape)):,} cells at {samples}^3 inside tests each (--samples)")
     origin = 0.5 * (lo + hi) - 0.5 * cell_size * np.asarray(shape, dtype=np.float64)
     fraction = occupancy_fractions(mesh, origin, cell_size, shape, samples)
     solid, repairs = repair(fraction > 0.5, fraction)

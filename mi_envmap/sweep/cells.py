@@ -240,7 +240,7 @@ def check_resolutions(res, params) -> tuple[int, ...]:
                          "a curve needs at least two budgets that differ")
     for p in params:
         first: dict[int, int] = {}  # resolution -> the budget that gave it
-        for n, m in kept.items():
+        for n, m in sorted(kept.items()):
             if m[p] in first:
                 raise InputError(f"--res {first[m[p]]} and {n} give {p} the same resolution N = {m[p]}; "
                                  "choose budgets further apart")

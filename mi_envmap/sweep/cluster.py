@@ -118,9 +118,14 @@ def client_of(address: str | None):
     if address is None:
         yield None
         return
-    log = logging.getLogger("distributed")
-    level = log.level
-    log.setLevel(logging.CRITICAL + 1)
+    import distributed  # noqa: F401 - its loggers exist once it is imported
+
+    # distributed's loggers carry levels of their own (its config sets them)
+    logs = [logging.getLogger(name) for name in ["distributed", *logging.root.manager.loggerDict]
+            if name.split(".")[0] == "distributed"]
+    levels = [log.level for log in logs]
+    for log in logs:
+        log.setLevel(logging.CRITICAL + 1)
     try:
         client = connect(address)
         try:
@@ -128,7 +133,8 @@ def client_of(address: str | None):
         finally:
             client.close()
     finally:
-        log.setLevel(level)
+        for log, level in zip(logs, levels):
+            log.setLevel(level)
 
 
 def run_on_cluster(cells, client, address: str, run_cell):

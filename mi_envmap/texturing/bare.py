@@ -39,6 +39,7 @@ import mitsuba as mi
 import numpy as np
 
 from ..errors import InputError
+from ..limits import check_texel_budget
 from ..param.cube import CubeMap
 from .assets import WAVELENGTH_TEXELS, position_pattern
 
@@ -129,6 +130,7 @@ def prepare(path, methods=MESH_METHODS, texels: int = DEFAULT_TEXELS, cell: floa
     from .. import polycube
 
     path = Path(path)
+    check_texel_budget(texels, "--texels")
     mesh = polycube.read_mesh(path)
     methods = tuple(m for m in MESH_METHODS if m in methods)
     result, tile, budget = None, None, int(texels)
