@@ -659,6 +659,8 @@ ALTERED_CELLS = [
     ("report-missing", lambda cell: (cell / "report.json").unlink(), r"report\.json is missing"),
     ("record-truncated", lambda cell: (cell / "cell.json").write_text('{"key": '),
      r"its record cell\.json is missing or unreadable"),
+    ("cell-folder-removed", lambda cell: __import__("shutil").rmtree(cell),
+     r"its record cell\.json is missing or unreadable"),
 ]
 
 
@@ -1037,3 +1039,50 @@ def test_10b_a_scheduler_lost_mid_sweep_is_one_line(monkeypatch):
     Client.cancel = lambda self, futures: None
     with pytest.raises(InputError, match="a cell's own mistake"):
         list(cluster.run_on_cluster(["cell"], Client(), "tcp://127.0.0.1:8786", lambda cell: cell))
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.slow
+def test_10c_a_scheduler_killed_mid_sweep_is_one_line_within_its_timeout(home):
+    """A real Dask scheduler and worker on the loopback; the scheduler killed once the
+    first cell is in: one line, status 2, within the client's reconnection timeout (it
+    was 26 lines of tracebacks and status 1); the cells done are kept. The control: the
+    kill came in the middle (one cell done, not all)."""
+    from mi_envmap import sweep
+
+    address = f"tcp://127.0.0.1:{_free_port()}"
+    bin_dir = Path(sys.executable).parent
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    quiet = dict(stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    scheduler = subprocess.Popen([str(bin_dir / "dask"), "scheduler", "--host", "127.0.0.1", "--port",
+                                  address.rsplit(":", 1)[1], "--no-dashboard"], **quiet)
+    worker = subprocess.Popen([str(bin_dir / "dask"), "worker", address, "--nthreads", "1", "--no-dashboard"],
+                              **quiet)
+    try:
+        proc = _start(home, "sweep", "scenes/scene.xml", "--out", "run", "--res", "4", "8", "16", "32",
+                      "--params", "cube", *SWEEP_SIZE, "--scheduler", address)
+        deadline = time.monotonic() + 240
+        while not list(home.glob("run/cells/*/cell.json")) and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert proc.poll() is None, proc.stderr.read()
+        scheduler.kill()
+        killed = time.monotonic()
+        _, err = proc.communicate(timeout=sweep.SCHEDULER_TIMEOUT + 30)
+        assert time.monotonic() - killed < sweep.SCHEDULER_TIMEOUT + 10
+        progress = [line for line in err.splitlines() if line.startswith("[")]  # a line per cell done
+        assert progress and all(re.fullmatch(r"\[\d/4\] .*: computed in [\d.]+ s", line) for line in progress)
+        rest = "\n".join(line for line in err.splitlines() if line not in progress)
+        assert_one_line(proc.returncode, rest, address, r"the scheduler was lost in the middle of the sweep")
+        done = list(home.glob("run/cells/*/cell.json"))
+        assert 1 <= len(done) < 4
+    finally:
+        for p in (scheduler, worker):
+            p.kill()
+            p.wait(timeout=30)

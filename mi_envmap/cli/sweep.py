@@ -21,7 +21,7 @@ def add_sweep_folder(parser, required: bool = True, default: str | None = None) 
 def add_parser(sub) -> None:
     from ..compare import MODES, Settings
     from ..envmap import FILTERS
-    from ..sweep import SweepSettings
+    from ..sweep import SCHEDULER_TIMEOUT, SweepSettings
 
     names = param_names()
     compare_defaults, defaults = Settings(scene="", out=""), SweepSettings(scenes=(), out="")
@@ -60,7 +60,8 @@ def add_parser(sub) -> None:
     p.add_argument("--jobs", type=positive_int, default=defaults.jobs, metavar="N",
                    help="cells at a time, each in a local worker process (default 1: in this process)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run the cells on the Dask cluster of this "
-                   "scheduler (e.g. tcp://10.0.0.5:8786)")
+                   "scheduler (e.g. tcp://10.0.0.5:8786); given up on if it does not answer as one "
+                   f"within {SCHEDULER_TIMEOUT:g} s, or is lost for as long mid-sweep")
     p.set_defaults(func=run)
 
 

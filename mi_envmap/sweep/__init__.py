@@ -103,14 +103,10 @@ def _store(folder: SweepFolder, cell: Cell, output: CellOutput) -> None:
 def _verified(folder: SweepFolder, cells) -> set[str]:
     """The keys of the cells the folder holds complete and intact; one warning for each
     cell that an earlier run completed but that is no longer intact (computed again)."""
-    if folder.mode != "resume":
-        return set()
     complete = folder.complete_cells()
     intact = set()
-    for cell in cells:
+    for cell in (c for c in cells if c.key in complete):
         where = folder.path / CELLS / cell.key
-        if cell.key not in complete and not (where / CELL_RECORD).is_file():
-            continue  # never completed here
         fault = stored_cell_fault(cell, where)
         if fault is None:
             intact.add(cell.key)

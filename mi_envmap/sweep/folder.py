@@ -100,20 +100,16 @@ class SweepFolder(io.OutputFolder):
         return "resume"
 
     def complete_cells(self) -> set[str]:
-        """Keys of the cells an earlier sweep completed here (resume only): a cell is
-        complete once its record, written last, names its key."""
+        """Keys of the cells an earlier sweep completed here (resume only): those whose
+        record, written last, its manifest lists (whether each is still intact is
+        :func:`mi_envmap.sweep.cells.stored_cell_fault`'s to say)."""
         if self.mode != "resume":
             return set()
         keys = set()
         for rel in self._written():
             parts = Path(rel).parts
             if len(parts) == 3 and parts[0] == CELLS and parts[2] == CELL_RECORD and is_key(parts[1]):
-                try:
-                    record = json.loads((self.path / rel).read_text(encoding="utf-8"))
-                except (OSError, ValueError):
-                    continue
-                if isinstance(record, dict) and record.get("key") == parts[1]:
-                    keys.add(parts[1])
+                keys.add(parts[1])
         return keys
 
     # ------------------------------------------------------------- writing
