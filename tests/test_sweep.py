@@ -356,7 +356,8 @@ def test_8b_a_rerun_computes_nothing(tiny_sweep, capsys):
 # 9. slow: parallel = serial, resume after a kill, the browser --------------------------------------
 def _same_results(a: Path, b: Path) -> None:
     """Two sweep folders hold the same results: report.json but for 'run', and every
-    cell file byte for byte, but for the compare reports' timings and temporary folder."""
+    cell file byte for byte, but for the compare reports' timings and temporary folder
+    (and so their checksums in cell.json)."""
     strip = lambda d: {k: v for k, v in d.items() if k != "run"}  # noqa: E731
     assert strip(json.loads((a / "report.json").read_text())) == strip(json.loads((b / "report.json").read_text()))
     files = sorted(p.relative_to(a).as_posix() for p in (a / "cells").rglob("*") if p.is_file())
@@ -367,6 +368,11 @@ def _same_results(a: Path, b: Path) -> None:
             for d in docs:
                 d.pop("timings")
                 d["settings"].pop("out")
+            assert docs[0] == docs[1], rel
+        elif rel.endswith("/cell.json"):  # the checksums of the two files above differ with them
+            docs = [json.loads((x / rel).read_text()) for x in (a, b)]
+            for d in docs:
+                d["sha256"] = {k: v for k, v in d["sha256"].items() if k not in ("report.json", "report.html")}
             assert docs[0] == docs[1], rel
         elif not rel.endswith("/report.html"):  # report.html shows the timings
             assert (a / rel).read_bytes() == (b / rel).read_bytes(), rel
