@@ -27,6 +27,7 @@ import dataclasses
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -659,7 +660,7 @@ ALTERED_CELLS = [
     ("report-missing", lambda cell: (cell / "report.json").unlink(), r"report\.json is missing"),
     ("record-truncated", lambda cell: (cell / "cell.json").write_text('{"key": '),
      r"its record cell\.json is missing or unreadable"),
-    ("cell-folder-removed", lambda cell: __import__("shutil").rmtree(cell),
+    ("cell-folder-removed", lambda cell: shutil.rmtree(cell),
      r"its record cell\.json is missing or unreadable"),
 ]
 
@@ -672,8 +673,6 @@ def _rerun(capfd, out: Path):
 
 @pytest.mark.parametrize("alter, pattern", [c[1:] for c in ALTERED_CELLS], ids=[c[0] for c in ALTERED_CELLS])
 def test_8_an_altered_cell_is_computed_again_with_one_warning(swept, tmp_path, capfd, alter, pattern):
-    import shutil
-
     out = tmp_path / "sweep"
     shutil.copytree(swept, out)
     cell = sorted((out / "cells").iterdir())[0]
@@ -691,8 +690,6 @@ def test_8_an_altered_cell_is_computed_again_with_one_warning(swept, tmp_path, c
 def test_8a_negative_control_without_the_check_the_edited_cell_is_reused(swept, tmp_path, capfd, monkeypatch):
     """The check of test 8 is what catches the edit: with it off, the edited figures are
     reused as they are (what the sweep did before)."""
-    import shutil
-
     from mi_envmap import sweep
 
     out = tmp_path / "sweep"
