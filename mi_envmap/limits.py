@@ -9,7 +9,11 @@ Sizes:
 * area samples per texel axis lie in ``1 .. MAX_SAMPLES`` (64), as the emitter plugins'
   ``samples``: a bake unrolls one lookup per sample of a row, so the kernel grows with it;
 * a render traces at most ``MAX_RAYS`` rays (pixels x samples per pixel): Dr.Jit indexes
-  an array with 32 bits, and on a CPU more rays than that are hours of work.
+  an array with 32 bits, and on a CPU more rays than that are hours of work;
+* a seed lies in ``0 .. MAX_SEED`` (Mitsuba's samplers take a 32-bit seed);
+* a scene file nests its elements at most ``MAX_XML_DEPTH`` deep: Mitsuba's parser
+  recurses once per level and crashed the process (a segmentation fault) on 20,000
+  nested BSDFs, long before any render.
 
 Memory: each kind of work needs about so many bytes per texel, ray, pixel or point.
 The figures are the growth of the peak resident memory over the size of the work,
@@ -29,14 +33,18 @@ import os
 from .errors import InputError
 from .param.base import MAX_RESOLUTION
 
-__all__ = ["MAX_RESOLUTION", "MAX_SAMPLES", "MAX_RAYS", "BYTES_PER_TEXEL", "BYTES_PER_IMAGE_PIXEL",
+__all__ = ["MAX_RESOLUTION", "MAX_SAMPLES", "MAX_RAYS", "MAX_SEED", "MAX_XML_DEPTH", "BYTES_PER_TEXEL", "BYTES_PER_IMAGE_PIXEL",
            "BYTES_PER_SURFACE_POINT", "available_memory", "check_memory", "check_grid",
-           "check_samples", "check_render"]
+           "check_samples", "check_render", "check_seed", "check_count", "check_texel_budget"]
 
 #: Largest number of area samples per texel axis (S x S per texel).
 MAX_SAMPLES = 64
 #: Largest number of rays of one render (Dr.Jit's 32-bit array indices).
 MAX_RAYS = 2**32 - 1
+#: Largest seed of a render (Mitsuba's samplers take an unsigned 32-bit seed).
+MAX_SEED = 2**32 - 1
+#: Deepest nesting of elements in a scene file (real scenes nest fewer than 10 deep).
+MAX_XML_DEPTH = 64
 #: Bytes of memory per texel, by kind of work (measured, rounded up; module docstring).
 BYTES_PER_TEXEL = {"bake": 160, "analysis": 256, "capture": 112}
 #: Bytes of memory per ray of a render, and per pixel of its image (film, copies).
@@ -46,6 +54,12 @@ BYTES_PER_PIXEL = 64
 BYTES_PER_IMAGE_PIXEL = 12
 #: Bytes per surface point of compare-texturing's measures (all shapes of a scene).
 BYTES_PER_SURFACE_POINT = 640
+#: Bytes per direction of a look-up table's error measure (mi-envmap lut --count; the
+#: peak grew by 172 bytes per direction at 2^22 directions).
+BYTES_PER_DIRECTION = 192
+#: Bytes per inside test of the polycube's occupancy (counted from the arrays it makes:
+#: an int64 count, the comparisons with each ray's crossings, a mask).
+BYTES_PER_INSIDE_TEST = 16
 
 
 def available_memory() -> int:
@@ -150,3 +164,29 @@ def check_render(pixels: int, spp: int, what: str) -> None:
                          f"than one render can trace ({MAX_RAYS:,}); lower the samples or the size")
     check_memory(rays * BYTES_PER_RAY + int(pixels) * BYTES_PER_PIXEL,
                  f"{what}: a render of {int(pixels):,} pixels x {int(spp)} samples")
+
+
+def check_seed(seed, what: str = "--seed") -> int:
+    """A render's seed: an integer in ``0 .. MAX_SEED`` (InputError otherwise)."""
+    if isinstance(seed, bool) or int(seed) != seed or not 0 <= seed <= MAX_SEED:
+        raise InputError(f"{what} must be an integer in 0 .. {MAX_SEED}, got {seed}")
+    return int(seed)
+
+
+def check_count(count, what: str) -> int:
+    """A number of points of a measure (directions, samples): an integer in
+    ``1 .. MAX_RAYS`` (Dr.Jit's 32-bit indices) whose ``BYTES_PER_DIRECTION`` each fit
+    in memory (InputError otherwise)."""
+    if isinstance(count, bool) or int(count) != count or not 1 <= count <= MAX_RAYS:
+        raise InputError(f"{what} must be an integer in 1 .. {MAX_RAYS:,}, got {count}")
+    check_memory(int(count) * BYTES_PER_DIRECTION, f"{what} {int(count):,}")
+    return int(count)
+
+
+def check_texel_budget(texels, what: str) -> int:
+    """A texel budget of compare-texturing (each method's texture holds up to that many
+    texels): an integer in ``1 .. MAX_RAYS`` whose bake fits in memory."""
+    if isinstance(texels, bool) or int(texels) != texels or not 1 <= texels <= MAX_RAYS:
+        raise InputError(f"{what} must be an integer in 1 .. {MAX_RAYS:,} texels, got {texels}")
+    check_memory(int(texels) * BYTES_PER_TEXEL["bake"], f"{what} {int(texels):,}: a bake of that many texels")
+    return int(texels)

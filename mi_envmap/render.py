@@ -84,16 +84,15 @@ def render_file(path, out=None, spp: int | None = None, seed: int = 0, sensor: i
 
     from ._runtime import set_variant
     from .io import check_output_path, check_replaceable
-    from .limits import check_render
-    from .scene import referenced_files
+    from .limits import check_render, check_seed
+    from .scene import reached_files
 
     if spp is not None and (isinstance(spp, bool) or int(spp) != spp or spp < 1):
         raise InputError(f"--spp must be an integer >= 1, got {spp}")
-    if isinstance(seed, bool) or int(seed) != seed or seed < 0:
-        raise InputError(f"--seed must be an integer >= 0, got {seed}")
+    check_seed(seed)
     target = output_path(path, out)
     check_output_path(target)
-    check_replaceable(target, force, referenced_files(path, params))
+    check_replaceable(target, force, reached_files(path, params))
     if variant is not None:
         set_variant(variant)
     scene, camera = _load(path, sensor, params or {})

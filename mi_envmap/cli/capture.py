@@ -33,11 +33,11 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     from .. import io as mio
     from ..capture import capture, capture_point, check_capture
-    from ..scene import referenced_files
+    from ..scene import reached_files
 
-    check_capture(args.to, args.res, args.spp, args.method)  # before loading the scene
+    check_capture(args.to, args.res, args.spp, args.method, args.seed)  # before loading the scene
     mio.check_output_path(args.output)
-    mio.check_replaceable(args.output, args.force, referenced_files(args.scene))
+    mio.check_replaceable(args.output, args.force, reached_files(args.scene))
     start = time.perf_counter()
     with status(f"capturing {args.scene}"):
         where, scene = capture_point(args.scene, at=args.at, object_id=args.object)
