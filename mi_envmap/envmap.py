@@ -10,6 +10,9 @@ a lookup whose level differs per lane is still a handful of gathers. Lookups:
   values of their valid neighbours (or, for the paraboloid, of the other face);
 * ``mipmap``: trilinear over a chain built by solid-angle-weighted averaging, at the
   level where one texel covers the given footprint (a solid angle in sr).
+
+Every texel index is in range by construction (:mod:`mi_envmap.kernels`): a vector that
+names no direction (zero, NaN, infinite) looks up 0, and so does a NaN texture coordinate.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ import numpy as np
 
 from . import param as params
 from .errors import InputError
+from .kernels import index_in_range, is_direction, mip_levels
 from .param.base import Parameterization, dilate_invalid
 from .sources import ConcentratedSource, MapSource, is_builtin, parse_builtin, source_function
 
@@ -122,8 +126,8 @@ class EnvMap(MapSource):
     def _nearest(self, face, uv, level=0):
         h, w, hp, wp, offset = self._level_dims(level)
         xy = self.param.padded_texel(uv, (h, w))
-        x = mi.UInt32(dr.clip(dr.round(xy.x), 0.0, mi.Float(wp - 1)))
-        y = mi.UInt32(dr.clip(dr.round(xy.y), 0.0, mi.Float(hp - 1)))
+        x = index_in_range(dr.round(xy.x), wp)
+        y = index_in_range(dr.round(xy.y), hp)
         return dr.gather(mi.Color3f, self._data, offset + (face * hp + y) * wp + x)
 
     def _bilinear(self, face, uv, level=0):
@@ -132,7 +136,7 @@ class EnvMap(MapSource):
         x0 = dr.clip(dr.floor(xy.x), 0.0, mi.Float(wp - 2))
         y0 = dr.clip(dr.floor(xy.y), 0.0, mi.Float(hp - 2))
         fx, fy = xy.x - x0, xy.y - y0
-        i00 = offset + (face * hp + mi.UInt32(y0)) * wp + mi.UInt32(x0)
+        i00 = offset + (face * hp + index_in_range(y0, hp - 1)) * wp + index_in_range(x0, wp - 1)
         v00 = dr.gather(mi.Color3f, self._data, i00)
         v10 = dr.gather(mi.Color3f, self._data, i00 + 1)
         v01 = dr.gather(mi.Color3f, self._data, i00 + wp)
@@ -146,7 +150,9 @@ class EnvMap(MapSource):
         Parameters
         ----------
         d : mi.Vector3f
-            Unit directions in the map frame.
+            Unit directions in the map frame. A vector that names no direction (zero, or
+            with a NaN or infinite component, such as the normalised normal of a
+            degenerate triangle) looks up 0.
         filter : {'nearest', 'bilinear', 'mipmap'}
         footprint : mi.Float, optional
             Solid angle (sr) that one lookup stands for; required by ``mipmap``.
@@ -154,34 +160,42 @@ class EnvMap(MapSource):
         Returns
         -------
         mi.Color3f
-            Linear RGB radiance, >= 0.
+            Linear RGB radiance, >= 0 (0 where ``d`` is no direction).
         """
         face, uv = self.param.direction_to_map(d)
-        return self.lookup_map(face, uv, filter, footprint)
+        return self.lookup_map(face, uv, filter, footprint, is_direction(d))
 
-    def lookup_map(self, face, uv, filter="bilinear", footprint=None):
-        """Like :meth:`lookup`, at texture coordinates ``(face, uv)``."""
+    def lookup_map(self, face, uv, filter="bilinear", footprint=None, active=True):
+        """Like :meth:`lookup`, at texture coordinates ``(face, uv)``: face in 0 .. F - 1
+        and uv in [0, 1]² (uv outside it reads the nearest edge). A face out of range, a
+        NaN or infinite uv, or a lane not ``active`` looks up 0; every texel index is
+        in range whatever the inputs."""
         if filter == "mipmap":
             self.mip_chain()
         if self._data is None:
             self.upload()
-        if filter == "nearest":
-            return self._nearest(face, uv)
-        if filter == "bilinear":
-            return self._bilinear(face, uv)
-        if filter != "mipmap":
+        if filter not in FILTERS:
             raise InputError(f"unknown filter {filter!r}; choose one of: {', '.join(FILTERS)}")
+        faces = self.shape[0]
+        active = active & (face < faces) & dr.isfinite(uv.x) & dr.isfinite(uv.y)
+        face = dr.minimum(face, faces - 1)
+        if filter == "nearest":
+            value = self._nearest(face, uv)
+        elif filter == "bilinear":
+            value = self._bilinear(face, uv)
+        else:
+            value = self._trilinear(face, uv, footprint)
+        return dr.select(active, value, 0.0)
+
+    def _trilinear(self, face, uv, footprint):
+        """The mip-mapped lookup at the level where one texel covers ``footprint`` (sr)."""
         if footprint is None:
             raise InputError("the mipmap filter needs a footprint (solid angle per lookup)")
-        levels = self._levels
         h0, w0 = self._level_shape[0]
         # level-0 texel solid angle at this point; one level up quadruples it
         texel_omega = dr.maximum(self.param.jacobian(face, uv), 1e-6) / (h0 * w0)
         lod = 0.5 * dr.log2(dr.maximum(mi.Float(footprint), 1e-20) / texel_omega)
-        lod = dr.clip(lod, 0.0, len(levels) - 1.0)
-        lo = mi.UInt32(dr.floor(lod))
-        hi = dr.minimum(lo + 1, len(levels) - 1)
-        t = lod - mi.Float(lo)
+        lo, hi, t = mip_levels(lod, len(self._levels))  # a NaN footprint reads level 0
         return dr.lerp(self._bilinear(face, uv, lo), self._bilinear(face, uv, hi), t)
 
     def eval(self, d_world: mi.Vector3f, filter: str = "bilinear", footprint=None) -> mi.Color3f:

@@ -59,6 +59,7 @@ import numpy as np
 from . import param as params
 from .envmap import EnvMap, source_function
 from .errors import InputError
+from .kernels import index_in_range
 from .param.equiarea import EquiArea
 from .param.latlong import LatLong
 
@@ -218,8 +219,8 @@ class _Accumulator:
         aliasing.directions_to_latlong_uv's), in Dr.Jit: these are millions."""
         _, uv = params.get(LatLong.name).direction_to_map(d)
         width = 2 * self.height
-        col = dr.minimum(mi.UInt32(dr.maximum(uv.x, 0.0) * width), width - 1)
-        row = dr.minimum(mi.UInt32(dr.maximum(uv.y, 0.0) * self.height), self.height - 1)
+        col = index_in_range(uv.x * width, width)
+        row = index_in_range(uv.y * self.height, self.height)
         return np.array(row * width + col, dtype=np.int64)
 
     def add(self, key: str, values: np.ndarray, weight, bins: np.ndarray | None = None, sign: float = 1.0):

@@ -24,6 +24,7 @@ import drjit as dr
 import mitsuba as mi
 
 from .errors import InputError
+from .kernels import is_direction
 
 #: The attached emitter's registered name.
 HOOK_PLUGIN = "reflectmap_hook"
@@ -99,9 +100,9 @@ def vertex_reflections(mesh, prim, eye: mi.Point3f, active=True):
     return reflections, positions
 
 
-def per_vertex_lookup(env, frame, reflections, bary, filter="bilinear"):
+def per_vertex_lookup(env, frame, reflections, bary, filter="bilinear", active=True):
     """The fixed-function lookup: texture coordinates made at the vertices, interpolated
-    linearly across the triangle in map space, then looked up.
+    linearly across the triangle in map space, then looked up (0 where not ``active``).
 
     ``frame`` maps world directions into the map frame (a JIT transform or None). A cube
     map's texture coordinates are the 3D vector (s, t, r) itself (GL_REFLECTION_MAP), so
@@ -109,16 +110,20 @@ def per_vertex_lookup(env, frame, reflections, bary, filter="bilinear"):
     ``perspective_faces``); every other parameterization interpolates its 2D (u, v) -
     with the first vertex's face for multi-face maps - so a triangle whose vertices
     straddle a seam or the sphere map's rim gets the wrong texels.
+
+    A triangle that makes no texture coordinate - a zero vertex normal (its reflection
+    vector is NaN) or zero area (NaN barycentrics) - looks up 0.
     """
     if frame is not None:
         reflections = [frame @ r for r in reflections]
     if env.param.perspective_faces:
         r = bary.x * reflections[0] + bary.y * reflections[1] + bary.z * reflections[2]
-        return env.lookup(dr.normalize(r), filter)
+        return dr.select(active, env.lookup(dr.normalize(r), filter), 0.0)
     coords = [env.param.direction_to_map(r) for r in reflections]
     face = coords[0][0]
     uv = bary.x * coords[0][1] + bary.y * coords[1][1] + bary.z * coords[2][1]
-    return env.lookup_map(face, dr.clip(uv, 0.0, 1.0), filter)
+    known = is_direction(reflections[0]) & is_direction(reflections[1]) & is_direction(reflections[2])
+    return env.lookup_map(face, dr.clip(uv, 0.0, 1.0), filter, active=active & known)
 
 
 # ------------------------------------------------------------------ glossy prefiltering

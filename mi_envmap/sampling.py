@@ -65,6 +65,7 @@ import mitsuba as mi
 import numpy as np
 
 from .errors import InputError, SetupError
+from .kernels import index_in_range
 from .param.disc import onto_disc
 
 # Rec. 709 luminance, as mitsuba's luminance() for RGB
@@ -595,16 +596,18 @@ class CellSampler:
 
     @staticmethod
     def _cell_index(x, count: int, extra, cells: int):
-        """Cell column (or row) of x in [0, 1]: texel centres and extra lines at or below x."""
-        index = mi.UInt32(dr.clip(dr.floor(x * count + 0.5), 0.0, float(count)))
+        """Cell column (or row) of x in [0, 1]: texel centres and extra lines at or below x
+        (0 for a NaN x)."""
+        index = index_in_range(x * count + 0.5, count + 1)
         for line in extra:
             index += dr.select(x >= line, mi.UInt32(1), mi.UInt32(0))
         return dr.minimum(index, cells - 1)
 
     # ---------------------------------------------------------------- eval
     def eval(self, face, uv: mi.Point2f, active=True) -> mi.Float:
-        """Density in uv of :meth:`sample` at (face, uv), uv in [0, 1]^2; 0 off the
-        valid region."""
+        """Density in uv of :meth:`sample` at (face, uv), face in 0 .. F - 1 and uv in
+        [0, 1]^2; 0 off the valid region, for another face and where uv is NaN or infinite."""
+        active = active & (face < self.faces) & dr.isfinite(uv.x) & dr.isfinite(uv.y)
         g = self.grid
         ci = self._cell_index(uv.x, g.width, g.extra_u, self.cols)
         cj = self._cell_index(uv.y, g.height, g.extra_v, self.rows)
@@ -620,8 +623,8 @@ class CellSampler:
         if self.rim_factor:
             value *= dr.maximum(1.0 - dr.square(2.0 * uv.x - 1.0) - dr.square(2.0 * uv.y - 1.0), 0.0)
         if self.disc:
-            value = dr.select(self.param.valid(face, uv), value, 0.0)
-        return value
+            active = active & self.param.valid(face, uv)
+        return dr.select(active, value, 0.0)
 
     # -------------------------------------------------------------- sample
     def sample(self, sample: mi.Point2f, active=True):
@@ -747,9 +750,12 @@ class LatLongSampler:
         return dr.zeros(mi.UInt32, dr.width(uv)), uv, pdf
 
     def eval(self, face, uv: mi.Point2f, active=True) -> mi.Float:
+        """Density in uv at uv in [0, 1]^2 (u wraps); 0 where uv is NaN or infinite."""
+        known = dr.isfinite(uv.x) & dr.isfinite(uv.y)
         u = uv.x - self.half_texel
-        u = u - dr.floor(u)
-        return self._warp.eval(mi.Point2f(u, dr.clip(uv.y, 0.0, 1.0)), active=active)
+        u = dr.select(known, u - dr.floor(u), 0.0)
+        v = dr.select(known, dr.clip(uv.y, 0.0, 1.0), 0.0)
+        return dr.select(known, self._warp.eval(mi.Point2f(u, v), active=active & known), 0.0)
 
 
 def make_sampler(param, texels: np.ndarray, mis_compensation: bool = False):

@@ -34,6 +34,9 @@ environment).
      - As for the ``*_envmap`` emitters
      - 1, identity
 
+A vector that names no direction (zero, NaN, infinite) has radiance 0, as for the
+``*_envmap`` emitters.
+
 .. code-block:: xml
 
     <emitter type="analytic_envmap">
@@ -48,6 +51,7 @@ import mitsuba as mi
 
 from mi_envmap import param as params
 from mi_envmap.errors import InputError
+from mi_envmap.kernels import is_direction
 from mi_envmap.plugin_toolkit import get_string, plugin_class
 from mi_envmap.plugins.envmap_emitter import EnvMapEmitterImpl
 
@@ -83,7 +87,7 @@ class AnalyticEnvMapImpl(EnvMapEmitterImpl):
 
     def eval(self, si, active=True):
         d = self.to_map(dr.normalize(-si.wi))
-        return dr.select(active, self._exact(d) * self.scale, 0.0)
+        return dr.select(active & is_direction(d), self._exact(d) * self.scale, 0.0)
 
 
 def analytic_class() -> type:

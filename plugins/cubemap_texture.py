@@ -12,7 +12,9 @@ around ``center`` is textured without a seam and with no texel left unused.
 The coordinate is a vector of the object frame, which is Mitsuba's frame (+Y up):
 a direction d reads the texel that an environment map of the package shows in
 direction d (the OpenGL (s, t, r) of the cube-map specification is (-x, y, z) of it,
-as for every cube map of the package; see ``mi_envmap.param.cube``).
+as for every cube map of the package; see ``mi_envmap.param.cube``). A coordinate that
+is no direction, (s, t, r) = 0 or NaN (the centre itself, a degenerate normal), reads
+the texel of +Y.
 
 .. list-table::
    :header-rows: 1
@@ -248,7 +250,7 @@ class CubeMapTextureImpl(TextureImpl):
         return mi.Vector3f(dr.normalize(n))
 
     def direction(self, si: mi.SurfaceInteraction3f) -> mi.Vector3f:
-        """The unit map-frame direction read at ``si``; +Y where (s, t, r) = 0."""
+        """The unit map-frame direction read at ``si``; +Y where (s, t, r) is 0 or NaN."""
         q = self.texcoord(si)
         r2 = dr.squared_norm(q)
         return dr.select(r2 > 0.0, q * dr.rsqrt(dr.maximum(r2, 1e-30)), mi.Vector3f(0.0, 1.0, 0.0))

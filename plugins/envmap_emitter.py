@@ -102,7 +102,8 @@ sin(theta), exactly as ``envmap``); the others sample the cells between texel ce
 of all faces with the bilinear luminance times the bilinear interpolant of the
 Jacobian, so that sample weights stay flat (see ``mi_envmap.sampling``). On the disc
 layouts the rim cells are sampled on their part inside the disc only: no sample is lost.
-An all-black map renders black (it is sampled by solid angle).
+An all-black map renders black (it is sampled by solid angle). A vector that names no
+direction (zero, or with a NaN or infinite component) has radiance 0 and pdf 0.
 
 Mitsuba does not call ``set_scene`` on emitters written in Python, so the scene's
 bounding sphere (which sizes shadow rays and light-tracing rays) is set by the
@@ -152,6 +153,7 @@ import numpy as np
 
 from mi_envmap import param as params
 from mi_envmap.envmap import EnvMap
+from mi_envmap.kernels import is_direction
 from mi_envmap.plugin_toolkit import (MAP_PARAMETERS, SAMPLING_PARAMETERS, PluginImpl, check_parameters,
                                       check_texels, get_enum, get_float, get_map_transform, get_sampling,
                                       is_plugin, map_from_properties, plugin_class, recorded)
@@ -247,8 +249,7 @@ class EnvMapEmitterImpl(PluginImpl):
 
     def radiance(self, face, uv, active):
         """Radiance of the map at ``(face, uv)`` times ``scale``; 0 where not ``active``."""
-        value = self._env.lookup_map(face, uv, self._filter)
-        return dr.select(active, value * self.scale, 0.0)
+        return self._env.lookup_map(face, uv, self._filter, active=active) * self.scale
 
     # ------------------------------------------------------- parameters
     def traverse(self, callback):
@@ -281,13 +282,18 @@ class EnvMapEmitterImpl(PluginImpl):
         self._scene_set = True
 
     # ------------------------------------------------------ evaluation
+    def _map_coordinates(self, d_world, active):
+        """(face, uv, active) of world directions; lanes whose vector names no direction
+        (zero, NaN, infinite) become inactive: radiance and pdf 0 there."""
+        d = self.to_map(d_world)
+        face, uv = self.param.direction_to_map(d)
+        return face, uv, active & is_direction(d)
+
     def eval(self, si, active=True):
-        face, uv = self.param.direction_to_map(self.to_map(-si.wi))
-        return self.radiance(face, uv, active)
+        return self.radiance(*self._map_coordinates(-si.wi, active))
 
     def eval_direction(self, it, ds, active=True):
-        face, uv = self.param.direction_to_map(self.to_map(ds.d))
-        return self.radiance(face, uv, active)
+        return self.radiance(*self._map_coordinates(ds.d, active))
 
     def _pdf_map(self, face, uv, active):
         """Density in solid angle of the sampling at map coordinates ``(face, uv)``."""
@@ -296,8 +302,7 @@ class EnvMapEmitterImpl(PluginImpl):
         return dr.select(active & (jac > 0.0), pdf_uv / jac, 0.0)
 
     def pdf_direction(self, it, ds, active=True):
-        face, uv = self.param.direction_to_map(self.to_map(ds.d))
-        return self._pdf_map(face, uv, active)
+        return self._pdf_map(*self._map_coordinates(ds.d, active))
 
     def _sample_map(self, sample, active):
         """(face, uv, unit map direction, pdf in solid angle, active) of sampled directions.

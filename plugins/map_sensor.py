@@ -61,6 +61,7 @@ import mitsuba as mi
 import numpy as np
 
 from mi_envmap import param as params
+from mi_envmap.kernels import index_in_range
 from mi_envmap.plugin_toolkit import PluginImpl, fail, get_enum, get_int, get_point, plugin_class, within
 
 PLUGIN = "map_sensor"
@@ -107,8 +108,8 @@ class MapSensorImpl(PluginImpl):
         # the pixel becomes the same relative position inside the texel's uv bounds
         x = film_sample.x * (self._faces * self._w)
         y = film_sample.y * self._h
-        px = mi.UInt32(dr.clip(dr.floor(x), 0, self._faces * self._w - 1))
-        row = mi.UInt32(dr.clip(dr.floor(y), 0, self._h - 1))
+        px = index_in_range(x, self._faces * self._w)
+        row = index_in_range(y, self._h)
         face, col = px // self._w, px % self._w
         uv = mi.Point2f(dr.gather(mi.Float, self._u0, col) + (x - mi.Float(px)) * dr.gather(mi.Float, self._du, col),
                         dr.gather(mi.Float, self._v0, row) + (y - mi.Float(row)) * dr.gather(mi.Float, self._dv, row))

@@ -9,7 +9,8 @@ at a hit it is interpolated over the triangle, projected onto the polycube surfa
 (``Surface.project``) and read from the packed texture: one T x T tile per surface
 square. Lookups are ``nearest``, ``bilinear`` or ``mipmap``; bilinear filtering and
 every mip level are seamless across the squares' edges (each tile padded with its
-neighbours' texels), so the texture has no seam, on a torus as on a sphere.
+neighbours' texels), so the texture has no seam, on a torus as on a sphere. A
+coordinate that projects onto no square (off the polycube's grid, or NaN) reads 0.
 
 .. list-table::
    :header-rows: 1

@@ -82,6 +82,10 @@ Load such scenes through ``mi_envmap.load_file`` (or ``mi-envmap render``): it a
 to each such shape the ``reflectmap_hook`` emitter that returns the looked-up radiance
 (Mitsuba's BSDFs cannot emit), with sampling weight 0 so that light sampling elsewhere
 is unchanged. The BSDF itself reflects nothing.
+
+Where the reflection vector is no direction (NaN, from a degenerate shading normal)
+the BSDF returns 0; with ``per_vertex`` texgen, so does a triangle that makes no texture
+coordinate (a zero vertex normal, or zero area: NaN barycentrics).
 """
 
 from __future__ import annotations
@@ -94,6 +98,7 @@ from mi_envmap import param as params
 from mi_envmap import reflection
 from mi_envmap.camera import pixel_angle
 from mi_envmap.envmap import FILTERS, EnvMap
+from mi_envmap.kernels import index_in_range
 from mi_envmap.plugin_toolkit import (PluginImpl, fail, get_bool, get_enum, get_float, get_transform, is_plugin,
                                       map_from_properties, plugin_class)
 
@@ -200,16 +205,16 @@ class ReflectMapImpl(PluginImpl):
             def per_vertex(mesh, on_mesh):
                 reflections, pos = reflection.vertex_reflections(mesh, si.prim_index, self._eye, on_mesh)
                 bary = reflection.barycentrics(si.p, *pos)
-                return reflection.per_vertex_lookup(self.env, frame, reflections, bary, lookup)
+                return reflection.per_vertex_lookup(self.env, frame, reflections, bary, lookup, on_mesh)
 
             value = self._per_shape(si, active, per_vertex)
         else:
             r = reflection.reflect(wi, n)
             if frame is not None:
                 r = frame @ r
-                value = self._lookup_map_frame(r, si)
+                value = self._lookup_map_frame(r, si, active)
             else:
-                value = self._lookup(r, si)
+                value = self._lookup(r, si, active)
         return dr.select(active, self._reflectance(si, active) * value, 0.0)
 
     def _per_shape(self, si, active, function):
@@ -224,23 +229,24 @@ class ReflectMapImpl(PluginImpl):
             result = value if result is None else dr.select(on, value, result)
         return result
 
-    def _footprint(self, si):
+    def _footprint(self, si, active):
         meshes = [s for s in self._shapes if isinstance(s, mi.Mesh)]
         if meshes and len(meshes) == len(self._shapes):
-            curvature = self._per_shape(si, True, lambda mesh, on: reflection.triangle_curvature(mesh, si.prim_index, on))
+            # only lanes on the mesh: another shape's prim_index may exceed its triangles
+            curvature = self._per_shape(si, active, lambda mesh, on: reflection.triangle_curvature(mesh, si.prim_index, on))
         else:
             curvature = _analytic_curvature(si)
         angle = reflection.reflected_cone_angle(mi.Float(self._spread), si.t, curvature)
         return reflection.cone_solid_angle(angle)
 
-    def _lookup(self, r_world, si):
+    def _lookup(self, r_world, si, active):
         if self.roughness > 0.0:
             return self._glossy(r_world)
-        footprint = self._footprint(si) if self.filter == "mipmap" else None
+        footprint = self._footprint(si, active) if self.filter == "mipmap" else None
         return self.env.eval(r_world, self.filter, footprint)
 
-    def _lookup_map_frame(self, r_map, si):
-        footprint = self._footprint(si) if self.filter == "mipmap" else None
+    def _lookup_map_frame(self, r_map, si, active):
+        footprint = self._footprint(si, active) if self.filter == "mipmap" else None
         return self.env.lookup(r_map, self.filter, footprint)
 
     def _glossy_levels(self):
@@ -275,7 +281,7 @@ class ReflectMapImpl(PluginImpl):
         # the table runs uniformly in the angle of incidence, denser where E(μ) changes fast
         count = dr.width(self._albedo) // 3
         x = dr.safe_acos(dr.clip(mi.Frame3f.cos_theta(si.wi), 0.0, 1.0)) * ((count - 1) / (0.5 * dr.pi))
-        i0 = mi.UInt32(dr.minimum(dr.floor(x), count - 2))
+        i0 = index_in_range(x, count - 1)
         t = x - mi.Float(i0)
         return dr.lerp(dr.gather(mi.Color3f, self._albedo, i0), dr.gather(mi.Color3f, self._albedo, i0 + 1), t)
 

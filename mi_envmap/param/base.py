@@ -254,10 +254,10 @@ class Parameterization:
         return np.linspace(0.0, 1.0, w + 1), np.linspace(0.0, 1.0, h + 1)
 
     def texel_index(self, u: np.ndarray, v: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-        """(row, column) of the texels that hold uv, numpy arrays in, int arrays out."""
+        """(row, column) of the texels that hold uv, numpy arrays in, int arrays out, always
+        in range: uv outside [0, 1] gives the edge texel, NaN gives texel 0."""
         h, w = shape
-        return (np.clip(np.floor(v * h), 0, h - 1).astype(np.int64),
-                np.clip(np.floor(u * w), 0, w - 1).astype(np.int64))
+        return texel_row_col(np.floor(v * h), np.floor(u * w), shape)
 
     def texel_centers_uv(self, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
         """uv of the texel centres as two (H, W) float64 arrays."""
@@ -314,6 +314,14 @@ class Parameterization:
 
     def __repr__(self) -> str:
         return f"<Parameterization {self.name}>"
+
+
+def texel_row_col(row: np.ndarray, col: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Float row and column indices -> int64 arrays in ``0 .. H - 1`` and ``0 .. W - 1``
+    (NaN -> 0: numpy's cast of NaN is undefined)."""
+    h, w = shape
+    return (np.clip(np.nan_to_num(row, nan=0.0), 0, h - 1).astype(np.int64),
+            np.clip(np.nan_to_num(col, nan=0.0), 0, w - 1).astype(np.int64))
 
 
 def texel_points(p: Parameterization, resolution: int, samples: int) -> tuple[mi.UInt32, mi.Point2f]:

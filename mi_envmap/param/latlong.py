@@ -22,7 +22,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .base import Parameterization
+from .base import Parameterization, texel_row_col
 from .layouts import single
 
 
@@ -109,8 +109,7 @@ class LatLong(Parameterization):
 
     def texel_index(self, u, v, shape):
         h, w = shape
-        return (np.clip(np.floor(v * (h - 1) + 0.5), 0, h - 1).astype(np.int64),
-                np.clip(np.floor(u * w), 0, w - 1).astype(np.int64))
+        return texel_row_col(np.floor(v * (h - 1) + 0.5), np.floor(u * w), shape)
 
     def texel_centers_uv(self, shape):
         h, w = shape

@@ -371,15 +371,17 @@ class Surface:
 
     def project(self, q: mi.Point3f):
         """Polycube coordinates (grid units) -> (square mi.UInt32, (s, t) mi.Point2f in
-        [0, 1]², valid mi.Bool): the projection of the module docstring, whole-array."""
+        [0, 1]², valid mi.Bool): the projection of the module docstring, whole-array. A q
+        off the grid or with a NaN component is not valid (square 0)."""
         vertex_table, touch_table, record, flat_origin, flat_u, flat_v = self._jit_tables()
         dims = self.face_square.shape[1:]
         V = [dr.round(q.x), dr.round(q.y), dr.round(q.z)]
         d = [q.x - V[0], q.y - V[1], q.z - V[2]]
-        vi = [mi.Int32(vk) for vk in V]
-        inside = (vi[0] >= 0) & (vi[1] >= 0) & (vi[2] >= 0) & \
-            (vi[0] < dims[0]) & (vi[1] < dims[1]) & (vi[2] < dims[2])
-        flat = dr.select(inside, (vi[0] * dims[1] + vi[1]) * dims[2] + vi[2], 0)
+        # in float, before the cast: False for NaN (a cast of NaN or of a huge value is undefined)
+        inside = (V[0] >= 0.0) & (V[1] >= 0.0) & (V[2] >= 0.0) & \
+            (V[0] < dims[0]) & (V[1] < dims[1]) & (V[2] < dims[2])
+        vi = [mi.Int32(dr.select(inside, vk, 0.0)) for vk in V]
+        flat = (vi[0] * dims[1] + vi[1]) * dims[2] + vi[2]
         vid = dr.select(inside, dr.gather(mi.Int32, vertex_table, flat), -1)
         touches = dr.select(vid >= 0, dr.gather(mi.UInt32, touch_table, mi.UInt32(dr.maximum(vid, 0))),
                             mi.UInt32(0))

@@ -41,6 +41,7 @@ import mitsuba as mi
 import numpy as np
 
 from ..errors import InputError
+from ..kernels import index_in_range, mip_levels
 from .surface import CORNERS, Surface, preimage_end
 
 __all__ = ["FILTERS", "tile_grid", "pack_tiles", "pad_tiles", "mip_chain", "PackedTexture", "BakeReport",
@@ -183,8 +184,8 @@ class PackedTexture:
     def _nearest(self, square, st, level=0):
         size, offset = self._dims(level)
         p = size + 2
-        x = mi.UInt32(dr.clip(dr.floor(st.x * size), 0.0, mi.Float(size - 1))) + 1
-        y = mi.UInt32(dr.clip(dr.floor(st.y * size), 0.0, mi.Float(size - 1))) + 1
+        x = index_in_range(st.x * size, size) + 1
+        y = index_in_range(st.y * size, size) + 1
         return dr.gather(mi.Color3f, self._data, offset + (square * p + y) * p + x)
 
     def _bilinear(self, square, st, level=0):
@@ -194,7 +195,7 @@ class PackedTexture:
         x0 = dr.clip(dr.floor(fx), 0.0, mi.Float(size))
         y0 = dr.clip(dr.floor(fy), 0.0, mi.Float(size))
         ax, ay = fx - x0, fy - y0
-        i00 = offset + (square * p + mi.UInt32(y0)) * p + mi.UInt32(x0)
+        i00 = offset + (square * p + index_in_range(y0, size + 1)) * p + index_in_range(x0, size + 1)
         v00 = dr.gather(mi.Color3f, self._data, i00)
         v10 = dr.gather(mi.Color3f, self._data, i00 + 1)
         v01 = dr.gather(mi.Color3f, self._data, i00 + p)
@@ -203,7 +204,7 @@ class PackedTexture:
 
     def lookup(self, square: mi.UInt32, st: mi.Point2f, filter: str = "bilinear",
                texels=None, level: int | None = None) -> mi.Color3f:
-        """Texture values at local coordinates ``st`` in [0, 1]² of ``square``.
+        """Texture values at local coordinates ``st`` in [0, 1]² of ``square`` (0 .. count - 1).
 
         Parameters
         ----------
@@ -214,24 +215,35 @@ class PackedTexture:
         level : int, optional
             Read this mip level (bilinear, or nearest for ``filter='nearest'``)
             instead; 0 .. log2(T).
+
+        Returns
+        -------
+        mi.Color3f
+            The values; 0 for a square out of range or a NaN or infinite ``st`` (every
+            texel index is in range whatever the inputs).
         """
         if filter not in FILTERS:
             raise InputError(f"unknown filter {filter!r}; choose one of: {', '.join(FILTERS)}")
-        if level is not None:
-            if not 0 <= level < len(self._sizes):
-                raise InputError(f"mip level {level} out of range 0 .. {len(self._sizes) - 1}")
-            return self._nearest(square, st, level) if filter == "nearest" else \
-                self._bilinear(square, st, level)
-        if filter == "nearest":
-            return self._nearest(square, st)
-        if filter == "bilinear":
-            return self._bilinear(square, st)
-        if texels is None:
+        if level is not None and not 0 <= level < len(self._sizes):
+            raise InputError(f"mip level {level} out of range 0 .. {len(self._sizes) - 1}")
+        if filter == "mipmap" and level is None and texels is None:
             raise InputError("the mipmap filter needs a footprint (level-0 texels per lookup)")
-        lod = dr.clip(0.5 * dr.log2(dr.maximum(mi.Float(texels), 1e-20)), 0.0, len(self._sizes) - 1.0)
-        lo = mi.UInt32(dr.floor(lod))
-        hi = dr.minimum(lo + 1, len(self._sizes) - 1)
-        return dr.lerp(self._bilinear(square, st, lo), self._bilinear(square, st, hi), lod - mi.Float(lo))
+        count = self.tiles.shape[0]
+        known = (square < count) & dr.isfinite(st.x) & dr.isfinite(st.y)
+        square = dr.minimum(square, count - 1)
+        if filter == "nearest":
+            value = self._nearest(square, st, level or 0)
+        elif filter == "bilinear" or level is not None:
+            value = self._bilinear(square, st, level or 0)
+        else:
+            value = self._trilinear(square, st, texels)
+        return dr.select(known, value, 0.0)
+
+    def _trilinear(self, square, st, texels):
+        """The mip-mapped lookup at level 1/2 log2(texels)."""
+        lod = 0.5 * dr.log2(dr.maximum(mi.Float(texels), 1e-20))
+        lo, hi, t = mip_levels(lod, len(self._sizes))  # a NaN footprint reads level 0
+        return dr.lerp(self._bilinear(square, st, lo), self._bilinear(square, st, hi), t)
 
     def lookup_point(self, q: mi.Point3f, filter: str = "bilinear", texels=None,
                      level: int | None = None):
