@@ -2,6 +2,7 @@
 #   make demo       set up, then run the demo (outputs under out/)
 #   make test       set up, then run every test, slow ones included (what CI runs)
 #   make test-fast  the same without the tests marked slow
+#   make test-jit-debug  a selection under Dr.Jit's bounds checks (every report fails)
 #   make bench      run the benchmarks in bench/
 #   make clean      remove outputs and caches (make distclean also removes .venv)
 # Set-up (target venv): .venv with the package installed editable with its test
@@ -16,10 +17,10 @@ STAMP := $(VENV)/.mi-envmap-installed
 PYTEST_ARGS ?=
 
 .DEFAULT_GOAL := help
-.PHONY: help venv demo test test-fast bench clean distclean
+.PHONY: help venv demo test test-fast test-jit-debug bench clean distclean
 
 help:
-	@sed -n '2,6s/^# \{0,1\}//p' Makefile
+	@sed -n '2,7s/^# \{0,1\}//p' Makefile
 
 $(PY):
 	@if ! $(PYTHON) -m venv $(VENV); then \
@@ -50,6 +51,31 @@ test: venv chromium
 
 test-fast: venv
 	$(PY) -m pytest -q -m 'not slow' $(PYTEST_ARGS)
+
+# Dr.Jit's debug mode (tests/conftest.py, MI_ENVMAP_JIT_DEBUG=1): every gather, scatter
+# and call index checked in the kernel; any report fails its test. The selection reaches
+# every plugin and parameterization, per-vertex and per-pixel texgen, every filter and
+# mip level, capture, compare and sweep (quoted: a test id's [...] is no glob).
+JIT_DEBUG_TESTS := \
+	tests/test_jit_debug.py \
+	tests/test_emitters.py::test_4_weight_is_eval_over_pdf_and_pdf_direction_matches \
+	tests/test_emitters.py::test_5_white_furnace \
+	tests/test_envmap.py::test_3_lookup_at_texel_centres_reproduces_texels \
+	tests/test_envmap.py::test_6b_mipmap_tiny_footprint_is_bilinear_and_huge_is_the_coarsest_level \
+	'tests/test_reflectmap.py::test_2_per_vertex_converges_to_per_pixel_with_tessellation[sphere]' \
+	'tests/test_reflectmap.py::test_1b_lone_mirror_in_every_parameterization_converges[equiarea]' \
+	'tests/test_reflectmap.py::test_3_mipmap_cuts_aliasing_against_bilinear[cube]' \
+	tests/test_reflectmap.py::test_5_view_dependent_sphere_map_follows_the_camera \
+	tests/test_capture.py::test_1_inside_a_glowing_box_the_capture_is_constant \
+	tests/test_capture.py::test_2_the_two_cube_methods_agree \
+	tests/test_cubemap_texture.py::test_3b_mipmap_footprint_is_the_ray_cone_on_a_sphere \
+	tests/test_cubemap_texture.py::test_3c_renders_as_a_bsdf_reflectance \
+	'tests/test_polycube.py::test_6b_plugin_renders_what_a_direct_lookup_gives[mipmap]' \
+	tests/test_compare.py::test_1b_dynamic_mode_captures_from_the_object_for_every_pair \
+	tests/test_sweep.py::test_8_tiny_sweep_writes_its_report_and_plots
+
+test-jit-debug: venv
+	MI_ENVMAP_JIT_DEBUG=1 $(PY) -m pytest -q $(JIT_DEBUG_TESTS) $(PYTEST_ARGS)
 
 bench: venv
 	@shopt -s nullglob; scripts=(bench/*.py); \
