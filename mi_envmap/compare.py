@@ -77,7 +77,7 @@ import os
 import platform
 import time
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable
 
@@ -94,8 +94,26 @@ from .param.cube import CubeMap
 from .scene import read_scene_xml
 
 MODES = ("emitter", "reflectmap", "dynamic")
-#: Environment plugin types compare recognises (and replaces) at the top of a scene.
-ENVIRONMENT_TYPES = {"envmap", "constant", "sunsky", "analytic_envmap"} | {f"{p}_envmap" for p in params.PARAMETERIZATIONS}
+#: The package's map emitters: plugin name -> parameterization.
+_MAP_PLUGINS = {p.plugin_name: name for name, p in params.PARAMETERIZATIONS.items()}
+#: sunsky's parameters that make its sun and sky (what a --source replaces).
+SUNSKY_MODEL = ("turbidity", "albedo", "sun_direction", "sun_aperture", "latitude", "longitude", "timezone",
+                "year", "month", "day", "hour", "minute", "second")
+#: Per environment type that compare recognises (and replaces) at the top of a scene, the
+#: parameters it reads: those it carries over (to_world, scale, mis_compensation; a map's
+#: convention and sunsky's zenith go into the frame, sunsky's sun_scale and sky_scale into
+#: the scale) and those of the radiance that the source replaces. It refuses any other.
+ENVIRONMENT_PARAMETERS = {
+    "envmap": ("filename", "to_world", "scale", "mis_compensation"),
+    "analytic_envmap": ("source", "resolution", "samples", "to_world", "scale", "mis_compensation"),
+    **{plugin: ("filename", "layout", "source", "resolution", "samples", "filter", "to_world", "convention",
+                "scale", "mis_compensation") for plugin in _MAP_PLUGINS},
+    "constant": ("radiance",),
+    "sunsky": (*SUNSKY_MODEL, "to_world", "sun_scale", "sky_scale"),
+}
+ENVIRONMENT_TYPES = set(ENVIRONMENT_PARAMETERS)
+#: The other emitters a scene may hold at its top (left as they are in every render).
+OTHER_EMITTER_TYPES = ("point", "spot", "directional", "projector")
 SHINY_TYPES = ("conductor", "roughconductor")
 #: Pixels whose environment direction lies within this many texel angles of a seam.
 SEAM_TEXELS = 2.0
@@ -180,16 +198,188 @@ def _substitute(value: str, root: ET.Element) -> str:
 
 
 def check_one_environment(root: ET.Element, scene_path: str) -> None:
-    """InputError for a scene with several environment emitters (Mitsuba refuses them)."""
-    envs = [e for e in root if e.tag == "emitter" and e.get("type") in ENVIRONMENT_TYPES]
+    """InputError for a scene with several environment emitters (Mitsuba refuses them) or
+    with an emitter at its top that compare does not know (it could be an environment)."""
+    unknown = [e.get("type") for e in root if e.tag == "emitter"
+               and e.get("type") not in ENVIRONMENT_TYPES | set(OTHER_EMITTER_TYPES)]
+    if unknown:
+        raise InputError(f"{scene_path}: compare does not know the emitter type {unknown[0]!r}; it knows the "
+                         f"environments {', '.join(sorted(ENVIRONMENT_TYPES))} and {', '.join(OTHER_EMITTER_TYPES)}")
+    envs = _environment_elements(root)
     if len(envs) > 1:
         kinds = ", ".join(repr(e.get("type")) for e in envs)
         raise InputError(f"{scene_path}: the scene has {len(envs)} environment emitters ({kinds}); "
                          "a scene takes one")
 
 
+def _rotation_matrix(axis, angle: float) -> np.ndarray:
+    """3 x 3 matrix of Mitsuba's own rotation by ``angle`` degrees about ``axis``."""
+    return np.array(mi.ScalarTransform4f().rotate(axis, angle).matrix, dtype=np.float64)[:3, :3]
+
+
+#: sunsky's own frame has its zenith on +Z, a source's on +Y: a source's frame in the world is
+#: sunsky's to_world times this rotation about X by +90 degrees (+Y to +Z), so that
+#: builtin:sunsky's own sunsky (to_world: rotate x -90) has the world's frame.
+_SUNSKY_ZENITH = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+
+
+@dataclass(frozen=True)
+class SceneEnvironment:
+    """The scene's environment emitter as compare carries it into the ground truth and every
+    configuration (the module docstring's "The scene as written"): a source lights the scene
+    through this frame and scale. The default is a scene without an environment."""
+
+    #: the emitter's type, None where the scene has none
+    kind: str | None = None
+    #: its id (the emitter that replaces it keeps it)
+    id: str | None = None
+    #: (3, 3) the source's frame (its +Y up) -> world: to_world, with the map's convention or
+    #: sunsky's zenith turn (a rotation, or a mirror)
+    frame: np.ndarray = field(default_factory=lambda: np.eye(3))
+    #: the factor on the radiance (``scale``; sunsky: its common sun_scale and sky_scale)
+    scale: float = 1.0
+    mis_compensation: bool = False
+    #: an analytic_envmap's resolution and samples (the bake its sampling follows), which the
+    #: ground truth, the same emitter, keeps
+    sampling: tuple = ()
+
+    def world_frame(self, angle: float = 0.0) -> np.ndarray:
+        """(3, 3) the frame turned by ``angle`` degrees about the world's +Y (a flicker frame)."""
+        return _rotation_matrix([0, 1, 0], angle) @ self.frame
+
+    def to_world(self, angle: float = 0.0, extra: np.ndarray | None = None) -> ET.Element:
+        """``<transform name="to_world">`` of :meth:`world_frame` (times ``extra`` on the right)."""
+        m = np.eye(4)
+        m[:3, :3] = self.world_frame(angle) @ (np.eye(3) if extra is None else extra)
+        return _element("transform", {"name": "to_world"},
+                        [_element("matrix", {"value": " ".join(repr(float(v)) for v in m.ravel())})])
+
+    def children(self, angle: float = 0.0) -> list[ET.Element]:
+        """The frame, scale and sampling an environment plugin of ours is given."""
+        return [self.to_world(angle), _element("float", {"name": "scale", "value": repr(self.scale)}),
+                _element("boolean", {"name": "mis_compensation", "value": str(self.mis_compensation).lower()})]
+
+    def axis_to_world(self, axis) -> tuple[float, float, float]:
+        """A direction of the source's frame (a cone's axis) in the world."""
+        d = self.frame @ np.asarray(axis, dtype=np.float64)
+        return tuple(float(v) for v in d / np.linalg.norm(d))
+
+    def directions_to_map(self, d: np.ndarray) -> np.ndarray:
+        """(..., 3) world directions in the source's frame (unit)."""
+        m = d @ np.linalg.inv(self.frame).T
+        return m / np.linalg.norm(m, axis=-1, keepdims=True)
+
+
+def _number(env: ET.Element, root: ET.Element, name: str, default: float, scene_path: str) -> float:
+    value = _prop(env, name)
+    if value is None:
+        return default
+    try:
+        number = float(_substitute(value, root))
+    except ValueError:
+        raise InputError(f"{scene_path}: the {env.get('type')!r} environment's {name!r} is not a number: "
+                         f"{value!r}") from None
+    if not (math.isfinite(number) and number >= 0.0):
+        raise InputError(f"{scene_path}: the {env.get('type')!r} environment's {name!r} must be finite and "
+                         f">= 0, got {number}")
+    return number
+
+
+def _sunsky_scale(env: ET.Element, root: ET.Element, scene_path: str) -> float:
+    """sunsky's sun_scale and sky_scale as one scale (InputError where they differ)."""
+    sun, sky = (_number(env, root, name, 1.0, scene_path) for name in ("sun_scale", "sky_scale"))
+    if sun != sky:
+        raise InputError(f"{scene_path}: the sunsky environment's sun_scale {sun:g} and sky_scale {sky:g} differ; "
+                         "compare carries one scale over (a source has no sun and sky to scale apart)")
+    return sun
+
+
+def _frame(env: ET.Element, root: ET.Element, scene_path: str) -> np.ndarray:
+    """The source's frame in the world (:attr:`SceneEnvironment.frame`)."""
+    from .scene import xml_transform
+    transform = next((c for c in env if c.tag == "transform" and c.get("name") == "to_world"), None)
+    try:
+        frame = xml_transform(root, transform)[:3, :3]
+    except InputError as e:
+        raise InputError(f"{scene_path}: the {env.get('type')!r} environment's {e}") from None
+    if abs(abs(np.linalg.det(frame)) - 1.0) > 1e-4 or not np.allclose(frame @ frame.T, np.eye(3), atol=1e-4):
+        raise InputError(f"{scene_path}: the {env.get('type')!r} environment's to_world is not a rotation "
+                         "(or a mirror): an environment is a set of directions")
+    kind = env.get("type")
+    if kind == "sunsky":
+        return frame @ _SUNSKY_ZENITH
+    convention = _prop(env, "convention")
+    if kind in _MAP_PLUGINS and convention is not None:
+        p = params.get(_MAP_PLUGINS[kind])
+        convention = _substitute(convention, root)
+        if convention != "mitsuba" and convention not in p.conventions:
+            raise InputError(f"{scene_path}: the {kind} environment's convention {convention!r} is not one of "
+                             f"{', '.join(['mitsuba', *p.conventions])}")
+        if convention != "mitsuba":
+            frame = frame @ np.asarray(p.conventions[convention], dtype=np.float64)[:3, :3]
+    return frame
+
+
+def scene_environment(root: ET.Element, scene_path: str) -> SceneEnvironment:
+    """The scene's environment as compare carries it over (:class:`SceneEnvironment`).
+
+    Raises
+    ------
+    InputError
+        One line naming the first parameter of the emitter that compare cannot carry over
+        (:data:`ENVIRONMENT_PARAMETERS`), or a frame or scale it cannot use.
+    """
+    check_one_environment(root, scene_path)
+    envs = _environment_elements(root)
+    if not envs:
+        return SceneEnvironment()
+    env = envs[0]
+    kind = env.get("type")
+    accepted = ENVIRONMENT_PARAMETERS[kind]
+    for child in env:
+        name = child.get("name")
+        if name not in accepted:
+            what = repr(name) if name else f"<{child.tag}>"
+            raise InputError(f"{scene_path}: compare cannot carry the {kind} environment's {what} over into the "
+                             f"ground truth and its configurations; it takes {', '.join(accepted)}")
+    scale = _sunsky_scale(env, root, scene_path) if kind == "sunsky" else _number(env, root, "scale", 1.0, scene_path)
+    mis = _substitute(_prop(env, "mis_compensation") or "false", root).strip().lower() == "true"
+    sampling = tuple(copy.deepcopy(c) for c in env if kind == "analytic_envmap" and c.get("name") in
+                     ("resolution", "samples"))
+    return SceneEnvironment(kind, env.get("id"), _frame(env, root, scene_path), scale, mis, sampling)
+
+
+def _vector(env: ET.Element, root: ET.Element, name: str) -> np.ndarray:
+    """A ``<vector>`` parameter (``value="x, y, z"`` or ``x=.. y=.. z=..``) as numbers."""
+    e = next(c for c in env if c.get("name") == name)
+    if e.get("value") is not None:
+        parts = _substitute(e.get("value"), root).replace(",", " ").split()
+    else:
+        parts = [_substitute(e.get(axis, "0"), root) for axis in "xyz"]
+    return np.array([float(v) for v in parts], dtype=np.float64)
+
+
+def _sunsky_source(env: ET.Element, root: ET.Element, scene_path: str) -> str:
+    """``builtin:sunsky?...`` of the scene's sunsky: its sun_direction in the source's frame
+    (:attr:`SceneEnvironment.frame`) as elevation and azimuth, its turbidity."""
+    from .sources import SUNSKY_DEFAULTS
+    given = [c.get("name") for c in env if c.get("name") in SUNSKY_MODEL]
+    other = [name for name in given if name not in ("sun_direction", "turbidity")]
+    if other or "sun_direction" not in given:
+        what = f"its {other[0]!r}" if other else "no sun_direction"
+        raise InputError(f"{scene_path}: the sunsky environment has {what}; compare makes builtin:sunsky from a "
+                         "sunsky's sun_direction and turbidity only: give those, or --source")
+    d = np.linalg.inv(_frame(env, root, scene_path)) @ _vector(env, root, "sun_direction")
+    d /= np.linalg.norm(d)
+    elevation = math.degrees(math.asin(float(np.clip(d[1], -1.0, 1.0))))
+    azimuth = math.degrees(math.atan2(d[0], -d[2]))
+    turbidity = _number(env, root, "turbidity", SUNSKY_DEFAULTS["turbidity"], scene_path)
+    return f"builtin:sunsky?elevation={elevation:.9g}&azimuth={azimuth:.9g}&turbidity={turbidity:.9g}"
+
+
 def scene_source(root: ET.Element, scene_path: str) -> str:
-    """The source specification of the scene's environment."""
+    """The source specification of the scene's environment: its map file or ``source``, or
+    ``builtin:sunsky?...`` for a sunsky (:func:`_sunsky_source`)."""
     check_one_environment(root, scene_path)
     envs = _environment_elements(root)
     if not envs:
@@ -197,12 +387,35 @@ def scene_source(root: ET.Element, scene_path: str) -> str:
     env = envs[0]
     kind = env.get("type")
     base = os.path.dirname(os.path.abspath(scene_path))
+    if kind == "sunsky":
+        return _sunsky_source(env, root, scene_path)
     if kind == "envmap" or kind.endswith("_envmap"):
         spec = _prop(env, "source") or _prop(env, "filename")
         spec = _substitute(spec, root) if spec else spec
         if spec:
             return spec if spec.startswith("builtin:") or os.path.isabs(spec) else os.path.join(base, spec)
     raise InputError(f"{scene_path}: cannot tell the source of its {kind!r} environment; give --source")
+
+
+def check_scene_map(root: ET.Element, scene_path: str, spec: str) -> None:
+    """InputError where the scene's own map file reads otherwise than its emitter reads it: compare
+    reads a source by its header or size alone (its ``layout`` and parameterization unseen)."""
+    envs = _environment_elements(root)
+    kind = envs[0].get("type") if envs else None
+    if kind not in _MAP_PLUGINS and kind != "envmap" or spec.startswith("builtin:"):
+        return
+    want = _MAP_PLUGINS.get(kind, "latlong")
+    layout = _prop(envs[0], "layout")
+    try:
+        mf = io.read_map(spec)
+    except InputError as e:
+        raise InputError(f"{scene_path}: compare reads the environment's map by its header or size alone, and "
+                         f"{e}; write it with its parameterization recorded (mi-envmap convert)") from None
+    layout = _substitute(layout, root) if layout else None
+    if mf.param != want or (layout is not None and io.read_map(spec, want, layout).layout != mf.layout):
+        raise InputError(f"{scene_path}: the {kind} environment reads {spec} as {want}"
+                         f"{'' if layout is None else f' ({layout})'}, compare as {mf.param} ({mf.layout}); "
+                         "write it with its parameterization recorded (mi-envmap convert)")
 
 
 def _element(tag: str, attrs: dict, children=()) -> ET.Element:
@@ -216,43 +429,48 @@ def _string(name, value):
     return _element("string", {"name": name, "value": value})
 
 
-def _rotation(angle_y: float, extra=()) -> ET.Element:
-    steps = list(extra) + ([_element("rotate", {"y": 1, "angle": angle_y})] if angle_y else [])
-    return _element("transform", {"name": "to_world"}, steps)
-
-
-def ground_truth_environment(spec: str, angle: float = 0.0) -> ET.Element:
-    """The environment as its source gives it exactly, turned by ``angle`` degrees about +Y."""
+def ground_truth_environment(spec: str, environment: SceneEnvironment, angle: float = 0.0) -> ET.Element:
+    """The environment as its source gives it exactly, in the scene's frame and scale, turned
+    by ``angle`` degrees about the world's +Y."""
     from . import sources
     if spec.startswith("builtin:sunsky"):
         options = sources.sunsky_options(spec)
-        d = sources.direction_from_angles(options["azimuth"], options["elevation"])
-        t = np.radians(angle)
-        # turn the sun with the frame: sunsky takes its sun direction in world space
-        d = (d[0] * np.cos(t) + d[2] * np.sin(t), d[1], -d[0] * np.sin(t) + d[2] * np.cos(t))
+        frame = environment.world_frame(angle)
+        # sunsky takes its sun direction in the world, its sky in its to_world's frame
+        d = frame @ np.array(sources.direction_from_angles(options["azimuth"], options["elevation"]))
         return _element("emitter", {"type": "sunsky"}, [
-            _rotation(angle, [_element("rotate", {"x": 1, "angle": -90})]),
+            environment.to_world(angle, _SUNSKY_ZENITH.T),
             _element("vector", {"name": "sun_direction", "x": d[0], "y": d[1], "z": d[2]}),
-            _element("float", {"name": "turbidity", "value": options["turbidity"]})])
+            _element("float", {"name": "turbidity", "value": options["turbidity"]}),
+            *(_element("float", {"name": name, "value": repr(environment.scale)})
+              for name in ("sun_scale", "sky_scale"))])
     if spec.startswith("builtin:"):
-        return _element("emitter", {"type": "analytic_envmap"}, [_string("source", spec), _rotation(angle)])
+        return _element("emitter", {"type": "analytic_envmap"}, [_string("source", spec), *environment.children(angle),
+                                                                 *copy.deepcopy(environment.sampling)])
     mf = io.read_map(spec)
     p = params.get(mf.param)
     kind = "envmap" if p.mitsuba_envmap else p.plugin_name  # Mitsuba's own plugin where it reads the file
-    return _element("emitter", {"type": kind}, [_string("filename", os.path.abspath(spec)), _rotation(angle)])
+    return _element("emitter", {"type": kind}, [_string("filename", os.path.abspath(spec)),
+                                                *environment.children(angle)])
 
 
-def configuration_environment(spec: str, param: str, resolution: int, filt: str, angle: float = 0.0):
+def configuration_environment(spec: str, param: str, resolution: int, filt: str, environment: SceneEnvironment,
+                              angle: float = 0.0):
     return _element("emitter", {"type": f"{param}_envmap"}, [
         _string("source", spec), _element("integer", {"name": "resolution", "value": resolution}),
-        _string("filter", filt), _rotation(angle)])
+        _string("filter", filt), *environment.children(angle)])
 
 
-def _replace_environment(root: ET.Element, env: ET.Element) -> ET.Element:
+def _replace_environment(root: ET.Element, env: ET.Element, environment: SceneEnvironment) -> ET.Element:
+    """A copy of ``root`` with ``env`` in the place of its environment, under its id."""
     out = copy.deepcopy(root)
-    for e in _environment_elements(out):
+    if environment.id is not None:
+        env.set("id", environment.id)
+    old = _environment_elements(out)
+    index = list(out).index(old[0]) if old else len(out)
+    for e in old:
         out.remove(e)
-    out.append(env)
+    out.insert(index, env)
     return out
 
 
@@ -368,12 +586,15 @@ def _environment_directions(scene) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             np.array(~si.is_valid()).reshape(h, w))
 
 
-def seam_masks(scene, param_names, texel_angles, include_background=True) -> dict[str, np.ndarray]:
+def seam_masks(scene, param_names, texel_angles, include_background=True,
+               environment: SceneEnvironment | None = None) -> dict[str, np.ndarray]:
     """Per parameterization, the pixels whose environment direction lies near one of its
     seams: the mirror direction where the camera ray hits a shiny (delta or glossy, not
     diffuse) surface and, with ``include_background``, the camera ray itself where it
-    sees the environment (which only the emitter mode changes)."""
+    sees the environment (which only the emitter mode changes). The seams are those of
+    the map in ``environment``'s frame (default: the world's)."""
     d, shiny, background = _environment_directions(scene)
+    d = (environment or SceneEnvironment()).directions_to_map(d)
     relevant = (shiny | background) if include_background else shiny
     h, w = shiny.shape
     flat = mi.Vector3f(*(mi.Float(d[..., k].ravel().astype(np.float32)) for k in range(3)))
@@ -588,6 +809,8 @@ class Comparison:
     captures: dict = field(default_factory=dict)
     #: direction-space errors, once per parameterization: name -> QuadratureError
     directions: dict = field(default_factory=dict)
+    #: the scene's environment: the frame and scale every render lights the scene through
+    environment: SceneEnvironment = field(default_factory=SceneEnvironment)
 
     @property
     def out(self) -> Path:
@@ -600,7 +823,8 @@ class Comparison:
 
     def truth(self, angle: float = 0.0) -> ET.Element:
         """The ground truth's scene, its environment turned by ``angle`` degrees."""
-        return _replace_environment(self.root, ground_truth_environment(self.spec, angle))
+        return _replace_environment(self.root, ground_truth_environment(self.spec, self.environment, angle),
+                                    self.environment)
 
 
 @dataclass
@@ -706,9 +930,11 @@ def prepare(settings: Settings) -> Comparison:
     _check_settings(settings)
     register()
     root = read_scene_xml(settings.scene)
-    check_one_environment(root, settings.scene)
+    environment = scene_environment(root, settings.scene)
     spec = scene_source(root, settings.scene) if settings.source is None else settings.source
     sources.check_source(spec)
+    if settings.source is None:
+        check_scene_map(root, settings.scene, spec)
     source = load_source(spec)  # a map file read whole and checked
     if not sources.is_builtin(spec):
         spec = os.path.abspath(spec)
@@ -716,7 +942,7 @@ def prepare(settings: Settings) -> Comparison:
     folder = io.OutputFolder(settings.out, settings.force,
                              inputs=[settings.scene] + ([] if sources.is_builtin(spec) else [spec]))
     comparison = Comparison(settings, root, spec, source, source_cones(source), _Renderer(settings.scene, settings),
-                            folder, resolutions(settings.params, settings.res))
+                            folder, resolutions(settings.params, settings.res), environment=environment)
     _check_renders(comparison.renderer.load(comparison.truth()), settings)
     return comparison
 
@@ -734,7 +960,8 @@ def image_regions(c: Comparison, scene) -> dict:
     everything = np.ones((height, width), dtype=bool)
     widening = [SUN_TEXELS * max(quadrature.texel_angle(p, c.resolutions[p], cone.axis) for p in c.settings.params)
                 for cone in c.cones]
-    sun = concentrated_mask(scene, c.cones, widening)
+    sun = concentrated_mask(scene, [replace(cone, axis=c.environment.axis_to_world(cone.axis)) for cone in c.cones],
+                            widening)
     return {"total": everything, "concentrated": sun if sun.any() else None,
             "rest": ~sun if sun.any() and not sun.all() else None}
 
@@ -760,7 +987,8 @@ def render_references(c: Comparison, tick=_no_tick) -> References:
         tick(f"reference, frame {k + 1}")
     texel_angles = {n: math.sqrt(4 * math.pi / params.get(n).texel_count(c.resolutions[n])) for n in s.params}
     scene = c.renderer.load(truth)
-    masks = {mode: seam_masks(scene, s.params, texel_angles, include_background=(mode == "emitter"))
+    masks = {mode: seam_masks(scene, s.params, texel_angles, include_background=(mode == "emitter"),
+                              environment=c.environment)
              for mode in s.modes}
     return References(images, floor_images, centres, np.stack(frames, axis=1), masks, image_regions(c, scene),
                       seconds)
@@ -828,12 +1056,13 @@ def configuration_scene(c: Comparison, p: str, mode: str, angle: float = 0.0, pa
     in the dynamic mode with the maps captured for seed pair ``pair``."""
     s, n = c.settings, c.resolutions[p]
     if mode == "emitter":
-        return _replace_environment(c.root, configuration_environment(c.spec, p, n, s.filter, angle))
+        env = configuration_environment(c.spec, p, n, s.filter, c.environment, angle)
+        return _replace_environment(c.root, env, c.environment)
     truth = c.truth(angle)
     if mode == "reflectmap":
         children = [_string("parameterization", p), _string("source", c.spec),
                     _element("integer", {"name": "resolution", "value": n}), _string("filter", s.filter),
-                    _rotation(angle)]
+                    c.environment.to_world(angle), _element("float", {"name": "scale", "value": repr(c.environment.scale)})]
         return switch_to_reflectmap(truth, lambda shape_id: children)
     # dynamic: one capture per object, angle and pair, from the object's centre
     seed = pair_seeds(s, "capture")[pair]

@@ -27,7 +27,7 @@ from contextlib import contextmanager
 from .errors import InputError, MiEnvmapError
 
 __all__ = ["load_file", "load_dict", "load_string", "load_xml", "absolute_paths", "attach_scene",
-           "plugin_error", "mitsuba_reason", "read_scene_xml", "naming"]
+           "plugin_error", "mitsuba_reason", "read_scene_xml", "xml_transform", "naming"]
 
 
 def plugin_error(err: BaseException) -> MiEnvmapError | None:
@@ -147,15 +147,66 @@ def load_file(path, **kwargs):
     return _load(mi.load_string, path, ET.tostring(root, encoding="unicode"), **kwargs)
 
 
-def read_scene_xml(path) -> "ET.Element":
-    """The root element of a scene file, for editing (InputError if missing or unreadable)."""
-    path = os.fspath(path)
+#: Deepest ``<include>`` nesting :func:`read_scene_xml` follows (Mitsuba's own limit is 15).
+MAX_INCLUDE_DEPTH = 15
+
+
+def _parse_xml(path: str, scene_path: str) -> "ET.Element":
     if not os.path.isfile(path):
-        raise InputError(f"{path}: no such scene file")
+        raise InputError(f"{path}: no such scene file" if path == scene_path
+                         else f"{scene_path}: the included file {path} does not exist")
     try:
         return ET.parse(path).getroot()
     except ET.ParseError as e:
         raise InputError(f"{path}: not a readable XML scene ({e})") from None
+
+
+def _expand_includes(element: "ET.Element", directory: str, scene_path: str, depth: int = 0) -> None:
+    """Replace, in place, every ``<include filename=...>`` under ``element`` by what the
+    file holds: the children of its ``<scene>``, or its one element. Relative names are
+    found as Mitsuba finds them, from the scene file's folder, also inside included files."""
+    for parent in list(element.iter()):
+        for index, child in reversed(list(enumerate(parent))):
+            if child.tag != "include":
+                continue
+            if depth >= MAX_INCLUDE_DEPTH:
+                raise InputError(f"{scene_path}: <include> nested deeper than {MAX_INCLUDE_DEPTH} files")
+            name = child.get("filename", "")
+            included = _parse_xml(name if os.path.isabs(name) else os.path.join(directory, name), scene_path)
+            _expand_includes(included, directory, scene_path, depth + 1)
+            parent.remove(child)
+            for offset, part in enumerate(list(included) if included.tag == "scene" else [included]):
+                parent.insert(index + offset, part)
+
+
+def read_scene_xml(path) -> "ET.Element":
+    """The root element of a scene file, for editing, its ``<include>``s replaced by what
+    they include (InputError if a file is missing or unreadable)."""
+    path = os.fspath(path)
+    root = _parse_xml(path, path)
+    _expand_includes(root, os.path.dirname(os.path.abspath(path)), path)
+    return root
+
+
+def xml_transform(root: "ET.Element", transform: "ET.Element | None") -> "np.ndarray":
+    """The 4 x 4 matrix of a ``<transform>`` element of the scene ``root`` (identity for
+    None), as Mitsuba's parser makes it: its ``$`` parameters from the scene's
+    ``<default>``s. InputError with Mitsuba's reason for a transform it refuses."""
+    import copy
+
+    import mitsuba as mi
+    import numpy as np
+    if transform is None:
+        return np.eye(4)
+    probe = ET.Element("scene", {"version": root.get("version", "3.0.0")})
+    probe.extend(copy.deepcopy(d) for d in root.findall("default"))
+    shape = ET.SubElement(probe, "shape", {"type": "rectangle"})
+    shape.append(copy.deepcopy(transform))
+    try:
+        scene = mi.load_string(ET.tostring(probe, encoding="unicode"))
+    except RuntimeError as e:
+        raise InputError(f"transform {transform.get('name')!r}: {mitsuba_reason(e)}") from e
+    return np.array(mi.traverse(scene.shapes()[0])["to_world"].matrix, dtype=np.float64).reshape(4, 4)
 
 
 def absolute_paths(root: "ET.Element", directory: str) -> "ET.Element":

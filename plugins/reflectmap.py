@@ -37,10 +37,11 @@ measures against the path-traced conductor.
      - The scene's environment map, when the scene's environment is one of the package's
        ``*_envmap`` emitters
      -
-   * - to_world
-     - transform
-     - The map's frame (a rotation), as the emitters take it; not for the scene's own map
-     - identity
+   * - to_world, scale
+     - transform, float
+     - The map's frame (a rotation) and a factor on its radiance (finite, >= 0), as the
+       emitters take them; not for the scene's own map (which has the emitter's)
+     - identity, 1
    * - filter
      - string
      - nearest, bilinear or mipmap (trilinear, at the footprint of the reflected ray cone)
@@ -139,9 +140,11 @@ class ReflectMapImpl(PluginImpl):
                  if "parameterization" in props else None)
         found = map_from_properties(PLUGIN, props, params.get(named) if named else None, any_file=True,
                                     required=False)
-        if "to_world" in props and found is None:
-            _fail("'to_world' turns a map of its own; the scene's environment keeps its frame")
-        self.env = None if found is None else EnvMap(found.param, found.texels,
+        for key in ("to_world", "scale"):
+            if key in props and found is None:
+                _fail(f"'{key}' is for a map of its own; the scene's environment keeps its own")
+        scale = get_float(PLUGIN, props, "scale", 1.0, minimum=0.0, why="a negative scale makes negative radiance")
+        self.env = None if found is None else EnvMap(found.param, found.texels * np.float32(scale),
                                                      to_world=get_transform(PLUGIN, props, "to_world"))
         self._check_map()
         flags = mi.BSDFFlags.DeltaReflection | mi.BSDFFlags.FrontSide

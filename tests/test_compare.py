@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -298,8 +299,8 @@ def test_9_a_known_added_error_is_recovered_where_the_plain_rmse_is_not(tmp_path
 
     def scaled(c, p, mode, angle=0.0, pair=0):
         truth = c.truth(angle)
-        [env] = [e for e in truth if e.tag == "emitter"]
-        env.append(compare._element("float", {"name": "scale", "value": 1.0 + eps}))
+        [scale] = [p for e in truth if e.tag == "emitter" for p in e if p.get("name") == "scale"]
+        scale.set("value", repr(1.0 + eps))
         return truth
 
     monkeypatch.setattr(compare, "configuration_scene", scaled)
@@ -358,3 +359,181 @@ def test_10_rankings_and_values_agree_across_disjoint_seed_sets(tmp_path, source
         for r in runs:
             groups = r["rankings"]["emitter"]["rest"][name]["groups"]
             assert sum(not g["indistinguishable"] for g in groups) >= 2, (name, groups)
+
+
+# 11. the scene as written ---------------------------------------------------------------------------
+#: The environments of :func:`_turned_scene`, each scaled by $scale and turned by $angle about
+#: +Y then tilted 12 degrees about X, in a file of their own that the scene includes.
+_ENVIRONMENTS = {
+    "envmap": '<emitter type="envmap" id="sky"><string name="filename" value="sky.hdr"/>{frame}'
+              '<float name="scale" value="$scale"/></emitter>',
+    "analytic": '<emitter type="analytic_envmap" id="sky"><string name="source" value="builtin:test"/>'
+                '<integer name="resolution" value="64"/>{frame}<float name="scale" value="$scale"/></emitter>',
+    # sunsky: +Z up, turned to +Y first; the sun (world space) 35 degrees up
+    "sunsky": '<emitter type="sunsky" id="sky"><vector name="sun_direction" x="0.45" y="0.57" z="-0.69"/>'
+              '<float name="turbidity" value="4"/><float name="sun_scale" value="$scale"/>'
+              '<float name="sky_scale" value="$scale"/>{frame}</emitter>',
+}
+_FRAME = ('<transform name="to_world">{zenith}<rotate y="1" angle="$angle"/><rotate x="1" angle="12"/>'
+          '</transform>')
+
+
+def _sky_file(folder: Path) -> Path:
+    """A 64 x 32 lat-long Radiance .hdr: a sky gradient over a dark ground, a sun of 2 x 2 texels."""
+    import mitsuba as mi
+    y = np.linspace(1.0, -1.0, 32)[:, None, None] * np.ones((32, 64, 1))
+    sky = np.where(y > 0, np.array([0.4, 0.6, 1.0]) * (0.5 + y), np.array([0.2, 0.15, 0.1]))
+    sky[8:10, 40:42] = 50.0
+    path = folder / "sky.hdr"
+    mi.Bitmap(sky.astype(np.float32)).write(str(path))
+    return path
+
+
+def _turned_scene(folder: Path, kind: str, frame: str | None = None, floor: bool = True, **extra) -> Path:
+    """A mirror ball over a diffuse floor (a referenced BSDF; none without ``floor``) under
+    environment ``kind`` (:data:`_ENVIRONMENTS`), 24 x 24 pixels at 8 spp; ``extra`` are more
+    ``<default>``s."""
+    _sky_file(folder)
+    zenith = '<rotate x="1" angle="-90"/>' if kind == "sunsky" else ""
+    frame = _FRAME.format(zenith=zenith) if frame is None else frame
+    (folder / "environment.xml").write_text(
+        f'<scene version="3.0.0">{_ENVIRONMENTS[kind].format(frame=frame)}</scene>')
+    defaults = {"scale": "0.5", "angle": "20", **extra}
+    path = folder / f"turned_{kind}.xml"
+    path.write_text(f"""<scene version="3.0.0">
+    {''.join(f'<default name="{k}" value="{v}"/>' for k, v in defaults.items())}
+    <integrator type="path"><integer name="max_depth" value="4"/></integrator>
+    <sensor type="perspective">
+        <float name="fov" value="40"/>
+        <transform name="to_world"><lookat origin="0, 1.2, 5" target="0, 0, 0" up="0, 1, 0"/></transform>
+        <sampler type="independent"><integer name="sample_count" value="8"/></sampler>
+        <film type="hdrfilm"><integer name="width" value="24"/><integer name="height" value="24"/>
+            <rfilter type="box"/></film>
+    </sensor>
+    <include filename="environment.xml"/>
+    <bsdf type="diffuse" id="floor_bsdf"><rgb name="reflectance" value="0.5"/></bsdf>
+    <shape type="sphere" id="ball"><bsdf type="conductor"><string name="material" value="none"/></bsdf></shape>
+    {_FLOOR if floor else ""}
+</scene>""")
+    return path
+
+
+_FLOOR = """<shape type="rectangle">
+        <transform name="to_world"><scale value="4"/><rotate x="1" angle="-90"/><translate y="-1"/></transform>
+        <ref id="floor_bsdf"/>
+    </shape>"""
+
+
+def _as_written(path: Path, seed: int) -> np.ndarray:
+    """The scene rendered as ``mi-envmap render`` renders it."""
+    import mitsuba as mi
+    import mi_envmap
+    return np.array(mi.render(mi_envmap.load_file(path), seed=seed), dtype=np.float64)[..., :3]
+
+
+@pytest.mark.parametrize("kind", list(_ENVIRONMENTS))
+def test_11_the_ground_truth_is_the_scene_as_written(tmp_path, kind):
+    """A scene whose environment (in an included file, with an id) is scaled by 0.5 and
+    turned 20 degrees about Y and 12 about X, through ``$`` parameters: compare's ground
+    truth renders what the scene renders, pixel for pixel with the same seed (the same
+    emitter, its frame written as one matrix); the controls, the environment as compare
+    wrote it before (frame and scale dropped) and with its scale only, do not."""
+    path = _turned_scene(tmp_path, kind)
+    c = compare.prepare(compare.Settings(scene=str(path), out=str(tmp_path / "out"), spp=8, params=("cube",),
+                                         modes=("emitter",)))
+    seed = compare.pair_seeds(c.settings)[0]
+    written = _as_written(path, seed)
+    truth = c.renderer.render(c.truth(), [seed])[0].astype(np.float64)
+    assert written.mean() > 0 and np.isfinite(truth).all()
+    close = np.abs(truth - written) <= 1e-3 * np.abs(written) + 1e-6
+    assert truth.mean() == pytest.approx(written.mean(), rel=1e-4) and close.mean() > 0.99, \
+        (truth.mean(), written.mean(), close.mean())
+    for control in (compare.SceneEnvironment(), compare.SceneEnvironment(scale=c.environment.scale)):
+        dropped = compare._replace_environment(c.root, compare.ground_truth_environment(c.spec, control), control)
+        old = c.renderer.render(dropped, [seed])[0].astype(np.float64)
+        assert np.abs(old - written).mean() > 0.05 * written.mean(), (kind, control)
+
+
+def _to_world(scene) -> np.ndarray:
+    import mitsuba as mi
+    return np.array(mi.traverse(scene.environment())["to_world"].matrix, dtype=np.float64).reshape(4, 4)[:3, :3]
+
+
+def test_11b_flicker_frames_turn_the_environment_about_the_worlds_up_axis(tmp_path):
+    """A flicker frame turns the scene's environment by its angle about world +Y after the
+    scene's own to_world (R_y(a) T), the same turn whatever the map's tilt; the control, a
+    turn in the map's frame (T R_y(a)), is another frame."""
+    import mi_envmap
+    path = _turned_scene(tmp_path, "envmap")
+    c = compare.prepare(compare.Settings(scene=str(path), out=str(tmp_path / "out"), params=("cube",),
+                                         modes=("emitter",)))
+    written = _to_world(mi_envmap.load_file(path))
+    a = math.radians(30.0)
+    turn = np.array([[math.cos(a), 0, math.sin(a)], [0, 1, 0], [-math.sin(a), 0, math.cos(a)]])
+    frame = _to_world(c.renderer.load(c.truth(30.0)))
+    np.testing.assert_allclose(frame, turn @ written, atol=1e-5)
+    assert np.abs(frame - written @ turn).max() > 0.05
+
+
+def test_11c_every_configuration_keeps_the_frame_and_scale(tmp_path):
+    """The emitter and reflectmap configurations (a cube map of 16 texels a face) render the
+    turned, scaled scene within a few per cent of its ground truth (the ball alone, which
+    reflection mapping gets right but for its map); the same configurations with the frame
+    and scale dropped are off by far more (the scale alone halves them)."""
+    path = _turned_scene(tmp_path, "envmap", floor=False)
+    c = compare.prepare(compare.Settings(scene=str(path), out=str(tmp_path / "out"), spp=8, res=16,
+                                         params=("cube",), modes=("emitter", "reflectmap")))
+    seeds = compare.pair_seeds(c.settings)[:2]
+    truth = c.renderer.render(c.truth(), seeds).mean()
+    dropped = replace(c, environment=compare.SceneEnvironment())
+    for mode in ("emitter", "reflectmap"):
+        kept = c.renderer.render(compare.configuration_scene(c, "cube", mode), seeds).mean()
+        old = c.renderer.render(compare.configuration_scene(dropped, "cube", mode), seeds).mean()
+        assert kept == pytest.approx(truth, rel=0.05), (mode, kept, truth)
+        assert abs(old - truth) > 0.2 * truth, (mode, old, truth)
+
+
+@pytest.mark.parametrize("kind, frame, extra, message", [
+    ("envmap", '<float name="sampling_weight" value="2"/>', {}, "cannot carry the envmap environment's "
+     "'sampling_weight' over"),
+    ("envmap", '<transform name="to_world"><scale value="2"/></transform>', {}, "is not a rotation"),
+    ("envmap", '<transform name="to_world"><rotate y="1" angle="$turn"/></transform>', {},
+     "environment's transform 'to_world'"),
+    ("sunsky", '<float name="hour" value="10"/>', {}, "has its 'hour'"),
+])
+def test_11d_what_compare_cannot_carry_over_is_one_line_and_exit_2(tmp_path, capsys, kind, frame, extra, message):
+    path = _turned_scene(tmp_path, kind, frame, **extra)
+    if kind == "sunsky":  # sun_direction and hour together: Mitsuba refuses them; hour alone
+        text = (tmp_path / "environment.xml").read_text()
+        (tmp_path / "environment.xml").write_text(text.replace(
+            '<vector name="sun_direction" x="0.45" y="0.57" z="-0.69"/>', ""))
+    assert main(["compare", str(path), "--out", str(tmp_path / "out"), *TINY]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "out").exists()
+
+
+def test_11e_bad_environments_in_scenes_are_one_line_and_exit_2(tmp_path, capsys):
+    """An emitter type compare does not know, a missing .hdr, sunsky scales it cannot make
+    one, two environments: one line each, exit 2, nothing written."""
+    path = _turned_scene(tmp_path, "envmap")
+    text = path.read_text()
+    env = (tmp_path / "environment.xml").read_text()
+    cases = [
+        (text.replace('<include filename="environment.xml"/>', '<emitter type="skydome"/>'),
+         env, "does not know the emitter type 'skydome'"),
+        (text, env.replace("sky.hdr", "missing.hdr"), "missing.hdr: no such map file"),
+        (text, _ENVIRONMENTS["sunsky"].format(frame="").replace('name="sky_scale" value="$scale"',
+                                                                'name="sky_scale" value="1"'),
+         "sun_scale 0.5 and sky_scale 1 differ"),
+        (text.replace("<include", '<emitter type="constant"/><include'), env, "2 environment emitters"),
+    ]
+    for k, (scene_text, env_text, message) in enumerate(cases):
+        path.write_text(scene_text)
+        (tmp_path / "environment.xml").write_text(f'<scene version="3.0.0">{env_text}</scene>'
+                                                  if not env_text.startswith("<scene") else env_text)
+        out = tmp_path / f"out{k}"
+        assert main(["compare", str(path), "--out", str(out), *TINY]) == 2
+        err = capsys.readouterr().err
+        assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, (message, err)
+        assert not out.exists()
