@@ -147,6 +147,31 @@ def test_2c_every_mesh_a_scene_names_exists():
                 assert (path.parent / element.get("value")).is_file(), (path.name, element.get("value"))
 
 
+
+def test_2d_diffuse_blocks_parts_are_what_make_scenes_makes(tmp_path):
+    """diffuse_blocks/blocks.xml is the script's text; sky.hdr its panorama (RGBE keeps 8
+    bits of mantissa: values agree to 1/128); the panorama's sun keeps the disc's power
+    (2 pi (1 - cos r) times its radiance, to 2 %: its texels are counted on 4 x 4 points)."""
+    module = load_make_scenes()
+    written = module.write_diffuse_blocks(tmp_path)
+    assert [p.relative_to(tmp_path).as_posix() for p in written] == ["diffuse_blocks/blocks.xml",
+                                                                     "diffuse_blocks/sky.hdr"]
+    committed = SCENES / "diffuse_blocks"
+    assert written[0].read_text() == (committed / "blocks.xml").read_text()
+    fresh, kept = (np.array(mi.Bitmap(str(p)), dtype=np.float64) for p in (written[1], committed / "sky.hdr"))
+    np.testing.assert_allclose(fresh, kept, rtol=1 / 128, atol=1e-6)
+    sky = module.SKY
+    h, w = sky["height"], sky["width"]
+    texel = (2 * np.pi / w) * (np.cos(np.pi * np.arange(h) / h) - np.cos(np.pi * np.arange(1, h + 1) / h))
+    disc = 2 * np.pi * (1 - np.cos(np.radians(sky["sun_radius"]))) * (sky["sun"][0] - sky["horizon"][0])
+
+    def sun_power(subsamples):
+        plain = module.sky_panorama(**{**sky, "sun": sky["horizon"]}, subsamples=subsamples)
+        return ((module.sky_panorama(**sky, subsamples=subsamples) - plain)[..., 0] * texel[:, None]).sum()
+
+    assert sun_power(4) == pytest.approx(disc, rel=0.02)   # measured: -0.1 %
+    assert sun_power(2) != pytest.approx(disc, rel=0.02)   # control, 2 x 2 points: +16 %
+
 # 3. each scene holds what its comment says --------------------------------------------------------
 def shiny_shapes(root: ET.Element) -> list[tuple[ET.Element, ET.Element]]:
     """(shape, bsdf) of the shapes compare counts as shiny (inline conductor BSDFs)."""
@@ -241,6 +266,36 @@ def test_3e_per_vertex_artifacts_show_on_the_coarse_sphere_only():
     assert coarse > 3.0 * fine and coarse > 0.01, (coarse, fine)
 
 
+
+def test_3f_diffuse_blocks_a_tutorial_style_scene():
+    """diffuse_blocks: three dozen boxes from an included file, every surface diffuse by a
+    referenced BSDF, a ground that fills the view (the camera sees no background), and
+    Mitsuba's envmap on a Radiance .hdr, scaled by 0.5 and turned 20 degrees about +Y, which
+    compare carries over as that frame and scale."""
+    from mi_envmap.camera import camera_rays
+    from mi_envmap.scene import read_scene_xml
+
+    path = SCENES / "diffuse_blocks.xml"
+    root = read_scene_xml(path)
+    shapes = list(root.iter("shape"))
+    bsdfs = {b.get("id"): b.get("type") for b in root.iter("bsdf")}
+    assert len(shapes) >= 36 and root.find("include") is None
+    assert all([c.tag for c in s if c.tag in ("bsdf", "ref")] == ["ref"] for s in shapes)
+    assert {bsdfs[r.get("id")] for s in shapes for r in s if r.tag == "ref"} == {"diffuse"}
+    env = compare.scene_environment(root, str(path))
+    a = np.radians(20.0)
+    np.testing.assert_allclose(env.frame, [[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]],
+                               atol=1e-6)
+    assert env.kind == "envmap" and env.scale == 0.5
+    assert compare.scene_source(root, str(path)).endswith(".hdr")
+    scene = mi_envmap.load_file(path, width=48, height=36, spp=1)
+    ray, _ = camera_rays(scene.sensors()[0])
+    assert np.array(scene.ray_intersect(ray).is_valid()).all(), "the camera sees the background"
+    # control: the mirror sphere's camera does see it
+    other = mi_envmap.load_file(SCENES / "mirror_sphere.xml", width=16, height=16, spp=1, res=16)
+    ray, _ = camera_rays(other.sensors()[0])
+    assert not np.array(other.ray_intersect(ray).is_valid()).all()
+
 # 4. the CLI --------------------------------------------------------------------------------------
 def cli_command() -> list[str]:
     script = Path(sys.executable).parent / "mi-envmap"
@@ -280,3 +335,41 @@ def test_4b_mi_envmap_compare_writes_the_report(tmp_path, name, capsys):
         rmse = {k: c["estimates"]["total"]["rmse"]["value"] for k, c in configs.items()}
         assert rmse["cube-dynamic"] < rmse["cube-reflectmap"], rmse
     assert any((out / "captures").glob("*.exr"))
+
+
+def test_4c_compare_on_the_tutorial_style_scene(tmp_path, capsys):
+    """compare on diffuse_blocks (a scene it has never seen), tiny: it runs; its ground truth
+    (pair 0, seed 0) is the scene as ``mi-envmap render`` renders it with that seed (control:
+    the same render with the environment's scale left at 1, as compare once did, is far
+    off); every figure is finite, the plain errors and the direction-space squared errors
+    are >= 0; no pixel sees the sun (diffuse surfaces, no background), and each region is
+    either measured with pixels or reported empty."""
+    out = tmp_path / "out"
+    size = ["--spp", "4", "--width", "32", "--height", "32"]
+    status = cli.main(["compare", str(SCENES / "diffuse_blocks.xml"), "--out", str(out), "--res", "8",
+                       "--frames", "2", "--params", "cube", "sphere", "--modes", "emitter", *size])
+    assert status == 0, capsys.readouterr().err
+    report = json.loads((out / "report.json").read_text())
+    truth = np.array(mi.Bitmap(str(out / "reference.exr")), dtype=np.float64)[..., :3]
+    path = SCENES / "diffuse_blocks.xml"
+    written, unscaled = (np.array(mi.render(mi_envmap.load_file(path, width=32, height=32, spp=4, **extra), seed=0),
+                                  dtype=np.float64)[..., :3] for extra in ({}, {"scale": 1}))
+    assert truth.mean() > 0 and truth.mean() == pytest.approx(written.mean(), rel=1e-4)
+    assert unscaled.mean() > 1.5 * truth.mean()
+    regions = report["statistics"]["regions"]
+    assert not regions["concentrated"]["pixels"]
+    for c in report["configurations"]:
+        estimates = c["estimates"]
+        for region in compare.REGIONS:
+            if estimates[region] is None:
+                assert not regions[region]["pixels"], (c["name"], region)
+                continue
+            assert regions[region]["pixels"] > 0
+            for name, e in estimates[region].items():
+                assert all(np.isfinite(e[k]) for k in ("value", "low", "high")), (c["name"], region, name)
+        for name in ("rmse_plain", "smape", "flip", "ciede2000_mean"):
+            assert estimates["total"][name]["low"] >= 0.0, (c["name"], name)
+        for region, d in c["direction"].items():
+            assert d["squared_error"] >= 0.0 and d["squared_radiance"] >= 0.0, (c["name"], region)
+        # the error of a map of 6 x 8 x 8 texels, not of a wrong scene: well below the signal
+        assert estimates["total"]["rmse_plain"]["value"] < 0.5 * np.sqrt(np.square(truth).mean())
