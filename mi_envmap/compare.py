@@ -12,6 +12,37 @@ Given a Mitsuba scene with an environment and shiny (conductor) objects:
   shiny objects switched to the ``reflectmap`` BSDF, the environment as in the ground
   truth), ``dynamic`` (``reflectmap`` with a map captured from each object's centre).
 
+**The scene as written.** The source (``--source``, default the scene's own: its map
+file or ``source``, ``builtin:sunsky?...`` for a ``sunsky``) replaces the radiance of the
+scene's environment emitter and nothing else: the ground truth and every configuration
+light the scene through that emitter's frame and scale (:class:`SceneEnvironment`, read by
+:func:`scene_environment`), keep its id and its place in the file, and a lat-long file
+stays in Mitsuba's own ``envmap``. Per emitter type:
+
+* ``envmap``, ``<name>_envmap``, ``analytic_envmap``: ``to_world``, ``scale`` and
+  ``mis_compensation`` are kept (a map's ``convention`` goes into the frame; an
+  ``analytic_envmap``'s ``resolution`` and ``samples``, the bake its sampling follows, stay
+  in the ground truth, the same emitter); ``filename``, ``source``, ``resolution``,
+  ``samples``, ``layout`` and ``filter`` make the radiance that the source replaces (the
+  configurations' maps are compare's, at its texel budget and ``--filter``);
+* ``sunsky``: its frame is its ``to_world`` turned so that a source's +Y is sunsky's
+  zenith (+Z); its ``sun_scale`` and ``sky_scale``, which must be equal, are the scale;
+  without ``--source`` its ``sun_direction`` (in that frame) and ``turbidity`` make
+  ``builtin:sunsky``, so the ground truth is the scene's own sunsky;
+* ``constant``: no frame, no scale; its ``radiance`` is what ``--source`` (required) replaces.
+
+Any other parameter (``sampling_weight``, sunsky's time and place without ``--source``,
+``albedo``, ...), a ``to_world`` that is not a rotation or mirror, different sunsky scales,
+a map file that compare would read otherwise than its emitter does (a ``layout`` or a
+parameterization its header does not record), an emitter type at the top of the scene that
+compare does not know, or two environments: one line, exit 2 (:func:`scene_environment`,
+:func:`check_scene_map`, :func:`check_one_environment`). The flicker frames turn the
+environment by their angle about the *world's* +Y, after the scene's own ``to_world``
+(``R_y(angle) to_world``), the same turn under every frame; seams and the concentrated
+region are found in the environment's frame. The scene's ``<include>``s are expanded for
+editing (:func:`mi_envmap.scene.read_scene_xml`) and its ``<default>``s and ``$``
+parameters resolved as Mitsuba resolves them.
+
 **Seed pairs.** Everything is rendered for K = ``seeds`` independent *seed pairs*: pair k
 renders the ground truth and every configuration with the same seed (common random
 numbers), and a second ground truth with a seed of its own (the noise floor); the

@@ -515,8 +515,12 @@ def test_11d_what_compare_cannot_carry_over_is_one_line_and_exit_2(tmp_path, cap
 
 def test_11e_bad_environments_in_scenes_are_one_line_and_exit_2(tmp_path, capsys):
     """An emitter type compare does not know, a missing .hdr, sunsky scales it cannot make
-    one, two environments: one line each, exit 2, nothing written."""
+    one, two environments, a square sphere map whose file does not say it is one (which
+    ``sphere_envmap`` reads, and compare's sources would not): one line each, exit 2,
+    nothing written."""
+    import mitsuba as mi
     path = _turned_scene(tmp_path, "envmap")
+    mi.Bitmap(np.ones((32, 32, 3), dtype=np.float32)).write(str(tmp_path / "ball.hdr"))
     text = path.read_text()
     env = (tmp_path / "environment.xml").read_text()
     cases = [
@@ -527,6 +531,8 @@ def test_11e_bad_environments_in_scenes_are_one_line_and_exit_2(tmp_path, capsys
                                                                 'name="sky_scale" value="1"'),
          "sun_scale 0.5 and sky_scale 1 differ"),
         (text.replace("<include", '<emitter type="constant"/><include'), env, "2 environment emitters"),
+        (text, '<emitter type="sphere_envmap"><string name="filename" value="ball.hdr"/></emitter>',
+         "compare reads the environment's map by its header or size alone"),
     ]
     for k, (scene_text, env_text, message) in enumerate(cases):
         path.write_text(scene_text)
@@ -537,3 +543,21 @@ def test_11e_bad_environments_in_scenes_are_one_line_and_exit_2(tmp_path, capsys
         err = capsys.readouterr().err
         assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, (message, err)
         assert not out.exists()
+
+
+def test_11f_a_constant_environment_is_replaced_in_place_under_its_id(tmp_path):
+    """A ``constant`` environment (no frame, no scale) with ``--source``: the ground truth's and
+    a configuration's emitter take its place in the file and its id, in the world's frame."""
+    path = _turned_scene(tmp_path, "envmap")
+    (tmp_path / "environment.xml").write_text(
+        '<scene version="3.0.0"><emitter type="constant" id="sky"><rgb name="radiance" value="0.5"/>'
+        '</emitter></scene>')
+    c = compare.prepare(compare.Settings(scene=str(path), out=str(tmp_path / "out"), source="builtin:test",
+                                         params=("cube",), modes=("emitter",)))
+    assert c.environment.kind == "constant" and c.environment.scale == 1.0
+    np.testing.assert_array_equal(c.environment.frame, np.eye(3))
+    place = [e.tag for e in c.root].index("emitter")
+    for root in (c.truth(), compare.configuration_scene(c, "cube", "emitter")):
+        emitters = [e for e in root if e.tag == "emitter"]
+        assert len(emitters) == 1 and emitters[0].get("id") == "sky" and list(root).index(emitters[0]) == place
+        assert emitters[0].get("type") in ("analytic_envmap", "cube_envmap")
