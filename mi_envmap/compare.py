@@ -55,7 +55,8 @@ noise cancels in expectation; the other image metrics are means over the pairs (
 included, flagged ``unbiased: false``); every one with its 95 % jackknife interval over
 the pairs. The noise floor is the same estimates on (second truth, truth). The
 direction-space error is :func:`mi_envmap.quadrature.direction_error`: no noise, the
-same for every seed.
+same for every seed; it is the map's against its source in the source's own radiance and
+frame (the scene's scale not applied; its relative figures are the same either way).
 
 **Regions.** Every image estimate is given over all pixels (``total``), over the pixels
 that see a concentrated source (``concentrated``: :func:`concentrated_mask`, from the

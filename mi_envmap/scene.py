@@ -196,8 +196,11 @@ def xml_transform(root: "ET.Element", transform: "ET.Element | None") -> "np.nda
 
     import mitsuba as mi
     import numpy as np
+
+    from .plugins_registry import register
     if transform is None:
         return np.eye(4)
+    register()  # a variant, as every loader here makes sure
     probe = ET.Element("scene", {"version": root.get("version", "3.0.0")})
     probe.extend(copy.deepcopy(d) for d in root.findall("default"))
     shape = ET.SubElement(probe, "shape", {"type": "rectangle"})

@@ -369,6 +369,9 @@ _ENVIRONMENTS = {
               '<float name="scale" value="$scale"/></emitter>',
     "analytic": '<emitter type="analytic_envmap" id="sky"><string name="source" value="builtin:test"/>'
                 '<integer name="resolution" value="64"/>{frame}<float name="scale" value="$scale"/></emitter>',
+    # an equal-area map in pbrt-v4's frame (+Z up): the convention goes into the frame
+    "pbrt": '<emitter type="equiarea_envmap" id="sky"><string name="filename" value="sky_equiarea.exr"/>'
+            '<string name="convention" value="pbrt"/>{frame}<float name="scale" value="$scale"/></emitter>',
     # sunsky: +Z up, turned to +Y first; the sun (world space) 35 degrees up
     "sunsky": '<emitter type="sunsky" id="sky"><vector name="sun_direction" x="0.45" y="0.57" z="-0.69"/>'
               '<float name="turbidity" value="4"/><float name="sun_scale" value="$scale"/>'
@@ -379,13 +382,17 @@ _FRAME = ('<transform name="to_world">{zenith}<rotate y="1" angle="$angle"/><rot
 
 
 def _sky_file(folder: Path) -> Path:
-    """A 64 x 32 lat-long Radiance .hdr: a sky gradient over a dark ground, a sun of 2 x 2 texels."""
+    """A 64 x 32 lat-long Radiance .hdr: a sky gradient over a dark ground, a sun of 2 x 2 texels;
+    beside it the same baked into a 32 x 32 equal-area map (its header says so)."""
     import mitsuba as mi
     y = np.linspace(1.0, -1.0, 32)[:, None, None] * np.ones((32, 64, 1))
     sky = np.where(y > 0, np.array([0.4, 0.6, 1.0]) * (0.5 + y), np.array([0.2, 0.15, 0.1]))
     sky[8:10, 40:42] = 50.0
     path = folder / "sky.hdr"
     mi.Bitmap(sky.astype(np.float32)).write(str(path))
+    from mi_envmap import io
+    from mi_envmap.envmap import bake, load_source
+    io.write_map(folder / "sky_equiarea.exr", "equiarea", bake(load_source(str(path)), "equiarea", 32).texels)
     return path
 
 
@@ -436,8 +443,9 @@ def test_11_the_ground_truth_is_the_scene_as_written(tmp_path, kind):
     """A scene whose environment (in an included file, with an id) is scaled by 0.5 and
     turned 20 degrees about Y and 12 about X, through ``$`` parameters: compare's ground
     truth renders what the scene renders, pixel for pixel with the same seed (the same
-    emitter, its frame written as one matrix); the controls, the environment as compare
-    wrote it before (frame and scale dropped) and with its scale only, do not."""
+    emitter, its frame written as one matrix; a pbrt-frame map's convention in it); the
+    controls, the environment as compare wrote it before (frame and scale dropped), with
+    its scale only, and the pbrt map's frame without its convention, do not."""
     path = _turned_scene(tmp_path, kind)
     c = compare.prepare(compare.Settings(scene=str(path), out=str(tmp_path / "out"), spp=8, params=("cube",),
                                          modes=("emitter",)))
@@ -448,7 +456,12 @@ def test_11_the_ground_truth_is_the_scene_as_written(tmp_path, kind):
     close = np.abs(truth - written) <= 1e-3 * np.abs(written) + 1e-6
     assert truth.mean() == pytest.approx(written.mean(), rel=1e-4) and close.mean() > 0.99, \
         (truth.mean(), written.mean(), close.mean())
-    for control in (compare.SceneEnvironment(), compare.SceneEnvironment(scale=c.environment.scale)):
+    controls = [compare.SceneEnvironment(), compare.SceneEnvironment(scale=c.environment.scale)]
+    if kind == "pbrt":  # the map's to_world without its convention
+        [env] = [e for e in c.root if e.tag == "emitter"]
+        env.remove(next(p for p in env if p.get("name") == "convention"))
+        controls.append(compare.scene_environment(c.root, str(path)))
+    for control in controls:
         dropped = compare._replace_environment(c.root, compare.ground_truth_environment(c.spec, control), control)
         old = c.renderer.render(dropped, [seed])[0].astype(np.float64)
         assert np.abs(old - written).mean() > 0.05 * written.mean(), (kind, control)
