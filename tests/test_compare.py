@@ -574,3 +574,20 @@ def test_11f_a_constant_environment_is_replaced_in_place_under_its_id(tmp_path):
         emitters = [e for e in root if e.tag == "emitter"]
         assert len(emitters) == 1 and emitters[0].get("id") == "sky" and list(root).index(emitters[0]) == place
         assert emitters[0].get("type") in ("analytic_envmap", "cube_envmap")
+
+
+def test_11g_a_source_under_a_sunsky_takes_the_skys_frame_and_scale(tmp_path):
+    """``--source`` under a sunsky: the source's +Y goes where the sunsky's zenith (+Z of its
+    frame) goes. The scene's sunsky turns +Z to +Y (rotate x -90), then 20 degrees about Y and
+    12 about X: the source's frame is R_x(12) R_y(20), its scale the sky's 0.5; the control,
+    the sunsky's to_world itself (without the zenith's turn), is another frame."""
+    path = _turned_scene(tmp_path, "sunsky")
+    c = compare.prepare(compare.Settings(scene=str(path), out=str(tmp_path / "out"), source="builtin:test",
+                                         params=("cube",), modes=("emitter",)))
+    y, x = math.radians(20.0), math.radians(12.0)
+    r_y = np.array([[math.cos(y), 0, math.sin(y)], [0, 1, 0], [-math.sin(y), 0, math.cos(y)]])
+    r_x = np.array([[1, 0, 0], [0, math.cos(x), -math.sin(x)], [0, math.sin(x), math.cos(x)]])
+    np.testing.assert_allclose(c.environment.frame, r_x @ r_y, atol=1e-6)
+    assert c.environment.scale == 0.5 and c.spec == "builtin:test"
+    to_world = r_x @ r_y @ np.array([[1, 0, 0], [0, 0, 1], [0, -1, 0]])
+    assert np.abs(to_world - c.environment.frame).max() > 0.5
