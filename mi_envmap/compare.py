@@ -1094,7 +1094,8 @@ def configuration_scene(c: Comparison, p: str, mode: str, angle: float = 0.0, pa
     if mode == "reflectmap":
         children = [_string("parameterization", p), _string("source", c.spec),
                     _element("integer", {"name": "resolution", "value": n}), _string("filter", s.filter),
-                    c.environment.to_world(angle), _element("float", {"name": "scale", "value": repr(c.environment.scale)})]
+                    c.environment.to_world(angle),
+                    _element("float", {"name": "scale", "value": repr(c.environment.scale)})]
         return switch_to_reflectmap(truth, lambda shape_id: children)
     # dynamic: one capture per object, angle and pair, from the object's centre
     seed = pair_seeds(s, "capture")[pair]

@@ -179,12 +179,15 @@ def _expand_includes(element: "ET.Element", directory: str, scene_path: str, dep
                 parent.insert(index + offset, part)
 
 
-def read_scene_xml(path) -> "ET.Element":
-    """The root element of a scene file, for editing, its ``<include>``s replaced by what
-    they include (InputError if a file is missing or unreadable)."""
+def read_scene_xml(path, expand_includes: bool = True) -> "ET.Element":
+    """The root element of a scene file, for editing: with ``expand_includes``, its
+    ``<include>``s replaced by what they include (as edited scenes are loaded from text,
+    where Mitsuba would not find them); without, as written. InputError if a file is
+    missing or unreadable."""
     path = os.fspath(path)
     root = _parse_xml(path, path)
-    _expand_includes(root, os.path.dirname(os.path.abspath(path)), path)
+    if expand_includes:
+        _expand_includes(root, os.path.dirname(os.path.abspath(path)), path)
     return root
 
 

@@ -527,18 +527,18 @@ def test_11d_what_compare_cannot_carry_over_is_one_line_and_exit_2(tmp_path, cap
 
 
 def test_11e_bad_environments_in_scenes_are_one_line_and_exit_2(tmp_path, capsys):
-    """An emitter type compare does not know, a missing .hdr, sunsky scales it cannot make
-    one, two environments, a square sphere map whose file does not say it is one (which
-    ``sphere_envmap`` reads, and compare's sources would not): one line each, exit 2,
-    nothing written."""
+    """An emitter type compare does not know (Mitsuba's timed_sunsky), a missing .hdr, sunsky
+    scales it cannot make one, two environments, a square sphere map whose file does not
+    say it is one (which ``sphere_envmap`` reads, and compare's sources would not), an
+    ``<include>`` of a missing file: one line each, exit 2, nothing written."""
     import mitsuba as mi
     path = _turned_scene(tmp_path, "envmap")
     mi.Bitmap(np.ones((32, 32, 3), dtype=np.float32)).write(str(tmp_path / "ball.hdr"))
     text = path.read_text()
     env = (tmp_path / "environment.xml").read_text()
     cases = [
-        (text.replace('<include filename="environment.xml"/>', '<emitter type="skydome"/>'),
-         env, "does not know the emitter type 'skydome'"),
+        (text.replace('<include filename="environment.xml"/>', '<emitter type="timed_sunsky"/>'),
+         env, "does not know the emitter type 'timed_sunsky'"),
         (text, env.replace("sky.hdr", "missing.hdr"), "missing.hdr: no such map file"),
         (text, _ENVIRONMENTS["sunsky"].format(frame="").replace('name="sky_scale" value="$scale"',
                                                                 'name="sky_scale" value="1"'),
@@ -546,6 +546,7 @@ def test_11e_bad_environments_in_scenes_are_one_line_and_exit_2(tmp_path, capsys
         (text.replace("<include", '<emitter type="constant"/><include'), env, "2 environment emitters"),
         (text, '<emitter type="sphere_envmap"><string name="filename" value="ball.hdr"/></emitter>',
          "compare reads the environment's map by its header or size alone"),
+        (text.replace('"environment.xml"', '"nowhere.xml"'), env, "nowhere.xml does not exist"),
     ]
     for k, (scene_text, env_text, message) in enumerate(cases):
         path.write_text(scene_text)

@@ -144,7 +144,7 @@ def scene_files(scene: str) -> dict[str, str]:
     unresolved) are left out. Paths resolve against the scene's folder."""
     from ..scene import read_scene_xml
 
-    root = read_scene_xml(scene)
+    root = read_scene_xml(scene, expand_includes=False)
     defaults = {d.get("name"): d.get("value", "") for d in root.iter("default")}
     base = os.path.dirname(os.path.abspath(scene))
     named = [e.get("value", "") for e in root.iter("string") if e.get("name") in ("filename", "source")]
