@@ -28,9 +28,10 @@ import numpy as np
 from . import files, mapping, tiles
 from .surface import Surface
 from .tiles import BakeReport, PackedTexture, bake, inverse_map
+from ..errors import InputError
 from .voxelize import Mesh, Voxels, read_mesh, voxelize
 
-__all__ = ["build", "mapped", "default_cell", "DEFAULT_CELL_SHARE", "PolycubeResult", "Mesh", "Voxels",
+__all__ = ["build", "fold_free", "CELL_FACTORS", "mapped", "default_cell", "DEFAULT_CELL_SHARE", "PolycubeResult", "Mesh", "Voxels",
            "Surface", "PackedTexture", "BakeReport",
            "read_mesh", "voxelize", "bake", "inverse_map", "files", "mapping", "tiles"]
 
@@ -61,6 +62,8 @@ class PolycubeResult:
         :func:`mapping.distortion` (per-triangle arrays).
     timings : dict
         Seconds per stage.
+    cells_that_fold : list of float
+        Cells tried before this one by :func:`fold_free`, whose maps folded.
     """
 
     mesh: Mesh
@@ -70,6 +73,7 @@ class PolycubeResult:
     folded: np.ndarray
     distortion: dict
     timings: dict = field(default_factory=dict)
+    cells_that_fold: list = field(default_factory=list)
 
     @property
     def voxels(self) -> Voxels:
@@ -134,7 +138,8 @@ class PolycubeResult:
         return {
             "mesh": {"path": self.mesh.path, "vertices": int(len(self.mesh.vertices)),
                      "triangles": int(len(self.mesh.faces)), "area": float(area.sum())},
-            "cell_size": self.voxels.cell_size, "grid_shape": list(self.voxels.solid.shape),
+            "cell_size": self.voxels.cell_size, "cells_that_fold": list(self.cells_that_fold),
+            "grid_shape": list(self.voxels.solid.shape),
             "cells": int(self.voxels.solid.sum()), "repairs": self.voxels.repairs,
             "squares": s.count, "polycube_vertices": int(len(s.lattice)),
             "squares_per_vertex": {str(k): int(c) for k, c in enumerate(np.bincount(valence)) if c},
@@ -218,6 +223,43 @@ def build(mesh_path, cell_size: float, samples: int = 3, max_rounds: int = 200) 
     timings["map"] = time.perf_counter() - start
     result.timings.update(timings)
     return result
+
+
+#: Cells :func:`fold_free` tries, as factors of the first, where a map folds: the
+#: nearest first, finer and coarser in turn (a fold that untangling cannot remove
+#: depends on how the cells fall on the mesh, which a small change of cell moves).
+CELL_FACTORS = (0.95, 1.05, 0.9, 1.1, 0.85, 1.2, 0.75)
+
+
+def fold_free(mesh_path, cell_size: float | None = None, search: bool = True, **options) -> PolycubeResult:
+    """:func:`build` at ``cell_size`` (default :func:`default_cell`) where its map does
+    not fold; else, with ``search``, at the first cell of :data:`CELL_FACTORS` x it whose
+    map does not fold (the result's ``cells_that_fold`` lists the cells before it).
+    ``options``: :func:`build`'s.
+
+    Raises
+    ------
+    InputError
+        Every cell tried folds (with ``search=False``: the one asked), and the inputs
+        :func:`build` refuses.
+    """
+    first = default_cell(read_mesh(mesh_path)) if cell_size is None else float(cell_size)
+    folding = []
+    for cell in [first] + ([first * f for f in CELL_FACTORS] if search else []):
+        try:
+            result = build(mesh_path, cell, **options)
+        except InputError:
+            if cell == first:
+                raise
+            continue                                    # a cell too coarse or too fine
+        if not result.folded.any():
+            result.cells_that_fold = folding
+            return result
+        folding.append(cell)
+    tried = ", ".join(f"{c:.4g}" for c in folding)
+    raise InputError(f"{mesh_path}: the polycube map folds at every cell tried ({tried}); "
+                     + ("give another --cell" if search else "give another --cell or none (then cells "
+                        "near the default are tried)"))
 
 
 def mapped(mesh: Mesh, surface: Surface, images: np.ndarray, relax_rounds: int = 0) -> PolycubeResult:

@@ -35,7 +35,7 @@ from scipy.spatial import cKDTree
 
 from .surface import Surface
 
-__all__ = ["CONE_SQUARES", "REGION_REACH", "ConeChart", "cone_vertices", "cone_regions", "untangle"]
+__all__ = ["CONE_SQUARES", "REGION_REACH", "ConeChart", "cone_vertices", "cone_regions", "embed_regions"]
 
 #: Polycube vertices shared by this many squares or more are cone points.
 CONE_SQUARES = 5
@@ -157,15 +157,30 @@ def cone_vertices(surface: Surface, images: np.ndarray, degree: np.ndarray) -> n
 @dataclass
 class ConeRegion:
     """The mesh vertices a cone's Tutte embedding places: ``inner`` (k,), its ``ring``
-    of fixed vertices (r,), the ``pinned`` mesh vertex and the ``chart``."""
+    of fixed vertices (r,), the ``pinned`` mesh vertex, its neighbours in their cyclic
+    order around it (``fan``) and the ``chart``."""
 
     chart: ConeChart
     pinned: int
     inner: np.ndarray
     ring: np.ndarray
+    fan: np.ndarray
 
 
-def cone_regions(surface: Surface, images: np.ndarray, adj: sparse.csr_matrix, pins: np.ndarray) -> list:
+def _fan(faces: np.ndarray, vertex: int) -> np.ndarray:
+    """The neighbours of ``vertex`` of a closed mesh in their cyclic order around it."""
+    around = faces[(faces == vertex).any(axis=1)]
+    first = np.argmax(around == vertex, axis=1)
+    rows = np.arange(len(around))
+    following = dict(zip(around[rows, (first + 1) % 3].tolist(), around[rows, (first + 2) % 3].tolist()))
+    fan = [next(iter(following))]
+    while len(fan) < len(following):
+        fan.append(following[fan[-1]])
+    return np.array(fan, dtype=np.int64)
+
+
+def cone_regions(surface: Surface, images: np.ndarray, adj: sparse.csr_matrix, pins: np.ndarray,
+                 faces: np.ndarray) -> list:
     """The :class:`ConeRegion` of every pinned cone (module docstring); a vertex belongs
     to one region at most (the first cone's that reaches it)."""
     regions, claimed = [], np.zeros(len(images), dtype=bool)
@@ -187,21 +202,58 @@ def cone_regions(surface: Surface, images: np.ndarray, adj: sparse.csr_matrix, p
         claimed |= region
         ring = ((adj @ region.astype(np.float64)) > 0) & ~region
         ring[pinned] = False
-        regions.append(ConeRegion(chart, int(pinned), np.nonzero(region)[0], np.nonzero(ring)[0]))
+        regions.append(ConeRegion(chart, int(pinned), np.nonzero(region)[0], np.nonzero(ring)[0],
+                                  _fan(faces, int(pinned))))
     return regions
 
 
-def untangle(images: np.ndarray, adj: sparse.csr_matrix, regions: list) -> None:
-    """Place the inner vertices of every region by its Tutte embedding (module
-    docstring), in ``images`` (in place)."""
+def spread(xy: np.ndarray, movable: np.ndarray) -> np.ndarray:
+    """Chart points (n, 2) of a fan in its counter-clockwise order (that of the mesh and
+    of the chart, both seen from outside), with its ``movable`` ones (n,) bool moved to
+    their mean distance from the origin and to equal angles: all n turned to lie nearest
+    their own angles where all move, else each run of movable points spread evenly
+    between the fixed points at its ends."""
+    n = len(xy)
+    angle = np.arctan2(xy[:, 1], xy[:, 0])
+    if not movable.any():
+        return xy
+    radius = np.linalg.norm(xy[movable], axis=1).mean()
+    if movable.all():
+        step = 2.0 * np.pi * np.arange(n) / n
+        target = np.angle(np.exp(1j * (angle - step)).mean()) + step
+    else:
+        # from each fixed point counter-clockwise to the next (a whole turn for one alone)
+        fixed = np.nonzero(~movable)[0]
+        ends = np.append(fixed, fixed[0] + n)
+        gap = np.mod(np.diff(angle[ends % n]), 2 * np.pi)
+        gap[gap == 0.0] = 2 * np.pi * (len(fixed) == 1)
+        target = angle.copy()
+        for i, j, g in zip(ends[:-1], ends[1:], gap):
+            run = np.arange(i + 1, j)
+            target[run % n] = angle[i] + g * (run - i) / (j - i)
+    out = xy.copy()
+    out[movable] = radius * np.stack([np.cos(target), np.sin(target)], axis=1)[movable]
+    return out
+
+
+def embed_regions(images: np.ndarray, adj: sparse.csr_matrix, regions: list) -> None:
+    """Place the inner vertices of every region (module docstring), in ``images`` (in
+    place): the pinned vertex's fan at equal chart angles (:func:`spread`; its
+    vertices outside the region stay), the others by the Tutte embedding with the ring
+    and the fan fixed."""
     for region in regions:
         chart = region.chart
-        ring_xy, _ = chart.to_chart(images[region.ring])
         xy = np.zeros((len(images), 2))
-        xy[region.ring] = ring_xy                          # the pinned vertex: the origin
-        sub = adj[region.inner][:, region.inner]
-        degree = np.asarray(adj[region.inner].sum(axis=1)).ravel()
+        xy[region.ring] = chart.to_chart(images[region.ring])[0]   # the pinned vertex: the origin
+        movable = np.isin(region.fan, region.inner)
+        inner = np.setdiff1d(region.inner, region.fan)
+        xy[region.fan] = spread(chart.to_chart(images[region.fan])[0], movable)
+        images[region.fan[movable]] = chart.from_chart(xy[region.fan[movable]])
+        if not len(inner):
+            continue
+        sub = adj[inner][:, inner]
+        degree = np.asarray(adj[inner].sum(axis=1)).ravel()
         system = sparse.diags(degree) - sub
-        rhs = adj[region.inner] @ xy                       # the fixed neighbours' sum
+        rhs = adj[inner] @ xy                              # the fixed neighbours' sum
         solved = np.stack([splinalg.spsolve(system.tocsc(), rhs[:, k]) for k in range(2)], axis=1)
-        images[region.inner] = chart.from_chart(solved)
+        images[inner] = chart.from_chart(solved)

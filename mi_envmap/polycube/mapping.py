@@ -17,11 +17,18 @@ map is the linear interpolation of its three points projected onto the surface
 (:meth:`Surface.project`), which is exactly what a renderer does with the
 interpolated per-vertex coordinate.
 
-A triangle *folds* where that map reverses orientation: the determinant of
-d(s, t) / d(b1, b2) (local square coordinates against the triangle's barycentrics,
-counter-clockwise seen from outside on both sides) is <= 0, or where the projection
-is undefined, at any of its test points (the centroid and three points near its
-corners).
+A triangle *folds* where that map reverses orientation or collapses: the determinant
+of d(s, t) / d(b1, b2) (local square coordinates against the triangle's barycentrics,
+counter-clockwise seen from outside on both sides) is <= 0, or the projection is
+undefined, at any of its test points (:data:`TEST_BARYCENTRICS`: the centroids of the
+25 triangles of its 5 x 5 subdivision, 7 points along each edge and one at each corner,
+1 % inside). A determinant of exactly 0 is a collapse, not a rounding: the projection
+takes whole regions of space onto a polycube edge (a wedge beside a notch's bare edge;
+the octants that touch bare edges only; the quarter of a grid plane beside a concave
+corner, in which a triangle whose vertices lie on that plane stays), and the texel
+density there is 0. Such regions meet a triangle mostly in a sliver along an edge or
+at a corner, which a centroid and three points near the corners missed.
+The vertices of folded triangles that relaxation leaves are moved by ``untangle``.
 """
 
 from __future__ import annotations
@@ -32,16 +39,36 @@ import numpy as np
 from scipy import sparse
 from scipy.spatial import cKDTree
 
-from . import cones
+from . import cones, untangle
 from .surface import Surface
 from .voxelize import Mesh
 
 __all__ = ["closest_points", "normal_points", "onto_surface", "vertex_adjacency", "map_vertices", "TEST_BARYCENTRICS",
-           "map_jacobians", "folded_triangles", "distortion"]
+           "CENTROID", "map_jacobians", "test_determinants", "folded_triangles", "distortion"]
 
-#: Barycentric test points (b0, b1, b2) of every triangle: centroid and near the corners.
-TEST_BARYCENTRICS = np.array([[1 / 3, 1 / 3, 1 / 3], [0.8, 0.1, 0.1], [0.1, 0.8, 0.1],
-                              [0.1, 0.1, 0.8]])
+
+def _subdivision_centroids(n: int) -> np.ndarray:
+    """Barycentrics (n², 3) of the centroids of the n² triangles of an n x n subdivision."""
+    up = [(i + 1 / 3, j + 1 / 3) for i in range(n) for j in range(n - i)]
+    down = [(i + 2 / 3, j + 2 / 3) for i in range(n - 1) for j in range(n - 1 - i)]
+    b12 = np.array(up + down) / n
+    return np.column_stack([1.0 - b12.sum(axis=1), b12])
+
+
+def _near_boundary(n: int, inset: float) -> np.ndarray:
+    """Barycentrics (3 n + 3, 3): ``n`` points along each edge and one at each corner,
+    ``inset`` (barycentric) inside the triangle."""
+    along = np.arange(1, n + 1) / (n + 1)
+    edges = [np.roll(np.column_stack([np.full(n, inset), (1 - inset) * along, (1 - inset) * (1 - along)]), k, axis=1)
+             for k in range(3)]
+    corners = np.full((3, 3), inset) + (1.0 - 3.0 * inset) * np.eye(3)
+    return np.concatenate(edges + [corners])
+
+
+#: Barycentric test points (b0, b1, b2) of every triangle (module docstring).
+TEST_BARYCENTRICS = np.concatenate([_subdivision_centroids(5), _near_boundary(7, 0.01)])
+#: The centroid's barycentrics.
+CENTROID = np.full(3, 1.0 / 3.0)
 
 
 def closest_points(surface: Surface, g: np.ndarray, candidates: int = 16) -> np.ndarray:
@@ -117,13 +144,21 @@ def map_jacobians(surface: Surface, images: np.ndarray, faces: np.ndarray, bary:
             jac, np.array(valid, dtype=bool))
 
 
+def test_determinants(surface: Surface, corners: np.ndarray) -> np.ndarray:
+    """Determinants (F, P) of d(s, t) / d(b1, b2) (square areas per barycentric area,
+    x 2) at the P test points of triangles whose vertices' polycube points are
+    ``corners`` (F, 3, 3): <= 0 where the triangle folds there, -inf where the
+    projection is undefined (module docstring)."""
+    count = len(TEST_BARYCENTRICS)
+    c = corners[np.repeat(np.arange(len(corners)), count)].reshape(-1, 3)
+    faces = np.arange(len(c)).reshape(-1, 3)
+    _, _, jac, valid = map_jacobians(surface, c, faces, np.tile(TEST_BARYCENTRICS, (len(corners), 1)))
+    return np.where(valid, np.linalg.det(jac), -np.inf).reshape(len(corners), count)
+
+
 def folded_triangles(surface: Surface, images: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Mask (F,) of the triangles that fold (module docstring)."""
-    folded = np.zeros(len(faces), dtype=bool)
-    for b in TEST_BARYCENTRICS:
-        _, _, jac, valid = map_jacobians(surface, images, faces, b)
-        folded |= ~valid | (np.linalg.det(jac) <= 0.0)
-    return folded
+    return test_determinants(surface, images[faces]).min(axis=1) <= 0.0
 
 
 def onto_surface(surface: Surface, g: np.ndarray) -> np.ndarray:
@@ -150,8 +185,8 @@ def map_vertices(mesh: Mesh, surface: Surface, smoothing: int = 10, max_rounds: 
     fold relaxation rounds run (module docstring): after the normal projection,
     ``smoothing`` rounds of relaxation of every vertex, the cones pinned, ``smoothing``
     rounds of every other vertex, the cones' regions embedded, then rounds on the
-    vertices near folded triangles until none folds, none of them can move (all in
-    the cones' regions) or ``max_rounds`` have run."""
+    vertices near folded triangles (:func:`_relax_folds`), then :func:`untangle.untangle`
+    on the folds left, every vertex but the pinned ones free."""
     g = surface.voxels.to_grid(mesh.vertices)
     images = normal_points(surface, g, mesh.normals)
     adj = vertex_adjacency(mesh.faces, len(g))
@@ -175,25 +210,46 @@ def map_vertices(mesh: Mesh, surface: Surface, smoothing: int = 10, max_rounds: 
     free[pins[:, 1]] = False
     for _ in range(smoothing):
         relax(free)
-    regions = cones.cone_regions(surface, images, adj, pins)
+    regions = cones.cone_regions(surface, images, adj, pins, mesh.faces)
     for region in regions:
         free[region.inner] = False
-    cones.untangle(images, adj, regions)
-    rounds = 0
-    for rounds in range(1, max_rounds + 1):
-        folded = folded_triangles(surface, images, mesh.faces)
-        if not folded.any():
-            return images, rounds - 1
-        move = np.zeros(len(g), dtype=bool)
-        move[mesh.faces[folded].ravel()] = True
+    cones.embed_regions(images, adj, regions)
+    rounds = _relax_folds(surface, images, mesh.faces, adj, free, regions, relax, max_rounds)
+    v = g[mesh.faces]
+    double_area = np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
+    charts = {int(m): cones.ConeChart.around(surface, int(c)) for c, m in pins}
+    images, untangled = untangle.untangle(surface, images, mesh.faces, adj, charts, double_area)
+    return images, rounds + untangled
+
+
+#: Relaxation rounds on folds without fewer folds after which they stop (the rest is
+#: ``untangle``'s): measured (``scripts/polycube_folds.py``), the folds that 5 rounds
+#: leave are those that 200 leave (on the torus of the issue: 8 triangles after 200
+#: rounds, 90 s).
+PATIENCE = 5
+
+
+def _relax_folds(surface, images, faces, adj, free, regions, relax, max_rounds: int) -> int:
+    """Rounds of relaxation of the free vertices near folded triangles (two rings), the
+    cones' regions re-embedded after each, until none folds, none of them is free,
+    :data:`PATIENCE` rounds have not lowered the count of folds, or ``max_rounds`` have
+    run; the rounds run."""
+    fewest, since = np.inf, 0
+    for rounds in range(max_rounds):
+        folded = folded_triangles(surface, images, faces)
+        if folded.sum() < fewest:
+            fewest, since = folded.sum(), 0
+        since += 1
+        move = np.zeros(len(images), dtype=bool)
+        move[faces[folded].ravel()] = True
         for _ in range(2):
             move |= (adj @ move.astype(np.float64)) > 0
         move &= free
-        if not move.any():                             # the folds lie in the cones' regions
-            return images, rounds - 1
+        if not move.any() or since > PATIENCE:         # none, or all in the cones' regions
+            return rounds
         relax(move)
-        cones.untangle(images, adj, regions)
-    return images, rounds
+        cones.embed_regions(images, adj, regions)
+    return max_rounds
 
 
 def distortion(mesh: Mesh, surface: Surface, images: np.ndarray) -> dict:
@@ -209,7 +265,7 @@ def distortion(mesh: Mesh, surface: Surface, images: np.ndarray) -> dict:
         (not normalised); ``square``, ``st``: where each centroid lands.
     """
     v, f = mesh.vertices, mesh.faces
-    square, st, jac_b, _ = map_jacobians(surface, images, f, TEST_BARYCENTRICS[0])
+    square, st, jac_b, _ = map_jacobians(surface, images, f, CENTROID)
     e1, e2 = v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]
     # an orthonormal frame of each triangle: x along e1
     x = e1 / np.linalg.norm(e1, axis=1, keepdims=True)

@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["SHAPES", "sdf", "make_shape", "xatlas_atlas", "shape_files", "write_shapes"]
+__all__ = ["SHAPES", "sdf", "make_shape", "xatlas_atlas", "shape_files", "write_shapes", "parametric_torus",
+           "noisy_sphere", "user_meshes"]
 
 #: name -> (level-set edge length, bounds half-extent); a few thousand triangles each.
 SHAPES = {"torus": (0.1, 1.1), "bracket": (0.07, 0.8), "double_torus": (0.09, 1.2)}
@@ -106,3 +107,54 @@ def write_shapes(folder) -> list:
         written.append(write_ply(folder / charted, atlas["vertices"], atlas["faces"], props,
                                  comment=f"mi-envmap shape {name}, xatlas atlas"))
     return written
+
+
+# ------------------------------------------------------------ meshes like a user's
+def parametric_torus(major: float, minor: float, around: int, across: int):
+    """A torus about +Z as a user's tool makes it (numpy and trimesh only, none of this
+    module's level sets): ``around`` x ``across`` quads of its (u, v) grid, each split
+    into two triangles, with the exact vertex normals; a ``trimesh.Trimesh``."""
+    import trimesh
+
+    u = 2.0 * np.pi * np.arange(around)[:, None] / around
+    v = 2.0 * np.pi * np.arange(across)[None, :] / across
+    normals = np.stack(np.broadcast_arrays(np.cos(v) * np.cos(u), np.cos(v) * np.sin(u), np.sin(v)), -1)
+    ring = np.stack(np.broadcast_arrays(np.cos(u), np.sin(u), 0.0 * v), -1)
+    vertices = major * ring + minor * normals
+    i, j = np.meshgrid(np.arange(around), np.arange(across), indexing="ij")
+    a, b = i * across + j, (i + 1) % around * across + j
+    c, d = (i + 1) % around * across + (j + 1) % across, i * across + (j + 1) % across
+    faces = np.concatenate([np.stack([a, b, c], -1), np.stack([a, c, d], -1)]).reshape(-1, 3)
+    return trimesh.Trimesh(vertices.reshape(-1, 3), faces, vertex_normals=normals.reshape(-1, 3), process=False)
+
+
+def noisy_sphere(noise: float, subdivisions: int = 4, seed: int = 0):
+    """A scanned-like unit sphere: trimesh's icosphere with every vertex moved along its
+    normal by Gaussian noise of standard deviation ``noise`` (world units)."""
+    import trimesh
+
+    sphere = trimesh.creation.icosphere(subdivisions, 1.0)
+    offset = np.random.default_rng(seed).normal(0.0, noise, len(sphere.vertices))
+    return trimesh.Trimesh(sphere.vertices * (1.0 + offset[:, None]), sphere.faces, process=False)
+
+
+def user_meshes(fine: bool = False) -> dict:
+    """Closed 2-manifold meshes made outside this project's shapes, by name (each a
+    ``trimesh.Trimesh``): tori of several radii and tessellations (the issue's R = 1,
+    r = 0.35, 96 x 48 quads among them), trimesh's primitives and noisy spheres;
+    ``fine`` adds a torus of 192 x 96 quads (37 k triangles, slow to map)."""
+    import trimesh
+
+    c = trimesh.creation
+    meshes = {"torus_1_0.35_96x48": parametric_torus(1.0, 0.35, 96, 48),
+              "torus_1_0.2_128x32": parametric_torus(1.0, 0.2, 128, 32),
+              "torus_1_0.6_48x24": parametric_torus(1.0, 0.6, 48, 24),
+              "torus_1_0.35_24x12": parametric_torus(1.0, 0.35, 24, 12),
+              "trimesh_torus": c.torus(1.0, 0.35), "trimesh_annulus": c.annulus(0.5, 1.0, 0.4),
+              "trimesh_icosphere": c.icosphere(3), "trimesh_uv_sphere": c.uv_sphere(),
+              "trimesh_box": c.box(), "trimesh_capsule": c.capsule(), "trimesh_cylinder": c.cylinder(1.0, 2.0),
+              "trimesh_cone": c.cone(1.0, 2.0),
+              "noisy_sphere_0.01": noisy_sphere(0.01), "noisy_sphere_0.03": noisy_sphere(0.03)}
+    if fine:
+        meshes["torus_1_0.35_192x96"] = parametric_torus(1.0, 0.35, 192, 96)
+    return meshes

@@ -117,13 +117,15 @@ def _own_uv(path: Path) -> dict | None:
 
 def prepare(path, methods=MESH_METHODS, texels: int = DEFAULT_TEXELS, cell: float | None = None,
             mip_level: int = 2) -> MeshCase:
-    """Read a bare mesh, build its polycube (``cell``: world units, default
-    :func:`mi_envmap.polycube.default_cell`) and fix the budget (module docstring).
+    """Read a bare mesh, build its polycube (``cell``: world units; by default
+    :func:`mi_envmap.polycube.default_cell`, or the nearest cell whose map does not fold:
+    :func:`mi_envmap.polycube.fold_free`) and fix the budget (module docstring).
 
     Raises
     ------
     InputError
-        A missing, unreadable or open mesh; a cell the polycube cannot use; a budget
+        A missing, unreadable or open mesh; a cell the polycube cannot use or whose map
+        folds (the default's and the cells tried near it, or the ``cell`` given); a budget
         below one texel per polycube square or below a 2 x 2 cube map.
     """
     from .. import polycube
@@ -133,7 +135,7 @@ def prepare(path, methods=MESH_METHODS, texels: int = DEFAULT_TEXELS, cell: floa
     methods = tuple(m for m in MESH_METHODS if m in methods)
     result, tile, budget = None, None, int(texels)
     if "polycube" in methods:
-        result = polycube.build(path, polycube.default_cell(mesh) if cell is None else cell)
+        result = polycube.fold_free(path, cell, search=cell is None)
         n = result.surface.count
         if texels < n:
             raise InputError(f"{path}: --texels {texels} is too small for its polycube: {n} squares "
