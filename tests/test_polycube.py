@@ -10,7 +10,12 @@
 3. the map: every vertex lands on the surface; no triangle folds on the committed shapes
    (and a mirrored mesh folds everywhere: the check can fail), nor on the torus at a
    finer and a coarser cell, where the map without the cones' embedding or without the
-   strays' repair folds;
+   strays' repair, and without untangling, folds; meshes made outside the project
+   (trimesh's, a noisy sphere) map without folds and with density > 0 at their default
+   cell, the rounded box too, which folds without the fans' spread and untangling; a
+   cell whose map cannot unfold (the genus-2 shape's holes closed) is refused in one
+   line, or another cell is found and named; (slow) every mesh of
+   ``shapes.user_meshes`` maps without folds near its default cell, or is refused;
 4. lookups: bilinear filtering shows no jump across square edges beyond the interior
    jump, at level 0 and at a coarse mip level, while seamless=False jumps by the
    neighbouring-texel step; around every vertex, whatever its number of squares, all
@@ -40,7 +45,7 @@ from mi_envmap import io
 from mi_envmap import polycube as pc
 from mi_envmap.errors import InputError
 from mi_envmap.plugins_registry import register
-from mi_envmap.polycube import cones, files, mapping, shapes, tiles
+from mi_envmap.polycube import cones, files, mapping, shapes, tiles, untangle
 from mi_envmap.polycube.surface import EDGE_CENTRES
 from mi_envmap.polycube.voxelize import Voxels, nonmanifold_blocks, nonmanifold_edges, repair
 from mi_envmap.scene import load_dict
@@ -185,19 +190,91 @@ def test_3c_a_mirrored_mesh_folds_everywhere(built):
     assert mapping.folded_triangles(r.surface, r.images, mirrored).mean() > 0.99
 
 
+def _no_untangling(monkeypatch):
+    """Switch the untangling step off (the control of every test that it removes folds)."""
+    monkeypatch.setattr(untangle, "untangle", lambda surface, images, *args, **kwargs: (images, 0))
+
+
 @pytest.mark.parametrize("cell, switch_off, folds_without", [(0.1, ("cones", "REGION_REACH", 0.0), 50),
                                                               (0.4, ("mapping", "STRAY", np.inf), 10)])
 def test_3e_the_torus_at_other_cells_does_not_fold(cell, switch_off, folds_without, monkeypatch):
     """The torus at cell 0.1 (mesh edges about a cell long: each cone's region reaches
     beyond its squares) and at 0.4 (normals that meet the far side of the tube) maps
     without a fold; without the cones' regions (only the pinned vertices) or without
-    the strays' repair it folds (measured: 96 and 24 triangles, the same after 20
-    relaxation rounds as after 200)."""
+    the strays' repair, and without the untangling step (which removes those folds
+    too), it folds."""
     mesh = MESHES / shapes.shape_files("torus")[0]
     assert pc.build(mesh, cell).report()["fold_overs"] == 0
     module, name, value = switch_off
     monkeypatch.setattr({"cones": cones, "mapping": mapping}[module], name, value)
+    _no_untangling(monkeypatch)
     assert pc.build(mesh, cell, max_rounds=20).report()["fold_overs"] > folds_without
+
+
+def _density_at_samples(result, count: int = 20000):
+    tri, bary = result.surface_samples(count, seed=3)
+    return result.texel_density(1, tri, bary)
+
+
+def _user_mesh(tmp_path, name, fine=False):
+    path = tmp_path / f"{name}.ply"
+    shapes.user_meshes(fine)[name].export(str(path), encoding="binary", include_attributes=True)
+    return path
+
+
+@pytest.mark.parametrize("name", ["trimesh_icosphere", "noisy_sphere_0.01"])
+def test_3f_meshes_made_elsewhere_map_without_folds_at_the_default_cell(tmp_path, name):
+    """Meshes made outside the project (trimesh's primitives, a scanned-like noisy
+    sphere) at their default cell: no triangle folds at any test point, and the texel
+    density is > 0 everywhere sampled (a finite max / min)."""
+    path = _user_mesh(tmp_path, name)
+    r = pc.fold_free(path, search=False)
+    assert r.voxels.cell_size == pytest.approx(pc.default_cell(pc.read_mesh(path)))
+    assert not r.folded.any() and r.report()["fold_overs"] == 0
+    rho = _density_at_samples(r)
+    assert rho.min() > 0 and np.isfinite(rho.max() / rho.min())
+
+
+def test_3g_fans_spread_and_untangling_remove_the_folds_at_cone_points(monkeypatch):
+    """The rounded box at its default cell (0.1): no fold and density > 0 everywhere
+    sampled; without the fans' spread and the untangling step, triangles next to the
+    cone points of its corners fold or collapse (density 0 in slivers that three points
+    near the corners and the centroid, the earlier check, did not see)."""
+    mesh = ROOT / "scenes" / "meshes" / "rounded_box.ply"
+    cell = pc.default_cell(pc.read_mesh(mesh))
+    r = pc.build(mesh, cell)
+    assert not r.folded.any() and _density_at_samples(r).min() > 0
+    monkeypatch.setattr(cones, "spread", lambda xy, movable: xy)
+    _no_untangling(monkeypatch)
+    assert pc.build(mesh, cell).folded.sum() > 5
+
+
+def test_3h_a_map_that_cannot_unfold_is_refused_or_moved_to_another_cell():
+    """The genus-2 shape at cell 0.25, where the cells close its holes (a polycube of genus
+    0: no map without folds): asked for that cell alone, one line; searching, the
+    nearest cell whose map does not fold, which the result names."""
+    mesh = MESHES / shapes.shape_files("double_torus")[0]
+    with pytest.raises(InputError, match=r"folds at cell \(triangles that fold\) 0.25 \(\d+\); give another"):
+        pc.fold_free(mesh, 0.25, search=False)
+    r = pc.fold_free(mesh, 0.25)
+    assert not r.folded.any() and r.cells_that_fold == [0.25] and r.voxels.cell_size != 0.25
+    assert r.surface.euler_characteristic() == -2 and r.report()["cells_that_fold"] == [0.25]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(shapes.user_meshes(fine=True)))
+def test_3i_every_mesh_made_elsewhere_maps_without_folds(tmp_path, name):
+    """(slow) Every mesh of :func:`shapes.user_meshes` (the torus of the issue, R = 1,
+    r = 0.35, 96 x 48 quads, among them): a map without folds and with density > 0 at
+    the default cell or a cell near it, or one line."""
+    path = _user_mesh(tmp_path, name, fine=True)
+    try:
+        r = pc.fold_free(path)
+    except InputError as e:
+        assert "folds at every cell tried" in str(e) and "\n" not in str(e)
+        return
+    assert not r.folded.any()
+    assert _density_at_samples(r).min() > 0
 
 
 def _octant_face_points(surface, per: int, seed: int, between_blocks: bool):

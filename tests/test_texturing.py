@@ -18,7 +18,8 @@ map, on bare meshes (mi_envmap.texturing: bare, atlas, polycube, measure).
 6. ``mi-envmap compare-texturing MESH``: every output file and every report row; the
    seam-jump map shows the atlas's seams and little of the polycube's, and is 0 where
    a texture follows its content;
-7. every user mistake is one line with exit status 2, and writes nothing;
+7. every user mistake is one line with exit status 2, and writes nothing (a --cell whose
+   polycube map folds among them);
 8. (slow) the bracket and the genus-2 shape: the polycube map works where the cube map
    fails, with no seam point that breaks (its seamless=false control breaks).
 """
@@ -323,13 +324,15 @@ def _open_mesh(folder: Path) -> Path:
     (["nothere.ply"], "no such mesh file"),
     (["TORUS", "TORUS2"], "the same file name"),
     (["TORUS", "--cell", "-1"], "--cell: must be a finite number > 0"),
+    # cells that close the genus-2 shape's holes: no map without folds at that cell
+    (["GENUS2", "--cell", "0.25", "--methods", "polycube"], "polycube map folds at cell (triangles that fold) 0.25"),
 ])
 def test_7_user_mistakes_are_one_line(tmp_path, capsys, args, message):
     other = tmp_path / "copy"
     other.mkdir()
     (other / TORUS.name).write_bytes(TORUS.read_bytes())
     names = {"OPEN": str(_open_mesh(tmp_path)), "TORUS": str(TORUS), "TORUS2": str(other / TORUS.name),
-             "SCENE": str(SCENE)}
+             "SCENE": str(SCENE), "GENUS2": str(MESHES / "shape_double_torus.ply")}
     out = tmp_path / "o"
     assert main(["compare-texturing", *[names.get(a, a) for a in args], "--out", str(out)]) == 2
     err = capsys.readouterr().err

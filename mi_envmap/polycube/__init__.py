@@ -227,8 +227,10 @@ def build(mesh_path, cell_size: float, samples: int = 3, max_rounds: int = 200) 
 
 #: Cells :func:`fold_free` tries, as factors of the first, where a map folds: the
 #: nearest first, finer and coarser in turn (a fold that untangling cannot remove
-#: depends on how the cells fall on the mesh, which a small change of cell moves).
-CELL_FACTORS = (0.95, 1.05, 0.9, 1.1, 0.85, 1.2, 0.75)
+#: depends on how the cells fall on the mesh, which a small change of cell moves), then
+#: coarser ones (mesh triangles larger than half a cell fold: their interpolated
+#: coordinate leaves the band around the surface where the projection is continuous).
+CELL_FACTORS = (0.95, 1.05, 0.9, 1.1, 0.85, 1.2, 0.75, 1.5, 2.0)
 
 
 def fold_free(mesh_path, cell_size: float | None = None, search: bool = True, **options) -> PolycubeResult:
@@ -253,11 +255,12 @@ def fold_free(mesh_path, cell_size: float | None = None, search: bool = True, **
                 raise
             continue                                    # a cell too coarse or too fine
         if not result.folded.any():
-            result.cells_that_fold = folding
+            result.cells_that_fold = [c for c, _ in folding]
             return result
-        folding.append(cell)
-    tried = ", ".join(f"{c:.4g}" for c in folding)
-    raise InputError(f"{mesh_path}: the polycube map folds at every cell tried ({tried}); "
+        folding.append((cell, int(result.folded.sum())))
+    tried = ", ".join(f"{c:.4g} ({n})" for c, n in folding)
+    raise InputError(f"{mesh_path}: the polycube map folds at {'every cell tried, ' if search else ''}"
+                     f"cell (triangles that fold) {tried}; "
                      + ("give another --cell" if search else "give another --cell or none (then cells "
                         "near the default are tried)"))
 

@@ -238,17 +238,23 @@ def spread(xy: np.ndarray, movable: np.ndarray) -> np.ndarray:
 
 def embed_regions(images: np.ndarray, adj: sparse.csr_matrix, regions: list) -> None:
     """Place the inner vertices of every region (module docstring), in ``images`` (in
-    place): the pinned vertex's fan at equal chart angles (:func:`spread`; its
-    vertices outside the region stay), the others by the Tutte embedding with the ring
-    and the fan fixed."""
+    place) by the Tutte embedding; where two consecutive vertices of the pinned
+    vertex's fan lie farther apart in the chart than one square's angle (their triangle
+    may span three squares, whose chord leaves the cone's surface: a fold, or a collapse
+    onto a polycube edge), first the fan at equal chart angles (:func:`spread`; its
+    vertices outside the region stay), fixed with the ring."""
     for region in regions:
         chart = region.chart
         xy = np.zeros((len(images), 2))
         xy[region.ring] = chart.to_chart(images[region.ring])[0]   # the pinned vertex: the origin
-        movable = np.isin(region.fan, region.inner)
-        inner = np.setdiff1d(region.inner, region.fan)
-        xy[region.fan] = spread(chart.to_chart(images[region.fan])[0], movable)
-        images[region.fan[movable]] = chart.from_chart(xy[region.fan[movable]])
+        fan_xy = chart.to_chart(images[region.fan])[0]
+        angle = np.arctan2(fan_xy[:, 1], fan_xy[:, 0])
+        inner = region.inner
+        if np.mod(np.roll(angle, -1) - angle, 2 * np.pi).max() > 2 * np.pi / len(chart.squares):
+            movable = np.isin(region.fan, region.inner)
+            inner = np.setdiff1d(region.inner, region.fan)
+            xy[region.fan] = spread(fan_xy, movable)
+            images[region.fan[movable]] = chart.from_chart(xy[region.fan[movable]])
         if not len(inner):
             continue
         sub = adj[inner][:, inner]

@@ -19,10 +19,10 @@ interpolated per-vertex coordinate.
 
 A triangle *folds* where that map reverses orientation or collapses: the determinant
 of d(s, t) / d(b1, b2) (local square coordinates against the triangle's barycentrics,
-counter-clockwise seen from outside on both sides) is <= 0, or the projection is
-undefined, at any of its test points (:data:`TEST_BARYCENTRICS`: the centroids of the
-25 triangles of its 5 x 5 subdivision, 7 points along each edge and one at each corner,
-1 % inside). A determinant of exactly 0 is a collapse, not a rounding: the projection
+counter-clockwise seen from outside on both sides) is at most :data:`COLLAPSE` of its
+mean over the triangle, or the projection is undefined, at any of its test points (:data:`TEST_BARYCENTRICS`: the centroids of the
+25 triangles of its 5 x 5 subdivision, the centroid among them; 7 points along each
+edge and one at each corner, 1 % inside; the points a tenth in from the corners). A determinant of exactly 0 is a collapse, not a rounding: the projection
 takes whole regions of space onto a polycube edge (a wedge beside a notch's bare edge;
 the octants that touch bare edges only; the quarter of a grid plane beside a concave
 corner, in which a triangle whose vertices lie on that plane stays), and the texel
@@ -44,7 +44,7 @@ from .surface import Surface
 from .voxelize import Mesh
 
 __all__ = ["closest_points", "normal_points", "onto_surface", "vertex_adjacency", "map_vertices", "TEST_BARYCENTRICS",
-           "CENTROID", "map_jacobians", "test_determinants", "folded_triangles", "distortion"]
+           "CENTROID", "euler_characteristic", "map_jacobians", "test_determinants", "COLLAPSE", "folded_points", "folded_triangles", "distortion"]
 
 
 def _subdivision_centroids(n: int) -> np.ndarray:
@@ -66,7 +66,8 @@ def _near_boundary(n: int, inset: float) -> np.ndarray:
 
 
 #: Barycentric test points (b0, b1, b2) of every triangle (module docstring).
-TEST_BARYCENTRICS = np.concatenate([_subdivision_centroids(5), _near_boundary(7, 0.01)])
+TEST_BARYCENTRICS = np.concatenate([_subdivision_centroids(5), _near_boundary(7, 0.01),
+                                    np.full((3, 3), 0.1) + 0.7 * np.eye(3)])
 #: The centroid's barycentrics.
 CENTROID = np.full(3, 1.0 / 3.0)
 
@@ -156,9 +157,22 @@ def test_determinants(surface: Surface, corners: np.ndarray) -> np.ndarray:
     return np.where(valid, np.linalg.det(jac), -np.inf).reshape(len(corners), count)
 
 
+#: A test point whose determinant is at most this share of its triangle's mean
+#: |determinant| counts as collapsed: a density a thousandth of the triangle's own is
+#: the edge of a collapsed wedge (measured: a coarse torus, 24 x 12 quads, mapped with
+#: a least density 1e-18 of the mean where only <= 0 counted).
+COLLAPSE = 1e-3
+
+
+def folded_points(det: np.ndarray) -> np.ndarray:
+    """Mask (F, P) of the test points that fold or collapse, from their determinants
+    (:func:`test_determinants`)."""
+    return det <= COLLAPSE * np.abs(np.where(np.isfinite(det), det, 0.0)).mean(axis=1, keepdims=True)
+
+
 def folded_triangles(surface: Surface, images: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Mask (F,) of the triangles that fold (module docstring)."""
-    return test_determinants(surface, images[faces]).min(axis=1) <= 0.0
+    return folded_points(test_determinants(surface, images[faces])).any(axis=1)
 
 
 def onto_surface(surface: Surface, g: np.ndarray) -> np.ndarray:
@@ -186,7 +200,8 @@ def map_vertices(mesh: Mesh, surface: Surface, smoothing: int = 10, max_rounds: 
     ``smoothing`` rounds of relaxation of every vertex, the cones pinned, ``smoothing``
     rounds of every other vertex, the cones' regions embedded, then rounds on the
     vertices near folded triangles (:func:`_relax_folds`), then :func:`untangle.untangle`
-    on the folds left, every vertex but the pinned ones free."""
+    on the folds left, every vertex but the pinned ones free, where the polycube has the
+    mesh's genus (where it has not, as when cells close a hole, every map folds)."""
     g = surface.voxels.to_grid(mesh.vertices)
     images = normal_points(surface, g, mesh.normals)
     adj = vertex_adjacency(mesh.faces, len(g))
@@ -217,9 +232,16 @@ def map_vertices(mesh: Mesh, surface: Surface, smoothing: int = 10, max_rounds: 
     rounds = _relax_folds(surface, images, mesh.faces, adj, free, regions, relax, max_rounds)
     v = g[mesh.faces]
     double_area = np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
+    if surface.euler_characteristic() != euler_characteristic(mesh.faces, len(g)):
+        return images, rounds                          # another genus: no map without folds
     charts = {int(m): cones.ConeChart.around(surface, int(c)) for c, m in pins}
     images, untangled = untangle.untangle(surface, images, mesh.faces, adj, charts, double_area)
     return images, rounds + untangled
+
+
+def euler_characteristic(faces: np.ndarray, vertices: int) -> int:
+    """V - E + F of a closed triangle mesh (E = 3 F / 2)."""
+    return int(vertices - 3 * len(faces) // 2 + len(faces))
 
 
 #: Relaxation rounds on folds without fewer folds after which they stop (the rest is

@@ -11,7 +11,8 @@ the texel density is 0). This step looks at the map as the renderer reads it.
 At each test point of a triangle (:func:`mapping.test_determinants`), the determinant
 over twice its mesh area (grid units) is the map's area scale; over the mean area scale
 (polycube area / mesh area) it is the point's *quality*: 1 the mean density, <= 0 a
-fold or a collapse. A triangle's quality is the least of its points'.
+fold. A triangle's quality is the least of its points'; it folds where
+:func:`mapping.folded_points` says so.
 While triangles fold, a set of their vertices, no two
 in one triangle (so that each vertex's triangles are its own), moves at once: each
 vertex tries :data:`_TRIES` points on the surface (towards its neighbours' mean, and
@@ -39,7 +40,7 @@ from scipy import sparse
 from . import mapping
 from .surface import Surface
 
-__all__ = ["TARGET", "quality", "untangle"]
+__all__ = ["TARGET", "untangle"]
 
 #: Least quality (area scale / mean area scale) the untangling aims for: above 0 by a
 #: margin, so that a triangle does not graze a collapsed wedge between test points.
@@ -55,11 +56,11 @@ _TRIES = 2 + 2 * _DIRECTIONS + len(_TURNS)
 _RINGS = 2
 
 
-def quality(surface: Surface, corners: np.ndarray, double_area: np.ndarray, mean_scale: float) -> np.ndarray:
-    """Quality (F, P) at the test points of triangles whose vertices' polycube points are
-    ``corners`` (F, 3, 3) (module docstring): ``double_area`` (F,) their mesh areas x 2
-    in grid units², ``mean_scale`` the mean area scale."""
-    return mapping.test_determinants(surface, corners) / (double_area * mean_scale)[:, None]
+def _triangles(surface, corners, double_area, mean_scale):
+    """(folded (F,) bool, least quality (F,)) of triangles whose vertices' polycube points
+    are ``corners`` (F, 3, 3) (module docstring; folded: :func:`mapping.folded_points`)."""
+    det = mapping.test_determinants(surface, corners)
+    return mapping.folded_points(det).any(axis=1), det.min(axis=1) / (double_area * mean_scale)
 
 
 def _independent(candidates: np.ndarray, adj: sparse.csr_matrix) -> np.ndarray:
@@ -118,12 +119,13 @@ def _best_moves(surface, images, faces, star, movers, tries, double_area, mean_s
     corner = np.argmax(f == movers[star.row][:, None], axis=1)
     pairs = np.arange(len(star.row))
     corners[:, pairs, corner] = options[:, star.row]
-    q = quality(surface, corners.reshape(-1, 3, 3), np.tile(double_area[star.col], count), mean_scale)
-    q = q.reshape(count, len(pairs), -1)
+    det = mapping.test_determinants(surface, corners.reshape(-1, 3, 3))
+    bad = mapping.folded_points(det).reshape(count, len(pairs), -1)
+    q = (det / (np.tile(double_area[star.col], count) * mean_scale)[:, None]).reshape(count, len(pairs), -1)
     folded = np.zeros((count, len(movers)))
     least = np.full((count, len(movers)), np.inf)
     for k in range(count):
-        np.add.at(folded[k], star.row, (q[k] <= 0.0).sum(axis=1))
+        np.add.at(folded[k], star.row, bad[k].sum(axis=1))
         np.minimum.at(least[k], star.row, q[k].min(axis=1))
     # fewest folded test points first, then the largest least quality up to the target
     score = -folded * 1e6 + np.minimum(least, TARGET)
@@ -162,10 +164,9 @@ def untangle(surface: Surface, images: np.ndarray, faces: np.ndarray, adj: spars
     star = sparse.csr_matrix((np.ones(faces.size), (faces.ravel(), np.repeat(np.arange(len(faces)), 3))),
                              shape=(len(images), len(faces)))
     mean_scale = surface.count / (0.5 * double_area.sum())
-    q = quality(surface, images[faces], double_area, mean_scale).min(axis=1)
+    low, q = _triangles(surface, images[faces], double_area, mean_scale)
     ring, stuck = 0, np.zeros(len(images), dtype=bool)
     for done in range(rounds):
-        low = q <= 0.0
         if not low.any():
             return images, done
         near = np.zeros(len(images), dtype=bool)
@@ -189,5 +190,6 @@ def untangle(surface: Surface, images: np.ndarray, faces: np.ndarray, adj: spars
             moved = movers[better]
             images[moved] = tries[best[better] - 1, np.nonzero(better)[0]]
             touched = np.unique(star[moved].indices)
-            q[touched] = quality(surface, images[faces[touched]], double_area[touched], mean_scale).min(axis=1)
+            low[touched], q[touched] = _triangles(surface, images[faces[touched]], double_area[touched],
+                                                  mean_scale)
     return images, rounds
