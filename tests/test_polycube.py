@@ -261,18 +261,26 @@ def test_3h_a_map_that_cannot_unfold_is_refused_or_moved_to_another_cell():
     assert r.surface.euler_characteristic() == -2 and r.report()["cells_that_fold"] == [0.25]
 
 
+#: Meshes of :func:`shapes.user_meshes` whose triangles are large against every cell
+#: near the default (their interpolated coordinate leaves the half-cell band where the
+#: projection is continuous): refused (measured, ``scripts/polycube_folds.py``).
+LARGE_TRIANGLES = {"trimesh_box", "trimesh_cone", "trimesh_cylinder", "trimesh_annulus"}
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", list(shapes.user_meshes(fine=True)))
 def test_3i_every_mesh_made_elsewhere_maps_without_folds(tmp_path, name):
     """(slow) Every mesh of :func:`shapes.user_meshes` (the torus of the issue, R = 1,
     r = 0.35, 96 x 48 quads, among them): a map without folds and with density > 0 at
-    the default cell or a cell near it, or one line."""
+    the default cell or a cell near it; those of :data:`LARGE_TRIANGLES` refused in one
+    line."""
     path = _user_mesh(tmp_path, name, fine=True)
-    try:
-        r = pc.fold_free(path)
-    except InputError as e:
-        assert "folds at every cell tried" in str(e) and "\n" not in str(e)
+    if name in LARGE_TRIANGLES:
+        with pytest.raises(InputError, match="folds at every cell tried") as refused:
+            pc.fold_free(path)
+        assert "\n" not in str(refused.value)
         return
+    r = pc.fold_free(path)
     assert not r.folded.any()
     assert _density_at_samples(r).min() > 0
 

@@ -179,6 +179,8 @@ def onto_surface(surface: Surface, g: np.ndarray) -> np.ndarray:
     """Points of the polycube surface (k, 3) for grid points ``g`` near it: the
     projection of interpolated coordinates (:meth:`Surface.project`), or the closest
     point where that is undefined."""
+    if not len(g):                                     # Dr.Jit arrays of size 0 do not mix with scalars
+        return g.copy()
     square, st, valid = surface.project(mi.Point3f(g.T.astype(np.float32)))
     out = surface.point(np.array(square, dtype=np.int64), np.array(st, dtype=np.float64).T)
     bad = ~np.array(valid, dtype=bool)
