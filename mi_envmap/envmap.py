@@ -24,6 +24,7 @@ import numpy as np
 from . import param as params
 from .errors import InputError
 from .param.base import Parameterization, dilate_invalid
+from .resample import PowerGrid, resample_map
 from .sources import ConcentratedSource, MapSource, is_builtin, parse_builtin, source_function
 
 FILTERS = ("nearest", "bilinear", "mipmap")
@@ -119,25 +120,31 @@ class EnvMap(MapSource):
         offset = dr.gather(mi.UInt32, self._tab_offset, level)
         return h, w, h + top + bottom, w + left + right, offset
 
-    def _nearest(self, face, uv, level=0):
+    def taps(self, face, uv, filter: str = "bilinear", level=0) -> tuple[list, list]:
+        """The stored texels a lookup at ``(face, uv)`` reads and their weights: flat indices
+        into the padded storage of ``level`` (see :meth:`upload`; in range by construction)
+        and weights summing to 1; one tap for ``nearest``, four for ``bilinear``."""
+        if self._data is None:
+            self.upload()
         h, w, hp, wp, offset = self._level_dims(level)
         xy = self.param.padded_texel(uv, (h, w))
-        x = mi.UInt32(dr.clip(dr.round(xy.x), 0.0, mi.Float(wp - 1)))
-        y = mi.UInt32(dr.clip(dr.round(xy.y), 0.0, mi.Float(hp - 1)))
-        return dr.gather(mi.Color3f, self._data, offset + (face * hp + y) * wp + x)
-
-    def _bilinear(self, face, uv, level=0):
-        h, w, hp, wp, offset = self._level_dims(level)
-        xy = self.param.padded_texel(uv, (h, w))
+        if filter == "nearest":
+            x = mi.UInt32(dr.clip(dr.round(xy.x), 0.0, mi.Float(wp - 1)))
+            y = mi.UInt32(dr.clip(dr.round(xy.y), 0.0, mi.Float(hp - 1)))
+            return [offset + (face * hp + y) * wp + x], [mi.Float(1.0)]
         x0 = dr.clip(dr.floor(xy.x), 0.0, mi.Float(wp - 2))
         y0 = dr.clip(dr.floor(xy.y), 0.0, mi.Float(hp - 2))
         fx, fy = xy.x - x0, xy.y - y0
         i00 = offset + (face * hp + mi.UInt32(y0)) * wp + mi.UInt32(x0)
-        v00 = dr.gather(mi.Color3f, self._data, i00)
-        v10 = dr.gather(mi.Color3f, self._data, i00 + 1)
-        v01 = dr.gather(mi.Color3f, self._data, i00 + wp)
-        v11 = dr.gather(mi.Color3f, self._data, i00 + wp + 1)
-        return dr.lerp(dr.lerp(v00, v10, fx), dr.lerp(v01, v11, fx), fy)
+        return ([i00, i00 + 1, i00 + wp, i00 + wp + 1],
+                [(1.0 - fx) * (1.0 - fy), fx * (1.0 - fy), (1.0 - fx) * fy, fx * fy])
+
+    def _filtered(self, face, uv, filter, level=0):
+        indices, weights = self.taps(face, uv, filter, level)
+        value = dr.zeros(mi.Color3f, dr.width(uv))
+        for i, wgt in zip(indices, weights):
+            value += dr.gather(mi.Color3f, self._data, i) * wgt
+        return value
 
     # -------------------------------------------------------------- lookups
     def lookup(self, d: mi.Vector3f, filter: str = "bilinear", footprint=None) -> mi.Color3f:
@@ -165,10 +172,8 @@ class EnvMap(MapSource):
             self.mip_chain()
         if self._data is None:
             self.upload()
-        if filter == "nearest":
-            return self._nearest(face, uv)
-        if filter == "bilinear":
-            return self._bilinear(face, uv)
+        if filter in SOURCE_FILTERS:
+            return self._filtered(face, uv, filter)
         if filter != "mipmap":
             raise InputError(f"unknown filter {filter!r}; choose one of: {', '.join(FILTERS)}")
         if footprint is None:
@@ -182,7 +187,7 @@ class EnvMap(MapSource):
         lo = mi.UInt32(dr.floor(lod))
         hi = dr.minimum(lo + 1, len(levels) - 1)
         t = lod - mi.Float(lo)
-        return dr.lerp(self._bilinear(face, uv, lo), self._bilinear(face, uv, hi), t)
+        return dr.lerp(self._filtered(face, uv, "bilinear", lo), self._filtered(face, uv, "bilinear", hi), t)
 
     def eval(self, d_world: mi.Vector3f, filter: str = "bilinear", footprint=None) -> mi.Color3f:
         """Radiance arriving from world-space directions ``d_world`` (see :meth:`lookup`)."""
@@ -273,42 +278,52 @@ def load_source(spec, param: str | None = None, layout: str | None = None):
 # -------------------------------------------------------------------- bake
 def bake(source, param: Union[str, Parameterization], resolution: int, samples: int = 4,
          to_world=None, filter: str = "bilinear") -> EnvMap:
-    """Resample ``source`` into ``param`` at ``resolution`` with an area filter.
+    """Resample ``source`` into ``param`` at ``resolution``, area-filtered.
 
-    Each texel averages ``samples x samples`` stratified samples over its area
-    (the centres of a regular grid of strata), weighted by the solid angle each
-    stands for (the Jacobian) and by the valid-region mask, so that the sum of texel
-    value times exact texel solid angle approximates ∫ L dω. With ``samples`` = 1 a
-    texel holds the source's value at its centre exactly (0 off the valid region).
+    * An EnvMap (a map file in any parameterization and layout) is resampled keeping every
+      texel's power exactly (:func:`mi_envmap.resample.resample_map`): each source texel's
+      power lands in the target texels its footprint covers, ``samples x samples`` strata
+      per target texel where the source is coarser, more where its radiance is steep.
+    * A function, a Mitsuba emitter or a ConcentratedSource's smooth part: each texel
+      averages ``samples x samples`` stratified samples over its area (the centres of a
+      regular grid of strata), weighted by the Jacobian and the valid-region mask; with
+      ``samples`` = 1 a texel holds the source's value at its centre (0 off the valid
+      region). A ConcentratedSource's cones (suns, far smaller than a texel) are integrated
+      exactly instead: 64 x 64 stratified directions over each cone, each carrying its share
+      of the cone's power into the texel it falls in (see :func:`splat_cones`).
 
     Parameters
     ----------
     source : EnvMap, callable, mitsuba.Emitter or ConcentratedSource
         Radiance by world direction; a callable takes and returns Dr.Jit arrays
-        (mi.Vector3f -> mi.Color3f); an emitter is evaluated as an environment. A
-        ConcentratedSource's smooth part is sampled so, and its cones (suns, far smaller
-        than a texel) are integrated exactly instead: 64 x 64 stratified directions over
-        each cone, each carrying its share of the cone's power into the texel it falls
-        in (see :func:`splat_cones`).
+        (mi.Vector3f -> mi.Color3f); an emitter is evaluated as an environment.
     param : str or Parameterization
     resolution : int
         Face edge N (lat-long: N rows, 2N columns).
     samples : int
-        Samples per texel along each axis (>= 1).
+        Samples (strata) per target texel along each axis (>= 1).
     to_world : mitsuba.ScalarTransform4f, optional
         The new map's frame.
     filter : {'bilinear', 'nearest'}
-        How an EnvMap source is looked up at each sample.
+        How an EnvMap source is looked up (the shape of the radiance inside its texels).
 
     Returns
     -------
     EnvMap
     """
     from .limits import check_grid
+
     p = check_grid(param, resolution, samples)
+    frame = scalar_transform(to_world)
+    source = map_of_envmap_emitter(source) or source
+    if isinstance(source, EnvMap):
+        if filter not in SOURCE_FILTERS:
+            raise InputError(f"unknown source filter {filter!r}; choose nearest or bilinear")
+        to_target = _jit_rotation(frame.inverse() @ source.to_world)
+        texels = resample_map(source, p, resolution, samples, to_target, filter)
+        return EnvMap(p, texels.astype(np.float32), to_world=frame)
     concentrated = isinstance(source, ConcentratedSource)
     radiance = source_function(source.smooth if concentrated else source, filter)
-    frame = scalar_transform(to_world)
     faces, h, w = p.shape(resolution)
     value, weight = _area_filter(p, radiance, resolution, samples, _jit_rotation(frame))
     dr.eval(value, weight)  # one kernel for all outputs
@@ -322,6 +337,20 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
     if concentrated:
         texels = splat_cones(texels, p, source.cones, frame)
     return EnvMap(p, texels, to_world=frame)
+
+
+def map_of_envmap_emitter(emitter) -> EnvMap | None:
+    """The lat-long EnvMap that a Mitsuba ``envmap`` emitter of an RGB variant holds (its
+    texels times its ``scale``, its ``to_world``), so that a bake keeps its power; None for
+    anything else."""
+    if not isinstance(emitter, mi.Emitter) or emitter.class_name() != "EnvironmentMapEmitter":
+        return None
+    found = mi.traverse(emitter)
+    data = np.array(found["data"], dtype=np.float32)  # (H, W + 2, C): one halo column each side
+    if data.ndim != 3 or data.shape[-1] != 3:
+        return None
+    texels = data[None, :, 1:-1] * np.float32(dr.ravel(found["scale"])[0])
+    return EnvMap("latlong", texels, to_world=found["to_world"])
 
 
 def _area_filter(p: Parameterization, radiance, resolution: int, samples: int, to_world_jit):
@@ -367,17 +396,12 @@ def _area_filter(p: Parameterization, radiance, resolution: int, samples: int, t
 
 
 def splat_cones(texels: np.ndarray, p: Parameterization, cones, frame, per_axis: int = 64) -> np.ndarray:
-    """Add each cone's power to the texels it falls in (exactly, to its own sampling):
+    """Add each cone's power to the texels it falls in, exactly to its own sampling:
     ``per_axis²`` stratified directions uniform over the cone, each carrying
-    L(d) Ω_cone / count, divided by the solid angle of the texel that holds it.
-
-    A texel smaller than one sample's share of the cone (a sliver on a disc's rim, a
-    pole texel) would get a sample's whole power over its tiny solid angle; what a cone
-    adds to a texel is capped at the cone's peak radiance, the most its true mean can be.
+    L(d) Ω_cone / count into the texel that holds it (a :class:`~mi_envmap.resample.PowerGrid`:
+    a rim sliver pools with its nearest receiving texel), divided by that texel's solid angle.
     """
-    out = texels.astype(np.float64)
-    faces, h, w = texels.shape[:3]
-    omega = p.texel_solid_angles(h)
+    grid = PowerGrid(p, texels.shape[1])
     world_to_map = _jit_rotation(frame.inverse())
     a, b = np.meshgrid((np.arange(per_axis) + 0.5) / per_axis, (np.arange(per_axis) + 0.5) / per_axis)
     strata = mi.Point2f(a.ravel().astype(np.float32), b.ravel().astype(np.float32))
@@ -385,14 +409,7 @@ def splat_cones(texels: np.ndarray, p: Parameterization, cones, frame, per_axis:
         cos_max = float(np.cos(cone.half_angle))
         local = mi.warp.square_to_uniform_cone(strata, cos_max)
         d = mi.Frame3f(mi.Vector3f(*cone.axis)).to_world(local)
-        value = np.array(source_function(cone.radiance)(d), dtype=np.float64).T
         cone_omega = 2.0 * np.pi * (1.0 - cos_max)
-        d_map = d if world_to_map is None else world_to_map @ d
-        face, uv = p.direction_to_map(d_map)
-        face = np.array(face, dtype=np.int64)
-        row, col = p.texel_index(np.array(uv.x, dtype=np.float64), np.array(uv.y, dtype=np.float64), (h, w))
-        weight = cone_omega / len(face) / np.maximum(omega[face, row, col], 1e-30)
-        added = np.zeros_like(out)
-        np.add.at(added, (face, row, col), value * weight[:, None])
-        out += np.minimum(added, value.max(axis=0))
-    return out.astype(np.float32)
+        value = source_function(cone.radiance)(d)
+        grid.add(d if world_to_map is None else world_to_map @ d, value * (cone_omega / dr.width(d)))
+    return (texels.astype(np.float64) + grid.radiance()).astype(np.float32)

@@ -259,6 +259,22 @@ class Parameterization:
         return (np.clip(np.floor(v * h), 0, h - 1).astype(np.int64),
                 np.clip(np.floor(u * w), 0, w - 1).astype(np.int64))
 
+    def texel_at(self, face: mi.UInt32, uv: mi.Point2f, shape: tuple[int, int]) -> mi.UInt32:
+        """Flat index ``(face * H + row) * W + col`` of the texel that holds uv, as
+        :meth:`texel_index` picks it, on a grid of ``shape`` (H, W) per face: in range for
+        any input (NaN included), since rows and columns are clamped in float before the cast."""
+        h, w = shape
+        return flat_texel_index(face, dr.floor(uv.y * h), dr.floor(uv.x * w), self.face_count, h, w)
+
+    def onto_valid(self, face: mi.UInt32, uv: mi.Point2f) -> mi.Point2f:
+        """uv where :meth:`valid`, else a nearby point of the valid region (default: uv)."""
+        return uv
+
+    def texel_valid_fraction(self, resolution: int) -> np.ndarray:
+        """Share of each texel's area that lies in the valid region, (faces, H, W) float64
+        in [0, 1] (default: 1 for the texels :meth:`texel_valid` holds)."""
+        return self.texel_valid(resolution).astype(np.float64)
+
     def texel_centers_uv(self, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
         """uv of the texel centres as two (H, W) float64 arrays."""
         h, w = shape
@@ -336,6 +352,14 @@ def texel_points(p: Parameterization, resolution: int, samples: int) -> tuple[mi
     ff = np.broadcast_to(np.arange(faces)[:, None, None, None, None], shape)
     return (mi.UInt32(ff.ravel().astype(np.uint32)),
             mi.Point2f(uu.ravel().astype(np.float32), vv.ravel().astype(np.float32)))
+
+
+def flat_texel_index(face, row, col, faces: int, h: int, w: int) -> mi.UInt32:
+    """``(face * h + row) * w + col`` from float row and column, each clamped into its range
+    in float (a NaN to 0) before the cast, so that the index is in range by construction."""
+    row = dr.minimum(dr.select(row > 0.0, row, 0.0), h - 1.0)
+    col = dr.minimum(dr.select(col > 0.0, col, 0.0), w - 1.0)
+    return (dr.minimum(mi.UInt32(face), faces - 1) * h + mi.UInt32(row)) * w + mi.UInt32(col)
 
 
 def dilate_invalid(texels: np.ndarray, valid: np.ndarray, iterations: int = 2) -> np.ndarray:

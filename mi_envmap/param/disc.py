@@ -122,8 +122,14 @@ class DiscMap(Parameterization):
     def valid(self, face, uv):
         return disc_valid(uv)
 
+    def onto_valid(self, face, uv):
+        return onto_disc(uv)
+
     def texel_valid(self, resolution):
         return self.texel_solid_angles(resolution) > 0.0
+
+    def texel_valid_fraction(self, resolution):
+        return np.broadcast_to(texel_disc_area_fractions(resolution), self.shape(resolution)).copy()
 
     def texel_wholly_valid(self, resolution):
         return np.broadcast_to(texels_wholly_in_disc(resolution), self.shape(resolution)).copy()

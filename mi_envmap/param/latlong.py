@@ -22,7 +22,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .base import Parameterization
+from .base import Parameterization, flat_texel_index
 from .layouts import single
 
 
@@ -111,6 +111,12 @@ class LatLong(Parameterization):
         h, w = shape
         return (np.clip(np.floor(v * (h - 1) + 0.5), 0, h - 1).astype(np.int64),
                 np.clip(np.floor(u * w), 0, w - 1).astype(np.int64))
+
+    def texel_at(self, face, uv, shape):
+        h, w = shape
+        col = dr.floor(uv.x * w)
+        col = col - dr.floor(col / w) * w  # u wraps
+        return flat_texel_index(face, dr.floor(uv.y * (h - 1) + 0.5), col, 1, h, w)
 
     def texel_centers_uv(self, shape):
         h, w = shape

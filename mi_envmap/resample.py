@@ -1,0 +1,266 @@
+"""Resampling that keeps power by construction: every source texel's power lands, exactly,
+in the target texels whose strata its footprint meets.
+
+A map file's power is ``sum over texels of radiance x exact texel solid angle``
+(:meth:`~mi_envmap.envmap.EnvMap.power`). :func:`resample_map` is a *conservative gather*:
+
+1. Every target texel is cut into ``samples x samples`` strata; stratum ``j`` has the solid
+   angle ``ω_j`` (the target's analytic Jacobian at its centre times its uv area, 0 off the
+   valid region) and looks the source up at its centre's direction: the taps ``n`` of the
+   source's filter (bilinear: the 4 texels around it with weights ``β_n(j)``; nearest: one).
+2. Pass one: every source texel adds up the solid angle it meets, ``W_n = sum_j β_n(j) ω_j``.
+3. Pass two: stratum ``j`` brings ``sum_n β_n(j) ω_j P_n / W_n`` to its target texel, where
+   ``P_n = L_n Ω_n`` is texel ``n``'s power (``Ω_n`` its exact solid angle). Summed over the
+   strata, texel ``n`` gives away ``P_n`` exactly, shared in proportion to how much of each
+   stratum its footprint (its filter's support) holds.
+4. A texel that no stratum meets (``W_n = 0``: far smaller than a stratum) puts its power at
+   its centre's direction (:class:`PowerGrid`), onto the rim for a disc's rim texel.
+
+A target texel's radiance is the power it received over its exact solid angle, so the power
+of the result is the source's to float rounding, whatever ``samples``; as ``samples`` grows
+the result converges to the area-filtered bake of the source's reconstruction (for a smooth
+map, where ``W_n`` tends to ``Ω_n``). The source is read at the coarsest level of its mip
+chain (solid-angle-weighted, so it keeps every texel's power in the coarser texels that cover
+it) that still has as many texels as the bake has strata (:func:`source_level`), so that
+nearly every texel is met and the bake's cost follows the target, not the source.
+
+Target texels off the valid region (a disc's corners) hold no power: their directions do
+not exist. What :class:`PowerGrid` splats (step 4, the cones of built-in suns) lands in the
+texel that holds its direction, and a disc's rim texel with less than
+:data:`RECEIVER_FRACTION` of its area on the disc pools with the nearest texel that has
+more, sharing its radiance (a sliver's tiny solid angle would turn one splat into a spike).
+"""
+
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+from scipy import ndimage
+
+from .param.base import Parameterization
+
+__all__ = ["RECEIVER_FRACTION", "PowerGrid", "resample_map", "source_level", "padded_owners"]
+
+#: A target texel with less of its area on the valid region than this pools its power with
+#: the nearest texel that has more.
+RECEIVER_FRACTION = 0.5
+
+
+def _receiving_slots(p: Parameterization, resolution: int) -> np.ndarray:
+    """Flat texel index -> the flat index of the texel that collects its power: itself where
+    at least RECEIVER_FRACTION of it is valid, else the nearest such texel of its face."""
+    faces, h, w = p.shape(resolution)
+    keep = p.texel_valid_fraction(resolution) >= RECEIVER_FRACTION
+    slot = np.arange(faces * h * w).reshape(faces, h, w)
+    for f in range(faces):
+        if not keep[f].all():
+            rows, cols = ndimage.distance_transform_edt(~keep[f], return_distances=False, return_indices=True)
+            slot[f] = (f * h + rows) * w + cols
+    return slot.ravel()
+
+
+class PowerGrid:
+    """Power (radiance x sr) collected into the texels of ``p`` at face edge N.
+
+    Parameters
+    ----------
+    p : Parameterization
+    resolution : int
+        Face edge N.
+    """
+
+    def __init__(self, p: Parameterization, resolution: int):
+        self.param = p
+        self.shape = p.shape(resolution)
+        size = int(np.prod(self.shape))
+        self.omega = p.texel_solid_angles(resolution).ravel()
+        self.slot = _receiving_slots(p, resolution)
+        self.slot_omega = np.bincount(self.slot, weights=self.omega, minlength=size)
+        self._slot = mi.UInt32(self.slot.astype(np.uint32))
+        self._power = [dr.zeros(mi.Float64, size) for _ in range(3)]
+
+    def _texel(self, d_map: mi.Vector3f) -> mi.UInt32:
+        face, uv = self.param.direction_to_map(d_map)
+        return self.param.texel_at(face, uv, self.shape[1:])
+
+    def slot_of(self, d_map: mi.Vector3f) -> mi.UInt32:
+        """The receiving texel (flat index) that collects the power of map-frame directions."""
+        return dr.gather(mi.UInt32, self._slot, self._texel(d_map))
+
+    def add_to_slot(self, slot: mi.UInt32, power: mi.Color3f, active=True) -> None:
+        """Add ``power`` (radiance x sr, per channel) to receiving texels ``slot`` (from :meth:`slot_of`)."""
+        for c in range(3):
+            dr.scatter_reduce(dr.ReduceOp.Add, self._power[c], mi.Float64(power[c]), slot, active)
+
+    def add(self, d_map: mi.Vector3f, power: mi.Color3f, active=True) -> None:
+        """Add ``power`` (radiance x sr, per channel) at unit map-frame directions ``d_map``."""
+        self.add_to_slot(self.slot_of(d_map), power, active)
+
+    def power(self) -> np.ndarray:
+        """Collected power per receiving texel, (3, texels) float64 (0 in the texels that pool
+        into another)."""
+        dr.eval(self._power)
+        return np.stack([np.array(c, dtype=np.float64) for c in self._power])
+
+    def radiance(self, extra: np.ndarray | None = None) -> np.ndarray:
+        """Texels (faces, H, W, 3) float64: each texel's share of its slot's power over the
+        slot's solid angle; 0 off the valid region. Their sum times the exact texel solid
+        angles is the power added, plus ``extra`` ((3, texels) power added in each texel,
+        pooled as what :meth:`add` adds)."""
+        power = self.power()
+        if extra is not None:
+            power += np.stack([np.bincount(self.slot, weights=e, minlength=self.slot.size) for e in extra])
+        value = np.where(self.omega > 0, power[:, self.slot] / np.maximum(self.slot_omega[self.slot], 1e-300), 0.0)
+        return value.T.reshape(*self.shape, 3)
+
+
+def _rotate(transform, d):
+    return d if transform is None else transform @ d
+
+
+def source_level(env, p: Parameterization, resolution: int, samples: int):
+    """The level of ``env``'s mip chain that a bake into ``p`` at N with ``samples²`` strata
+    per texel reads: the coarsest with at least as many texels as the bake has strata (so
+    that nearly every texel is met by a stratum), as an EnvMap in ``env``'s frame."""
+    strata = p.texel_count(resolution) * samples * samples
+    if env.texel_count <= strata:
+        return env
+    levels = env.mip_chain()
+    chosen = [level for level in levels if level.size // 3 >= strata][-1]
+    return env if chosen is levels[0] else type(env)(env.param, chosen, to_world=env.to_world)
+
+
+def padded_owners(env) -> np.ndarray:
+    """For every entry of ``env``'s padded storage (:meth:`EnvMap.upload`, level 0), the flat
+    index of the texel it stands for: the texel a border copies, or for an entry off the valid
+    region (a disc's corners and border, which hold averages) the nearest valid texel."""
+    faces, h, w = env.shape
+    index = np.broadcast_to(np.arange(faces * h * w, dtype=np.float64).reshape(faces, h, w, 1), (faces, h, w, 3))
+    padded = env.param.pad(np.ascontiguousarray(index))[..., 0]
+    owner = np.clip(np.rint(padded), 0, faces * h * w - 1).astype(np.int64)
+    omega = env.solid_angles().ravel()
+    good = (np.abs(padded - owner) < 1e-6) & (omega[owner] > 0)
+    for f in range(faces):
+        if not good[f].all():
+            rows, cols = ndimage.distance_transform_edt(~good[f], return_distances=False, return_indices=True)
+            owner[f] = owner[f][rows, cols]
+    return owner.ravel()
+
+
+def _over_target_strata(p: Parameterization, resolution: int, samples: int, to_source, per_stratum):
+    """Per target texel (storage order), the sum over its ``samples x samples`` strata of
+    ``per_stratum(d, omega)``: ``d`` the stratum centre's direction in the source's map frame,
+    ``omega`` its solid angle (the Jacobian times the stratum's uv area, 0 off the valid
+    region). ``per_stratum`` returns a Color3f, or None for a pass of side effects only."""
+    faces, h, w = p.shape(resolution)
+    ub, vb = p.texel_bounds((h, w))
+    idx = dr.arange(mi.UInt32, faces * h * w)
+    face, row, col = idx // (h * w), (idx // w) % h, idx % w
+    u0, du = dr.gather(mi.Float, mi.Float(ub[:-1]), col), dr.gather(mi.Float, mi.Float(np.diff(ub)), col)
+    v0, dv = dr.gather(mi.Float, mi.Float(vb[:-1]), row), dr.gather(mi.Float, mi.Float(np.diff(vb)), row)
+    inv_s = 1.0 / samples
+    cell = du * dv * (inv_s * inv_s)
+
+    def row_of_strata(b, acc):
+        # one symbolic iteration per row of strata, the row itself unrolled
+        v = v0 + (mi.Float(b) + 0.5) * inv_s * dv
+        for a in range(samples):
+            uv = mi.Point2f(u0 + (a + 0.5) * inv_s * du, v)
+            omega = dr.select(p.valid(face, uv), p.jacobian(face, uv), 0.0) * cell
+            value = per_stratum(_rotate(to_source, p.map_to_direction(face, uv)), omega)
+            if value is not None:
+                acc = acc + value
+        return b + 1, acc
+
+    _, acc = dr.while_loop(state=(mi.UInt32(0), dr.zeros(mi.Color3f, dr.width(idx))),
+                           cond=lambda b, acc: b < samples, body=row_of_strata)
+    return acc
+
+
+class _SourceTaps:
+    """What a stratum reads of the source: the texels of its lookup's taps (flat indices of
+    real texels, via :func:`padded_owners`) and their weights."""
+
+    def __init__(self, env, filter: str):
+        self.env, self.filter = env, filter
+        self.owner = mi.UInt32(padded_owners(env).astype(np.uint32))
+
+    def __call__(self, d):
+        face, uv = self.env.param.direction_to_map(d)
+        indices, weights = self.env.taps(face, uv, self.filter)
+        return [dr.gather(mi.UInt32, self.owner, i) for i in indices], weights
+
+
+def resample_map(env, p: Parameterization, resolution: int, samples: int, to_target=None,
+                 filter: str = "bilinear") -> np.ndarray:
+    """The texels of EnvMap ``env`` resampled into ``p`` at face edge N, keeping each source
+    texel's power exactly (module docstring).
+
+    Parameters
+    ----------
+    env : EnvMap
+        The source (any parameterization and grid).
+    p : Parameterization
+    resolution : int
+        Face edge N of the target.
+    samples : int
+        Strata per target texel along each axis (>= 1).
+    to_target : mi.Transform4f, optional
+        Rotation from the source's map frame to the target's (None: the same frame).
+    filter : {'bilinear', 'nearest'}
+        The source's reconstruction, whose taps share out each texel's power.
+
+    Returns
+    -------
+    numpy.ndarray
+        (faces, H, W, 3) float64 radiance, >= 0, 0 off the valid region; its power equals
+        the source's to float rounding.
+    """
+    src = source_level(env, p, resolution, samples)
+    to_source = None if to_target is None else to_target.inverse()
+    taps = _SourceTaps(src, filter)
+    omega = src.solid_angles().ravel()
+    count = omega.size
+    met = dr.zeros(mi.Float, count)  # W_n: the strata's solid angle each source texel meets
+
+    def meet(d, stratum_omega):
+        owners, weights = taps(d)
+        for owner, weight in zip(owners, weights):
+            dr.scatter_reduce(dr.ReduceOp.Add, met, weight * stratum_omega, owner)
+
+    _over_target_strata(p, resolution, samples, to_source, meet)
+    dr.eval(met)
+    met_np = np.array(met, dtype=np.float64)
+    flat = src.texels.reshape(-1, 3).astype(np.float64)
+    power = flat * omega[:, None]
+    # each texel's power per unit of met solid angle; a texel no stratum meets is splat at its centre
+    per_met = mi.Color3f(*(mi.Float(np.where(met_np > 0, power[:, c] / np.maximum(met_np, 1e-300), 0.0)
+                                    .astype(np.float32)) for c in range(3)))
+
+    def share(d, stratum_omega):
+        owners, weights = taps(d)
+        value = dr.zeros(mi.Color3f, dr.width(stratum_omega))
+        for owner, weight in zip(owners, weights):
+            value += dr.gather(mi.Color3f, per_met, owner) * (weight * stratum_omega)
+        return value
+
+    gathered = _over_target_strata(p, resolution, samples, to_source, share)
+    grid = PowerGrid(p, resolution)
+    missed = np.flatnonzero((met_np <= 0) & (power.max(axis=1) > 0))
+    if missed.size:
+        _splat_centres(src, missed, power[missed], grid, to_target)
+    dr.eval(gathered)
+    return grid.radiance(np.array(gathered, dtype=np.float64))
+
+
+def _splat_centres(env, index: np.ndarray, power: np.ndarray, grid: PowerGrid, to_target) -> None:
+    """Add ``power`` ((n, 3) float64) of source texels ``index`` at their centres' directions
+    (their onto the valid region where a disc's rim texel has its centre off the disc)."""
+    p, (faces, h, w) = env.param, env.shape
+    face, row, col = np.unravel_index(index, (faces, h, w))
+    ub, vb = p.texel_bounds((h, w))
+    f = mi.UInt32(face.astype(np.uint32))
+    uv = p.onto_valid(f, mi.Point2f(mi.Float(0.5 * (ub[col] + ub[col + 1])), mi.Float(0.5 * (vb[row] + vb[row + 1]))))
+    d = _rotate(to_target, p.map_to_direction(f, uv))
+    grid.add(d, mi.Color3f(*(mi.Float(power[:, c]) for c in range(3))))

@@ -1,0 +1,140 @@
+"""What the power-keeping resampling of map files proves: a sun at a random sub-texel
+position keeps its power in every parameterization (today's point-sampled bake, the control,
+does not), a smooth map agrees with the converged area-filtered bake, a round trip keeps the
+power, a disc's corners get none and its rim slivers no spikes, every index stays in range."""
+
+from __future__ import annotations
+
+import math
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+import pytest
+
+from mi_envmap import resample
+from mi_envmap.envmap import EnvMap, bake
+from mi_envmap.param import PARAMETERIZATIONS, get
+
+NAMES = list(PARAMETERIZATIONS)
+SUN_RADIANCE = 3e4
+SUN_HALF_ANGLE = math.radians(0.25)  # a 0.5-degree sun
+
+
+def sun_panorama(rows: int, seed: int, sky: float = 1.0) -> tuple[EnvMap, np.ndarray]:
+    """A lat-long map of a uniform sky with a 0.5-degree sun of 3e4 at a random direction,
+    its texels holding the sun's exact coverage (32 x 32 points per texel near the sun);
+    and the sun's axis."""
+    rng = np.random.default_rng(seed)
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    p = get("latlong")
+    h, w = rows, 2 * rows
+    ub, vb = p.texel_bounds((h, w))
+    s = (np.arange(32) + 0.5) / 32
+    u = (ub[:-1, None] + np.diff(ub)[:, None] * s).ravel()            # (w * 32)
+    v = (vb[:-1, None] + np.diff(vb)[:, None] * s).ravel()            # (h * 32)
+    theta, phi = np.pi * v[:, None], 2 * np.pi * u[None, :]
+    d = np.stack([np.sin(phi) * np.sin(theta), np.cos(theta) + 0 * phi, -np.cos(phi) * np.sin(theta)], -1)
+    inside = (d @ axis >= math.cos(SUN_HALF_ANGLE)).astype(np.float64)
+    # coverage weighted by the Jacobian (sin θ) over each texel's 32 x 32 points
+    weight = np.broadcast_to(np.sin(theta), inside.shape)
+    cover = (inside * weight).reshape(h, 32, w, 32).sum(axis=(1, 3)) / \
+        np.maximum(weight.reshape(h, 32, w, 32).sum(axis=(1, 3)), 1e-30)
+    texels = np.full((1, h, w, 3), sky, np.float32)
+    texels[0] += (SUN_RADIANCE * cover)[..., None].astype(np.float32)
+    return EnvMap("latlong", texels), axis
+
+
+def today(env: EnvMap, name: str, n: int, samples: int = 4) -> EnvMap:
+    """The bake before this module: point samples of the bilinear lookup."""
+    return bake(env.radiance_function("bilinear"), name, n, samples=samples)
+
+
+def relative_power_error(baked: EnvMap, source: EnvMap) -> float:
+    return float(np.abs(baked.power() / source.power() - 1).max())
+
+
+# 1. a sun at a random sub-texel position keeps its power -------------------------------------
+@pytest.mark.parametrize("name", NAMES)
+def test_1_sun_keeps_its_power_in_every_parameterization(name):
+    env, _ = sun_panorama(256, seed=hash(name) % 1000)
+    assert env.texels.max() > 1000  # the sun is there
+    for n in (4, 8, 16):
+        assert relative_power_error(bake(env, name, n), env) < 1e-3, n
+
+
+def test_1b_todays_point_sampled_bake_fails_the_same_figure():
+    """The control: 4 x 4 samples of the lookup per texel lose or invent the sun's power."""
+    env, _ = sun_panorama(256, seed=3)
+    worst = max(relative_power_error(today(env, name, n), env) for name in NAMES for n in (4, 8, 16))
+    assert worst > 1e-2
+
+
+# 2. a smooth map agrees with the converged bake of before --------------------------------------
+def smooth(d):
+    return mi.Color3f(1.0 + 0.5 * d.x + 0.3 * d.y * d.y, 2.0 + d.z, 0.5 + 0.25 * dr.sin(3.0 * d.x) * d.y)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_2_smooth_map_converges_to_the_area_filter(name):
+    """Against today's bake with 32 x 32 samples (converged): the relative RMS texel error
+    is below 5 % at 4 x 4 strata and below 3 % at 16 x 16, falling with the strata unless
+    already below 0.2 % (a disc's rim texels converge slowest)."""
+    source = bake(smooth, "cube", 48, samples=4)
+    converged = today(source, name, 16, samples=32)
+    valid = get(name).texel_valid(16)
+
+    def rms(samples):
+        rel = (bake(source, name, 16, samples=samples).texels - converged.texels)[valid] / converged.texels[valid]
+        return float(np.sqrt(np.mean(rel ** 2)))
+
+    coarse, fine = rms(4), rms(16)
+    assert coarse < 0.05 and fine < 0.03 and (fine < 0.8 * coarse or coarse < 2e-3), (coarse, fine)
+
+
+# 3. round trip ------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", NAMES)
+def test_3_round_trip_keeps_the_power(name):
+    env, _ = sun_panorama(128, seed=11)
+    there = bake(env, name, 24 if get(name).even_resolution else 23)
+    back = bake(there, "latlong", 128)
+    assert relative_power_error(there, env) < 1e-5
+    assert relative_power_error(back, env) < 1e-5
+
+
+# 4. disc maps: nothing off the disc, no spikes on the rim ----------------------------------------
+@pytest.mark.parametrize("name", [n for n in NAMES if get(n).invalid_region])
+def test_4_constant_map_stays_constant_on_a_disc(name):
+    source = EnvMap("cube", np.ones((6, 16, 16, 3), np.float32))
+    for n in (8, 31 if not get(name).even_resolution else 32):
+        baked = bake(source, name, n)
+        valid = get(name).texel_valid(n)
+        assert np.all(baked.texels[~valid] == 0.0)
+        assert np.abs(baked.texels[valid] - 1.0).max() < 0.25, n
+        assert relative_power_error(baked, source) < 1e-5
+
+
+# 5. rotated frames keep the power -------------------
+def test_5_rotated_frames_keep_the_power():
+    env, _ = sun_panorama(128, seed=5)
+    turned = EnvMap("latlong", env.texels, to_world=mi.ScalarTransform4f().rotate([1, 1, 0], 37))
+    baked = bake(turned, "octahedral", 16, to_world=mi.ScalarTransform4f().rotate([0, 0, 1], 11))
+    assert relative_power_error(baked, env) < 1e-5
+
+
+# 6. every gather and scatter index in range -------------------------------------------------
+@pytest.mark.slow
+def test_6_indices_in_range_under_jit_debug():
+    """Dr.Jit's debug mode checks every index: a bake of every parameterization into others
+    reports none out of range; the control, an out-of-range gather, is reported."""
+    env, _ = sun_panorama(32, seed=2)
+    dr.set_flag(dr.JitFlag.Debug, True)
+    try:
+        for name in NAMES:
+            baked = bake(env, name, 6)
+            dr.eval(bake(baked, "sphere", 5).texels.sum(), bake(baked, "latlong", 7, filter="nearest").texels.sum())
+        with pytest.raises(RuntimeError, match="out-of-bounds"):
+            dr.eval(dr.gather(mi.Float, mi.Float([1.0, 2.0]), mi.UInt32(5)))
+    finally:
+        dr.set_flag(dr.JitFlag.Debug, False)
