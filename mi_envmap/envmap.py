@@ -339,6 +339,20 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
     return EnvMap(p, texels, to_world=frame)
 
 
+def bake_check(env: EnvMap, source, samples: int = 4, filter: str = "bilinear") -> dict:
+    """How far the bake ``env`` (of ``source`` with ``samples`` strata per axis) lies from a
+    converged bake of the same grid and frame, with :data:`~mi_envmap.resample.REFERENCE_FACTOR`
+    times the strata per axis (at most MAX_SAMPLES): :func:`mi_envmap.resample.bake_error`'s
+    figures and ``reference_samples``."""
+    from .limits import MAX_SAMPLES
+    from .resample import REFERENCE_FACTOR, bake_error
+
+    reference_samples = min(MAX_SAMPLES, samples * REFERENCE_FACTOR)
+    reference = bake(source, env.param, env.resolution, samples=reference_samples, to_world=env.to_world,
+                     filter=filter)
+    return {**bake_error(env, reference), "reference_samples": reference_samples}
+
+
 def map_of_envmap_emitter(emitter) -> EnvMap | None:
     """The lat-long EnvMap that a Mitsuba ``envmap`` emitter of an RGB variant holds (its
     texels times its ``scale``, its ``to_world``), so that a bake keeps its power; None for

@@ -21,8 +21,9 @@ of the result is the source's to float rounding, whatever ``samples``; as ``samp
 the result converges to the area-filtered bake of the source's reconstruction (for a smooth
 map, where ``W_n`` tends to ``Ω_n``). The source is read at the coarsest level of its mip
 chain (solid-angle-weighted, so it keeps every texel's power in the coarser texels that cover
-it) that still has as many texels as the bake has strata (:func:`source_level`), so that
-nearly every texel is met and the bake's cost follows the target, not the source.
+it) that still has :data:`LEVEL_TEXELS_PER_STRATUM` texels per stratum of the bake
+(:func:`source_level`): a bright texel spreads over at most about a stratum, and the
+bake's cost follows the target, not the source.
 
 Target texels off the valid region (a disc's corners) hold no power: their directions do
 not exist. What :class:`PowerGrid` splats (step 4, the cones of built-in suns) lands in the
@@ -33,6 +34,8 @@ more, sharing its radiance (a sliver's tiny solid angle would turn one splat int
 
 from __future__ import annotations
 
+import math
+
 import drjit as dr
 import mitsuba as mi
 import numpy as np
@@ -40,11 +43,17 @@ from scipy import ndimage
 
 from .param.base import Parameterization
 
-__all__ = ["RECEIVER_FRACTION", "PowerGrid", "resample_map", "source_level", "padded_owners"]
+__all__ = ["RECEIVER_FRACTION", "REFERENCE_FACTOR", "PowerGrid", "resample_map", "source_level", "padded_owners",
+           "bake_error", "LEVEL_TEXELS_PER_STRATUM"]
 
 #: A target texel with less of its area on the valid region than this pools its power with
 #: the nearest texel that has more.
 RECEIVER_FRACTION = 0.5
+#: The source's mip level read has at least this many texels per stratum of the bake (so
+#: that a bright texel is not spread over more than about a stratum).
+LEVEL_TEXELS_PER_STRATUM = 1
+#: Rec. 709 luminance weights (mi.luminance's).
+_LUMINANCE = np.array([0.212671, 0.715160, 0.072169])
 
 
 def _receiving_slots(p: Parameterization, resolution: int) -> np.ndarray:
@@ -121,13 +130,13 @@ def _rotate(transform, d):
 
 def source_level(env, p: Parameterization, resolution: int, samples: int):
     """The level of ``env``'s mip chain that a bake into ``p`` at N with ``samples²`` strata
-    per texel reads: the coarsest with at least as many texels as the bake has strata (so
-    that nearly every texel is met by a stratum), as an EnvMap in ``env``'s frame."""
+    per texel reads: the coarsest with at least LEVEL_TEXELS_PER_STRATUM texels per stratum
+    of the bake, as an EnvMap in ``env``'s frame."""
     strata = p.texel_count(resolution) * samples * samples
-    if env.texel_count <= strata:
+    if env.texel_count <= LEVEL_TEXELS_PER_STRATUM * strata:
         return env
     levels = env.mip_chain()
-    chosen = [level for level in levels if level.size // 3 >= strata][-1]
+    chosen = [level for level in levels if level.size // 3 >= LEVEL_TEXELS_PER_STRATUM * strata][-1]
     return env if chosen is levels[0] else type(env)(env.param, chosen, to_world=env.to_world)
 
 
@@ -264,3 +273,31 @@ def _splat_centres(env, index: np.ndarray, power: np.ndarray, grid: PowerGrid, t
     uv = p.onto_valid(f, mi.Point2f(mi.Float(0.5 * (ub[col] + ub[col + 1])), mi.Float(0.5 * (vb[row] + vb[row + 1]))))
     d = _rotate(to_target, p.map_to_direction(f, uv))
     grid.add(d, mi.Color3f(*(mi.Float(power[:, c]) for c in range(3))))
+
+
+#: The converged bake a bake is checked against has this many times its strata per axis.
+REFERENCE_FACTOR = 4
+
+
+def bake_error(baked, reference) -> dict:
+    """A bake against a converged bake of the same grid (``REFERENCE_FACTOR`` x its strata
+    per axis), texel by texel over the sphere.
+
+    Returns
+    -------
+    dict
+        ``relative_rms``: sqrt(sum Ω |m - r|² / sum Ω |r|²) over texels and channels (the
+        map's direction-space RMS error against the converged one, relative to its RMS
+        radiance); ``max_relative``: the largest |m - r| / r of a texel whose converged
+        luminance is at least 1 % of the map's mean; ``power``: the two maps' relative power
+        difference (RGB, largest).
+    """
+    omega = baked.solid_angles()[..., None]
+    m, r = baked.texels.astype(np.float64), reference.texels.astype(np.float64)
+    relative_rms = math.sqrt(float(np.sum(omega * (m - r) ** 2)) / max(float(np.sum(omega * r ** 2)), 1e-300))
+    lum_r = r @ _LUMINANCE
+    mean = float(np.sum(omega[..., 0] * lum_r)) / (4.0 * math.pi)
+    lit = (lum_r >= 0.01 * mean) & (omega[..., 0] > 0)
+    max_relative = float(np.max(np.abs(m @ _LUMINANCE - lum_r)[lit] / lum_r[lit])) if lit.any() else 0.0
+    power = float(np.max(np.abs(baked.power() / np.maximum(reference.power(), 1e-300) - 1.0)))
+    return {"relative_rms": relative_rms, "max_relative": max_relative, "power": power}

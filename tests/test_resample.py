@@ -31,18 +31,20 @@ def sun_panorama(rows: int, seed: int, sky: float = 1.0) -> tuple[EnvMap, np.nda
     p = get("latlong")
     h, w = rows, 2 * rows
     ub, vb = p.texel_bounds((h, w))
+    # only the rows within a degree of the sun hold any of it
+    theta_sun = math.acos(float(np.clip(axis[1], -1.0, 1.0)))
+    near = np.flatnonzero((np.pi * vb[1:] > theta_sun - math.radians(1)) & (np.pi * vb[:-1] < theta_sun + math.radians(1)))
     s = (np.arange(32) + 0.5) / 32
-    u = (ub[:-1, None] + np.diff(ub)[:, None] * s).ravel()            # (w * 32)
-    v = (vb[:-1, None] + np.diff(vb)[:, None] * s).ravel()            # (h * 32)
+    u = (ub[:-1, None] + np.diff(ub)[:, None] * s).ravel()                        # (w * 32)
+    v = (vb[near][:, None] + np.diff(vb)[near][:, None] * s).ravel()              # (rows near * 32)
     theta, phi = np.pi * v[:, None], 2 * np.pi * u[None, :]
     d = np.stack([np.sin(phi) * np.sin(theta), np.cos(theta) + 0 * phi, -np.cos(phi) * np.sin(theta)], -1)
     inside = (d @ axis >= math.cos(SUN_HALF_ANGLE)).astype(np.float64)
     # coverage weighted by the Jacobian (sin θ) over each texel's 32 x 32 points
-    weight = np.broadcast_to(np.sin(theta), inside.shape)
-    cover = (inside * weight).reshape(h, 32, w, 32).sum(axis=(1, 3)) / \
-        np.maximum(weight.reshape(h, 32, w, 32).sum(axis=(1, 3)), 1e-30)
+    weight = np.broadcast_to(np.sin(theta), inside.shape).reshape(near.size, 32, w, 32)
+    cover = (inside.reshape(near.size, 32, w, 32) * weight).sum(axis=(1, 3)) / np.maximum(weight.sum(axis=(1, 3)), 1e-30)
     texels = np.full((1, h, w, 3), sky, np.float32)
-    texels[0] += (SUN_RADIANCE * cover)[..., None].astype(np.float32)
+    texels[0, near] += (SUN_RADIANCE * cover)[..., None].astype(np.float32)
     return EnvMap("latlong", texels), axis
 
 

@@ -31,6 +31,8 @@ def add_parser(sub) -> None:
     p.add_argument("--in-param", choices=names, metavar="P",
                    help="parameterization of IN, if its header does not say")
     p.add_argument("--in-layout", metavar="L", help="layout of IN, if its header does not say")
+    p.add_argument("--no-bake-check", action="store_true",
+                   help="skip the check of the bake against a converged bake (4 x the samples per axis)")
     p.set_defaults(func=run)
 
 
@@ -45,4 +47,13 @@ def run(args) -> int:
     print(f"texels: {env.texel_count} ({f} x {h} x {w})")
     print(f"power (sum of texel radiance x solid angle, RGB): "
           f"{power[0]:.6g} {power[1]:.6g} {power[2]:.6g}")
+    if not args.no_bake_check:
+        from ..envmap import bake_check, load_source
+
+        source = load_source(args.input, param=args.in_param, layout=args.in_layout)
+        with status("checking the bake against a converged one"):
+            check = bake_check(env, source, args.samples, args.filter)
+        print(f"bake error against a converged bake ({check['reference_samples']} x "
+              f"{check['reference_samples']} samples per texel): relative RMS {check['relative_rms']:.3g}, "
+              f"largest texel {check['max_relative']:.3g}, power {check['power']:.2g}")
     return 0
