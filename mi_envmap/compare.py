@@ -588,6 +588,8 @@ class Comparison:
     captures: dict = field(default_factory=dict)
     #: direction-space errors, once per parameterization: name -> QuadratureError
     directions: dict = field(default_factory=dict)
+    #: the bake of each parameterization's map against a converged one: name -> envmap.bake_check
+    bake_checks: dict = field(default_factory=dict)
 
     @property
     def out(self) -> Path:
@@ -790,6 +792,8 @@ def _definitions() -> dict:
     out = {name: {"description": e.description, "unit": e.unit, "better": e.better} for name, e in ESTIMATES.items()}
     for name, (description, unit, _) in ALIASING_ESTIMATES.items():
         out[name] = {"description": description, "unit": unit, "better": "lower"}
+    for name, (description, unit) in BAKE_FIGURES.items():
+        out[name] = {"description": description, "unit": unit, "better": "lower"}
     return out
 
 
@@ -892,10 +896,11 @@ def direction_error(c: Comparison, p: str) -> quadrature.QuadratureError:
     """The map of parameterization ``p`` at the comparison's texel count against its exact
     source over the sphere (:func:`mi_envmap.quadrature.direction_error`, the cones
     integrated apart; a mipmap filter looks up its finest level); once per parameterization."""
-    from .envmap import bake
+    from .envmap import bake, bake_check
     from .sources import ConcentratedSource
     if p not in c.directions:
         env = bake(c.source, p, c.resolutions[p])
+        c.bake_checks[p] = bake_check(env, c.source)
         lookup = "bilinear" if c.settings.filter == "mipmap" else c.settings.filter
         cones = None if isinstance(c.source, ConcentratedSource) else c.cones
         c.directions[p] = quadrature.direction_error(env, c.source, lookup, cones=cones)
@@ -928,9 +933,26 @@ def compare_configuration(c: Comparison, refs: References, p: str, mode: str,
              "direction": None if direction is None else
              {region: getattr(direction, region).to_dict() for region in REGIONS},
              "metrics": {"seam_pixel_share": float(seam.mean()),
-                         "seam_error_share": _error_share(pairs.maps("relmse").mean(axis=0), seam)},
+                         "seam_error_share": _error_share(pairs.maps("relmse").mean(axis=0), seam),
+                         **({} if direction is None else _bake_figures(c.bake_checks[p], direction))},
              "images": images}
     return entry, summaries, renders.seconds
+
+
+#: The bake's figures of a configuration (its map against a converged bake of the same grid).
+BAKE_FIGURES = {
+    "bake_error_rel": ("RMS over the sphere of the map minus a converged bake of the same grid (4 x the "
+                       "samples per axis), relative to its RMS radiance: the bake's own error", "1"),
+    "bake_error_share": ("the bake's share of the direction-space squared error, "
+                         "(bake_error_rel / direction_rmse_rel)^2", "1"),
+}
+
+
+def _bake_figures(check: dict, direction: quadrature.QuadratureError) -> dict:
+    """The configuration's :data:`BAKE_FIGURES` from its bake check and direction-space error."""
+    total = direction.total.relative
+    share = (check["relative_rms"] / total) ** 2 if total > 0 else math.nan
+    return {"bake_error_rel": check["relative_rms"], "bake_error_share": share}
 
 
 def _configuration_images(out: Path, name: str, p: str, n: int, image, bias, flip, alias_map, seam,

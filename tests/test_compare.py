@@ -71,6 +71,9 @@ def test_1_compare_writes_renders_heatmaps_report_and_a_table_of_100_columns(tmp
         assert d["total"]["squared_error"] == pytest.approx(
             d["concentrated"]["squared_error"] + d["rest"]["squared_error"], rel=1e-12)
         assert d["concentrated"]["squared_error"] > d["rest"]["squared_error"]  # a 2-degree sun at 200
+        # the bake's own error, apart: its map against a converged bake, far below the total
+        m = c["metrics"]
+        assert 0 <= m["bake_error_rel"] < 0.3 * d["total"]["relative"] and 0 <= m["bake_error_share"] < 0.1
         for rel in c["images"].values():
             assert (out / rel).is_file()
         # equal stored texel count: that of a cube of 8 x 8 per face, give or take rounding
@@ -86,7 +89,9 @@ def test_1_compare_writes_renders_heatmaps_report_and_a_table_of_100_columns(tmp
                 assert sorted(m for g in r["groups"] for m in g["members"]) == [f"cube-{mode}", f"sphere-{mode}"]
     assert set(report["versions"]) >= {"mitsuba", "drjit", "variant"}
     header = (out / "report.csv").read_text().splitlines()[0].split(",")
-    assert {"rmse", "rmse.low", "rmse.high", "flip@concentrated.high", "direction_rmse@rest"} <= set(header)
+    assert {"rmse", "rmse.low", "rmse.high", "flip@concentrated.high", "direction_rmse@rest",
+            "bake_error_rel", "bake_error_share"} <= set(header)
+    assert "bake_error_rel" in (out / "report.html").read_text()
     for name in ("report.html", "contact_sheet.png", "reference.exr", "concentrated_mask.png"):
         assert (out / name).is_file()
     # the table: its headline figures with intervals and ranks within 100 columns, uncut
@@ -97,6 +102,7 @@ def test_1_compare_writes_renders_heatmaps_report_and_a_table_of_100_columns(tmp
     for word in ("rmse", "relmse", "flip", "ciede2000_mean", "noise floor", "cube-reflectmap", "["):
         assert word in table, word
     assert "emitter rmse: " in printed and "reflectmap flip: " in printed
+    assert "bake error (map vs a converged bake of its grid)" in printed
 
 
 def test_1b_dynamic_mode_captures_from_the_object_for_every_pair(tmp_path):

@@ -79,5 +79,11 @@ def run_compare(settings):
             bar.update(task, completed=done, total=total, description=label)
 
         outcome = compare.run(settings, progress=step)
-    print_table(outcome.results, console=Console(width=TABLE_WIDTH))
+    console = Console(width=TABLE_WIDTH)
+    print_table(outcome.results, console=console)
+    baked = [c for c in outcome.results["configurations"] if "bake_error_rel" in c.get("metrics", {})]
+    if baked:
+        console.print("bake error (map vs a converged bake of its grid) / direction-space error, relative RMS: "
+                      + ", ".join(f"{c['name']} {c['metrics']['bake_error_rel']:.2g} / "
+                                  f"{c['direction']['total']['relative']:.2g}" for c in baked), highlight=False)
     return outcome
