@@ -64,6 +64,7 @@ class EnvMap(MapSource):
         self._world_to_map = _jit_rotation(self.to_world.inverse())
         self._levels = [texels]  # the mip chain, once a mipmap lookup asked for it
         self._mip_built = False
+        self._level_maps = {}  # level -> EnvMap, for bakes that read a coarser level
         self._data = None  # padded Dr.Jit storage, made on the first lookup
 
     # ----------------------------------------------------------- properties
@@ -91,6 +92,14 @@ class EnvMap(MapSource):
             self._mip_built = True
             self._data = None
         return self._levels
+
+    def level_map(self, level: int) -> "EnvMap":
+        """The EnvMap of mip level ``level`` (0: this map), in this map's frame, made once."""
+        if level == 0:
+            return self
+        if level not in self._level_maps:
+            self._level_maps[level] = EnvMap(self.param, self.mip_chain()[level], to_world=self.to_world)
+        return self._level_maps[level]
 
     # -------------------------------------------------------------- storage
     def upload(self):

@@ -22,7 +22,7 @@ the result converges to the area-filtered bake of the source's reconstruction (f
 map, where ``W_n`` tends to ``Ω_n``). The source is read at the coarsest level of its mip
 chain (solid-angle-weighted, so it keeps every texel's power in the coarser texels that cover
 it) that still has :data:`LEVEL_TEXELS_PER_STRATUM` texels per stratum of the bake
-(:func:`source_level`): a bright texel spreads over at most about a stratum, and the
+(:func:`source_level`): a bright texel spreads over at most about a quarter of a stratum, and the
 bake's cost follows the target, not the source.
 
 Target texels off the valid region (a disc's corners) hold no power: their directions do
@@ -35,6 +35,7 @@ more, sharing its radiance (a sliver's tiny solid angle would turn one splat int
 from __future__ import annotations
 
 import math
+import weakref
 
 import drjit as dr
 import mitsuba as mi
@@ -50,8 +51,9 @@ __all__ = ["RECEIVER_FRACTION", "REFERENCE_FACTOR", "PowerGrid", "resample_map",
 #: the nearest texel that has more.
 RECEIVER_FRACTION = 0.5
 #: The source's mip level read has at least this many texels per stratum of the bake (so
-#: that a bright texel is not spread over more than about a stratum).
-LEVEL_TEXELS_PER_STRATUM = 1
+#: that a bright texel spreads over at most about a quarter of a stratum across; a texel that
+#: no stratum meets lands at its centre).
+LEVEL_TEXELS_PER_STRATUM = 16
 #: Rec. 709 luminance weights (mi.luminance's).
 _LUMINANCE = np.array([0.212671, 0.715160, 0.072169])
 
@@ -136,8 +138,20 @@ def source_level(env, p: Parameterization, resolution: int, samples: int):
     if env.texel_count <= LEVEL_TEXELS_PER_STRATUM * strata:
         return env
     levels = env.mip_chain()
-    chosen = [level for level in levels if level.size // 3 >= LEVEL_TEXELS_PER_STRATUM * strata][-1]
-    return env if chosen is levels[0] else type(env)(env.param, chosen, to_world=env.to_world)
+    chosen = [k for k, level in enumerate(levels) if level.size // 3 >= LEVEL_TEXELS_PER_STRATUM * strata][-1]
+    return env.level_map(chosen)
+
+
+#: What a source's bakes share, once per EnvMap: its padded owners and texel powers.
+_PREPARED = weakref.WeakKeyDictionary()
+
+
+def _prepared(env) -> tuple:
+    """(mi.UInt32 padded owners, (n, 3) float64 texel powers) of ``env``, made once."""
+    if env not in _PREPARED:
+        power = env.texels.reshape(-1, 3).astype(np.float64) * env.solid_angles().reshape(-1, 1)
+        _PREPARED[env] = (mi.UInt32(padded_owners(env).astype(np.uint32)), power)
+    return _PREPARED[env]
 
 
 def padded_owners(env) -> np.ndarray:
@@ -191,9 +205,8 @@ class _SourceTaps:
     """What a stratum reads of the source: the texels of its lookup's taps (flat indices of
     real texels, via :func:`padded_owners`) and their weights."""
 
-    def __init__(self, env, filter: str):
-        self.env, self.filter = env, filter
-        self.owner = mi.UInt32(padded_owners(env).astype(np.uint32))
+    def __init__(self, env, filter: str, owner: mi.UInt32):
+        self.env, self.filter, self.owner = env, filter, owner
 
     def __call__(self, d):
         face, uv = self.env.param.direction_to_map(d)
@@ -228,10 +241,9 @@ def resample_map(env, p: Parameterization, resolution: int, samples: int, to_tar
     """
     src = source_level(env, p, resolution, samples)
     to_source = None if to_target is None else to_target.inverse()
-    taps = _SourceTaps(src, filter)
-    omega = src.solid_angles().ravel()
-    count = omega.size
-    met = dr.zeros(mi.Float, count)  # W_n: the strata's solid angle each source texel meets
+    owner, power = _prepared(src)
+    taps = _SourceTaps(src, filter, owner)
+    met = dr.zeros(mi.Float, power.shape[0])  # W_n: the strata's solid angle each source texel meets
 
     def meet(d, stratum_omega):
         owners, weights = taps(d)
@@ -241,8 +253,6 @@ def resample_map(env, p: Parameterization, resolution: int, samples: int, to_tar
     _over_target_strata(p, resolution, samples, to_source, meet)
     dr.eval(met)
     met_np = np.array(met, dtype=np.float64)
-    flat = src.texels.reshape(-1, 3).astype(np.float64)
-    power = flat * omega[:, None]
     # each texel's power per unit of met solid angle; a texel no stratum meets is splat at its centre
     per_met = mi.Color3f(*(mi.Float(np.where(met_np > 0, power[:, c] / np.maximum(met_np, 1e-300), 0.0)
                                     .astype(np.float32)) for c in range(3)))

@@ -29,7 +29,7 @@ from .errors import InputError
 
 __all__ = ["BUILTINS", "MapSource", "Cone", "ConcentratedSource", "source_function", "test_source",
            "sunsky_emitter", "sunsky_source", "sunsky_options", "parse_builtin", "check_source",
-           "is_builtin", "direction_from_angles", "builtin_test_environment"]
+           "is_builtin", "direction_from_angles", "builtin_test_environment", "sun_panorama_texels"]
 
 #: Names accepted after ``builtin:``, with a line each for ``--help``.
 BUILTINS = {
@@ -248,3 +248,32 @@ def check_source(spec) -> None:
 
 def is_builtin(spec) -> bool:
     return isinstance(spec, str) and spec.startswith("builtin:")
+
+
+def sun_panorama_texels(rows: int, axis, radiance: float, half_angle: float, sky: float = 1.0):
+    """Texels (1, rows, 2 rows, 3) float32 of a lat-long map (Mitsuba's grid) of a uniform sky
+    plus a sun disc of ``radiance`` and ``half_angle`` (rad) about unit ``axis`` (map frame),
+    each texel holding the sun's exact share of it to 32 x 32 points (Jacobian-weighted): a
+    sun at any sub-texel position, for tests and benchmarks."""
+    import numpy as np
+
+    from .param import get
+
+    axis = np.asarray(axis, dtype=np.float64)
+    h, w = rows, 2 * rows
+    ub, vb = get("latlong").texel_bounds((h, w))
+    # only the rows within a degree of the sun hold any of it
+    theta_sun = math.acos(float(np.clip(axis[1], -1.0, 1.0)))
+    reach = half_angle + math.radians(1.0)
+    near = np.flatnonzero((np.pi * vb[1:] > theta_sun - reach) & (np.pi * vb[:-1] < theta_sun + reach))
+    s = (np.arange(32) + 0.5) / 32
+    u = (ub[:-1, None] + np.diff(ub)[:, None] * s).ravel()
+    v = (vb[near][:, None] + np.diff(vb)[near][:, None] * s).ravel()
+    theta, phi = np.pi * v[:, None], 2 * np.pi * u[None, :]
+    d = np.stack([np.sin(phi) * np.sin(theta), np.cos(theta) + 0 * phi, -np.cos(phi) * np.sin(theta)], -1)
+    inside = (d @ axis >= math.cos(half_angle)).reshape(near.size, 32, w, 32)
+    weight = np.broadcast_to(np.sin(theta), d.shape[:2]).reshape(near.size, 32, w, 32)
+    cover = (inside * weight).sum(axis=(1, 3)) / np.maximum(weight.sum(axis=(1, 3)), 1e-30)
+    texels = np.full((1, h, w, 3), sky, np.float32)
+    texels[0, near] += (radiance * cover)[..., None].astype(np.float32)
+    return texels

@@ -15,6 +15,7 @@ import pytest
 from mi_envmap import resample
 from mi_envmap.envmap import EnvMap, bake
 from mi_envmap.param import PARAMETERIZATIONS, get
+from mi_envmap.sources import sun_panorama_texels
 
 NAMES = list(PARAMETERIZATIONS)
 SUN_RADIANCE = 3e4
@@ -22,30 +23,11 @@ SUN_HALF_ANGLE = math.radians(0.25)  # a 0.5-degree sun
 
 
 def sun_panorama(rows: int, seed: int, sky: float = 1.0) -> tuple[EnvMap, np.ndarray]:
-    """A lat-long map of a uniform sky with a 0.5-degree sun of 3e4 at a random direction,
-    its texels holding the sun's exact coverage (32 x 32 points per texel near the sun);
-    and the sun's axis."""
-    rng = np.random.default_rng(seed)
-    axis = rng.normal(size=3)
+    """A lat-long map of a uniform sky with a 0.5-degree sun of 3e4 at a random direction
+    (:func:`mi_envmap.sources.sun_panorama_texels`); and the sun's axis."""
+    axis = np.random.default_rng(seed).normal(size=3)
     axis /= np.linalg.norm(axis)
-    p = get("latlong")
-    h, w = rows, 2 * rows
-    ub, vb = p.texel_bounds((h, w))
-    # only the rows within a degree of the sun hold any of it
-    theta_sun = math.acos(float(np.clip(axis[1], -1.0, 1.0)))
-    near = np.flatnonzero((np.pi * vb[1:] > theta_sun - math.radians(1)) & (np.pi * vb[:-1] < theta_sun + math.radians(1)))
-    s = (np.arange(32) + 0.5) / 32
-    u = (ub[:-1, None] + np.diff(ub)[:, None] * s).ravel()                        # (w * 32)
-    v = (vb[near][:, None] + np.diff(vb)[near][:, None] * s).ravel()              # (rows near * 32)
-    theta, phi = np.pi * v[:, None], 2 * np.pi * u[None, :]
-    d = np.stack([np.sin(phi) * np.sin(theta), np.cos(theta) + 0 * phi, -np.cos(phi) * np.sin(theta)], -1)
-    inside = (d @ axis >= math.cos(SUN_HALF_ANGLE)).astype(np.float64)
-    # coverage weighted by the Jacobian (sin θ) over each texel's 32 x 32 points
-    weight = np.broadcast_to(np.sin(theta), inside.shape).reshape(near.size, 32, w, 32)
-    cover = (inside.reshape(near.size, 32, w, 32) * weight).sum(axis=(1, 3)) / np.maximum(weight.sum(axis=(1, 3)), 1e-30)
-    texels = np.full((1, h, w, 3), sky, np.float32)
-    texels[0, near] += (SUN_RADIANCE * cover)[..., None].astype(np.float32)
-    return EnvMap("latlong", texels), axis
+    return EnvMap("latlong", sun_panorama_texels(rows, axis, SUN_RADIANCE, SUN_HALF_ANGLE, sky)), axis
 
 
 def today(env: EnvMap, name: str, n: int, samples: int = 4) -> EnvMap:
