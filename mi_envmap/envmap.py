@@ -289,10 +289,10 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
          to_world=None, filter: str = "bilinear") -> EnvMap:
     """Resample ``source`` into ``param`` at ``resolution``, area-filtered.
 
-    * An EnvMap (a map file in any parameterization and layout) is resampled keeping every
-      texel's power exactly (:func:`mi_envmap.resample.resample_map`): each source texel's
-      power lands in the target texels its footprint covers, ``samples x samples`` strata
-      per target texel where the source is coarser, more where its radiance is steep.
+    * An EnvMap (a map file in any parameterization and layout; a Mitsuba ``envmap``
+      emitter, :func:`map_of_envmap_emitter`) is resampled keeping every texel's power
+      exactly (:func:`mi_envmap.resample.resample_map`): each source texel's power is shared
+      among the ``samples x samples`` strata per target texel that its filter's taps meet.
     * A function, a Mitsuba emitter or a ConcentratedSource's smooth part: each texel
       averages ``samples x samples`` stratified samples over its area (the centres of a
       regular grid of strata), weighted by the Jacobian and the valid-region mask; with
