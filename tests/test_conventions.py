@@ -178,7 +178,7 @@ def rel_rms(a, b):
 def test_2_paraboloid_face_is_the_view_of_a_camera_at_the_centre(face, forward):
     panorama = smooth_panorama()
     source = mi.load_dict({"type": "envmap", "bitmap": mi.Bitmap(panorama)})
-    env = bake(source, "paraboloid", 64, samples=2)
+    env = bake(source, "paraboloid", 64, samples=4)
     del source
     photo = camera_view(panorama, forward)
     assert rel_rms(face_as_seen(env, face), photo) < 0.01
