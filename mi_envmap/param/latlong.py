@@ -22,7 +22,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .base import Parameterization, texel_row_col
+from .base import Parameterization, flat_texel_index, texel_row_col
 from .layouts import single
 
 
@@ -110,6 +110,12 @@ class LatLong(Parameterization):
     def texel_index(self, u, v, shape):
         h, w = shape
         return texel_row_col(np.floor(v * (h - 1) + 0.5), np.floor(u * w), shape)
+
+    def texel_at(self, face, uv, shape):
+        h, w = shape
+        col = dr.floor(uv.x * w)
+        col = col - dr.floor(col / w) * w  # u wraps
+        return flat_texel_index(face, dr.floor(uv.y * (h - 1) + 0.5), col, 1, h, w)
 
     def texel_centers_uv(self, shape):
         h, w = shape
