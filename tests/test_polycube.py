@@ -621,3 +621,16 @@ def test_8_polycube_command(tmp_path, capsys):
     capsys.readouterr()
     assert main(["polycube", str(mesh), "--out", str(out), "--cell", "-1"]) == 2
     assert "--cell: must be a finite number > 0" in capsys.readouterr().err
+
+
+def test_8b_the_command_never_writes_a_map_that_folds(tmp_path, capsys):
+    """The genus-2 shape at cell 0.25, whose map folds (test 3h): one line, status 2 and no
+    folder; control: the bracket at the same cell is written (test 8)."""
+    from mi_envmap.cli import main
+
+    out = tmp_path / "out"
+    mesh = MESHES / shapes.shape_files("double_torus")[0]
+    assert main(["polycube", str(mesh), "--out", str(out), "--cell", "0.25"]) == 2
+    err = capsys.readouterr().err
+    assert "folds at cell" in err and len(err.strip().splitlines()) == 1, err
+    assert not out.exists()

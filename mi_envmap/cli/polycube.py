@@ -1,5 +1,6 @@
 """``mi-envmap polycube MESH --out DIR``: the polycube of a closed mesh and the map of
-the mesh onto it (:func:`mi_envmap.polycube.build`)."""
+the mesh onto it (:func:`mi_envmap.polycube.fold_free`: a map that folds is never
+written)."""
 
 from __future__ import annotations
 
@@ -17,7 +18,9 @@ def add_parser(sub) -> None:
     p.add_argument("mesh", metavar="MESH", help="closed triangle mesh file")
     add_output_folder(p, "output folder")
     p.add_argument("--cell", type=positive_float, default=None, metavar="S",
-                   help="cell size in mesh units (default: a tenth of the bounding box's longest side)")
+                   help="cell size in mesh units; a cell whose map folds is refused (default: a tenth "
+                        "of the bounding box's longest side, or the nearest cell to it whose map does "
+                        "not fold)")
     p.add_argument("--samples", type=positive_int, default=3,
                    help="inside tests per cell axis for the occupancy (default 3)")
     p.set_defaults(func=run)
@@ -25,18 +28,19 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     from ..io import OutputFolder
-    from ..polycube import build, default_cell, read_mesh
+    from ..polycube import fold_free
 
     folder = OutputFolder(args.out, args.force, inputs=[args.mesh])  # checked and locked before any work
     try:
-        cell = default_cell(read_mesh(args.mesh)) if args.cell is None else args.cell
-        result = build(args.mesh, cell, samples=args.samples)
+        result = fold_free(args.mesh, args.cell, search=args.cell is None, samples=args.samples)
         result.write(args.out, force=args.force)
     finally:
         folder.release()
     r = result.report()
     area, angle = r["area_distortion"], r["angle_distortion"]
-    print(f"polycube of {args.mesh}: cell {cell:g}, {r['cells']} cells, {r['squares']} squares, "
+    if r["cells_that_fold"]:
+        print(f"cells whose map folds: {', '.join(f'{c:.4g}' for c in r['cells_that_fold'])}; took the next one")
+    print(f"polycube of {args.mesh}: cell {r['cell_size']:g}, {r['cells']} cells, {r['squares']} squares, "
           f"Euler characteristic {r['euler_characteristic']} (genus {r['genus']}), "
           f"{'2-manifold' if r['manifold'] else 'NOT a 2-manifold'}")
     print(f"fold-overs: {r['fold_overs']} of {r['mesh']['triangles']} triangles; area distortion "
