@@ -136,6 +136,7 @@ from .camera import camera_rays
 from .errors import InputError
 from .limits import MAX_RESOLUTION, check_grid, check_render
 from .param.cube import CubeMap
+from .param.latlong import LatLong
 from .scene import read_scene_xml
 
 MODES = ("emitter", "reflectmap", "dynamic")
@@ -452,7 +453,7 @@ def check_scene_map(root: ET.Element, scene_path: str, spec: str) -> None:
     kind = envs[0].get("type") if envs else None
     if kind not in _MAP_PLUGINS and kind != "envmap" or spec.startswith("builtin:"):
         return
-    want = _MAP_PLUGINS.get(kind, "latlong")
+    want = _MAP_PLUGINS.get(kind, LatLong.name)  # Mitsuba's envmap reads lat-long
     layout = _prop(envs[0], "layout")
     try:
         mf = io.read_map(spec)

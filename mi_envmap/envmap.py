@@ -28,6 +28,7 @@ from . import param as params
 from .errors import InputError
 from .kernels import index_in_range, is_direction, mip_levels
 from .param.base import Parameterization, dilate_invalid
+from .param.latlong import LatLong
 from .resample import PowerGrid, resample_map
 from .sources import ConcentratedSource, MapSource, is_builtin, parse_builtin, source_function
 
@@ -404,7 +405,7 @@ def map_of_envmap_emitter(emitter) -> EnvMap | None:
     if data.ndim != 3 or data.shape[-1] != 3:
         return None
     texels = data[None, :, 1:-1] * np.float32(dr.ravel(found["scale"])[0])
-    return EnvMap("latlong", texels, to_world=found["to_world"])
+    return EnvMap(LatLong.name, texels, to_world=found["to_world"])
 
 
 def _area_filter(p: Parameterization, radiance, resolution: int, samples: int, to_world_jit):

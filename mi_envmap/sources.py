@@ -271,11 +271,11 @@ def sun_panorama_texels(rows: int, axis, radiance: float, half_angle: float, sky
     sun at any sub-texel position, for tests and benchmarks."""
     import numpy as np
 
-    from .param import get
+    from .param.latlong import LatLong
 
     axis = np.asarray(axis, dtype=np.float64)
     h, w = rows, 2 * rows
-    ub, vb = get("latlong").texel_bounds((h, w))
+    ub, vb = LatLong().texel_bounds((h, w))
     # only the rows within a degree of the sun hold any of it
     theta_sun = math.acos(float(np.clip(axis[1], -1.0, 1.0)))
     reach = half_angle + math.radians(1.0)

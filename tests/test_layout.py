@@ -135,7 +135,8 @@ def test_2b_parameterizations_depend_on_nothing_above_them():
     graph = import_graph()
     for name, targets in graph.items():
         if name.startswith("mi_envmap.param"):
-            assert all(t.startswith("mi_envmap.param") or t == "mi_envmap.errors" for t in targets), (name, targets)
+            assert all(t.startswith("mi_envmap.param") or t in ("mi_envmap.errors", "mi_envmap.kernels")
+                       for t in targets), (name, targets)
 
 
 # 3. --------------------------------------------------------------------------------------

@@ -23,10 +23,10 @@ names the file and what is wrong.
 
 from __future__ import annotations
 
-from .atomic import (LOCK_FILE, RUN_MANIFEST, OutputFolder, check_output_path, check_replaceable,
-                     discard_partial_files, write_atomic, write_bytes_atomic)
-from .images import (linear_to_srgb, read_image, read_image_and_header, srgb_to_linear, write_image,
-                     written_by_mi_envmap)
+from .atomic import (LOCK_FILE, RUN_MANIFEST, OutputFolder, check_output_path, discard_partial_files,
+                     write_atomic, write_bytes_atomic)
+from .images import (check_replaceable, linear_to_srgb, read_image, read_image_and_header, srgb_to_linear,
+                     write_image, written_by_mi_envmap)
 from .maps import (HEADER_FACE, HEADER_LAYOUT, HEADER_PARAMETERIZATION, MapFile, ParameterizationMismatch,
                    canonical_layout, face_file_paths, layout_image_shape, layouts_for, map_from_image, pack_layout,
                    read_map, unpack_layout, write_map)

@@ -4,9 +4,8 @@
 temporary file and renamed over its target only once every file is complete; on any
 error (Ctrl-C or SIGTERM included) the temporaries are removed and every target is as
 it was. :func:`write_bytes_atomic` is the one-file case for content held in memory.
-:func:`check_replaceable` is the guard of a command that writes one file (``convert``,
-``render``, ``capture``): an existing file is replaced only if mi-envmap wrote it, or
-with ``--force``, and never one of the command's inputs.
+The guard of a command that writes one file (``convert``, ``render``, ``capture``) is
+:func:`mi_envmap.io.images.check_replaceable`: it reads the files' headers.
 
 :class:`OutputFolder` is the output folder of one run: mi-envmap may replace what it
 wrote there before (its manifest lists it) and nothing else; it never writes or deletes
@@ -27,7 +26,7 @@ from typing import Callable, Sequence
 
 from ..errors import InputError
 
-__all__ = ["write_atomic", "write_bytes_atomic", "check_output_path", "check_replaceable",
+__all__ = ["write_atomic", "write_bytes_atomic", "check_output_path",
            "discard_partial_files", "stop_writes", "OutputFolder", "RUN_MANIFEST", "LOCK_FILE"]
 
 
@@ -59,27 +58,6 @@ def check_output_path(final: str | os.PathLike) -> list[Path]:
     if not folder.is_dir():
         raise InputError(f"{final}: cannot write there: {folder} is a file, not a folder")
     return missing[::-1]
-
-
-def check_replaceable(final: str | os.PathLike, force: bool = False, inputs=()) -> None:
-    """The guard of a command that writes one file: InputError (one line naming
-    ``final``) if ``final`` is one of ``inputs`` (the same file by any name; even with
-    ``force``), or an existing file (or link) that mi-envmap did not write
-    (:func:`mi_envmap.io.images.written_by_mi_envmap`) when not ``force``."""
-    from .images import written_by_mi_envmap
-
-    final = Path(final)
-    if not os.path.lexists(final):
-        return
-    for given in inputs:
-        try:
-            same = os.path.samefile(final, given)
-        except OSError:  # an input that is no file (a builtin source), or gone
-            continue
-        if same:
-            raise InputError(f"{final}: is {given}, an input of this command; write the output to another file")
-    if not force and not written_by_mi_envmap(final):
-        raise InputError(f"{final}: exists and mi-envmap did not write it; use --force to replace it")
 
 
 #: Temporary files (and moved-aside old targets) of the :func:`write_atomic` call running

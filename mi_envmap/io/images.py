@@ -22,6 +22,7 @@ from ..errors import InputError, warn
 from .atomic import write_atomic
 
 __all__ = ["READ_EXTENSIONS", "WRITE_EXTENSIONS", "WRITER_ATTRIBUTE", "WRITER", "written_by_mi_envmap",
+           "check_replaceable",
            "read_image", "read_image_and_header", "write_image",
            "image_writer", "given_path", "srgb_to_linear", "linear_to_srgb"]
 
@@ -372,6 +373,25 @@ def written_by_mi_envmap(path: str | os.PathLike) -> bool:
     if isinstance(value, bytes):
         value = value.decode("utf-8", "replace")
     return isinstance(value, str) and value.strip('"') == WRITER  # Mitsuba quotes its PNG text
+
+
+def check_replaceable(final: str | os.PathLike, force: bool = False, inputs=()) -> None:
+    """The guard of a command that writes one file: InputError (one line naming
+    ``final``) if ``final`` is one of ``inputs`` (the same file by any name; even with
+    ``force``), or an existing file (or link) that mi-envmap did not write
+    (:func:`written_by_mi_envmap`) when not ``force``."""
+    final = Path(final)
+    if not os.path.lexists(final):
+        return
+    for given in inputs:
+        try:
+            same = os.path.samefile(final, given)
+        except OSError:  # an input that is no file (a builtin source), or gone
+            continue
+        if same:
+            raise InputError(f"{final}: is {given}, an input of this command; write the output to another file")
+    if not force and not written_by_mi_envmap(final):
+        raise InputError(f"{final}: exists and mi-envmap did not write it; use --force to replace it")
 
 
 # ------------------------------------------------------------- image writing

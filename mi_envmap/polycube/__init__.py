@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import files, mapping, tiles
+from . import files, mapping, tiles, untangle
 from .surface import Surface
 from .tiles import BakeReport, PackedTexture, bake, inverse_map
 from ..errors import InputError
@@ -55,7 +55,7 @@ class PolycubeResult:
     images : (V, 3) float64
         Polycube point of every mesh vertex (grid coordinates).
     relax_rounds : int
-        Relaxation rounds run by :func:`mapping.map_vertices`.
+        Relaxation and untangling rounds run (:func:`untangle.map_without_folds`).
     folded : (F,) bool
         Triangles that still fold.
     distortion : dict
@@ -218,7 +218,7 @@ def build(mesh_path, cell_size: float, samples: int = 3, max_rounds: int = 200) 
     surface = Surface.from_voxels(voxelize(mesh, cell_size, samples))
     timings["polycube"] = time.perf_counter() - start
     start = time.perf_counter()
-    images, rounds = mapping.map_vertices(mesh, surface, max_rounds=max_rounds)
+    images, rounds = untangle.map_without_folds(mesh, surface, max_rounds=max_rounds)
     result = mapped(mesh, surface, images, rounds)
     timings["map"] = time.perf_counter() - start
     result.timings.update(timings)

@@ -39,7 +39,7 @@ import numpy as np
 from scipy import sparse
 from scipy.spatial import cKDTree
 
-from . import cones, untangle
+from . import cones
 from .surface import Surface
 from .voxelize import Mesh
 
@@ -197,13 +197,13 @@ STRAY = 0.75
 
 def map_vertices(mesh: Mesh, surface: Surface, smoothing: int = 10, max_rounds: int = 200,
                  alpha: float = 0.5):
-    """Polycube points (V, 3, grid coordinates) of the mesh vertices and the number of
-    fold relaxation rounds run (module docstring): after the normal projection,
-    ``smoothing`` rounds of relaxation of every vertex, the cones pinned, ``smoothing``
-    rounds of every other vertex, the cones' regions embedded, then rounds on the
-    vertices near folded triangles (:func:`_relax_folds`), then :func:`untangle.untangle`
-    on the folds left, every vertex but the pinned ones free, where the polycube has the
-    mesh's genus (where it has not, as when cells close a hole, every map folds)."""
+    """Polycube points (V, 3, grid coordinates) of the mesh vertices, the number of fold
+    relaxation rounds run and the pinned vertices ((k, 2): lattice point, mesh vertex)
+    (module docstring): after the normal projection, ``smoothing`` rounds of relaxation
+    of every vertex, the cones pinned, ``smoothing`` rounds of every other vertex, the
+    cones' regions embedded, then rounds on the vertices near folded triangles
+    (:func:`_relax_folds`). :func:`mi_envmap.polycube.untangle.map_without_folds` untangles
+    the folds left."""
     g = surface.voxels.to_grid(mesh.vertices)
     images = normal_points(surface, g, mesh.normals)
     adj = vertex_adjacency(mesh.faces, len(g))
@@ -232,13 +232,7 @@ def map_vertices(mesh: Mesh, surface: Surface, smoothing: int = 10, max_rounds: 
         free[region.inner] = False
     cones.embed_regions(images, adj, regions)
     rounds = _relax_folds(surface, images, mesh.faces, adj, free, regions, relax, max_rounds)
-    v = g[mesh.faces]
-    double_area = np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
-    if surface.euler_characteristic() != euler_characteristic(mesh.faces, len(g)):
-        return images, rounds                          # another genus: no map without folds
-    charts = {int(m): cones.ConeChart.around(surface, int(c)) for c, m in pins}
-    images, untangled = untangle.untangle(surface, images, mesh.faces, adj, charts, double_area)
-    return images, rounds + untangled
+    return images, rounds, pins
 
 
 def euler_characteristic(faces: np.ndarray, vertices: int) -> int:

@@ -37,7 +37,7 @@ import mitsuba as mi
 import numpy as np
 from scipy import sparse
 
-from . import mapping
+from . import cones, mapping
 from .surface import Surface
 
 __all__ = ["TARGET", "untangle"]
@@ -193,3 +193,20 @@ def untangle(surface: Surface, images: np.ndarray, faces: np.ndarray, adj: spars
             low[touched], q[touched] = _triangles(surface, images[faces[touched]], double_area[touched],
                                                   mean_scale)
     return images, rounds
+
+
+def map_without_folds(mesh, surface: Surface, max_rounds: int = 200) -> tuple[np.ndarray, int]:
+    """Polycube points (V, 3, grid coordinates) of the mesh vertices and the rounds run:
+    :func:`mapping.map_vertices`, then :func:`untangle` on the folds left, every vertex but
+    the pinned ones free, where the polycube has the mesh's genus (where it has not, as
+    when cells close a hole, every map folds)."""
+    images, rounds, pins = mapping.map_vertices(mesh, surface, max_rounds=max_rounds)
+    g = surface.voxels.to_grid(mesh.vertices)
+    if surface.euler_characteristic() != mapping.euler_characteristic(mesh.faces, len(g)):
+        return images, rounds                          # another genus: no map without folds
+    v = g[mesh.faces]
+    double_area = np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1)
+    charts = {int(m): cones.ConeChart.around(surface, int(c)) for c, m in pins}
+    adj = mapping.vertex_adjacency(mesh.faces, len(g))
+    images, untangled = untangle(surface, images, mesh.faces, adj, charts, double_area)
+    return images, rounds + untangled
