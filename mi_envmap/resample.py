@@ -34,6 +34,7 @@ more, sharing its radiance (a sliver's tiny solid angle would turn one splat int
 
 from __future__ import annotations
 
+import functools
 import math
 import weakref
 
@@ -54,6 +55,10 @@ RECEIVER_FRACTION = 0.5
 #: that a bright texel spreads over at most about a quarter of a stratum across; a texel that
 #: no stratum meets lands at its centre).
 LEVEL_TEXELS_PER_STRATUM = 16
+#: How the strata add into the source entries they meet: each thread adds into its own copy
+#: (no atomics; the CPU backend then sums the copies), since strata of one packet often meet
+#: the same entry.
+_SCATTER_MODE = dr.ReduceMode.Expand
 #: Rec. 709 luminance weights (mi.luminance's).
 _LUMINANCE = np.array([0.212671, 0.715160, 0.072169])
 
@@ -71,6 +76,18 @@ def _receiving_slots(p: Parameterization, resolution: int) -> np.ndarray:
     return slot.ravel()
 
 
+@functools.lru_cache(maxsize=8)
+def _receivers(p: Parameterization, resolution: int) -> tuple:
+    """What every power grid of ``p`` at N shares, made once: the receiving slot of each texel
+    (mi.UInt32, :func:`_receiving_slots`) and the factor (mi.Float64) that turns its slot's
+    power into its radiance (1 / the slot's solid angle; 0 off the valid region)."""
+    omega = p.texel_solid_angles(resolution).ravel()
+    slot = _receiving_slots(p, resolution)
+    slot_omega = np.bincount(slot, weights=omega, minlength=slot.size)
+    per_power = np.where(omega > 0, 1.0 / np.maximum(slot_omega[slot], 1e-300), 0.0)
+    return mi.UInt32(slot.astype(np.uint32)), mi.Float64(per_power)
+
+
 class PowerGrid:
     """Power (radiance x sr) collected into the texels of ``p`` at face edge N.
 
@@ -84,12 +101,8 @@ class PowerGrid:
     def __init__(self, p: Parameterization, resolution: int):
         self.param = p
         self.shape = p.shape(resolution)
-        size = int(np.prod(self.shape))
-        self.omega = p.texel_solid_angles(resolution).ravel()
-        self.slot = _receiving_slots(p, resolution)
-        self.slot_omega = np.bincount(self.slot, weights=self.omega, minlength=size)
-        self._slot = mi.UInt32(self.slot.astype(np.uint32))
-        self._power = [dr.zeros(mi.Float64, size) for _ in range(3)]
+        self._slot, self._per_power = _receivers(p, resolution)
+        self._power = [dr.zeros(mi.Float64, dr.width(self._slot)) for _ in range(3)]
 
     def _texel(self, d_map: mi.Vector3f) -> mi.UInt32:
         face, uv = self.param.direction_to_map(d_map)
@@ -108,22 +121,21 @@ class PowerGrid:
         """Add ``power`` (radiance x sr, per channel) at unit map-frame directions ``d_map``."""
         self.add_to_slot(self.slot_of(d_map), power, active)
 
-    def power(self) -> np.ndarray:
-        """Collected power per receiving texel, (3, texels) float64 (0 in the texels that pool
-        into another)."""
-        dr.eval(self._power)
-        return np.stack([np.array(c, dtype=np.float64) for c in self._power])
+    def add_per_texel(self, power: mi.Color3f) -> None:
+        """Add ``power`` (one Color3f per texel, storage order) to the texels, pooled as
+        :meth:`add` pools."""
+        self.add_to_slot(self._slot, power)
 
-    def radiance(self, extra: np.ndarray | None = None) -> np.ndarray:
+    def radiance(self) -> np.ndarray:
         """Texels (faces, H, W, 3) float64: each texel's share of its slot's power over the
         slot's solid angle; 0 off the valid region. Their sum times the exact texel solid
-        angles is the power added, plus ``extra`` ((3, texels) power added in each texel,
-        pooled as what :meth:`add` adds)."""
-        power = self.power()
-        if extra is not None:
-            power += np.stack([np.bincount(self.slot, weights=e, minlength=self.slot.size) for e in extra])
-        value = np.where(self.omega > 0, power[:, self.slot] / np.maximum(self.slot_omega[self.slot], 1e-300), 0.0)
-        return value.T.reshape(*self.shape, 3)
+        angles is the power added."""
+        value = [dr.gather(mi.Float64, c, self._slot) * self._per_power for c in self._power]
+        dr.eval(value)  # one kernel for the three channels
+        out = np.empty((dr.width(self._slot), 3))
+        for c in range(3):
+            out[:, c] = value[c].numpy()
+        return out.reshape(*self.shape, 3)
 
 
 def _rotate(transform, d):
@@ -142,15 +154,33 @@ def source_level(env, p: Parameterization, resolution: int, samples: int):
     return env.level_map(chosen)
 
 
-#: What a source's bakes share, once per EnvMap: its padded owners and texel powers.
+#: What a source's bakes share, once per EnvMap (:class:`_Prepared`).
 _PREPARED = weakref.WeakKeyDictionary()
 
 
-def _prepared(env) -> tuple:
-    """(mi.UInt32 padded owners, (n, 3) float64 texel powers) of ``env``, made once."""
-    if env not in _PREPARED:
+class _Prepared:
+    """What every bake of a source level reads, made once: ``owner`` (mi.UInt32, the texel each
+    entry of its padded storage stands for, :func:`padded_owners`), ``power`` (mi.Color3f, each
+    texel's ``L_n Ω_n``) and ``centre`` (mi.Vector3f, each texel's centre direction in its map
+    frame, onto the valid region for a disc's rim texel whose centre lies off the disc)."""
+
+    def __init__(self, env):
         power = env.texels.reshape(-1, 3).astype(np.float64) * env.solid_angles().reshape(-1, 1)
-        _PREPARED[env] = (mi.UInt32(padded_owners(env).astype(np.uint32)), power)
+        self.owner = mi.UInt32(padded_owners(env).astype(np.uint32))
+        self.power = mi.Color3f(*(mi.Float(power[:, c].astype(np.float32)) for c in range(3)))
+        p, (faces, h, w) = env.param, env.shape
+        face, row, col = np.unravel_index(np.arange(faces * h * w), (faces, h, w))
+        ub, vb = p.texel_bounds((h, w))
+        f = mi.UInt32(face.astype(np.uint32))
+        uv = mi.Point2f(mi.Float(0.5 * (ub[col] + ub[col + 1])), mi.Float(0.5 * (vb[row] + vb[row + 1])))
+        self.centre = p.map_to_direction(f, p.onto_valid(f, uv))
+        dr.eval(self.owner, self.power, self.centre)
+
+
+def _prepared(env) -> _Prepared:
+    """:class:`_Prepared` of ``env``, made on its first bake."""
+    if env not in _PREPARED:
+        _PREPARED[env] = _Prepared(env)
     return _PREPARED[env]
 
 
@@ -202,16 +232,15 @@ def _over_target_strata(p: Parameterization, resolution: int, samples: int, to_s
 
 
 class _SourceTaps:
-    """What a stratum reads of the source: the texels of its lookup's taps (flat indices of
-    real texels, via :func:`padded_owners`) and their weights."""
+    """What a stratum reads of the source: the entries of its padded storage that its
+    lookup's taps read and their weights."""
 
-    def __init__(self, env, filter: str, owner: mi.UInt32):
-        self.env, self.filter, self.owner = env, filter, owner
+    def __init__(self, env, filter: str):
+        self.env, self.filter = env, filter
 
     def __call__(self, d):
         face, uv = self.env.param.direction_to_map(d)
-        indices, weights = self.env.taps(face, uv, self.filter)
-        return [dr.gather(mi.UInt32, self.owner, i) for i in indices], weights
+        return self.env.taps(face, uv, self.filter)
 
 
 def resample_map(env, p: Parameterization, resolution: int, samples: int, to_target=None,
@@ -241,48 +270,33 @@ def resample_map(env, p: Parameterization, resolution: int, samples: int, to_tar
     """
     src = source_level(env, p, resolution, samples)
     to_source = None if to_target is None else to_target.inverse()
-    owner, power = _prepared(src)
-    taps = _SourceTaps(src, filter, owner)
-    met = dr.zeros(mi.Float, power.shape[0])  # W_n: the strata's solid angle each source texel meets
+    prepared = _prepared(src)
+    taps = _SourceTaps(src, filter)
+    met_entry = dr.zeros(mi.Float, dr.width(prepared.owner))  # pass one, per padded entry
 
     def meet(d, stratum_omega):
-        owners, weights = taps(d)
-        for owner, weight in zip(owners, weights):
-            dr.scatter_reduce(dr.ReduceOp.Add, met, weight * stratum_omega, owner)
+        for index, weight in zip(*taps(d)):
+            dr.scatter_reduce(dr.ReduceOp.Add, met_entry, weight * stratum_omega, index, mode=_SCATTER_MODE)
 
     _over_target_strata(p, resolution, samples, to_source, meet)
-    dr.eval(met)
-    met_np = np.array(met, dtype=np.float64)
-    # each texel's power per unit of met solid angle; a texel no stratum meets is splat at its centre
-    per_met = mi.Color3f(*(mi.Float(np.where(met_np > 0, power[:, c] / np.maximum(met_np, 1e-300), 0.0)
-                                    .astype(np.float32)) for c in range(3)))
+    # W_n: what the entries standing for texel n met
+    met = dr.zeros(mi.Float, dr.width(prepared.power))
+    dr.scatter_reduce(dr.ReduceOp.Add, met, met_entry, prepared.owner)
+    per_met = dr.gather(mi.Color3f, dr.select(met > 0.0, prepared.power / met, 0.0), prepared.owner)
+    dr.eval(per_met)
 
     def share(d, stratum_omega):
-        owners, weights = taps(d)
         value = dr.zeros(mi.Color3f, dr.width(stratum_omega))
-        for owner, weight in zip(owners, weights):
-            value += dr.gather(mi.Color3f, per_met, owner) * (weight * stratum_omega)
+        for index, weight in zip(*taps(d)):
+            value += dr.gather(mi.Color3f, per_met, index) * (weight * stratum_omega)
         return value
 
-    gathered = _over_target_strata(p, resolution, samples, to_source, share)
     grid = PowerGrid(p, resolution)
-    missed = np.flatnonzero((met_np <= 0) & (power.max(axis=1) > 0))
-    if missed.size:
-        _splat_centres(src, missed, power[missed], grid, to_target)
-    dr.eval(gathered)
-    return grid.radiance(np.array(gathered, dtype=np.float64))
-
-
-def _splat_centres(env, index: np.ndarray, power: np.ndarray, grid: PowerGrid, to_target) -> None:
-    """Add ``power`` ((n, 3) float64) of source texels ``index`` at their centres' directions
-    (their onto the valid region where a disc's rim texel has its centre off the disc)."""
-    p, (faces, h, w) = env.param, env.shape
-    face, row, col = np.unravel_index(index, (faces, h, w))
-    ub, vb = p.texel_bounds((h, w))
-    f = mi.UInt32(face.astype(np.uint32))
-    uv = p.onto_valid(f, mi.Point2f(mi.Float(0.5 * (ub[col] + ub[col + 1])), mi.Float(0.5 * (vb[row] + vb[row + 1]))))
-    d = _rotate(to_target, p.map_to_direction(f, uv))
-    grid.add(d, mi.Color3f(*(mi.Float(power[:, c]) for c in range(3))))
+    grid.add_per_texel(_over_target_strata(p, resolution, samples, to_source, share))
+    # a texel that no stratum met puts its power at its centre
+    missed = (met <= 0.0) & dr.any(prepared.power > 0.0)
+    grid.add(_rotate(to_target, prepared.centre), prepared.power, missed)
+    return grid.radiance()
 
 
 #: The converged bake a bake is checked against has this many times its strata per axis.
