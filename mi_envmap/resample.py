@@ -55,10 +55,12 @@ RECEIVER_FRACTION = 0.5
 #: that a bright texel spreads over at most about a quarter of a stratum across; a texel that
 #: no stratum meets lands at its centre).
 LEVEL_TEXELS_PER_STRATUM = 16
-#: How the strata add into the source entries they meet: each thread adds into its own copy
-#: (no atomics; the CPU backend then sums the copies), since strata of one packet often meet
-#: the same entry.
-_SCATTER_MODE = dr.ReduceMode.Expand
+#: How the strata add into the source entries they meet: plain atomics (on the CPU backend
+#: measured faster than a per-thread copy, Expand, or a reduction within a packet, Local).
+_SCATTER_MODE = dr.ReduceMode.Direct
+#: A bake's passes over the strata run on at least this many lanes where the target has
+#: fewer texels (four of the CPU backend's blocks of 16384 lanes).
+MIN_LANES = 65536
 #: Rec. 709 luminance weights (mi.luminance's).
 _LUMINANCE = np.array([0.212671, 0.715160, 0.072169])
 
@@ -208,7 +210,12 @@ def _over_target_strata(p: Parameterization, resolution: int, samples: int, to_s
     region). ``per_stratum`` returns a Color3f, or None for a pass of side effects only."""
     faces, h, w = p.shape(resolution)
     ub, vb = p.texel_bounds((h, w))
-    idx = dr.arange(mi.UInt32, faces * h * w)
+    texels = faces * h * w
+    # a small target splits each texel's rows of strata over several lanes, so that it
+    # fills every thread (the CPU backend gives a thread blocks of lanes)
+    split = min(samples, -(-MIN_LANES // texels))
+    lane = dr.arange(mi.UInt32, texels * split)
+    idx = lane // split
     face, row, col = idx // (h * w), (idx // w) % h, idx % w
     u0, du = dr.gather(mi.Float, mi.Float(ub[:-1]), col), dr.gather(mi.Float, mi.Float(np.diff(ub)), col)
     v0, dv = dr.gather(mi.Float, mi.Float(vb[:-1]), row), dr.gather(mi.Float, mi.Float(np.diff(vb)), row)
@@ -224,11 +231,14 @@ def _over_target_strata(p: Parameterization, resolution: int, samples: int, to_s
             value = per_stratum(_rotate(to_source, p.map_to_direction(face, uv)), omega)
             if value is not None:
                 acc = acc + value
-        return b + 1, acc
+        return b + split, acc
 
-    _, acc = dr.while_loop(state=(mi.UInt32(0), dr.zeros(mi.Color3f, dr.width(idx))),
+    _, acc = dr.while_loop(state=(lane - idx * split, dr.zeros(mi.Color3f, dr.width(lane))),
                            cond=lambda b, acc: b < samples, body=row_of_strata)
-    return acc
+    if split == 1:
+        return acc
+    dr.eval(acc)  # one kernel for the three channels, then their sums per texel
+    return dr.block_sum(acc, split)
 
 
 class _SourceTaps:
@@ -282,20 +292,29 @@ def resample_map(env, p: Parameterization, resolution: int, samples: int, to_tar
     # W_n: what the entries standing for texel n met
     met = dr.zeros(mi.Float, dr.width(prepared.power))
     dr.scatter_reduce(dr.ReduceOp.Add, met, met_entry, prepared.owner)
-    per_met = dr.gather(mi.Color3f, dr.select(met > 0.0, prepared.power / met, 0.0), prepared.owner)
-    dr.eval(per_met)
+    # P_n / W_n per padded entry, in one kernel
+    entry_met = dr.gather(mi.Float, met, prepared.owner)
+    per_met = dr.select(entry_met > 0.0, dr.gather(mi.Color3f, prepared.power, prepared.owner) / entry_met, 0.0)
+    # interleaved four to an entry (the fourth unused), so that a stratum reads a tap in one packet gather
+    packed = dr.zeros(mi.Float, 4 * dr.width(per_met))
+    dr.scatter(packed, mi.Vector4f(per_met.x, per_met.y, per_met.z, 0.0), dr.arange(mi.UInt32, dr.width(per_met)))
+    dr.eval(packed)
 
     def share(d, stratum_omega):
         value = dr.zeros(mi.Color3f, dr.width(stratum_omega))
         for index, weight in zip(*taps(d)):
-            value += dr.gather(mi.Color3f, per_met, index) * (weight * stratum_omega)
+            tap = dr.gather(mi.Vector4f, packed, index)
+            value += mi.Color3f(tap.x, tap.y, tap.z) * (weight * stratum_omega)
         return value
 
     grid = PowerGrid(p, resolution)
     grid.add_per_texel(_over_target_strata(p, resolution, samples, to_source, share))
     # a texel that no stratum met puts its power at its centre
-    missed = (met <= 0.0) & dr.any(prepared.power > 0.0)
-    grid.add(_rotate(to_target, prepared.centre), prepared.power, missed)
+    # (only those: once the strata are finer than the source's texels, few or none)
+    missed = dr.compress((met <= 0.0) & dr.any(prepared.power > 0.0))
+    if dr.width(missed):
+        grid.add(_rotate(to_target, dr.gather(mi.Vector3f, prepared.centre, missed)),
+                 dr.gather(mi.Color3f, prepared.power, missed))
     return grid.radiance()
 
 
