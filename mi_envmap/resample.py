@@ -296,8 +296,7 @@ def resample_map(env, p: Parameterization, resolution: int, samples: int, to_tar
     entry_met = dr.gather(mi.Float, met, prepared.owner)
     per_met = dr.select(entry_met > 0.0, dr.gather(mi.Color3f, prepared.power, prepared.owner) / entry_met, 0.0)
     # interleaved four to an entry (the fourth unused), so that a stratum reads a tap in one packet gather
-    packed = dr.zeros(mi.Float, 4 * dr.width(per_met))
-    dr.scatter(packed, mi.Vector4f(per_met.x, per_met.y, per_met.z, 0.0), dr.arange(mi.UInt32, dr.width(per_met)))
+    packed = dr.ravel(mi.Vector4f(per_met.x, per_met.y, per_met.z, 0.0))
     dr.eval(packed)
 
     def share(d, stratum_omega):
