@@ -104,7 +104,8 @@ class PowerGrid:
         self.param = p
         self.shape = p.shape(resolution)
         self._slot, self._per_power = _receivers(p, resolution)
-        self._power = [dr.zeros(mi.Float64, dr.width(self._slot)) for _ in range(3)]
+        # per texel four float64 (RGB, the fourth unused): one packet scatter adds a colour
+        self._power = dr.zeros(mi.Float64, 4 * dr.width(self._slot))
 
     def _texel(self, d_map: mi.Vector3f) -> mi.UInt32:
         face, uv = self.param.direction_to_map(d_map)
@@ -116,8 +117,7 @@ class PowerGrid:
 
     def add_to_slot(self, slot: mi.UInt32, power: mi.Color3f, active=True) -> None:
         """Add ``power`` (radiance x sr, per channel) to receiving texels ``slot`` (from :meth:`slot_of`)."""
-        for c in range(3):
-            dr.scatter_reduce(dr.ReduceOp.Add, self._power[c], mi.Float64(power[c]), slot, active)
+        dr.scatter_reduce(dr.ReduceOp.Add, self._power, mi.Vector4d(power.x, power.y, power.z, 0.0), slot, active)
 
     def add(self, d_map: mi.Vector3f, power: mi.Color3f, active=True) -> None:
         """Add ``power`` (radiance x sr, per channel) at unit map-frame directions ``d_map``."""
@@ -132,12 +132,8 @@ class PowerGrid:
         """Texels (faces, H, W, 3) float64: each texel's share of its slot's power over the
         slot's solid angle; 0 off the valid region. Their sum times the exact texel solid
         angles is the power added."""
-        value = [dr.gather(mi.Float64, c, self._slot) * self._per_power for c in self._power]
-        dr.eval(value)  # one kernel for the three channels
-        out = np.empty((dr.width(self._slot), 3))
-        for c in range(3):
-            out[:, c] = value[c].numpy()
-        return out.reshape(*self.shape, 3)
+        value = dr.gather(mi.Vector4d, self._power, self._slot) * self._per_power
+        return value.numpy()[:3].T.reshape(*self.shape, 3)
 
 
 def _rotate(transform, d):
