@@ -13,6 +13,10 @@ A map file's power is ``sum over texels of radiance x exact texel solid angle``
    ``P_n = L_n Ω_n`` is texel ``n``'s power (``Ω_n`` its exact solid angle). Summed over the
    strata, texel ``n`` gives away ``P_n`` exactly, shared in proportion to how much of each
    stratum its footprint (its filter's support) holds.
+   Both passes read the source's padded storage (:meth:`~mi_envmap.envmap.EnvMap.taps`) as
+   it stands: pass one adds into its entries, which then add into the texels they stand for
+   (:func:`padded_owners`); pass two reads ``P_n / W_n`` from every entry, four floats to an
+   entry so that a tap is one packet gather.
 4. A texel that no stratum meets (``W_n = 0``: far smaller than a stratum) puts its power at
    its centre's direction (:class:`PowerGrid`), onto the rim for a disc's rim texel.
 
