@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from mi_envmap import compare
+from mi_envmap.stats import student_t_quantile
 from mi_envmap.cli import main
 from mi_envmap.errors import InputError
 
@@ -352,7 +353,8 @@ def _reversals(first: dict, second: dict) -> list[str]:
 def test_10_rankings_and_values_agree_across_disjoint_seed_sets(tmp_path, source):
     """Two disjoint seed sets (--seed 0 and --seed 1, 4 pairs each): no ranking orders two
     configurations one way in one set and the other way in the other, in any region; over
-    the pixels without the sun every headline figure's intervals overlap. Not vacuous: in
+    the pixels without the sun every headline figure agrees between the sets within the
+    interval of its difference (Bonferroni over the figures compared). Not vacuous: in
     that region the data do order the configurations (at least two ranked groups)."""
     spec = _sun_panorama(tmp_path) if source == "panorama" else source
     runs = [compare.run(settings(tmp_path, out=str(tmp_path / f"s{seed}"), source=spec, seed=seed, spp=8,
@@ -364,10 +366,17 @@ def test_10_rankings_and_values_agree_across_disjoint_seed_sets(tmp_path, source
         for name in compare.HEADLINE:
             first, second = (r["rankings"]["emitter"][region][name] for r in runs)
             assert not _reversals(first, second), (region, name, first["text"], second["text"])
-    for name in compare.HEADLINE:
-        for a, b in zip(*(r["configurations"] for r in runs)):
-            ea, eb = a["estimates"]["rest"][name], b["estimates"]["rest"][name]
-            assert ea["low"] <= eb["high"] and eb["low"] <= ea["high"], (a["name"], name, ea, eb)
+    # each 95 % interval is value +- t(0.975, K - 1) se over K = 4 pairs; the two sets' values
+    # agree where their difference lies within its own interval, Bonferroni-corrected over
+    # the comparisons made (plain overlap of 12 intervals fails by chance about once in 15)
+    pairs = 4
+    pairs_of_sets = [(a, b, name) for name in compare.HEADLINE for a, b in zip(*(r["configurations"] for r in runs))]
+    q = student_t_quantile(0.975, pairs - 1)
+    q_family = student_t_quantile(1.0 - 0.025 / len(pairs_of_sets), pairs - 1)
+    for a, b, name in pairs_of_sets:
+        ea, eb = a["estimates"]["rest"][name], b["estimates"]["rest"][name]
+        se = math.hypot(ea["high"] - ea["low"], eb["high"] - eb["low"]) / (2.0 * q)
+        assert abs(ea["value"] - eb["value"]) <= q_family * se, (a["name"], name, ea, eb)
         for r in runs:
             groups = r["rankings"]["emitter"]["rest"][name]["groups"]
             assert sum(not g["indistinguishable"] for g in groups) >= 2, (name, groups)
