@@ -268,9 +268,12 @@ def _parse_xml(path: str, scene_path: str) -> "ET.Element":
 
 
 def _expand_includes(element: "ET.Element", directory: str, scene_path: str, depth: int = 0) -> None:
-    """Replace, in place, every ``<include filename=...>`` under ``element`` by what the
-    file holds: the children of its ``<scene>``, or its one element. Relative names are
-    found as Mitsuba finds them, from the scene file's folder, also inside included files."""
+    """Replace, in place, every ``<include filename=...>`` under ``element`` (a file of
+    the folder ``directory``) by what the file holds: the children of its ``<scene>``, or
+    its one element. A relative name is found as :func:`reached_files` finds it: from the
+    naming file's folder, else the scene file's; the files an included file names that
+    lie beside it are made absolute, so that the expanded scene still finds them."""
+    scene_folder = os.path.dirname(os.path.abspath(scene_path))
     for parent in list(element.iter()):
         for index, child in reversed(list(enumerate(parent))):
             if child.tag != "include":
@@ -278,8 +281,16 @@ def _expand_includes(element: "ET.Element", directory: str, scene_path: str, dep
             if depth >= MAX_INCLUDE_DEPTH:
                 raise InputError(f"{scene_path}: <include> nested deeper than {MAX_INCLUDE_DEPTH} files")
             name = child.get("filename", "")
-            included = _parse_xml(name if os.path.isabs(name) else os.path.join(directory, name), scene_path)
-            _expand_includes(included, directory, scene_path, depth + 1)
+            path = next((c for c in (os.path.join(directory, name), os.path.join(scene_folder, name))
+                         if os.path.isfile(c)), os.path.join(directory, name))
+            included = _parse_xml(path, scene_path)
+            folder = os.path.dirname(os.path.abspath(path))
+            _expand_includes(included, folder, scene_path, depth + 1)
+            for e in included.iter():
+                attribute = "value" if e.tag == "string" and e.get("name") in _FILE_PARAMETERS else "filename"
+                value = e.get(attribute) if attribute == "value" or e.tag != "include" else None
+                if value and not os.path.isabs(value) and os.path.isfile(os.path.join(folder, value)):
+                    e.set(attribute, os.path.join(folder, value))
             parent.remove(child)
             for offset, part in enumerate(list(included) if included.tag == "scene" else [included]):
                 parent.insert(index + offset, part)

@@ -1310,10 +1310,6 @@ CHECKED_FIRST = [
      r"a twosided BSDF inside another", None),
     ("compare-nesting", ["compare", "scenes/nested.xml", "--out", "new", *TINY_COMPARE], "scenes/nested.xml",
      r"a twosided BSDF inside another", None),
-    # finite texels that overflow float32 in the bake: the input is at fault, not the output
-    ("convert-texels-near-float32-max", ["convert", "huge.exr", "out.exr", "--to", "cube", "--res", "4"],
-     "huge.exr", r"^mi-envmap: error: huge\.exr: the bake to cube at N = 4 made 96 texel\(s\) infinite or NaN: "
-                 r"its texels reach 3e\+38", None),
 ]
 
 
@@ -1387,6 +1383,15 @@ def test_12b_a_utf16_scene_renders_as_its_utf8_twin(home, capfd):
     (home / "scenes" / "bad16.xml").write_bytes(b"\xff\xfe<\x00s\x00\x00\xd8")
     status, _, err = run(capfd, "render", "scenes/bad16.xml", "-o", "bad.exr")
     assert_one_line(status, err, "scenes/bad16.xml", r"not a readable XML scene|not UTF-16 text")
+
+
+def test_12d_finite_texels_near_float32_max_bake_to_finite_texels(home, capfd):
+    """Texels of 3e38 (finite) were blamed on the output file when the bake's float32 sums
+    overflowed; the power-keeping bake sums in float64 and writes a finite map."""
+    status, _, err = run(capfd, "convert", "huge.exr", "out.exr", "--to", "cube", "--res", "4")
+    assert status == 0, err
+    texels = np.asarray(mio.read_map(home / "out.exr").texels)
+    assert np.isfinite(texels).all() and texels.max() > 1e38
 
 
 def test_12c_a_full_disk_names_the_file(home, capfd, monkeypatch):
