@@ -757,8 +757,7 @@ def _psnr_reading(estimate: stats.Estimate) -> stats.Estimate:
     def psnr(x: float) -> float:
         return math.inf if x <= 0 else 10.0 * math.log10(1.0 / x)
 
-    return stats.Estimate(value=psnr(estimate.value), low=psnr(estimate.high), high=psnr(estimate.low),
-                          standard_error=math.nan, level=estimate.level, method=estimate.method)
+    return stats.mapped_reading(estimate, psnr, decreasing=True)
 
 
 @dataclass(frozen=True)

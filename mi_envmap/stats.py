@@ -107,6 +107,7 @@ __all__ = [
     "interval",
     "clamped_reading",
     "rms_reading",
+    "mapped_reading",
     "Verdict",
     "verdict",
     "compare",
@@ -722,9 +723,15 @@ def rms_reading(estimate: Estimate) -> Estimate:
         Same level and method, every field in [0, inf); ``standard_error`` NaN (the map
         is not linear).
     """
-    e = clamped_reading(estimate)
-    return Estimate(value=math.sqrt(e.value), low=math.sqrt(e.low), high=math.sqrt(e.high),
-                    standard_error=math.nan, level=estimate.level, method=estimate.method)
+    return mapped_reading(clamped_reading(estimate), math.sqrt)
+
+
+def mapped_reading(estimate: Estimate, f, decreasing: bool = False) -> Estimate:
+    """``estimate`` read through the monotone map ``f`` (its ends swapped where ``f``
+    decreases); ``standard_error`` NaN (the map is not linear)."""
+    low, high = (estimate.high, estimate.low) if decreasing else (estimate.low, estimate.high)
+    return Estimate(value=f(estimate.value), low=f(low), high=f(high), standard_error=math.nan,
+                    level=estimate.level, method=estimate.method)
 
 
 @dataclass(frozen=True)
