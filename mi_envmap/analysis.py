@@ -8,7 +8,9 @@ For a parameterization and a resolution N this module measures, over whole array
   (``texel_wholly_valid``) as ``max / min`` and ``max / mean``;
 * **anisotropy** - how much a texel is stretched on the sphere: the ratio
   ``σ_max / σ_min`` of the singular values of the 3 x 2 Jacobian
-  ``J = [∂d/∂u, ∂d/∂v]`` of ``map_to_direction`` at the texel centre. The two columns
+  ``J = [∂d/∂x, ∂d/∂y]`` of ``map_to_direction`` per texel step (x, y the texel
+  coordinates: a 2N x N lat-long texel on the equator is square, 1) at the texel
+  centre. The two columns
   are exact derivatives from Dr.Jit's forward-mode AD (one forward pass from ``u``,
   one from ``v``); the singular values follow from the 2 x 2 Gram matrix ``JᵀJ``
   (``σ_max² σ_min² = det JᵀJ = |∂d/∂u × ∂d/∂v|²``). 1 is a square texel, and the
@@ -186,6 +188,13 @@ FOLD_TOLERANCE = 1e-3
 FOLD_STEP = 2.0 ** -10
 
 
+def _texel_steps(p: Parameterization, resolution: int) -> tuple[float, float]:
+    """(du, dv) of one texel step: the inverse slopes of the (affine) ``uv_to_texel``."""
+    shape = p.face_shape(resolution)
+    lo, hi = (p.uv_to_texel(mi.Point2f(t, t), shape) for t in (0.25, 0.75))
+    return 0.5 / (hi.x[0] - lo.x[0]), 0.5 / (hi.y[0] - lo.y[0])
+
+
 def texel_anisotropy(param: ParamLike, resolution: int) -> np.ndarray:
     """Anisotropy ``σ_max / σ_min`` at every texel centre, (F, H, W) float64.
 
@@ -202,6 +211,7 @@ def texel_anisotropy(param: ParamLike, resolution: int) -> np.ndarray:
     p = params.resolve(param)
     face, uv = texel_centers(p, resolution)
     a, b = direction_derivatives(p, face, uv)
+    texel_steps = _texel_steps(p, resolution)
     analytic = np.array(p.jacobian(face, uv), dtype=np.float64)
     area = np.linalg.norm(np.cross(a, b, axis=0), axis=0)
     fold = (analytic > 0.0) & (np.abs(area - analytic) > FOLD_TOLERANCE * analytic)
@@ -211,7 +221,7 @@ def texel_anisotropy(param: ParamLike, resolution: int) -> np.ndarray:
         u = np.array(uv.x, dtype=np.float64)[lanes] + step
         v = np.array(uv.y, dtype=np.float64)[lanes]
         a[:, lanes], b[:, lanes] = direction_derivatives(p, np.array(face)[lanes], (u, v))
-    ratio = anisotropy_from_columns(a, b)
+    ratio = anisotropy_from_columns(a * texel_steps[0], b * texel_steps[1])
     inside = np.array(p.valid(face, uv), dtype=bool)
     return np.where(inside, ratio, np.nan).reshape(p.shape(resolution))
 

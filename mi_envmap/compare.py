@@ -677,9 +677,10 @@ def seam_masks(scene, param_names, texel_angles, include_background=True,
     flat = mi.Vector3f(*(mi.Float(d[..., k].ravel().astype(np.float32)) for k in range(3)))
     out = {}
     for name in param_names:
-        dist = np.array(params.get(name).seam_distance(flat)).reshape(h, w)
-        zone = max(SEAM_TEXELS * texel_angles[name], params.get(name).singular_zone)
-        out[name] = relevant & (dist < zone)
+        p = params.get(name)
+        near_seam = np.array(p.seam_distance(flat) < SEAM_TEXELS * texel_angles[name])
+        near_singular = np.array(p.singular_distance(flat) < p.singular_zone)
+        out[name] = relevant & (near_seam | near_singular).reshape(h, w)
     return out
 
 

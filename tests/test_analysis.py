@@ -146,7 +146,8 @@ def test_3c_latlong_anisotropy_follows_sin_theta():
     n = 32
     aniso = analysis.texel_anisotropy("latlong", n)[0]
     theta = np.pi * np.arange(n) / (n - 1)
-    s = 2.0 * np.sin(theta[1:-1])  # |∂d/∂u| / |∂d/∂v| = 2π sin θ / π
+    # per texel step: |∂d/∂x| / |∂d/∂y| = (2π sin θ / 2N) / (π / (N - 1)); square on the equator
+    s = np.sin(theta[1:-1]) * (n - 1) / n
     np.testing.assert_allclose(aniso[1:-1, 0], np.maximum(s, 1.0 / s), rtol=1e-4)
     assert np.all(np.isinf(aniso[[0, -1]]))  # the pole rows
 

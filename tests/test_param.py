@@ -381,3 +381,58 @@ def test_7_every_parameterization_runs_one_direction_at_a_time_in_scalar_rgb():
         got = np.array(scalar[name])
         np.testing.assert_array_equal(got[:, 0], jit[:, 0], err_msg=name)
         np.testing.assert_allclose(got[:, 1:], jit[:, 1:], rtol=1e-5, atol=1e-5, err_msg=name)
+
+
+# ------------------------------------------------- 8: every fact stated
+def test_8_every_parameterization_states_every_fact():
+    """No fact that compare, the samplers or the plugins read has a default: each
+    registered class states it. Control: a new class that forgets them is named, with
+    each fact it forgets, at registration."""
+    from mi_envmap.param import _check_facts
+    from mi_envmap.param.base import STATED_FACTS, Parameterization, unstated_facts
+
+    for name, p in PARAMETERIZATIONS.items():
+        assert unstated_facts(type(p)) == [], name
+
+    class Forgetful(Parameterization):
+        name = "forgetful"
+        padding = (1, 1, 1, 1)
+
+    assert unstated_facts(Forgetful) == [f for f in STATED_FACTS if f != "padding"]
+    with pytest.raises(TypeError, match="forgetful: invalid_region, .*singular_zone"):
+        _check_facts({"forgetful": Forgetful()})
+    with pytest.raises(AttributeError):
+        Forgetful().singular_zone  # noqa: B018 - nothing to inherit
+
+
+def stretch_bracket(p, n: int) -> tuple[float, float]:
+    """(farthest stretched, nearest unstretched) texel centre from a singular direction
+    (rad), over wholly valid texels at N = n; a stretched texel's anisotropy (measured,
+    :func:`mi_envmap.analysis.texel_anisotropy`) exceeds STRETCHED_ANISOTROPY."""
+    from mi_envmap import analysis
+    from mi_envmap.param.base import STRETCHED_ANISOTROPY
+
+    aniso = analysis.texel_anisotropy(p, n)
+    face, uv = analysis.texel_centers(p, n)
+    dist = np.array(p.singular_distance(p.map_to_direction(face, uv)), dtype=np.float64).reshape(aniso.shape)
+    valid = p.texel_wholly_valid(n)
+    stretched = valid & (aniso > STRETCHED_ANISOTROPY)
+    far = dist[stretched].max() if stretched.any() else 0.0
+    return far, dist[valid & ~stretched].min()
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_8b_singular_zone_is_where_the_texels_are_stretched(name):
+    """The stated singular zone separates the texels whose measured anisotropy exceeds
+    16 from the rest (sphere 29.0, angular 10.6, lat-long 3.6 degrees; 0 for maps whose
+    anisotropy stays below 2.97). Control: half or twice the zone, or the zone of 0 the
+    angular map once inherited, falls outside the bracket."""
+    p = PARAMETERIZATIONS[name]
+    far, near = stretch_bracket(p, 128)
+    zone = p.singular_zone
+    assert far <= zone <= near, (np.degrees([far, zone, near]))
+    assert (zone > 0.0) == (len(p.singular_directions) > 0)
+    if zone > 0.0:
+        assert far > 0.0 and not far <= 0.5 * zone <= near and not far <= 2.0 * zone <= near
+    else:
+        assert np.isinf(near)  # no singular direction: nothing is near one

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from ..errors import InputError
 from .angular import AngularMap
-from .base import Parameterization
+from .base import Parameterization, unstated_facts
 from .cube import CubeMap
 from .equiarea import EquiArea
 from .latlong import LatLong
@@ -23,6 +23,20 @@ PARAMETERIZATIONS: dict[str, Parameterization] = {
     p.name: p for p in (LatLong(), SphereMap(), DualParaboloid(), CubeMap(), Octahedral(), EquiArea(),
                         AngularMap())
 }
+
+
+def _check_facts(registry: dict[str, Parameterization]) -> None:
+    """TypeError naming each registered parameterization that leaves one of
+    :data:`~mi_envmap.param.base.STATED_FACTS` unstated (a programming error, caught at
+    import rather than as an AttributeError in the middle of a render)."""
+    missing = {name: unstated_facts(type(p)) for name, p in registry.items()}
+    missing = {name: facts for name, facts in missing.items() if facts}
+    if missing:
+        raise TypeError("parameterizations must state " + "; ".join(
+            f"{name}: {', '.join(facts)}" for name, facts in missing.items()))
+
+
+_check_facts(PARAMETERIZATIONS)
 
 #: The parameterization a command or plugin uses when none is named.
 DEFAULT = CubeMap.name

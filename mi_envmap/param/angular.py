@@ -31,7 +31,9 @@ import math
 import drjit as dr
 import mitsuba as mi
 import numpy as np
+from scipy import optimize
 
+from .base import STRETCHED_ANISOTROPY
 from .disc import DiscMap, disc_valid, onto_disc, texel_disc_integrals
 from .layouts import single
 
@@ -135,6 +137,18 @@ class AngularMap(DiscMap):
     layouts = (single("disc", aliases=("angular", "light-probe")),)
     follows_viewer = True
     jacobian_rim_factor = True
+    mitsuba_envmap = False
+    perspective_faces = False
+    #: behind the ball: the one direction that maps to the whole rim
+    singular_directions = np.array([[0.0, 0.0, -1.0]])
+    #: the texels' anisotropy θ / sin θ ~ π / ε about the singular direction exceeds 16
+    #: within the root of (π - ε) / sin ε = 16 (10.6 degrees)
+    singular_zone = float(optimize.brentq(lambda e: (math.pi - e) / math.sin(e) - STRETCHED_ANISOTROPY,
+                                          1e-6, 1.0))
+    conventions = {}
+    kink_lines = ((), ())
+    min_mip_resolution = 1
+    padding = (1, 1, 1, 1)
 
     def direction_to_map(self, d):
         return dr.zeros(mi.UInt32, dr.width(d)), direction_to_angular(d)

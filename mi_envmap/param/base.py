@@ -29,6 +29,22 @@ from .layouts import Layout, size_text
 
 #: Largest face edge N anywhere in the package (the plugins, the command line, files).
 MAX_RESOLUTION = 16384
+#: Texel anisotropy (σ_max / σ_min of the map's Jacobian) above which a texel is too
+#: stretched to count as an ordinary texel (see :attr:`Parameterization.singular_zone`).
+STRETCHED_ANISOTROPY = 16.0
+#: The facts that compare, the samplers, the lookups and the plugins read from a
+#: parameterization: each has no default, so that every parameterization states it (its
+#: class or the family class it derives from) and none inherits a value that hides it.
+STATED_FACTS = ("invalid_region", "mitsuba_envmap", "perspective_faces", "follows_viewer",
+                "singular_directions", "singular_zone", "conventions", "jacobian_rim_factor",
+                "kink_lines", "min_mip_resolution", "padding")
+
+
+def unstated_facts(cls: type) -> list[str]:
+    """The names of :data:`STATED_FACTS` that ``cls`` (a Parameterization subclass) does
+    not state, in that order: those no class of its MRO below Parameterization sets."""
+    own = [vars(c) for c in cls.__mro__ if issubclass(c, Parameterization) and c is not Parameterization]
+    return [f for f in STATED_FACTS if not any(f in d for d in own)]
 
 
 class Parameterization:
@@ -37,8 +53,8 @@ class Parameterization:
     Subclasses implement :meth:`direction_to_map`, :meth:`map_to_direction`,
     :meth:`jacobian`, :meth:`texel_solid_angles` and :meth:`pad`, and state their
     facts in the class attributes below (faces, layouts, limits on N, the valid
-    region); the rest has defaults that fit a grid whose texel ``(i, j)`` covers
-    ``[i/W, (i+1)/W] x [j/H, (j+1)/H]``. Everything the package knows about one
+    region; each of :data:`STATED_FACTS` has no default); the methods have defaults
+    that fit a grid whose texel ``(i, j)`` covers ``[i/W, (i+1)/W] x [j/H, (j+1)/H]``. Everything the package knows about one
     parameterization is read from its class: no other module names one.
     """
 
@@ -61,30 +77,34 @@ class Parameterization:
     #: The shape of the valid region when some texels lie outside it: ``"disc"`` (the
     #: disc inscribed in each face, ``(2u - 1)² + (2v - 1)² <= 1``), or None when every
     #: texel holds part of the sphere.
-    invalid_region: str | None = None
+    invalid_region: str | None
     #: Smallest face edge N.
     min_resolution: int = 2
     #: Why N must be even, for the message that refuses an odd one; None if it need not be.
     even_resolution: str | None = None
     #: Whether the map is exactly Mitsuba's own ``envmap`` (same u, v and texel centres),
     #: so that Mitsuba's warp samples it and the stock plugin reads its files.
-    mitsuba_envmap: bool = False
+    mitsuba_envmap: bool
     #: Whether each face is the central (perspective) projection of the sphere onto a
     #: plane: a 90-degree camera renders a face, and 3-D texture coordinates (s, t, r)
     #: interpolated over a triangle then projected (GL_REFLECTION_MAP) land on it exactly.
-    perspective_faces: bool = False
+    perspective_faces: bool
     #: Whether the map is centred on the direction back to its viewer, as a photograph of
     #: a mirror ball: its frame may follow the camera (eye-space texture generation,
     #: GL_SPHERE_MAP).
-    follows_viewer: bool = False
-    #: Angle (radians) about a singular direction within which the texels are too
-    #: stretched to count as ordinary texels (a report's seam zone reaches that far,
-    #: whatever N); 0 for a map without one.
-    singular_zone: float = 0.0
+    follows_viewer: bool
+    #: Unit map-frame directions where the map is singular (its Jacobian's rank drops:
+    #: the lat-long poles, the direction behind a mirror ball), shape (k, 3); empty if none.
+    singular_directions: np.ndarray
+    #: Angle (radians) about each of :attr:`singular_directions` within which the texels
+    #: are stretched by more than :data:`STRETCHED_ANISOTROPY` (a report's seam zone
+    #: reaches that far, whatever N); 0 for a map without singular directions. A test
+    #: checks it against the texels' measured anisotropy.
+    singular_zone: float
     #: Frames in which other renderers store this map, by name: the 4 x 4 matrix from this
     #: map frame to that renderer's frame, with which its files show right (the plugins'
     #: ``convention`` parameter puts it on the right of ``to_world``).
-    conventions: dict[str, np.ndarray] = {}
+    conventions: dict[str, np.ndarray]
 
     # ------------------------------------------------------------ names
     @property
@@ -228,15 +248,24 @@ class Parameterization:
     #: ``(2u - 1)² + (2v - 1)²``  = r²): :meth:`jacobian_continued` is then the smooth rest
     #: J / (1 - r²), continued past the rim, and samplers take the factor 1 - r² exactly
     #: (so that their density per steradian stays bounded next to the rim).
-    jacobian_rim_factor: bool = False
+    jacobian_rim_factor: bool
 
     #: ``(u values, v values)`` of the lines inside a face along which the Jacobian
     #: has a kink (the sampler splits its cells there).
-    kink_lines: tuple[tuple[float, ...], tuple[float, ...]] = ((), ())
+    kink_lines: tuple[tuple[float, ...], tuple[float, ...]]
 
     def valid(self, face: mi.UInt32, uv: mi.Point2f) -> mi.Bool:
         """Mask of the texture coordinates that belong to the sphere's image."""
         return dr.full(mi.Bool, True, dr.width(uv))
+
+    def singular_distance(self, d: mi.Vector3f) -> mi.Float:
+        """Angular distance (rad) from unit map-frame directions to the nearest of
+        :attr:`singular_directions`, in [0, π]; ``inf`` for a map without any."""
+        nearest = dr.full(mi.Float, dr.inf, dr.width(d))
+        for s in np.asarray(self.singular_directions, dtype=np.float64).reshape(-1, 3):
+            s = mi.Vector3f(*(float(c) for c in s))
+            nearest = dr.minimum(nearest, dr.atan2(dr.norm(dr.cross(d, s)), dr.dot(d, s)))  # exact near 0
+        return nearest
 
     def seam_distance(self, d: mi.Vector3f) -> mi.Float:
         """Angular distance (rad) from unit map-frame directions to the nearest seam or
@@ -302,7 +331,7 @@ class Parameterization:
 
     # --------------------------------------------------------------- mipmaps
     #: The coarsest face edge a mip chain goes down to.
-    min_mip_resolution: int = 1
+    min_mip_resolution: int
 
     def downsample(self, texels: np.ndarray) -> np.ndarray:
         """One mip level up: each texel of the (F, H/2, W/2, C) result is the
@@ -316,7 +345,7 @@ class Parameterization:
     # --------------------------------------------------------------- padding
     #: Border texels added on each side of a face for seamless bilinear lookups:
     #: ``(top, bottom, left, right)``.
-    padding: tuple[int, int, int, int] = (1, 1, 1, 1)
+    padding: tuple[int, int, int, int]
 
     def padded_texel(self, uv: mi.Point2f, shape: tuple[int, int]) -> mi.Point2f:
         """Continuous texel coordinates of uv in the padded face storage."""

@@ -121,6 +121,16 @@ class CubeMap(Parameterization):
     # an image of a cross's or a strip's aspect without a header is a cube map
     inferred_layouts = ("cross-h", "cross-v", "strip", "strip-v")
     perspective_faces = True
+    invalid_region = None
+    mitsuba_envmap = False
+    follows_viewer = False
+    singular_directions = np.zeros((0, 3))
+    singular_zone = 0.0
+    jacobian_rim_factor = False
+    conventions = {}
+    kink_lines = ((), ())
+    min_mip_resolution = 1
+    padding = (1, 1, 1, 1)
 
     def direction_to_map(self, d):
         return direction_to_cube(d)

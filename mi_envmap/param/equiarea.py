@@ -76,6 +76,16 @@ class EquiArea(Parameterization):
     face_names = ("equiarea",)
     layouts = (SQUARE,)
     conventions = {"pbrt": PBRT_TO_WORLD}
+    invalid_region = None
+    perspective_faces = False
+    mitsuba_envmap = False
+    follows_viewer = False
+    singular_directions = np.zeros((0, 3))
+    singular_zone = 0.0
+    jacobian_rim_factor = False
+    kink_lines = ((), ())
+    min_mip_resolution = 1
+    padding = (1, 1, 1, 1)
 
     def direction_to_map(self, d):
         return dr.zeros(mi.UInt32, dr.width(d)), direction_to_equiarea(d)

@@ -18,11 +18,13 @@ Jacobian: dω = sin θ dθ dφ = 2π² sin θ du dv.
 
 from __future__ import annotations
 
+import math
+
 import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .base import Parameterization, flat_texel_index, texel_row_col
+from .base import STRETCHED_ANISOTROPY, Parameterization, flat_texel_index, texel_row_col
 from .layouts import single
 
 
@@ -59,6 +61,16 @@ class LatLong(Parameterization):
     #: Fewest columns of a grid (Mitsuba's envmap pads narrower images with black).
     min_columns = 2
     mitsuba_envmap = True
+    invalid_region = None
+    perspective_faces = False
+    follows_viewer = False
+    #: the poles, where a texel row shrinks to a point: anisotropy 1 / sin θ exceeds 16
+    #: within asin(1/16) (3.6 degrees) of each
+    singular_directions = np.array([[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]])
+    singular_zone = math.asin(1.0 / STRETCHED_ANISOTROPY)
+    conventions = {}
+    jacobian_rim_factor = False
+    kink_lines = ((), ())
     # one copy of column 0 on the right; rows sit on the poles and need no border
     padding = (0, 0, 0, 1)
 

@@ -144,6 +144,15 @@ class Octahedral(Parameterization):
     # |P| has a kink where the octahedron's edges cross the square's axes (and along
     # the inner diamond, which runs diagonally through texels and is not split)
     kink_lines = ((0.5,), (0.5,))
+    invalid_region = None
+    perspective_faces = False
+    mitsuba_envmap = False
+    follows_viewer = False
+    singular_directions = np.zeros((0, 3))
+    singular_zone = 0.0
+    jacobian_rim_factor = False
+    conventions = {}
+    padding = (1, 1, 1, 1)
 
     def direction_to_map(self, d):
         return dr.zeros(mi.UInt32, dr.width(d)), direction_to_octahedral(d)

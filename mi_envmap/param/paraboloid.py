@@ -79,6 +79,16 @@ class DualParaboloid(DiscMap):
     face_names = ("front", "back")
     face_suffixes = (("front", "back"),)
     layouts = (SIDE_BY_SIDE, FACES)
+    mitsuba_envmap = False
+    follows_viewer = False
+    singular_directions = np.zeros((0, 3))
+    singular_zone = 0.0
+    jacobian_rim_factor = False
+    perspective_faces = False
+    conventions = {}
+    kink_lines = ((), ())
+    min_mip_resolution = 1
+    padding = (1, 1, 1, 1)
 
     def direction_to_map(self, d):
         return direction_to_paraboloid(d)

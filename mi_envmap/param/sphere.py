@@ -32,6 +32,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from .base import STRETCHED_ANISOTROPY
 from .disc import DiscMap, disc_valid, onto_disc, texel_disc_integrals
 from .layouts import single
 
@@ -70,9 +71,18 @@ class SphereMap(DiscMap):
     face_names = ("sphere",)
     layouts = (single("disc", aliases=("mirror-ball",)),)
     follows_viewer = True
+    mitsuba_envmap = False
+    perspective_faces = False
+    #: behind the ball: the one direction that maps to the whole rim
+    singular_directions = np.array([[0.0, 0.0, -1.0]])
     #: the texels' anisotropy 1 / cos²(θ/2) ~ 4 / ε² about the singular direction exceeds
     #: 16 within ε = 2 asin(1/4) (29 degrees)
-    singular_zone = 2.0 * math.asin(0.25)
+    singular_zone = 2.0 * math.asin(1.0 / math.sqrt(STRETCHED_ANISOTROPY))
+    conventions = {}
+    jacobian_rim_factor = False  # equal-area: dω/dA = 4 up to the rim
+    kink_lines = ((), ())
+    min_mip_resolution = 1
+    padding = (1, 1, 1, 1)
 
     def direction_to_map(self, d):
         return dr.zeros(mi.UInt32, dr.width(d)), direction_to_sphere(d)
