@@ -8,11 +8,16 @@ with :func:`set_variant` (default ``llvm_ad_rgb``, or ``MI_ENVMAP_VARIANT``).
 
 from __future__ import annotations
 
+from importlib import metadata
+
 from . import _runtime  # first: it must run before drjit loads a libLLVM
 from ._runtime import set_variant
 from .errors import InputError, MiEnvmapError, SetupError
 
-__version__ = "0.2.0"
+try:  # pyproject.toml holds the one literal; an installed package's metadata carries it
+    __version__ = metadata.version("mi-envmap")
+except metadata.PackageNotFoundError:  # a source checkout that is not installed
+    __version__ = "0+unknown"
 
 #: Names resolved on first use, so that importing the package needs no variant.
 _LAZY = {
