@@ -1,5 +1,30 @@
-"""Analytic environment (:monosp:`analytic_envmap`)
-================================================
+""".. _plugin-analytic_envmap:
+
+Analytic environment (:monosp:`analytic_envmap`)
+-------------------------------------------------
+
+.. pluginparameters::
+
+ * - source
+   - |string|
+   - A built-in source that is a function of direction: ``builtin:test``
+     (``builtin:sunsky`` is Mitsuba's own ``sunsky`` emitter: use that). (Required)
+
+ * - resolution
+   - |int|
+   - Face edge N of the bake the sampling follows (lat-long: N rows). (Default: 512)
+
+ * - samples
+   - |int|
+   - Area samples per texel along each axis, for that bake. (Default: 4)
+
+ * - scale
+   - |float|
+   - Factor on the radiance, as for the ``*_envmap`` emitters. (Default: 1)
+
+ * - to_world
+   - |transform|
+   - Map frame to world frame, as for the ``*_envmap`` emitters. (Default: identity)
 
 The ground truth of ``mi-envmap compare`` for procedural sources: the radiance is the
 source function itself, evaluated exactly in every direction (no texels, no filter),
@@ -9,39 +34,23 @@ parameterization that is Mitsuba's own ``envmap`` (lat-long), as that map's emit
 unbiased wherever the bake's pdf is positive - everywhere, for the built-in test
 environment).
 
-.. list-table::
-   :header-rows: 1
-
-   * - Parameter
-     - Type
-     - Meaning
-     - Default
-   * - source
-     - string
-     - A built-in source that is a function of direction: ``builtin:test``
-       (``builtin:sunsky`` is Mitsuba's own ``sunsky`` emitter: use that)
-     - (required)
-   * - resolution
-     - integer
-     - Face edge N of the bake the sampling follows (lat-long: N rows)
-     - 512
-   * - samples
-     - integer
-     - Area samples per texel along each axis, for that bake
-     - 4
-   * - scale, to_world
-     - float, transform
-     - As for the ``*_envmap`` emitters
-     - 1, identity
-
 A vector that names no direction (zero, NaN, infinite) has radiance 0, as for the
 ``*_envmap`` emitters.
 
-.. code-block:: xml
+.. tabs::
 
-    <emitter type="analytic_envmap">
-        <string name="source" value="builtin:test"/>
-    </emitter>
+    .. code-tab:: xml
+
+        <emitter type="analytic_envmap">
+            <string name="source" value="builtin:test"/>
+        </emitter>
+
+    .. code-tab:: python
+
+        import mi_envmap
+
+        mi_envmap.set_variant("llvm_ad_rgb")
+        emitter = mi_envmap.load_dict({"type": "analytic_envmap", "source": "builtin:test"})
 """
 
 from __future__ import annotations

@@ -1,5 +1,89 @@
-"""Cube-map surface texture (:monosp:`cubemap_texture`)
-=====================================================
+""".. _plugin-cubemap_texture:
+
+Cube-map surface texture (:monosp:`cubemap_texture`)
+-----------------------------------------------------
+
+.. pluginparameters::
+
+ * - filename
+   - |string|
+   - A map file (EXR, HDR, PNG, JPEG; any layout ``mi_envmap.io`` reads). It must be a
+     cube map unless ``parameterization`` names another one. Relative paths are
+     resolved next to the scene file. Give exactly one of ``filename``, ``bitmap`` and
+     ``source``.
+
+ * - bitmap
+   - |bitmap|
+   - From Python, instead of ``filename``: one image of the map, converted as
+     Mitsuba's ``envmap`` converts its ``bitmap`` and read as a file of it
+     (``mi_envmap.plugin_toolkit.map_from_properties``).
+
+ * - layout
+   - |string|
+   - Layout of a ``filename`` or ``bitmap`` whose header does not record it
+     (``cross-h``, ``strip``, ``faces``, ...). (Default: from the file)
+
+ * - source
+   - |string|
+   - Anything ``mi-envmap convert`` accepts (``builtin:test``, a map file in any
+     parameterization), baked at load time into ``parameterization`` at face edge
+     ``resolution``.
+
+ * - resolution
+   - |int|
+   - Face edge N of the baked ``source``. (Required with ``source``)
+
+ * - samples
+   - |int|
+   - Area samples per texel along each axis for that bake. (Default: 4)
+
+ * - parameterization
+   - |string|
+   - Any of the package's parameterizations (``mi_envmap.param.PARAMETERIZATIONS``):
+     the map's parameterization (with ``filename``: what the file must hold; with
+     ``source``: what it is baked into). (Default: cube)
+
+ * - coordinate
+   - |string|
+   - ``position``: (s, t, r) = object-space position minus ``center``; ``normal``:
+     (s, t, r) = object-space shading normal. (Default: position)
+
+ * - center
+   - |point|
+   - Centre of the projection, in object space (``position`` only).
+     (Default: (0, 0, 0))
+
+ * - to_world
+   - |transform|
+   - Object frame to world frame (give the shape's own ``to_world`` so that the texture
+     moves with the shape; normals go through its inverse transpose).
+     (Default: identity)
+
+ * - filter
+   - |string|
+   - ``nearest``, ``bilinear`` or ``mipmap`` (trilinear over a solid-angle-weighted mip
+     chain, at the footprint of the camera's ray cone, see below). (Default: bilinear)
+
+ * - seamless
+   - |bool|
+   - Filter across the cube's edges (each face padded with its neighbours' texels, as
+     ``GL_TEXTURE_CUBE_MAP_SEAMLESS``); false filters each face alone, clamped to its
+     own edge, as cube maps were before seamless filtering (the seams show).
+     (Default: true)
+
+ * - pixel_angle
+   - |float|
+   - Full angle (rad) of one camera pixel, for ``mipmap``.
+     ``mi_envmap.texturing.set_pixel_angle(scene)`` sets it from the scene's camera
+     (2 tan(fov/2) / width). 0 reads level 0 (bilinear). (Default: 0)
+   - |exposed|
+
+ * - data
+   - |tensor|
+   - The texels (faces, H, W, 3), linear RGB, in the map's parameterization. Writing
+     it through ``mi.traverse`` rebuilds the storage (``parameters_changed``).
+     (Default: from the map)
+   - |exposed|
 
 A texture looked up, like ``glTexCoord3f``, with a 3-D texture coordinate
 (s, t, r): by default the object-space position of the shading point relative to a
@@ -16,82 +100,6 @@ as for every cube map of the package; see ``mi_envmap.param.cube``). A coordinat
 is no direction, (s, t, r) = 0 or NaN (the centre itself, a degenerate normal), reads
 the texel of +Y.
 
-.. list-table::
-   :header-rows: 1
-
-   * - Parameter
-     - Type
-     - Meaning
-     - Default
-   * - filename
-     - string
-     - A map file (EXR, HDR, PNG, JPEG; any layout ``mi_envmap.io`` reads). It must be a
-       cube map unless ``parameterization`` names another one. Relative paths are
-       resolved next to the scene file.
-     - none
-   * - bitmap
-     - mi.Bitmap
-     - From Python, instead of ``filename``: one image of the map, converted as
-       Mitsuba's ``envmap`` converts its ``bitmap`` and read as a file of it
-       (``mi_envmap.plugin_toolkit.map_from_properties``)
-     - none
-   * - layout
-     - string
-     - Layout of a ``filename`` or ``bitmap`` whose header does not record it (``cross-h``, ``strip``,
-       ``faces``, ...)
-     - from the file
-   * - source, resolution, samples
-     - string, integer, integer
-     - Anything ``mi-envmap convert`` accepts (``builtin:test``, a map file in any
-       parameterization), baked at load time into ``parameterization`` at face edge
-       ``resolution`` with ``samples`` x ``samples`` area samples per texel. Give
-       exactly one of ``filename``, ``bitmap`` and ``source``.
-     - none, -, 4
-   * - parameterization
-     - string
-     - Any of the package's parameterizations (``mi_envmap.param.PARAMETERIZATIONS``):
-       the map's parameterization (with ``filename``: what the file must hold; with
-       ``source``: what it is baked into)
-     - cube
-   * - coordinate
-     - string
-     - ``position``: (s, t, r) = object-space position minus ``center``;
-       ``normal``: (s, t, r) = object-space shading normal
-     - position
-   * - center
-     - point
-     - Centre of the projection, in object space (``position`` only)
-     - (0, 0, 0)
-   * - to_world
-     - transform
-     - Object frame to world frame (give the shape's own ``to_world`` so that the texture
-       moves with the shape; normals go through its inverse transpose)
-     - identity
-   * - filter
-     - string
-     - ``nearest``, ``bilinear`` or ``mipmap`` (trilinear over a solid-angle-weighted mip
-       chain, at the footprint of the camera's ray cone, see below)
-     - bilinear
-   * - seamless
-     - boolean
-     - Filter across the cube's edges (each face padded with its neighbours' texels, as
-       ``GL_TEXTURE_CUBE_MAP_SEAMLESS``); false filters each face alone, clamped to its
-       own edge, as cube maps were before seamless filtering (the seams show)
-     - true
-   * - pixel_angle
-     - float
-     - Full angle (rad) of one camera pixel, for ``mipmap``. ``mi_envmap.texturing.
-       set_pixel_angle(scene)`` sets it from the scene's camera (2 tan(fov/2) / width).
-       0 reads level 0 (bilinear).
-     - 0
-   * - data
-     - tensor
-     - The texels (faces, H, W, 3), linear RGB, in the map's parameterization. Writing
-       it through ``mi.traverse`` rebuilds the storage (``parameters_changed``).
-     - (from the map)
-
-``traverse`` exposes exactly ``data`` and ``pixel_angle``.
-
 Mip-map footprint (a ray cone, Akenine-Moller et al., "Texture Level of Detail
 Strategies for Real-Time Ray Tracing", Ray Tracing Gems 2019): the pixel's cone is
 ``pixel_angle * si.t`` wide at the hit, it covers ``(pixel_angle si.t)^2 / |cos θ_v|``
@@ -105,21 +113,36 @@ evaluated with no hit distance (si.t = 0) reads level 0.
 directions (the mean over a sphere about the centre), ``max`` the largest channel
 of any texel.
 
-.. code-block:: xml
+Register it with ``mi_envmap.register()`` (it is found through the module's
+``mitsuba_plugins``) or load scenes with ``mi_envmap.load_file``; the variant must be a
+JIT RGB one.
 
-    <shape type="ply">
-        <string name="filename" value="texturing/rounded_box.ply"/>
-        <bsdf type="diffuse">
-            <texture type="cubemap_texture" name="reflectance">
-                <string name="filename" value="texturing/pattern_cube.exr"/>
-                <point name="center" x="0" y="0" z="0"/>
-                <string name="filter" value="bilinear"/>
-            </texture>
-        </bsdf>
-    </shape>
+.. tabs::
 
-Register it with ``mi_envmap.register()`` (it is found through :func:`mitsuba_plugins`)
-or load scenes with ``mi_envmap.scene.load_file``; the variant must be a JIT RGB one.
+    .. code-tab:: xml
+
+        <shape type="ply">
+            <string name="filename" value="texturing/rounded_box.ply"/>
+            <bsdf type="diffuse">
+                <texture type="cubemap_texture" name="reflectance">
+                    <string name="filename" value="texturing/pattern_cube.exr"/>
+                    <point name="center" x="0" y="0" z="0"/>
+                    <string name="filter" value="bilinear"/>
+                </texture>
+            </bsdf>
+        </shape>
+
+    .. code-tab:: python
+
+        import mi_envmap
+
+        mi_envmap.set_variant("llvm_ad_rgb")
+        shape = mi_envmap.load_dict({
+            "type": "sphere",
+            "bsdf": {"type": "diffuse",
+                     "reflectance": {"type": "cubemap_texture", "source": "builtin:test",
+                                     "resolution": 32, "filter": "bilinear"}},
+        })
 """
 
 from __future__ import annotations

@@ -1,6 +1,4 @@
-"""Environment emitters, one per parameterization, importance sampled (one implementation).
-
-.. _emitter-mi-envmap:
+""".. _plugin-envmap:
 
 Environment emitters (:monosp:`<name>_envmap` for every parameterization of
 ``mi_envmap.param.PARAMETERIZATIONS``: :monosp:`latlong_envmap`, :monosp:`cube_envmap`, ...)
@@ -122,8 +120,8 @@ Register the plugins with ``mi_envmap.register()`` after choosing a JIT RGB vari
 (``llvm_ad_rgb``, ``cuda_ad_rgb``, ...).
 
 .. tabs::
+
     .. code-tab:: xml
-        :name: cube-envmap-light
 
         <emitter type="cube_envmap">
             <string name="source" value="builtin:sunsky"/>
@@ -140,9 +138,23 @@ Register the plugins with ``mi_envmap.register()`` after choosing a JIT RGB vari
 
     .. code-tab:: python
 
-        'type': 'cube_envmap',
-        'source': 'builtin:sunsky',
-        'resolution': 256
+        import mi_envmap
+
+        mi_envmap.set_variant("llvm_ad_rgb")
+        emitter = mi_envmap.load_dict({
+            "type": "cube_envmap",
+            "source": "builtin:sunsky",
+            "resolution": 256,
+        })
+
+        import mitsuba as mi
+
+        emitter = mi_envmap.load_dict({
+            "type": "latlong_envmap",
+            "filename": "textures/museum.exr",
+            "scale": 2.0,
+            "to_world": mi.ScalarTransform4f().rotate(axis=[0, 1, 0], angle=90),
+        })
 """
 
 from __future__ import annotations

@@ -1,5 +1,36 @@
-"""Environment-map sensor (:monosp:`map_sensor`)
-===============================================
+""".. _plugin-map_sensor:
+
+Environment-map sensor (:monosp:`map_sensor`)
+----------------------------------------------
+
+.. pluginparameters::
+
+ * - parameterization
+   - |string|
+   - Any of the package's parameterizations (``mi_envmap.param.PARAMETERIZATIONS``).
+     (Default: cube)
+
+ * - resolution
+   - |int|
+   - Face edge N of the map; the film must be ``faces * W`` x ``H`` of it. (Required)
+
+ * - origin
+   - |point|
+   - Where the map is captured from (world space). (Default: 0, 0, 0)
+
+ * - to_world
+   - |transform|
+   - The map's frame (a rotation about ``origin``), as the emitters take it.
+     (Default: identity)
+
+ * - film
+   - |film|
+   - As for any sensor; use a box reconstruction filter so that pixels are texels.
+     (Default: hdrfilm)
+
+ * - sampler
+   - |sampler|
+   - As for any sensor. (Default: independent)
 
 Renders the scene outward from one point straight into the texels of an environment
 map: the film is the map's faces side by side (``faces x W`` by ``H`` pixels), and each
@@ -12,46 +43,33 @@ rim texel averages over the part inside the disc (samples outside weigh 0, those
 the inverse of the part's share) and texels off the disc stay black. ``mi-envmap
 capture`` uses it for every parameterization.
 
-.. list-table::
-   :header-rows: 1
+.. tabs::
 
-   * - Parameter
-     - Type
-     - Meaning
-     - Default
-   * - parameterization
-     - string
-     - Any of the package's parameterizations (``mi_envmap.param.PARAMETERIZATIONS``)
-     - cube
-   * - resolution
-     - integer
-     - Face edge N of the map (the film must be ``faces * W`` x ``H`` of it)
-     - (required)
-   * - origin
-     - point
-     - Where the map is captured from (world space)
-     - 0, 0, 0
-   * - to_world
-     - transform
-     - The map's frame (rotation about ``origin``), as the emitters take it
-     - identity
-   * - film, sampler
-     - objects
-     - As for any sensor; use a box reconstruction filter so that pixels are texels
-     - hdrfilm, independent
+    .. code-tab:: xml
 
-.. code-block:: xml
+        <sensor type="map_sensor">
+            <string name="parameterization" value="cube"/>
+            <integer name="resolution" value="64"/>
+            <point name="origin" x="0" y="1" z="0"/>
+            <film type="hdrfilm">
+                <integer name="width" value="384"/>
+                <integer name="height" value="64"/>
+                <rfilter type="box"/>
+            </film>
+        </sensor>
 
-    <sensor type="map_sensor">
-        <string name="parameterization" value="cube"/>
-        <integer name="resolution" value="64"/>
-        <point name="origin" x="0" y="1" z="0"/>
-        <film type="hdrfilm">
-            <integer name="width" value="384"/>
-            <integer name="height" value="64"/>
-            <rfilter type="box"/>
-        </film>
-    </sensor>
+    .. code-tab:: python
+
+        import mi_envmap
+
+        mi_envmap.set_variant("llvm_ad_rgb")
+        sensor = mi_envmap.load_dict({
+            "type": "map_sensor",
+            "parameterization": "cube",
+            "resolution": 64,
+            "origin": [0, 1, 0],
+            "film": {"type": "hdrfilm", "width": 384, "height": 64, "rfilter": {"type": "box"}},
+        })
 """
 
 from __future__ import annotations

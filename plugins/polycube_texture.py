@@ -1,5 +1,51 @@
-"""Polycube-map surface texture (:monosp:`polycube_texture`)
-==========================================================
+""".. _plugin-polycube_texture:
+
+Polycube-map surface texture (:monosp:`polycube_texture`)
+----------------------------------------------------------
+
+.. pluginparameters::
+
+ * - polycube
+   - |string|
+   - The polycube description (``polycube.json`` written by ``mi-envmap polycube``).
+     Relative paths are resolved next to the scene file. (Required)
+
+ * - filename
+   - |string|
+   - The packed texture (EXR, HDR, PNG, JPEG): the tiles of the squares, in the
+     description's order, on the grid of ``mi_envmap.polycube.tiles.tile_grid``.
+     (Required)
+
+ * - attribute
+   - |string|
+   - The mesh attribute holding the polycube coordinate (grid units).
+     (Default: vertex_polycube)
+
+ * - scale_attribute
+   - |string|
+   - The face attribute holding polycube area per mesh area (``mipmap`` only).
+     (Default: face_polycube_scale)
+
+ * - filter
+   - |string|
+   - ``nearest``, ``bilinear`` or ``mipmap`` (trilinear over the tiles' mip chain at the
+     camera's ray-cone footprint). (Default: bilinear)
+
+ * - seamless
+   - |bool|
+   - Filter across the squares' edges; false filters each tile alone, clamped to its
+     own border (the seams show: the negative control). (Default: true)
+
+ * - pixel_angle
+   - |float|
+   - Full angle (rad) of one camera pixel, for ``mipmap``; 0 reads level 0.
+     (Default: 0)
+   - |exposed|
+
+ * - data
+   - |tensor|
+   - The tiles, (squares, T, T, 3). (Default: from ``filename``)
+   - |exposed|
 
 A texture on a mesh of any genus through its polycube map (Tarini et al.,
 "PolyCube-Maps", SIGGRAPH 2004; ``mi_envmap.polycube``): the mesh carries a per-vertex
@@ -12,69 +58,44 @@ every mip level are seamless across the squares' edges (each tile padded with it
 neighbours' texels), so the texture has no seam, on a torus as on a sphere. A
 coordinate that projects onto no square (off the polycube's grid, or NaN) reads 0.
 
-.. list-table::
-   :header-rows: 1
-
-   * - Parameter
-     - Type
-     - Meaning
-     - Default
-   * - polycube
-     - string
-     - The polycube description (``polycube.json`` written by ``mi-envmap polycube``).
-       Relative paths are resolved next to the scene file.
-     - none
-   * - filename
-     - string
-     - The packed texture (EXR, HDR, PNG, JPEG): the tiles of the squares, in the
-       description's order, on the grid of ``mi_envmap.polycube.tiles.tile_grid``.
-     - none
-   * - attribute
-     - string
-     - The mesh attribute holding the polycube coordinate (grid units)
-     - vertex_polycube
-   * - scale_attribute
-     - string
-     - The face attribute holding polycube area per mesh area (``mipmap`` only)
-     - face_polycube_scale
-   * - filter
-     - string
-     - ``nearest``, ``bilinear`` or ``mipmap`` (trilinear over the tiles' mip chain at the
-       camera's ray-cone footprint)
-     - bilinear
-   * - seamless
-     - boolean
-     - Filter across the squares' edges; false filters each tile alone, clamped to its
-       own border (the seams show: the negative control)
-     - true
-   * - pixel_angle
-     - float
-     - Full angle (rad) of one camera pixel, for ``mipmap``; 0 reads level 0
-     - 0
-
-``traverse`` exposes exactly ``data`` (the tiles, (squares, T, T, 3)) and
-``pixel_angle``.
-
 Mip-map footprint (a ray cone, Akenine-Moller et al., Ray Tracing Gems 2019, as
 ``cubemap_texture``): the pixel's cone covers ``(pixel_angle si.t)^2 / |cos θ_v|`` of
 surface; times the face attribute (polycube cell areas per unit of mesh area, as the
 mesh is stored: a scaling ``to_world`` of the shape is not accounted for) and T², the
 level-0 texels that one lookup stands for.
 
-.. code-block:: xml
+Register it with ``mi_envmap.register()``; the variant must be a JIT RGB one. ``mi-envmap
+polycube MESH --out DIR`` writes the mesh with its coordinates (``MESH_polycube.ply``)
+and ``polycube.json``; ``mi-envmap compare-texturing MESH --out DIR`` also writes a
+texture and a ``scene.xml`` that uses this plugin.
 
-    <shape type="ply">
-        <string name="filename" value="torus_polycube.ply"/>
-        <bsdf type="diffuse">
-            <texture type="polycube_texture" name="reflectance">
-                <string name="polycube" value="polycube.json"/>
-                <string name="filename" value="torus_pattern.exr"/>
-                <string name="filter" value="bilinear"/>
-            </texture>
-        </bsdf>
-    </shape>
+.. tabs::
 
-Register it with ``mi_envmap.register()``; the variant must be a JIT RGB one.
+    .. code-tab:: xml
+
+        <shape type="ply">
+            <string name="filename" value="torus_polycube.ply"/>
+            <bsdf type="diffuse">
+                <texture type="polycube_texture" name="reflectance">
+                    <string name="polycube" value="polycube.json"/>
+                    <string name="filename" value="torus_pattern.exr"/>
+                    <string name="filter" value="bilinear"/>
+                </texture>
+            </bsdf>
+        </shape>
+
+    .. code-tab:: python
+
+        import mi_envmap
+
+        mi_envmap.set_variant("llvm_ad_rgb")
+        shape = mi_envmap.load_dict({
+            "type": "ply",
+            "filename": "torus_polycube.ply",
+            "bsdf": {"type": "diffuse",
+                     "reflectance": {"type": "polycube_texture", "polycube": "polycube.json",
+                                     "filename": "torus_pattern.exr", "filter": "bilinear"}},
+        })
 """
 
 from __future__ import annotations

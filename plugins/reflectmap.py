@@ -1,5 +1,80 @@
-"""Reflection-mapped conductor (:monosp:`reflectmap`)
-=====================================================
+""".. _plugin-reflectmap:
+
+Reflection-mapped conductor (:monosp:`reflectmap`)
+---------------------------------------------------
+
+.. pluginparameters::
+
+ * - parameterization
+   - |string|
+   - Any of the package's parameterizations (``mi_envmap.param.PARAMETERIZATIONS``): the
+     map's parameterization (with ``filename``: what the file must hold; with ``source``:
+     what it is baked into). (Default: the file's own; cube for a ``source``)
+
+ * - filename
+   - |string|
+   - A map file (any layout the files module reads). Give at most one of ``filename``,
+     ``bitmap`` and ``source``; none: the scene's environment map, when the scene's
+     environment is one of the package's ``*_envmap`` emitters.
+
+ * - bitmap
+   - |bitmap|
+   - From Python, instead of ``filename``: one image of the map, read as a file of that
+     image (as the emitters' ``bitmap``).
+
+ * - layout
+   - |string|
+   - Layout of a ``filename`` or ``bitmap`` whose header does not say it.
+     (Default: from the file)
+
+ * - source
+   - |string|
+   - Anything ``mi-envmap convert`` accepts (``builtin:test``, ``builtin:sunsky``, a
+     file), baked at load time into ``parameterization`` at ``resolution``.
+
+ * - resolution
+   - |int|
+   - Face edge N of the baked ``source``. (Required with ``source``)
+
+ * - samples
+   - |int|
+   - Area samples per texel along each axis for that bake. (Default: 4)
+
+ * - to_world
+   - |transform|
+   - The map's frame (a rotation), as the emitters take it; not for the scene's own map
+     (which has the emitter's). (Default: identity)
+
+ * - scale
+   - |float|
+   - Factor on the map's radiance (finite, >= 0); not for the scene's own map.
+     (Default: 1)
+
+ * - filter
+   - |string|
+   - ``nearest``, ``bilinear`` or ``mipmap`` (trilinear, at the footprint of the
+     reflected ray cone). (Default: bilinear)
+
+ * - roughness
+   - |float|
+   - GGX alpha; above 0 the lookup reads maps prefiltered with the GGX lobe (split sum)
+     and the reflectance is the rough conductor's directional albedo. (Default: 0)
+
+ * - texgen
+   - |string|
+   - ``per_pixel``, or ``per_vertex``: reflection vectors and texture coordinates made at
+     the triangle's vertices (eye at the camera) and interpolated in map space, as the
+     fixed-function pipeline did (needs a mesh with vertex normals). (Default: per_pixel)
+
+ * - view_dependent
+   - |bool|
+   - Sphere maps (and any map of ``follows_viewer``) only: the map's frame follows the
+     camera (eye-space GL_SPHERE_MAP). (Default: false)
+
+ * - material, eta, k, specular_reflectance
+   - |string|, |spectrum|
+   - The conductor, as Mitsuba's ``conductor`` takes them (``material`` = none: a
+     perfect mirror). (Default: none, -, -, 1)
 
 Classic reflection mapping: the radiance towards the viewer is the specular reflectance
 times the environment map looked up with the reflection vector. No ray is traced for
@@ -7,86 +82,46 @@ the reflection, so there is no occlusion, no inter-reflection and no parallax: r
 for one point and a distant environment, wrong elsewhere - which is what ``compare``
 measures against the path-traced conductor.
 
-.. list-table::
-   :header-rows: 1
-
-   * - Parameter
-     - Type
-     - Meaning
-     - Default
-   * - parameterization
-     - string
-     - Any of the package's parameterizations (``mi_envmap.param.PARAMETERIZATIONS``): the
-       map's parameterization (with ``filename``: what the file must hold; with ``source``:
-       what it is baked into)
-     - the file's own / cube
-   * - filename, layout
-     - string, string
-     - A map file (any layout the files module reads; ``layout`` for a file whose header
-       does not say); from Python a ``bitmap`` (mi.Bitmap) instead, read as a file of
-       that image (as the emitters' ``bitmap``)
-     - none
-   * - source, resolution, samples
-     - string, integer, integer
-     - Anything ``mi-envmap convert`` accepts (``builtin:test``, ``builtin:sunsky``, a file),
-       baked at load time into ``parameterization`` at ``resolution`` with ``samples``²
-       area samples per texel
-     - none, -, 4
-   * - (neither)
-     -
-     - The scene's environment map, when the scene's environment is one of the package's
-       ``*_envmap`` emitters
-     -
-   * - to_world, scale
-     - transform, float
-     - The map's frame (a rotation) and a factor on its radiance (finite, >= 0), as the
-       emitters take them; not for the scene's own map (which has the emitter's)
-     - identity, 1
-   * - filter
-     - string
-     - nearest, bilinear or mipmap (trilinear, at the footprint of the reflected ray cone)
-     - bilinear
-   * - roughness
-     - float
-     - GGX alpha; above 0 the lookup reads maps prefiltered with the GGX lobe (split sum)
-       and the reflectance is the rough conductor's directional albedo
-     - 0
-   * - texgen
-     - string
-     - per_pixel, or per_vertex: reflection vectors and texture coordinates made at the
-       triangle's vertices (eye at the camera) and interpolated in map space, as the
-       fixed-function pipeline did (needs a mesh with vertex normals)
-     - per_pixel
-   * - view_dependent
-     - boolean
-     - Sphere maps (and any map of ``follows_viewer``) only: the map's frame follows the
-       camera (eye-space GL_SPHERE_MAP)
-     - false
-   * - material, eta, k, specular_reflectance
-     - string, spectrum, spectrum, spectrum
-     - The conductor, as Mitsuba's ``conductor`` takes them (``material`` = none: a perfect mirror)
-     - none, -, -, 1
-
-.. code-block:: xml
-
-    <shape type="sphere">
-        <bsdf type="reflectmap">
-            <string name="parameterization" value="sphere"/>
-            <string name="source" value="builtin:test"/>
-            <integer name="resolution" value="256"/>
-            <string name="filter" value="mipmap"/>
-            <string name="material" value="Au"/>
-        </bsdf>
-    </shape>
-
-Load such scenes through ``mi_envmap.load_file`` (or ``mi-envmap render``): it attaches
-to each such shape the ``reflectmap_hook`` emitter that returns the looked-up radiance
-(Mitsuba's BSDFs cannot emit), with sampling weight 0 so that light sampling elsewhere
-is unchanged. The BSDF itself reflects nothing.
+Load such scenes through ``mi_envmap.load_file`` / ``load_dict`` (or ``mi-envmap
+render``): they attach to each such shape the ``reflectmap_hook`` emitter that returns
+the looked-up radiance (Mitsuba's BSDFs cannot emit), with sampling weight 0 so that
+light sampling elsewhere is unchanged. The BSDF itself reflects nothing.
 
 Where the reflection vector is no direction (NaN, from a degenerate shading normal)
 the BSDF returns 0; with ``per_vertex`` texgen, so does a triangle that makes no texture
 coordinate (a zero vertex normal, or zero area: NaN barycentrics).
+
+.. tabs::
+
+    .. code-tab:: xml
+
+        <shape type="sphere">
+            <bsdf type="reflectmap">
+                <string name="parameterization" value="sphere"/>
+                <string name="source" value="builtin:test"/>
+                <integer name="resolution" value="256"/>
+                <string name="filter" value="mipmap"/>
+                <string name="material" value="Au"/>
+            </bsdf>
+        </shape>
+
+    .. code-tab:: python
+
+        import mi_envmap
+
+        mi_envmap.set_variant("llvm_ad_rgb")
+        import mitsuba as mi
+
+        scene = mi_envmap.load_dict({
+            "type": "scene",
+            "sensor": {"type": "perspective",
+                       "to_world": mi.ScalarTransform4f().look_at(origin=[0, 0, 4], target=[0, 0, 0], up=[0, 1, 0]),
+                       "film": {"type": "hdrfilm", "width": 64, "height": 64}},
+            "ball": {"type": "sphere",
+                     "bsdf": {"type": "reflectmap", "parameterization": "sphere", "source": "builtin:test",
+                              "resolution": 256, "filter": "mipmap", "material": "Au"}},
+        })
+        image = mi.render(scene, spp=16)
 """
 
 from __future__ import annotations

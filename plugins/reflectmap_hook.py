@@ -1,41 +1,57 @@
-"""The surface emitter behind ``reflectmap`` (:monosp:`reflectmap_hook`)
-========================================================================
+""".. _plugin-reflectmap_hook:
+
+The surface emitter behind ``reflectmap`` (:monosp:`reflectmap_hook`)
+----------------------------------------------------------------------
+
+.. pluginparameters::
+
+ * - bsdf
+   - |bsdf|
+   - The shape's ``reflectmap`` BSDF (a reference). (Required)
+
+ * - sampling_weight
+   - |float|
+   - 0, so that light sampling never picks it; the loader gives 1 only when the hooks
+     are the scene's only emitters (Mitsuba refuses a total weight of 0). (Default: 0)
 
 Mitsuba's BSDFs cannot emit light, but classic reflection mapping *returns* a looked-up
 radiance instead of tracing the reflection. ``mi_envmap.load_file`` / ``load_dict``
 attach this emitter to every shape whose BSDF is a ``reflectmap`` and leave the rest of
-the scene as it was. It returns :meth:`ReflectMapBSDF.radiance` wherever a path hits the
-shape (camera rays and secondary rays alike), and it is never sampled as a light
-(sampling weight 0, pdf 0), so the lighting and noise of other objects do not change.
-You do not write it in scenes yourself.
+the scene as it was. It returns the BSDF's looked-up radiance
+(``ReflectMapBSDF.radiance``) wherever a path hits the shape (camera rays and secondary
+rays alike), and it is never sampled as a light (sampling weight 0, pdf 0), so the
+lighting and noise of other objects do not change. You do not write it in scenes
+yourself: the examples show what the loader makes of a shape with a ``reflectmap``.
 
-.. list-table::
-   :header-rows: 1
+.. tabs::
 
-   * - Parameter
-     - Type
-     - Meaning
-     - Default
-   * - bsdf
-     - BSDF (reference)
-     - The shape's ``reflectmap`` BSDF
-     - (required)
-   * - sampling_weight
-     - float
-     - 0, so that light sampling never picks it; the loader gives 1 only when the hooks
-       are the scene's only emitters (Mitsuba refuses a total weight of 0)
-     - 0
+    .. code-tab:: xml
 
-.. code-block:: xml
+        <bsdf type="reflectmap" id="chrome"> ... </bsdf>
+        <shape type="sphere">
+            <ref id="chrome"/>
+            <emitter type="reflectmap_hook">
+                <ref name="bsdf" id="chrome"/>
+                <float name="sampling_weight" value="0"/>
+            </emitter>
+        </shape>
 
-    <bsdf type="reflectmap" id="chrome"> ... </bsdf>
-    <shape type="sphere">
-        <ref id="chrome"/>
-        <emitter type="reflectmap_hook">
-            <ref name="bsdf" id="chrome"/>
-            <float name="sampling_weight" value="0"/>
-        </emitter>
-    </shape>
+    .. code-tab:: python
+
+        import mi_envmap
+
+        mi_envmap.set_variant("llvm_ad_rgb")
+        import mitsuba as mi
+
+        # the loader attaches the hook to the sphere itself
+        scene = mi_envmap.load_dict({
+            "type": "scene",
+            "sensor": {"type": "perspective",
+                       "to_world": mi.ScalarTransform4f().look_at(origin=[0, 0, 4], target=[0, 0, 0], up=[0, 1, 0]),
+                       "film": {"type": "hdrfilm", "width": 64, "height": 64}},
+            "ball": {"type": "sphere", "bsdf": {"type": "reflectmap", "source": "builtin:test",
+                                                "resolution": 64}},
+        })
 """
 
 from __future__ import annotations

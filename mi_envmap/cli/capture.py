@@ -13,7 +13,7 @@ def add_parser(sub) -> None:
     p = sub.add_parser("capture", help="render a scene outward from a point into an environment map",
                        description="A dynamic environment map: the scene seen from --at or from the "
                                    "centre of --object (left out of the capture), written as a map "
-                                   "file that reflectmap and the *_envmap emitters load.")
+                                   "file that reflectmap and the <name>_envmap emitters load.")
     p.add_argument("scene", metavar="SCENE.xml")
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("--at", type=point, metavar="X,Y,Z", help="capture point, world space")
