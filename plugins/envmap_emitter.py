@@ -1,8 +1,7 @@
 """.. _plugin-envmap:
 
-Environment emitters (:monosp:`<name>_envmap` for every parameterization of
-``mi_envmap.param.PARAMETERIZATIONS``: :monosp:`latlong_envmap`, :monosp:`cube_envmap`, ...)
-----------------------------------------------------------------------------------------------
+Environment emitters (:monosp:`<name>_envmap`)
+-----------------------------------------------
 
 .. pluginparameters::
 
@@ -87,6 +86,11 @@ Environment emitters (:monosp:`<name>_envmap` for every parameterization of
    - |exposed|
 
 ``traverse`` exposes exactly ``data`` and ``scale``.
+
+One emitter per parameterization of ``mi_envmap.param.PARAMETERIZATIONS``, named by its
+``plugin_name``: ``latlong_envmap``, ``sphere_envmap``, ``paraboloid_envmap``,
+``cube_envmap``, ``octahedral_envmap``, ``equiarea_envmap``, ``angular_envmap``, one
+implementation for all.
 
 The emitter is an infinitely distant environment (flags ``Infinite |
 SpatiallyVarying``): it becomes the scene's ``environment()`` and works with the

@@ -114,6 +114,7 @@ coordinate (a zero vertex normal, or zero area: NaN barycentrics).
 
         scene = mi_envmap.load_dict({
             "type": "scene",
+            "integrator": {"type": "path"},
             "sensor": {"type": "perspective",
                        "to_world": mi.ScalarTransform4f().look_at(origin=[0, 0, 4], target=[0, 0, 0], up=[0, 1, 0]),
                        "film": {"type": "hdrfilm", "width": 64, "height": 64}},

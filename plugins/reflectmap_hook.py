@@ -41,16 +41,15 @@ yourself: the examples show what the loader makes of a shape with a ``reflectmap
         import mi_envmap
 
         mi_envmap.set_variant("llvm_ad_rgb")
+        mi_envmap.register()
         import mitsuba as mi
 
-        # the loader attaches the hook to the sphere itself
-        scene = mi_envmap.load_dict({
-            "type": "scene",
-            "sensor": {"type": "perspective",
-                       "to_world": mi.ScalarTransform4f().look_at(origin=[0, 0, 4], target=[0, 0, 0], up=[0, 1, 0]),
-                       "film": {"type": "hdrfilm", "width": 64, "height": 64}},
-            "ball": {"type": "sphere", "bsdf": {"type": "reflectmap", "source": "builtin:test",
-                                                "resolution": 64}},
+        # what mi_envmap.load_dict makes of a sphere whose BSDF is a reflectmap
+        chrome = mi.load_dict({"type": "reflectmap", "source": "builtin:test", "resolution": 64})
+        shape = mi.load_dict({
+            "type": "sphere",
+            "bsdf": chrome,
+            "hook": {"type": "reflectmap_hook", "bsdf": chrome, "sampling_weight": 0.0},
         })
 """
 
