@@ -4,9 +4,10 @@
 #   make test-fast  the same without the tests marked slow
 #   make test-jit-debug  a selection under Dr.Jit's bounds checks (every report fails)
 #   make bench      run the benchmarks in bench/
+#   make docs       build the documentation (docs/, into build/docs/html; examples executed)
 #   make clean      remove outputs and caches (make distclean also removes .venv)
 # Set-up (target venv): .venv with the package installed editable with its test
-# extras (again only when pyproject.toml changes), and a libLLVM >= 16 for Mitsuba's
+# and docs extras (again only when pyproject.toml changes), and a libLLVM >= 16 for Mitsuba's
 # llvm_* variants (scripts/ensure-llvm.sh; installs Debian's libllvm19 as root).
 
 SHELL := /bin/bash
@@ -17,10 +18,10 @@ STAMP := $(VENV)/.mi-envmap-installed
 PYTEST_ARGS ?=
 
 .DEFAULT_GOAL := help
-.PHONY: help venv demo test test-fast test-jit-debug bench clean distclean
+.PHONY: help venv demo test test-fast test-jit-debug bench docs clean distclean
 
 help:
-	@sed -n '2,7s/^# \{0,1\}//p' Makefile
+	@sed -n '2,8s/^# \{0,1\}//p' Makefile
 
 $(PY):
 	@if ! $(PYTHON) -m venv $(VENV); then \
@@ -37,7 +38,7 @@ $(PY):
 	fi
 
 $(STAMP): pyproject.toml | $(PY)
-	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test]'
+	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,docs]'
 	@touch $@
 
 venv: $(STAMP)
@@ -82,6 +83,12 @@ bench: venv
 	if [ $${#scripts[@]} -eq 0 ]; then echo "bench: no scripts in bench/"; exit 0; fi; \
 	for s in "$${scripts[@]}"; do echo "== $$s"; $(PY) "$$s" || exit 1; done
 
+# Warnings are errors, and every cross-reference must resolve (-n): what the slow test
+# tests/test_docs.py checks too.
+docs: venv
+	$(PY) -m sphinx -b html -W --keep-going -n -q docs build/docs/html
+	@echo "docs: build/docs/html/index.html"
+
 # --- browser for the report test (tests/test_report.py, slow) ---------------------
 # Headless Chromium opens report.html; installs Debian's chromium + chromium-driver
 # as root when missing (scripts/ensure-chromium.sh). Run by `make test`.
@@ -91,7 +98,7 @@ chromium:
 # --- end browser --------------------------------------------------------------------
 
 clean:
-	rm -rf out build .pytest_cache .hypothesis *.egg-info
+	rm -rf out build .pytest_cache .hypothesis *.egg-info docs/auto_examples docs/sg_execution_times.rst
 	find . -path ./$(VENV) -prune -o -name __pycache__ -type d -prune -exec rm -rf {} +
 
 distclean: clean
