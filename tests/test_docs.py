@@ -8,7 +8,12 @@
 3. (slow) the build of ``make docs``: Sphinx with warnings as errors and every
    cross-reference resolved (``-W -n``), the gallery's examples run, then every relative
    link and anchor of the HTML checked (no network); 3b: the link check finds a missing
-   page and a missing anchor (its control).
+   page and a missing anchor (its control);
+4. the README's relative links name files of the repository, it shows the short path
+   (demo, test, a plugin in XML and in Python, compare) in at most 200 lines; 4b: a
+   broken link and missing parts are found (the check's control);
+5. (slow) the README's XML scene renders with ``mi-envmap render`` and its Python example
+   runs.
 """
 
 from __future__ import annotations
@@ -159,3 +164,42 @@ def test_3b_the_link_check_finds_a_missing_page_and_a_missing_anchor(tmp_path):
         '<a href="b.html#there">ok</a> <a href="#top">ok</a> <p id="top"></p> <a href="https://x.org/y">ext</a>'
         '<a href="b.html#nowhere">bad anchor</a> <a href="c.html">bad page</a>', encoding="utf-8")
     assert broken_links(tmp_path) == ["a.html: b.html#nowhere (no such anchor)", "a.html: c.html (no such file)"]
+
+
+def readme_problems(text: str, folder: Path) -> list[str]:
+    """Relative links of a README that name no file, and the parts it must show."""
+    problems = [f"link to {target}, which does not exist"
+                for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text)
+                if not urlsplit(target).scheme and not (folder / target).exists()]
+    for part in ("make demo", "make test", "```xml", "```python", "load_dict", "mi-envmap compare"):
+        if part not in text:
+            problems.append(f"does not show {part!r}")
+    return problems
+
+
+def test_4_readme_links_resolve_and_it_shows_the_short_path():
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert readme_problems(text, ROOT) == []
+    assert len(text.splitlines()) <= 200
+
+
+def test_4b_the_readme_check_finds_a_broken_link_and_a_missing_part(tmp_path):
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "docs" / "a.md").write_text("a", encoding="utf-8")
+    text = "[a](docs/a.md) [gone](docs/gone.md) [web](https://example.org/x) make demo make test"
+    assert readme_problems(text, tmp_path) == [
+        "link to docs/gone.md, which does not exist", "does not show '```xml'", "does not show '```python'",
+        "does not show 'load_dict'", "does not show 'mi-envmap compare'"]
+
+
+@pytest.mark.slow
+def test_5_the_readme_examples_render(tmp_path):
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    (tmp_path / "scene.xml").write_text(re.search(r"```xml\n(.*?)```", text, re.S).group(1), encoding="utf-8")
+    rendered = subprocess.run([sys.executable, "-m", "mi_envmap", "render", "scene.xml", "-o", "scene.exr",
+                               "--spp", "4"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert rendered.returncode == 0, rendered.stderr[-3000:]
+    ran = subprocess.run([sys.executable, "-c", re.search(r"```python\n(.*?)```", text, re.S).group(1)],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert ran.returncode == 0, ran.stderr[-3000:]
+    assert (tmp_path / "scene.exr").is_file() and (tmp_path / "ball.exr").is_file()
