@@ -32,8 +32,8 @@ extensions = [
     "mitsuba_plugins",
 ]
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
-exclude_patterns = ["_build", "examples/README.rst", "auto_examples/*.ipynb", "auto_examples/*.py",
-                    "auto_examples/*.zip", "auto_examples/*.json", "auto_examples/*.md5"]
+# the gallery's own introduction is read from auto_examples/index, where sphinx-gallery puts it
+exclude_patterns = ["examples/README.rst"]
 myst_enable_extensions = ["dollarmath"]
 myst_heading_anchors = 3
 html_theme = "alabaster"
