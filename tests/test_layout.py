@@ -4,12 +4,15 @@
 2. the import graph of the package (imports inside functions included) has no cycle,
    and ``mi_envmap.param`` imports nothing of the package but itself and the errors;
 3. no module outside ``mi_envmap/param/`` names a parameterization: no string literal
-   equal to a registered name or to its plugin name (the registry is the only list).
+   equal to a registered name or to its plugin name (the registry is the only list);
+4. the version is written once, in pyproject.toml: ``mi_envmap.__version__`` is the
+   installed package's metadata, and no source file assigns a version literal.
 """
 
 from __future__ import annotations
 
 import ast
+import re
 import importlib
 from pathlib import Path
 
@@ -164,3 +167,30 @@ def test_3b_the_check_sees_a_name_literal(tmp_path):
     bad = tmp_path / "bad.py"
     bad.write_text('def f(p):\n    return 2 if p.name == "latlong" else 1\n', encoding="utf-8")
     assert name_literals(bad) == ["latlong"]
+
+
+# 4. --------------------------------------------------------------------------------------
+def version_literals(path: Path) -> list[str]:
+    """The release numbers (``1.2``, ``0.2.0rc1``) that ``path`` assigns to a name holding a
+    version (an unknown one, ``0+unknown``, is none)."""
+    return [node.value.value for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+            if isinstance(node, ast.Assign) and isinstance(node.value, ast.Constant)
+            and isinstance(node.value.value, str) and re.fullmatch(r"\d+(\.\d+)+\S*", node.value.value)
+            and any(isinstance(t, ast.Name) and "version" in t.id.lower() for t in node.targets)]
+
+
+def test_4_the_version_is_written_once_in_pyproject():
+    from importlib import metadata
+
+    import mi_envmap
+    declared = re.search(r'^version = "([^"]+)"$', (ROOT / "pyproject.toml").read_text(encoding="utf-8"), re.M)
+    assert mi_envmap.__version__ == metadata.version("mi-envmap") == declared.group(1)
+    assert {p.relative_to(ROOT).as_posix(): version_literals(p)
+            for p in [*PACKAGE.rglob("*.py"), *PLUGINS.glob("*.py")] if version_literals(p)} == {}
+
+
+def test_4b_the_check_sees_a_version_literal(tmp_path):
+    """Negative control: a second version string is caught."""
+    bad = tmp_path / "bad.py"
+    bad.write_text('__version__ = "0.2.0"\nfallback = "0+unknown"\n', encoding="utf-8")
+    assert version_literals(bad) == ["0.2.0"]
