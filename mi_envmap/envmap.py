@@ -25,6 +25,7 @@ import mitsuba as mi
 import numpy as np
 
 from . import param as params
+from .differentiable import mip_storage_matrix, with_derivative
 from .errors import InputError
 from .kernels import index_in_range, is_direction, mip_levels
 from .param.base import Parameterization, dilate_invalid
@@ -71,6 +72,7 @@ class EnvMap(MapSource):
         self._mip_built = False
         self._level_maps = {}  # level -> EnvMap, for bakes that read a coarser level
         self._data = None  # padded Dr.Jit storage, made on the first lookup
+        self._tensor = None  # the exposed texels the storage's derivative follows (attach)
 
     # ----------------------------------------------------------- properties
     @property
@@ -107,6 +109,19 @@ class EnvMap(MapSource):
         return self._level_maps[level]
 
     # -------------------------------------------------------------- storage
+    def attach(self, tensor: "mi.TensorXf") -> None:
+        """Make lookups differentiable in ``tensor``, the texels (faces, H, W, 3) a plugin
+        exposes (equal in value to ``texels``): gradients of the looked-up radiance flow
+        through every filter, seam, pad texel and mip level into it (see
+        :mod:`mi_envmap.differentiable`). Nothing changes while it is not attached to the
+        AD graph."""
+        self._tensor = tensor
+        self._data = None
+
+    def _storage_matrix(self):
+        levels = [level.shape[:3] for level in self._levels]
+        return mip_storage_matrix(levels, self.param.pad, self.param.downsample)
+
     def upload(self):
         """Pad every level and put them, one after the other, into one flat Dr.Jit array:
         done by the first lookup, or here beforehand, outside any traced call (plugins)."""
@@ -117,6 +132,9 @@ class EnvMap(MapSource):
         offsets = np.cumsum([0] + [p.size // 3 for p in padded])[:-1]
         self._level_offset = [int(o) for o in offsets]
         self._data = mi.Float(np.concatenate([p.ravel() for p in padded]))
+        if self._tensor is not None:
+            key = (type(self.param), self.shape, len(levels))
+            self._data = with_derivative(self._data, self._tensor, key, self._storage_matrix)
         # per-level tables, gathered by the per-lane level of mip-mapped lookups
         self._tab_offset = mi.UInt32(offsets.astype(np.uint32))
         self._tab_h = mi.UInt32(np.array([s[0] for s in self._level_shape], dtype=np.uint32))

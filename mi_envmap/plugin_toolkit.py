@@ -503,7 +503,8 @@ class TextureImpl(PluginImpl):
     (:meth:`footprint_area`).
 
     A subclass implements ``configure``, ``eval`` and ``rebuild(texels)`` and keeps its
-    texels in ``self._data`` (mi.TensorXf).
+    texels in ``self._data`` (mi.TensorXf), differentiable: ``rebuild`` attaches its lookups
+    to it (gradients of ``eval`` reach the texels).
     """
 
     #: Grazing views: the cosine below which the footprint stops growing.
@@ -555,7 +556,7 @@ class TextureImpl(PluginImpl):
         return True
 
     def traverse(self, callback):
-        callback.put("data", self._data, mi.ParamFlags.NonDifferentiable)
+        callback.put("data", self._data, mi.ParamFlags.Differentiable | mi.ParamFlags.Discontinuous)
         callback.put("pixel_angle", self._pixel_angle, mi.ParamFlags.NonDifferentiable)
 
     def parameters_changed(self, keys=None):

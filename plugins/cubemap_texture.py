@@ -88,6 +88,8 @@ the texel of +Y.
      - tensor
      - The texels (faces, H, W, 3), linear RGB, in the map's parameterization. Writing
        it through ``mi.traverse`` rebuilds the storage (``parameters_changed``).
+       Differentiable: gradients flow through every filter, seam, pad texel and mip
+       level into it.
      - (from the map)
 
 ``traverse`` exposes exactly ``data`` and ``pixel_angle``.
@@ -207,6 +209,7 @@ class CubeMapTextureImpl(TextureImpl):
         used by the constructor and by ``parameters_changed``."""
         texels = check_texels(PLUGIN, texels, "the map's texels", self._param)
         env = EnvMap(self._param if self._seamless else face_clamped(self._param), texels)
+        env.attach(self._data)  # gradients of eval reach the exposed texels
         if self._filter == "mipmap":
             env.mip_chain()
         env.upload()  # now, not inside a traced call

@@ -61,6 +61,8 @@ Environment emitters (:monosp:`<name>_envmap` for every parameterization of
    - |transform|
    - Map frame to world frame, a rotation (a mirror is allowed; translation is
      ignored). (Default: none, i.e. map frame = world frame, +Y up)
+   - |exposed| (the map frame: ``to_world`` with the ``convention``'s axes); an update
+     turns the map, as ``envmap``'s
 
  * - convention
    - |string|
@@ -84,11 +86,11 @@ Environment emitters (:monosp:`<name>_envmap` for every parameterization of
      padded storage and the sampling distribution (``parameters_changed``); N (lat-long:
      H and W) may change, the face count may not.
      Bad data (another shape, NaN or infinite texels) raises an InputError and the
-     emitter keeps rendering its previous map. Not differentiable: the padded
-     storage and the distribution are rebuilt on the host.
-   - |exposed|
-
-``traverse`` exposes exactly ``data`` and ``scale``.
+     emitter keeps rendering its previous map. Differentiable as ``envmap``'s: the
+     gradient of the radiance flows through the lookup (nearest or bilinear, the seams,
+     folds, padding and disc rims) into these texels, while the sampling distribution
+     is rebuilt from their detached values (negative texels are read and sampled as 0).
+   - |exposed|, |differentiable|, |discontinuous|
 
 The emitter is an infinitely distant environment (flags ``Infinite |
 SpatiallyVarying``): it becomes the scene's ``environment()`` and works with the
@@ -108,8 +110,12 @@ direction (zero, or with a NaN or infinite component) has radiance 0 and pdf 0.
 Mitsuba does not call ``set_scene`` on emitters written in Python, so the scene's
 bounding sphere (which sizes shadow rays and light-tracing rays) is set by the
 package's loaders, ``mi_envmap.load_file`` and ``mi_envmap.load_dict`` (or by calling
-``set_scene(scene)`` on the emitter); from then on ``sample_direction`` and
-``sample_ray`` are Mitsuba's envmap's for the same scene. Before that the emitter
+``set_scene(scene)`` on the emitter); with Mitsuba's own loaders the emitter takes it
+from the scene being rendered when first sampled (``mi.render`` or
+``integrator.render`` called from Python hold that scene: the emitter looks for it
+among the calling frames' locals). From then on ``sample_direction`` and
+``sample_ray`` are Mitsuba's envmap's for the same scene. Before that (the emitter
+sampled where no Python frame holds its scene; a ``sample_ray`` then warns once) the emitter
 assumes a bounding sphere of radius R = 1e6 around the origin, where Mitsuba's envmap
 assumes the unit sphere (which its scene always replaces): shadow rays are then long
 enough for any common scene loaded by ``mi.load_file`` or ``mi.load_dict``, and light
@@ -147,15 +153,19 @@ Register the plugins with ``mi_envmap.register()`` after choosing a JIT RGB vari
 
 from __future__ import annotations
 
+import sys
+import warnings
+
 import drjit as dr
 import mitsuba as mi
 import numpy as np
 
 from mi_envmap import param as params
-from mi_envmap.envmap import EnvMap
+from mi_envmap.envmap import EnvMap, scalar_transform
 from mi_envmap.kernels import is_direction
 from mi_envmap.plugin_toolkit import (MAP_PARAMETERS, SAMPLING_PARAMETERS, PluginImpl, check_parameters,
                                       check_texels, get_enum, get_float, get_map_transform, get_sampling,
+                                      get_transform,
                                       is_plugin, map_from_properties, plugin_class, recorded)
 from mi_envmap.sampling import make_sampler
 
@@ -199,6 +209,7 @@ class EnvMapEmitterImpl(PluginImpl):
         self._filter = get_enum(plugin, props, "filter", FILTERS)
         scale = get_float(plugin, props, "scale", 1.0, minimum=0.0, why="a negative scale makes negative radiance")
         self._to_world = get_map_transform(plugin, props, self.param)
+        self._to_world_param = mi.Transform4f(self._to_world)
         self._sampling = get_sampling(plugin, props)
         found = map_from_properties(plugin, props, self.param, fixed=True)
         self._origin = found.origin
@@ -212,6 +223,7 @@ class EnvMapEmitterImpl(PluginImpl):
         self._bs_radius = mi.Float(DEFAULT_BSPHERE_RADIUS)
         dr.make_opaque(self._bs_center, self._bs_radius)
         self._scene_set = False
+        self._warned_bounds = False
         self.m_flags = mi.EmitterFlags.Infinite | mi.EmitterFlags.SpatiallyVarying
         self._data = mi.TensorXf(texels)
         self._rebuild(texels)
@@ -222,6 +234,7 @@ class EnvMapEmitterImpl(PluginImpl):
         self._filter = FILTERS[0]
         self._origin = ("source", "<failed to load>")
         self._to_world = mi.ScalarTransform4f()
+        self._to_world_param = mi.Transform4f(self._to_world)
         self._sampling = {}
         self._finish(np.zeros((*self.param.shape(self.param.smallest_resolution()), 3), dtype=np.float32), 0.0)
 
@@ -229,6 +242,7 @@ class EnvMapEmitterImpl(PluginImpl):
         """Radiance storage and sampling distribution from texels (F, H, W, 3); used by
         the constructor and by ``parameters_changed``."""
         env = EnvMap(self.param, texels, to_world=self._to_world)
+        env.attach(self._data)  # gradients of the radiance reach the exposed texels
         env.upload()
         self._env = env
         self._sampler = make_sampler(self.param, texels, **self._sampling)
@@ -253,16 +267,26 @@ class EnvMapEmitterImpl(PluginImpl):
 
     # ------------------------------------------------------- parameters
     def traverse(self, callback):
-        callback.put("data", self._data, mi.ParamFlags.NonDifferentiable)
+        # as Mitsuba's envmap: the texels and scale differentiable, the frame not
+        callback.put("data", self._data, mi.ParamFlags.Differentiable | mi.ParamFlags.Discontinuous)
         callback.put("scale", self.scale, mi.ParamFlags.Differentiable)
+        callback.put("to_world", self._to_world_param, mi.ParamFlags.NonDifferentiable)
 
     def parameters_changed(self, keys=None):
         keys = list(keys or [])
+        texels = None
+        if not keys or "to_world" in keys:
+            with recorded():
+                frame = {"to_world": scalar_transform(self._to_world_param)}
+                self._to_world = get_transform(self.PLUGIN, frame, "to_world")
+            texels = self._env.texels
         if not keys or "data" in keys:
             data = self._data
             texels = np.array(data, dtype=np.float32).reshape(tuple(data.shape))
             with recorded():
-                self._rebuild(check_texels(self.PLUGIN, texels, "parameter 'data'", self.param))
+                texels = check_texels(self.PLUGIN, texels, "parameter 'data'", self.param)
+        if texels is not None:
+            self._rebuild(texels)
         if not keys or "scale" in keys:
             # in place: mi.traverse holds this very object for the next update
             dr.make_opaque(self.scale)
@@ -280,6 +304,28 @@ class EnvMapEmitterImpl(PluginImpl):
         self._bs_radius = mi.Float(radius)
         dr.make_opaque(self._bs_center, self._bs_radius)
         self._scene_set = True
+
+    def _seek_scene_bounds(self, light_paths: bool = False):
+        """Before each use of the bounding sphere until ``set_scene``: the scene being
+        rendered, found among the locals of the calling Python frames (``mi.render``'s
+        ``scene``, whose environment is this emitter), gives its bounding sphere, as
+        Mitsuba's ``set_scene`` would. Where none is found, a ``sample_ray`` (light paths,
+        which miss the scene from a sphere of R = 1e6) warns once how to give it."""
+        if self._scene_set:
+            return
+        frame = sys._getframe(1)
+        while frame is not None:
+            for value in list(frame.f_locals.values()):
+                if isinstance(value, mi.Scene) and value.environment() is self:
+                    self.set_scene(value)
+                    return
+            frame = frame.f_back
+        if light_paths and not self._warned_bounds:
+            self._warned_bounds = True
+            warnings.warn(f"{self.PLUGIN}: the scene's bounds are unknown (Mitsuba does not call set_scene on "
+                          "Python emitters), so light paths from it miss the scene (ptracer renders black): "
+                          "call scene.environment().set_scene(scene), or load with mi_envmap.load_file/load_dict",
+                          stacklevel=2)
 
     # ------------------------------------------------------ evaluation
     def _map_coordinates(self, d_world, active):
@@ -317,6 +363,7 @@ class EnvMapEmitterImpl(PluginImpl):
         return face, uv, d_map, pdf, active & (pdf > 0.0)
 
     def sample_direction(self, it, sample, active=True):
+        self._seek_scene_bounds()
         face, uv, d_map, pdf, active = self._sample_map(sample, active)
         d = self._to_world_dir(d_map)
         radius = dr.maximum(self._bs_radius, dr.norm(it.p - self._bs_center))
@@ -336,6 +383,7 @@ class EnvMapEmitterImpl(PluginImpl):
         return ds, mi.Spectrum(weight)
 
     def sample_ray(self, time, sample1, sample2, sample3, active=True):
+        self._seek_scene_bounds(light_paths=True)
         offset = mi.warp.square_to_uniform_disk_concentric(sample2)
         face, uv, d_map, pdf, active = self._sample_map(sample3, active)
         d = self._to_world_dir(d_map)  # towards the environment; the ray goes along -d

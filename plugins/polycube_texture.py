@@ -52,8 +52,8 @@ coordinate that projects onto no square (off the polycube's grid, or NaN) reads 
      - Full angle (rad) of one camera pixel, for ``mipmap``; 0 reads level 0
      - 0
 
-``traverse`` exposes exactly ``data`` (the tiles, (squares, T, T, 3)) and
-``pixel_angle``.
+``traverse`` exposes exactly ``data`` (the tiles, (squares, T, T, 3); differentiable:
+gradients flow through the borders, corners and mip levels into it) and ``pixel_angle``.
 
 Mip-map footprint (a ray cone, Akenine-Moller et al., Ray Tracing Gems 2019, as
 ``cubemap_texture``): the pixel's cone covers ``(pixel_angle si.t)^2 / |cos θ_v|`` of
@@ -132,6 +132,7 @@ class PolycubeTextureImpl(TextureImpl):
             raise fail(PLUGIN, f"data must have shape ({self._surface.count}, T, T, 3), got {texels.shape}")
         texels = check_texels(PLUGIN, texels, "the tiles")
         self._texture = PackedTexture(self._surface, texels, self._seamless)
+        self._texture.attach(self._data)  # gradients of eval reach the exposed tiles
         # the squares have equal areas: the mean over the surface is the mean of the texels
         self.set_texel_summary(texels.reshape(-1, texels.shape[-1]).mean(axis=0),
                                texels.max() if texels.size else 0.0)

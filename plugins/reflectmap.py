@@ -42,6 +42,13 @@ measures against the path-traced conductor.
      - The map's frame (a rotation) and a factor on its radiance (finite, >= 0), as the
        emitters take them; not for the scene's own map (which has the emitter's)
      - identity, 1
+   * - data
+     - tensor
+     - Exposed (|differentiable|) for a map of its own: its texels (faces, H, W, 3) times
+       ``scale``; gradients flow through every filter, seam and mip level into them
+       (roughness 0; a rough lookup reads prefiltered copies, rebuilt on update but not
+       differentiated). With the scene's map, the emitter's ``data`` takes the gradients.
+     - 
    * - filter
      - string
      - nearest, bilinear or mipmap (trilinear, at the footprint of the reflected ray cone)
@@ -100,8 +107,8 @@ from mi_envmap import reflection
 from mi_envmap.camera import pixel_angle
 from mi_envmap.envmap import FILTERS, EnvMap
 from mi_envmap.kernels import index_in_range
-from mi_envmap.plugin_toolkit import (PluginImpl, fail, get_bool, get_enum, get_float, get_transform, is_plugin,
-                                      map_from_properties, plugin_class)
+from mi_envmap.plugin_toolkit import (PluginImpl, check_texels, fail, get_bool, get_enum, get_float, get_transform,
+                                      is_plugin, map_from_properties, plugin_class, recorded)
 
 PLUGIN = "reflectmap"
 _CONDUCTOR_KEYS = ("material", "eta", "k", "specular_reflectance")
@@ -117,6 +124,7 @@ class ReflectMapImpl(PluginImpl):
     PLUGIN = PLUGIN
 
     def configure(self, props: mi.Properties):
+        self._data = None
         self.filter = get_enum(PLUGIN, props, "filter", FILTERS, default="bilinear")
         self.texgen = get_enum(PLUGIN, props, "texgen", reflection.TEXGEN_MODES)
         self.roughness = get_float(PLUGIN, props, "roughness", 0.0)
@@ -149,12 +157,20 @@ class ReflectMapImpl(PluginImpl):
             if key in props and found is None:
                 _fail(f"'{key}' is for a map of its own; the scene's environment keeps its own")
         scale = get_float(PLUGIN, props, "scale", 1.0, minimum=0.0, why="a negative scale makes negative radiance")
-        self.env = None if found is None else EnvMap(found.param, found.texels * np.float32(scale),
-                                                     to_world=get_transform(PLUGIN, props, "to_world"))
+        # its own map's texels (scale applied), exposed as 'data'; None for the scene's map
+        self._data = None if found is None else mi.TensorXf(found.texels * np.float32(scale))
+        self.env = None if found is None else self._own_map(found.param, np.array(self._data),
+                                                            get_transform(PLUGIN, props, "to_world"))
         self._check_map()
         flags = mi.BSDFFlags.DeltaReflection | mi.BSDFFlags.FrontSide
         self.m_components = [flags]
         self.m_flags = flags
+
+    def _own_map(self, param, texels, to_world) -> EnvMap:
+        """The BSDF's own map, its lookups differentiable in ``data``."""
+        env = EnvMap(param, texels, to_world=to_world)
+        env.attach(self._data)
+        return env
 
     def _check_map(self):
         """Validate the map and build, outside any render, all it will be read through."""
@@ -304,6 +320,18 @@ class ReflectMapImpl(PluginImpl):
 
     def traverse(self, callback):
         callback.put("roughness", self.roughness, mi.ParamFlags.NonDifferentiable)
+        if self._data is not None:
+            callback.put("data", self._data, mi.ParamFlags.Differentiable | mi.ParamFlags.Discontinuous)
+
+    def parameters_changed(self, keys=None):
+        if self._data is not None and (not keys or "data" in keys):
+            data = self._data
+            texels = np.array(data, dtype=np.float32).reshape(tuple(data.shape))
+            with recorded():
+                texels = check_texels(PLUGIN, texels, "parameter 'data'", self.env.param)
+            self.env = self._own_map(self.env.param, texels, self.env.to_world)
+            self._levels = {}
+            self._check_map()
 
     def to_string(self):
         env = "the scene's environment" if self.env is None else repr(self.env)

@@ -111,7 +111,7 @@ def test_1_register_six_plugins_once_per_variant():
         assert module.is_envmap_emitter(em) and type(em) is classes[f"{name}_envmap"]
         assert em.is_environment()
         params = mi.traverse(em)
-        assert sorted(params.keys()) == ["data", "scale"]
+        assert sorted(params.keys()) == ["data", "scale", "to_world"]
         assert tuple(params["data"].shape) == (*get(name).shape(8), 3)
         text = str(em)
         for item in (f"{name}_envmap", f"parameterization = {name}", 'source = "builtin:test"',

@@ -32,6 +32,7 @@ hit).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Callable
@@ -40,6 +41,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from ..differentiable import by_identity, mip_storage_matrix, with_derivative
 from ..errors import InputError
 from ..kernels import index_in_range, mip_levels
 from .surface import CORNERS, Surface, preimage_end
@@ -108,13 +110,17 @@ def pad_tiles(surface: Surface, tiles: np.ndarray, seamless: bool = True) -> np.
     return out
 
 
+def downsample_tiles(tiles: np.ndarray) -> np.ndarray:
+    """One mip level up: (n, T, T, C) -> (n, T/2, T/2, C), each texel the 2 x 2 mean below."""
+    n, size = tiles.shape[:2]
+    return tiles.reshape(n, size // 2, 2, size // 2, 2, -1).mean(axis=(2, 4))
+
+
 def mip_chain(tiles: np.ndarray) -> list[np.ndarray]:
     """Levels finest first: each the 2 x 2 mean of the level below, down to T = 1."""
     levels = [tiles]
     while levels[-1].shape[1] > 1:
-        t = levels[-1]
-        n, size = t.shape[:2]
-        levels.append(t.reshape(n, size // 2, 2, size // 2, 2, -1).mean(axis=(2, 4)).astype(np.float32))
+        levels.append(downsample_tiles(levels[-1]).astype(np.float32))
     return levels
 
 
@@ -149,6 +155,16 @@ class PackedTexture:
         self._data = mi.Float(np.concatenate([p.ravel() for p in padded]))
         self._tab_offset = mi.UInt32(offsets.astype(np.uint32))
         self._tab_size = mi.UInt32(np.array(self._sizes, dtype=np.uint32))
+
+    def attach(self, tensor: "mi.TensorXf") -> None:
+        """Make lookups differentiable in ``tensor``, the tiles (n, T, T, 3) a plugin exposes
+        (equal in value to ``tiles``): gradients flow through every filter, border texel
+        and mip level into it (see :mod:`mi_envmap.differentiable`)."""
+        shapes = [level.shape[:3] for level in self.levels]
+        pad = functools.partial(pad_tiles, self.surface, seamless=self.seamless)
+        key = ("polycube", by_identity(self.surface), self.seamless, tuple(shapes))
+        self._data = with_derivative(self._data, tensor, key,
+                                     lambda: mip_storage_matrix(shapes, pad, downsample_tiles))
 
     @property
     def tile_size(self) -> int:
