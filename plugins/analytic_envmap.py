@@ -64,6 +64,8 @@ class AnalyticEnvMapImpl(EnvMapEmitterImpl):
     everything else are those of the emitter it is built on."""
 
     PLUGIN = PLUGIN
+    #: the texels only steer the sampling: the radiance does not depend on them
+    DATA_FLAGS = mi.ParamFlags.NonDifferentiable
 
     def configure(self, props):
         from mi_envmap.sources import is_builtin, parse_builtin

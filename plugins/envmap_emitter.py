@@ -200,6 +200,8 @@ class EnvMapEmitterImpl(PluginImpl):
     """
 
     PARAM = ""
+    #: Flags of ``data`` in traverse: differentiable as envmap's, where the radiance is the texels'.
+    DATA_FLAGS = mi.ParamFlags.Differentiable | mi.ParamFlags.Discontinuous
 
     # ------------------------------------------------------------ set-up
     def configure(self, props):
@@ -268,7 +270,7 @@ class EnvMapEmitterImpl(PluginImpl):
     # ------------------------------------------------------- parameters
     def traverse(self, callback):
         # as Mitsuba's envmap: the texels and scale differentiable, the frame not
-        callback.put("data", self._data, mi.ParamFlags.Differentiable | mi.ParamFlags.Discontinuous)
+        callback.put("data", self._data, self.DATA_FLAGS)
         callback.put("scale", self.scale, mi.ParamFlags.Differentiable)
         callback.put("to_world", self._to_world_param, mi.ParamFlags.NonDifferentiable)
 
@@ -325,7 +327,7 @@ class EnvMapEmitterImpl(PluginImpl):
             warnings.warn(f"{self.PLUGIN}: the scene's bounds are unknown (Mitsuba does not call set_scene on "
                           "Python emitters), so light paths from it miss the scene (ptracer renders black): "
                           "call scene.environment().set_scene(scene), or load with mi_envmap.load_file/load_dict",
-                          stacklevel=2)
+                          stacklevel=3)
 
     # ------------------------------------------------------ evaluation
     def _map_coordinates(self, d_world, active):

@@ -212,10 +212,12 @@ def upstream_ray_check(emitter, ray, w, radius):
 
 def test_02c_sample_ray_before_set_scene_is_envmaps_on_a_sphere_of_radius_1e6(tmp_path):
     """Documented: before set_scene our bounding sphere has radius R = 1e6 (envmap's: 1),
-    so rays go the same way from R times as far, with R^2 times the weight."""
+    so rays go the same way from R times as far, with R^2 times the weight; ours warns."""
     first, second = upstream_samples()
     ours, theirs = plugin_on("latlong", tmp_path, sparse_map()), envmap_of(sparse_map())
-    (ray, w), (ray_m, w_m) = sample_rays(ours, first, second), sample_rays(theirs, first, second)
+    with pytest.warns(UserWarning, match="set_scene"):
+        ray, w = sample_rays(ours, first, second)
+    ray_m, w_m = sample_rays(theirs, first, second)
     radius = envmap_emitter.DEFAULT_BSPHERE_RADIUS
     assert upstream_ray_check(theirs, ray_m, w_m, 1.0)
     assert upstream_ray_check(ours, ray, w, radius)
