@@ -218,7 +218,7 @@ def _surface_interaction(directions: mi.Vector3f, t: float = 0.0):
 
 
 @pytest.mark.parametrize("name, flt, t", [("cube", "bilinear", 0.0), ("octahedral", "nearest", 0.0),
-                                          ("cube", "mipmap", 2.0), ("sphere", "mipmap", 0.5)])
+                                          ("cube", "mipmap", 2.0), ("sphere", "mipmap", 3.0)])
 def test_2c_cubemap_textures_gradient_through_filters_folds_and_mip_levels(name, flt, t):
     n = 8 if name == "sphere" else 4
     tex = mi.load_dict({"type": "cubemap_texture", "parameterization": name, "source": "builtin:test",
@@ -229,6 +229,11 @@ def test_2c_cubemap_textures_gradient_through_filters_folds_and_mip_levels(name,
     ad, fd, ok, picked = check_fd(tex, probe, get(name))
     assert ok.all(), (picked, ad, fd)
     assert np.abs(fd).min() > 0.0
+    if flt == "mipmap":  # the footprints reach past level 0
+        env = tex.env
+        h0, w0 = env.shape[1:]
+        texel_omega = 4.0 * np.pi / (env.shape[0] * h0 * w0)
+        assert (0.3 * t) ** 2 > 2.0 * texel_omega and len(env.mip_chain()) > 1
 
 
 @pytest.mark.parametrize("flt", ["bilinear", "mipmap"])
@@ -279,6 +284,20 @@ def test_2e_polycube_tiles_gradient_through_borders_corners_and_levels():
     dr.enable_grad(leaf)
     with pytest.raises(RuntimeError):
         dr.backward(probe_of(leaf, attach=False))
+
+
+def test_2g_a_derivative_that_skips_the_mip_levels_fails(monkeypatch):
+    def no_mip_levels(self):
+        levels = [level.shape[:3] for level in self._levels]
+        return differentiable.mip_storage_matrix(levels, self.param.pad, lambda t: 0.0 * self.param.downsample(t))
+
+    monkeypatch.setattr(differentiable, "_entries", type(differentiable._entries)())
+    monkeypatch.setattr(EnvMap, "_storage_matrix", no_mip_levels)
+    tex = mi.load_dict({"type": "cubemap_texture", "source": "builtin:test", "resolution": 4, "filter": "mipmap",
+                        "pixel_angle": 0.3, "coordinate": "normal"})
+    si = _surface_interaction(unit_directions(512), 2.0)
+    probe = lambda: dr.sum(dr.sum(tex.eval(si) * probe_weights(512)))
+    assert not check_fd(tex, probe, get("cube"))[2].all()
 
 
 def test_2f_detached_texture_and_reflectmap_lookups_give_no_gradient(monkeypatch):
