@@ -34,14 +34,19 @@ MAX_ROUNDS = 48
 _PROBE_BUDGET = 2 ** 24
 
 
-def _class_of(shape, rng, shifted: bool) -> np.ndarray:
-    """Colour class of every texel of ``shape`` (faces, H, W): (row, col) modulo WINDOW,
-    each face shifted at random after the first colouring (sources on different faces)."""
+def _class_of(shape, rng, attempt: int) -> tuple[np.ndarray, int]:
+    """(colour class of every texel of ``shape`` (faces, H, W), class count). Attempt 0: one
+    class (resolves every output that copies or scales one texel, most of any storage);
+    then (row, col) modulo WINDOW, each face shifted at random from attempt 2 on (sources
+    on different faces)."""
     faces, h, w = shape
+    if attempt == 0:
+        return np.zeros(faces * h * w, dtype=np.int64), 1
     face, row, col = np.unravel_index(np.arange(faces * h * w), shape)
+    shifted = attempt > 1
     dy = rng.integers(0, WINDOW, faces) if shifted else np.zeros(faces, dtype=np.int64)
     dx = rng.integers(0, WINDOW, faces) if shifted else np.zeros(faces, dtype=np.int64)
-    return ((row + dy[face]) % WINDOW) * WINDOW + (col + dx[face]) % WINDOW
+    return ((row + dy[face]) % WINDOW) * WINDOW + (col + dx[face]) % WINDOW, WINDOW ** 2
 
 
 def _probe(fn, shape, cls: np.ndarray, check: np.ndarray, classes: range) -> np.ndarray:
@@ -94,12 +99,12 @@ def sparse_matrix(fn: Callable[[np.ndarray], np.ndarray], shape: Sequence[int]) 
     n = int(np.prod(shape))
     rng = np.random.default_rng(0)
     check = rng.uniform(1.0, 2.0, n)
-    chunk = max(1, min(WINDOW ** 2, _PROBE_BUDGET // (3 * n)))
+    chunk = max(1, _PROBE_BUDGET // (3 * n))
     rows, cols, vals, todo = [], [], [], None
     for attempt in range(MAX_ROUNDS):
-        cls = _class_of(shape, rng, shifted=attempt > 0)
+        cls, count = _class_of(shape, rng, attempt)
         parts = [_read_sources(_probe(fn, shape, cls, check, classes), cls, check, classes)
-                 for classes in (range(c, min(c + chunk, WINDOW ** 2)) for c in range(0, WINDOW ** 2, chunk))]
+                 for classes in (range(c, min(c + chunk, count)) for c in range(0, count, chunk))]
         source, weight, ok = (np.concatenate(x, axis=1) for x in zip(*parts))
         todo = np.ones(len(ok), dtype=bool) if todo is None else todo
         done = todo & ok.all(axis=1)
