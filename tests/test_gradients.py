@@ -10,7 +10,7 @@
    of the image mean, equal to ``envmap``'s on the same map within noise.
 4. A 25-step Adam fit of a 16 x 8 lat-long map: the loss falls as ``envmap``'s does.
 5. ``to_world`` is exposed as ``envmap``'s and an update turns the map.
-6. ``ptracer`` on a scene loaded by ``mi.load_dict``: the mean equals ``envmap``'s within
+6. ``ptracer`` on a scene loaded by ``mi.load_dict`` or ``mi.load_string``: the mean equals ``envmap``'s within
    noise; without the scene's bounds it is black, and a warning says so once.
 
 Each check's control makes it fail: the lookups detached, the padding's derivative dropped,
@@ -424,8 +424,27 @@ def _ptracer_means(kind: str, seeds=(0, 1, 2, 3)):
     return np.array([float(np.mean(mi.render(scene, spp=32, seed=s))) for s in seeds])
 
 
-def test_6_ptracer_with_mitsubas_loader_renders_what_envmap_renders():
-    ours, stock = _ptracer_means("latlong_envmap"), _ptracer_means("envmap")
+def _ptracer_means_from_xml(kind: str, path, seeds=(0, 1, 2, 3)):
+    mi.Bitmap(_map_image()).write(str(path))
+    scene = mi.load_string(f"""<scene version="3.0.0">
+        <integrator type="ptracer"><integer name="max_depth" value="3"/></integrator>
+        <sensor type="perspective"><float name="fov" value="60"/>
+            <transform name="to_world"><lookat origin="0, 0, 3.5" target="0, 0, 0" up="0, 1, 0"/></transform>
+            <film type="hdrfilm"><integer name="width" value="24"/><integer name="height" value="24"/>
+                <rfilter type="box"/></film></sensor>
+        <shape type="sphere"><bsdf type="diffuse"><rgb name="reflectance" value="0.6"/></bsdf></shape>
+        <emitter type="{kind}"><string name="filename" value="{path}"/></emitter>
+    </scene>""")
+    return np.array([float(np.mean(mi.render(scene, spp=32, seed=s))) for s in seeds])
+
+
+@pytest.mark.parametrize("loader", ["load_dict", "load_string"])
+def test_6_ptracer_with_mitsubas_loader_renders_what_envmap_renders(loader, tmp_path):
+    if loader == "load_dict":
+        ours, stock = _ptracer_means("latlong_envmap"), _ptracer_means("envmap")
+    else:
+        ours = _ptracer_means_from_xml("latlong_envmap", tmp_path / "ours.exr")
+        stock = _ptracer_means_from_xml("envmap", tmp_path / "stock.exr")
     spread = np.std(np.concatenate([ours, stock]))
     assert stock.mean() > 0.1
     assert abs(ours.mean() - stock.mean()) < 4.0 * spread / np.sqrt(len(ours)) + 1e-3 * stock.mean()
