@@ -10,8 +10,8 @@
    of the image mean, equal to ``envmap``'s on the same map within noise.
 4. A 25-step Adam fit of a 16 x 8 lat-long map: the loss falls as ``envmap``'s does.
 5. ``to_world`` is exposed as ``envmap``'s and an update turns the map.
-6. ``ptracer`` on a scene loaded by ``mi.load_dict`` or ``mi.load_string``: the mean equals ``envmap``'s within
-   noise; without the scene's bounds it is black, and a warning says so once.
+6. ``ptracer`` on a scene loaded by ``mi.load_dict`` or ``mi.load_string``: the mean equals
+   ``envmap``'s within noise; without the scene's bounds it is black, and a warning says so once.
 
 Each check's control makes it fail: the lookups detached, the padding's derivative dropped,
 the scene's bounds not found.
