@@ -81,9 +81,10 @@ Cube-map surface texture (:monosp:`cubemap_texture`)
  * - data
    - |tensor|
    - The texels (faces, H, W, 3), linear RGB, in the map's parameterization. Writing
-     it through ``mi.traverse`` rebuilds the storage (``parameters_changed``).
+     it through ``mi.traverse`` rebuilds the storage (``parameters_changed``); gradients
+     flow through every filter, seam, pad texel and mip level into it.
      (Default: from the map)
-   - |exposed|
+   - |exposed|, |differentiable|, |discontinuous|
 
 A texture looked up, like ``glTexCoord3f``, with a 3-D texture coordinate
 (s, t, r): by default the object-space position of the shading point relative to a
@@ -230,6 +231,7 @@ class CubeMapTextureImpl(TextureImpl):
         used by the constructor and by ``parameters_changed``."""
         texels = check_texels(PLUGIN, texels, "the map's texels", self._param)
         env = EnvMap(self._param if self._seamless else face_clamped(self._param), texels)
+        env.attach(self._data)  # gradients of eval reach the exposed texels
         if self._filter == "mipmap":
             env.mip_chain()
         env.upload()  # now, not inside a traced call

@@ -44,8 +44,9 @@ Polycube-map surface texture (:monosp:`polycube_texture`)
 
  * - data
    - |tensor|
-   - The tiles, (squares, T, T, 3). (Default: from ``filename``)
-   - |exposed|
+   - The tiles, (squares, T, T, 3); gradients flow through the borders, corners and mip
+     levels into them. (Default: from ``filename``)
+   - |exposed|, |differentiable|, |discontinuous|
 
 A texture on a mesh of any genus through its polycube map (Tarini et al.,
 "PolyCube-Maps", SIGGRAPH 2004; ``mi_envmap.polycube``): the mesh carries a per-vertex
@@ -153,6 +154,7 @@ class PolycubeTextureImpl(TextureImpl):
             raise fail(PLUGIN, f"data must have shape ({self._surface.count}, T, T, 3), got {texels.shape}")
         texels = check_texels(PLUGIN, texels, "the tiles")
         self._texture = PackedTexture(self._surface, texels, self._seamless)
+        self._texture.attach(self._data)  # gradients of eval reach the exposed tiles
         # the squares have equal areas: the mean over the surface is the mean of the texels
         self.set_texel_summary(texels.reshape(-1, texels.shape[-1]).mean(axis=0),
                                texels.max() if texels.size else 0.0)
