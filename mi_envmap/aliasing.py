@@ -39,11 +39,8 @@ The direction-space error of a map (no rendering, no noise) is
 These functions read single renders, so their figures hold the renders' Monte Carlo
 noise as well; ``mi-envmap compare`` removes it as it does for the errors, with squared
 biases over independent seed pairs of the same deviations (:func:`frame_steps` for the
-flicker; ``compare.ALIASING_ESTIMATES``), so that the truth's own against a second
-truth is 0 within its interval.
-
-:data:`MEASURES` names these figures, with a description and unit, as the report's
-columns read them. Every mistake in the input raises
+flicker; their entries in :data:`mi_envmap.figures.FIGURES`), so that the truth's own
+against a second truth is 0 within its interval. Every mistake in the input raises
 :class:`~mi_envmap.errors.InputError`.
 """
 
@@ -58,7 +55,6 @@ from .errors import InputError
 from .metrics import as_image
 
 __all__ = [
-    "MEASURES",
     "AliasingFigure",
     "FlickerFigure",
     "raster_aliasing",
@@ -69,24 +65,6 @@ __all__ = [
     "directions_to_latlong_uv",
     "uniform_directions",
 ]
-
-#: The aliasing figures, by the names the report uses: (description, unit).
-MEASURES: dict[str, tuple[str, str]] = {
-    "raster_aliasing": ("RMS of 1-spp pixel-centre render minus supersampled render",
-                        "image units"),
-    "raster_aliasing_rel": ("raster aliasing relative to the RMS of the supersampled render",
-                            "1"),
-    "temporal_flicker": ("mean over frames of RMS(frame[k+1] - frame[k])", "image units"),
-    "flicker_excess": ("temporal flicker of the configuration minus the ground truth's",
-                       "image units"),
-    "error_flicker": ("temporal flicker of the error sequence config[k] - truth[k]",
-                      "image units"),
-    "direction_rmse": ("RMS over the sphere of map minus exact radiance (fixed quadrature, "
-                       "mi_envmap.quadrature: no noise)", "image units"),
-    "direction_rmse_rel": ("direction-space RMS relative to the RMS of the exact radiance",
-                           "1"),
-}
-
 
 @dataclass(frozen=True)
 class AliasingFigure:

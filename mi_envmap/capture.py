@@ -22,7 +22,7 @@ import numpy as np
 
 from . import param as params
 from .envmap import EnvMap
-from .errors import InputError
+from .errors import InputError, unknown_choice
 from .scene import load_xml, read_scene_xml
 
 METHODS = ("texels", "cube-passes")
@@ -75,7 +75,7 @@ def check_capture(param, resolution, spp, method="texels", seed=0):
     from .limits import check_grid, check_render, check_seed
     check_seed(seed)
     if method not in METHODS:
-        raise InputError(f"unknown capture method {method!r}; choose one of: {', '.join(METHODS)}")
+        raise InputError(unknown_choice("capture method", method, METHODS))
     p = check_grid(param, resolution, work="capture")
     if method == "cube-passes" and not p.perspective_faces:
         raise InputError(f"the cube-passes method makes cube maps (faces that a 90-degree camera "

@@ -53,7 +53,7 @@ a seed. From the K pairs (:mod:`mi_envmap.stats`): ``rmse`` and ``relmse`` are t
 unbiased squared-bias estimates S (``rmse`` read as ``sqrt(max(S, 0))``, ``relmse`` as
 ``max(S, 0)``, with S itself kept as ``signed``; S <= 0 is ``below_noise``, shown as its
 upper bound), in which the noise cancels in expectation; the aliasing figures likewise
-(:data:`ALIASING_ESTIMATES`); the other image metrics are means over the pairs (noise
+(:data:`mi_envmap.figures.FIGURES` says how each is estimated); the other image metrics are means over the pairs (noise
 included, flagged ``unbiased: false``); every one with its 95 % jackknife interval over
 the pairs and its verdict (:func:`mi_envmap.stats.verdict`: resolved, indistinguishable
 from the truth below :data:`INDISTINGUISHABLE` of the truth's RMS, or unresolved). The
@@ -110,7 +110,8 @@ ground truth), :func:`compare_configuration` for each (parameterization, mode) c
     results["noise_floor"] = {"estimates": {region: {METRIC: E}}}
     results["rankings"] = {mode: {region: {METRIC: mi_envmap.stats.Ranking.to_dict()}}}
 
-METRIC is a name of :data:`ESTIMATES`; the headline ones are :data:`HEADLINE`.
+METRIC is a name of :data:`mi_envmap.figures.FIGURES`; the headline ones are :data:`HEADLINE`
+(``figures.RANKED``).
 """
 
 from __future__ import annotations
@@ -124,7 +125,6 @@ import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Callable
 
 import drjit as dr
 import mitsuba as mi
@@ -133,7 +133,9 @@ import numpy as np
 from . import aliasing, heatmap, io, metrics, quadrature, report, stats
 from . import param as params
 from .camera import camera_rays
-from .errors import InputError
+from .errors import InputError, unknown_choice
+from .figures import FIGURES, RANKED, definition, in_scope
+from .kernels import FILTERS
 from .limits import MAX_RESOLUTION, check_grid, check_render
 from .param.cube import CubeMap
 from .param.latlong import LatLong
@@ -177,7 +179,6 @@ MAX_SEED = (1 << 32) // SEED_BLOCK - 1
 #: Image regions of every estimate (:func:`concentrated_mask`).
 REGIONS = ("total", "concentrated", "rest")
 #: The metrics of the terminal table and of the rankings.
-HEADLINE = ("rmse", "relmse", "flip", "ciede2000_mean")
 #: "Indistinguishable from the truth": an unbiased estimate whose interval's upper end lies
 #: below this fraction of the signal (of the truth's RMS over the region; 1 for relmse).
 INDISTINGUISHABLE = 0.01
@@ -749,10 +750,6 @@ class Pairs:
         return np.array([reduce(m[mask]) for m in self.maps(metric)])
 
 
-def _same(estimate: stats.Estimate) -> stats.Estimate:
-    return estimate
-
-
 def _psnr_reading(estimate: stats.Estimate) -> stats.Estimate:
     """A mean tone-mapped squared error read as PSNR (decreasing: the ends swap)."""
     def psnr(x: float) -> float:
@@ -761,78 +758,21 @@ def _psnr_reading(estimate: stats.Estimate) -> stats.Estimate:
     return stats.mapped_reading(estimate, psnr, decreasing=True)
 
 
-@dataclass(frozen=True)
-class ImageEstimate:
-    """An image metric as compare estimates it from K seed pairs.
-
-    Attributes
-    ----------
-    name : str
-        Its name in the results (a METRICS name where it is one of those, read over pairs).
-    description, unit, better : str
-        For the report (``better``: ``'lower'`` or ``'higher'``).
-    summarise : callable
-        ``summarise(pairs: Pairs, mask) -> stats.Summary`` over the pixels of ``mask``.
-    read : callable
-        ``read(stats.Estimate) -> stats.Estimate``: the value and interval as reported.
-    """
-
-    name: str
-    description: str
-    unit: str
-    better: str
-    summarise: Callable
-    read: Callable = _same
-
-
-#: Every image estimate, in report order; the aliasing figures (one number per pair,
-#: over the whole image) are :data:`ALIASING_ESTIMATES`.
-ESTIMATES: dict[str, ImageEstimate] = {e.name: e for e in (
-    ImageEstimate("rmse", "RMSE without the noise: sqrt(max(S, 0)), S the unbiased squared bias over "
-                  "seed pairs (mean over pixels of d_k d_l, k < l); S <= 0 reads as its upper bound, "
-                  "below the noise", "image units", "lower",
-                  lambda p, m: stats.squared_bias(p.images, p.truths, mask=m), stats.rms_reading),
-    ImageEstimate("relmse", "relMSE without the noise: unbiased relative squared bias "
-                  "(d_k d_l / (g_m^2 + 1e-2), m another pair)", "1", "lower",
-                  lambda p, m: stats.relative_squared_bias(p.images, p.truths, mask=m), stats.clamped_reading),
-    ImageEstimate("rmse_plain", "plain RMSE, noise included: root of the mean over pairs of each pair's MSE",
-                  "image units", "lower", lambda p, m: stats.pair_mean(p.maps("rmse"), m), stats.rms_reading),
-    *(ImageEstimate(name, f"{metrics.METRICS[name].description}, mean over pairs (noise included)",
-                    metrics.METRICS[name].unit, "lower", lambda p, m, name=name: stats.pair_mean(p.maps(name), m))
-      for name in ("smape", "flip", "ciede2000_mean")),
-    ImageEstimate("psnr", "PSNR of the mean over pairs of the tone-mapped MSE (noise included)", "dB", "higher",
-                  lambda p, m: stats.pair_mean(p.maps("psnr"), m), _psnr_reading),
-    *(ImageEstimate(name, f"{metrics.METRICS[name].description}, mean over pairs (noise included)",
-                    metrics.METRICS[name].unit, "lower",
-                    lambda p, m, name=name: stats.pair_values(p.reductions(name, m)))
-      for name in ("ciede2000_p95", "ciede2000_max")),
-)}
-
-#: The aliasing figures (mi_envmap.aliasing) from K pairs: name -> (description, unit,
-#: reading). The first three are squared biases over the pairs, without the noise (for
-#: k != l the noise of independent pairs cancels: E[a_k a_l] = (E a)^2). Raster aliasing
-#: (every region) is the deviation a_k = C_k - S_k of pair k's pixel-centre render from
-#: its supersampled render: the render's own, geometric aliasing (silhouettes) included,
-#: the truth's the baseline. Its excess and the error flicker (the whole image) are a
-#: deviation against the truth's alpha_k of the same seed, E[(a_k - alpha_k)(a_l -
-#: alpha_l)] = (E a - E alpha)^2: what the configuration adds to the scene's own, 0 in
-#: expectation for the truth against a second truth. The other two are means of one
-#: number per pair, noise included.
-ALIASING_ESTIMATES = {
-    "raster_aliasing": ("RMS of the pixel-centre render minus the supersampled render, without the noise: "
-                        "sqrt(max(S, 0)), S the squared bias over seed pairs of C_k - S_k (every sample of C "
-                        "through the pixel centre)", "image units", stats.rms_reading),
-    "raster_aliasing_excess": ("RMS of the pixel-centre render's deviation from the supersampled render beyond "
-                               "the truth's, without the noise: sqrt(max(S, 0)), S the squared bias over seed "
-                               "pairs of (C_k - S_k) - (C_truth,k - S_truth,k)", "image units", stats.rms_reading),
-    "error_flicker": ("RMS of the frame-to-frame change beyond the truth's, without the noise: sqrt(max(S, 0)), "
-                      "S the squared bias over seed pairs of the frame steps", "image units", stats.rms_reading),
-    **{name: (f"{aliasing.MEASURES[name][0]}, mean over pairs (noise included)", aliasing.MEASURES[name][1], _same)
-       for name in ("flicker_excess", "temporal_flicker")},
+#: How an estimate is read for the report, by :data:`mi_envmap.figures.READINGS` name.
+_READ = {"as_estimated": lambda e: e, "root": stats.rms_reading, "clamped": stats.clamped_reading,
+         "psnr": _psnr_reading}
+#: How an image metric's figure is estimated from K seed pairs over the pixels of a mask,
+#: by :data:`mi_envmap.figures.ESTIMATES` name: ``(figure, pairs, mask) -> stats.Summary``.
+_SUMMARISE = {
+    "squared_bias": lambda f, p, m: stats.squared_bias(p.images, p.truths, mask=m),
+    "relative_squared_bias": lambda f, p, m: stats.relative_squared_bias(p.images, p.truths, mask=m),
+    "pixel_mean": lambda f, p, m: stats.pair_mean(p.maps(f.metric), m),
+    "pair_mean": lambda f, p, m: stats.pair_values(p.reductions(f.metric, m)),
 }
-#: How each summary's interval is read, by name.
-_READINGS = {**{name: e.read for name, e in ESTIMATES.items()},
-             **{name: read for name, (_, _, read) in ALIASING_ESTIMATES.items()}}
+#: The image-metric figures compare estimates from the pairs over each region, in report
+#: order (the aliasing figures come from the pixel-centre and frame renders instead).
+IMAGE_FIGURES = {name: f for name, f in in_scope("region").items() if f.metric is not None}
+HEADLINE = RANKED
 
 
 def _reading(name: str, summary: stats.Summary, threshold: float = math.nan,
@@ -842,7 +782,7 @@ def _reading(name: str, summary: stats.Summary, threshold: float = math.nan,
     interval as estimated, for averaging) and ``below_noise`` (it is <= 0: shown as its
     upper bound). ``threshold``: of :func:`mi_envmap.stats.verdict`, in the summary's units."""
     raw = stats.interval(summary, INTERVAL, LEVEL)
-    e = _READINGS[name](raw)
+    e = _READ[FIGURES[name].reading](raw)
     verdict = stats.verdict(raw, summary.unbiased, threshold,
                             None if floor is None or floor.unbiased else stats.interval(floor, INTERVAL, LEVEL))
     out = {"value": e.value, "low": e.low, "high": e.high, "kind": summary.kind, "unbiased": summary.unbiased,
@@ -853,7 +793,7 @@ def _reading(name: str, summary: stats.Summary, threshold: float = math.nan,
 
 
 def measure_pairs(pairs: Pairs, regions: dict) -> dict:
-    """Every image estimate of :data:`ESTIMATES` over each region.
+    """Every figure of :data:`IMAGE_FIGURES` over each region.
 
     Parameters
     ----------
@@ -866,7 +806,8 @@ def measure_pairs(pairs: Pairs, regions: dict) -> dict:
     dict
         Region -> {name: stats.Summary}, or None for a region without pixels.
     """
-    return {region: None if mask is None else {name: e.summarise(pairs, mask) for name, e in ESTIMATES.items()}
+    return {region: None if mask is None else
+            {name: _SUMMARISE[f.estimate](f, pairs, mask) for name, f in IMAGE_FIGURES.items()}
             for region, mask in regions.items()}
 
 
@@ -1002,16 +943,15 @@ def check_unique(option: str, names) -> None:
 
 
 def _check_settings(s: Settings):
-    unknown = [p for p in s.params if p not in params.PARAMETERIZATIONS]
-    if unknown:
-        raise InputError(f"unknown parameterization {unknown[0]!r}; choose from: {', '.join(params.PARAMETERIZATIONS)}")
+    for p in s.params:
+        params.get(p)
     bad = [m for m in s.modes if m not in MODES]
     if bad:
-        raise InputError(f"unknown mode {bad[0]!r}; choose from: {', '.join(MODES)}")
+        raise InputError(unknown_choice("mode", bad[0], MODES))
     check_unique("params", s.params)
     check_unique("modes", s.modes)
-    if s.filter not in ("nearest", "bilinear", "mipmap"):
-        raise InputError(f"unknown filter {s.filter!r}; choose from: nearest, bilinear, mipmap")
+    if s.filter not in FILTERS:
+        raise InputError(unknown_choice("filter", s.filter, FILTERS))
     for name, v, lo in (("res", s.res, 2), ("spp", s.spp, 1), ("frames", s.frames, 2)):
         if v < lo:
             raise InputError(f"--{name} must be >= {lo}, got {v}")
@@ -1179,13 +1119,8 @@ def _region_pixels(mask) -> dict:
 
 
 def _definitions() -> dict:
-    """results["definitions"]: what the names of the estimates mean (report.metric_info)."""
-    out = {name: {"description": e.description, "unit": e.unit, "better": e.better} for name, e in ESTIMATES.items()}
-    for name, (description, unit, _) in ALIASING_ESTIMATES.items():
-        out[name] = {"description": description, "unit": unit, "better": "lower"}
-    for name, (description, unit) in BAKE_FIGURES.items():
-        out[name] = {"description": description, "unit": unit, "better": "lower"}
-    return out
+    """results["definitions"]: what the names of the figures mean (report.metric_info)."""
+    return {name: definition(name) for name in FIGURES}
 
 
 def reference_results(c: Comparison, refs: References) -> dict:
@@ -1271,7 +1206,7 @@ def _aliasing_against_truth(centres: np.ndarray, images: np.ndarray, frames: np.
     """Region -> name -> stats.Summary: raster aliasing and its excess (every region), error
     flicker and flicker excess (the whole image) of renders made with the pairs' seeds (a
     configuration's, or the second truths' for the truth's own) against the truth's
-    (:data:`ALIASING_ESTIMATES`); None for a region without pixels."""
+    (their entries in :data:`mi_envmap.figures.FIGURES`); None for a region without pixels."""
     deviation, truth_deviation = centres - images, refs.centres - refs.images
     figures = {region: None if mask is None else
                {"raster_aliasing": stats.squared_bias(centres, images, mask=mask),
@@ -1339,17 +1274,9 @@ def compare_configuration(c: Comparison, refs: References, p: str, mode: str,
     return entry, summaries, renders.seconds
 
 
-#: The bake's figures of a configuration (its map against a converged bake of the same grid).
-BAKE_FIGURES = {
-    "bake_error_rel": ("RMS over the sphere of the map minus a converged bake of the same grid (4 x the "
-                       "samples per axis), relative to its RMS radiance: the bake's own error", "1"),
-    "bake_error_share": ("the bake's share of the direction-space squared error, "
-                         "(bake_error_rel / direction_rmse_rel)^2", "1"),
-}
-
-
 def _bake_figures(check: dict, direction: quadrature.QuadratureError) -> dict:
-    """The configuration's :data:`BAKE_FIGURES` from its bake check and direction-space error."""
+    """The configuration's bake figures (its map against a converged bake of the same grid)
+    from its bake check and direction-space error."""
     total = direction.total.relative
     share = (check["relative_rms"] / total) ** 2 if total > 0 else math.nan
     return {"bake_error_rel": check["relative_rms"], "bake_error_share": share}

@@ -25,16 +25,13 @@ import mitsuba as mi
 import numpy as np
 
 from . import param as params
-from .errors import InputError
-from .kernels import index_in_range, is_direction, mip_levels
+from .errors import InputError, unknown_choice
+from .kernels import FILTERS, SOURCE_FILTERS, index_in_range, is_direction, mip_levels
 from .param.base import Parameterization, dilate_invalid
 from .param.latlong import LatLong
 from .resample import PowerGrid, resample_map
 from .sources import ConcentratedSource, MapSource, is_builtin, parse_builtin, source_function
 
-FILTERS = ("nearest", "bilinear", "mipmap")
-#: The filters a map is looked up with when it is the source of a bake.
-SOURCE_FILTERS = ("nearest", "bilinear")
 
 
 class EnvMap(MapSource):
@@ -194,7 +191,7 @@ class EnvMap(MapSource):
         if self._data is None:
             self.upload()
         if filter not in FILTERS:
-            raise InputError(f"unknown filter {filter!r}; choose one of: {', '.join(FILTERS)}")
+            raise InputError(unknown_choice("filter", filter, FILTERS))
         faces = self.shape[0]
         active = active & (face < faces) & dr.isfinite(uv.x) & dr.isfinite(uv.y)
         face = dr.minimum(face, faces - 1)

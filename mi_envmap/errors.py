@@ -41,6 +41,12 @@ class InputWarning(UserWarning):
     read with less than all it holds (a 16-bit PNG at 8 bits)."""
 
 
+def unknown_choice(what: str, value, choices) -> str:
+    """The one text that refuses a name that is none of ``choices``:
+    ``unknown WHAT 'value'; choose one of: a, b, c``."""
+    return f"unknown {what} {value!r}; choose one of: {', '.join(map(str, choices))}"
+
+
 #: Folders of the package's own code: the library and its Mitsuba plugins.
 _OWN_CODE = tuple(str(Path(__file__).resolve().parent.parent / folder) + os.sep for folder in ("mi_envmap", "plugins"))
 

@@ -13,6 +13,11 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
+#: How a texel grid is looked up (maps, textures, tables): the one list of the names.
+FILTERS = ("nearest", "bilinear", "mipmap")
+#: The filters a map is looked up with when it is the source of a bake or a quadrature.
+SOURCE_FILTERS = ("nearest", "bilinear")
+
 
 def index_in_range(x, count) -> mi.UInt32:
     """The integer part of ``x`` as an index into ``count`` items, in range whatever x is.

@@ -49,8 +49,9 @@ import numpy as np
 
 from . import param as params
 from .aliasing import uniform_directions
-from .envmap import FILTERS, EnvMap, bake
-from .errors import InputError
+from .envmap import EnvMap, bake
+from .errors import InputError, unknown_choice
+from .kernels import FILTERS, SOURCE_FILTERS
 from .limits import check_count
 from .param.base import Parameterization
 
@@ -137,7 +138,7 @@ class DirectionLUT:
     def __init__(self, env: EnvMap, encoding: Encoding = IDENTITY, kind: str = "vector",
                  bits: int | None = None, name: str = ""):
         if kind not in KINDS:
-            raise InputError(f"unknown look-up table kind {kind!r}; choose one of: {', '.join(KINDS)}")
+            raise InputError(unknown_choice("look-up table kind", kind, KINDS))
         if float(env.texels.min(initial=0.0)) < 0.0:
             raise InputError("look-up table texels must be >= 0 (encode signed values)")
         self.env = env
@@ -300,7 +301,7 @@ def _encoding(encoding: Union[str, Encoding]) -> Encoding | None:
         return encoding
     choices = {"auto": None, "offset": OFFSET, "none": IDENTITY}
     if encoding not in choices:
-        raise InputError(f"unknown encoding {encoding!r}; choose one of: {', '.join(choices)}")
+        raise InputError(unknown_choice("encoding", encoding, choices))
     return choices[encoding]
 
 
@@ -344,7 +345,7 @@ def measure_normalization(lut: DirectionLUT, filter: str = "bilinear", count: in
         | |v| - 1 |), ``length_min``, ``length_max``; and the settings.
     """
     if filter not in FILTERS:
-        raise InputError(f"unknown filter {filter!r}; choose one of: {', '.join(FILTERS)}")
+        raise InputError(unknown_choice("filter", filter, FILTERS))
     check_count(count, "--count")
     dirs = uniform_directions(count, seed).astype(np.float32)
     d = mi.Vector3f(dirs.T)
@@ -492,7 +493,7 @@ def albedo_error_table(resolutions: Sequence[int] = (4, 8, 16, 32), spp: int = 1
         bsdf = mi.load_dict(spec)
         for n in resolutions:
             lut = albedo_lut(bsdf, params.DEFAULT, n, spp)
-            for f in ("nearest", "bilinear"):
+            for f in SOURCE_FILTERS:
                 rows.append({"bsdf": label, "table_spp": spp,
                              **measure_albedo_lut(lut, bsdf, count, direct_spp, filter=f)})
     return rows

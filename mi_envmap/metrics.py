@@ -64,7 +64,7 @@ from typing import Callable, Mapping, Sequence, Union
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, unknown_choice
 from .io import linear_to_srgb
 
 #: eps of relMSE, (a - b)^2 / (b^2 + eps).
@@ -433,6 +433,12 @@ class Metric:
     def __post_init__(self):
         object.__setattr__(self, "function", _metric_function(self))
 
+    @property
+    def is_pixel_mean(self) -> bool:
+        """Whether the metric is the plain mean of its pixel map (so that a mean over
+        pairs of images is the mean of one map over the pairs and the pixels)."""
+        return self.reduce is _mean
+
     def __call__(self, image: ArrayLike, reference: ArrayLike, mask: ArrayLike | None = None,
                  **options) -> float:
         """The metric of ``image`` against ``reference``, over the pixels of ``mask``
@@ -549,8 +555,7 @@ def get_metric(metric: Union[str, Metric, Callable]) -> Metric:
         try:
             return METRICS[metric]
         except KeyError:
-            raise InputError(f"unknown metric {metric!r}; choose from "
-                             f"{', '.join(METRICS)}") from None
+            raise InputError(unknown_choice("metric", metric, METRICS)) from None
     for m in METRICS.values():
         if m.function is metric:
             return m

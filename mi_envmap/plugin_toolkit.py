@@ -38,7 +38,7 @@ import numpy as np
 
 from . import param as params
 from ._runtime import PACKAGE_VARIANTS, is_package_variant
-from .errors import InputError, MiEnvmapError, SetupError
+from .errors import InputError, MiEnvmapError, SetupError, unknown_choice
 from .io.validation import nonfinite_texels
 from .limits import MAX_RESOLUTION, MAX_SAMPLES, check_grid
 from .param.base import Parameterization
@@ -251,7 +251,7 @@ def get_enum(plugin: str, props, key: str, choices, default: str | None = None) 
     """A property that must be one of ``choices`` (default: ``default``, else the first)."""
     value = str(props[key]) if key in props else (choices[0] if default is None else default)
     if value not in choices:
-        raise fail(plugin, f"unknown {key} {value!r}; choose one of: {', '.join(choices)}")
+        raise fail(plugin, unknown_choice(key, value, choices))
     return value
 
 

@@ -65,8 +65,8 @@ import numpy as np
 
 from . import param as params
 from .envmap import EnvMap, source_function
-from .errors import InputError
-from .kernels import index_in_range
+from .errors import InputError, unknown_choice
+from .kernels import SOURCE_FILTERS, index_in_range
 from .param.equiarea import EquiArea
 from .param.latlong import LatLong
 
@@ -319,9 +319,9 @@ def direction_error(env: EnvMap, source, filter: str = "bilinear", grid: int = D
     from .sources import ConcentratedSource
     if not isinstance(env, EnvMap):
         raise InputError(f"direction_error: expected an EnvMap, got {type(env).__name__}")
-    if filter not in ("nearest", "bilinear"):
-        raise InputError(f"unknown direction-space filter {filter!r}; choose nearest or bilinear "
-                         "(bilinear is the mipmap filter's finest level)")
+    if filter not in SOURCE_FILTERS:
+        raise InputError(unknown_choice("direction-space filter", filter, SOURCE_FILTERS)
+                         + " (bilinear is the mipmap filter's finest level)")
     grid = _positive_int(grid, "grid")
     rings, sectors = (_positive_int(n, "cone grid") for n in cone_grid)
     refine = _positive_int(refine, "refine")

@@ -25,7 +25,7 @@ from urllib.parse import parse_qsl
 import drjit as dr
 import mitsuba as mi
 
-from .errors import InputError
+from .errors import InputError, unknown_choice
 
 __all__ = ["BUILTINS", "MapSource", "Cone", "ConcentratedSource", "source_function", "test_source",
            "sunsky_emitter", "sunsky_source", "sunsky_options", "parse_builtin", "check_source",
@@ -241,8 +241,7 @@ def parse_builtin(spec: str):
         return test_source()
     if name == "sunsky":
         return sunsky_source(**sunsky_options(spec))
-    raise InputError(f"unknown builtin source {spec!r}; choose one of: "
-                     + ", ".join(f"builtin:{n}" for n in BUILTINS))
+    raise InputError(unknown_choice("builtin source", spec, (f"builtin:{n}" for n in BUILTINS)))
 
 
 def check_source(spec) -> None:
@@ -254,8 +253,7 @@ def check_source(spec) -> None:
         if name == "sunsky":
             sunsky_options(spec)
         elif name not in BUILTINS:
-            raise InputError(f"unknown builtin source {spec!r}; choose one of: "
-                             + ", ".join(f"builtin:{n}" for n in BUILTINS))
+            raise InputError(unknown_choice("builtin source", spec, (f"builtin:{n}" for n in BUILTINS)))
     elif not os.path.isfile(os.fspath(spec)):
         raise InputError(f"{spec}: no such map file")
 

@@ -81,7 +81,7 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, unknown_choice
 from .metrics import RELMSE_EPS
 
 __all__ = [
@@ -660,7 +660,7 @@ def _spread(s: Summary, method: str, resamples: int, seed: int) -> tuple[float, 
         # the bootstrap variance of a mean of n blocks is (n - 1) / n of the unbiased one:
         # undo that and read it with n - 1 degrees of freedom, as for a mean of n block means
         return float(values.std(ddof=1) * math.sqrt(blocks / (blocks - 1))), blocks - 1
-    raise InputError(f"unknown interval method {method!r}; choose one of: {', '.join(METHODS)}")
+    raise InputError(unknown_choice("interval method", method, METHODS))
 
 
 def _estimate(s: Summary, method: str, level: float, resamples: int, seed: int) -> tuple[Estimate, float]:

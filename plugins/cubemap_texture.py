@@ -129,7 +129,8 @@ import mitsuba as mi
 import numpy as np
 
 from mi_envmap import param as params
-from mi_envmap.envmap import FILTERS, EnvMap
+from mi_envmap.envmap import EnvMap
+from mi_envmap.kernels import FILTERS
 from mi_envmap.plugin_toolkit import (MAP_PARAMETERS, TextureImpl, check_parameters, check_texels, fail,
                                       get_bool, get_enum, get_point, get_transform, is_plugin,
                                       map_from_properties, plugin_class)

@@ -153,14 +153,12 @@ import numpy as np
 
 from mi_envmap import param as params
 from mi_envmap.envmap import EnvMap
-from mi_envmap.kernels import is_direction
+from mi_envmap.kernels import SOURCE_FILTERS, is_direction
 from mi_envmap.plugin_toolkit import (MAP_PARAMETERS, SAMPLING_PARAMETERS, PluginImpl, check_parameters,
                                       check_texels, get_enum, get_float, get_map_transform, get_sampling,
                                       is_plugin, map_from_properties, plugin_class, recorded)
 from mi_envmap.sampling import make_sampler
 
-#: Filters the emitters accept (the first is the default).
-FILTERS = ("bilinear", "nearest")
 #: Bounding-sphere radius assumed until ``set_scene`` is called (see the doc block).
 DEFAULT_BSPHERE_RADIUS = 1e6
 #: Parameters the constructor reads.
@@ -196,7 +194,7 @@ class EnvMapEmitterImpl(PluginImpl):
         plugin = self.PLUGIN
         self.param = params.get(self.PARAM)
         check_parameters(plugin, props, PARAMETERS)
-        self._filter = get_enum(plugin, props, "filter", FILTERS)
+        self._filter = get_enum(plugin, props, "filter", SOURCE_FILTERS, default="bilinear")
         scale = get_float(plugin, props, "scale", 1.0, minimum=0.0, why="a negative scale makes negative radiance")
         self._to_world = get_map_transform(plugin, props, self.param)
         self._sampling = get_sampling(plugin, props)
@@ -219,7 +217,7 @@ class EnvMapEmitterImpl(PluginImpl):
     def make_inert(self):
         """A black map at the smallest resolution, the default bounding sphere."""
         self.param = params.get(self.PARAM)
-        self._filter = FILTERS[0]
+        self._filter = "bilinear"
         self._origin = ("source", "<failed to load>")
         self._to_world = mi.ScalarTransform4f()
         self._sampling = {}

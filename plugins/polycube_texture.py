@@ -83,6 +83,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from mi_envmap.kernels import FILTERS
 from mi_envmap.plugin_toolkit import (TextureImpl, check_parameters, check_texels, fail, get_bool, get_enum,
                                       get_string, is_plugin, plugin_class, resolve_path, within)
 
@@ -107,7 +108,7 @@ class PolycubeTextureImpl(TextureImpl):
         from mi_envmap import io
         from mi_envmap.polycube import files, tiles
         check_parameters(PLUGIN, props, PARAMETERS)
-        self._filter = get_enum(PLUGIN, props, "filter", tiles.FILTERS, default="bilinear")
+        self._filter = get_enum(PLUGIN, props, "filter", FILTERS, default="bilinear")
         self._seamless = get_bool(PLUGIN, props, "seamless", True)
         self.set_pixel_angle(props.get("pixel_angle", 0.0))
         polycube, filename = _path(props, "polycube"), _path(props, "filename")

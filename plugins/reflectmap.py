@@ -98,7 +98,8 @@ import numpy as np
 from mi_envmap import param as params
 from mi_envmap import reflection
 from mi_envmap.camera import pixel_angle
-from mi_envmap.envmap import FILTERS, EnvMap
+from mi_envmap.envmap import EnvMap
+from mi_envmap.kernels import FILTERS
 from mi_envmap.kernels import index_in_range
 from mi_envmap.plugin_toolkit import (PluginImpl, fail, get_bool, get_enum, get_float, get_transform, is_plugin,
                                       map_from_properties, plugin_class)

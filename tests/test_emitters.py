@@ -362,7 +362,7 @@ BAD = [
     ("sphere", {}, "sphere_envmap: give 'filename' (a sphere map file), 'bitmap' (a mi.Bitmap) or 'source' "
                    "(with 'resolution'); none was given"),
     ("cube", {"source": "builtin:test", "resolution": 8, "filter": "cubic"},
-     "cube_envmap: unknown filter 'cubic'; choose one of: bilinear, nearest"),
+     "cube_envmap: unknown filter 'cubic'; choose one of: nearest, bilinear"),
     ("cube", {"source": "builtin:test", "resolution": 0},
      "cube_envmap: parameter 'resolution' must lie in 1 .. 16384, got 0"),
     ("octahedral", {"source": "builtin:test", "resolution": 20000},

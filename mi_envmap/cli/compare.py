@@ -12,7 +12,7 @@ TABLE_WIDTH = 100
 
 def add_parser(sub) -> None:
     from ..compare import MIN_SEEDS, MODES, Settings
-    from ..envmap import FILTERS
+    from ..kernels import FILTERS
 
     names = param_names()
     defaults = Settings(scene="", out="")

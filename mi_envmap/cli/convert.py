@@ -7,7 +7,7 @@ from .common import add_replace_file, param_names, positive_int, status
 
 
 def add_parser(sub) -> None:
-    from ..envmap import FILTERS
+    from ..kernels import FILTERS
     from ..sources import BUILTINS
 
     names = param_names()

@@ -20,7 +20,7 @@ def add_sweep_folder(parser, required: bool = True, default: str | None = None) 
 
 def add_parser(sub) -> None:
     from ..compare import MODES, Settings
-    from ..envmap import FILTERS
+    from ..kernels import FILTERS
     from ..sweep import SCHEDULER_TIMEOUT, SweepSettings
 
     names = param_names()

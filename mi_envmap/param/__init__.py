@@ -8,7 +8,7 @@ parameterization is one module of this package plus one entry below.
 
 from __future__ import annotations
 
-from ..errors import InputError
+from ..errors import InputError, unknown_choice
 from .angular import AngularMap
 from .base import Parameterization, unstated_facts
 from .cube import CubeMap
@@ -47,8 +47,7 @@ def get(name: str) -> Parameterization:
     try:
         return PARAMETERIZATIONS[name]
     except (KeyError, TypeError):
-        raise InputError(f"unknown parameterization {name!r}; choose one of: "
-                         f"{', '.join(PARAMETERIZATIONS)}") from None
+        raise InputError(unknown_choice("parameterization", name, PARAMETERIZATIONS)) from None
 
 
 def resolve(param) -> Parameterization:

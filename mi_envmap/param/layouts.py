@@ -14,7 +14,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, unknown_choice
 
 
 @dataclass(frozen=True)
@@ -110,4 +110,4 @@ def size_text(shape_at_one: tuple[int, int]) -> str:
 
 def unknown_layout(layout: str, known: Sequence[str]) -> InputError:
     """The error for a layout name that nothing knows."""
-    return InputError(f"unknown layout {layout!r}; choose from {', '.join(sorted(set(known)))}")
+    return InputError(unknown_choice("layout", layout, sorted(set(known))))

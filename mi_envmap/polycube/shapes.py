@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import unknown_choice
+
 __all__ = ["SHAPES", "sdf", "make_shape", "xatlas_atlas", "shape_files", "write_shapes", "parametric_torus",
            "noisy_sphere", "user_meshes"]
 
@@ -51,7 +53,7 @@ def sdf(name: str, p: np.ndarray) -> np.ndarray:
         k = 0.1                                        # smooth maximum (union)
         h = np.clip(0.5 + 0.5 * (a - b) / k, 0.0, 1.0)
         return b + (a - b) * h + k * h * (1.0 - h)
-    raise ValueError(f"unknown shape {name!r}; choose one of: {', '.join(SHAPES)}")
+    raise ValueError(unknown_choice("shape", name, SHAPES))
 
 
 def make_shape(name: str) -> dict:

@@ -40,14 +40,13 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from ..errors import InputError
-from ..kernels import index_in_range, mip_levels
+from ..errors import InputError, unknown_choice
+from ..kernels import FILTERS, index_in_range, mip_levels
 from .surface import CORNERS, Surface, preimage_end
 
-__all__ = ["FILTERS", "tile_grid", "pack_tiles", "pad_tiles", "mip_chain", "PackedTexture", "BakeReport",
+__all__ = ["tile_grid", "pack_tiles", "pad_tiles", "mip_chain", "PackedTexture", "BakeReport",
            "inverse_map", "stratum_points", "bake", "edge_points", "edge_jumps"]
 
-FILTERS = ("nearest", "bilinear", "mipmap")
 
 
 def tile_grid(count: int) -> tuple[int, int]:
@@ -223,7 +222,7 @@ class PackedTexture:
             texel index is in range whatever the inputs).
         """
         if filter not in FILTERS:
-            raise InputError(f"unknown filter {filter!r}; choose one of: {', '.join(FILTERS)}")
+            raise InputError(unknown_choice("filter", filter, FILTERS))
         if level is not None and not 0 <= level < len(self._sizes):
             raise InputError(f"mip level {level} out of range 0 .. {len(self._sizes) - 1}")
         if filter == "mipmap" and level is None and texels is None:
@@ -334,8 +333,8 @@ def inverse_map(surface: Surface, images: np.ndarray, faces: np.ndarray, square:
     bary : (k, 3) float64
     double : (k,) bool, points that two different mesh points map to
     """
-    from .voxelize import _mitsuba_mesh
-    scene = mi.load_dict({"type": "scene", "mapped": _mitsuba_mesh(images, faces)})
+    from .voxelize import mitsuba_mesh
+    scene = mi.load_dict({"type": "scene", "mapped": mitsuba_mesh(images, faces)})
     x = surface.point(square, st)
     normal = surface.normal[square]
     corner = surface.origin[square] + np.rint(st[:, :1]) * surface.u[square] + \

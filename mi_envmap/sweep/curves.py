@@ -19,9 +19,11 @@ from statistics import NormalDist
 import numpy as np
 
 from ..errors import InputError
+from ..figures import CURVES
 
-#: The metrics a sweep draws, fits and tabulates (where a cell has them): the errors.
-HEADLINE_METRICS = ("rmse", "relmse", "flip", "direction_rmse")
+#: The metrics a sweep draws, fits and tabulates (where a cell has them): the errors
+#: whose entries in the figure registry ask for a curve.
+HEADLINE_METRICS = CURVES
 #: Scope of the curves averaged over every environment.
 ALL = "all environments"
 #: Target errors per "texels needed" table.
