@@ -1,21 +1,8 @@
 """``mi-envmap``: the command line, a thin layer over the library.
 
-Subcommands (one module each in this package: arguments and printing only)::
-
-    mi-envmap convert IN OUT --to P --res N [--layout L] [--samples S] [--filter F]
-                             [--in-param P] [--in-layout L] [--force]
-    mi-envmap analyze [--res N] [--params P ...] [--json] [--out DIR [--force]]
-    mi-envmap render SCENE.xml [-o OUT] [--spp S] [--seed K] [-D NAME=VALUE ...] [--force]
-    mi-envmap capture SCENE.xml (--at X,Y,Z | --object ID) --to P --res N [--spp S]
-                      [--method texels|cube-passes] -o OUT [--force]
-    mi-envmap compare SCENE.xml --out DIR [--params P ...] [--modes M ...] [--res N]
-                      [--filter F] [--spp S] [--seed K] [--source SRC] [--force] ...
-    mi-envmap sweep SCENE.xml... --out DIR [--res N ...] [--params P ...] [--modes M ...]
-                    [--filters F ...] [--sources SRC ...] [--seeds K] [--jobs N | --scheduler ADDR] ...
-    mi-envmap demo [--out DIR] [--force]
-    mi-envmap compare-texturing SCENE.xml --out DIR [--force] [-D NAME=VALUE ...]
-    mi-envmap lut [--res N ...] [--bits B] [--count C] [--albedo-res N ...] [--json]
-    mi-envmap polycube MESH --out DIR [--cell S] [--samples K] [--force]
+Subcommands: one module each in this package (arguments and printing only), listed in
+:data:`COMMANDS`; ``mi-envmap --help`` and ``mi-envmap COMMAND --help`` print their
+usage, generated from the parsers (the documentation's command reference too).
 
 ``--variant`` (before the subcommand; default ``$MI_ENVMAP_VARIANT``, else
 ``llvm_ad_rgb``) picks the Mitsuba variant. Every mistake - in the arguments, the
@@ -30,7 +17,7 @@ reported the same way with status 1. ``MI_ENVMAP_TRACEBACK=1`` prints the whole
 traceback (Mitsuba's own text included) before the line.
 
 A command is a module with ``add_parser(subparsers)`` (which sets ``func``) and
-``run(args) -> int``, listed in :data:`COMMANDS`.
+``run(args) -> int``, listed in :data:`COMMANDS`: adding one is that module and its entry.
 """
 
 from __future__ import annotations

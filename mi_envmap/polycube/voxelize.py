@@ -131,7 +131,7 @@ def occupancy_fractions(mesh: Mesh, origin: np.ndarray, cell_size: float, shape,
     zs = (np.arange(nz)[:, None] + st[None, :]).ravel() + _RAY_JITTER[2]
     yy, zz = np.meshgrid(ys, zs, indexing="ij")
     g = (mesh.vertices - origin) / cell_size
-    scene = mi.load_dict({"type": "scene", "solid": _mitsuba_mesh(g, mesh.faces)})
+    scene = mi.load_dict({"type": "scene", "solid": mitsuba_mesh(g, mesh.faces)})
     count = yy.size
     org = np.stack([np.full(count, -1.0), yy.ravel(), zz.ravel()], axis=1)
     ray_o = mi.Point3f(org.T.astype(np.float32))
@@ -156,7 +156,9 @@ def occupancy_fractions(mesh: Mesh, origin: np.ndarray, cell_size: float, shape,
     return inside.mean(axis=(1, 3, 5)).transpose(2, 0, 1).astype(np.float64)
 
 
-def _mitsuba_mesh(vertices: np.ndarray, faces: np.ndarray):
+def mitsuba_mesh(vertices: np.ndarray, faces: np.ndarray):
+    """A Mitsuba mesh (``mi.Mesh``) of the triangles ``faces`` (M, 3) over ``vertices``
+    (V, 3), to trace rays against in the active variant."""
     import mitsuba as mi
     m = mi.Mesh("polycube_input", len(vertices), len(faces))
     p = mi.traverse(m)
