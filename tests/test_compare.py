@@ -63,7 +63,7 @@ def test_1_compare_writes_renders_heatmaps_report_and_a_table_of_100_columns(tmp
     for c in report["configurations"]:
         assert {"param", "mode", "filter", "resolution", "texels", "estimates", "direction"} <= set(c)
         for region in compare.REGIONS:
-            for name in compare.ESTIMATES:
+            for name in compare.IMAGE_FIGURES:
                 assert _is_interval(c["estimates"][region][name]), (c["name"], region, name)
         total = c["estimates"]["total"]
         assert total["rmse"]["kind"] == "squared_bias" and total["rmse"]["unbiased"]
