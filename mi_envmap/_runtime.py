@@ -234,14 +234,15 @@ def check_llvm() -> tuple[int, int, int]:
 
 
 #: The variants the package runs in, for messages (its arrays are Dr.Jit's JIT arrays).
-PACKAGE_VARIANTS = "JIT RGB variant (llvm_ad_rgb, llvm_rgb, cuda_ad_rgb, cuda_rgb)"
+PACKAGE_VARIANTS = ("JIT variant (llvm_* or cuda_*: rgb, mono, spectral, polarized; scalar variants hand "
+                    "plugins one ray at a time as Python floats, which the package's whole-array code "
+                    "cannot take)")
 
 
 def is_package_variant(name: str) -> bool:
-    """Whether mi_envmap runs in the Mitsuba variant ``name``: a JIT (llvm or cuda) RGB
-    variant, not polarized. Scalar variants hand plugins one ray at a time as Python
-    floats, which the package's whole-array code cannot take."""
-    return name.split("_")[0] in ("llvm", "cuda") and name.endswith("_rgb")
+    """Whether mi_envmap runs in the Mitsuba variant ``name``: a JIT (llvm or cuda)
+    variant, RGB, monochrome or spectral, polarized or not."""
+    return name.split("_")[0] in ("llvm", "cuda")
 
 
 def set_variant(name: str | None = None) -> str:

@@ -25,6 +25,7 @@ import mitsuba as mi
 import numpy as np
 
 from . import param as params
+from . import spectra
 from .errors import InputError
 from .kernels import index_in_range, is_direction, mip_levels
 from .param.base import Parameterization, dilate_invalid
@@ -117,6 +118,9 @@ class EnvMap(MapSource):
         offsets = np.cumsum([0] + [p.size // 3 for p in padded])[:-1]
         self._level_offset = [int(o) for o in offsets]
         self._data = mi.Float(np.concatenate([p.ravel() for p in padded]))
+        # spectral variants: envmap's upsampling coefficients of the same padded texels
+        self._coefficients = (mi.Float(spectra.upsampling_coefficients(
+            np.concatenate([p.reshape(-1, 3) for p in padded])).ravel()) if mi.is_spectral else None)
         # per-level tables, gathered by the per-lane level of mip-mapped lookups
         self._tab_offset = mi.UInt32(offsets.astype(np.uint32))
         self._tab_h = mi.UInt32(np.array([s[0] for s in self._level_shape], dtype=np.uint32))
@@ -155,15 +159,17 @@ class EnvMap(MapSource):
         return ([i00, i00 + 1, i00 + wp, i00 + wp + 1],
                 [(1.0 - fx) * (1.0 - fy), fx * (1.0 - fy), (1.0 - fx) * fy, fx * fy])
 
-    def _filtered(self, face, uv, filter, level=0):
+    def _filtered(self, face, uv, filter, level=0, wavelengths=None):
         indices, weights = self.taps(face, uv, filter, level)
+        if wavelengths is not None and mi.is_spectral:
+            return spectra.upsampled_spectrum(self._coefficients, indices, weights, wavelengths)
         value = dr.zeros(mi.Color3f, dr.width(uv))
         for i, wgt in zip(indices, weights):
             value += dr.gather(mi.Color3f, self._data, i) * wgt
-        return value
+        return value if wavelengths is None else spectra.from_rgb(value)
 
     # -------------------------------------------------------------- lookups
-    def lookup(self, d: mi.Vector3f, filter: str = "bilinear", footprint=None) -> mi.Color3f:
+    def lookup(self, d: mi.Vector3f, filter: str = "bilinear", footprint=None, wavelengths=None) -> mi.Color3f:
         """Radiance in map-frame directions ``d`` (unit vectors).
 
         Parameters
@@ -175,20 +181,25 @@ class EnvMap(MapSource):
         filter : {'nearest', 'bilinear', 'mipmap'}
         footprint : mi.Float, optional
             Solid angle (sr) that one lookup stands for; required by ``mipmap``.
+        wavelengths : optional
+            The rays' wavelengths: return the variant's spectrum (see :meth:`lookup_map`).
 
         Returns
         -------
-        mi.Color3f
-            Linear RGB radiance, >= 0 (0 where ``d`` is no direction).
+        mi.Color3f or mi.UnpolarizedSpectrum
+            Linear RGB radiance, >= 0 (0 where ``d`` is no direction); with ``wavelengths``
+            the variant's spectrum.
         """
         face, uv = self.param.direction_to_map(d)
-        return self.lookup_map(face, uv, filter, footprint, is_direction(d))
+        return self.lookup_map(face, uv, filter, footprint, is_direction(d), wavelengths)
 
-    def lookup_map(self, face, uv, filter="bilinear", footprint=None, active=True):
+    def lookup_map(self, face, uv, filter="bilinear", footprint=None, active=True, wavelengths=None):
         """Like :meth:`lookup`, at texture coordinates ``(face, uv)``: face in 0 .. F - 1
         and uv in [0, 1]² (uv outside it reads the nearest edge). A face out of range, a
         NaN or infinite uv, or a lane not ``active`` looks up 0; every texel index is
-        in range whatever the inputs."""
+        in range whatever the inputs. Linear RGB (mi.Color3f), or with ``wavelengths``
+        (those of the rays) the active variant's spectrum as Mitsuba's envmap makes it
+        (:mod:`mi_envmap.spectra`; no white point)."""
         if filter == "mipmap":
             self.mip_chain()
         if self._data is None:
@@ -198,10 +209,11 @@ class EnvMap(MapSource):
         faces = self.shape[0]
         active = active & (face < faces) & dr.isfinite(uv.x) & dr.isfinite(uv.y)
         face = dr.minimum(face, faces - 1)
-        value = self._trilinear(face, uv, footprint) if filter == "mipmap" else self._filtered(face, uv, filter)
+        value = (self._trilinear(face, uv, footprint, wavelengths) if filter == "mipmap"
+                 else self._filtered(face, uv, filter, wavelengths=wavelengths))
         return dr.select(active, value, 0.0)
 
-    def _trilinear(self, face, uv, footprint):
+    def _trilinear(self, face, uv, footprint, wavelengths=None):
         """The mip-mapped lookup at the level where one texel covers ``footprint`` (sr)."""
         if footprint is None:
             raise InputError("the mipmap filter needs a footprint (solid angle per lookup)")
@@ -210,7 +222,8 @@ class EnvMap(MapSource):
         texel_omega = dr.maximum(self.param.jacobian(face, uv), 1e-6) / (h0 * w0)
         lod = 0.5 * dr.log2(dr.maximum(mi.Float(footprint), 1e-20) / texel_omega)
         lo, hi, t = mip_levels(lod, len(self._levels))  # a NaN footprint reads level 0
-        return dr.lerp(self._filtered(face, uv, "bilinear", lo), self._filtered(face, uv, "bilinear", hi), t)
+        return dr.lerp(self._filtered(face, uv, "bilinear", lo, wavelengths),
+                       self._filtered(face, uv, "bilinear", hi, wavelengths), t)
 
     def eval(self, d_world: mi.Vector3f, filter: str = "bilinear", footprint=None) -> mi.Color3f:
         """Radiance arriving from world-space directions ``d_world`` (see :meth:`lookup`)."""

@@ -95,7 +95,11 @@ def compensation_offset(mean: float, least: float) -> float:
 
 
 def luminance(texels: np.ndarray) -> np.ndarray:
-    """Rec. 709 luminance of (..., 3) float32 RGB, computed in float32 like Mitsuba."""
+    """Rec. 709 luminance of (..., 3) float32 RGB, computed in float32 like Mitsuba; a
+    (..., 1) array is a luminance already (spectral variants sample what
+    :func:`mi_envmap.spectra.sampled_luminance` gives)."""
+    if texels.shape[-1] == 1:
+        return texels[..., 0].astype(np.float32)
     return (texels.astype(np.float32) @ _LUMINANCE).astype(np.float32)
 
 

@@ -50,6 +50,7 @@ import drjit as dr
 import mitsuba as mi
 
 from mi_envmap import param as params
+from mi_envmap import spectra
 from mi_envmap.errors import InputError
 from mi_envmap.kernels import is_direction
 from mi_envmap.plugin_toolkit import get_string, plugin_class
@@ -70,6 +71,10 @@ class AnalyticEnvMapImpl(EnvMapEmitterImpl):
         spec = get_string(PLUGIN, props, "source", what="a built-in source such as builtin:test")
         if spec is None or not is_builtin(spec):
             raise InputError(f"{PLUGIN}: 'source' must be a built-in procedural source such as builtin:test")
+        if mi.is_spectral:
+            raise InputError(f"{PLUGIN}: the built-in sources give RGB radiance, which Mitsuba "
+                             "upsamples to spectra per texel; in a spectral variant use "
+                             f"latlong_envmap with 'source' = {spec} and a 'resolution'")
         source = parse_builtin(spec)
         function = getattr(source, "full", source)
         if not callable(function) or isinstance(function, mi.Emitter):
@@ -81,13 +86,17 @@ class AnalyticEnvMapImpl(EnvMapEmitterImpl):
         self._exact = function
 
     # the source is a function of map-frame directions; to_world turns it
-    def radiance(self, face, uv, active):
+    def radiance(self, face, uv, active, wavelengths):
         d = self.param.map_to_direction(face, uv)
-        return dr.select(active, self._exact(d) * self.scale, 0.0)
+        return self._exact_radiance(d, active, wavelengths)
 
     def eval(self, si, active=True):
         d = self.to_map(dr.normalize(-si.wi))
-        return dr.select(active & is_direction(d), self._exact(d) * self.scale, 0.0)
+        return spectra.emitted(self._exact_radiance(d, active & is_direction(d), si.wavelengths))
+
+    def _exact_radiance(self, d, active, wavelengths):
+        rgb = dr.select(active, self._exact(d) * self.scale, 0.0)
+        return rgb if wavelengths is None else spectra.from_rgb(rgb)
 
 
 def analytic_class() -> type:

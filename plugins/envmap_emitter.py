@@ -152,6 +152,7 @@ import mitsuba as mi
 import numpy as np
 
 from mi_envmap import param as params
+from mi_envmap import spectra
 from mi_envmap.envmap import EnvMap
 from mi_envmap.kernels import is_direction
 from mi_envmap.plugin_toolkit import (MAP_PARAMETERS, SAMPLING_PARAMETERS, PluginImpl, check_parameters,
@@ -165,11 +166,6 @@ FILTERS = ("bilinear", "nearest")
 DEFAULT_BSPHERE_RADIUS = 1e6
 #: Parameters the constructor reads.
 PARAMETERS = (*MAP_PARAMETERS, "filter", "scale", "to_world", "convention", *SAMPLING_PARAMETERS)
-
-
-def _no_wavelengths(width: int):
-    """The (empty) wavelength array of an RGB variant's rays and interactions."""
-    return dr.zeros(type(dr.zeros(mi.Ray3f, 1).wavelengths), width)
 
 
 def _jit_transform(matrix: np.ndarray) -> "mi.Transform4f":
@@ -231,7 +227,7 @@ class EnvMapEmitterImpl(PluginImpl):
         env = EnvMap(self.param, texels, to_world=self._to_world)
         env.upload()
         self._env = env
-        self._sampler = make_sampler(self.param, texels, **self._sampling)
+        self._sampler = make_sampler(self.param, spectra.sampled_luminance(texels), **self._sampling)
         self._resolution = int(texels.shape[1])
         # map frame <-> world frame, as opaque JIT transforms (None: identity)
         lin = np.array(self._to_world.matrix, dtype=np.float64)
@@ -247,9 +243,19 @@ class EnvMapEmitterImpl(PluginImpl):
     def _to_world_dir(self, d):
         return d if self._m2w is None else self._m2w @ d
 
-    def radiance(self, face, uv, active):
-        """Radiance of the map at ``(face, uv)`` times ``scale``; 0 where not ``active``."""
-        return self._env.lookup_map(face, uv, self._filter, active=active) * self.scale
+    def radiance(self, face, uv, active, wavelengths):
+        """Radiance of the map at ``(face, uv)`` times ``scale``, in the variant's colour
+        model at ``wavelengths`` (:mod:`mi_envmap.spectra`, no white point); 0 where not
+        ``active``."""
+        return self._env.lookup_map(face, uv, self._filter, active=active, wavelengths=wavelengths) * self.scale
+
+    def _emission(self, face, uv, active, wavelengths):
+        """What the emitter returns towards ``(face, uv)``: :meth:`radiance`, times D65 in
+        spectral variants (as envmap), unpolarized in polarized ones."""
+        value = self.radiance(face, uv, active, wavelengths)
+        if mi.is_spectral:
+            value = value * spectra.whitepoint(wavelengths, active)
+        return spectra.emitted(value)
 
     # ------------------------------------------------------- parameters
     def traverse(self, callback):
@@ -290,10 +296,10 @@ class EnvMapEmitterImpl(PluginImpl):
         return face, uv, active & is_direction(d)
 
     def eval(self, si, active=True):
-        return self.radiance(*self._map_coordinates(-si.wi, active))
+        return self._emission(*self._map_coordinates(-si.wi, active), si.wavelengths)
 
     def eval_direction(self, it, ds, active=True):
-        return self.radiance(*self._map_coordinates(ds.d, active))
+        return self._emission(*self._map_coordinates(ds.d, active), it.wavelengths)
 
     def _pdf_map(self, face, uv, active):
         """Density in solid angle of the sampling at map coordinates ``(face, uv)``."""
@@ -331,9 +337,9 @@ class EnvMapEmitterImpl(PluginImpl):
         ds.emitter = mi.EmitterPtr(self)
         ds.d = d
         ds.dist = dist
-        value = self.radiance(face, uv, active)
+        value = self._emission(face, uv, active, it.wavelengths)
         weight = dr.select(active, value * dr.rcp(dr.maximum(pdf, 1e-38)), 0.0)
-        return ds, mi.Spectrum(weight)
+        return ds, weight
 
     def sample_ray(self, time, sample1, sample2, sample3, active=True):
         offset = mi.warp.square_to_uniform_disk_concentric(sample2)
@@ -341,14 +347,24 @@ class EnvMapEmitterImpl(PluginImpl):
         d = self._to_world_dir(d_map)  # towards the environment; the ray goes along -d
         perpendicular = mi.Frame3f(d).to_world(mi.Vector3f(offset.x, offset.y, 0.0))
         origin = self._bs_center + (perpendicular + d) * self._bs_radius
-        value = self.radiance(face, uv, active)
+        wavelengths, value = self._sampled_radiance(sample1, face, uv, active)
         weight = value * (dr.pi * dr.square(self._bs_radius)) * dr.rcp(dr.maximum(pdf, 1e-38))
-        ray = mi.Ray3f(origin, -d, time, _no_wavelengths(dr.width(pdf)))
-        return ray, mi.Spectrum(dr.select(active, weight, 0.0))
+        ray = mi.Ray3f(origin, -d, time, wavelengths)
+        return ray, spectra.emitted(dr.select(active, weight, 0.0))
+
+    def _sampled_radiance(self, sample, face, uv, active):
+        """(wavelengths, radiance over their density) at ``(face, uv)``: wavelengths drawn
+        from D65 in spectral variants (as envmap), none in the others."""
+        if not mi.is_spectral:
+            wavelengths = spectra.no_wavelengths(dr.width(sample))
+            return wavelengths, self.radiance(face, uv, active, wavelengths)
+        wavelengths, weight = spectra.sample_wavelengths(sample, active)
+        return wavelengths, weight * self.radiance(face, uv, active, wavelengths)
 
     def sample_wavelengths(self, si, sample, active=True):
-        # RGB variants carry no wavelengths; the weight is the radiance towards -si.wi
-        return _no_wavelengths(dr.width(sample)), self.eval(si, active)
+        # the weight is the radiance towards -si.wi over the wavelengths' density
+        wavelengths, weight = self._sampled_radiance(sample, *self._map_coordinates(-si.wi, active))
+        return wavelengths, spectra.emitted(weight)
 
     def pdf_wavelengths(self, wavelengths, active=True):
         return dr.zeros(mi.Spectrum, dr.width(wavelengths))

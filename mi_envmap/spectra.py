@@ -1,0 +1,148 @@
+"""Texels in the active Mitsuba variant's colour model: RGB, monochrome or spectral.
+
+The package keeps every map as linear RGB texels. What a plugin returns depends on the
+variant, exactly as Mitsuba's ``envmap`` does it:
+
+* RGB variants: the bilinear RGB.
+* Monochrome variants: the luminance of the bilinear RGB (= the bilinear luminance).
+* Spectral variants: each texel holds the coefficients of Mitsuba's sRGB upsampling
+  model of ``rgb / s`` and the scale ``s = 2 max(rgb)`` (:func:`upsampling_coefficients`);
+  a lookup evaluates the model at the ray's wavelengths at every tap and interpolates the
+  spectra and the scales apart, ``(sum w_i S_i(lambda)) (sum w_i s_i)``; an emitter
+  multiplies by the D65 white point (:func:`whitepoint`). Sampling weighs texels by
+  ``srgb_model_mean(coefficients) s`` (:func:`sampled_luminance`).
+* Polarized variants: the same emission, unpolarized (:func:`emitted`).
+
+Everything here runs in the active variant; a JIT variant is assumed for the lookups.
+"""
+
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+__all__ = ["upsampling_coefficients", "sampled_luminance", "upsampled_spectrum", "whitepoint",
+           "emitted", "from_rgb", "no_wavelengths", "sample_wavelengths"]
+
+#: Columns of the bitmap through which :func:`upsampling_coefficients` hands texels to envmap.
+_ROW = 1024
+
+
+def upsampling_coefficients(rgb: np.ndarray) -> np.ndarray:
+    """Mitsuba's spectral upsampling of linear RGB texels, computed by its own ``envmap``.
+
+    Parameters
+    ----------
+    rgb : np.ndarray
+        (..., 3) float32 linear RGB, >= 0 and finite.
+
+    Returns
+    -------
+    np.ndarray
+        (..., 4) float32: the three coefficients of ``mi.srgb_model_fetch(rgb / s)`` and
+        ``s = 2 max(rgb)``, as envmap stores them (the active variant must be spectral).
+    """
+    flat = np.asarray(rgb, dtype=np.float32).reshape(-1, 3)
+    rows = max(3, -(-len(flat) // _ROW))  # envmap's smallest map has 3 rows
+    grid = np.zeros((rows * _ROW, 3), dtype=np.float32)
+    grid[:len(flat)] = flat
+    emitter = mi.load_dict({"type": "envmap", "bitmap": mi.Bitmap(grid.reshape(rows, _ROW, 3))})
+    data = np.array(mi.traverse(emitter)["data"], dtype=np.float32)  # (rows, 1 + W + 1, 4): halo columns
+    return data[:, 1:_ROW + 1].reshape(-1, 4)[:len(flat)].reshape(*np.shape(rgb)[:-1], 4)
+
+
+def sampled_luminance(rgb: np.ndarray) -> np.ndarray:
+    """What importance sampling weighs a texel by, in the active variant, as envmap.
+
+    Parameters
+    ----------
+    rgb : np.ndarray
+        (..., 3) float32 linear RGB texels, >= 0.
+
+    Returns
+    -------
+    np.ndarray
+        (..., 3) RGB texels (RGB and monochrome variants, whose sampled luminance is that
+        of RGB), or (..., 1) float32 ``srgb_model_mean(coefficients) s`` (spectral).
+    """
+    if not mi.is_spectral:
+        return rgb
+    coeff = upsampling_coefficients(rgb).reshape(-1, 4)
+    mean = mi.srgb_model_mean(mi.Color3f(coeff[:, 0], coeff[:, 1], coeff[:, 2])) * mi.Float(coeff[:, 3])
+    return np.array(mean, dtype=np.float32).reshape(*np.shape(rgb)[:-1], 1)
+
+
+def upsampled_spectrum(coefficients: "mi.Float", indices, weights, wavelengths) -> "mi.UnpolarizedSpectrum":
+    """The spectral lookup of taps: ``(sum w_i S_i(lambda)) (sum w_i s_i)``.
+
+    Parameters
+    ----------
+    coefficients : mi.Float
+        Flat storage of 4 floats per texel (:func:`upsampling_coefficients`).
+    indices, weights : list
+        Texel indices (in range) and their weights, one pair per tap.
+    wavelengths : mi.Spectrum
+        The wavelengths (nm) of each lane.
+    """
+    spectrum = dr.zeros(mi.UnpolarizedSpectrum, dr.width(wavelengths))
+    scale = dr.zeros(mi.Float, dr.width(wavelengths))
+    for index, weight in zip(indices, weights):
+        texel = dr.gather(mi.Vector4f, coefficients, index)
+        spectrum += mi.srgb_model_eval(mi.Color3f(texel.x, texel.y, texel.z), wavelengths) * weight
+        scale += texel.w * weight
+    return spectrum * scale
+
+
+def whitepoint(wavelengths, active=True) -> "mi.UnpolarizedSpectrum":
+    """Mitsuba's D65 illuminant (scale 1) at ``wavelengths``, as envmap multiplies its emission."""
+    si = dr.zeros(mi.SurfaceInteraction3f, dr.width(wavelengths))
+    si.wavelengths = wavelengths
+    return _d65().eval(si, active)
+
+
+def _d65():
+    """The D65 texture, one per variant."""
+    variant = mi.variant()
+    if variant not in _D65:
+        _D65[variant] = mi.Texture.D65(1.0)
+    return _D65[variant]
+
+
+_D65: dict = {}
+
+
+def from_rgb(rgb: "mi.Color3f") -> "mi.UnpolarizedSpectrum":
+    """An RGB value in a non-spectral variant: itself (RGB) or its luminance (monochrome)."""
+    if mi.is_monochromatic:
+        return mi.UnpolarizedSpectrum(mi.luminance(rgb))
+    return rgb
+
+
+def emitted(value) -> "mi.Spectrum":
+    """An unpolarized spectrum as the variant's ``Spectrum`` (a depolarizer when polarized)."""
+    return mi.depolarizer(value) if mi.is_polarized else mi.Spectrum(value)
+
+
+def no_wavelengths(width: int):
+    """The wavelength array of ``width`` lanes of a non-spectral variant (empty in RGB,
+    zeros otherwise)."""
+    return dr.zeros(type(dr.zeros(mi.Ray3f, 1).wavelengths), width)
+
+
+def sample_wavelengths(sample: "mi.Float", active=True):
+    """Wavelengths of a spectral variant drawn from D65 as envmap draws them (stratified
+    shifts of ``sample``), and the sampling weight (D65 / its density).
+
+    Returns
+    -------
+    (mi.Spectrum, mi.UnpolarizedSpectrum)
+    """
+    count = dr.size_v(mi.UnpolarizedSpectrum)
+    shifted = mi.UnpolarizedSpectrum(*[_wrap(sample + i / count) for i in range(count)])
+    si = dr.zeros(mi.SurfaceInteraction3f, dr.width(sample))
+    return _d65().sample_spectrum(si, shifted, active)
+
+
+def _wrap(x):
+    return x - dr.floor(x)
