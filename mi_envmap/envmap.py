@@ -26,7 +26,7 @@ import numpy as np
 
 from . import param as params
 from . import spectra
-from .errors import InputError
+from .errors import InputError, SetupError
 from .kernels import index_in_range, is_direction, mip_levels
 from .param.base import Parameterization, dilate_invalid
 from .param.latlong import LatLong
@@ -72,6 +72,7 @@ class EnvMap(MapSource):
         self._mip_built = False
         self._level_maps = {}  # level -> EnvMap, for bakes that read a coarser level
         self._data = None  # padded Dr.Jit storage, made on the first lookup
+        self._coefficients = None  # spectral variants: upsampling coefficients, made by upload()
 
     # ----------------------------------------------------------- properties
     @property
@@ -108,9 +109,12 @@ class EnvMap(MapSource):
         return self._level_maps[level]
 
     # -------------------------------------------------------------- storage
-    def upload(self):
+    def upload(self, spectra_too: bool = True):
         """Pad every level and put them, one after the other, into one flat Dr.Jit array:
-        done by the first lookup, or here beforehand, outside any traced call (plugins)."""
+        done by the first lookup, or here beforehand, outside any traced call (plugins).
+        In spectral variants, with ``spectra_too``, also the upsampling coefficients of the
+        same texels (:mod:`mi_envmap.spectra`: Mitsuba's envmap makes them, so never
+        inside a traced call; a spectral lookup needs them)."""
         levels = self._levels
         padded = [self.param.pad(level) for level in levels]
         self._level_shape = [lvl.shape[1:3] for lvl in levels]
@@ -120,7 +124,8 @@ class EnvMap(MapSource):
         self._data = mi.Float(np.concatenate([p.ravel() for p in padded]))
         # spectral variants: envmap's upsampling coefficients of the same padded texels
         self._coefficients = (mi.Float(spectra.upsampling_coefficients(
-            np.concatenate([p.reshape(-1, 3) for p in padded])).ravel()) if mi.is_spectral else None)
+            np.concatenate([p.reshape(-1, 3) for p in padded])).ravel())
+            if spectra_too and mi.is_spectral else None)
         # per-level tables, gathered by the per-lane level of mip-mapped lookups
         self._tab_offset = mi.UInt32(offsets.astype(np.uint32))
         self._tab_h = mi.UInt32(np.array([s[0] for s in self._level_shape], dtype=np.uint32))
@@ -144,7 +149,7 @@ class EnvMap(MapSource):
         whatever ``face`` and ``uv``) and weights summing to 1; one tap for ``nearest``,
         four for ``bilinear``."""
         if self._data is None:
-            self.upload()
+            self.upload(spectra_too=False)
         face = dr.minimum(face, self.shape[0] - 1)
         h, w, hp, wp, offset = self._level_dims(level)
         xy = self.param.padded_texel(uv, (h, w))
@@ -162,6 +167,8 @@ class EnvMap(MapSource):
     def _filtered(self, face, uv, filter, level=0, wavelengths=None):
         indices, weights = self.taps(face, uv, filter, level)
         if wavelengths is not None and mi.is_spectral:
+            if self._coefficients is None:
+                raise SetupError(f"{self.param.name}: a spectral lookup needs upload() first, outside traced code")
             return spectra.upsampled_spectrum(self._coefficients, indices, weights, wavelengths)
         value = dr.zeros(mi.Color3f, dr.width(uv))
         for i, wgt in zip(indices, weights):
@@ -203,7 +210,7 @@ class EnvMap(MapSource):
         if filter == "mipmap":
             self.mip_chain()
         if self._data is None:
-            self.upload()
+            self.upload(spectra_too=False)
         if filter not in FILTERS:
             raise InputError(f"unknown filter {filter!r}; choose one of: {', '.join(FILTERS)}")
         faces = self.shape[0]

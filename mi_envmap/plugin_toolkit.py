@@ -319,8 +319,15 @@ def check_texels(plugin: str, texels: np.ndarray, what: str, param: Parameteriza
     shape and an accepted resolution (when ``param`` is given), no NaN or infinite value;
     negative values are clamped to 0. InputError naming plugin and ``what`` otherwise."""
     texels = np.asarray(texels, dtype=np.float32)
+    # the sentences of Mitsuba's envmap where a user would compare them
+    if texels.ndim != 4:
+        raise fail(plugin, f"{what}: Environment map data has dimension {texels.ndim}, expected 4 "
+                           f"(shape {param.shape_text() if param else '(count, H, W, 3)'})")
+    if texels.shape[-1] != 3:
+        raise fail(plugin, f"{what}: Environment map data has {texels.shape[-1]} channels, expected 3 "
+                           "(linear RGB, in every variant)")
     if param is not None:
-        n = param.resolution_of(texels.shape[:3]) if texels.ndim == 4 else None
+        n = param.resolution_of(texels.shape[:3])
         if n is None or texels.shape[-1] != 3:
             raise fail(plugin, f"{what} must have shape {param.shape_text()} for {param.name}, got {texels.shape}")
         with within(plugin, what):

@@ -1,4 +1,5 @@
-"""Shared test set-up: one Mitsuba variant for the whole session, and Dr.Jit's debug mode.
+"""Shared test set-up: one Mitsuba variant for the session, the ``variants_all`` fixture that
+runs a test in every variant (restoring the session's after), and Dr.Jit's debug mode.
 
 The variant is set here, at import, before any test module imports mitsuba or
 defines a plugin class (a class made under one variant is a TypeError under
@@ -129,6 +130,37 @@ def jit_reports():
     start = len(JIT_LOG.messages)
     with dr.scoped_set_flag(dr.JitFlag.Debug, True), dr.scoped_set_flag(dr.JitFlag.PacketOps, False):
         yield lambda: JIT_LOG.messages[start:]
+
+
+#: The variants the plugin tests run in, as Mitsuba's own conftest runs its ``variants_all``
+#: (the JIT ones: scalar variants are refused, see mi_envmap._runtime.PACKAGE_VARIANTS);
+#: those of this Mitsuba build, the CUDA ones skipped without a CUDA device.
+PLUGIN_VARIANTS = ("llvm_ad_rgb", "llvm_ad_mono", "llvm_ad_spectral", "llvm_ad_mono_polarized",
+                   "llvm_ad_spectral_polarized", "cuda_ad_rgb", "cuda_ad_mono", "cuda_ad_spectral")
+
+
+def _variant_params():
+    import drjit as dr
+    import mitsuba as mi
+    no_cuda = pytest.mark.skipif(not dr.has_backend(dr.JitBackend.CUDA), reason="no CUDA device")
+    return [pytest.param(v, marks=[no_cuda] if v.startswith("cuda_") else []) for v in PLUGIN_VARIANTS
+            if v in mi.variants()]
+
+
+@pytest.fixture(params=_variant_params())
+def variants_all(request):
+    """Each variant of :data:`PLUGIN_VARIANTS` in turn, active with the plugins registered;
+    the session's variant (``VARIANT``) is active again after the test."""
+    import gc
+
+    from mi_envmap.plugins_registry import register
+    gc.collect()  # no plugin object of one variant may live on into another's kernels
+    register(request.param)
+    try:
+        yield request.param
+    finally:
+        gc.collect()
+        _runtime.set_variant(VARIANT)
 
 
 @pytest.fixture(scope="session")

@@ -429,7 +429,8 @@ def test_7c_nan_texels_in_a_file_and_in_data(tmp_path):
     assert str(e.value) == ("latlong_envmap: parameter 'data' holds 1 NaN or infinite texel(s), the first "
                             "at (face 0, row 2, col 4)")
     params["data"] = mi.TensorXf(np.ones((1, 8, 16, 4), np.float32))
-    with pytest.raises(InputError, match=r"latlong_envmap: parameter 'data' must have shape \(1, H, W, 3\)"):
+    with pytest.raises(InputError, match=r"^latlong_envmap: parameter 'data': Environment map data has 4 channels, "
+                                         r"expected 3 \(linear RGB, in every variant\)$"):
         params.update()
 
 

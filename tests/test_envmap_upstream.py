@@ -20,6 +20,10 @@ parameterization (N = 32) or on a map of the same idea in its own grid:
 08. pole clamp: the poles read their own rows (no wrap to the other pole);
 09. (data gradients: our ``data`` is not differentiable, documented);
 10. pad_to: envmap pads a 1 x 2 image to 2 x 3 with black; ours refuses it with one line.
+11. every variant (the ``variants_all`` fixture: rgb, mono, spectral, polarized): lat-long is
+    envmap sample for sample (directions, pdfs, weights, radiance at the sampled wavelengths,
+    sample_ray's wavelengths); upstream's test04 and test05 (envmap's sentence); every other
+    emitter agrees with envmap on the same panorama, point by point and in its integral.
 """
 
 from __future__ import annotations
@@ -410,3 +414,120 @@ def test_10_a_map_below_3_x_2_is_refused(tmp_path):
         load_dict({"type": "latlong_envmap", "filename": image_file(tmp_path, np.ones((2, 1, 3)))})
     smallest = load_dict({"type": "latlong_envmap", "filename": image_file(tmp_path, np.ones((3, 2, 3)), "s.exr")})
     assert tuple(mi.traverse(smallest)["data"].shape) == (1, 3, 2, 3)
+
+
+# 11. every variant --------------------------------------------------------------------------------
+#: Lanes of the per-variant checks (upstream's first samples).
+VARIANT_COUNT = 4096
+
+
+def variant_interaction(count, seed=3):
+    """Interactions of ``count`` lanes at the origin, with wavelengths (nm) in 360 .. 830
+    drawn per lane in spectral variants (fixed by ``seed``)."""
+    it = dr.zeros(mi.SurfaceInteraction3f, count)
+    if mi.is_spectral:
+        rng = np.random.default_rng(seed)
+        it.wavelengths = mi.UnpolarizedSpectrum(*[mi.Float(rng.uniform(360.0, 830.0, count).astype(np.float32))
+                                                  for _ in range(dr.size_v(mi.UnpolarizedSpectrum))])
+    return it
+
+
+def spectrum_values(value) -> np.ndarray:
+    """(lanes, channels) of a variant's Spectrum: its unpolarized part in polarized variants."""
+    if mi.is_polarized:
+        value = mi.unpolarized_spectrum(value)
+    return np.array(value, dtype=np.float64).reshape(dr.size_v(mi.UnpolarizedSpectrum), -1).T
+
+
+def variant_samples(count=VARIANT_COUNT):
+    first, second = upstream_samples()
+    return tuple(mi.Point2f(dr.gather(mi.Float, s.x, dr.arange(mi.UInt32, count)),
+                            dr.gather(mi.Float, s.y, dr.arange(mi.UInt32, count))) for s in (first, second))
+
+
+def smooth_panorama(h=16, w=32):
+    """A smooth coloured lat-long image, > 0, whose channels differ (so that the spectral
+    upsampling matters)."""
+    v, u = np.meshgrid((np.arange(h) + 0.5) / h, (np.arange(w) + 0.5) / w, indexing="ij")
+    return np.stack([1.5 + np.cos(2 * np.pi * u) * np.sin(np.pi * v), 0.5 + v,
+                     0.2 + 0.8 * np.sin(2 * np.pi * u) ** 2 * np.sin(np.pi * v)], axis=-1).astype(np.float32)
+
+
+@pytest.mark.parametrize("image", ["sparse", "smooth"])
+def test_11_latlong_is_envmap_sample_for_sample_in_every_variant(variants_all, image, tmp_path):
+    picture = sparse_map() if image == "sparse" else smooth_panorama()
+    ours, ref = plugin_on("latlong", tmp_path, picture), envmap_of(picture)
+    sample, sample2 = variant_samples()
+    it = variant_interaction(VARIANT_COUNT)
+    ds, w = ours.sample_direction(it, sample)
+    ds_m, w_m = ref.sample_direction(it, sample)
+    assert np.allclose(np.array(ds.d), np.array(ds_m.d), atol=1e-4)
+    assert np.allclose(np.array(ds.pdf), np.array(ds_m.pdf), rtol=5e-3)  # see test_02
+    assert np.allclose(spectrum_values(w), spectrum_values(w_m), rtol=5e-3, atol=1e-6)
+    si = variant_interaction(VARIANT_COUNT)
+    si.wi = -ds_m.d
+    # at the same directions: float32 round-off of the lookup position only (2e-5 seen)
+    assert np.allclose(spectrum_values(ours.eval(si)), spectrum_values(ref.eval(si)), rtol=1e-3, atol=1e-6)
+    assert np.allclose(np.array(ours.pdf_direction(it, ds_m)), np.array(ref.pdf_direction(it, ds_m)),
+                       rtol=1e-3, atol=1e-6)
+    # light tracing: the same wavelengths from the same sample; weights R^2 times envmap's
+    # (ours assumes R = 1e6 until set_scene, envmap the unit sphere: see test_02c)
+    wavelength_sample = sample2.x
+    ray, w_ray = ours.sample_ray(0.0, wavelength_sample, sample2, sample)
+    ray_m, w_ray_m = ref.sample_ray(0.0, wavelength_sample, sample2, sample)
+    assert np.allclose(np.array(ray.d), np.array(ray_m.d), atol=1e-4)
+    assert np.array_equal(np.array(ray.wavelengths), np.array(ray_m.wavelengths))
+    radius = envmap_emitter.DEFAULT_BSPHERE_RADIUS
+    assert np.allclose(spectrum_values(w_ray) / radius ** 2, spectrum_values(w_ray_m), rtol=5e-3, atol=1e-6)
+
+
+def test_11b_upstream_04_parameters_changed_in_every_variant(variants_all, tmp_path):
+    emitter = plugin_on("latlong", tmp_path, np.zeros((191, 23, 3), np.float32))
+    params = mi.traverse(emitter)
+    params["data"] = mi.TensorXf(np.ones(tuple(params["data"].shape), np.float32))
+    params.update()
+    assert np.all(np.array(mi.traverse(emitter)["data"]) == 1.0)
+    si = variant_interaction(256)
+    si.wi = -mi.warp.square_to_uniform_sphere(variant_samples(256)[0])
+    ones = envmap_of(np.ones((191, 23, 3), np.float32))
+    assert np.allclose(spectrum_values(emitter.eval(si)), spectrum_values(ones.eval(si)), rtol=1e-5)
+
+
+def test_11c_upstream_05_four_channels_refused_with_envmaps_sentence(variants_all):
+    emitter = load_dict({"type": "latlong_envmap", "source": "builtin:test", "resolution": 8})
+    params = mi.traverse(emitter)
+    params["data"] = mi.TensorXf(np.ones((*tuple(params["data"].shape)[:3], 4), np.float32))
+    with pytest.raises(InputError, match=r"^latlong_envmap: parameter 'data': Environment map data has 4 "
+                                         r"channels, expected 3 \(linear RGB, in every variant\)$"):
+        params.update()
+    if not mi.is_spectral:  # envmap's own text (in spectral variants it expects 4 coefficients)
+        ref = envmap_of(np.zeros((8, 16, 3), np.float32))
+        ref_params = mi.traverse(ref)
+        ref_params["data"] = mi.TensorXf(np.ones((8, 18, 4), np.float32))
+        with pytest.raises(RuntimeError, match="Environment map data has 4 channels, expected 3"):
+            ref_params.update()
+
+
+@pytest.mark.parametrize("name", OTHERS)
+def test_11d_every_emitter_agrees_with_envmap_in_every_variant(variants_all, name, tmp_path):
+    """The panorama baked at N = 32 against envmap on the panorama itself: radiance at the
+    same directions within 1 % of the mean radiance at the median and 5 % at the 98th
+    percentile (10 % for the sphere map, whose back direction spreads over its rim: the bake's
+    own error, largest there and next to the poles, where envmap clamps its rows), and the
+    sampled estimates of the radiance integral (mean weight of upstream's 102400 samples)
+    within 4 combined standard errors plus 0.2 % (the bake keeps power)."""
+    picture = smooth_panorama(32, 64)
+    ours, ref = plugin_on(name, tmp_path, picture), envmap_of(picture)
+    sample, _ = variant_samples()
+    si = variant_interaction(VARIANT_COUNT)
+    si.wi = -mi.warp.square_to_uniform_sphere(sample)
+    value, expected = spectrum_values(ours.eval(si)), spectrum_values(ref.eval(si))
+    # relative to the mean radiance: a spectrum's dim wavelengths would inflate a plain ratio
+    error = np.abs(value - expected) / expected.mean()
+    tail = 0.10 if name == "sphere" else 0.05  # behind the ball one texel spans a ring: 6-8 % seen
+    assert np.median(error) < 0.01 and np.percentile(error, 98) < tail, (np.median(error), np.percentile(error, 98))
+    sample = upstream_samples()[0]
+    it = variant_interaction(COUNT)
+    ours_w, ref_w = (spectrum_values(e.sample_direction(it, sample)[1]) for e in (ours, ref))
+    error = np.sqrt((ours_w.var(axis=0) + ref_w.var(axis=0)) / COUNT)
+    assert np.all(np.abs(ours_w.mean(axis=0) - ref_w.mean(axis=0)) <= 4 * error + 2e-3 * ref_w.mean(axis=0))

@@ -382,8 +382,11 @@ def _infer_single(path: Path, p: Parameterization | None, layout: str | None,
             if p.image_face_shape(lay, height, width):
                 return p, lay
         shapes = ", ".join(f"{lay.name} {p.image_size_text(lay)}" for lay in singles)
+        # Mitsuba's envmap pads such an image with black texels: another map than the file's
+        padding = (" (Mitsuba's envmap pads a smaller image with black texels, which changes the map: "
+                   "pad it yourself if that is what you mean)" if p.mitsuba_envmap else "")
         raise InputError(f"{path}: a {size} image fits no layout of {p.name} "
-                         f"({shapes}, width x height)")
+                         f"({shapes}, width x height){padding}")
     inferred = [(q, q.layout(name)) for q in params.PARAMETERIZATIONS.values() for name in q.inferred_layouts]
     for q, lay in inferred:
         if q.layout_resolution(lay, height, width):
