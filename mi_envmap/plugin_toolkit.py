@@ -509,8 +509,10 @@ class TextureImpl(PluginImpl):
     calls :meth:`rebuild` on new data), and the ray-cone footprint of a camera pixel
     (:meth:`footprint_area`).
 
-    A subclass implements ``configure``, ``eval`` and ``rebuild(texels)`` and keeps its
-    texels in ``self._data`` (mi.TensorXf).
+    A subclass implements ``configure``, ``eval_color(si, active, wavelengths)`` (linear
+    RGB when ``wavelengths`` is None, else the variant's spectrum at them: see
+    :mod:`mi_envmap.spectra`) and ``rebuild(texels)`` and keeps its texels in
+    ``self._data`` (mi.TensorXf).
     """
 
     #: Grazing views: the cosine below which the footprint stops growing.
@@ -546,11 +548,14 @@ class TextureImpl(PluginImpl):
         t = dr.select(dr.isfinite(si.t), si.t, 0.0)
         return dr.square(self._pixel_angle * t) / cos_v
 
+    def eval(self, si, active=True):
+        return self.eval_color(si, active, si.wavelengths)
+
     def eval_3(self, si, active=True):
-        return self.eval(si, active)
+        return self.eval_color(si, active, None)
 
     def eval_1(self, si, active=True):
-        return mi.luminance(self.eval(si, active))
+        return mi.luminance(self.eval_color(si, active, None))
 
     def mean(self):
         return mi.Float(float(np.dot(_LUMINANCE, self._mean)))

@@ -23,7 +23,7 @@ import mitsuba as mi
 import numpy as np
 
 __all__ = ["upsampling_coefficients", "sampled_luminance", "upsampled_spectrum", "whitepoint",
-           "emitted", "from_rgb", "no_wavelengths", "sample_wavelengths"]
+           "emitted", "from_rgb", "no_wavelengths", "prepare", "sample_wavelengths", "sensor_wavelengths"]
 
 #: Columns of the bitmap through which :func:`upsampling_coefficients` hands texels to envmap.
 _ROW = 1024
@@ -101,6 +101,13 @@ def whitepoint(wavelengths, active=True) -> "mi.UnpolarizedSpectrum":
     return _d65().eval(si, active)
 
 
+def prepare() -> None:
+    """Make what the spectral functions use (the D65 texture) now: a plugin made inside a
+    traced call breaks its kernel. Emitters call it when built."""
+    if mi.is_spectral:
+        _d65()
+
+
 def _d65():
     """The D65 texture, one per variant."""
     variant = mi.variant()
@@ -138,10 +145,29 @@ def sample_wavelengths(sample: "mi.Float", active=True):
     -------
     (mi.Spectrum, mi.UnpolarizedSpectrum)
     """
-    count = dr.size_v(mi.UnpolarizedSpectrum)
-    shifted = mi.UnpolarizedSpectrum(*[_wrap(sample + i / count) for i in range(count)])
     si = dr.zeros(mi.SurfaceInteraction3f, dr.width(sample))
-    return _d65().sample_spectrum(si, shifted, active)
+    return _d65().sample_spectrum(si, _shifted(sample), active)
+
+
+def sensor_wavelengths(sample: "mi.Float", active=True):
+    """A sensor's wavelengths and their weight, as Mitsuba's own sensors draw them: in
+    spectral variants ``mi.sample_rgb_spectrum`` of stratified shifts of ``sample``; none and
+    weight 1 otherwise.
+
+    Returns
+    -------
+    (wavelengths, mi.UnpolarizedSpectrum)
+    """
+    width = dr.width(sample)
+    if not mi.is_spectral:
+        return no_wavelengths(width), dr.full(mi.UnpolarizedSpectrum, 1.0, width)
+    return mi.sample_rgb_spectrum(_shifted(sample))
+
+
+def _shifted(sample):
+    """One wavelength sample per spectral channel: ``sample`` shifted by i / count, wrapped."""
+    count = dr.size_v(mi.UnpolarizedSpectrum)
+    return mi.UnpolarizedSpectrum(*[_wrap(sample + i / count) for i in range(count)])
 
 
 def _wrap(x):

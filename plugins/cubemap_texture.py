@@ -264,10 +264,10 @@ class CubeMapTextureImpl(TextureImpl):
         return self.footprint_area(si) * cos_n / r2
 
     # ------------------------------------------------------- evaluation
-    def eval(self, si, active=True):
+    def eval_color(self, si, active, wavelengths):
         d = self.direction(si)
         fp = self.footprint(si) if self._filter == "mipmap" else None
-        value = self._env.lookup(d, self._filter, fp)
+        value = self._env.lookup(d, self._filter, fp, wavelengths)
         return dr.select(active, value, 0.0)
 
     def to_string(self):

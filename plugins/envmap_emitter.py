@@ -209,6 +209,7 @@ class EnvMapEmitterImpl(PluginImpl):
         dr.make_opaque(self._bs_center, self._bs_radius)
         self._scene_set = False
         self.m_flags = mi.EmitterFlags.Infinite | mi.EmitterFlags.SpatiallyVarying
+        spectra.prepare()
         self._data = mi.TensorXf(texels)
         self._rebuild(texels)
 

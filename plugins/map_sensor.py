@@ -60,6 +60,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from mi_envmap import spectra
 from mi_envmap import param as params
 from mi_envmap.kernels import index_in_range
 from mi_envmap.plugin_toolkit import PluginImpl, fail, get_enum, get_int, get_point, plugin_class, within
@@ -103,7 +104,7 @@ class MapSensorImpl(PluginImpl):
         self._faces, self._h, self._w = faces, h, w
         dr.make_opaque(self.origin, self.frame)
 
-    def _texel_ray(self, time, film_sample, active):
+    def _texel_ray(self, time, film_sample, wavelength_sample, active):
         # film pixel (face * W + col, row) is texel (face, row, col); the position inside
         # the pixel becomes the same relative position inside the texel's uv bounds
         x = film_sample.x * (self._faces * self._w)
@@ -116,18 +117,19 @@ class MapSensorImpl(PluginImpl):
         d = dr.normalize(self.frame @ self.param.map_to_direction(face, uv))
         inv = dr.gather(mi.Float, self._inv_share, (face * self._h + row) * self._w + col, active)
         weight = dr.select(self.param.valid(face, uv), inv, 0.0)
-        return mi.Ray3f(self.origin, d, time, mi.Color0f()), weight
+        wavelengths, spectral_weight = spectra.sensor_wavelengths(wavelength_sample, active)
+        return mi.Ray3f(self.origin, d, time, wavelengths), spectra.emitted(spectral_weight * weight)
 
     def sample_ray(self, time, sample1, sample2, sample3, active=True):
-        ray, weight = self._texel_ray(time, sample2, active)
-        return ray, mi.Color3f(weight)
+        return self._texel_ray(time, sample2, sample1, active)
 
     def sample_ray_differential(self, time, sample1, sample2, sample3, active=True):
-        ray, weight = self._texel_ray(time, sample2, active)
-        return mi.RayDifferential3f(ray), mi.Color3f(weight)
+        ray, weight = self._texel_ray(time, sample2, sample1, active)
+        return mi.RayDifferential3f(ray), weight
 
     def sample_wavelengths(self, si, sample, active=True):
-        return mi.Color0f(), mi.Color3f(1.0)
+        wavelengths, weight = spectra.sensor_wavelengths(sample, active)
+        return wavelengths, spectra.emitted(weight)
 
     def bbox(self):
         return mi.ScalarBoundingBox3f(mi.ScalarPoint3f(dr.ravel(self.origin)[0], dr.ravel(self.origin)[1],

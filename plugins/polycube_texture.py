@@ -83,6 +83,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from mi_envmap import spectra
 from mi_envmap.plugin_toolkit import (TextureImpl, check_parameters, check_texels, fail, get_bool, get_enum,
                                       get_string, is_plugin, plugin_class, resolve_path, within)
 
@@ -107,6 +108,10 @@ class PolycubeTextureImpl(TextureImpl):
         from mi_envmap import io
         from mi_envmap.polycube import files, tiles
         check_parameters(PLUGIN, props, PARAMETERS)
+        if mi.is_spectral:
+            raise fail(PLUGIN, "spectral variants are not supported yet: its tiles are looked up in RGB, "
+                               "and Mitsuba's spectral upsampling needs the coefficients of each texel; "
+                               "use an RGB or mono variant")
         self._filter = get_enum(PLUGIN, props, "filter", tiles.FILTERS, default="bilinear")
         self._seamless = get_bool(PLUGIN, props, "seamless", True)
         self.set_pixel_angle(props.get("pixel_angle", 0.0))
@@ -157,9 +162,10 @@ class PolycubeTextureImpl(TextureImpl):
         return self.footprint_area(si) * scale * float(self._texture.tile_size ** 2)
 
     # ------------------------------------------------------- evaluation
-    def eval(self, si, active=True):
+    def eval_color(self, si, active, wavelengths):
         texels = self.footprint_texels(si) if self._filter == "mipmap" else None
         value, valid = self._texture.lookup_point(self.texcoord(si), self._filter, texels)
+        value = value if wavelengths is None else spectra.from_rgb(value)
         return dr.select(active & valid, value, 0.0)
 
     def to_string(self):

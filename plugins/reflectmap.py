@@ -117,6 +117,9 @@ class ReflectMapImpl(PluginImpl):
     PLUGIN = PLUGIN
 
     def configure(self, props: mi.Properties):
+        if mi.is_spectral:
+            _fail("spectral variants are not supported yet: the mapped radiance and the conductor's "
+                  "albedo are looked up in RGB; use an RGB or mono variant (polarized or not)")
         self.filter = get_enum(PLUGIN, props, "filter", FILTERS, default="bilinear")
         self.texgen = get_enum(PLUGIN, props, "texgen", reflection.TEXGEN_MODES)
         self.roughness = get_float(PLUGIN, props, "roughness", 0.0)
@@ -291,16 +294,16 @@ class ReflectMapImpl(PluginImpl):
     # ------------------------------------------------------------------ BSDF interface
     def sample(self, ctx, si, sample1, sample2, active=True):
         bs = dr.zeros(mi.BSDFSample3f)
-        return bs, mi.Color3f(0.0)
+        return bs, mi.Spectrum(0.0)
 
     def eval(self, ctx, si, wo, active=True):
-        return mi.Color3f(0.0)
+        return mi.Spectrum(0.0)
 
     def pdf(self, ctx, si, wo, active=True):
         return mi.Float(0.0)
 
     def eval_pdf(self, ctx, si, wo, active=True):
-        return mi.Color3f(0.0), mi.Float(0.0)
+        return mi.Spectrum(0.0), mi.Float(0.0)
 
     def traverse(self, callback):
         callback.put("roughness", self.roughness, mi.ParamFlags.NonDifferentiable)

@@ -43,6 +43,7 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
+from mi_envmap import spectra
 from mi_envmap.plugin_toolkit import PluginImpl, fail, plugin_class
 from mi_envmap.plugins.reflectmap import is_reflectmap
 
@@ -62,20 +63,21 @@ class ReflectMapHookImpl(PluginImpl):
         self.m_flags = mi.EmitterFlags.Surface
 
     def eval(self, si, active=True):
-        return self.bsdf.radiance(si, active)
+        # the map's RGB in the variant: luminance in mono variants, unpolarized
+        return spectra.emitted(spectra.from_rgb(self.bsdf.radiance(si, active)))
 
     # never sampled as a light: zero pdf and weight everywhere
     def sample_direction(self, it, sample, active=True):
-        return dr.zeros(mi.DirectionSample3f), mi.Color3f(0.0)
+        return dr.zeros(mi.DirectionSample3f), mi.Spectrum(0.0)
 
     def pdf_direction(self, it, ds, active=True):
         return mi.Float(0.0)
 
     def eval_direction(self, it, ds, active=True):
-        return mi.Color3f(0.0)
+        return mi.Spectrum(0.0)
 
     def sample_ray(self, time, sample1, sample2, sample3, active=True):
-        return dr.zeros(mi.Ray3f), mi.Color3f(0.0)
+        return dr.zeros(mi.Ray3f), mi.Spectrum(0.0)
 
     def sample_position(self, time, sample, active=True):
         return dr.zeros(mi.PositionSample3f), mi.Float(0.0)
@@ -84,10 +86,10 @@ class ReflectMapHookImpl(PluginImpl):
         return mi.Float(0.0)
 
     def sample_wavelengths(self, si, sample, active=True):
-        return mi.Color0f(), mi.Color3f(0.0)
+        return spectra.no_wavelengths(dr.width(sample)), mi.Spectrum(0.0)
 
     def pdf_wavelengths(self, wavelengths, active=True):
-        return mi.Color3f(0.0)
+        return mi.Spectrum(0.0)
 
     def bbox(self):
         return mi.ScalarBoundingBox3f()

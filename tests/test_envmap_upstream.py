@@ -531,3 +531,25 @@ def test_11d_every_emitter_agrees_with_envmap_in_every_variant(variants_all, nam
     ours_w, ref_w = (spectrum_values(e.sample_direction(it, sample)[1]) for e in (ours, ref))
     error = np.sqrt((ours_w.var(axis=0) + ref_w.var(axis=0)) / COUNT)
     assert np.all(np.abs(ours_w.mean(axis=0) - ref_w.mean(axis=0)) <= 4 * error + 2e-3 * ref_w.mean(axis=0))
+
+
+@pytest.mark.parametrize("integrator", ["path", "ptracer"])
+def test_11e_a_tiny_render_is_envmaps_in_every_variant(variants_all, integrator, tmp_path):
+    """latlong_envmap and envmap on one file, a diffuse ball, the same seed: the same image
+    to float round-off (path), within the noise of 16 x 16 pixels at 16 spp (ptracer, whose
+    paths start on the bounding sphere: ours after set_scene, which the package's loader calls)."""
+    path = image_file(tmp_path, smooth_panorama())
+
+    def render(emitter):
+        scene = load_dict({"type": "scene", "integrator": {"type": integrator},
+                           "sensor": {"type": "perspective", "film": {"type": "hdrfilm", "width": 16, "height": 16}},
+                           "light": {"type": emitter, "filename": path},
+                           "ball": {"type": "sphere", "bsdf": {"type": "diffuse"},
+                                    "to_world": mi.ScalarTransform4f().translate([0, 0, 4])}})
+        return np.array(mi.render(scene, spp=16, seed=2), dtype=np.float64)
+
+    ours, ref = render("latlong_envmap"), render("envmap")
+    if integrator == "path":
+        assert np.allclose(ours, ref, rtol=1e-3, atol=1e-4)
+    else:
+        assert abs(ours.mean() / ref.mean() - 1.0) < 0.03
