@@ -283,7 +283,9 @@ class ReflectMapImpl(PluginImpl):
         if self._albedo is None:
             ctx = mi.BSDFContext()
             _, weight = self._conductor.sample(ctx, si, 0.0, mi.Point2f(0.5), active)
-            return mi.Color3f(weight)
+            weight = mi.unpolarized_spectrum(weight) if mi.is_polarized else weight
+            # mono variants: the conductor's one channel for all three
+            return mi.Color3f(weight.x) if mi.is_monochromatic else mi.Color3f(weight)
         # the table runs uniformly in the angle of incidence, denser where E(μ) changes fast
         count = dr.width(self._albedo) // 3
         x = dr.safe_acos(dr.clip(mi.Frame3f.cos_theta(si.wi), 0.0, 1.0)) * ((count - 1) / (0.5 * dr.pi))

@@ -1,0 +1,120 @@
+"""The plugins other than the emitters in every variant (the ``variants_all`` fixture of
+tests/conftest.py; the emitters: tests/test_envmap_upstream.py, 11):
+
+1. cubemap_texture: the variant's value of the map - RGB; luminance (mono); the spectrum
+   of Mitsuba's upsampling at the interaction's wavelengths (spectral), against
+   ``mi.srgb_model_fetch`` of a constant map; ``eval_3`` and ``eval_1`` stay RGB and
+   its luminance;
+2. polycube_texture and reflectmap: refused in spectral variants with the reason;
+   reflectmap's image in the other variants is the RGB variant's (luminance in mono);
+3. map_sensor: the capture of an environment is its radiance in every variant (the
+   spectral one through Mitsuba's own upsampling and sensor response: within 2 %).
+"""
+
+from __future__ import annotations
+
+import gc
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+import pytest
+
+from mi_envmap.errors import InputError, MiEnvmapError
+from mi_envmap.scene import load_dict
+
+#: A colour whose channels differ (so that upsampling matters), and the map's edge.
+COLOUR, N = (0.9, 0.3, 0.1), 8
+
+
+def constant_texture():
+    texels = np.broadcast_to(np.float32(COLOUR), (6, N, N, 3)).copy()
+    texture = load_dict({"type": "cubemap_texture", "source": "builtin:test", "resolution": N})
+    params = mi.traverse(texture)
+    params["data"] = mi.TensorXf(texels)
+    params.update()
+    return texture
+
+
+def interaction(count=4, seed=5):
+    rng = np.random.default_rng(seed)
+    si = dr.zeros(mi.SurfaceInteraction3f, count)
+    si.p = mi.Point3f(*(mi.Float(rng.normal(size=count).astype(np.float32)) for _ in range(3)))
+    si.wavelengths = type(si.wavelengths)(*[mi.Float(rng.uniform(400, 700, count).astype(np.float32))
+                                            for _ in range(dr.size_v(si.wavelengths))])
+    return si
+
+
+def lanes(value) -> np.ndarray:
+    """(lanes, channels) of a Dr.Jit colour or spectrum (or its numpy array)."""
+    value = np.array(value)
+    return value.reshape(value.shape[0], -1).T
+
+
+def upsampled(rgb, wavelengths):
+    """Mitsuba's upsampling of one RGB value, as envmap stores it: coefficients of rgb / s, s = 2 max."""
+    s = 2.0 * max(rgb)
+    coeff = mi.srgb_model_fetch(mi.ScalarColor3f(*(c / s for c in rgb)))
+    return np.array(mi.srgb_model_eval(mi.Color3f(*coeff), wavelengths)) * s
+
+
+def test_1_cubemap_texture_in_every_variant(variants_all):
+    texture, si = constant_texture(), interaction()
+    value = lanes(texture.eval(si))
+    rgb = np.float32(COLOUR)
+    if mi.is_spectral:
+        expected = lanes(upsampled(COLOUR, si.wavelengths))
+    elif mi.is_monochromatic:
+        expected = np.full(value.shape, np.dot(rgb, [0.212671, 0.715160, 0.072169]))
+    else:
+        expected = np.broadcast_to(rgb, value.shape)
+    assert np.allclose(value, expected, rtol=1e-5)
+    assert np.allclose(lanes(texture.eval_3(si)), rgb, rtol=1e-6)
+    assert np.allclose(np.array(texture.eval_1(si)), np.dot(rgb, [0.212671, 0.715160, 0.072169]), rtol=1e-5)
+    del texture
+    gc.collect()
+
+
+def mirror_ball_image(env_file):
+    scene = load_dict({"type": "scene", "integrator": {"type": "path"},
+                       "sensor": {"type": "perspective", "film": {"type": "hdrfilm", "width": 12, "height": 12}},
+                       "ball": {"type": "sphere", "bsdf": {"type": "reflectmap", "parameterization": "latlong",
+                                                            "filename": env_file},
+                                "to_world": mi.ScalarTransform4f().translate([0, 0, 3])}})
+    return np.array(mi.render(scene, spp=4, seed=1), dtype=np.float64)
+
+
+def test_2_reflectmap_and_polycube_texture_in_every_variant(variants_all, tmp_path):
+    env_file = str(tmp_path / "env.exr")
+    rng = np.random.default_rng(2)
+    mi.Bitmap((rng.random((8, 16, 3)) + 0.2).astype(np.float32)).write(env_file)
+    if mi.is_spectral:
+        with pytest.raises(MiEnvmapError, match="reflectmap: spectral variants are not supported yet"):
+            mirror_ball_image(env_file)
+        with pytest.raises(InputError, match="polycube_texture: spectral variants are not supported yet"):
+            load_dict({"type": "polycube_texture", "polycube": "a.obj", "filename": "b.exr"})
+        return
+    image = mirror_ball_image(env_file)
+    variant = mi.variant()
+    mi.set_variant("llvm_ad_rgb")
+    try:
+        from mi_envmap.plugins_registry import register
+        register()
+        rgb = mirror_ball_image(env_file)
+    finally:
+        gc.collect()
+        mi.set_variant(variant)
+    expected = rgb @ np.array([0.212671, 0.715160, 0.072169]) if mi.is_monochromatic else rgb
+    assert np.allclose(image.reshape(expected.shape), expected, rtol=1e-4, atol=1e-5)
+
+
+def test_3_map_sensor_captures_the_environment_in_every_variant(variants_all):
+    scene = load_dict({"type": "scene", "integrator": {"type": "path"},
+                       "sensor": {"type": "map_sensor", "parameterization": "cube", "resolution": 2,
+                                  "film": {"type": "hdrfilm", "width": 12, "height": 2, "rfilter": {"type": "box"}}},
+                       "light": {"type": "constant", "radiance": {"type": "rgb", "value": list(COLOUR)}}})
+    image = np.array(mi.render(scene, spp=256, seed=3), dtype=np.float64)
+    rgb = np.array(COLOUR)
+    expected = rgb @ np.array([0.212671, 0.715160, 0.072169]) if mi.is_monochromatic else rgb
+    # spectral: Mitsuba's upsampling, wavelength sampling and sensor response give RGB back
+    assert np.allclose(image.reshape(-1, np.size(expected)).mean(axis=0), expected, rtol=0.02)
