@@ -53,7 +53,9 @@ __all__ = [
     "check_llvm",
     "set_variant",
     "is_package_variant",
+    "is_plugin_variant",
     "PACKAGE_VARIANTS",
+    "PLUGIN_VARIANTS",
     "describe",
 ]
 
@@ -233,19 +235,29 @@ def check_llvm() -> tuple[int, int, int]:
     return version
 
 
-#: The variants the package runs in, for messages (its arrays are Dr.Jit's JIT arrays).
-PACKAGE_VARIANTS = ("JIT variant (llvm_* or cuda_*: rgb, mono, spectral, polarized; scalar variants hand "
-                    "plugins one ray at a time as Python floats, which the package's whole-array code "
-                    "cannot take)")
+#: The variants the package's commands run in, for messages (its arrays are Dr.Jit's JIT
+#: arrays, its measures RGB).
+PACKAGE_VARIANTS = "JIT RGB variant (llvm_ad_rgb, llvm_rgb, cuda_ad_rgb, cuda_rgb)"
+#: The variants the plugins run in, for messages.
+PLUGIN_VARIANTS = ("JIT variant (llvm_* or cuda_*: rgb, mono, spectral, polarized; scalar variants hand "
+                   "plugins one ray at a time as Python floats, which the package's whole-array code "
+                   "cannot take)")
 
 
 def is_package_variant(name: str) -> bool:
-    """Whether mi_envmap runs in the Mitsuba variant ``name``: a JIT (llvm or cuda)
-    variant, RGB, monochrome or spectral, polarized or not."""
+    """Whether mi_envmap's commands run in the Mitsuba variant ``name``: a JIT (llvm or
+    cuda) RGB variant, not polarized. Scalar variants hand plugins one ray at a time as
+    Python floats, which the package's whole-array code cannot take."""
+    return is_plugin_variant(name) and name.endswith("_rgb")
+
+
+def is_plugin_variant(name: str) -> bool:
+    """Whether the package's Mitsuba plugins run in the variant ``name``: a JIT (llvm or
+    cuda) variant, RGB, monochrome or spectral, polarized or not."""
     return name.split("_")[0] in ("llvm", "cuda")
 
 
-def set_variant(name: str | None = None) -> str:
+def set_variant(name: str | None = None, plugins_only: bool = False) -> str:
     """Activate a Mitsuba variant, checking first that this machine can run it.
 
     Parameters
@@ -253,6 +265,9 @@ def set_variant(name: str | None = None) -> str:
     name : str, optional
         A variant of this Mitsuba build (``mi.variants()``). Default: the
         environment variable ``MI_ENVMAP_VARIANT``, else ``'llvm_ad_rgb'``.
+    plugins_only : bool
+        Whether only the plugins will run (:func:`is_plugin_variant`: any JIT variant)
+        rather than the package's commands (:func:`is_package_variant`).
 
     Returns
     -------
@@ -263,7 +278,7 @@ def set_variant(name: str | None = None) -> str:
     ------
     InputError
         The name is not a variant of this Mitsuba build (the message lists them), or
-        not one the package runs in (:func:`is_package_variant`).
+        not one the package (or with ``plugins_only`` its plugins) runs in.
     SetupError
         An ``llvm_*`` variant without libLLVM >= 16, or a ``cuda_*`` variant
         without a CUDA device; the message names the fix.
@@ -277,8 +292,10 @@ def set_variant(name: str | None = None) -> str:
     if name not in mi.variants():
         raise InputError(f"unknown Mitsuba variant {name!r}; this Mitsuba build has: "
                          f"{', '.join(mi.variants())}")
-    if not is_package_variant(name):
-        raise InputError(f"Mitsuba variant {name!r}: mi_envmap needs a {PACKAGE_VARIANTS}")
+    if not (is_plugin_variant(name) if plugins_only else is_package_variant(name)):
+        needs = f"mi_envmap's plugins need a {PLUGIN_VARIANTS}" if plugins_only else \
+            f"mi_envmap needs a {PACKAGE_VARIANTS}"
+        raise InputError(f"Mitsuba variant {name!r}: {needs}")
     if name.startswith("llvm_"):
         check_llvm()
     elif name.startswith("cuda_"):

@@ -37,7 +37,7 @@ import mitsuba as mi
 import numpy as np
 
 from . import param as params
-from ._runtime import PACKAGE_VARIANTS, is_package_variant
+from ._runtime import PLUGIN_VARIANTS, is_plugin_variant
 from .errors import InputError, MiEnvmapError, SetupError
 from .io.validation import nonfinite_texels
 from .limits import MAX_RESOLUTION, MAX_SAMPLES, check_grid
@@ -57,12 +57,12 @@ _classes: dict[tuple, type] = {}
 
 
 def check_variant() -> str:
-    """The active variant, if the plugins can run in it (JIT, RGB, unpolarized)."""
+    """The active variant, if the plugins can run in it (any JIT variant)."""
     variant = mi.variant()
     if variant is None:
         raise SetupError("no Mitsuba variant is active: call mi_envmap.set_variant() first")
-    if not is_package_variant(variant):
-        raise SetupError(f"the mi_envmap plugins need a {PACKAGE_VARIANTS}; the active variant is {variant}")
+    if not is_plugin_variant(variant):
+        raise SetupError(f"the mi_envmap plugins need a {PLUGIN_VARIANTS}; the active variant is {variant}")
     return variant
 
 

@@ -80,15 +80,16 @@ def register(variant: str | None = None) -> tuple[str, ...]:
     Raises
     ------
     SetupError
-        The variant is not a JIT RGB variant (the plugins need ``llvm_*_rgb`` or
-        ``cuda_*_rgb``), the machine cannot run it, or a plugin module fails to load.
+        The variant is not a JIT variant (the plugins need an ``llvm_*`` or ``cuda_*``
+        one: RGB, mono, spectral, polarized or not), the machine cannot run it, or a
+        plugin module fails to load.
     """
     from . import _runtime
     from .plugin_toolkit import check_variant
     import mitsuba as mi
 
     if variant is not None or mi.variant() is None:
-        _runtime.set_variant(variant)
+        _runtime.set_variant(variant, plugins_only=True)
     with _lock:
         active = check_variant()
         if active not in _registered:

@@ -123,7 +123,7 @@ def test_1b_register_refuses_a_scalar_variant():
     current = mi.variant()
     try:
         mi.set_variant("scalar_rgb")
-        with pytest.raises(SetupError, match="need a JIT RGB variant.*scalar_rgb"):
+        with pytest.raises(SetupError, match="need a JIT variant.*scalar variants hand plugins one ray.*scalar_rgb"):
             register()
     finally:
         mi.set_variant(current)
