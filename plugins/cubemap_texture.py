@@ -119,7 +119,8 @@ of any texel.
     </shape>
 
 Register it with ``mi_envmap.register()`` (it is found through :func:`mitsuba_plugins`)
-or load scenes with ``mi_envmap.scene.load_file``; the variant must be a JIT RGB one.
+or load scenes with ``mi_envmap.scene.load_file``; any JIT variant (spectral: the texels
+upsampled as ``envmap`` does, without its D65; mono: the luminance; ``eval_3`` stays RGB).
 """
 
 from __future__ import annotations

@@ -118,8 +118,11 @@ envmap's ray directions, origins ``(offset - d) R`` instead of ``offset - d`` an
 weights R² times envmap's (``pi R² L / pdf``); ``sample_direction``'s weights and pdfs
 are envmap's, its ``ds.dist`` is ``2 max(R, |p|)``.
 
-Register the plugins with ``mi_envmap.register()`` after choosing a JIT RGB variant
-(``llvm_ad_rgb``, ``cuda_ad_rgb``, ...).
+Register the plugins with ``mi_envmap.register()`` after choosing a JIT variant: RGB,
+mono (the luminance), spectral (RGB texels upsampled as ``envmap`` does: Mitsuba's sRGB
+model per texel at the sampled wavelengths, times D65; sampled on ``srgb_model_mean`` x
+scale) or polarized (unpolarized emission). ``analytic_envmap`` refuses spectral
+variants; scalar variants are not supported.
 
 .. tabs::
     .. code-tab:: xml

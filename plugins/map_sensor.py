@@ -52,6 +52,9 @@ capture`` uses it for every parameterization.
             <rfilter type="box"/>
         </film>
     </sensor>
+
+Variants: any JIT variant; in spectral ones the wavelengths are drawn as Mitsuba's own
+sensors draw them (``mi.sample_rgb_spectrum``).
 """
 
 from __future__ import annotations

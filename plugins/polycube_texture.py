@@ -74,7 +74,8 @@ level-0 texels that one lookup stands for.
         </bsdf>
     </shape>
 
-Register it with ``mi_envmap.register()``; the variant must be a JIT RGB one.
+Register it with ``mi_envmap.register()``; a JIT RGB or mono variant (polarized or not;
+spectral ones are refused: its tiles are looked up in RGB).
 """
 
 from __future__ import annotations

@@ -87,6 +87,9 @@ is unchanged. The BSDF itself reflects nothing.
 Where the reflection vector is no direction (NaN, from a degenerate shading normal)
 the BSDF returns 0; with ``per_vertex`` texgen, so does a triangle that makes no texture
 coordinate (a zero vertex normal, or zero area: NaN barycentrics).
+
+Variants: any JIT RGB or mono variant, polarized or not (mono: the luminance of the RGB
+result); spectral variants are refused, as the mapped radiance and the albedo table are RGB.
 """
 
 from __future__ import annotations

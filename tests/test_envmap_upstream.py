@@ -14,12 +14,13 @@ parameterization (N = 32) or on a map of the same idea in its own grid:
     envmap's after set_scene on the same scene);
 03. (the ``bitmap`` parameter: tested with that parameter, not here);
 04. parameters_changed on a 191 x 23 map: data set to ones reads back ones, renders 1;
-05. an update with 4 channels is refused with one message, the old map stays;
+05. an update with 4 channels is refused with envmap's sentence, the old map stays;
 06. pixel shift: a ramp reads back its texel-centre coordinate, no shift;
 07. seam continuity: across the phi seam (lat-long) and every seam of the others;
 08. pole clamp: the poles read their own rows (no wrap to the other pole);
 09. (data gradients: our ``data`` is not differentiable, documented);
-10. pad_to: envmap pads a 1 x 2 image to 2 x 3 with black; ours refuses it with one line.
+10. pad_to: envmap pads a 1 x 2 image to 2 x 3 with black; ours refuses it with one line
+    that says so (padding with black would be another map than the file's).
 11. every variant (the ``variants_all`` fixture: rgb, mono, spectral, polarized): lat-long is
     envmap sample for sample (directions, pdfs, weights, radiance at the sampled wavelengths,
     sample_ray's wavelengths); upstream's test04 and test05 (envmap's sentence); every other
@@ -286,8 +287,8 @@ def test_05_an_update_with_four_channels_is_refused(name):
     params = mi.traverse(emitter)
     shape = tuple(params["data"].shape)
     params["data"] = mi.TensorXf(np.ones((*shape[:3], 4), np.float32))
-    with pytest.raises(InputError, match=rf"^{name}_envmap: parameter 'data' must have shape .* got "
-                                         rf"\({', '.join(map(str, shape[:3]))}, 4\)$"):
+    with pytest.raises(InputError, match=rf"^{name}_envmap: parameter 'data': Environment map data has 4 "
+                                         r"channels, expected 3 \(linear RGB, in every variant\)$"):
         params.update()
     assert np.array_equal(red(emitter, d), before)  # the previous map stays
 
@@ -410,7 +411,9 @@ def test_08b_the_poles_read_their_own_hemisphere(name):
 # 10. smallest maps --------------------------------------------------------------------------------
 def test_10_a_map_below_3_x_2_is_refused(tmp_path):
     """envmap pads a 1 x 2 (width x height) image to 2 x 3 with black; ours says it is too small."""
-    with pytest.raises(InputError, match=r"a 1 x 2 image fits no layout of latlong \(latlong W x H, any from 2 x 3"):
+    with pytest.raises(InputError, match=r"a 1 x 2 image fits no layout of latlong \(latlong W x H, any from 2 x 3.*"
+                                         r"Mitsuba's envmap pads a smaller image with black texels, which changes "
+                                         r"the map: pad it yourself if that is what you mean\)$"):
         load_dict({"type": "latlong_envmap", "filename": image_file(tmp_path, np.ones((2, 1, 3)))})
     smallest = load_dict({"type": "latlong_envmap", "filename": image_file(tmp_path, np.ones((3, 2, 3)), "s.exr")})
     assert tuple(mi.traverse(smallest)["data"].shape) == (1, 3, 2, 3)
