@@ -8,7 +8,8 @@ tests/conftest.py; the emitters: tests/test_envmap_upstream.py, 11):
 2. polycube_texture and reflectmap: refused in spectral variants with the reason;
    reflectmap's image in the other variants is the RGB variant's (luminance in mono);
 3. map_sensor: the capture of an environment is its radiance in every variant (the
-   spectral one through Mitsuba's own upsampling and sensor response: within 2 %).
+   spectral one through Mitsuba's own upsampling and sensor response: within 2 %);
+4. analytic_envmap: its source's RGB (luminance in mono); refused in spectral variants.
 """
 
 from __future__ import annotations
@@ -118,3 +119,23 @@ def test_3_map_sensor_captures_the_environment_in_every_variant(variants_all):
     expected = rgb @ np.array([0.212671, 0.715160, 0.072169]) if mi.is_monochromatic else rgb
     # spectral: Mitsuba's upsampling, wavelength sampling and sensor response give RGB back
     assert np.allclose(image.reshape(-1, np.size(expected)).mean(axis=0), expected, rtol=0.02)
+
+
+def test_4_analytic_envmap_in_every_variant(variants_all):
+    from mi_envmap.sources import parse_builtin
+    if mi.is_spectral:
+        with pytest.raises(InputError, match="analytic_envmap: the built-in sources give RGB radiance"):
+            load_dict({"type": "analytic_envmap", "source": "builtin:test"})
+        return
+    emitter = load_dict({"type": "analytic_envmap", "source": "builtin:test", "resolution": 16})
+    d = mi.warp.square_to_uniform_sphere(mi.Point2f(np.linspace(0.01, 0.99, 64), np.linspace(0.99, 0.01, 64)))
+    si = dr.zeros(mi.SurfaceInteraction3f, 64)
+    si.wi = -d
+    value = emitter.eval(si)
+    value = lanes(mi.unpolarized_spectrum(value) if mi.is_polarized else value)
+    source = parse_builtin("builtin:test")
+    rgb = lanes(getattr(source, "full", source)(d))  # as the plugin reads it
+    expected = rgb @ np.array([[0.212671], [0.715160], [0.072169]]) if mi.is_monochromatic else rgb
+    assert np.allclose(value, expected, rtol=1e-5, atol=1e-6)
+    del emitter
+    gc.collect()
