@@ -9,7 +9,8 @@ tests/conftest.py; the emitters: tests/test_envmap_upstream.py, 11):
    reflectmap's image in the other variants is the RGB variant's (luminance in mono);
 3. map_sensor: the capture of an environment is its radiance in every variant (the
    spectral one through Mitsuba's own upsampling and sensor response: within 2 %);
-4. analytic_envmap: its source's RGB (luminance in mono); refused in spectral variants.
+4. analytic_envmap: its source's RGB (luminance in mono); refused in spectral variants;
+5. the session's variant is active again afterwards.
 """
 
 from __future__ import annotations
@@ -139,3 +140,9 @@ def test_4_analytic_envmap_in_every_variant(variants_all):
     assert np.allclose(value, expected, rtol=1e-5, atol=1e-6)
     del emitter
     gc.collect()
+
+
+def test_5_the_session_variant_is_active_again_after_the_variant_tests(variant):
+    """Runs after the tests above (file order): variants_all gave the session's variant back."""
+    assert mi.variant() == variant
+    assert mi.Spectrum is mi.Color3f or variant != "llvm_ad_rgb"
