@@ -37,7 +37,7 @@ import mitsuba as mi
 import numpy as np
 
 from . import param as params
-from ._runtime import PACKAGE_VARIANTS, is_package_variant
+from ._runtime import PLUGIN_VARIANTS, is_plugin_variant
 from .errors import InputError, MiEnvmapError, SetupError, unknown_choice
 from .io.validation import nonfinite_texels
 from .limits import MAX_RESOLUTION, MAX_SAMPLES, check_grid
@@ -57,12 +57,12 @@ _classes: dict[tuple, type] = {}
 
 
 def check_variant() -> str:
-    """The active variant, if the plugins can run in it (JIT, RGB, unpolarized)."""
+    """The active variant, if the plugins can run in it (any JIT variant)."""
     variant = mi.variant()
     if variant is None:
         raise SetupError("no Mitsuba variant is active: call mi_envmap.set_variant() first")
-    if not is_package_variant(variant):
-        raise SetupError(f"the mi_envmap plugins need a {PACKAGE_VARIANTS}; the active variant is {variant}")
+    if not is_plugin_variant(variant):
+        raise SetupError(f"the mi_envmap plugins need a {PLUGIN_VARIANTS}; the active variant is {variant}")
     return variant
 
 
@@ -319,8 +319,15 @@ def check_texels(plugin: str, texels: np.ndarray, what: str, param: Parameteriza
     shape and an accepted resolution (when ``param`` is given), no NaN or infinite value;
     negative values are clamped to 0. InputError naming plugin and ``what`` otherwise."""
     texels = np.asarray(texels, dtype=np.float32)
+    # the sentences of Mitsuba's envmap where a user would compare them
+    if texels.ndim != 4:
+        raise fail(plugin, f"{what}: Environment map data has dimension {texels.ndim}, expected 4 "
+                           f"(shape {param.shape_text() if param else '(count, H, W, 3)'})")
+    if texels.shape[-1] != 3:
+        raise fail(plugin, f"{what}: Environment map data has {texels.shape[-1]} channels, expected 3 "
+                           "(linear RGB, in every variant)")
     if param is not None:
-        n = param.resolution_of(texels.shape[:3]) if texels.ndim == 4 else None
+        n = param.resolution_of(texels.shape[:3])
         if n is None or texels.shape[-1] != 3:
             raise fail(plugin, f"{what} must have shape {param.shape_text()} for {param.name}, got {texels.shape}")
         with within(plugin, what):
@@ -502,9 +509,11 @@ class TextureImpl(PluginImpl):
     calls :meth:`rebuild` on new data), and the ray-cone footprint of a camera pixel
     (:meth:`footprint_area`).
 
-    A subclass implements ``configure``, ``eval`` and ``rebuild(texels)`` and keeps its
-    texels in ``self._data`` (mi.TensorXf), differentiable: ``rebuild`` attaches its lookups
-    to it (gradients of ``eval`` reach the texels).
+    A subclass implements ``configure``, ``eval_color(si, active, wavelengths)`` (linear
+    RGB when ``wavelengths`` is None, else the variant's spectrum at them: see
+    :mod:`mi_envmap.spectra`) and ``rebuild(texels)`` and keeps its texels in
+    ``self._data`` (mi.TensorXf), differentiable: ``rebuild`` attaches its lookups to it
+    (gradients of ``eval`` reach the texels).
     """
 
     #: Grazing views: the cosine below which the footprint stops growing.
@@ -540,11 +549,14 @@ class TextureImpl(PluginImpl):
         t = dr.select(dr.isfinite(si.t), si.t, 0.0)
         return dr.square(self._pixel_angle * t) / cos_v
 
+    def eval(self, si, active=True):
+        return self.eval_color(si, active, si.wavelengths)
+
     def eval_3(self, si, active=True):
-        return self.eval(si, active)
+        return self.eval_color(si, active, None)
 
     def eval_1(self, si, active=True):
-        return mi.luminance(self.eval(si, active))
+        return mi.luminance(self.eval_color(si, active, None))
 
     def mean(self):
         return mi.Float(float(np.dot(_LUMINANCE, self._mean)))

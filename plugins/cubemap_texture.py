@@ -115,8 +115,9 @@ directions (the mean over a sphere about the centre), ``max`` the largest channe
 of any texel.
 
 Register it with ``mi_envmap.register()`` (it is found through the module's
-``mitsuba_plugins``) or load scenes with ``mi_envmap.load_file``; the variant must be a
-JIT RGB one.
+``mitsuba_plugins``) or load scenes with ``mi_envmap.load_file``; any JIT variant
+(spectral: the texels upsampled as ``envmap`` does, without its D65; mono: the
+luminance; ``eval_3`` stays RGB).
 
 .. tabs::
 
@@ -290,10 +291,10 @@ class CubeMapTextureImpl(TextureImpl):
         return self.footprint_area(si) * cos_n / r2
 
     # ------------------------------------------------------- evaluation
-    def eval(self, si, active=True):
+    def eval_color(self, si, active, wavelengths):
         d = self.direction(si)
         fp = self.footprint(si) if self._filter == "mipmap" else None
-        value = self._env.lookup(d, self._filter, fp)
+        value = self._env.lookup(d, self._filter, fp, wavelengths)
         return dr.select(active, value, 0.0)
 
     def to_string(self):

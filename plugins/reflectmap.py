@@ -131,6 +131,9 @@ coordinate (a zero vertex normal, or zero area: NaN barycentrics).
                               "resolution": 256, "filter": "mipmap", "material": "Au"}},
         })
         image = mi.render(scene, spp=16)
+
+Variants: any JIT RGB or mono variant, polarized or not (mono: the luminance of the RGB
+result); spectral variants are refused, as the mapped radiance and the albedo table are RGB.
 """
 
 from __future__ import annotations
@@ -162,6 +165,9 @@ class ReflectMapImpl(PluginImpl):
     PLUGIN = PLUGIN
 
     def configure(self, props: mi.Properties):
+        if mi.is_spectral:
+            _fail("spectral variants are not supported yet: the mapped radiance and the conductor's "
+                  "albedo are looked up in RGB; use an RGB or mono variant (polarized or not)")
         self._data = None
         self.filter = get_enum(PLUGIN, props, "filter", FILTERS, default="bilinear")
         self.texgen = get_enum(PLUGIN, props, "texgen", reflection.TEXGEN_MODES)
@@ -334,7 +340,9 @@ class ReflectMapImpl(PluginImpl):
         if self._albedo is None:
             ctx = mi.BSDFContext()
             _, weight = self._conductor.sample(ctx, si, 0.0, mi.Point2f(0.5), active)
-            return mi.Color3f(weight)
+            weight = mi.unpolarized_spectrum(weight) if mi.is_polarized else weight
+            # mono variants: the conductor's one channel for all three
+            return mi.Color3f(weight.x) if mi.is_monochromatic else mi.Color3f(weight)
         # the table runs uniformly in the angle of incidence, denser where E(μ) changes fast
         count = dr.width(self._albedo) // 3
         x = dr.safe_acos(dr.clip(mi.Frame3f.cos_theta(si.wi), 0.0, 1.0)) * ((count - 1) / (0.5 * dr.pi))
@@ -345,16 +353,16 @@ class ReflectMapImpl(PluginImpl):
     # ------------------------------------------------------------------ BSDF interface
     def sample(self, ctx, si, sample1, sample2, active=True):
         bs = dr.zeros(mi.BSDFSample3f)
-        return bs, mi.Color3f(0.0)
+        return bs, mi.Spectrum(0.0)
 
     def eval(self, ctx, si, wo, active=True):
-        return mi.Color3f(0.0)
+        return mi.Spectrum(0.0)
 
     def pdf(self, ctx, si, wo, active=True):
         return mi.Float(0.0)
 
     def eval_pdf(self, ctx, si, wo, active=True):
-        return mi.Color3f(0.0), mi.Float(0.0)
+        return mi.Spectrum(0.0), mi.Float(0.0)
 
     def traverse(self, callback):
         callback.put("roughness", self.roughness, mi.ParamFlags.NonDifferentiable)
