@@ -317,6 +317,82 @@ def _mesh_settings(cases, texels) -> dict:
             "budgets": {c.name: c.budget for c in cases}}
 
 
+def _prepare_meshes(meshes, methods, texels, cells, mip_level: int, timings: dict) -> list:
+    """Every bare mesh's :func:`.bare.prepare` (its checks and its polycube), before any file
+    is written; two meshes whose outputs would share a name are refused."""
+    from . import bare
+
+    cases = []
+    for i, mesh in enumerate(meshes):
+        start = time.perf_counter()
+        cell = None if cells is None else cells[0 if len(cells) == 1 else i]
+        cases.append(bare.prepare(mesh, methods or bare.MESH_METHODS,
+                                  bare.DEFAULT_TEXELS if texels is None else texels, cell, mip_level))
+        timings[f"prepare {cases[-1].name}"] = time.perf_counter() - start
+    names = [n for case in cases for n in bare.view_names(case)]
+    if len(set(names)) < len(names):
+        raise InputError("two meshes have the same file name; give each its own (the outputs are "
+                         "named after it)")
+    return cases
+
+
+def _views(scene_file, cases, scene_params: dict, out: Path, timings: dict) -> list:
+    """The loaded scenes to measure: ``(scene, shapes, labels, render_name)`` each, the user's
+    scene first (its render kept as ``scene_render``), then every view of every mesh, whose
+    asset files are written to ``out``; ``labels`` maps a shape to its (shape, method) labels."""
+    from . import bare
+
+    views = []
+    if scene_file is not None:
+        start = time.perf_counter()
+        scene, shapes = _load(scene_file, scene_params)
+        timings["load"] = time.perf_counter() - start
+        views.append((scene, shapes, {tx.name: (tx.name, KIND_LABELS[tx.kind]) for tx in shapes},
+                      "scene_render"))
+    for case in cases:
+        start = time.perf_counter()
+        for name, label, xml, filtered in bare.write_views(case, out):
+            params = {k: v for k, v in scene_params.items()
+                      if filtered or k not in bare.FILTER_PARAMETERS}
+            scene, shapes = _load(xml, params)
+            for tx in shapes:
+                tx.content = _numpy_content(case.content)
+            views.append((scene, shapes, {name: (case.name, label)}, None))
+        timings[f"assets {case.name}"] = time.perf_counter() - start
+    return views
+
+
+def _measure_views(views: list, spp, samples: int, mip_level: int, scene_file, out: Path,
+                   timings: dict) -> tuple[list, int | None]:
+    """Render every view and measure each of its shapes: the report's configurations and the
+    samples per pixel used (that of the last view; ``None`` without views)."""
+    from .. import io as mio
+    from ..camera import camera_hits, pixel_angle
+    from ..limits import check_render
+
+    configs = []
+    used_spp = None
+    for scene, shapes, labels, render_name in views:
+        sensor = scene.sensors()[0]
+        used_spp = spp or int(sensor.sampler().sample_count())
+        width, height = (int(c) for c in sensor.film().crop_size())
+        check_render(width * height, used_spp, str(scene_file or shapes[0].name))
+        start = time.perf_counter()
+        render = np.array(mi.render(scene, spp=used_spp), dtype=np.float32)[..., :3]
+        timings[f"render {render_name or shapes[0].name}"] = time.perf_counter() - start
+        if render_name is not None:
+            mio.write_image(out / f"{render_name}.exr", render)
+            mio.write_image(out / f"{render_name}.png", render)
+        hits, shape_hw = camera_hits(scene, flags=flags())
+        for tx in shapes:
+            start = time.perf_counter()
+            figures = analyze_shape(tx, samples, mip_level=mip_level)
+            images = shape_images(tx, figures, hits, shape_hw, render, out, pixel_angle(sensor))
+            timings[f"analysis {tx.name}"] = time.perf_counter() - start
+            configs.append(_configuration(tx, figures, images, *labels[tx.name]))
+    return configs, used_spp
+
+
 def compare_texturing(inputs, out_dir, methods=None, texels: int | None = None, cells=None,
                       spp: int | None = None, samples: int = 1 << 16, force: bool = False,
                       scene_params: dict | None = None, mip_level: int = MIP_LEVEL) -> dict:
@@ -344,10 +420,8 @@ def compare_texturing(inputs, out_dir, methods=None, texels: int | None = None, 
     """
     from .. import _runtime
     from .. import io as mio
-    from ..camera import camera_hits, pixel_angle
-    from ..limits import BYTES_PER_SURFACE_POINT, check_memory, check_render
+    from ..limits import BYTES_PER_SURFACE_POINT, check_memory
     from ..report import write_report
-    from . import bare
 
     inputs = [str(inputs)] if isinstance(inputs, (str, Path)) else [str(i) for i in inputs]
     scene_file, meshes = _check_inputs(inputs, methods, texels, cells)
@@ -356,54 +430,9 @@ def compare_texturing(inputs, out_dir, methods=None, texels: int | None = None, 
         check_memory(samples * BYTES_PER_SURFACE_POINT, f"{inputs[0]}: {samples:,} surface points")
         scene_params = dict(scene_params or {})
         timings = {}
-        cases = []
-        for i, mesh in enumerate(meshes):           # every check and every polycube before any file
-            start = time.perf_counter()
-            cell = None if cells is None else cells[0 if len(cells) == 1 else i]
-            cases.append(bare.prepare(mesh, methods or bare.MESH_METHODS,
-                                      bare.DEFAULT_TEXELS if texels is None else texels, cell, mip_level))
-            timings[f"prepare {cases[-1].name}"] = time.perf_counter() - start
-        names = [n for case in cases for n in bare.view_names(case)]
-        if len(set(names)) < len(names):
-            raise InputError("two meshes have the same file name; give each its own (the outputs are "
-                             "named after it)")
-        views = []
-        if scene_file is not None:
-            start = time.perf_counter()
-            scene, shapes = _load(scene_file, scene_params)
-            timings["load"] = time.perf_counter() - start
-            views.append((scene, shapes, {tx.name: (tx.name, KIND_LABELS[tx.kind]) for tx in shapes},
-                          "scene_render"))
-        for case in cases:
-            start = time.perf_counter()
-            for name, label, xml, filtered in bare.write_views(case, folder.path):
-                params = {k: v for k, v in scene_params.items()
-                          if filtered or k not in bare.FILTER_PARAMETERS}
-                scene, shapes = _load(xml, params)
-                for tx in shapes:
-                    tx.content = _numpy_content(case.content)
-                views.append((scene, shapes, {name: (case.name, label)}, None))
-            timings[f"assets {case.name}"] = time.perf_counter() - start
-        configs = []
-        used_spp = None
-        for scene, shapes, labels, render_name in views:
-            sensor = scene.sensors()[0]
-            used_spp = spp or int(sensor.sampler().sample_count())
-            width, height = (int(c) for c in sensor.film().crop_size())
-            check_render(width * height, used_spp, str(scene_file or shapes[0].name))
-            start = time.perf_counter()
-            render = np.array(mi.render(scene, spp=used_spp), dtype=np.float32)[..., :3]
-            timings[f"render {render_name or shapes[0].name}"] = time.perf_counter() - start
-            if render_name is not None:
-                mio.write_image(folder.path / f"{render_name}.exr", render)
-                mio.write_image(folder.path / f"{render_name}.png", render)
-            hits, shape_hw = camera_hits(scene, flags=flags())
-            for tx in shapes:
-                start = time.perf_counter()
-                figures = analyze_shape(tx, samples, mip_level=mip_level)
-                images = shape_images(tx, figures, hits, shape_hw, render, folder.path, pixel_angle(sensor))
-                timings[f"analysis {tx.name}"] = time.perf_counter() - start
-                configs.append(_configuration(tx, figures, images, *labels[tx.name]))
+        cases = _prepare_meshes(meshes, methods, texels, cells, mip_level, timings)
+        views = _views(scene_file, cases, scene_params, folder.path, timings)
+        configs, used_spp = _measure_views(views, spp, samples, mip_level, scene_file, folder.path, timings)
         results = {
             "settings": {"inputs": inputs, "spp": used_spp, "surface_samples": samples,
                          "seam_eps_relative": SEAM_EPS, "mip_level": mip_level,
