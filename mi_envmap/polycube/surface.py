@@ -115,6 +115,70 @@ def _turn(r: np.ndarray, xy: np.ndarray) -> np.ndarray:
     return out
 
 
+def _boundary_squares(solid: np.ndarray):
+    """The faces between a solid cell and an empty one: their cells ``(n, 3)``, axes and signs
+    (the side of the cell, -1 or 1), sorted by cell, then axis, then sign."""
+    cells, axes, signs = [], [], []
+    for a in range(3):
+        for s in (-1, 1):
+            nb = np.roll(solid, -s, axis=a)  # the neighbour cell across (a, s)
+            face = solid & ~nb
+            idx = np.argwhere(face)
+            cells.append(idx)
+            axes.append(np.full(len(idx), a))
+            signs.append(np.full(len(idx), s))
+    cells = np.concatenate(cells)
+    axis = np.concatenate(axes)
+    sign = np.concatenate(signs)
+    order = np.lexsort((sign, axis, cells[:, 2], cells[:, 1], cells[:, 0]))
+    return cells[order], axis[order], sign[order]
+
+
+def _solid_at(solid: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Whether the cells ``c`` (``(..., 3)``, any integers) are inside the grid and solid."""
+    shape = np.array(solid.shape)
+    inside = np.all((c >= 0) & (c < shape), axis=-1)
+    cc = np.clip(c, 0, shape - 1)
+    return inside & solid[cc[..., 0], cc[..., 1], cc[..., 2]]
+
+
+def _across_edge(k: int, solid, face_square, cells, axis, sign, origin, u, v, normal):
+    """Every square's neighbour across its edge ``k`` (-u, +u, -v, +v): the neighbour's index
+    (-1 where it is missing or unfolds mirrored), the quarter turns of its frame, and which of
+    its edges is the shared one."""
+    n = len(cells)
+    nvec = normal.astype(np.int64)
+    m = (-u, u, -v, v)[k].astype(np.int64)
+    c_m, c_mn = cells + m, cells + m + nvec
+    concave, flat = _solid_at(solid, c_mn), _solid_at(solid, c_m)
+    m_axis = np.argmax(np.abs(m), axis=1)
+    m_sign = m[np.arange(n), m_axis]
+    # neighbour cell, axis, sign; direction into the neighbour from the edge
+    nc = np.where(concave[:, None], c_mn, np.where(flat[:, None], c_m, cells))
+    na = np.where(concave, m_axis, np.where(flat, axis, m_axis))
+    ns = np.where(concave, -m_sign, np.where(flat, sign, m_sign))
+    d_in = np.where(concave[:, None], nvec, np.where(flat[:, None], m, -nvec))
+    q = face_square[face_entry(na, nc, ns)]
+    # unfold the neighbour's u about the edge: R w = (w.e) e + (w.d_in) m
+    e = np.cross(normal, m)
+    uq = u[q]
+    ru = (uq * e).sum(1)[:, None] * e + (uq * d_in).sum(1)[:, None] * m
+    x, y = (ru * u).sum(1), (ru * v).sum(1)
+    r = np.select([x > 0.5, y > 0.5, x < -0.5], [0, 1, 2], 3)
+    vq = v[q]
+    rv = (vq * e).sum(1)[:, None] * e + (vq * d_in).sum(1)[:, None] * m
+    # on cells that are not a 2-manifold (not repaired) a neighbour may be missing
+    # or unfold mirrored: it is -1 then
+    mirrored = ~np.all(np.isclose(np.stack([(rv * u).sum(1), (rv * v).sum(1)], 1),
+                                  _turn(np.ones_like(r), np.stack([x, y], 1))), axis=1)
+    # the neighbour's edge: where the shared edge's midpoint lies in its frame
+    mid = origin + 0.5 * (u + v) + 0.5 * m
+    rel = mid - origin[q]
+    st = np.stack([(rel * u[q]).sum(1), (rel * v[q]).sum(1)], 1)
+    edge = np.select([st[:, 0] < 0.25, st[:, 0] > 0.75, st[:, 1] < 0.25], [0, 1, 2], 3)
+    return np.where(mirrored, -1, q), r, edge
+
+
 @dataclass
 class Surface:
     """The squares of a polycube (see the module docstring).
@@ -159,66 +223,17 @@ class Surface:
     def from_voxels(cls, voxels: Voxels) -> "Surface":
         """The boundary squares of ``voxels.solid`` and their adjacency."""
         solid = voxels.solid
-        shape = solid.shape
-        cells, axes, signs = [], [], []
-        for a in range(3):
-            for s in (-1, 1):
-                nb = np.roll(solid, -s, axis=a)  # the neighbour cell across (a, s)
-                face = solid & ~nb
-                idx = np.argwhere(face)
-                cells.append(idx)
-                axes.append(np.full(len(idx), a))
-                signs.append(np.full(len(idx), s))
-        cells = np.concatenate(cells)
-        axis = np.concatenate(axes)
-        sign = np.concatenate(signs)
-        order = np.lexsort((sign, axis, cells[:, 2], cells[:, 1], cells[:, 0]))
-        cells, axis, sign = cells[order], axis[order], sign[order]
+        cells, axis, sign = _boundary_squares(solid)
         n = len(cells)
-        face_square = np.full((3,) + tuple(k + 1 for k in shape), -1, dtype=np.int64)
+        face_square = np.full((3,) + tuple(k + 1 for k in solid.shape), -1, dtype=np.int64)
         face_square[face_entry(axis, cells, sign)] = np.arange(n)
         origin, u, v, normal = square_frames(cells, axis, sign)
-
-        def solid_at(c):
-            inside = np.all((c >= 0) & (c < np.array(shape)), axis=-1)
-            cc = np.clip(c, 0, np.array(shape) - 1)
-            return inside & solid[cc[..., 0], cc[..., 1], cc[..., 2]]
-
         neighbour = np.zeros((n, 4), dtype=np.int64)
         rotation = np.zeros((n, 4), dtype=np.int64)
         nb_edge = np.zeros((n, 4), dtype=np.int64)
-        nvec = normal.astype(np.int64)
         for k in range(4):
-            m = (-u, u, -v, v)[k].astype(np.int64)
-            c_m, c_mn = cells + m, cells + m + nvec
-            concave, flat = solid_at(c_mn), solid_at(c_m)
-            m_axis = np.argmax(np.abs(m), axis=1)
-            m_sign = m[np.arange(n), m_axis]
-            # neighbour cell, axis, sign; direction into the neighbour from the edge
-            nc = np.where(concave[:, None], c_mn, np.where(flat[:, None], c_m, cells))
-            na = np.where(concave, m_axis, np.where(flat, axis, m_axis))
-            ns = np.where(concave, -m_sign, np.where(flat, sign, m_sign))
-            d_in = np.where(concave[:, None], nvec, np.where(flat[:, None], m, -nvec))
-            q = face_square[face_entry(na, nc, ns)]
-            # unfold the neighbour's u about the edge: R w = (w.e) e + (w.d_in) m
-            e = np.cross(normal, m)
-            uq = u[q]
-            ru = (uq * e).sum(1)[:, None] * e + (uq * d_in).sum(1)[:, None] * m
-            x, y = (ru * u).sum(1), (ru * v).sum(1)
-            r = np.select([x > 0.5, y > 0.5, x < -0.5], [0, 1, 2], 3)
-            vq = v[q]
-            rv = (vq * e).sum(1)[:, None] * e + (vq * d_in).sum(1)[:, None] * m
-            # on cells that are not a 2-manifold (not repaired) a neighbour may be missing
-            # or unfold mirrored: it is -1 then
-            mirrored = ~np.all(np.isclose(np.stack([(rv * u).sum(1), (rv * v).sum(1)], 1),
-                                          _turn(np.ones_like(r), np.stack([x, y], 1))), axis=1)
-            neighbour[:, k] = np.where(mirrored, -1, q)
-            rotation[:, k] = r
-            # the neighbour's edge: where the shared edge's midpoint lies in its frame
-            mid = origin + 0.5 * (u + v) + 0.5 * m
-            rel = mid - origin[q]
-            st = np.stack([(rel * u[q]).sum(1), (rel * v[q]).sum(1)], 1)
-            nb_edge[:, k] = np.select([st[:, 0] < 0.25, st[:, 0] > 0.75, st[:, 1] < 0.25], [0, 1, 2], 3)
+            neighbour[:, k], rotation[:, k], nb_edge[:, k] = _across_edge(
+                k, solid, face_square, cells, axis, sign, origin, u, v, normal)
         corners = origin[:, None, :] + CORNERS[None, :, 0, None] * u[:, None, :] + \
             CORNERS[None, :, 1, None] * v[:, None, :]
         lattice, corner_vertex = np.unique(np.rint(corners).astype(np.int64).reshape(-1, 3),
