@@ -129,46 +129,12 @@ def _write_atomic(jobs: Sequence[tuple[Path, Callable[[Path], None]]]) -> list[P
         for folder in dict.fromkeys(created):
             folder.mkdir(exist_ok=True)
         for final, (_, write) in zip(finals, jobs):
-            tmp = _temp_path(final)
-            temps.append(tmp)  # before it exists: a Ctrl-C between the two lines leaves nothing
-            _partial_files.add(tmp)
-            try:
-                os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
-            except OSError as e:
-                temps.pop()
-                _partial_files.discard(tmp)
-                raise OSError(e.errno, e.strerror, str(final)) from None
-            try:
-                write(tmp)
-            except OSError as e:  # a full disk names no file, or the temporary: name the target
-                raise OSError(e.errno, e.strerror or str(e), str(final)) from None
-            except RuntimeError as e:
-                if str(tmp) not in str(e):
-                    raise
-                # a C++ writer (OpenEXR, Mitsuba) that could not write the file names it
-                raise InputError(f"{final}: cannot write the file: "
-                                 f"{str(e).replace(str(tmp), str(final))}") from e
+            _write_temporary(final, write, temps)
         if _stopped.is_set():  # a C++ writer may swallow the KeyboardInterrupt of a stop signal
             raise KeyboardInterrupt
-        for final, tmp in zip(finals, temps):
-            backup = _temp_path(final) if os.path.lexists(final) else None
-            moved.append((final, backup))  # before the renames: undoing one not yet done is harmless
-            try:
-                if backup is not None:
-                    os.replace(final, backup)
-                os.replace(tmp, final)
-            except OSError as e:
-                raise OSError(e.errno, e.strerror, str(final)) from None
+        _swap_in(finals, temps, moved)
     except BaseException:
-        for final, backup in reversed(moved):
-            _restore(final, backup)
-        for tmp in temps:
-            _remove_quietly(tmp)
-        for folder in reversed(list(dict.fromkeys(created))):
-            try:
-                folder.rmdir()
-            except OSError:
-                pass
+        _undo(moved, temps, created)
         raise
     finally:
         _partial_files.difference_update(temps)
@@ -176,6 +142,56 @@ def _write_atomic(jobs: Sequence[tuple[Path, Callable[[Path], None]]]) -> list[P
         if backup is not None:
             _remove_quietly(backup)
     return finals
+
+
+def _write_temporary(final: Path, write: Callable[[Path], None], temps: list[Path]) -> None:
+    """Create the temporary of ``final`` (appended to ``temps`` before it exists) and have
+    ``write`` fill it; errors name ``final``, never the temporary."""
+    tmp = _temp_path(final)
+    temps.append(tmp)  # before it exists: a Ctrl-C between the two lines leaves nothing
+    _partial_files.add(tmp)
+    try:
+        os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+    except OSError as e:
+        temps.pop()
+        _partial_files.discard(tmp)
+        raise OSError(e.errno, e.strerror, str(final)) from None
+    try:
+        write(tmp)
+    except OSError as e:  # a full disk names no file, or the temporary: name the target
+        raise OSError(e.errno, e.strerror or str(e), str(final)) from None
+    except RuntimeError as e:
+        if str(tmp) not in str(e):
+            raise
+        # a C++ writer (OpenEXR, Mitsuba) that could not write the file names it
+        raise InputError(f"{final}: cannot write the file: "
+                         f"{str(e).replace(str(tmp), str(final))}") from e
+
+
+def _swap_in(finals: list[Path], temps: list[Path], moved: list[tuple[Path, Path | None]]) -> None:
+    """Move each old target aside (recorded in ``moved``) and rename its temporary over it."""
+    for final, tmp in zip(finals, temps):
+        backup = _temp_path(final) if os.path.lexists(final) else None
+        moved.append((final, backup))  # before the renames: undoing one not yet done is harmless
+        try:
+            if backup is not None:
+                os.replace(final, backup)
+            os.replace(tmp, final)
+        except OSError as e:
+            raise OSError(e.errno, e.strerror, str(final)) from None
+
+
+def _undo(moved: list[tuple[Path, Path | None]], temps: list[Path], created: list[Path]) -> None:
+    """Put every moved target back, remove the temporaries and the folders this write created."""
+    for final, backup in reversed(moved):
+        _restore(final, backup)
+    for tmp in temps:
+        _remove_quietly(tmp)
+    for folder in reversed(list(dict.fromkeys(created))):
+        try:
+            folder.rmdir()
+        except OSError:
+            pass
 
 
 def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
