@@ -279,6 +279,39 @@ class _Accumulator:
                            sphere)
 
 
+def _integrate_grid(integrate, env: EnvMap, equiarea, grid: int, cones: list, cell: float) -> np.ndarray:
+    """Integrate the equal-area grid's cells (``cell`` sr each) into the ``rest`` region,
+    all but those inside a cap around a cone; returns the indices of those (uint32), which
+    the caller integrates finer."""
+    # caps around the cones, where the map holds a sun's power in texels whose edges
+    # the plain grid would cut: (axis, cos of the cap's radius)
+    caps = [(_vector(c.axis), math.cos(min(math.pi, c.half_angle + CAP_TEXELS * _map_texel_angle(env, c.axis))))
+            for c in cones]
+    count = grid * grid
+    near = []
+    for start in range(0, count, BATCH):
+        idx = dr.arange(mi.UInt32, min(BATCH, count - start)) + dr.opaque(mi.UInt32, start)
+        d = _grid_directions(equiarea, grid, idx, 1, 0)
+        in_cap = np.array(_inside(d, caps), dtype=bool)
+        near.append(np.flatnonzero(in_cap) + start)
+        integrate("rest", d, np.where(in_cap, 0.0, cell))
+    return np.concatenate(near).astype(np.uint32)
+
+
+def _quadrature_error(acc: _Accumulator, height: int, grid: int, cone_grid: tuple[int, int],
+                      refine: int) -> QuadratureError:
+    """The accumulated sums as a :class:`QuadratureError` (total = concentrated + rest; the
+    heatmap the RMS error per lat-long bin, NaN in a bin no node fell in)."""
+    concentrated, rest = acc.region("concentrated"), acc.region("rest")
+    total = RegionError(concentrated.solid_angle + rest.solid_angle, concentrated.squared_error + rest.squared_error,
+                        concentrated.squared_radiance + rest.squared_radiance, rest.sphere_squared_radiance)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        heat = np.where(acc.bin_solid_angle > 0, np.sqrt(acc.bins / acc.bin_solid_angle), np.nan)
+    return QuadratureError(total=total, concentrated=concentrated, rest=rest,
+                           heatmap=heat.reshape(height, 2 * height), grid=grid, cone_grid=cone_grid,
+                           refine=refine)
+
+
 def direction_error(env: EnvMap, source, filter: str = "bilinear", grid: int = DEFAULT_GRID,
                     cone_grid: tuple[int, int] = DEFAULT_CONE_GRID, refine: int = DEFAULT_REFINE,
                     heatmap_height: int = 64, cones=None) -> QuadratureError:
@@ -342,33 +375,14 @@ def direction_error(env: EnvMap, source, filter: str = "bilinear", grid: int = D
 
     equiarea = params.get(EquiArea.name)
     cell = 4.0 * math.pi / (grid * grid)  # EquiArea.texel_solid_angles: every cell alike
-    # caps around the cones, where the map holds a sun's power in texels whose edges
-    # the plain grid would cut: (axis, cos of the cap's radius)
-    caps = [(_vector(c.axis), math.cos(min(math.pi, c.half_angle + CAP_TEXELS * _map_texel_angle(env, c.axis))))
-            for c in cones]
-    count = grid * grid
-    near = []  # indices of the cells near a cone, integrated finer below
-    for start in range(0, count, BATCH):
-        idx = dr.arange(mi.UInt32, min(BATCH, count - start)) + dr.opaque(mi.UInt32, start)
-        d = _grid_directions(equiarea, grid, idx, 1, 0)
-        in_cap = np.array(_inside(d, caps), dtype=bool)
-        near.append(np.flatnonzero(in_cap) + start)
-        integrate("rest", d, np.where(in_cap, 0.0, cell))
-    near = np.concatenate(near).astype(np.uint32)
+    near = _integrate_grid(integrate, env, equiarea, grid, cones, cell)
     refine = max(1, min(refine, math.isqrt(REFINE_BUDGET // max(near.size, 1))))
     _integrate_caps(integrate, equiarea, grid, near, refine, cones, cell)
     for cone in cones:
         d, weight = cone_cells(cone.axis, cone.half_angle, rings, sectors)
         integrate("concentrated", d, np.full(dr.width(d), weight))
 
-    concentrated, rest = acc.region("concentrated"), acc.region("rest")
-    total = RegionError(concentrated.solid_angle + rest.solid_angle, concentrated.squared_error + rest.squared_error,
-                        concentrated.squared_radiance + rest.squared_radiance, rest.sphere_squared_radiance)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        heat = np.where(acc.bin_solid_angle > 0, np.sqrt(acc.bins / acc.bin_solid_angle), np.nan)
-    return QuadratureError(total=total, concentrated=concentrated, rest=rest,
-                           heatmap=heat.reshape(height, 2 * height), grid=grid, cone_grid=(rings, sectors),
-                           refine=refine)
+    return _quadrature_error(acc, height, grid, (rings, sectors), refine)
 
 
 def _vector(axis) -> mi.Vector3f:
