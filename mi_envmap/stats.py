@@ -914,6 +914,44 @@ def holm(p_values: Sequence[float]) -> np.ndarray:
     return out
 
 
+def _pairwise_comparisons(summaries: Mapping[str, Summary], ranked: list[str], method: str, level: float,
+                          resamples: int, seed: int) -> tuple[Comparison, ...]:
+    """Every couple ``(a, b)`` of ``ranked`` with ``a`` before ``b``: the paired difference,
+    its p-value, Holm's adjustment over all the couples, and whether it is significant."""
+    couples = [(a, b) for i, a in enumerate(ranked) for b in ranked[i + 1:]]
+    tests = [_test(difference(summaries[a], summaries[b]), method, level, resamples, seed) for a, b in couples]
+    adjusted = holm([p for _, p in tests]) if tests else np.zeros(0)
+    alpha = 1.0 - level
+    return tuple(Comparison(a, b, est, p, float(q), bool(q <= alpha))
+                 for (a, b), (est, p), q in zip(couples, tests, adjusted))
+
+
+def _separated_groups(ranked: list[str], comparisons: Sequence[Comparison], alpha: float) -> list[RankGroup]:
+    """Step 3 of :func:`rank`: in the order of ``ranked``, a configuration starts a new group
+    where it is significantly above every one before it, else it joins the current group."""
+    by_couple = {(c.a, c.b): c for c in comparisons}
+    groups: list[RankGroup] = []
+    current: list[str] = []
+    notes: list[str] = []
+    for i, n in enumerate(ranked):
+        earlier = [by_couple[(e, n)] for e in ranked[:i]]
+        ties = [c for c in earlier if not c.significant]
+        if current and ties:
+            worst = max(ties, key=lambda c: c.p_holm)
+            current.append(n)
+            notes.append(f"{n} tied with {worst.a} (difference [{worst.difference.low:.4g}, "
+                         f"{worst.difference.high:.4g}], Holm-adjusted p = {worst.p_holm:.3g})")
+            continue
+        if current:
+            groups.append(RankGroup(tuple(current), False, "; ".join(notes)))
+        current = [n]
+        notes = [f"{n}: above every configuration ranked before it (Holm-adjusted p <= {alpha:.3g})"
+                 if i else f"{n}: lowest estimate"]
+    if current:
+        groups.append(RankGroup(tuple(current), False, "; ".join(notes)))
+    return groups
+
+
 def rank(summaries: Mapping[str, Summary], floor: Summary | None = None, method: str = DEFAULT_METHOD,
          level: float = DEFAULT_LEVEL, resamples: int = DEFAULT_RESAMPLES, seed: int = 0,
          threshold: float = math.nan) -> Ranking:
@@ -960,37 +998,14 @@ def rank(summaries: Mapping[str, Summary], floor: Summary | None = None, method:
     lost = {n: f"{n}: {v.reason}" for n, v in verdicts.items() if v.kind == "indistinguishable"}
     ranked = sorted((n for n in names if n not in lost), key=lambda n: summaries[n].value)
 
-    couples = [(a, b) for i, a in enumerate(ranked) for b in ranked[i + 1:]]
-    tests = [_test(difference(summaries[a], summaries[b]), method, level, resamples, seed) for a, b in couples]
-    adjusted = holm([p for _, p in tests]) if tests else np.zeros(0)
-    alpha = 1.0 - level
-    comparisons = tuple(Comparison(a, b, est, p, float(q), bool(q <= alpha))
-                        for (a, b), (est, p), q in zip(couples, tests, adjusted))
-    by_couple = {(c.a, c.b): c for c in comparisons}
+    comparisons = _pairwise_comparisons(summaries, ranked, method, level, resamples, seed)
 
     groups: list[RankGroup] = []
     if lost:
         members = tuple(sorted(lost, key=lambda n: summaries[n].value))
         groups.append(RankGroup(members, True, "indistinguishable from the truth: "
                                 + "; ".join(lost[n] for n in members)))
-    current: list[str] = []
-    notes: list[str] = []
-    for i, n in enumerate(ranked):
-        earlier = [by_couple[(e, n)] for e in ranked[:i]]
-        ties = [c for c in earlier if not c.significant]
-        if current and ties:
-            worst = max(ties, key=lambda c: c.p_holm)
-            current.append(n)
-            notes.append(f"{n} tied with {worst.a} (difference [{worst.difference.low:.4g}, "
-                         f"{worst.difference.high:.4g}], Holm-adjusted p = {worst.p_holm:.3g})")
-            continue
-        if current:
-            groups.append(RankGroup(tuple(current), False, "; ".join(notes)))
-        current = [n]
-        notes = [f"{n}: above every configuration ranked before it (Holm-adjusted p <= {alpha:.3g})"
-                 if i else f"{n}: lowest estimate"]
-    if current:
-        groups.append(RankGroup(tuple(current), False, "; ".join(notes)))
+    groups += _separated_groups(ranked, comparisons, 1.0 - level)
     return Ranking(groups=tuple(groups), estimates=estimates, comparisons=comparisons,
                    level=level, method=method, verdicts=verdicts)
 
