@@ -292,6 +292,32 @@ def _check_rankings(rankings, names: set[str]) -> None:
                         raise InputError(f"results: {where} ranks {sorted(unknown)[0]!r}, which is no configuration")
 
 
+def _check_configurations(configs: Sequence, root: Path | None) -> set[str]:
+    """Check each configuration of the results (a dict with a unique name, figures, images
+    and scalar extras); returns their names."""
+    names: set[str] = set()
+    for i, c in enumerate(configs):
+        where = f"configurations[{i}]"
+        if not isinstance(c, Mapping):
+            raise InputError(f"results: {where} must be a dict")
+        name = c.get("name")
+        if not isinstance(name, str) or not name:
+            raise InputError(f"results: {where} needs a 'name' (a non-empty string)")
+        if name in names:
+            raise InputError(f"results: two configurations are named {name!r}")
+        names.add(name)
+        if not any(k in c for k in _FIGURE_KEYS):
+            raise InputError(f"results: {where} has no figures (metrics, estimates or direction)")
+        _check_figures(c, where)
+        _check_images(c.get("images", {}), f"{where}['images']", root)
+        for k, v in c.items():
+            if k not in _CONFIG_RESERVED and not (v is None or isinstance(v, (str, bool))
+                                                  or _is_number(v)):
+                raise InputError(f"results: {where}[{k!r}] must be a scalar "
+                                 f"(string, number, bool or None), got {type(v).__name__}")
+    return names
+
+
 def validate_results(results: Mapping, out_dir: str | os.PathLike | None = None) -> None:
     """Check a results structure (see the module's docstring).
 
@@ -333,26 +359,7 @@ def validate_results(results: Mapping, out_dir: str | os.PathLike | None = None)
     configs = results.get("configurations")
     if not isinstance(configs, Sequence) or isinstance(configs, (str, bytes)):
         raise InputError("results: 'configurations' must be a list")
-    names: set[str] = set()
-    for i, c in enumerate(configs):
-        where = f"configurations[{i}]"
-        if not isinstance(c, Mapping):
-            raise InputError(f"results: {where} must be a dict")
-        name = c.get("name")
-        if not isinstance(name, str) or not name:
-            raise InputError(f"results: {where} needs a 'name' (a non-empty string)")
-        if name in names:
-            raise InputError(f"results: two configurations are named {name!r}")
-        names.add(name)
-        if not any(k in c for k in _FIGURE_KEYS):
-            raise InputError(f"results: {where} has no figures (metrics, estimates or direction)")
-        _check_figures(c, where)
-        _check_images(c.get("images", {}), f"{where}['images']", root)
-        for k, v in c.items():
-            if k not in _CONFIG_RESERVED and not (v is None or isinstance(v, (str, bool))
-                                                  or _is_number(v)):
-                raise InputError(f"results: {where}[{k!r}] must be a scalar "
-                                 f"(string, number, bool or None), got {type(v).__name__}")
+    names = _check_configurations(configs, root)
     if results.get("rankings") is not None:
         _check_rankings(results["rankings"], names)
 
@@ -922,6 +929,43 @@ def write_report(results: Mapping, out_dir: str | os.PathLike,
 
 
 # -------------------------------------------------------------- terminal
+def _table_cell(v, rank=None) -> str:
+    """A terminal table's cell: the value and its rank, then its interval and verdict mark."""
+    text = _fmt(v).replace(", below", "\nbelow") + (f" {rank}" if rank else "")
+    if not isinstance(v, Mapping):
+        return text
+    return "\n".join(part for part in (text, _fmt_interval(v), _verdict_mark(v)) if part)
+
+
+def _configuration_cells(c: Mapping, cols, keys, labels, region: str, floor: Mapping, info: Mapping):
+    """A configuration's cells of the terminal table, ``(text, dim)`` each: dim where the value
+    is not above the noise floor or is indistinguishable from the truth."""
+    values = figures(c)
+    for m, k in zip(cols, keys):
+        rank = _rank_of(labels, c, region, m)
+        dim = rank == "~" or _within_noise(values.get(k), floor.get(k), info[k]["better"]) \
+            or _verdict_mark(values.get(k)) == _VERDICT_MARKS["indistinguishable"]
+        yield _table_cell(values.get(k), rank), dim
+
+
+def _print_table_notes(results: Mapping, console, cols: Sequence[str], region: str) -> None:
+    """Under the table: how its figures were estimated, and the rankings of its columns."""
+    s = results.get("statistics") or {}
+    if s:
+        console.print(f"K = {s.get('pairs')} seed pairs, {100 * float(s.get('level', 0)):g} % {s.get('method')} "
+                      "intervals; rmse, relmse and the aliasing figures unbiased (noise removed; '< x, below the noise': "
+                      "an estimate <= 0, shown as its upper bound), the others means over pairs; #g ranked group, "
+                      "~ / ≈ truth: indistinguishable from the truth (upper end below "
+                      f"{_indistinguishable_text(s)}); unresolved: the interval is merely wide. "
+                      "More in report.html.",
+                      highlight=False)
+    for mode, regions in (results.get("rankings") or {}).items():
+        for m in cols:
+            r = ((regions or {}).get(region) or {}).get(m)
+            if r is not None:
+                console.print(f"{mode} {m}: {r['text']}", highlight=False)
+
+
 def print_table(results: Mapping, console=None, metrics: Sequence[str] | None = None,
                 region: str = _TOTAL):
     """Print the figure table with rich, and the rankings under it: the noise floor and the
@@ -966,41 +1010,17 @@ def print_table(results: Mapping, console=None, metrics: Sequence[str] | None = 
         arrow = " ↑" if info[k]["better"] == "higher" else ""
         table.add_column(Text(f"{m}\n({unit}){arrow}" if unit else f"{m}{arrow}"), justify="right")
 
-    def cell(v, rank=None) -> str:
-        text = _fmt(v).replace(", below", "\nbelow") + (f" {rank}" if rank else "")
-        if not isinstance(v, Mapping):
-            return text
-        return "\n".join(part for part in (text, _fmt_interval(v), _verdict_mark(v)) if part)
-
     if any(k in floor for k in keys):
-        table.add_row(Text("noise floor"), *[Text(cell(floor.get(k))) for k in keys], style="yellow")
+        table.add_row(Text("noise floor"), *[Text(_table_cell(floor.get(k))) for k in keys], style="yellow")
     if any(k in gt for k in keys):
-        table.add_row(Text("ground truth"), *[Text(cell(gt.get(k))) for k in keys], style="green")
+        table.add_row(Text("ground truth"), *[Text(_table_cell(gt.get(k))) for k in keys], style="green")
     for c in results["configurations"]:
-        values = figures(c)
-        cells = []
-        for m, k in zip(cols, keys):
-            rank = _rank_of(labels, c, region, m)
-            dim = rank == "~" or _within_noise(values.get(k), floor.get(k), info[k]["better"]) \
-                or _verdict_mark(values.get(k)) == _VERDICT_MARKS["indistinguishable"]
-            cells.append(Text(cell(values.get(k), rank), style="dim" if dim else ""))
+        cells = [Text(text, style="dim" if dim else "")
+                 for text, dim in _configuration_cells(c, cols, keys, labels, region, floor, info)]
         table.add_row(Text(c["name"]), *cells)
     console = console or Console()
     console.print(table)
-    s = results.get("statistics") or {}
-    if s:
-        console.print(f"K = {s.get('pairs')} seed pairs, {100 * float(s.get('level', 0)):g} % {s.get('method')} "
-                      "intervals; rmse, relmse and the aliasing figures unbiased (noise removed; '< x, below the noise': "
-                      "an estimate <= 0, shown as its upper bound), the others means over pairs; #g ranked group, "
-                      "~ / ≈ truth: indistinguishable from the truth (upper end below "
-                      f"{_indistinguishable_text(s)}); unresolved: the interval is merely wide. "
-                      "More in report.html.",
-                      highlight=False)
-    for mode, regions in (results.get("rankings") or {}).items():
-        for m in cols:
-            r = ((regions or {}).get(region) or {}).get(m)
-            if r is not None:
-                console.print(f"{mode} {m}: {r['text']}", highlight=False)
+    _print_table_notes(results, console, cols, region)
     return table
 
 
