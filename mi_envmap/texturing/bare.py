@@ -325,7 +325,50 @@ def view_names(case: MeshCase) -> list[str]:
     return [name for _, name, _ in _views(case)]
 
 
-def write_views(case: MeshCase, out: Path) -> list[tuple[str, str, Path]]:
+def _view_files(case: MeshCase, key: str, label: str) -> tuple[dict, str]:
+    """The files of one view of ``case`` (by name: bytes, an image, or a
+    ``(parameterization, texels)`` map) and the XML of its ``reflectance`` texture."""
+    from ..polycube.tiles import pack_tiles
+    from .atlas import xatlas_atlas
+
+    m = case.multiple
+    if key == "xatlas":
+        atlas = xatlas_atlas(case.mesh.vertices, case.mesh.faces, case.mesh.normals, case.budget, m)
+        files = _atlas_files(case, atlas, atlas["shape"], label)
+        texture = _bitmap_node("texture.exr")
+    elif key == "uv":
+        side = max(m, m * int(math.isqrt(case.budget) // m))
+        files = _atlas_files(case, case.own_uv, (side, side), label)
+        texture = _bitmap_node("texture.exr")
+    elif key == "cube":
+        n = m * int(math.isqrt(case.budget // 6) // m) or math.isqrt(case.budget // 6)
+        files = {"mesh.ply": _ply(case.mesh.vertices, case.mesh.faces, case.mesh.normals,
+                                  comment=f"mi-envmap {case.name}"),
+                 "cube.exr": (CubeMap.name, _cube_texels(case, n))}
+        centre = 0.5 * (case.mesh.vertices.min(axis=0) + case.mesh.vertices.max(axis=0))
+        texture = ('            <texture type="cubemap_texture" name="reflectance">\n'
+                   '                <string name="filename" value="cube.exr"/>\n'
+                   f'                <point name="center" x="{centre[0]:.6g}" y="{centre[1]:.6g}" '
+                   f'z="{centre[2]:.6g}"/>\n'
+                   '                <string name="filter" value="$filter"/>\n'
+                   '                <boolean name="seamless" value="$seamless"/>\n'
+                   '            </texture>')
+    else:
+        r = case.polycube
+        tiles, _ = r.bake(case.content, case.tile, BAKE_SAMPLES)
+        contents = r.file_contents()
+        contents["polycube_report.json"] = contents.pop("report.json")
+        files = {**contents, "texture.exr": pack_tiles(tiles)}
+        texture = ('            <texture type="polycube_texture" name="reflectance">\n'
+                   '                <string name="polycube" value="polycube.json"/>\n'
+                   '                <string name="filename" value="texture.exr"/>\n'
+                   '                <string name="filter" value="$filter"/>\n'
+                   '                <boolean name="seamless" value="$seamless"/>\n'
+                   '            </texture>')
+    return files, texture
+
+
+def write_views(case: MeshCase, out: Path) -> list[tuple[str, str, Path, bool]]:
     """Write every view of ``case`` into ``out / <name>/`` (mesh, texture, scene.xml,
     and for the polycube its files of :meth:`~mi_envmap.polycube.PolycubeResult.file_contents`,
     its report as ``polycube_report.json``), each file atomically.
@@ -336,48 +379,12 @@ def write_views(case: MeshCase, out: Path) -> list[tuple[str, str, Path]]:
     :data:`FILTER_PARAMETERS`)
     """
     from .. import io as mio
-    from ..polycube.tiles import pack_tiles
-    from .atlas import xatlas_atlas
 
-    m = case.multiple
     written = []
     for key, name, label in _views(case):
         folder = out / name
         title = f"{case.name}: {label} ({_DESCRIPTIONS[key]}), {case.budget:,}-texel budget"
-        files: dict = {}
-        if key == "xatlas":
-            atlas = xatlas_atlas(case.mesh.vertices, case.mesh.faces, case.mesh.normals, case.budget, m)
-            files = _atlas_files(case, atlas, atlas["shape"], label)
-            texture = _bitmap_node("texture.exr")
-        elif key == "uv":
-            side = max(m, m * int(math.isqrt(case.budget) // m))
-            files = _atlas_files(case, case.own_uv, (side, side), label)
-            texture = _bitmap_node("texture.exr")
-        elif key == "cube":
-            n = m * int(math.isqrt(case.budget // 6) // m) or math.isqrt(case.budget // 6)
-            files = {"mesh.ply": _ply(case.mesh.vertices, case.mesh.faces, case.mesh.normals,
-                                      comment=f"mi-envmap {case.name}"),
-                     "cube.exr": (CubeMap.name, _cube_texels(case, n))}
-            centre = 0.5 * (case.mesh.vertices.min(axis=0) + case.mesh.vertices.max(axis=0))
-            texture = ('            <texture type="cubemap_texture" name="reflectance">\n'
-                       '                <string name="filename" value="cube.exr"/>\n'
-                       f'                <point name="center" x="{centre[0]:.6g}" y="{centre[1]:.6g}" '
-                       f'z="{centre[2]:.6g}"/>\n'
-                       '                <string name="filter" value="$filter"/>\n'
-                       '                <boolean name="seamless" value="$seamless"/>\n'
-                       '            </texture>')
-        else:
-            r = case.polycube
-            tiles, _ = r.bake(case.content, case.tile, BAKE_SAMPLES)
-            contents = r.file_contents()
-            contents["polycube_report.json"] = contents.pop("report.json")
-            files = {**contents, "texture.exr": pack_tiles(tiles)}
-            texture = ('            <texture type="polycube_texture" name="reflectance">\n'
-                       '                <string name="polycube" value="polycube.json"/>\n'
-                       '                <string name="filename" value="texture.exr"/>\n'
-                       '                <string name="filter" value="$filter"/>\n'
-                       '                <boolean name="seamless" value="$seamless"/>\n'
-                       '            </texture>')
+        files, texture = _view_files(case, key, label)
         mesh_file = next(f for f in files if f.endswith("_polycube.ply") or f == "mesh.ply")
         texture_file = next(f for f in files if f.endswith(".exr"))
         files["scene.xml"] = _scene_text(case, name, title, mesh_file, texture_file, texture,
