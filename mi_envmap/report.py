@@ -96,6 +96,11 @@ __all__ = [
     "print_table",
     "print_stats_table",
     "print_lut_tables",
+    "json_ready",
+    "csv_value",
+    "kv_table_html",
+    "html_src",
+    "REPORT_CSS",
 ]
 
 #: Schema tag written into report.json.
@@ -365,13 +370,13 @@ def validate_results(results: Mapping, out_dir: str | os.PathLike | None = None)
 
 
 # ------------------------------------------------------------------ values
-def _plain(v: Any) -> Any:
+def json_ready(v: Any) -> Any:
     """JSON-ready copy: numpy scalars and arrays to Python, paths to str, non-finite
     floats to 'inf' / '-inf' / 'nan'."""
     if isinstance(v, Mapping):
-        return {str(k): _plain(x) for k, x in v.items()}
+        return {str(k): json_ready(x) for k, x in v.items()}
     if isinstance(v, (list, tuple, np.ndarray)):
-        return [_plain(x) for x in (v.tolist() if isinstance(v, np.ndarray) else v)]
+        return [json_ready(x) for x in (v.tolist() if isinstance(v, np.ndarray) else v)]
     if isinstance(v, (bool, np.bool_)):
         return bool(v)
     if isinstance(v, (int, np.integer)):
@@ -399,10 +404,11 @@ def _as_float(v) -> float | None:
         return None
 
 
-def _csv_value(v) -> str:
+def csv_value(v) -> str:
+    """A CSV cell: empty for None, floats as ``repr`` (every digit), else :func:`json_ready`'s text."""
     if v is None:
         return ""
-    p = _plain(v)
+    p = json_ready(v)
     return repr(p) if isinstance(p, float) else str(p)
 
 
@@ -478,7 +484,7 @@ def to_json_document(results: Mapping, contact_sheet_path: str | None = None) ->
     """The content of ``report.json``: the results made JSON-ready, plus ``schema``,
     ``metric_info`` and (when given) ``contact_sheet``."""
     doc = {"schema": SCHEMA}
-    doc.update(_plain(results))
+    doc.update(json_ready(results))
     definitions = results.get("definitions")
     doc["metric_info"] = {m: metric_info(m, definitions) for m in metric_columns(results)}
     if contact_sheet_path is not None:
@@ -511,23 +517,24 @@ def _csv_text(results: Mapping) -> str:
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(header)
     for c, row in zip(results["configurations"], rows):
-        cells = [c["name"]] + [_csv_value(c.get(f)) for f in fields]
+        cells = [c["name"]] + [csv_value(c.get(f)) for f in fields]
         for m in names:
             v = row.get(m)
             e = v if isinstance(v, Mapping) else {"value": v}
             if m in with_interval:
-                cells += [_csv_value(e.get(k)) for k in ("value", "low", "high")]
+                cells += [csv_value(e.get(k)) for k in ("value", "low", "high")]
             else:
-                cells.append(_csv_value(v))
+                cells.append(csv_value(v))
             if m in signed:
-                cells.append(_csv_value((e.get("signed") or {}).get("value")))
+                cells.append(csv_value((e.get("signed") or {}).get("value")))
             if m in judged:
-                cells.append(_csv_value(e.get("verdict")))
+                cells.append(csv_value(e.get("verdict")))
         writer.writerow(cells)
     return buf.getvalue()
 
 
-_CSS = """
+#: The style sheet of the HTML reports (compare's and sweep's).
+REPORT_CSS = """
 body { font-family: system-ui, -apple-system, 'Segoe UI', Helvetica, Arial, sans-serif;
        margin: 24px; color: #1a1a1a; background: #ffffff; }
 h1 { font-size: 22px; margin: 0 0 8px 0; }
@@ -557,21 +564,23 @@ img.sheet { max-width: 100%; border: 1px solid #ccc; }
 """
 
 
-def _kv_table(d: Mapping) -> str:
+def kv_table_html(d: Mapping) -> str:
+    """An HTML table of ``d``'s keys and values (non-strings as JSON), escaped."""
     rows = "".join(f"<tr><td class='row'>{html.escape(str(k))}</td>"
-                   f"<td>{html.escape(json.dumps(_plain(v)) if not isinstance(v, str) else v)}"
+                   f"<td>{html.escape(json.dumps(json_ready(v)) if not isinstance(v, str) else v)}"
                    f"</td></tr>" for k, v in d.items())
     return f"<table class='kv'>{rows}</table>"
 
 
-def _src(rel) -> str:
+def html_src(rel) -> str:
+    """A relative path as an escaped, URL-quoted ``src`` / ``href`` attribute value."""
     return html.escape(quote(Path(rel).as_posix(), safe="/"), quote=True)
 
 
 def _image_figures(title: str, images: Mapping) -> str:
     if not images:
         return ""
-    figs = "".join(f"<figure><img src='{_src(p)}' alt='{html.escape(title)}: "
+    figs = "".join(f"<figure><img src='{html_src(p)}' alt='{html.escape(title)}: "
                    f"{html.escape(label)}'><figcaption>{html.escape(label)}</figcaption></figure>"
                    for label, p in images.items())
     return f"<h3>{html.escape(title)}</h3><div class='images'>{figs}</div>"
@@ -748,7 +757,7 @@ def _html_text(results: Mapping, sheet: str | None) -> str:
     parts = [
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
         "<title>mi-envmap comparison report</title>",
-        f"<style>{_CSS}</style></head><body>",
+        f"<style>{REPORT_CSS}</style></head><body>",
         "<h1>mi-envmap comparison report</h1>",
         f"<p>{html.escape(subtitle)}</p>",
         _statistics_text(results),
@@ -763,16 +772,16 @@ def _html_text(results: Mapping, sheet: str | None) -> str:
     ]
     if sheet:
         parts += ["<h2>Contact sheet</h2>",
-                  f"<img class='sheet' src='{_src(sheet)}' alt='contact sheet'>"]
+                  f"<img class='sheet' src='{html_src(sheet)}' alt='contact sheet'>"]
     parts.append("<h2>Images</h2>")
     parts.append(_image_figures("ground truth", gt.get("images", {})))
     parts += [_image_figures(c["name"], c.get("images", {})) for c in results["configurations"]]
-    parts += ["<h2>Settings</h2>", _kv_table(results["settings"]),
-              "<h2>Versions</h2>", _kv_table(versions),
-              "<h2>Timings (s)</h2>", _kv_table({k: round(float(v), 3) for k, v in
+    parts += ["<h2>Settings</h2>", kv_table_html(results["settings"]),
+              "<h2>Versions</h2>", kv_table_html(versions),
+              "<h2>Timings (s)</h2>", kv_table_html({k: round(float(v), 3) for k, v in
                                                  results["timings"].items()}),
               "<h2>Metric definitions</h2>",
-              _kv_table({m: f"{info[m]['description']} [{info[m]['unit']}]" for m in names}),
+              kv_table_html({m: f"{info[m]['description']} [{info[m]['unit']}]" for m in names}),
               "</body></html>\n"]
     return "\n".join(p for p in parts if p)
 

@@ -233,7 +233,7 @@ def csv_text(doc: dict) -> str:
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(POINT_FIELDS)
     for p in doc["points"]:
-        writer.writerow([compare_report._csv_value(p[k]) for k in POINT_FIELDS])
+        writer.writerow([compare_report.csv_value(p[k]) for k in POINT_FIELDS])
     return buf.getvalue()
 
 
@@ -266,7 +266,7 @@ def _panel_html(doc, plot, table) -> str:
     e = html.escape
     fits = [[e(param), e(_slope_text(_fit_of(doc, plot, param)))] for param in plot["params"]]
     parts = [f"<h4>{e(plot['metric'])} ({e(plot['unit'])})</h4>",
-             f"<img class='plot' src='{compare_report._src(plot['file'])}' alt='{e(plot['scope'])}: "
+             f"<img class='plot' src='{compare_report.html_src(plot['file'])}' alt='{e(plot['scope'])}: "
              f"{e(plot['metric'])} against stored texels, {e(plot['mode'])}, {e(plot['filter'])}'>",
              _table(["parameterization", "convergence slope [95 %]"], fits)]
     if table["targets"]:
@@ -280,11 +280,11 @@ def html_text(doc: dict, run: dict) -> str:
     e = html.escape
     status = {k: "computed" for k in run["computed"]} | {k: "from the cache" for k in run["cached"]}
     cells = [[e(c["environment"]), str(c["res"]), e(c["filter"]), f"{c['texel_count']:,}",
-              f"<a href='{compare_report._src(c['report'])}'>{e(c['key'])}</a>", e(status.get(c["key"], ""))]
+              f"<a href='{compare_report.html_src(c['report'])}'>{e(c['key'])}</a>", e(status.get(c["key"], ""))]
              for c in doc["cells"]]
     parts = ["<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
              "<title>mi-envmap sweep report</title>",
-             f"<style>{compare_report._CSS} img.plot {{ width: 700px; max-width: 100%; "
+             f"<style>{compare_report.REPORT_CSS} img.plot {{ width: 700px; max-width: 100%; "
              "border: 1px solid #ccc; display: block; }</style></head><body>",
              "<h1>mi-envmap sweep report</h1>",
              f"<p>{e(', '.join(f'{k} {v}' for k, v in doc['versions'].items()))}</p>",
@@ -304,8 +304,8 @@ def html_text(doc: dict, run: dict) -> str:
             panel = (scope, plot["mode"], plot["filter"])
             parts.append(f"<h3>{e(plot['mode'])} mode, {e(plot['filter'])} filter</h3>")
         parts.append(_panel_html(doc, plot, tables[(*panel, plot["metric"])]))
-    parts += ["<h2>Settings</h2>", compare_report._kv_table(doc["settings"]),
-              "<h2>This run</h2>", compare_report._kv_table({k: run[k] for k in ("out", "jobs", "scheduler")}
+    parts += ["<h2>Settings</h2>", compare_report.kv_table_html(doc["settings"]),
+              "<h2>This run</h2>", compare_report.kv_table_html({k: run[k] for k in ("out", "jobs", "scheduler")}
                                                             | {"computed": len(run["computed"]),
                                                                "from the cache": len(run["cached"])}),
               "</body></html>\n"]
@@ -326,7 +326,7 @@ def write(folder, doc: dict, run: dict) -> dict:
     from ..io import write_atomic
 
     folder.begin()
-    full = compare_report._plain({**doc, "run": run})
+    full = compare_report.json_ready({**doc, "run": run})
     out = folder.path
     jobs = [(out / p["file"], lambda tmp, p=p: draw_plot(doc, p, tmp)) for p in doc["plots"]]
     jobs += [(out / "report.json", _text(json.dumps(full, indent=1, allow_nan=False, ensure_ascii=False) + "\n")),
