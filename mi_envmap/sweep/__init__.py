@@ -100,6 +100,7 @@ def _local_pool(cells, jobs: int):
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     scratch = tempfile.mkdtemp(prefix="mi-envmap-sweep-")
+    earlier = set(multiprocessing.active_children())
     pool = ProcessPoolExecutor(max_workers=min(jobs, len(cells)), mp_context=multiprocessing.get_context("spawn"),
                                initializer=end_with_parent, initargs=(os.getpid(),))
     try:
@@ -107,7 +108,8 @@ def _local_pool(cells, jobs: int):
         for future in as_completed(futures):
             yield future.result()
     except BaseException:
-        running = list((pool._processes or {}).values())  # no public way to stop them before Python 3.14
+        # the pool's workers: ProcessPoolExecutor has no public way to stop them before Python 3.14
+        running = [p for p in multiprocessing.active_children() if p not in earlier]
         pool.shutdown(wait=False, cancel_futures=True)
         for process in running:
             process.kill()  # it holds nothing to clean up (see end_with_parent)
