@@ -42,16 +42,24 @@ def uv_sphere_arrays(rings: int, segments: int, radius: float = 1.0):
     return (normals * radius).astype(np.float32), normals.astype(np.float32), faces
 
 
+def mitsuba_mesh(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray | None = None,
+                 name: str = "mesh") -> "mi.Mesh":
+    """A Mitsuba triangle mesh of ``vertices`` ((V, 3), stored as float32), ``faces`` ((F, 3)
+    indices in 0 .. V - 1, stored as uint32) and, when given, vertex ``normals`` ((V, 3))."""
+    mesh = mi.Mesh(name, len(vertices), len(faces), has_vertex_normals=normals is not None)
+    params = mi.traverse(mesh)
+    params["vertex_positions"] = mi.Float(np.ascontiguousarray(vertices, dtype=np.float32).ravel())
+    if normals is not None:
+        params["vertex_normals"] = mi.Float(np.ascontiguousarray(normals, dtype=np.float32).ravel())
+    params["faces"] = mi.UInt32(np.ascontiguousarray(faces, dtype=np.uint32).ravel())
+    params.update()
+    return mesh
+
+
 def uv_sphere(rings: int, segments: int, radius: float = 1.0, name: str = "uv_sphere") -> "mi.Mesh":
     """A Mitsuba mesh of :func:`uv_sphere_arrays` with its vertex normals."""
     v, n, f = uv_sphere_arrays(rings, segments, radius)
-    mesh = mi.Mesh(name, len(v), len(f), has_vertex_normals=True)
-    params = mi.traverse(mesh)
-    params["vertex_positions"] = mi.Float(v.ravel())
-    params["vertex_normals"] = mi.Float(n.ravel())
-    params["faces"] = mi.UInt32(f.ravel())
-    params.update()
-    return mesh
+    return mitsuba_mesh(v, f, normals=n, name=name)
 
 
 def ply_bytes(vertices: np.ndarray, faces: np.ndarray, vertex_props: dict | None = None,

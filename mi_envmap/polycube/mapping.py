@@ -98,9 +98,9 @@ def normal_points(surface: Surface, g: np.ndarray, normals: np.ndarray) -> np.nd
     """Polycube points (k, 3) of grid points ``g`` along unit ``normals`` (module
     docstring): the nearer surface hit along +n or -n within ``NORMAL_REACH``, else
     the closest point."""
-    from .voxelize import _mitsuba_mesh
+    from ..meshes import mitsuba_mesh
     verts, faces = surface.triangles()
-    scene = mi.load_dict({"type": "scene", "polycube": _mitsuba_mesh(verts, faces)})
+    scene = mi.load_dict({"type": "scene", "polycube": mitsuba_mesh(verts, faces)})
     best = np.full(len(g), np.inf)
     out = closest_points(surface, g)
     for direction in (1.0, -1.0):

@@ -334,8 +334,8 @@ def inverse_map(surface: Surface, images: np.ndarray, faces: np.ndarray, square:
     bary : (k, 3) float64
     double : (k,) bool, points that two different mesh points map to
     """
-    from .voxelize import _mitsuba_mesh
-    scene = mi.load_dict({"type": "scene", "mapped": _mitsuba_mesh(images, faces)})
+    from ..meshes import mitsuba_mesh
+    scene = mi.load_dict({"type": "scene", "mapped": mitsuba_mesh(images, faces)})
     x = surface.point(square, st)
     normal = surface.normal[square]
     corner = surface.origin[square] + np.rint(st[:, :1]) * surface.u[square] + \

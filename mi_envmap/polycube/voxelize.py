@@ -125,13 +125,15 @@ def occupancy_fractions(mesh: Mesh, origin: np.ndarray, cell_size: float, shape,
     import drjit as dr
     import mitsuba as mi
 
+    from ..meshes import mitsuba_mesh
+
     nx, ny, nz = shape
     st = (np.arange(samples) + 0.5) / samples
     ys = (np.arange(ny)[:, None] + st[None, :]).ravel() + _RAY_JITTER[1]
     zs = (np.arange(nz)[:, None] + st[None, :]).ravel() + _RAY_JITTER[2]
     yy, zz = np.meshgrid(ys, zs, indexing="ij")
     g = (mesh.vertices - origin) / cell_size
-    scene = mi.load_dict({"type": "scene", "solid": _mitsuba_mesh(g, mesh.faces)})
+    scene = mi.load_dict({"type": "scene", "solid": mitsuba_mesh(g, mesh.faces)})
     count = yy.size
     org = np.stack([np.full(count, -1.0), yy.ravel(), zz.ravel()], axis=1)
     ray_o = mi.Point3f(org.T.astype(np.float32))
@@ -154,16 +156,6 @@ def occupancy_fractions(mesh: Mesh, origin: np.ndarray, cell_size: float, shape,
     before = (xs[:, None, :] < cx[None, :, None]).sum(axis=2)  # (rays, x samples)
     inside = (before % 2 == 1).reshape(ny, samples, nz, samples, nx, samples)
     return inside.mean(axis=(1, 3, 5)).transpose(2, 0, 1).astype(np.float64)
-
-
-def _mitsuba_mesh(vertices: np.ndarray, faces: np.ndarray):
-    import mitsuba as mi
-    m = mi.Mesh("polycube_input", len(vertices), len(faces))
-    p = mi.traverse(m)
-    p["vertex_positions"] = mi.Float(np.ascontiguousarray(vertices, dtype=np.float32).ravel())
-    p["faces"] = mi.UInt32(np.ascontiguousarray(faces, dtype=np.uint32).ravel())
-    p.update()
-    return m
 
 
 def voxelize(mesh: Mesh, cell_size: float, samples: int = 3) -> Voxels:

@@ -131,11 +131,11 @@ def bake_uv(vertices: np.ndarray, faces: np.ndarray, texcoords: np.ndarray, fn: 
     """
     from scipy import ndimage
 
-    from ..polycube.voxelize import _mitsuba_mesh
+    from ..meshes import mitsuba_mesh
 
     h, w = shape
     flat = np.concatenate([texcoords.astype(np.float64), np.zeros((len(texcoords), 1))], axis=1)
-    scene = mi.load_dict({"type": "scene", "uv": _mitsuba_mesh(flat, faces)})
+    scene = mi.load_dict({"type": "scene", "uv": mitsuba_mesh(flat, faces)})
     s = (np.arange(samples) + 0.5) / samples
     u = ((np.arange(w)[:, None] + s[None, :]).ravel() / w)
     v = ((np.arange(h)[:, None] + s[None, :]).ravel() / h)

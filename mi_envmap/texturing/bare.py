@@ -278,11 +278,11 @@ def _cube_texels(case: MeshCase, resolution: int) -> np.ndarray:
 
     from .. import param
     from ..param.base import texel_points
-    from ..polycube.voxelize import _mitsuba_mesh
+    from ..meshes import mitsuba_mesh
 
     cube = param.get(CubeMap.name)
     centre = 0.5 * (case.mesh.vertices.min(axis=0) + case.mesh.vertices.max(axis=0))
-    scene = mi.load_dict({"type": "scene", "mesh": _mitsuba_mesh(case.mesh.vertices, case.mesh.faces)})
+    scene = mi.load_dict({"type": "scene", "mesh": mitsuba_mesh(case.mesh.vertices, case.mesh.faces)})
     face, uv = texel_points(cube, resolution, BAKE_SAMPLES)
     d = cube.map_to_direction(face, uv)
     si = scene.ray_intersect(mi.Ray3f(mi.Point3f(*[float(c) for c in centre]), d))

@@ -181,7 +181,7 @@ def _uv_overlaps(tx: TexturedShape, si, p: np.ndarray) -> np.ndarray:
     """Points whose uv lies in another triangle's uv too (at a far surface point): rays
     climb through the uv-space triangles, each lifted to its own height (its index),
     and meet every triangle that holds the point's uv in turn."""
-    from ..polycube.voxelize import _mitsuba_mesh
+    from ..meshes import mitsuba_mesh
     from .atlas import uv_barycentrics
 
     if not tx.shape.has_vertex_texcoords():
@@ -191,7 +191,7 @@ def _uv_overlaps(tx: TexturedShape, si, p: np.ndarray) -> np.ndarray:
     f = np.array(mp["faces"], dtype=np.int64).reshape(-1, 3)
     uv = _texture_uv(tx, np.array(mp["vertex_texcoords"], dtype=np.float64).reshape(-1, 2))
     lifted = np.concatenate([uv[f].reshape(-1, 2), np.repeat(np.arange(len(f)), 3)[:, None]], axis=1)
-    scene = mi.load_dict({"type": "scene", "uv": _mitsuba_mesh(lifted, np.arange(3 * len(f)).reshape(-1, 3))})
+    scene = mi.load_dict({"type": "scene", "uv": mitsuba_mesh(lifted, np.arange(3 * len(f)).reshape(-1, 3))})
     own, _ = mesh_barycentrics(tx.shape, si)
     point = _texture_uv(tx, arr(si.uv))
     z = np.full(len(p), -_LIFT_STEP)
