@@ -348,7 +348,7 @@ def inverse_map(surface: Surface, images: np.ndarray, faces: np.ndarray, square:
     bary : (k, 3) float64
     double : (k,) bool, points that two different mesh points map to
     """
-    from .voxelize import mitsuba_mesh
+    from ..meshes import mitsuba_mesh
     scene = mi.load_dict({"type": "scene", "mapped": mitsuba_mesh(images, faces)})
     x = surface.point(square, st)
     normal = surface.normal[square]

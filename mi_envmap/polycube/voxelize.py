@@ -125,6 +125,8 @@ def occupancy_fractions(mesh: Mesh, origin: np.ndarray, cell_size: float, shape,
     import drjit as dr
     import mitsuba as mi
 
+    from ..meshes import mitsuba_mesh
+
     nx, ny, nz = shape
     st = (np.arange(samples) + 0.5) / samples
     ys = (np.arange(ny)[:, None] + st[None, :]).ravel() + _RAY_JITTER[1]
@@ -154,18 +156,6 @@ def occupancy_fractions(mesh: Mesh, origin: np.ndarray, cell_size: float, shape,
     before = (xs[:, None, :] < cx[None, :, None]).sum(axis=2)  # (rays, x samples)
     inside = (before % 2 == 1).reshape(ny, samples, nz, samples, nx, samples)
     return inside.mean(axis=(1, 3, 5)).transpose(2, 0, 1).astype(np.float64)
-
-
-def mitsuba_mesh(vertices: np.ndarray, faces: np.ndarray):
-    """A Mitsuba mesh (``mi.Mesh``) of the triangles ``faces`` (M, 3) over ``vertices``
-    (V, 3), to trace rays against in the active variant."""
-    import mitsuba as mi
-    m = mi.Mesh("polycube_input", len(vertices), len(faces))
-    p = mi.traverse(m)
-    p["vertex_positions"] = mi.Float(np.ascontiguousarray(vertices, dtype=np.float32).ravel())
-    p["faces"] = mi.UInt32(np.ascontiguousarray(faces, dtype=np.uint32).ravel())
-    p.update()
-    return m
 
 
 def voxelize(mesh: Mesh, cell_size: float, samples: int = 3) -> Voxels:

@@ -266,7 +266,7 @@ def _panel_html(doc, plot, table) -> str:
     e = html.escape
     fits = [[e(param), e(_slope_text(_fit_of(doc, plot, param)))] for param in plot["params"]]
     parts = [f"<h4>{e(plot['metric'])} ({e(plot['unit'])})</h4>",
-             f"<img class='plot' src='{compare_report.image_src(plot['file'])}' alt='{e(plot['scope'])}: "
+             f"<img class='plot' src='{compare_report.html_src(plot['file'])}' alt='{e(plot['scope'])}: "
              f"{e(plot['metric'])} against stored texels, {e(plot['mode'])}, {e(plot['filter'])}'>",
              _table(["parameterization", "convergence slope [95 %]"], fits)]
     if table["targets"]:
@@ -280,7 +280,7 @@ def html_text(doc: dict, run: dict) -> str:
     e = html.escape
     status = {k: "computed" for k in run["computed"]} | {k: "from the cache" for k in run["cached"]}
     cells = [[e(c["environment"]), str(c["res"]), e(c["filter"]), f"{c['texel_count']:,}",
-              f"<a href='{compare_report.image_src(c['report'])}'>{e(c['key'])}</a>", e(status.get(c["key"], ""))]
+              f"<a href='{compare_report.html_src(c['report'])}'>{e(c['key'])}</a>", e(status.get(c["key"], ""))]
              for c in doc["cells"]]
     parts = ["<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
              "<title>mi-envmap sweep report</title>",
@@ -304,8 +304,8 @@ def html_text(doc: dict, run: dict) -> str:
             panel = (scope, plot["mode"], plot["filter"])
             parts.append(f"<h3>{e(plot['mode'])} mode, {e(plot['filter'])} filter</h3>")
         parts.append(_panel_html(doc, plot, tables[(*panel, plot["metric"])]))
-    parts += ["<h2>Settings</h2>", compare_report.key_value_table(doc["settings"]),
-              "<h2>This run</h2>", compare_report.key_value_table({k: run[k] for k in ("out", "jobs", "scheduler")}
+    parts += ["<h2>Settings</h2>", compare_report.kv_table_html(doc["settings"]),
+              "<h2>This run</h2>", compare_report.kv_table_html({k: run[k] for k in ("out", "jobs", "scheduler")}
                                                             | {"computed": len(run["computed"]),
                                                                "from the cache": len(run["cached"])}),
               "</body></html>\n"]

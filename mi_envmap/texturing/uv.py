@@ -181,7 +181,7 @@ def _uv_overlaps(tx: TexturedShape, si, p: np.ndarray) -> np.ndarray:
     """Points whose uv lies in another triangle's uv too (at a far surface point): rays
     climb through the uv-space triangles, each lifted to its own height (its index),
     and meet every triangle that holds the point's uv in turn."""
-    from ..polycube.voxelize import mitsuba_mesh
+    from ..meshes import mitsuba_mesh
     from .atlas import uv_barycentrics
 
     if not tx.shape.has_vertex_texcoords():
