@@ -43,7 +43,7 @@ GOAL_RATE = 100e6
 SUN = (3e4, math.radians(0.25))
 BUDGETS = (4, 8, 16, 32, 64, 128)
 BIG_BUDGETS = (256, 512)
-TIME_BUDGETS = (32, 128, 512)
+TIME_BUDGETS = (4, 8, 16, 32, 64, 128, 256, 512)
 
 
 def panoramas(rows: int = 512) -> dict:

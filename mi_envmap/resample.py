@@ -17,8 +17,16 @@ A map file's power is ``sum over texels of radiance x exact texel solid angle``
    it stands: pass one adds into its entries, which then add into the texels they stand for
    (:func:`padded_owners`); pass two reads ``P_n / W_n`` from every entry, four floats to an
    entry so that a tap is one packet gather.
+   ``W_n`` adds up in one entry per texel (its *tally*), which the other entries standing
+   for it (borders) join.
 4. A texel that no stratum meets (``W_n = 0``: far smaller than a stratum) puts its power at
    its centre's direction (:class:`PowerGrid`), onto the rim for a disc's rim texel.
+
+A source level with :data:`LEVEL_TEXELS_PER_STRATUM` texels per stratum or more (a fine
+source into a small target) skips the passes: every texel puts its power at its centre (4.),
+as about three in four of its texels would anyway (its strata's taps meet at most four texels
+each); the bake error against a converged bake stayed the same to two digits
+(``bench/bake.py --part error``), and the time is one kernel over the source's texels.
 
 A target texel's radiance is the power it received over its exact solid angle, so the power
 of the result is the source's to float rounding, whatever ``samples``; as ``samples`` grows
@@ -62,6 +70,10 @@ LEVEL_TEXELS_PER_STRATUM = 16
 #: How the strata add into the source entries they meet: plain atomics (on the CPU backend
 #: measured faster than a per-thread copy, Expand, or a reduction within a packet, Local).
 _SCATTER_MODE = dr.ReduceMode.Direct
+#: A power grid of at most this many float64 entries adds splats into a copy per thread
+#: (ReduceMode.Expand): at N = 4 the centre splat of 32,768 source texels into 96 texels took
+#: 21 ms of contended atomics (kernel history), a copy per thread far less.
+_EXPAND_ENTRIES = 1 << 20
 #: A bake's passes over the strata run on at least this many lanes where the target has
 #: fewer texels (four of the CPU backend's blocks of 16384 lanes).
 MIN_LANES = 65536
@@ -121,7 +133,10 @@ class PowerGrid:
 
     def add_to_slot(self, slot: mi.UInt32, power: mi.Color3f, active=True) -> None:
         """Add ``power`` (radiance x sr, per channel) to receiving texels ``slot`` (from :meth:`slot_of`)."""
-        dr.scatter_reduce(dr.ReduceOp.Add, self._power, mi.Vector4d(power.x, power.y, power.z, 0.0), slot, active)
+        # a small grid takes a copy per thread: thousands of splats into a few texels contend
+        mode = dr.ReduceMode.Expand if dr.width(self._power) <= _EXPAND_ENTRIES else _SCATTER_MODE
+        dr.scatter_reduce(dr.ReduceOp.Add, self._power, mi.Vector4d(power.x, power.y, power.z, 0.0), slot, active,
+                          mode=mode)
 
     def add(self, d_map: mi.Vector3f, power: mi.Color3f, active=True) -> None:
         """Add ``power`` (radiance x sr, per channel) at unit map-frame directions ``d_map``."""
@@ -161,22 +176,38 @@ _PREPARED = weakref.WeakKeyDictionary()
 
 
 class _Prepared:
-    """What every bake of a source level reads, made once: ``owner`` (mi.UInt32, the texel each
-    entry of its padded storage stands for, :func:`padded_owners`), ``power`` (mi.Color3f, each
-    texel's ``L_n Ω_n``) and ``centre`` (mi.Vector3f, each texel's centre direction in its map
-    frame, onto the valid region for a disc's rim texel whose centre lies off the disc)."""
+    """What every bake of a source level reads, made once. Per texel: ``power`` (mi.Color3f,
+    ``L_n Ω_n``), ``lit`` (power in some channel), ``centre`` (mi.Vector3f, its centre
+    direction in its map frame, onto the valid region for a disc's rim texel whose centre lies
+    off the disc) and ``tally`` (mi.UInt32: the entry of the padded storage, one past its end,
+    that adds up what every entry standing for the texel met: its own where it stands for it,
+    another that does, or for a texel that none stands for the spare entry past the end, which
+    stays 0). Per entry of the padded storage: ``owner_tally`` (the tally of the texel it
+    stands for, :func:`padded_owners`) and ``entry_power`` (that texel's power); ``extra``:
+    the entries that are not their texel's tally."""
 
     def __init__(self, env):
         power = env.texels.reshape(-1, 3).astype(np.float64) * env.solid_angles().reshape(-1, 1)
-        self.owner = mi.UInt32(padded_owners(env).astype(np.uint32))
-        self.power = mi.Color3f(*(mi.Float(power[:, c].astype(np.float32)) for c in range(3)))
+        owner = padded_owners(env)
         p, (faces, h, w) = env.param, env.shape
         face, row, col = np.unravel_index(np.arange(faces * h * w), (faces, h, w))
+        top, bottom, left, right = p.padding
+        own = (face * (h + top + bottom) + row + top) * (w + left + right) + col + left
+        tally = np.full(faces * h * w, owner.size)  # the spare entry
+        tally[owner] = np.arange(owner.size)
+        tally = np.where(owner[own] == np.arange(own.size), own, tally)
+        owner_tally = tally[owner]
+        self.tally = mi.UInt32(tally.astype(np.uint32))
+        self.owner_tally = mi.UInt32(owner_tally.astype(np.uint32))
+        self.extra = mi.UInt32(np.flatnonzero(owner_tally != np.arange(owner.size)).astype(np.uint32))
+        self.power = mi.Color3f(*(mi.Float(power[:, c].astype(np.float32)) for c in range(3)))
+        self.entry_power = mi.Color3f(*(mi.Float(power[owner, c].astype(np.float32)) for c in range(3)))
+        self.lit = mi.Bool(power.max(axis=1) > 0.0)
         ub, vb = p.texel_bounds((h, w))
         f = mi.UInt32(face.astype(np.uint32))
         uv = mi.Point2f(mi.Float(0.5 * (ub[col] + ub[col + 1])), mi.Float(0.5 * (vb[row] + vb[row + 1])))
         self.centre = p.map_to_direction(f, p.onto_valid(f, uv))
-        dr.eval(self.owner, self.power, self.centre)
+        dr.eval(self.tally, self.owner_tally, self.extra, self.power, self.entry_power, self.lit, self.centre)
 
 
 def _prepared(env) -> _Prepared:
@@ -270,7 +301,8 @@ def resample_map(env, p: Parameterization, resolution: int, samples: int, to_tar
     to_target : mi.Transform4f, optional
         Rotation from the source's map frame to the target's (None: the same frame).
     filter : {'bilinear', 'nearest'}
-        The source's reconstruction, whose taps share out each texel's power.
+        The source's reconstruction, whose taps share out each texel's power (none where
+        the source level is far finer than the strata and every texel lands at its centre).
 
     Returns
     -------
@@ -279,23 +311,30 @@ def resample_map(env, p: Parameterization, resolution: int, samples: int, to_tar
         the source's to float rounding.
     """
     src = source_level(env, p, resolution, samples)
-    to_source = None if to_target is None else to_target.inverse()
     prepared = _prepared(src)
+    grid = PowerGrid(p, resolution)
+    if src.texel_count >= LEVEL_TEXELS_PER_STRATUM * p.texel_count(resolution) * samples * samples:
+        # far finer than the strata: every texel at its centre (module docstring)
+        grid.add(_rotate(to_target, prepared.centre), prepared.power)
+        return grid.radiance()
+    to_source = None if to_target is None else to_target.inverse()
     taps = _SourceTaps(src, filter)
-    met_entry = dr.zeros(mi.Float, dr.width(prepared.owner))  # pass one, per padded entry
+    met_entry = dr.zeros(mi.Float, dr.width(prepared.owner_tally) + 1)  # pass one, per padded entry; the spare
 
     def meet(d, stratum_omega):
         for index, weight in zip(*taps(d)):
             dr.scatter_reduce(dr.ReduceOp.Add, met_entry, weight * stratum_omega, index, mode=_SCATTER_MODE)
 
     _over_target_strata(p, resolution, samples, to_source, meet)
-    # W_n: what the entries standing for texel n met
-    met = dr.zeros(mi.Float, dr.width(prepared.power))
-    dr.scatter_reduce(dr.ReduceOp.Add, met, met_entry, prepared.owner)
-    # P_n / W_n per padded entry, in one kernel
-    entry_met = dr.gather(mi.Float, met, prepared.owner)
-    per_met = dr.select(entry_met > 0.0, dr.gather(mi.Color3f, prepared.power, prepared.owner) / entry_met, 0.0)
-    # interleaved four to an entry (the fourth unused), so that a stratum reads a tap in one packet gather
+    # W_n, in texel n's tally: what the other entries standing for it met joins it there
+    extra = dr.gather(mi.Float, met_entry, prepared.extra)
+    dr.eval(extra)
+    dr.scatter_reduce(dr.ReduceOp.Add, met_entry, extra, dr.gather(mi.UInt32, prepared.owner_tally, prepared.extra),
+                      mode=_SCATTER_MODE)
+    # P_n / W_n per padded entry, interleaved four to an entry (the fourth unused), so that a
+    # stratum reads a tap in one packet gather
+    entry_met = dr.gather(mi.Float, met_entry, prepared.owner_tally)
+    per_met = dr.select(entry_met > 0.0, prepared.entry_power / entry_met, 0.0)
     packed = dr.ravel(mi.Vector4f(per_met.x, per_met.y, per_met.z, 0.0))
     dr.eval(packed)
 
@@ -306,14 +345,10 @@ def resample_map(env, p: Parameterization, resolution: int, samples: int, to_tar
             value += mi.Color3f(tap.x, tap.y, tap.z) * (weight * stratum_omega)
         return value
 
-    grid = PowerGrid(p, resolution)
     grid.add_per_texel(_over_target_strata(p, resolution, samples, to_source, share))
     # a texel that no stratum met puts its power at its centre
-    # (only those: once the strata are finer than the source's texels, few or none)
-    missed = dr.compress((met <= 0.0) & dr.any(prepared.power > 0.0))
-    if dr.width(missed):
-        grid.add(_rotate(to_target, dr.gather(mi.Vector3f, prepared.centre, missed)),
-                 dr.gather(mi.Color3f, prepared.power, missed))
+    missed = prepared.lit & (dr.gather(mi.Float, met_entry, prepared.tally) <= 0.0)
+    grid.add(_rotate(to_target, prepared.centre), prepared.power, missed)
     return grid.radiance()
 
 
