@@ -30,9 +30,15 @@ from .kernels import index_in_range, is_direction, mip_levels
 from .param.base import Parameterization, dilate_invalid
 from .param.latlong import LatLong
 from .resample import PowerGrid, resample_map
-from .sources import ConcentratedSource, MapSource, is_builtin, parse_builtin, source_function
+from .sources import (DISC_SAMPLED, ConcentratedSource, MapSource, is_builtin, parse_builtin, source_function,
+                      sunsky_of_emitter)
 
 FILTERS = ("nearest", "bilinear", "mipmap")
+#: The smooth part of a source with concentrated features (a sky beside its sun) is sampled
+#: with at least this many strata along a face edge: Mitsuba's sunsky is black below its
+#: horizon and steep around its sun, and 4 x 4 strata at N = 8 missed 0.2-0.9 % of its sky's
+#: power (16 x 16: 0.02-0.1 %, 32 x 32: 0.01-0.03 %, cube and lat-long, 3 suns).
+SMOOTH_STRATA = 256
 #: The filters a map is looked up with when it is the source of a bake.
 SOURCE_FILTERS = ("nearest", "bilinear")
 
@@ -313,7 +319,10 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
       ``samples`` = 1 a texel holds the source's value at its centre (0 off the valid
       region). A ConcentratedSource's cones (suns, far smaller than a texel) are integrated
       exactly instead: 64 x 64 stratified directions over each cone, each carrying its share
-      of the cone's power into the texel it falls in (see :func:`splat_cones`).
+      of the cone's power into the texel it falls in (see :func:`splat_cones`); the smooth part
+      then takes at least SMOOTH_STRATA strata along a face edge. A Mitsuba ``sunsky`` emitter
+      is such a source (:func:`mi_envmap.sources.sunsky_of_emitter`); any other Mitsuba emitter
+      but ``envmap`` is point-sampled as a function (``constant`` is then exact).
 
     Parameters
     ----------
@@ -338,7 +347,7 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
 
     p = check_grid(param, resolution, samples)
     frame = scalar_transform(to_world)
-    source = map_of_envmap_emitter(source) or source
+    source = map_of_envmap_emitter(source) or sunsky_of_emitter(source) or source
     if isinstance(source, EnvMap):
         if filter not in SOURCE_FILTERS:
             raise InputError(f"unknown source filter {filter!r}; choose nearest or bilinear")
@@ -349,6 +358,8 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
     concentrated = isinstance(source, ConcentratedSource)
     radiance = source_function(source.smooth if concentrated else source, filter)
     faces, h, w = p.shape(resolution)
+    if concentrated:  # a sky's horizon and aureole: strata no coarser than 1/SMOOTH_STRATA of a face
+        samples = max(samples, -(-SMOOTH_STRATA // resolution))
     value, weight = _area_filter(p, radiance, resolution, samples, _jit_rotation(frame))
     dr.eval(value, weight)  # one kernel for all outputs
     texels = np.array(value).T.astype(np.float32).reshape(faces, h, w, 3)
@@ -452,19 +463,22 @@ def _area_filter(p: Parameterization, radiance, resolution: int, samples: int, t
 
 def splat_cones(texels: np.ndarray, p: Parameterization, cones, frame, per_axis: int = 64) -> np.ndarray:
     """Add each cone's power to the texels it falls in, exactly to its own sampling:
-    ``per_axis²`` stratified directions uniform over the cone, each carrying
-    L(d) Ω_cone / count into the texel that holds it (a :class:`~mi_envmap.resample.PowerGrid`:
-    a rim sliver pools with its nearest receiving texel), divided by that texel's solid angle.
+    ``per_axis²`` stratified directions uniform over the cone (over a sun's disc, strictly
+    inside it: :attr:`~mi_envmap.sources.Cone.disc_half_angle`), each carrying
+    L(d) Ω / count (Ω the cone's or the disc's exact solid angle) into the texel that holds it
+    (a :class:`~mi_envmap.resample.PowerGrid`: a rim sliver pools with its nearest receiving
+    texel), divided by that texel's solid angle.
     """
     grid = PowerGrid(p, texels.shape[1])
     world_to_map = _jit_rotation(frame.inverse())
     a, b = np.meshgrid((np.arange(per_axis) + 0.5) / per_axis, (np.arange(per_axis) + 0.5) / per_axis)
     strata = mi.Point2f(a.ravel().astype(np.float32), b.ravel().astype(np.float32))
     for cone in cones:
-        cos_max = float(np.cos(cone.half_angle))
-        local = mi.warp.square_to_uniform_cone(strata, cos_max)
+        disc = cone.disc_half_angle
+        local = mi.warp.square_to_uniform_cone(strata, float(np.cos(cone.half_angle if disc is None
+                                                                    else DISC_SAMPLED * disc)))
         d = mi.Frame3f(mi.Vector3f(*cone.axis)).to_world(local)
-        cone_omega = 2.0 * np.pi * (1.0 - cos_max)
+        omega = 4.0 * np.pi * np.sin(0.5 * (cone.half_angle if disc is None else disc)) ** 2  # 2π(1 - cos)
         value = source_function(cone.radiance)(d)
-        grid.add(d if world_to_map is None else world_to_map @ d, value * (cone_omega / dr.width(d)))
+        grid.add(d if world_to_map is None else world_to_map @ d, value * (omega / dr.width(d)))
     return (texels.astype(np.float64) + grid.radiance()).astype(np.float32)

@@ -28,7 +28,7 @@ import mitsuba as mi
 from .errors import InputError
 
 __all__ = ["BUILTINS", "MapSource", "Cone", "ConcentratedSource", "source_function", "test_source",
-           "sunsky_emitter", "sunsky_source", "sunsky_options", "parse_builtin", "check_source",
+           "sunsky_emitter", "sunsky_source", "sunsky_of_emitter", "check_sunsky_parts", "sunsky_options", "parse_builtin", "check_source",
            "is_builtin", "direction_from_angles", "builtin_test_environment", "sun_panorama_texels"]
 
 #: Names accepted after ``builtin:``, with a line each for ``--help``.
@@ -117,6 +117,15 @@ class Cone:
     axis: tuple[float, float, float]
     half_angle: float
     radiance: object  # a function of world direction, or a Mitsuba emitter
+    #: a sun: the half-angle (rad) of the uniform disc it is, inside ``half_angle``. bake then
+    #: samples it strictly inside (DISC_SAMPLED of its radius) with the disc's exact solid angle,
+    #: so that Mitsuba's float32 rim test, which decides about 0.5 % of a 0.5-degree disc's
+    #: solid angle, does not; None: the whole cone, sampled uniformly.
+    disc_half_angle: float | None = None
+
+
+#: How far out from its axis a disc's samples reach, as a share of its radius.
+DISC_SAMPLED = 0.99
 
 
 @dataclass
@@ -188,8 +197,76 @@ def sunsky_source(elevation: float = 30.0, azimuth: float = 60.0, turbidity: flo
     axis = tuple(float(c) for c in direction_from_angles(azimuth, elevation))
     sky = sunsky_emitter(elevation, azimuth, turbidity, sun_scale=0.0)
     sun = sunsky_emitter(elevation, azimuth, turbidity, sky_scale=0.0)
-    return ConcentratedSource(smooth=sky, cones=[Cone(axis, SUNSKY_SUN_HALF_ANGLE * 1.05, sun)],
+    return ConcentratedSource(smooth=sky, cones=[Cone(axis, SUNSKY_SUN_HALF_ANGLE * 1.05, sun, SUNSKY_SUN_HALF_ANGLE)],
                               full=sunsky_emitter(elevation, azimuth, turbidity), name="builtin:sunsky")
+
+
+#: What :func:`sunsky_of_emitter` reads of a sunsky that mi.traverse does not expose.
+_SUNSKY_STRING_FIELDS = {"sun_aperture": r"Sun aperture = ([0-9.eE+-]+)", "complex_sun": r"Complex sun model = (\w+)"}
+#: The rebuilt sky plus sun must give the emitter's radiance to this relative difference.
+SUNSKY_REBUILD_TOLERANCE = 1e-4
+
+
+def sunsky_of_emitter(emitter) -> ConcentratedSource | None:
+    """A Mitsuba ``sunsky`` emitter (any frame, sun, turbidity, albedo, aperture and scales) as
+    a ConcentratedSource, so that bake integrates its sun exactly as it does builtin:sunsky's:
+    two copies rebuilt from its parameters (mi.traverse: to_world, sun_direction, turbidity,
+    albedo, sun_scale, sky_scale; its description: the sun's aperture and model), one with the
+    sun off, one with the sky off. None for any other object.
+
+    Raises InputError where the copies' sum differs from the emitter's radiance by more than
+    SUNSKY_REBUILD_TOLERANCE (relative) at 4,096 directions over the sphere and 256 in its sun,
+    off its rim (a parameter this cannot read): its sun cannot be kept apart.
+    """
+    import re
+
+    import numpy as np
+
+    if not isinstance(emitter, mi.Emitter) or emitter.class_name() != "SunskyEmitter":
+        return None
+    found, text = mi.traverse(emitter), str(emitter)  # (sunsky takes a uniform albedo only)
+    strings = {k: re.search(pattern, text) for k, pattern in _SUNSKY_STRING_FIELDS.items()}
+    if not all(strings.values()):
+        raise InputError("this sunsky emitter does not describe its sun's aperture and model, which its "
+                         "exact sun needs (Mitsuba 3.9's description does)")
+    albedo = np.array(found["albedo.value"], dtype=np.float64).ravel()
+    axis = np.array(found["sun_direction"], dtype=np.float64).ravel()
+    axis /= np.linalg.norm(axis)
+    from .envmap import scalar_transform  # envmap builds on this module
+
+    common = {"type": "sunsky", "to_world": scalar_transform(found["to_world"]),
+              "sun_direction": [float(c) for c in axis], "turbidity": float(dr.ravel(found["turbidity"])[0]),
+              "albedo": {"type": "rgb", "value": [float(a) for a in np.broadcast_to(albedo, 3)]},
+              "sun_aperture": float(strings["sun_aperture"].group(1)),
+              "complex_sun": strings["complex_sun"].group(1) == "true"}
+    sun_scale, sky_scale = float(found["sun_scale"]), float(found["sky_scale"])
+    sky = mi.load_dict({**common, "sun_scale": 0.0, "sky_scale": sky_scale})
+    sun = mi.load_dict({**common, "sun_scale": sun_scale, "sky_scale": 0.0})
+    half_angle = math.radians(common["sun_aperture"] / 2.0)
+    check_sunsky_parts(emitter, sky, sun, axis, half_angle)
+    return ConcentratedSource(smooth=sky, cones=[Cone(tuple(float(c) for c in axis), half_angle * 1.05, sun, half_angle)],
+                              full=emitter, name="sunsky emitter")
+
+
+def check_sunsky_parts(emitter, sky, sun, axis, half_angle: float) -> None:
+    """InputError unless the emitters ``sky`` + ``sun`` give ``emitter``'s radiance, the sun a disc
+    of ``half_angle`` (rad) about unit ``axis`` (:func:`sunsky_of_emitter`)."""
+    import numpy as np
+
+    k = np.arange(4096) + 0.5  # a Fibonacci sphere
+    z, phi = 1.0 - 2.0 * k / k.size, math.pi * (1.0 + math.sqrt(5.0)) * k
+    r = np.sqrt(1.0 - z * z)
+    sphere = np.stack([r * np.cos(phi), r * np.sin(phi), z], -1)
+    frame = mi.Frame3f(mi.Vector3f(*(float(c) for c in axis)))
+    disc = mi.warp.square_to_uniform_cone(mi.Point2f(*np.random.default_rng(0).random((2, 256)).astype(np.float32)),
+                                          math.cos(0.95 * half_angle))  # off its rim, where rounding decides
+    d = mi.Vector3f(*np.concatenate([sphere.T, np.array(frame.to_world(disc))], axis=1).astype(np.float32))
+    full = np.array(source_function(emitter)(d))
+    rebuilt = np.array(source_function(sky)(d) + source_function(sun)(d))
+    worst = float(np.max(np.abs(rebuilt - full) / np.maximum(np.abs(full), 1e-6)))
+    if not worst <= SUNSKY_REBUILD_TOLERANCE:
+        raise InputError(f"this sunsky emitter's sun cannot be kept apart from its sky (rebuilt from its "
+                         f"parameters it differs by {worst:.2g} relative); bake a map of it instead")
 
 
 SUNSKY_DEFAULTS = {"elevation": 30.0, "azimuth": 60.0, "turbidity": 3.0}

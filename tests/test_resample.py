@@ -121,3 +121,56 @@ def test_6_indices_in_range_under_jit_debug():
             dr.eval(dr.gather(mi.Float, mi.Float([1.0, 2.0]), mi.UInt32(5)))
     finally:
         dr.set_flag(dr.JitFlag.Debug, False)
+
+
+# 7. a Mitsuba sunsky emitter keeps its sun ---------------------------------------------------
+def sunsky_dict(axis, aperture: float) -> dict:
+    """A sunsky turned away from builtin:sunsky's frame, with its own sun and sky."""
+    return {"type": "sunsky", "to_world": mi.ScalarTransform4f().rotate([1, 0, 0], -70).rotate([0, 0, 1], 20),
+            "sun_direction": [float(c) for c in axis], "sun_aperture": aperture, "turbidity": 4.0,
+            "albedo": {"type": "rgb", "value": [0.2, 0.3, 0.4]}}
+
+
+def converged_sunsky_power(axis, aperture: float) -> np.ndarray:
+    """Its sky baked with 8 x 8 strata into a lat-long map of 256 rows (point samples of the sun-free
+    copy), plus its uniform sun: the radiance inside the disc times the disc's solid angle."""
+    from mi_envmap.sources import source_function
+
+    sky = mi.load_dict({**sunsky_dict(axis, aperture), "sun_scale": 0.0})
+    sun = mi.load_dict({**sunsky_dict(axis, aperture), "sky_scale": 0.0})
+    half = math.radians(aperture / 2.0)
+    r = 0.9 * half * np.sqrt((np.arange(64) + 0.5) / 64)  # rings of equal area, off the rim
+    phi = 2.0 * math.pi * (np.arange(64) + 0.5) / 64
+    radius, angle = (a.ravel() for a in np.meshgrid(r, phi))
+    local = np.stack([np.sin(radius) * np.cos(angle), np.sin(radius) * np.sin(angle), np.cos(radius)])
+    frame = mi.Frame3f(mi.Vector3f(*(float(c) for c in axis)))
+    inside = np.array(source_function(sun)(frame.to_world(mi.Vector3f(*local.astype(np.float32))))).mean(axis=1)
+    return bake(source_function(sky), "latlong", 256, samples=8).power() + inside * 4 * math.pi * math.sin(half / 2) ** 2
+
+
+@pytest.mark.parametrize("aperture", [0.5358, 1.5])
+def test_7_mitsuba_sunsky_keeps_its_power_at_n8(aperture):
+    """Within 0.1 % of its converged power in three parameterizations at N = 8; the control, the
+    same emitter point-sampled as a function (how bake took it before), is off by far more."""
+    from mi_envmap.sources import source_function
+
+    axis = np.array([0.3, 0.8, -0.52]) / np.linalg.norm([0.3, 0.8, -0.52])
+    emitter = mi.load_dict(sunsky_dict(axis, aperture))
+    converged = converged_sunsky_power(axis, aperture)
+    for name in ("cube", "latlong", "sphere"):
+        assert float(np.abs(bake(emitter, name, 8).power() / converged - 1).max()) < 1e-3, name
+    assert float(np.abs(bake(source_function(emitter), "cube", 8).power() / converged - 1).max()) > 1e-2
+
+
+def test_7b_parts_that_do_not_make_the_emitter_are_refused():
+    """The check behind the sun kept apart: the parts of another sunsky (turbidity 2, not 4) fail it."""
+    from mi_envmap.errors import InputError
+    from mi_envmap.sources import check_sunsky_parts
+
+    axis = [0.0, 1.0, 0.0]
+    emitter = mi.load_dict(sunsky_dict(axis, 0.5358))
+    parts = [mi.load_dict({**sunsky_dict(axis, 0.5358), "turbidity": t, off: 0.0})
+             for t, off in ((4.0, "sun_scale"), (4.0, "sky_scale"), (2.0, "sun_scale"))]
+    check_sunsky_parts(emitter, parts[0], parts[1], axis, math.radians(0.5358 / 2))
+    with pytest.raises(InputError, match="cannot be kept apart"):
+        check_sunsky_parts(emitter, parts[2], parts[1], axis, math.radians(0.5358 / 2))
