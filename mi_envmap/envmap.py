@@ -38,7 +38,10 @@ FILTERS = ("nearest", "bilinear", "mipmap")
 #: with at least this many strata along a face edge: Mitsuba's sunsky is black below its
 #: horizon and steep around its sun, and 4 x 4 strata at N = 8 missed 0.2-0.9 % of its sky's
 #: power (16 x 16: 0.02-0.1 %, 32 x 32: 0.01-0.03 %, cube and lat-long, 3 suns).
-SMOOTH_STRATA = 256
+SMOOTH_STRATA = 128
+#: ... with at most this many strata per axis: the bake unrolls a row of strata, and 64
+#: unrolled sunsky lookups took minutes to compile.
+SMOOTH_SAMPLES_MAX = 16
 #: The filters a map is looked up with when it is the source of a bake.
 SOURCE_FILTERS = ("nearest", "bilinear")
 
@@ -320,7 +323,7 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
       region). A ConcentratedSource's cones (suns, far smaller than a texel) are integrated
       exactly instead: 64 x 64 stratified directions over each cone, each carrying its share
       of the cone's power into the texel it falls in (see :func:`splat_cones`); the smooth part
-      then takes at least SMOOTH_STRATA strata along a face edge. A Mitsuba ``sunsky`` emitter
+      then takes at least SMOOTH_STRATA strata along a face edge (up to SMOOTH_SAMPLES_MAX per texel). A Mitsuba ``sunsky`` emitter
       is such a source (:func:`mi_envmap.sources.sunsky_of_emitter`); any other Mitsuba emitter
       but ``envmap`` is point-sampled as a function (``constant`` is then exact).
 
@@ -359,7 +362,7 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
     radiance = source_function(source.smooth if concentrated else source, filter)
     faces, h, w = p.shape(resolution)
     if concentrated:  # a sky's horizon and aureole: strata no coarser than 1/SMOOTH_STRATA of a face
-        samples = max(samples, -(-SMOOTH_STRATA // resolution))
+        samples = max(samples, min(SMOOTH_SAMPLES_MAX, -(-SMOOTH_STRATA // resolution)))
     value, weight = _area_filter(p, radiance, resolution, samples, _jit_rotation(frame))
     dr.eval(value, weight)  # one kernel for all outputs
     texels = np.array(value).T.astype(np.float32).reshape(faces, h, w, 3)
