@@ -34,14 +34,6 @@ from .sources import (DISC_SAMPLED, ConcentratedSource, MapSource, is_builtin, p
                       sunsky_of_emitter)
 
 FILTERS = ("nearest", "bilinear", "mipmap")
-#: The smooth part of a source with concentrated features (a sky beside its sun) is sampled
-#: with at least this many strata along a face edge: Mitsuba's sunsky is black below its
-#: horizon and steep around its sun, and 4 x 4 strata at N = 8 missed 0.2-0.9 % of its sky's
-#: power (16 x 16: 0.02-0.1 %, 32 x 32: 0.01-0.03 %, cube and lat-long, 3 suns).
-SMOOTH_STRATA = 128
-#: ... with at most this many strata per axis: the bake unrolls a row of strata, and 64
-#: unrolled sunsky lookups took minutes to compile.
-SMOOTH_SAMPLES_MAX = 16
 #: The filters a map is looked up with when it is the source of a bake.
 SOURCE_FILTERS = ("nearest", "bilinear")
 
@@ -322,8 +314,7 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
       ``samples`` = 1 a texel holds the source's value at its centre (0 off the valid
       region). A ConcentratedSource's cones (suns, far smaller than a texel) are integrated
       exactly instead: 64 x 64 stratified directions over each cone, each carrying its share
-      of the cone's power into the texel it falls in (see :func:`splat_cones`); the smooth part
-      then takes at least SMOOTH_STRATA strata along a face edge (up to SMOOTH_SAMPLES_MAX per texel). A Mitsuba ``sunsky`` emitter
+      of the cone's power into the texel it falls in (see :func:`splat_cones`). A Mitsuba ``sunsky`` emitter
       is such a source (:func:`mi_envmap.sources.sunsky_of_emitter`); any other Mitsuba emitter
       but ``envmap`` is point-sampled as a function (``constant`` is then exact).
 
@@ -361,8 +352,6 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
     concentrated = isinstance(source, ConcentratedSource)
     radiance = source_function(source.smooth if concentrated else source, filter)
     faces, h, w = p.shape(resolution)
-    if concentrated:  # a sky's horizon and aureole: strata no coarser than 1/SMOOTH_STRATA of a face
-        samples = max(samples, min(SMOOTH_SAMPLES_MAX, -(-SMOOTH_STRATA // resolution)))
     value, weight = _area_filter(p, radiance, resolution, samples, _jit_rotation(frame))
     dr.eval(value, weight)  # one kernel for all outputs
     texels = np.array(value).T.astype(np.float32).reshape(faces, h, w, 3)

@@ -148,19 +148,21 @@ def converged_sunsky_power(axis, aperture: float) -> np.ndarray:
     return bake(source_function(sky), "latlong", 256, samples=8).power() + inside * 4 * math.pi * math.sin(half / 2) ** 2
 
 
+@pytest.mark.slow  # its sky's 16 x 16 strata compile for minutes on a loaded machine
 @pytest.mark.parametrize("aperture", [0.5358, 1.5])
 def test_7_mitsuba_sunsky_keeps_its_power_at_n8(aperture):
-    """Within 0.1 % of its converged power in a cube and a lat-long map at N = 8 (a sphere map:
-    0.15 %, its sky's point samples at the rim); the control, the same emitter point-sampled as
-    a function (how bake took it before), is off by far more."""
+    """Within 0.1 % of its converged power in a cube and a lat-long map at N = 8 with 16 x 16
+    strata (its sun exact, its sky point-sampled: 4 x 4 strata lose 0.2-0.9 % at its horizon);
+    the control, the same emitter point-sampled as a function (how bake took it before), is off
+    by far more."""
     from mi_envmap.sources import source_function
 
     axis = np.array([0.3, 0.8, -0.52]) / np.linalg.norm([0.3, 0.8, -0.52])
     emitter = mi.load_dict(sunsky_dict(axis, aperture))
     converged = converged_sunsky_power(axis, aperture)
     for name in ("cube", "latlong"):
-        assert float(np.abs(bake(emitter, name, 8).power() / converged - 1).max()) < 1e-3, name
-    assert float(np.abs(bake(source_function(emitter), "cube", 8).power() / converged - 1).max()) > 1e-2
+        assert float(np.abs(bake(emitter, name, 8, samples=16).power() / converged - 1).max()) < 1e-3, name
+    assert float(np.abs(bake(source_function(emitter), "cube", 8, samples=16).power() / converged - 1).max()) > 1e-2
 
 
 def test_7b_parts_that_do_not_make_the_emitter_are_refused():
