@@ -510,6 +510,20 @@ def _start(cwd: Path, *argv, tmpdir: Path | None = None) -> subprocess.Popen:
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
+def _catches_sigterm(proc: subprocess.Popen) -> bool:
+    """Whether ``proc`` catches SIGTERM: its command's handlers of Ctrl-C and SIGTERM are
+    in place (Python alone catches only SIGINT), so that a signal sent now reaches them
+    however slowly the process started (a fixed sleep does not, on a loaded machine)."""
+    status = Path(f"/proc/{proc.pid}/status")
+    if not status.parent.parent.joinpath("self", "status").is_file():
+        pytest.skip("no /proc to read a process's caught signals from")
+    try:
+        caught = int(re.search(r"SigCgt:\s*([0-9a-f]+)", status.read_text()).group(1), 16)
+    except OSError:  # it ended meanwhile
+        return False
+    return bool(caught >> (signal.SIGTERM - 1) & 1)
+
+
 def _interrupt(proc: subprocess.Popen, timeout: float = 60.0, signum=signal.SIGINT) -> tuple[int, str]:
     proc.send_signal(signum)
     try:
@@ -530,7 +544,8 @@ def test_6_ctrl_c_in_a_long_bake(home):
     watcher ends the process after the grace period."""
     before = snapshot(home)
     proc = _start(home, "convert", "builtin:test", "big.exr", "--to", "cube", "--res", "512", "--samples", "64")
-    time.sleep(3.0)
+    _wait_for(proc, lambda: _catches_sigterm(proc), "its signal handlers")
+    time.sleep(3.0)  # then into the bake's kernel
     assert proc.poll() is None, "the bake ended before Ctrl-C"
     start = time.perf_counter()
     status, err = _interrupt(proc)
@@ -593,7 +608,8 @@ def test_6c_ctrl_c_in_a_capture(home):
     before = snapshot(home)
     proc = _start(home, "capture", "scenes/scene.xml", "--at", "0,0,0.5", "--to", "cube", "--res", "128",
                   "--spp", "4096", "-o", "probe.exr")
-    time.sleep(3.0)
+    _wait_for(proc, lambda: _catches_sigterm(proc), "its signal handlers")
+    time.sleep(3.0)  # then into the capture's kernels
     assert proc.poll() is None, "the capture ended before Ctrl-C"
     status, err = _interrupt(proc)
     assert_one_line(status, err, None, r"^mi-envmap: error: interrupted$", want_status=130)
