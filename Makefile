@@ -15,6 +15,11 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.mi-envmap-installed
 PYTEST_ARGS ?=
+# Test processes (pytest-xdist): one per core by default; TEST_WORKERS=0 runs the tests in
+# pytest's own process. worksteal: an idle worker takes tests queued on a busy one, so
+# that a file of long tests does not leave the other core idle.
+TEST_WORKERS ?= auto
+XDIST = -n $(TEST_WORKERS) --dist worksteal
 
 .DEFAULT_GOAL := help
 .PHONY: help venv demo test test-fast test-jit-debug bench clean distclean
@@ -47,10 +52,10 @@ demo: venv
 	$(VENV)/bin/mi-envmap demo --force
 
 test: venv chromium
-	$(PY) -m pytest -q $(PYTEST_ARGS)
+	$(PY) -m pytest -q $(XDIST) $(PYTEST_ARGS)
 
 test-fast: venv
-	$(PY) -m pytest -q -m 'not slow' $(PYTEST_ARGS)
+	$(PY) -m pytest -q $(XDIST) -m 'not slow' $(PYTEST_ARGS)
 
 # Dr.Jit's debug mode (tests/conftest.py, MI_ENVMAP_JIT_DEBUG=1): every gather, scatter
 # and call index checked in the kernel; any report fails its test. The selection reaches
@@ -75,7 +80,7 @@ JIT_DEBUG_TESTS := \
 	tests/test_sweep.py::test_8_tiny_sweep_writes_its_report_and_plots
 
 test-jit-debug: venv
-	MI_ENVMAP_JIT_DEBUG=1 $(PY) -m pytest -q $(JIT_DEBUG_TESTS) $(PYTEST_ARGS)
+	MI_ENVMAP_JIT_DEBUG=1 $(PY) -m pytest -q $(XDIST) $(JIT_DEBUG_TESTS) $(PYTEST_ARGS)
 
 bench: venv
 	@shopt -s nullglob; scripts=(bench/*.py); \
