@@ -32,6 +32,7 @@
 
 from __future__ import annotations
 
+import functools
 import gc
 import json
 from pathlib import Path
@@ -216,9 +217,15 @@ def _density_at_samples(result, count: int = 20000):
     return result.texel_density(1, tri, bary)
 
 
+@functools.cache
+def _made_elsewhere(fine: bool) -> dict:
+    """:func:`shapes.user_meshes`, made once per test process (the fine torus takes seconds)."""
+    return shapes.user_meshes(fine)
+
+
 def _user_mesh(tmp_path, name, fine=False):
     path = tmp_path / f"{name}.ply"
-    shapes.user_meshes(fine)[name].export(str(path), encoding="binary", include_attributes=True)
+    _made_elsewhere(fine)[name].export(str(path), encoding="binary", include_attributes=True)
     return path
 
 
@@ -268,7 +275,7 @@ LARGE_TRIANGLES = {"trimesh_box", "trimesh_cone", "trimesh_cylinder", "trimesh_a
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", list(shapes.user_meshes(fine=True)))
+@pytest.mark.parametrize("name", list(_made_elsewhere(fine=True)))
 def test_3i_every_mesh_made_elsewhere_maps_without_folds(tmp_path, name):
     """(slow) Every mesh of :func:`shapes.user_meshes` (the torus of the issue, R = 1,
     r = 0.35, 96 x 48 quads, among them): a map without folds and with density > 0 at
