@@ -1,7 +1,5 @@
 """``python -m mi_envmap``: the ``mi-envmap`` command line (see :mod:`mi_envmap.cli`)."""
 
-import sys
+from mi_envmap.entry import main
 
-from mi_envmap.cli import main
-
-sys.exit(main())
+main()

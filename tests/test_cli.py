@@ -323,3 +323,34 @@ def test_5_demo_compares_every_parameterization(capsys, tmp_path):
     texels = {c["texels"] for c in report["configurations"]}
     assert max(texels) / min(texels) < 1.05  # equal texel count
     assert str(folder / "report.html") in out
+
+
+# A signal while the program is still importing its command line (a second or more on a
+# busy machine): the import is made to receive SIGINT, deterministically.
+_SIGNAL_DURING_IMPORT = """
+import importlib.abc, os, signal, sys, time
+class SignalOnImport(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path, target=None):
+        if name == "mi_envmap.cli":
+            os.kill(os.getpid(), signal.SIG{sig})
+            time.sleep(0.5)
+        return None
+sys.meta_path.insert(0, SignalOnImport())
+sys.argv = ["mi-envmap", "--help"]
+{entry}
+"""
+
+
+@pytest.mark.parametrize("sig, status, word", [("INT", 130, "interrupted"), ("TERM", 143, "terminated")])
+def test_signal_while_the_program_starts_is_one_line(sig, status, word):
+    """The program's entry point (mi_envmap.entry, what ``mi-envmap`` and ``python -m
+    mi_envmap`` run) ends a signal during start-up with the one line and its status.
+    Control: calling mi_envmap.cli.main the old way shows Python's traceback instead."""
+    def run(entry):
+        code = _SIGNAL_DURING_IMPORT.format(sig=sig, entry=entry)
+        return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+
+    r = run("from mi_envmap.entry import main; main()")
+    assert (r.returncode, r.stderr) == (status, f"mi-envmap: error: {word}\n")
+    old = run("from mi_envmap.cli import main; sys.exit(main())")
+    assert old.returncode != status and f"mi-envmap: error: {word}" not in old.stderr
