@@ -26,7 +26,7 @@ import numpy as np
 
 from . import param as params
 from .errors import InputError
-from .kernels import index_in_range, is_direction, mip_levels
+from .kernels import index_in_range, is_direction, mip_levels, opaque_uint32
 from .param.base import Parameterization, dilate_invalid
 from .param.latlong import LatLong
 from .resample import PowerGrid, resample_map
@@ -121,13 +121,15 @@ class EnvMap(MapSource):
         self._tab_offset = mi.UInt32(offsets.astype(np.uint32))
         self._tab_h = mi.UInt32(np.array([s[0] for s in self._level_shape], dtype=np.uint32))
         self._tab_w = mi.UInt32(np.array([s[1] for s in self._level_shape], dtype=np.uint32))
+        # a level's sizes as opaque values, so that one kernel serves maps of every size
+        self._dims = [opaque_uint32(h, w, hp, wp, offset) for (h, w), (hp, wp), offset
+                      in zip(self._level_shape, self._padded_shape, self._level_offset)]
+        (self._level_count,) = opaque_uint32(len(levels))
 
     def _level_dims(self, level):
         """(h, w, padded h, padded w, offset) of a level: ints, or per-lane arrays."""
         if isinstance(level, int):
-            h, w = self._level_shape[level]
-            hp, wp = self._padded_shape[level]
-            return h, w, hp, wp, self._level_offset[level]
+            return self._dims[level]
         top, bottom, left, right = self.param.padding
         h = dr.gather(mi.UInt32, self._tab_h, level)
         w = dr.gather(mi.UInt32, self._tab_w, level)
@@ -205,11 +207,11 @@ class EnvMap(MapSource):
         """The mip-mapped lookup at the level where one texel covers ``footprint`` (sr)."""
         if footprint is None:
             raise InputError("the mipmap filter needs a footprint (solid angle per lookup)")
-        h0, w0 = self._level_shape[0]
+        h0, w0 = self._dims[0][:2]
         # level-0 texel solid angle at this point; one level up quadruples it
-        texel_omega = dr.maximum(self.param.jacobian(face, uv), 1e-6) / (h0 * w0)
+        texel_omega = dr.maximum(self.param.jacobian(face, uv), 1e-6) / mi.Float(h0 * w0)
         lod = 0.5 * dr.log2(dr.maximum(mi.Float(footprint), 1e-20) / texel_omega)
-        lo, hi, t = mip_levels(lod, len(self._levels))  # a NaN footprint reads level 0
+        lo, hi, t = mip_levels(lod, self._level_count)  # a NaN footprint reads level 0
         return dr.lerp(self._filtered(face, uv, "bilinear", lo), self._filtered(face, uv, "bilinear", hi), t)
 
     def eval(self, d_world: mi.Vector3f, filter: str = "bilinear", footprint=None) -> mi.Color3f:
@@ -351,7 +353,8 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
     faces, h, w = p.shape(resolution)
     value, weight = _area_filter(p, radiance, resolution, samples, _jit_rotation(frame))
     dr.eval(value, weight)  # one kernel for all outputs
-    texels = np.array(value).T.astype(np.float32).reshape(faces, h, w, 3)
+    # channel by channel: converting the Color3f at once compiles a kernel for each size
+    texels = np.stack([np.array(c) for c in value], axis=-1).astype(np.float32).reshape(faces, h, w, 3)
     if p.invalid_region is not None:
         # a rim texel that holds a sliver of the disc but none of the samples takes its
         # neighbours' value rather than black; texels off the disc stay 0
@@ -415,9 +418,10 @@ def _area_filter(p: Parameterization, radiance, resolution: int, samples: int, t
     faces, h, w = p.shape(resolution)
     ub, vb = p.texel_bounds((h, w))
     idx = dr.arange(mi.UInt32, faces * h * w)
-    face = idx // (h * w)
-    row = (idx // w) % h
-    col = idx % w
+    jit_w, jit_hw = opaque_uint32(w, h * w)  # one kernel for every grid size
+    face = idx // jit_hw
+    row = (idx - face * jit_hw) // jit_w
+    col = idx - (idx // jit_w) * jit_w
     u0 = dr.gather(mi.Float, mi.Float(ub[:-1]), col)
     du = dr.gather(mi.Float, mi.Float(np.diff(ub)), col)
     v0 = dr.gather(mi.Float, mi.Float(vb[:-1]), row)

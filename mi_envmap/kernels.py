@@ -33,6 +33,14 @@ def index_in_range(x, count) -> mi.UInt32:
     return mi.UInt32(dr.select(x >= 0.0, dr.minimum(x, mi.Float(count - 1)), 0.0))
 
 
+def opaque_uint32(*values: int) -> tuple:
+    """Each value (an int >= 0) as an opaque mi.UInt32: a kernel reads it as a parameter,
+    not as a constant, so that one kernel serves every value (sizes, offsets, counts)."""
+    out = tuple(mi.UInt32(v) for v in values)
+    dr.make_opaque(*out)
+    return out
+
+
 def is_direction(d: mi.Vector3f) -> mi.Bool:
     """Whether ``d`` names a direction: finite and non-zero (its squared norm in (0, inf)).
 

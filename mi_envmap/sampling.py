@@ -65,7 +65,7 @@ import mitsuba as mi
 import numpy as np
 
 from .errors import InputError, SetupError
-from .kernels import index_in_range
+from .kernels import index_in_range, opaque_uint32
 from .param.disc import onto_disc
 
 # Rec. 709 luminance, as mitsuba's luminance() for RGB
@@ -501,6 +501,74 @@ def _linear_inverse(a, b, extent, fraction):
     return dr.clip(dr.select(den > 0.0, 2.0 * q / den, fraction * extent), 0.0, extent)
 
 
+# --------------------------------------------------------------- picking a cell
+def _first_above(cdf, start, count, x, active):
+    """Per lane, the first index i in ``start .. start + count - 1`` with ``cdf[i] > x``
+    (``start + count`` where there is none), ``cdf`` non-decreasing there: a binary search
+    whose bounds are arrays, so that its kernel does not depend on the sizes."""
+
+    def halve(lo, hi):
+        mid = (lo + hi) >> 1
+        right = dr.gather(mi.Float, cdf, mid, active) <= x
+        return dr.select(right, mid + 1, lo), dr.select(right, hi, mid)
+
+    lo, hi = dr.while_loop(state=(mi.UInt32(start), mi.UInt32(start + count)),
+                           cond=lambda lo, hi: active & (lo < hi), body=halve, label="cell search")
+    return lo
+
+
+def _last_rises(cdf: np.ndarray) -> np.ndarray:
+    """Per row of a non-decreasing (rows, n) array, the last index where it rises above
+    the entry before it (0 before the first), or n - 1 where it never does."""
+    rises = np.diff(cdf, axis=1, prepend=0.0) > 0.0
+    n = cdf.shape[1]
+    return np.where(rises.any(axis=1), n - 1 - np.argmax(rises[:, ::-1], axis=1), n - 1).astype(np.uint32)
+
+
+class CellPicker:
+    """Picks a cell of a (rows, columns) grid of masses in proportion to its mass, as
+    ``mi.DiscreteDistribution2D.sample`` does, but with the grid's sizes as opaque values:
+    Mitsuba's compiles them into the kernel as constants, one kernel per map size."""
+
+    def __init__(self, mass: np.ndarray):
+        mass = np.asarray(mass, dtype=np.float64)
+        rows, cols = mass.shape
+        row_cdf = np.cumsum(mass.sum(axis=1)).astype(np.float32)
+        cdf = np.cumsum(mass, axis=1).astype(np.float32)  # within each row
+        # where a sample at the top of a range finds nothing above it: the last row (the
+        # last column of each row) whose range is not empty
+        last_row, last_col = _last_rises(row_cdf[None])[0], _last_rises(cdf)
+        self._row_cdf = mi.Float(row_cdf)
+        self._cdf = mi.Float(cdf.ravel())
+        self._total = mi.Float(float(row_cdf[-1]))
+        dr.make_opaque(self._row_cdf, self._cdf, self._total)
+        self._last_col = mi.UInt32(last_col)
+        dr.make_opaque(self._last_col)
+        self._rows, self._cols, self._last_row = opaque_uint32(rows, cols, int(last_row))
+
+    @staticmethod
+    def _reuse(cdf, index, start, x, active):
+        """Where ``x`` lies in the range of ``index`` (first of its run at ``start``), in [0, 1)."""
+        below = dr.select(index > start, dr.gather(mi.Float, cdf, dr.maximum(index, 1) - 1, active & (index > start)),
+                          0.0)
+        width = dr.gather(mi.Float, cdf, index, active) - below
+        return dr.clip(dr.select(width > 0.0, (x - below) / width, 0.0), 0.0, dr.one_minus_epsilon(mi.Float))
+
+    def sample(self, sample: mi.Point2f, active=True):
+        """Uniform ``sample`` -> (cell (column, row), None, the sample reused in [0, 1)²):
+        the row from ``sample.y``, the column in it from ``sample.x``."""
+        y = sample.y * self._total
+        row = dr.minimum(_first_above(self._row_cdf, 0, self._rows, y, active), self._last_row)
+        start = row * self._cols
+        row_total = dr.gather(mi.Float, self._cdf, start + self._cols - 1, active)
+        x = sample.x * row_total
+        index = dr.minimum(_first_above(self._cdf, start, self._cols, x, active),
+                           start + dr.gather(mi.UInt32, self._last_col, row, active))
+        reused = mi.Point2f(self._reuse(self._cdf, index, start, x, active),
+                            self._reuse(self._row_cdf, row, 0, y, active))
+        return mi.Vector2u(index - start, row), None, reused
+
+
 # --------------------------------------------------------------------- samplers
 class CellSampler:
     """Sampling density ``L D / total`` over the cells of every face (module
@@ -524,6 +592,8 @@ class CellSampler:
         self.faces = param.face_count
         self.grid = grid = cell_grid(param, n)
         self.rows, self.cols = grid.shape
+        # the same sizes as opaque values for the kernels: one kernel serves every N
+        self._rows, self._cols, self._width, self._height = opaque_uint32(self.rows, self.cols, grid.width, grid.height)
         lum = node_luminance(param, texels, grid)
         dens = density_nodes(param, n)
         pieces = piece_masses(param, grid, lum, dens)
@@ -564,8 +634,7 @@ class CellSampler:
         self._dens = mi.Float(dens.astype(np.float32).ravel())
         self._lines_u = mi.Float(grid.lines_u.astype(np.float32))
         self._lines_v = mi.Float(grid.lines_v.astype(np.float32))
-        self._distr = mi.DiscreteDistribution2D(
-            np.ascontiguousarray(mass.reshape(self.faces * self.rows, self.cols), dtype=np.float32))
+        self._distr = CellPicker(mass.reshape(self.faces * self.rows, self.cols))
         self._inv_total = mi.Float(1.0 / total)
         dr.make_opaque(self._lum, self._dens, self._lines_u, self._lines_v, self._inv_total)
         if self.disc:
@@ -581,9 +650,9 @@ class CellSampler:
     # ------------------------------------------------------------ cell data
     def _corners(self, face, ci, cj, active):
         """Local corner values (00, 10, 01, 11) of L and D for cell (ci, cj) of ``face``."""
-        stride = self.cols + 1
+        stride = self._cols + 1
         node = cj * stride + ci
-        base = face * ((self.rows + 1) * stride) + node
+        base = face * ((self._rows + 1) * stride) + node
         dbase = node if self._shared_density else base
         offsets = (0, 1, stride, stride + 1)
         lum = [dr.gather(mi.Float, self._lum, base + k, active) for k in offsets]
@@ -595,7 +664,7 @@ class CellSampler:
                 dr.gather(mi.Float, self._lines_v, cj, active), dr.gather(mi.Float, self._lines_v, cj + 1, active))
 
     @staticmethod
-    def _cell_index(x, count: int, extra, cells: int):
+    def _cell_index(x, count, extra, cells):
         """Cell column (or row) of x in [0, 1]: texel centres and extra lines at or below x
         (0 for a NaN x)."""
         index = index_in_range(x * count + 0.5, count + 1)
@@ -609,8 +678,8 @@ class CellSampler:
         [0, 1]^2; 0 off the valid region, for another face and where uv is NaN or infinite."""
         active = active & (face < self.faces) & dr.isfinite(uv.x) & dr.isfinite(uv.y)
         g = self.grid
-        ci = self._cell_index(uv.x, g.width, g.extra_u, self.cols)
-        cj = self._cell_index(uv.y, g.height, g.extra_v, self.rows)
+        ci = self._cell_index(uv.x, self._width, g.extra_u, self._cols)
+        cj = self._cell_index(uv.y, self._height, g.extra_v, self._rows)
         u0, u1, v0, v1 = self._cell_bounds(ci, cj, active)
         s = dr.clip((uv.x - u0) / (u1 - u0), 0.0, 1.0)
         t = dr.clip((uv.y - v0) / (v1 - v0), 0.0, 1.0)
@@ -630,14 +699,15 @@ class CellSampler:
     def sample(self, sample: mi.Point2f, active=True):
         """Uniform ``sample`` -> (face, uv, density in uv); uv always valid."""
         cell, _, rs = self._distr.sample(sample, active)
-        face = cell.y // self.rows
-        cj = cell.y - face * self.rows
+        # lanes that a symbolic call masks read its opaque values as 0: no division by 0
+        face = cell.y // dr.maximum(self._rows, 1)
+        cj = cell.y - face * self._rows
         ci = cell.x
         lum, dens = self._corners(face, ci, cj, active)
         u0, u1, v0, v1 = self._cell_bounds(ci, cj, active)
         if self.disc:
             # rim cells take the longer way, and only they (a symbolic branch skips it elsewhere)
-            index = (face * self.rows + cj) * self.cols + ci
+            index = (face * self._rows + cj) * self._cols + ci
             s, t, value = dr.if_stmt(
                 args=(), cond=dr.gather(mi.Bool, self._long_way, index, active),
                 true_fn=lambda: self._sample_rim_cell(lum, dens, (u0, u1, v0, v1), index, rs),
