@@ -29,8 +29,16 @@ it (the same expectation). Per emitter: the median relMSE without and with, and 
 per-seed ratio with / without: median and range. Compensation "helps ours as much as
 envmap" when the median ratio of each of ours is within the range of envmap's.
 
+Part 4 (``--part blocks``), time on a many-mesh scene with a real panorama: the scene of
+``bench/compare_cost.py`` (``--meshes`` diffuse boxes on a floor, Mitsuba's ``envmap`` on
+the Radiance panorama ``scenes/diffuse_blocks/sky.hdr``, 512 x 256 with a sun 1 degree
+across, scaled and turned), 128 x 128 px, 64 spp; Mitsuba's ``envmap`` on the panorama
+against each of ours on its bake at equal texel count (``latlong_envmap``: the very
+file), with the same scale and to_world; warm-up, then ``--runs`` rounds taking turns,
+medians and their ratio to ``envmap``'s.
+
     python bench/emitters.py [--runs 5] [--seeds 8] [--ref-spp 4096] [--size 256]
-                             [--part time|relmse|mis|all]
+                             [--part time|relmse|mis|blocks|all] [--meshes 400]
 
 Goals: time ratio <= 1.0 (> 1.10 is a defect), relMSE ratio <= 1.1.
 """
@@ -46,7 +54,9 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
 
 from mi_envmap import _runtime  # noqa: E402  (before drjit: picks a libLLVM >= 16)
 
@@ -81,16 +91,79 @@ def scene_dict(emitter: dict, spp: int, size: int = SIZE) -> dict:
     }
 
 
+def time_blocks(meshes: int, runs: int) -> int:
+    """Part 4: median render times on the many-mesh scene, each emitter against envmap."""
+    import drjit as dr
+    import mitsuba as mi
+
+    from compare_cost import write_scene
+    from mi_envmap import io
+    from mi_envmap.envmap import bake, load_source
+    from mi_envmap.param import get
+    from mi_envmap.scene import load_file
+
+    with tempfile.TemporaryDirectory(prefix="mi-envmap-bench-blocks-") as tmp:
+        tmp = Path(tmp)
+        text = write_scene(tmp, meshes).read_text(encoding="utf-8")
+        start, end = text.index('<emitter type="envmap"'), text.index("</emitter>") + len("</emitter>")
+        panorama = ROOT / "scenes" / "diffuse_blocks" / "sky.hdr"
+        source = load_source(str(panorama))
+        files = {"envmap": ("envmap", str(panorama)), "latlong": ("latlong_envmap", str(panorama))}
+        for name in NAMES[1:]:
+            files[name] = (f"{name}_envmap", str(tmp / f"{name}.exr"))
+            io.write_map(files[name][1], name, bake(source, name,
+                                                   get(name).resolution_for_texel_count(source.texel_count)).texels)
+        del source
+        gc.collect()
+        scenes = {}
+        for key, (plugin, path) in files.items():
+            emitter = (f'<emitter type="{plugin}" id="sky"><string name="filename" value="{path}"/>'
+                       '<float name="scale" value="$scale"/><transform name="to_world">'
+                       '<rotate y="1" angle="$angle"/></transform></emitter>')
+            scenes[key] = tmp / f"scene_{key}.xml"
+            scenes[key].write_text(text[:start] + emitter + text[end:], encoding="utf-8")
+
+        def render(key, seed):
+            scene = load_file(str(scenes[key]), width=128, height=128, spp=TIME_SPP)
+            dr.sync_thread()
+            begin = time.perf_counter()
+            dr.eval(mi.render(scene, seed=seed))
+            dr.sync_thread()
+            seconds = time.perf_counter() - begin
+            del scene
+            gc.collect()
+            return seconds
+
+        for key in files:
+            render(key, 0)  # warm-up: kernel compilation
+        times = {key: [] for key in files}
+        for r in range(runs):
+            for key in files:
+                times[key].append(render(key, r + 1))
+    base = statistics.median(times["envmap"])
+    print(f"{meshes} boxes, 128x128, {TIME_SPP} spp, path max_depth 4, panorama {panorama.name} (512 x 256), "
+          f"medians of {runs} after a warm-up, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}")
+    print("| emitter | time (s) | ratio |")
+    print("|---|---|---|")
+    for key, values in times.items():
+        name = "Mitsuba `envmap`" if key == "envmap" else f"`{key}_envmap`"
+        print(f"| {name} | {statistics.median(values):.3f} | {statistics.median(values) / base:.2f} |")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--runs", type=int, default=5, help="timed rounds (default 5)")
     parser.add_argument("--seeds", type=int, default=8, help="renders averaged per relMSE (default 8)")
     parser.add_argument("--ref-spp", type=int, default=4096, help="spp of the references (default 4096)")
     parser.add_argument("--size", type=int, default=SIZE, help=f"image edge in pixels (default {SIZE})")
-    parser.add_argument("--part", choices=("time", "relmse", "mis", "all"), default="all")
+    parser.add_argument("--part", choices=("time", "relmse", "mis", "blocks", "all"), default="all")
+    parser.add_argument("--meshes", type=int, default=400, help="boxes of --part blocks (default 400)")
     parser.add_argument("--variant", default=None, help="Mitsuba variant (default llvm_ad_rgb)")
     args = parser.parse_args(argv)
     variant = _runtime.set_variant(args.variant)
+    if args.part == "blocks":
+        return time_blocks(args.meshes, max(1, args.runs))
 
     import drjit as dr
     import mitsuba as mi

@@ -1,7 +1,7 @@
 """Kernel benchmark: how many kernels a sweep over texel budgets compiles, and their share of its time.
 
 Each run is a fresh process with an empty Dr.Jit kernel cache (``DRJIT_CACHE_DIR``, a new
-folder) that, for one plugin, renders a small scene once per budget: a diffuse sphere on a
+folder) that, for one plugin, renders a small scene ``--renders`` times per budget (seeds): a diffuse sphere on a
 floor under ``<plugin>_envmap`` baked from ``builtin:test`` at that budget, each budget with
 its own map rotation (``to_world``), ``scale`` and seed, as a sweep's cells and a flicker
 run's frames differ. Dr.Jit's kernel history (``dr.JitFlag.KernelHistory``) counts the
@@ -13,7 +13,7 @@ For each plugin a 1-budget and a ``--budgets``-budget run; goals: the renders of
 compile the same number of kernels, and the compile time of the long run is under 10 %
 of its wall time.
 
-    python bench/kernels.py [--plugins cube,latlong,...] [--budgets 5] [--size 64] [--spp 4]
+    python bench/kernels.py [--plugins cube,latlong,...] [--budgets 5] [--size 64] [--spp 4] [--renders 1]
 """
 
 from __future__ import annotations
@@ -57,7 +57,7 @@ def _compiled(history) -> tuple[int, float]:
     return len(new), sum(k["codegen_time"] + k["backend_time"] for k in new) / 1000.0
 
 
-def child(plugin: str, budgets: int, size: int, spp: int) -> dict:
+def child(plugin: str, budgets: int, size: int, spp: int, renders: int) -> dict:
     """The sweep of one plugin over the first ``budgets`` budgets, in this process."""
     from mi_envmap import _runtime
     _runtime.set_variant(None)
@@ -79,7 +79,8 @@ def child(plugin: str, budgets: int, size: int, spp: int) -> dict:
         count, seconds = _compiled(dr.kernel_history())
         totals["load_kernels"] += count
         totals["load_compile_s"] += seconds
-        dr.eval(mi.render(scene, seed=k))
+        for seed in range(renders):
+            dr.eval(mi.render(scene, seed=k * renders + seed))
         dr.sync_thread()
         count, seconds = _compiled(dr.kernel_history())
         totals["render_kernels"] += count
@@ -89,11 +90,11 @@ def child(plugin: str, budgets: int, size: int, spp: int) -> dict:
     return totals
 
 
-def run(plugin: str, budgets: int, size: int, spp: int) -> dict:
+def run(plugin: str, budgets: int, size: int, spp: int, renders: int) -> dict:
     """:func:`child` in a fresh process with an empty kernel cache."""
     with tempfile.TemporaryDirectory(prefix="mi-envmap-bench-kernels-") as cache:
         env = dict(os.environ, DRJIT_CACHE_DIR=cache)
-        proc = subprocess.run([sys.executable, __file__, "--child", plugin, str(budgets), str(size), str(spp)],
+        proc = subprocess.run([sys.executable, __file__, "--child", plugin, str(budgets), str(size), str(spp), str(renders)],
                               env=env, capture_output=True, text=True, cwd=ROOT)
     if proc.returncode != 0:
         sys.exit(f"bench/kernels.py: the {plugin} run failed (status {proc.returncode}):\n{proc.stderr[-3000:]}")
@@ -102,24 +103,26 @@ def run(plugin: str, budgets: int, size: int, spp: int) -> dict:
 
 def main(argv=None) -> int:
     if argv is None and sys.argv[1:2] == ["--child"]:
-        plugin, budgets, size, spp = sys.argv[2], *map(int, sys.argv[3:6])
-        print(json.dumps(child(plugin, budgets, size, spp)))
+        plugin, budgets, size, spp, renders = sys.argv[2], *map(int, sys.argv[3:7])
+        print(json.dumps(child(plugin, budgets, size, spp, renders)))
         return 0
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--plugins", default="latlong,sphere,paraboloid,cube,octahedral,equiarea,angular")
     parser.add_argument("--budgets", type=int, default=5, help=f"budgets of the long run, 2 .. {len(BUDGETS)}")
     parser.add_argument("--size", type=int, default=64, help="image edge in pixels (default 64)")
     parser.add_argument("--spp", type=int, default=4, help="samples per pixel (default 4)")
+    parser.add_argument("--renders", type=int, default=1, help="renders per budget, one seed each (default 1)")
     args = parser.parse_args(argv)
     if not 2 <= args.budgets <= len(BUDGETS):
         parser.error(f"--budgets must be 2 .. {len(BUDGETS)}")
-    print(f"{args.size}x{args.size} px, {args.spp} spp, {os.cpu_count()} cores, empty kernel cache per run; "
+    print(f"{args.size}x{args.size} px, {args.spp} spp, {args.renders} render(s) a budget, {os.cpu_count()} cores, "
+          f"load average {os.getloadavg()[0]:.1f}, empty kernel cache per run; "
           "kernels compiled: loads / renders")
     print(f"| plugin | 1 budget | {args.budgets} budgets | compile share of the {args.budgets}-budget wall |")
     print("|---|---|---|---|")
     missed = []
     for plugin in args.plugins.split(","):
-        one, many = run(plugin, 1, args.size, args.spp), run(plugin, args.budgets, args.size, args.spp)
+        one, many = (run(plugin, count, args.size, args.spp, args.renders) for count in (1, args.budgets))
         share = (many["load_compile_s"] + many["render_compile_s"]) / many["wall_s"]
         print(f"| {plugin}_envmap | {one['load_kernels']} / {one['render_kernels']} | "
               f"{many['load_kernels']} / {many['render_kernels']} | {share:.1%} of {many['wall_s']:.1f} s |",

@@ -117,6 +117,7 @@ from __future__ import annotations
 
 import copy
 import functools
+import gc
 import math
 import os
 import platform
@@ -510,9 +511,18 @@ def configuration_environment(spec: str, param: str, resolution: int, filt: str,
         _string("filter", filt), *environment.children(angle)])
 
 
+def _top_level_copy(root: ET.Element) -> ET.Element:
+    """A copy of ``root`` whose own children may be replaced, the elements below them
+    shared with ``root`` (a deep copy of a scene of hundreds of shapes costs a second)."""
+    out = ET.Element(root.tag, dict(root.attrib))
+    out.text, out.tail = root.text, root.tail
+    out.extend(list(root))
+    return out
+
+
 def _replace_environment(root: ET.Element, env: ET.Element, environment: SceneEnvironment) -> ET.Element:
     """A copy of ``root`` with ``env`` in the place of its environment, under its id."""
-    out = copy.deepcopy(root)
+    out = _top_level_copy(root)
     if environment.id is not None:
         env.set("id", environment.id)
     old = _environment_elements(out)
@@ -563,19 +573,37 @@ def switch_to_reflectmap(root: ET.Element, maps) -> ET.Element:
 
 # ----------------------------------------------------------------------------- rendering
 class _Renderer:
-    """Loads edited scenes (relative paths from the scene's folder) and renders them."""
+    """Loads edited scenes (relative paths from the scene's folder) and renders them.
+
+    The last scene loaded is kept and given again for the same XML (a truth's pair, floor
+    and pixel-centre renders and its masks, a configuration's pairs and pixel centres), and
+    dropped before another loads: Dr.Jit compiles every live emitter into a render's
+    kernel, so no two are alive at once. :meth:`release` drops it."""
 
     def __init__(self, scene_path: str, settings: Settings):
         self.scene_path = scene_path
         self.settings = settings
+        self._loaded = None  # (XML text, scene)
 
     def load(self, root: ET.Element, spp=None):
         from .scene import load_xml
-        root = copy.deepcopy(root)
+        root = _top_level_copy(root)
+        sensor = root.find("sensor")
+        if sensor is not None:  # the only element edited below the top level
+            root[list(root).index(sensor)] = copy.deepcopy(sensor)
         if root.find("integrator") is None:
             root.insert(0, _element("integrator", {"type": "path"}))
         self._set_film(root, spp)
-        return load_xml(root, self.scene_path)
+        key = ET.tostring(root, encoding="unicode")
+        if self._loaded is None or self._loaded[0] != key:
+            self.release()
+            self._loaded = (key, load_xml(root, self.scene_path))
+        return self._loaded[1]
+
+    def release(self) -> None:
+        """Drop the scene kept for the next load."""
+        self._loaded = None
+        gc.collect()
 
     def _set_film(self, root, spp):
         sensor = root.find("sensor")
@@ -609,7 +637,6 @@ class _Renderer:
         with naming(self.scene_path):
             for seed in seeds:
                 out.append(np.array(mi.render(scene, seed=seed), dtype=np.float32)[..., :3])
-        del scene
         return np.stack(out)
 
     def render_centres(self, root, seeds) -> np.ndarray:
@@ -633,7 +660,6 @@ class _Renderer:
                 radiance, _, _ = scene.integrator().sample(scene, sampler, ray)
                 samples = np.array(radiance, dtype=np.float64)[:3].T
                 out.append(samples.reshape(height, width, spp, 3).mean(axis=2).astype(np.float32))
-        del scene
         return np.stack(out)
 
 
@@ -1135,20 +1161,22 @@ def render_references(c: Comparison, tick=_no_tick) -> References:
     tick("noise reference")
     centres, floor_centres = (c.renderer.render_centres(truth, k) for k in (seeds, floor_seeds))
     tick("reference, pixel centres")
+    texel_angles = {n: math.sqrt(4 * math.pi / params.get(n).texel_count(c.resolutions[n])) for n in s.params}
+    scene = c.renderer.load(truth)  # the one the renders above loaded
+    masks = {mode: seam_masks(scene, s.params, texel_angles,
+                              include_background=(mode == "emitter" and emitters_visible(c.root)),
+                              environment=c.environment)
+             for mode in s.modes}
+    regions = image_regions(c, scene)
+    del scene
     frames, floor_frames = [], []
     for k in range(s.frames):
         turned = c.truth(k * s.frame_step)
         frames.append(c.renderer.render(turned, seeds, spp=s.frame_spp))
         floor_frames.append(c.renderer.render(turned, floor_seeds, spp=s.frame_spp))
         tick(f"reference, frame {k + 1}")
-    texel_angles = {n: math.sqrt(4 * math.pi / params.get(n).texel_count(c.resolutions[n])) for n in s.params}
-    scene = c.renderer.load(truth)
-    masks = {mode: seam_masks(scene, s.params, texel_angles,
-                              include_background=(mode == "emitter" and emitters_visible(c.root)),
-                              environment=c.environment)
-             for mode in s.modes}
     return References(images, floor_images, centres, floor_centres, np.stack(frames, axis=1),
-                      np.stack(floor_frames, axis=1), masks, image_regions(c, scene), seconds)
+                      np.stack(floor_frames, axis=1), masks, regions, seconds)
 
 
 def _statistics(c: Comparison, refs: References) -> dict:
@@ -1414,16 +1442,25 @@ def run(settings: Settings, progress=None) -> Outcome:
             progress(len(done), total, label)
 
     with c.folder:
-        refs = render_references(c, tick)
-        results = reference_results(c, refs)
-        measured = {}
-        for p, mode in c.cells:
-            entry, measured[entry["name"]], seconds = compare_configuration(c, refs, p, mode, tick)
-            results["timings"][entry["name"]] = seconds
-            results["configurations"].append(entry)
-        results["rankings"] = rank_configurations(c, refs, measured)
+        try:
+            results = _run_stages(c, tick)
+        finally:
+            c.renderer.release()
         report.write_report(results, c.out)
     return Outcome(results, {"report": c.out / "report.html"})
+
+
+def _run_stages(c: Comparison, tick) -> dict:
+    """The references, every configuration and the rankings: the results."""
+    refs = render_references(c, tick)
+    results = reference_results(c, refs)
+    measured = {}
+    for p, mode in c.cells:
+        entry, measured[entry["name"]], seconds = compare_configuration(c, refs, p, mode, tick)
+        results["timings"][entry["name"]] = seconds
+        results["configurations"].append(entry)
+    results["rankings"] = rank_configurations(c, refs, measured)
+    return results
 
 
 def _save(out: Path, rel: str, rgb: np.ndarray) -> str:

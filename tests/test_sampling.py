@@ -15,6 +15,11 @@
    masses are the integrals of L D (1 - r²), the samples follow the density that
    ``eval`` gives (E[h / p] = ∫ h over the disc), and none is lost; the cells wholly on
    the disc, sampled with 2 Newton steps, reach what 12 give to float32 round-off.
+6. MIS compensation: the stock harness accepts every plugin with it; the cell sampler
+   subtracts the mean per steradian; a constant map is left alone.
+7. one kernel for every size: the cell picker picks the cells mi.DiscreteDistribution2D
+   picks, and the sampler's and EnvMap's kernels, and a plugin's render, are the same
+   kernels (Dr.Jit's kernel history: the same hashes) at two map sizes.
 """
 
 from __future__ import annotations
@@ -369,3 +374,88 @@ def test_6c_a_constant_map_is_not_compensated():
         p = get(name)
         texels = np.ones((*p.shape(8), 3), np.float32)
         assert sampling.make_sampler(p, texels, mis_compensation=True).compensation == 0.0, name
+
+
+# 7. one kernel for every size ------------------------------------------------------------------------
+def launched_kernels(run) -> set:
+    """Hashes of the JIT kernels that ``run()`` launches (Dr.Jit's kernel history)."""
+    import drjit as dr
+    flag = dr.flag(dr.JitFlag.KernelHistory)
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        dr.eval()
+        dr.kernel_history()  # clears it
+        dr.eval(run())
+        dr.sync_thread()
+        return {k["hash"] for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT}
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, flag)
+
+
+def test_7_cell_picker_picks_what_discrete_distribution_2d_picks():
+    """The same cell for 100,000 random samples (rows and columns without mass included),
+    never one without mass; the reused sample within 1e-3 (float32 CDFs summed in another
+    order); the picker of the transposed masses picks other cells (negative control)."""
+    rng = np.random.default_rng(3)
+    mass = rng.random((150, 25)) ** 4
+    mass[rng.random(mass.shape) < 0.3] = 0.0
+    mass[-1], mass[:, -1] = 0.0, 0.0
+    r = rng.random((2, 100_000), dtype=np.float32)
+    sample = mi.Point2f(r[0], r[1])
+    want, _, want_reused = mi.DiscreteDistribution2D(mass.astype(np.float32)).sample(sample)
+    got, _, got_reused = sampling.CellPicker(mass).sample(sample)
+    want, got = np.array(want), np.array(got)
+    assert np.array_equal(got, want)
+    assert (mass[got[1], got[0]] > 0.0).all()
+    assert np.abs(np.array(got_reused) - np.array(want_reused)).max() < 1e-3
+    other = np.array(sampling.CellPicker(np.ascontiguousarray(mass.T)).sample(sample)[0])[::-1]
+    assert (other != want).any(axis=0).mean() > 0.5
+
+
+@pytest.mark.parametrize("name", ["cube", "paraboloid"])
+def test_7b_one_kernel_samples_and_looks_up_maps_of_every_size(name):
+    """A sampler's sample and eval and an EnvMap's bilinear lookup at N = 32 launch the
+    kernels they launch at N = 48: no size is a constant in them. Control: a lookup times
+    a new Python float (a constant in the kernel) launches another kernel."""
+    from mi_envmap.envmap import EnvMap
+
+    rs = np.random.default_rng(5).random((2, 4096), dtype=np.float32)
+
+    def kernels(n, factor=None):
+        texels = random_texels(name, n)
+        sampler, env = sampling.CellSampler(get(name), texels), EnvMap(name, texels)
+
+        def run():
+            face, uv, pdf = sampler.sample(mi.Point2f(rs[0], rs[1]))
+            value = env.lookup_map(face, uv)
+            return pdf, sampler.eval(face, uv), value if factor is None else value * factor
+
+        return launched_kernels(run)
+
+    first = kernels(32)
+    assert first and kernels(48) == first
+    assert kernels(32, factor=float(np.random.default_rng().uniform(2.0, 3.0))) != first
+
+
+def test_7c_one_render_kernel_for_two_budgets_frames_and_scales():
+    """cube_envmap renders a scene with the same kernels at N = 32 and at N = 48 with
+    another to_world and scale. Control: with another filter (nearest) they differ."""
+    import drjit as dr
+
+    def kernels(n, angle, scale, filt="bilinear"):
+        scene = load_dict({
+            "type": "scene", "integrator": {"type": "path", "max_depth": 2},
+            "sensor": {"type": "perspective", "film": {"type": "hdrfilm", "width": 8, "height": 8},
+                       "sampler": {"type": "independent", "sample_count": 2}},
+            "ball": {"type": "sphere", "center": [0, 0, -4], "bsdf": {"type": "diffuse"}},
+            "env": {"type": "cube_envmap", "source": "builtin:test", "resolution": n, "filter": filt,
+                    "scale": scale, "to_world": mi.ScalarTransform4f().rotate([0, 1, 0], angle)}})
+        dr.eval()
+        found = launched_kernels(lambda: mi.render(scene, seed=n))
+        del scene
+        gc.collect()
+        return found
+
+    first = kernels(32, 10.0, 1.0)
+    assert kernels(48, 35.0, 1.5) == first
+    assert kernels(48, 35.0, 1.5, "nearest") != first
