@@ -510,7 +510,7 @@ def configuration_environment(spec: str, param: str, resolution: int, filt: str,
         _string("filter", filt), *environment.children(angle)])
 
 
-def _replace_environment(root: ET.Element, env: ET.Element, environment: SceneEnvironment) -> ET.Element:
+def replace_environment(root: ET.Element, env: ET.Element, environment: SceneEnvironment) -> ET.Element:
     """A copy of ``root`` with ``env`` in the place of its environment, under its id."""
     out = copy.deepcopy(root)
     if environment.id is not None:
@@ -945,7 +945,7 @@ class Comparison:
 
     def truth(self, angle: float = 0.0) -> ET.Element:
         """The ground truth's scene, its environment turned by ``angle`` degrees."""
-        return _replace_environment(self.root, ground_truth_environment(self.spec, self.environment, angle),
+        return replace_environment(self.root, ground_truth_environment(self.spec, self.environment, angle),
                                     self.environment)
 
 
@@ -1223,7 +1223,7 @@ def configuration_scene(c: Comparison, p: str, mode: str, angle: float = 0.0, pa
     s, n = c.settings, c.resolutions[p]
     if mode == "emitter":
         env = configuration_environment(c.spec, p, n, s.filter, c.environment, angle)
-        return _replace_environment(c.root, env, c.environment)
+        return replace_environment(c.root, env, c.environment)
     truth = c.truth(angle)
     if mode == "reflectmap":
         children = [_string("parameterization", p), _string("source", c.spec),

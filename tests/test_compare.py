@@ -542,7 +542,7 @@ def test_11_the_ground_truth_is_the_scene_as_written(tmp_path, kind):
         env.remove(next(p for p in env if p.get("name") == "convention"))
         controls.append(compare.scene_environment(c.root, str(path)))
     for control in controls:
-        dropped = compare._replace_environment(c.root, compare.ground_truth_environment(c.spec, control), control)
+        dropped = compare.replace_environment(c.root, compare.ground_truth_environment(c.spec, control), control)
         old = c.renderer.render(dropped, [seed])[0].astype(np.float64)
         assert np.abs(old - written).mean() > 0.05 * written.mean(), (kind, control)
 

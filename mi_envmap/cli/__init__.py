@@ -12,6 +12,7 @@ Subcommands (one module each in this package: arguments and printing only)::
                       [--filter F] [--spp S] [--seed K] [--source SRC] [--force] ...
     mi-envmap sweep SCENE.xml... --out DIR [--res N ...] [--params P ...] [--modes M ...]
                     [--filters F ...] [--sources SRC ...] [--seeds K] [--jobs N | --scheduler ADDR] ...
+    mi-envmap fit SCENE.xml --out DIR [--params P ...] [--res N] [--views V] [--steps S] [--seeds K] ...
     mi-envmap demo [--out DIR] [--force]
     mi-envmap compare-texturing SCENE.xml --out DIR [--force] [-D NAME=VALUE ...]
     mi-envmap lut [--res N ...] [--bits B] [--count C] [--albedo-res N ...] [--json]
@@ -38,13 +39,13 @@ from __future__ import annotations
 import argparse
 
 from .. import _runtime  # first: points Dr.Jit at a usable libLLVM before it loads
-from . import analyze, capture, compare, compare_texturing, convert, demo, lut, polycube, render, sweep
+from . import analyze, capture, compare, compare_texturing, convert, demo, fit, lut, polycube, render, sweep
 from .common import PROG, Parser, interrupt_flag, report_error, warnings_as_lines
 
 __all__ = ["COMMANDS", "build_parser", "main"]
 
 #: The commands, in the order ``--help`` lists them.
-COMMANDS = (convert, analyze, render, capture, compare, sweep, demo, compare_texturing, lut, polycube)
+COMMANDS = (convert, analyze, render, capture, compare, sweep, fit, demo, compare_texturing, lut, polycube)
 
 
 def build_parser() -> argparse.ArgumentParser:

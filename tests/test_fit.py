@@ -1,0 +1,146 @@
+"""``mi-envmap fit`` (issue 21, first cut).
+
+1. On the mirror sphere from six views, a cube map fit whose truth is a cube map of that
+   very grid: the training loss falls well below its start and every face's texels come
+   near the truth; control: with the steps of face 0 cut (its step weight 0), face 0
+   stays at its start and the loss stays higher.
+2. Preconditioning: the step weights are the texel solid angles over their mean (equal
+   area: all 1; lat-long: unequal), and 1 without it.
+3. The CLI end to end on a tiny fit: report.json holds every figure of every cell with a
+   95 % interval that is the t interval of the K fits' values, report.csv a row per cell
+   and figure, and loss_curves.png; control: two fits with different seeds differ, so the
+   interval is not a point.
+4. Bad input gets one line and exit status 2: steps < 1, a budget a parameterization
+   cannot hold, a scene without shapes, a held-out share that leaves no training view.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from mi_envmap import fit, io, stats
+from mi_envmap import param as params
+from mi_envmap.envmap import EnvMap
+from mi_envmap.quadrature import direction_error
+
+from test_cli import ROOT, assert_one_error_line, run_cli
+
+SCENES = ROOT / "scenes"
+#: Steps of the convergence test (its loss falls about 10x in 30 steps at lr 0.2).
+STEPS = 24
+
+
+@pytest.fixture(scope="module")
+def baked_truth_fit(tmp_path_factory):
+    """A prepared fit of the mirror sphere whose truth is a random cube map of the grid
+    the fit uses (4 x 4 per face), with its references: (Fit, references, truth texels)."""
+    folder = tmp_path_factory.mktemp("fit")
+    truth = (0.2 + np.random.default_rng(0).uniform(0.0, 1.0, params.get("cube").shape(4) + (3,))).astype(np.float32)
+    io.write_map(folder / "truth.exr", "cube", truth)
+    settings = fit.Settings(scene=f"{SCENES}/mirror_sphere.xml", out=str(folder / "out"), params=("cube",), res=4,
+                            views=6, holdout=1, steps=STEPS, spp=2, ref_spp=64, eval_spp=4, seeds=2, width=16,
+                            height=16, lr=0.2, source=str(folder / "truth.exr"))
+    prepared = fit.prepare(settings)
+    with prepared.folder:
+        refs = fit.render_references(prepared)
+    return prepared, refs, truth
+
+
+def _face_errors(texels, truth):
+    return np.sqrt(np.mean((texels - truth) ** 2, axis=(1, 2, 3)))
+
+
+def test_1_a_fit_recovers_a_truth_its_grid_holds(baked_truth_fit):
+    prepared, refs, truth = baked_truth_fit
+    start = np.full_like(truth, refs[prepared.training].mean())
+    result = fit.run_fit(prepared, refs, "cube", False, 0)
+    losses = np.array(result["losses"])
+    assert losses[-3:].mean() < 0.25 * losses[0]
+    assert (_face_errors(result["texels"], truth) < 0.6 * _face_errors(start, truth)).all()
+    truth_map = EnvMap("cube", truth)
+    assert direction_error(EnvMap("cube", result["texels"]), truth_map, grid=64).total.relative < \
+        0.5 * direction_error(EnvMap("cube", start), truth_map, grid=64).total.relative
+
+
+def test_1b_control_a_face_without_steps_is_not_recovered(baked_truth_fit, monkeypatch):
+    prepared, refs, truth = baked_truth_fit
+    plain = fit.step_weights
+
+    def face_0_cut(p, resolution, preconditioned):
+        weights = plain(p, resolution, preconditioned).copy()
+        weights[0] = 0.0
+        return weights
+
+    monkeypatch.setattr(fit, "step_weights", face_0_cut)
+    result = fit.run_fit(prepared, refs, "cube", False, 0)
+    assert np.all(result["texels"][0] == np.float32(refs[prepared.training].mean()))
+    start = np.full_like(truth, refs[prepared.training].mean())
+    assert _face_errors(result["texels"], truth)[0] == pytest.approx(_face_errors(start, truth)[0], rel=1e-5)
+    assert np.mean(result["losses"][-3:]) > 0.25 * result["losses"][0]
+
+
+def test_2_preconditioning_weights_are_relative_solid_angles():
+    for name in ("latlong", "equiarea", "cube"):
+        n = 8
+        plain = fit.step_weights(name, n, False)
+        weights = fit.step_weights(name, n, True)[..., 0]
+        omega = params.get(name).texel_solid_angles(n)
+        assert np.all(plain == 1.0)
+        np.testing.assert_allclose(weights, omega / omega[omega > 0].mean(), rtol=1e-6)
+        assert weights[omega > 0].mean() == pytest.approx(1.0, rel=1e-6)
+    equal_area = fit.step_weights("equiarea", 8, True)
+    assert np.ptp(equal_area) < 1e-5
+    assert np.ptp(fit.step_weights("latlong", 8, True)) > 0.5  # control: lat-long's do differ
+
+
+def test_3_cli_writes_every_figure_with_its_interval(capsys, tmp_path):
+    out = tmp_path / "out"
+    status, stdout, err = run_cli(capsys, "fit", f"{SCENES}/fit_spheres.xml", "--out", out, "--params", "cube",
+                                  "equiarea", "--res", 2, "--views", 2, "--steps", 2, "--seeds", 2, "--width", 8,
+                                  "--height", 6, "--ref-spp", 8, "--eval-spp", 2, "--spp", 1, "--precondition")
+    assert status == 0, err
+    report = json.loads((out / "report.json").read_text())
+    names = [c["name"] for c in report["cells"]]
+    assert names == ["cube", "cube-preconditioned", "equiarea", "equiarea-preconditioned"]
+    for cell in report["cells"]:
+        assert set(cell["figures"]) == set(fit.FIGURES)
+        assert len(cell["losses"]) == 2 and all(len(curve) == 2 for curve in cell["losses"])
+        for figure in cell["figures"].values():
+            again = stats.interval(stats.pair_values(figure["fits"]))
+            assert figure["low"] <= figure["value"] <= figure["high"]
+            assert (figure["value"], figure["low"], figure["high"]) == pytest.approx(
+                (again.value, again.low, again.high))
+        errors = cell["figures"]["image_mse_train"]["fits"]
+        assert errors[0] != errors[1]  # control: the fits' seeds differ, so does their error
+    rows = (out / "report.csv").read_text().splitlines()
+    assert len(rows) == 1 + 4 * len(fit.FIGURES)
+    assert (out / "loss_curves.png").read_bytes().startswith(b"\x89PNG")
+    assert "report:" in stdout
+
+
+def _no_shapes_scene(tmp_path):
+    path = tmp_path / "empty.xml"
+    path.write_text("""<scene version="3.0.0">
+    <sensor type="perspective"><film type="hdrfilm"><integer name="width" value="8"/>
+        <integer name="height" value="8"/></film></sensor>
+    <emitter type="latlong_envmap"><string name="source" value="builtin:test"/>
+        <integer name="resolution" value="8"/></emitter>
+</scene>""")
+    return path
+
+
+@pytest.mark.parametrize("case, pattern", [
+    (["--steps", "0"], "--steps"),
+    (["--res", "100000", "--params", "latlong"], "latlong cannot hold"),
+    (["--views", "2", "--holdout", "2"], "no training view"),
+    ("no shapes", "no shapes"),
+])
+def test_4_bad_input_is_one_line_and_status_2(capsys, tmp_path, case, pattern):
+    scene = _no_shapes_scene(tmp_path) if case == "no shapes" else f"{SCENES}/fit_spheres.xml"
+    extra = [] if case == "no shapes" else case
+    status, _, err = run_cli(capsys, "fit", scene, "--out", tmp_path / "out", *extra)
+    assert_one_error_line(status, err, pattern)
+    assert not (tmp_path / "out").exists()
