@@ -3,9 +3,11 @@
        left    a perfect mirror (every direction it reflects, sharply)
        middle  a rough metal, roughconductor alpha 0.2 (a blurred image)
        right   a diffuse sphere (the irradiance only)
-     over a diffuse floor. Fit: mi-envmap fit scenes/fit_spheres.xml, option out: a folder
-     Parameters (-D NAME=VALUE in render; fit replaces the environment): source, res, spp,
-     width, height. -->
+     over a diffuse floor, lit by a lat-long map of builtin:test.
+     Render: mi-envmap render scenes/fit_spheres.xml -o spheres.exr
+     Fit:    mi-envmap fit scenes/fit_spheres.xml, option out: a folder (the fit
+             replaces the environment by each parameterization's map)
+     Parameters (-D NAME=VALUE): source, res (its face edge), spp, width, height. -->
 <scene version="3.0.0">
     <default name="source" value="builtin:test"/>
     <default name="res" value="64"/>

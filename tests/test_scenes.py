@@ -24,7 +24,7 @@ SCENES = ROOT / "scenes"
 MESHES = SCENES / "meshes"
 ALL_SCENES = sorted(SCENES.glob("*.xml"))
 #: the scenes that say what they show and how to render them, with $ parameters that shrink them
-NEW_SCENES = ["glossy_objects", "tessellated_spheres", "interreflection", "room_parallax"]
+NEW_SCENES = ["glossy_objects", "tessellated_spheres", "interreflection", "room_parallax", "fit_spheres"]
 #: how every scene is shrunk for a test: the $ parameters it declares, of these
 TINY = {"width": 16, "height": 16, "spp": 2, "res": 16}
 
