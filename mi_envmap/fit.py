@@ -41,7 +41,8 @@ Given a Mitsuba scene with an environment:
 
 :func:`run` writes ``report.json`` (settings, per cell its figures with intervals and
 every fit's values and loss curve), ``report.csv`` (one row per cell and figure) and
-``loss_curves.png`` (mean training loss per cell, band: the K fits' range) into an
+``loss_curves.png`` (mean training loss per cell, band: the K fits' range) and
+``maps.png`` (lat-long previews of the truth and of each cell's first recovered map) into an
 :class:`mi_envmap.io.OutputFolder`, atomically.
 """
 
@@ -74,6 +75,8 @@ DIRECTION_CONE_GRID = (64, 128)
 BAKE_SAMPLES = 8
 #: The learning rate's floor, as a share of its start (cosine schedule).
 FLOOR = 0.05
+#: Rows of the lat-long previews of the truth and the recovered maps (maps.png).
+PREVIEW_ROWS = 32
 #: Mitsuba seeds per role (references, fit steps, evaluation renders) and per ``--seed``.
 SEED_BLOCK = 1 << 22
 #: Field of view (degrees) of the views on the sphere around the scene.
@@ -484,15 +487,43 @@ def _finite(value):
     return value
 
 
-def write_outputs(results: dict, out) -> dict:
-    """report.json, report.csv and loss_curves.png, all or nothing."""
+def latlong_previews(fit: Fit, cells: list) -> dict:
+    """Name -> (PREVIEW_ROWS, 2 PREVIEW_ROWS, 3) lat-long texels: the truth, then the
+    first fit's recovered map of every cell, each baked into one lat-long grid."""
+    previews = {"truth": bake(fit.source, "latlong", PREVIEW_ROWS).texels[0]}
+    for c in cells:
+        previews[c["name"]] = bake(EnvMap(c["param"], np.maximum(c["maps"][0], 0.0)), "latlong", PREVIEW_ROWS).texels[0]
+    return previews
+
+
+def _draw_maps(previews: dict, target) -> None:
+    """The previews one under the other, at one exposure (the truth's 99th percentile
+    maps to white), sRGB."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    white = max(float(np.percentile(previews["truth"], 99.0)), 1e-6)
+    fig, axes = plt.subplots(len(previews), 1, figsize=(4.0, 2.1 * len(previews)), dpi=110, squeeze=False)
+    for ax, (name, texels) in zip(axes[:, 0], previews.items()):
+        ax.imshow(io.linear_to_srgb(texels / white))
+        ax.set_title(name, fontsize=8)
+        ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(target, format="png")
+    plt.close(fig)
+
+
+def write_outputs(results: dict, previews: dict, out) -> dict:
+    """report.json, report.csv, loss_curves.png and maps.png, all or nothing."""
     from pathlib import Path
     out = Path(out)
     text = json.dumps(_finite(results), indent=1, allow_nan=False) + "\n"
     jobs = [(out / "report.json", lambda tmp: tmp.write_text(text, encoding="utf-8")),
             (out / "report.csv", lambda tmp: tmp.write_text(_csv_text(results), encoding="utf-8")),
-            (out / "loss_curves.png", lambda tmp: _draw_losses(results, tmp))]
-    return dict(zip(("json", "csv", "losses"), io.write_atomic(jobs)))
+            (out / "loss_curves.png", lambda tmp: _draw_losses(results, tmp)),
+            (out / "maps.png", lambda tmp: _draw_maps(previews, tmp))]
+    return dict(zip(("json", "csv", "losses", "maps"), io.write_atomic(jobs)))
 
 
 def run(settings: Settings, progress=None) -> dict:
@@ -506,5 +537,6 @@ def run(settings: Settings, progress=None) -> dict:
             progress("references")
         cells = [run_cell(fit, refs, p, pre, progress) for p, pre in fit.cells]
         results = results_of(fit, cells, time.perf_counter() - began)
-        results["paths"] = {k: str(v) for k, v in write_outputs(results, fit.folder.path).items()}
+        written = write_outputs(results, latlong_previews(fit, cells), fit.folder.path)
+        results["paths"] = {k: str(v) for k, v in written.items()}
     return results

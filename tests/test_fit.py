@@ -8,7 +8,7 @@
    area: all 1; lat-long: unequal), and 1 without it.
 3. The CLI end to end on a tiny fit: report.json holds every figure of every cell with a
    95 % interval that is the t interval of the K fits' values, report.csv a row per cell
-   and figure, and loss_curves.png; control: two fits with different seeds differ, so the
+   and figure, loss_curves.png and maps.png; control: two fits with different seeds differ, so the
    interval is not a point.
 4. Bad input gets one line and exit status 2: steps < 1, a budget a parameterization
    cannot hold, a scene without shapes, a held-out share that leaves no training view.
@@ -117,7 +117,7 @@ def test_3_cli_writes_every_figure_with_its_interval(capsys, tmp_path):
         assert errors[0] != errors[1]  # control: the fits' seeds differ, so does their error
     rows = (out / "report.csv").read_text().splitlines()
     assert len(rows) == 1 + 4 * len(fit.FIGURES)
-    assert (out / "loss_curves.png").read_bytes().startswith(b"\x89PNG")
+    assert all((out / name).read_bytes().startswith(b"\x89PNG") for name in ("loss_curves.png", "maps.png"))
     assert "report:" in stdout
 
 
