@@ -6,8 +6,8 @@ Given a Mitsuba scene with an environment:
   compare accepts; default the scene's own, through the scene's environment frame and
   scale, as compare's ground truth) from V views (:func:`view_sensors`: the scene's own
   camera, then V - 1 cameras on a sphere around the scene's bounds, all looking at its
-  centre), twice per view with independent seeds at ``ref_spp``; the last ``holdout``
-  views are held out of the fits for validation;
+  centre), twice per view with independent seeds at ``ref_spp``; ``holdout`` views,
+  spread over the list (:attr:`Fit.heldout`), are held out of the fits for validation;
 * **fits**, one cell per parameterization (and, with ``precondition``, a second one with
   per-texel steps): the environment replaced by ``<param>_envmap`` at the same stored
   texel count (:func:`mi_envmap.compare.resolutions`: that of a cube map of ``res``
@@ -79,6 +79,10 @@ FLOOR = 0.05
 PREVIEW_ROWS = 32
 #: Mitsuba seeds per role (references, fit steps, evaluation renders) and per ``--seed``.
 SEED_BLOCK = 1 << 22
+#: Mitsuba seeds of one fit in one role (its steps x training views must fit), and the
+#: fits per cell that a role's quarter of the block holds.
+SEEDS_PER_FIT = 1 << 14
+MAX_FITS = SEED_BLOCK // 4 // SEEDS_PER_FIT
 #: Field of view (degrees) of the views on the sphere around the scene.
 VIEW_FOV = 40.0
 #: The figures of every cell, in report order.
@@ -134,12 +138,15 @@ class Fit:
     bakes: dict = field(default_factory=dict)
 
     @property
-    def training(self) -> list[int]:
-        return list(range(len(self.sensors) - self.settings.holdout))
+    def heldout(self) -> list[int]:
+        """The held-out views: ``holdout`` of them spread evenly over the list (view
+        ``(i + 1) V / (holdout + 1)``, distinct since holdout < V), never the scene's own."""
+        v, h = len(self.sensors), self.settings.holdout
+        return [(i + 1) * v // (h + 1) for i in range(h)]
 
     @property
-    def heldout(self) -> list[int]:
-        return list(range(len(self.sensors) - self.settings.holdout, len(self.sensors)))
+    def training(self) -> list[int]:
+        return [i for i in range(len(self.sensors)) if i not in self.heldout]
 
     @property
     def cells(self) -> list[tuple[str, bool]]:
@@ -154,10 +161,10 @@ def cell_name(p: str, preconditioned: bool) -> str:
 
 def seeds_of(s: Settings, role: str, k: int, count: int) -> list[int]:
     """``count`` Mitsuba seeds of fit ``k`` in ``role`` ('reference', 'step' or 'eval'),
-    inside ``--seed``'s own block: never shared between roles, fits or values of ``--seed``."""
+    inside ``--seed``'s own block: never shared between roles, fits or values of ``--seed``,
+    and fit k's the same whatever K is."""
     offset = {"reference": 0, "step": 1, "eval": 2}[role] * (SEED_BLOCK // 4)
-    base = s.seed * SEED_BLOCK + offset + k * (SEED_BLOCK // 4 // max(s.seeds, 1))
-    return [base + i for i in range(count)]
+    return [s.seed * SEED_BLOCK + offset + k * SEEDS_PER_FIT + i for i in range(count)]
 
 
 # ------------------------------------------------------------------------ checks
@@ -179,9 +186,10 @@ def check_settings(s: Settings) -> None:
         raise InputError(f"--holdout {s.holdout} leaves no training view of --views {s.views}")
     if not (math.isfinite(s.lr) and s.lr > 0.0):
         raise InputError(f"--lr must be a positive number, got {s.lr}")
-    if s.seeds > SEED_BLOCK // 4 // max(s.steps * s.views, 2 * s.views) or s.seed >= (1 << 32) // SEED_BLOCK:
-        raise InputError(f"--seeds {s.seeds} x --steps {s.steps} x --views {s.views} or --seed {s.seed} "
-                         "need more Mitsuba seeds than a seed block holds; use fewer")
+    if s.seeds > MAX_FITS or s.steps * s.views > SEEDS_PER_FIT or s.seed >= (1 << 32) // SEED_BLOCK:
+        raise InputError(f"--seeds must be <= {MAX_FITS}, --steps x --views <= {SEEDS_PER_FIT} and --seed < "
+                         f"{(1 << 32) // SEED_BLOCK} (each fit owns a block of Mitsuba seeds), got {s.seeds}, "
+                         f"{s.steps} x {s.views} and {s.seed}")
     budget = params.get("cube").texel_count(s.res)
     for name, n in compare.resolutions(s.params, s.res).items():
         try:
@@ -321,11 +329,12 @@ def fit_scene(fit: Fit, p: str):
     return scene, mi.traverse(scene.environment())
 
 
-def run_fit(fit: Fit, refs: np.ndarray, p: str, preconditioned: bool, k: int) -> dict:
-    """Fit ``k`` of cell (p, preconditioned): ``{"texels", "losses", "seconds"}`` (final
-    texels (faces, H, W, 3), training loss and wall seconds of every step)."""
+def run_fit(fit: Fit, refs: np.ndarray, loaded, p: str, preconditioned: bool, k: int) -> dict:
+    """Fit ``k`` of cell (p, preconditioned) in ``loaded`` (:func:`fit_scene`'s, its texels
+    set anew): ``{"texels", "losses", "seconds"}`` (final texels (faces, H, W, 3) >= 0,
+    training loss and wall seconds of every step)."""
     s = fit.settings
-    scene, found = fit_scene(fit, p)
+    scene, found = loaded
     start = float(refs[fit.training].mean())
     found["data"] = dr.full(mi.TensorXf, start, found["data"].shape)
     found.update()
@@ -354,7 +363,9 @@ def run_fit(fit: Fit, refs: np.ndarray, p: str, preconditioned: bool, k: int) ->
         losses.append(loss)
         seconds.append(time.perf_counter() - began)
     texels = np.array(found["data"], dtype=np.float32)
-    del scene, found, opt
+    found["data"] = mi.TensorXf(texels)  # detached: the figures' renders record no derivatives
+    found.update()
+    del opt
     return {"texels": texels, "losses": losses, "seconds": seconds}
 
 
@@ -390,20 +401,18 @@ def _relative_errors(name: str, error: quadrature.QuadratureError) -> dict:
     return {name: error.total.relative, f"{name}_rest": own}
 
 
-def fit_figures(fit: Fit, refs: np.ndarray, p: str, result: dict, k: int) -> dict:
-    """One fit's figures (:data:`FIGURES`): image errors on the training and held-out views,
-    direction-space errors against the truth and against its exact bake, seconds per step."""
-    scene, found = fit_scene(fit, p)
-    found["data"] = mi.TensorXf(result["texels"])
-    found.update()
-    recovered = EnvMap(p, np.maximum(result["texels"], 0.0))
+def fit_figures(fit: Fit, refs: np.ndarray, loaded, p: str, result: dict, k: int) -> dict:
+    """One fit's figures (:data:`FIGURES`), ``loaded`` holding its final texels: image errors
+    on the training and held-out views, direction-space errors against the truth and
+    against its exact bake, seconds per step."""
+    scene, found = loaded
+    recovered = EnvMap(p, result["texels"])
     later = result["seconds"][1:] or result["seconds"]
     figures = {"image_mse_train": image_error(fit, refs, scene, fit.training, k),
                "image_mse_heldout": image_error(fit, refs, scene, fit.heldout, k),
                **_relative_errors("direction_error_truth", _direction_error(recovered, fit.source)),
                **_relative_errors("direction_error_bake", _direction_error(recovered, exact_bake(fit, p))),
                "seconds_per_step": float(np.median(later))}
-    del scene, found
     return figures
 
 
@@ -416,9 +425,10 @@ def summarise(values) -> dict:
 def run_cell(fit: Fit, refs: np.ndarray, p: str, preconditioned: bool, progress=None) -> dict:
     """Cell (p, preconditioned): its K fits, their figures, and the figures' intervals."""
     fits = []
+    loaded = fit_scene(fit, p)
     for k in range(fit.settings.seeds):
-        result = run_fit(fit, refs, p, preconditioned, k)
-        fits.append({"losses": result["losses"], "figures": fit_figures(fit, refs, p, result, k),
+        result = run_fit(fit, refs, loaded, p, preconditioned, k)
+        fits.append({"losses": result["losses"], "figures": fit_figures(fit, refs, loaded, p, result, k),
                      "texels": result["texels"]})
         if progress:
             progress(f"{cell_name(p, preconditioned)}, fit {k + 1}")
@@ -492,7 +502,7 @@ def latlong_previews(fit: Fit, cells: list) -> dict:
     first fit's recovered map of every cell, each baked into one lat-long grid."""
     previews = {"truth": bake(fit.source, "latlong", PREVIEW_ROWS).texels[0]}
     for c in cells:
-        previews[c["name"]] = bake(EnvMap(c["param"], np.maximum(c["maps"][0], 0.0)), "latlong", PREVIEW_ROWS).texels[0]
+        previews[c["name"]] = bake(EnvMap(c["param"], c["maps"][0]), "latlong", PREVIEW_ROWS).texels[0]
     return previews
 
 

@@ -5,7 +5,8 @@
    near the truth; control: with the steps of face 0 cut (its step weight 0), face 0
    stays at its start and the loss stays higher.
 2. Preconditioning: the step weights are the texel solid angles over their mean (equal
-   area: all 1; lat-long: unequal), and 1 without it.
+   area: all 1; lat-long: unequal), and 1 without it. 2b: the held-out views are distinct,
+   spread over the list and never the scene's own camera.
 3. The CLI end to end on a tiny fit: report.json holds every figure of every cell with a
    95 % interval that is the t interval of the K fits' values, report.csv a row per cell
    and figure, loss_curves.png and maps.png; control: two fits with different seeds differ, so the
@@ -17,6 +18,7 @@
 from __future__ import annotations
 
 import json
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -53,19 +55,26 @@ def _face_errors(texels, truth):
     return np.sqrt(np.mean((texels - truth) ** 2, axis=(1, 2, 3)))
 
 
-def test_1_a_fit_recovers_a_truth_its_grid_holds(baked_truth_fit):
+def _direction_error(texels, truth):
+    return direction_error(EnvMap("cube", texels), EnvMap("cube", truth), grid=64).total.relative
+
+
+@pytest.fixture(scope="module")
+def plain_result(baked_truth_fit):
+    prepared, refs, _ = baked_truth_fit
+    return fit.run_fit(prepared, refs, fit.fit_scene(prepared, "cube"), "cube", False, 0)
+
+
+def test_1_a_fit_recovers_a_truth_its_grid_holds(baked_truth_fit, plain_result):
     prepared, refs, truth = baked_truth_fit
     start = np.full_like(truth, refs[prepared.training].mean())
-    result = fit.run_fit(prepared, refs, "cube", False, 0)
-    losses = np.array(result["losses"])
+    losses = np.array(plain_result["losses"])
     assert losses[-3:].mean() < 0.25 * losses[0]
-    assert (_face_errors(result["texels"], truth) < 0.6 * _face_errors(start, truth)).all()
-    truth_map = EnvMap("cube", truth)
-    assert direction_error(EnvMap("cube", result["texels"]), truth_map, grid=64).total.relative < \
-        0.5 * direction_error(EnvMap("cube", start), truth_map, grid=64).total.relative
+    assert (_face_errors(plain_result["texels"], truth) < 0.6 * _face_errors(start, truth)).all()
+    assert _direction_error(plain_result["texels"], truth) < 0.5 * _direction_error(start, truth)
 
 
-def test_1b_control_a_face_without_steps_is_not_recovered(baked_truth_fit, monkeypatch):
+def test_1b_control_a_face_without_steps_is_not_recovered(baked_truth_fit, plain_result, monkeypatch):
     prepared, refs, truth = baked_truth_fit
     plain = fit.step_weights
 
@@ -75,11 +84,12 @@ def test_1b_control_a_face_without_steps_is_not_recovered(baked_truth_fit, monke
         return weights
 
     monkeypatch.setattr(fit, "step_weights", face_0_cut)
-    result = fit.run_fit(prepared, refs, "cube", False, 0)
-    assert np.all(result["texels"][0] == np.float32(refs[prepared.training].mean()))
-    start = np.full_like(truth, refs[prepared.training].mean())
-    assert _face_errors(result["texels"], truth)[0] == pytest.approx(_face_errors(start, truth)[0], rel=1e-5)
-    assert np.mean(result["losses"][-3:]) > 0.25 * result["losses"][0]
+    result = fit.run_fit(prepared, refs, fit.fit_scene(prepared, "cube"), "cube", False, 0)
+    start = np.float32(refs[prepared.training].mean())
+    assert np.all(result["texels"][0] == start)
+    assert _face_errors(result["texels"], truth)[0] > 2.0 * _face_errors(plain_result["texels"], truth)[0]
+    assert _direction_error(result["texels"], truth) > 1.5 * _direction_error(plain_result["texels"], truth)
+    assert np.mean(result["losses"][-3:]) > np.mean(plain_result["losses"][-3:])
 
 
 def test_2_preconditioning_weights_are_relative_solid_angles():
@@ -94,6 +104,17 @@ def test_2_preconditioning_weights_are_relative_solid_angles():
     equal_area = fit.step_weights("equiarea", 8, True)
     assert np.ptp(equal_area) < 1e-5
     assert np.ptp(fit.step_weights("latlong", 8, True)) > 0.5  # control: lat-long's do differ
+
+
+@pytest.mark.parametrize("views, holdout", [(2, 1), (6, 1), (6, 2), (7, 6)])
+def test_2b_held_out_views_are_distinct_spread_and_never_the_scenes_camera(views, holdout):
+    layout = fit.Fit(settings=SimpleNamespace(holdout=holdout), root=None, environment=None, spec="", source=None,
+                     resolutions={}, folder=None, sensors=[None] * views, integrator=None)
+    heldout, training = layout.heldout, layout.training
+    assert len(set(heldout)) == holdout and 0 not in heldout
+    assert sorted(heldout + training) == list(range(views))
+    if holdout == 1:
+        assert heldout == [views // 2]  # control: not simply the last view
 
 
 def test_3_cli_writes_every_figure_with_its_interval(capsys, tmp_path):

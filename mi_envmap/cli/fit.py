@@ -13,7 +13,7 @@ def add_parser(sub) -> None:
     d = Settings(scene="", out="")
     p = sub.add_parser("fit", help="recover the environment from renders: every parameterization at one budget",
                        description="Render the scene under the true environment (--source) from --views cameras "
-                       "(its own and views on a sphere around it; the last --holdout held out), then fit each "
+                       "(its own and views on a sphere around it; --holdout of them held out), then fit each "
                        "parameterization's texels at the texel count of a cube map of --res per face edge, from a "
                        "constant map, with Adam through the integrator, --seeds times; write report.json/csv and "
                        "loss_curves.png with every figure's 95 %% interval over the fits.")
