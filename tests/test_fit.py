@@ -12,7 +12,8 @@
    and figure, loss_curves.png and maps.png; control: two fits with different seeds differ, so the
    interval is not a point.
 4. Bad input gets one line and exit status 2: steps < 1, a budget a parameterization
-   cannot hold, a scene without shapes, a held-out share that leaves no training view.
+   cannot hold, a scene without shapes, a held-out share that leaves no training view;
+   4b: an output folder holding a file of the user's is refused and left as it was.
 """
 
 from __future__ import annotations
@@ -165,3 +166,12 @@ def test_4_bad_input_is_one_line_and_status_2(capsys, tmp_path, case, pattern):
     status, _, err = run_cli(capsys, "fit", scene, "--out", tmp_path / "out", *extra)
     assert_one_error_line(status, err, pattern)
     assert not (tmp_path / "out").exists()
+
+
+def test_4b_a_folder_holding_the_users_file_is_refused_and_left_as_it_was(capsys, tmp_path):
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "notes.txt").write_text("mine")
+    status, _, err = run_cli(capsys, "fit", ROOT / "scenes" / "fit_spheres.xml", "--out", tmp_path / "out")
+    assert_one_error_line(status, err, "not empty")
+    assert [p.name for p in (tmp_path / "out").iterdir()] == ["notes.txt"]
+    assert (tmp_path / "out" / "notes.txt").read_text() == "mine"
