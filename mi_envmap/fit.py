@@ -107,7 +107,7 @@ class Settings:
     eval_spp: int = 16
     seeds: int = 4
     seed: int = 0
-    lr: float = 0.05
+    lr: float = 0.2
     precondition: bool = False
     integrator: str = "prb"
     max_depth: int = 4

@@ -15,8 +15,8 @@ def add_parser(sub) -> None:
                        description="Render the scene under the true environment (--source) from --views cameras "
                        "(its own and views on a sphere around it; --holdout of them held out), then fit each "
                        "parameterization's texels at the texel count of a cube map of --res per face edge, from a "
-                       "constant map, with Adam through the integrator, --seeds times; write report.json/csv and "
-                       "loss_curves.png with every figure's 95 %% interval over the fits.")
+                       "constant map, with Adam through the integrator, --seeds times; write report.json/csv, "
+                       "loss_curves.png and maps.png with every figure's 95 % interval over the fits.")
     p.add_argument("scene", metavar="SCENE.xml")
     add_output_folder(p, "output folder")
     p.add_argument("--params", nargs="+", choices=names, default=list(d.params), metavar="P",
