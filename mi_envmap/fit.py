@@ -33,17 +33,18 @@ Given a Mitsuba scene with an environment:
 * ``direction_error_truth``: the recovered map's relative RMS error over the sphere
   against the true environment (:func:`mi_envmap.quadrature.direction_error`, grid
   :data:`DIRECTION_GRID`), concentrated light included, and ``_rest`` outside the
-  concentrated cones (a sun's few texels dominate the total);
+  concentrated cones, relative to that region's own squared radiance (a sun's few
+  texels dominate the total);
 * ``direction_error_bake``: the same against the exact bake of the truth into that grid
   (:func:`mi_envmap.envmap.bake`, :data:`BAKE_SAMPLES` strata per texel axis): what the
   fit failed to find, apart from what the grid cannot store;
 * ``seconds_per_step``: the median wall time of a step after the first (which compiles).
 
 :func:`run` writes ``report.json`` (settings, per cell its figures with intervals and
-every fit's values and loss curve), ``report.csv`` (one row per cell and figure) and
+every fit's values and loss curve), ``report.csv`` (one row per cell and figure),
 ``loss_curves.png`` (mean training loss per cell, band: the K fits' range) and
-``maps.png`` (lat-long previews of the truth and of each cell's first recovered map) into an
-:class:`mi_envmap.io.OutputFolder`, atomically.
+``maps.png`` (lat-long previews of the truth and of each cell's first recovered map) into
+an :class:`mi_envmap.io.OutputFolder`, atomically.
 """
 
 from __future__ import annotations
