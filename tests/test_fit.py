@@ -1,16 +1,18 @@
 """``mi-envmap fit`` (issue 21, first cut).
 
 1. On the mirror sphere from six views, a cube map fit whose truth is a cube map of that
-   very grid: the training loss falls well below its start and every face's texels come
-   near the truth; control: with the steps of face 0 cut (its step weight 0), face 0
-   stays at its start and the loss stays higher.
+   very grid: the training loss falls well below its start, every face's texels and the
+   direction-space error come near the truth; control: with the steps of face 0 cut (its
+   step weight 0), face 0 stays at its start, and its error, the direction-space error
+   and the loss stay above the plain fit's.
 2. Preconditioning: the step weights are the texel solid angles over their mean (equal
    area: all 1; lat-long: unequal), and 1 without it. 2b: the held-out views are distinct,
    spread over the list and never the scene's own camera.
 3. The CLI end to end on a tiny fit: report.json holds every figure of every cell with a
    95 % interval that is the t interval of the K fits' values, report.csv a row per cell
-   and figure, loss_curves.png and maps.png; control: two fits with different seeds differ, so the
-   interval is not a point.
+   and figure, loss_curves.png and maps.png; control: two fits with different seeds
+   differ, so the interval is not a point; equal area's preconditioned fits agree with
+   its plain ones within the interval.
 4. Bad input gets one line and exit status 2: steps < 1, a budget a parameterization
    cannot hold, a scene without shapes, a held-out share that leaves no training view;
    4b: an output folder holding a file of the user's is refused and left as it was.
@@ -137,6 +139,10 @@ def test_3_cli_writes_every_figure_with_its_interval(capsys, tmp_path):
                 (again.value, again.low, again.high))
         errors = cell["figures"]["image_mse_train"]["fits"]
         assert errors[0] != errors[1]  # control: the fits' seeds differ, so does their error
+    by_name = {c["name"]: c["figures"] for c in report["cells"]}
+    for name in ("image_mse_train", "direction_error_truth", "direction_error_bake"):
+        plain, pre = by_name["equiarea"][name], by_name["equiarea-preconditioned"][name]
+        assert pre["low"] <= plain["value"] <= pre["high"]  # equal area: its step weights are all 1
     rows = (out / "report.csv").read_text().splitlines()
     assert len(rows) == 1 + 4 * len(fit.FIGURES)
     assert all((out / name).read_bytes().startswith(b"\x89PNG") for name in ("loss_curves.png", "maps.png"))
