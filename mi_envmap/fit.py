@@ -6,8 +6,9 @@ Given a Mitsuba scene with an environment:
   compare accepts; default the scene's own, through the scene's environment frame and
   scale, as compare's ground truth) from V views (:func:`view_sensors`: the scene's own
   camera, then V - 1 cameras on a sphere around the scene's bounds, all looking at its
-  centre), twice per view with independent seeds at ``ref_spp``; ``holdout`` views,
-  spread over the list (:attr:`Fit.heldout`), are held out of the fits for validation;
+  centre), twice per view with independent seeds at ``ref_spp``, anew for each of the K
+  fits; ``holdout`` views, spread over the list (:attr:`Fit.heldout`), are held out of
+  the fits for validation;
 * **fits**, one cell per parameterization (and, with ``precondition``, a second one with
   per-texel steps): the environment replaced by ``<param>_envmap`` at the same stored
   texel count (:func:`mi_envmap.compare.resolutions`: that of a cube map of ``res``
@@ -298,11 +299,13 @@ def render_views(fit: Fit, scene, views, seeds, spp: int) -> np.ndarray:
                      for v in views])
 
 
-def render_references(fit: Fit) -> np.ndarray:
-    """The truth from every view, two independent seeds each: (V, 2, H, W, 3)."""
+def render_references(fit: Fit) -> list:
+    """Per fit k, its references: the truth from every view, two independent seeds each,
+    (V, 2, H, W, 3). Each fit has its own, so that the K fits are independent replicates
+    of the whole measurement and their interval holds the references' noise too."""
     scene = _load(fit, compare.ground_truth_environment(fit.spec, fit.environment))
-    return render_views(fit, scene, range(len(fit.sensors)), seeds_of(fit.settings, "reference", 0, 2),
-                        fit.settings.ref_spp)
+    return [render_views(fit, scene, range(len(fit.sensors)), seeds_of(fit.settings, "reference", k, 2),
+                         fit.settings.ref_spp) for k in range(fit.settings.seeds)]
 
 
 # -------------------------------------------------------------------------- fits
@@ -331,8 +334,8 @@ def fit_scene(fit: Fit, p: str):
 
 
 def run_fit(fit: Fit, refs: np.ndarray, loaded, p: str, preconditioned: bool, k: int) -> dict:
-    """Fit ``k`` of cell (p, preconditioned) in ``loaded`` (:func:`fit_scene`'s, its texels
-    set anew): ``{"texels", "losses", "seconds"}`` (final texels (faces, H, W, 3) >= 0,
+    """Fit ``k`` of cell (p, preconditioned) to its references ``refs`` in ``loaded``
+    (:func:`fit_scene`'s, its texels set anew): ``{"texels", "losses", "seconds"}`` (final texels (faces, H, W, 3) >= 0,
     training loss and wall seconds of every step)."""
     s = fit.settings
     scene, found = loaded
@@ -423,13 +426,14 @@ def summarise(values) -> dict:
     return {**estimate.to_dict(), "fits": [float(v) for v in values]}
 
 
-def run_cell(fit: Fit, refs: np.ndarray, p: str, preconditioned: bool, progress=None) -> dict:
-    """Cell (p, preconditioned): its K fits, their figures, and the figures' intervals."""
+def run_cell(fit: Fit, refs: list, p: str, preconditioned: bool, progress=None) -> dict:
+    """Cell (p, preconditioned): its K fits (fit k to ``refs[k]``), their figures, and the
+    figures' intervals."""
     fits = []
     loaded = fit_scene(fit, p)
     for k in range(fit.settings.seeds):
-        result = run_fit(fit, refs, loaded, p, preconditioned, k)
-        fits.append({"losses": result["losses"], "figures": fit_figures(fit, refs, loaded, p, result, k),
+        result = run_fit(fit, refs[k], loaded, p, preconditioned, k)
+        fits.append({"losses": result["losses"], "figures": fit_figures(fit, refs[k], loaded, p, result, k),
                      "texels": result["texels"]})
         if progress:
             progress(f"{cell_name(p, preconditioned)}, fit {k + 1}")

@@ -12,7 +12,8 @@
    95 % interval that is the t interval of the K fits' values, report.csv a row per cell
    and figure, loss_curves.png and maps.png; control: two fits with different seeds
    differ, so the interval is not a point; equal area's preconditioned fits agree with
-   its plain ones within the interval.
+   its plain ones within the interval. 3b (slow): the figures of two disjoint seed sets
+   (--seed 0 and 1, K = 3 each) agree within their intervals.
 4. Bad input gets one line and exit status 2: steps < 1, a budget a parameterization
    cannot hold, a scene without shapes, a held-out share that leaves no training view;
    4b: an output folder holding a file of the user's is refused and left as it was.
@@ -50,7 +51,7 @@ def baked_truth_fit(tmp_path_factory):
                             height=16, lr=0.2, source=str(folder / "truth.exr"))
     prepared = fit.prepare(settings)
     with prepared.folder:
-        refs = fit.render_references(prepared)
+        refs = fit.render_references(prepared)[0]
     return prepared, refs, truth
 
 
@@ -147,6 +148,20 @@ def test_3_cli_writes_every_figure_with_its_interval(capsys, tmp_path):
     assert len(rows) == 1 + 4 * len(fit.FIGURES)
     assert all((out / name).read_bytes().startswith(b"\x89PNG") for name in ("loss_curves.png", "maps.png"))
     assert "report:" in stdout
+
+
+@pytest.mark.slow
+def test_3b_two_disjoint_seed_sets_agree_within_their_intervals(tmp_path):
+    runs = [fit.run(fit.Settings(scene=str(ROOT / "scenes" / "fit_spheres.xml"), out=str(tmp_path / f"seed{seed}"),
+                                 params=("cube", "latlong"), res=2, views=3, steps=6, spp=2, ref_spp=32, eval_spp=4,
+                                 seeds=3, seed=seed, width=12, height=8))
+            for seed in (0, 1)]
+    first, second = ({c["name"]: c["figures"] for c in r["cells"]} for r in runs)
+    for cell, figures in first.items():
+        for name in set(fit.FIGURES) - {"seconds_per_step"}:  # wall time is the machine's, not the fit's
+            a, b = figures[name], second[cell][name]
+            assert a["low"] <= b["high"] and b["low"] <= a["high"], (cell, name, a, b)
+            assert a["fits"] != b["fits"]  # control: the seed sets are disjoint, the fits differ
 
 
 def _no_shapes_scene(tmp_path):
