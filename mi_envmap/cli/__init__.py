@@ -25,13 +25,13 @@ from __future__ import annotations
 import argparse
 
 from .. import _runtime  # first: points Dr.Jit at a usable libLLVM before it loads
-from . import analyze, capture, compare, compare_texturing, convert, demo, lut, polycube, render, sweep
+from . import analyze, capture, compare, compare_texturing, convert, demo, fit, lut, polycube, render, sweep
 from .common import PROG, Parser, interrupt_flag, report_error, warnings_as_lines
 
 __all__ = ["COMMANDS", "build_parser", "main"]
 
 #: The commands, in the order ``--help`` lists them.
-COMMANDS = (convert, analyze, render, capture, compare, sweep, demo, compare_texturing, lut, polycube)
+COMMANDS = (convert, analyze, render, capture, compare, sweep, fit, demo, compare_texturing, lut, polycube)
 
 
 def build_parser() -> argparse.ArgumentParser:
