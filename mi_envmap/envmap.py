@@ -32,8 +32,8 @@ from .kernels import FILTERS, SOURCE_FILTERS, index_in_range, is_direction, mip_
 from .param.base import Parameterization, dilate_invalid
 from .param.latlong import LatLong
 from .resample import PowerGrid, resample_map
-from .sources import (DISC_SAMPLED, ConcentratedSource, MapSource, is_builtin, parse_builtin, source_function,
-                      sunsky_of_emitter)
+from .sources import (DISC_SAMPLED, ConcentratedSource, MapSource, is_builtin, parse_builtin, scalar_transform,
+                      source_function, sunsky_of_emitter)
 
 
 
@@ -264,19 +264,6 @@ class EnvMap(MapSource):
     def __repr__(self):
         return (f"EnvMap[{self.param.name}, resolution={self.resolution}, shape={self.shape}, "
                 f"texels={self.texel_count}]")
-
-
-def scalar_transform(transform) -> "mi.ScalarTransform4f":
-    """Any Mitsuba transform (scalar or JIT, as plugin properties hold them), or None for the
-    identity, as a mi.ScalarTransform4f."""
-    if transform is None:
-        return mi.ScalarTransform4f()
-    if isinstance(transform, mi.ScalarTransform4f):
-        return mi.ScalarTransform4f(transform)
-    matrix = np.array(transform.matrix, dtype=np.float32)  # JIT: (4, 4, width)
-    if matrix.size != 16:
-        raise InputError("to_world must be one transform, not an array of them")
-    return mi.ScalarTransform4f(np.ascontiguousarray(matrix.reshape(4, 4)))
 
 
 def _jit_rotation(transform: "mi.ScalarTransform4f"):

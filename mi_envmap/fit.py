@@ -66,6 +66,8 @@ from . import compare, io, quadrature, stats
 from . import param as params
 from .envmap import EnvMap, bake
 from .errors import InputError
+from .param.cube import CubeMap
+from .param.latlong import LatLong
 from .limits import check_grid
 
 #: Equal-area cells per side of the direction-space quadrature of every recovered map.
@@ -192,7 +194,7 @@ def check_settings(s: Settings) -> None:
         raise InputError(f"--seeds must be <= {MAX_FITS}, --steps x --views <= {SEEDS_PER_FIT} and --seed < "
                          f"{(1 << 32) // SEED_BLOCK} (each fit owns a block of Mitsuba seeds), got {s.seeds}, "
                          f"{s.steps} x {s.views} and {s.seed}")
-    budget = params.get("cube").texel_count(s.res)
+    budget = params.get(CubeMap.name).texel_count(s.res)
     for name, n in compare.resolutions(s.params, s.res).items():
         try:
             check_grid(name, n)
@@ -505,9 +507,9 @@ def _finite(value):
 def latlong_previews(fit: Fit, cells: list) -> dict:
     """Name -> (PREVIEW_ROWS, 2 PREVIEW_ROWS, 3) lat-long texels: the truth, then the
     first fit's recovered map of every cell, each baked into one lat-long grid."""
-    previews = {"truth": bake(fit.source, "latlong", PREVIEW_ROWS).texels[0]}
+    previews = {"truth": bake(fit.source, LatLong.name, PREVIEW_ROWS).texels[0]}
     for c in cells:
-        previews[c["name"]] = bake(EnvMap(c["param"], c["maps"][0]), "latlong", PREVIEW_ROWS).texels[0]
+        previews[c["name"]] = bake(EnvMap(c["param"], c["maps"][0]), LatLong.name, PREVIEW_ROWS).texels[0]
     return previews
 
 

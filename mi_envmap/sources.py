@@ -28,7 +28,7 @@ import mitsuba as mi
 from .errors import InputError, unknown_choice
 
 __all__ = ["BUILTINS", "MapSource", "Cone", "ConcentratedSource", "source_function", "test_source",
-           "sunsky_emitter", "sunsky_source", "sunsky_of_emitter", "check_sunsky_parts", "sunsky_options", "parse_builtin", "check_source",
+           "sunsky_emitter", "sunsky_source", "scalar_transform", "sunsky_of_emitter", "check_sunsky_parts", "sunsky_options", "parse_builtin", "check_source",
            "is_builtin", "direction_from_angles", "builtin_test_environment", "sun_panorama_texels"]
 
 #: Names accepted after ``builtin:``, with a line each for ``--help``.
@@ -207,6 +207,20 @@ _SUNSKY_STRING_FIELDS = {"sun_aperture": r"Sun aperture = ([0-9.eE+-]+)", "compl
 SUNSKY_REBUILD_TOLERANCE = 1e-4
 
 
+def scalar_transform(transform) -> "mi.ScalarTransform4f":
+    """Any Mitsuba transform (scalar or JIT, as plugin properties hold them), or None for the
+    identity, as a mi.ScalarTransform4f."""
+    import numpy as np
+    if transform is None:
+        return mi.ScalarTransform4f()
+    if isinstance(transform, mi.ScalarTransform4f):
+        return mi.ScalarTransform4f(transform)
+    matrix = np.array(transform.matrix, dtype=np.float32)  # JIT: (4, 4, width)
+    if matrix.size != 16:
+        raise InputError("to_world must be one transform, not an array of them")
+    return mi.ScalarTransform4f(np.ascontiguousarray(matrix.reshape(4, 4)))
+
+
 def sunsky_of_emitter(emitter) -> ConcentratedSource | None:
     """A Mitsuba ``sunsky`` emitter (any frame, sun, turbidity, albedo, aperture and scales) as
     a ConcentratedSource, so that bake integrates its sun exactly as it does builtin:sunsky's:
@@ -232,8 +246,6 @@ def sunsky_of_emitter(emitter) -> ConcentratedSource | None:
     albedo = np.array(found["albedo.value"], dtype=np.float64).ravel()
     axis = np.array(found["sun_direction"], dtype=np.float64).ravel()
     axis /= np.linalg.norm(axis)
-    from .envmap import scalar_transform  # envmap builds on this module
-
     common = {"type": "sunsky", "to_world": scalar_transform(found["to_world"]),
               "sun_direction": [float(c) for c in axis], "turbidity": float(dr.ravel(found["turbidity"])[0]),
               "albedo": {"type": "rgb", "value": [float(a) for a in np.broadcast_to(albedo, 3)]},

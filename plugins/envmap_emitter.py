@@ -181,7 +181,8 @@ import numpy as np
 
 from mi_envmap import param as params
 from mi_envmap import spectra
-from mi_envmap.envmap import EnvMap, scalar_transform
+from mi_envmap.envmap import EnvMap
+from mi_envmap.sources import scalar_transform
 from mi_envmap.kernels import SOURCE_FILTERS, is_direction
 from mi_envmap.plugin_toolkit import (MAP_PARAMETERS, SAMPLING_PARAMETERS, PluginImpl, check_parameters,
                                       check_texels, get_enum, get_float, get_map_transform, get_sampling,
