@@ -511,7 +511,7 @@ class TextureImpl(PluginImpl):
 
     A subclass implements ``configure``, ``eval_color(si, active, wavelengths)`` (linear
     RGB when ``wavelengths`` is None, else the variant's spectrum at them: see
-    :mod:`mi_envmap.spectra`) and ``rebuild(texels)`` and keeps its texels in
+    ``mi_envmap.spectra``) and ``rebuild(texels)`` and keeps its texels in
     ``self._data`` (mi.TensorXf), differentiable: ``rebuild`` attaches its lookups to it
     (gradients of ``eval`` reach the texels).
     """

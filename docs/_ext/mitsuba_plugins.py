@@ -28,6 +28,7 @@ SUBSTITUTIONS = {
     "transform": "transform", "tensor": "tensor", "bitmap": "mi.Bitmap", "point": "point",
     "spectrum": "spectrum or texture", "texture": "texture", "bsdf": "BSDF", "film": "film",
     "sampler": "sampler", "exposed": "exposed", "differentiable": "differentiable",
+    "discontinuous": "discontinuous",
 }
 RST_PROLOG = ".. role:: monosp(literal)\n\n" + "\n".join(
     f".. |{name}| replace:: *{text}*" for name, text in SUBSTITUTIONS.items()) + "\n"
