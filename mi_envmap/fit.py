@@ -65,7 +65,7 @@ import numpy as np
 from . import compare, io, quadrature, stats
 from . import param as params
 from .envmap import EnvMap, bake
-from .errors import InputError
+from .errors import InputError, unknown_choice
 from .param.cube import CubeMap
 from .param.latlong import LatLong
 from .limits import check_grid
@@ -174,12 +174,11 @@ def seeds_of(s: Settings, role: str, k: int, count: int) -> list[int]:
 # ------------------------------------------------------------------------ checks
 def check_settings(s: Settings) -> None:
     """InputError (one line) for any setting out of its range, before anything is loaded."""
-    unknown = [p for p in s.params if p not in params.PARAMETERIZATIONS]
-    if unknown:
-        raise InputError(f"unknown parameterization {unknown[0]!r}; choose from: {', '.join(params.PARAMETERIZATIONS)}")
+    for p in s.params:
+        params.get(p)
     compare.check_unique("params", s.params)
     if s.integrator not in INTEGRATORS:
-        raise InputError(f"unknown integrator {s.integrator!r}; choose from: {', '.join(INTEGRATORS)}")
+        raise InputError(unknown_choice("integrator", s.integrator, INTEGRATORS))
     for name, v, lo in (("res", s.res, 2), ("views", s.views, 2), ("holdout", s.holdout, 1), ("steps", s.steps, 1),
                         ("spp", s.spp, 1), ("ref-spp", s.ref_spp, 1), ("eval-spp", s.eval_spp, 1),
                         ("seeds", s.seeds, 2), ("max-depth", s.max_depth, 1), ("width", s.width, 1),
