@@ -173,7 +173,6 @@ variants; scalar variants are not supported.
 from __future__ import annotations
 
 import sys
-import warnings
 
 import drjit as dr
 import mitsuba as mi
@@ -182,13 +181,14 @@ import numpy as np
 from mi_envmap import param as params
 from mi_envmap import spectra
 from mi_envmap.envmap import EnvMap
-from mi_envmap.sources import scalar_transform
+from mi_envmap.errors import warn
 from mi_envmap.kernels import SOURCE_FILTERS, is_direction
 from mi_envmap.plugin_toolkit import (MAP_PARAMETERS, SAMPLING_PARAMETERS, PluginImpl, check_parameters,
                                       check_texels, get_enum, get_float, get_map_transform, get_sampling,
                                       get_transform,
                                       is_plugin, map_from_properties, plugin_class, recorded)
 from mi_envmap.sampling import make_sampler
+from mi_envmap.sources import scalar_transform
 
 #: Bounding-sphere radius assumed until ``set_scene`` is called (see the doc block).
 DEFAULT_BSPHERE_RADIUS = 1e6
@@ -349,10 +349,9 @@ class EnvMapEmitterImpl(PluginImpl):
             frame = frame.f_back
         if light_paths and not self._warned_bounds:
             self._warned_bounds = True
-            warnings.warn(f"{self.PLUGIN}: the scene's bounds are unknown (Mitsuba does not call set_scene on "
-                          "Python emitters), so light paths from it miss the scene (ptracer renders black): "
-                          "call scene.environment().set_scene(scene), or load with mi_envmap.load_file/load_dict",
-                          stacklevel=3)
+            warn(f"{self.PLUGIN}: the scene's bounds are unknown (Mitsuba does not call set_scene on "
+                 "Python emitters), so light paths from it miss the scene (ptracer renders black): "
+                 "call scene.environment().set_scene(scene), or load with mi_envmap.load_file/load_dict")
 
     # ------------------------------------------------------ evaluation
     def _map_coordinates(self, d_world, active):
