@@ -62,7 +62,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from . import compare, io, quadrature, stats
+from . import compare, io, quadrature, report, stats
 from . import param as params
 from .envmap import EnvMap, bake
 from .errors import InputError, unknown_choice
@@ -469,7 +469,7 @@ def _csv_text(results: dict) -> str:
         for name in FIGURES:
             e = c["figures"][name]
             writer.writerow([c["name"], c["param"], c["preconditioned"], c["resolution"], c["texels"], name,
-                             *(repr(float(e[x])) for x in ("value", "low", "high"))])
+                             *(report.csv_value(e[x]) for x in ("value", "low", "high"))])
     return out.getvalue()
 
 
@@ -490,17 +490,6 @@ def _draw_losses(results: dict, target) -> None:
     fig.tight_layout()
     fig.savefig(target, format="png")
     plt.close(fig)
-
-
-def _finite(value):
-    """JSON-ready: NaN and infinities as None (strict JSON has neither)."""
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def latlong_previews(fit: Fit, cells: list) -> dict:
@@ -534,7 +523,7 @@ def write_outputs(results: dict, previews: dict, out) -> dict:
     """report.json, report.csv, loss_curves.png and maps.png, all or nothing."""
     from pathlib import Path
     out = Path(out)
-    text = json.dumps(_finite(results), indent=1, allow_nan=False) + "\n"
+    text = json.dumps(report.json_ready(results), indent=1, allow_nan=False) + "\n"
     jobs = [(out / "report.json", lambda tmp: tmp.write_text(text, encoding="utf-8")),
             (out / "report.csv", lambda tmp: tmp.write_text(_csv_text(results), encoding="utf-8")),
             (out / "loss_curves.png", lambda tmp: _draw_losses(results, tmp)),
