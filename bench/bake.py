@@ -1,4 +1,4 @@
-"""Bake benchmark: the power-keeping bake of map files (mi_envmap.resample) against today's
+"""Bake benchmark: the power-keeping bake of map files (mi_envmap.maps.resample) against today's
 point-sampled bake (4 x 4 bilinear lookups per texel, ``bake(env.radiance_function(...))``),
 and ours against py360convert.
 
@@ -13,8 +13,8 @@ Parts (``--part``, default all but ``py360``):
   ``--runs`` rounds after a warm-up; medians and their ratio.
 * ``error``: per parameterization at the demo's budgets (cube-equivalent 8 and 32) on the sun
   panorama and builtin:test: the bake's error (its map against a converged bake of the same
-  grid, mi_envmap.envmap.bake_check) next to the parameterization's direction-space error
-  (mi_envmap.quadrature.direction_error), both relative RMS over the sphere.
+  grid, mi_envmap.maps.envmap.bake_check) next to the parameterization's direction-space error
+  (mi_envmap.measure.directions.direction_error), both relative RMS over the sphere.
 * ``py360``: lat-long 2048 x 1024 -> cube 6 x 512^2, ours against py360convert.e2c.
 
     python bench/bake.py [--part power time error py360] [--runs 5] [--big]
@@ -50,7 +50,7 @@ def panoramas(rows: int = 512) -> dict:
     """name -> lat-long texels (1, rows, 2 rows, 3) float32 (module docstring)."""
     import numpy as np
 
-    from mi_envmap.sources import sun_panorama_texels
+    from mi_envmap.maps.sources import sun_panorama_texels
 
     out = {}
     for seed in range(3):
@@ -71,7 +71,7 @@ def panoramas(rows: int = 512) -> dict:
 def part_power(big: bool) -> None:
     import numpy as np
 
-    from mi_envmap.envmap import EnvMap, bake
+    from mi_envmap.maps.envmap import EnvMap, bake
     from mi_envmap.param import PARAMETERIZATIONS, get
 
     budgets = BUDGETS + (BIG_BUDGETS if big else ())
@@ -95,7 +95,7 @@ def part_power(big: bool) -> None:
 
 
 def part_time(runs: int) -> None:
-    from mi_envmap.envmap import EnvMap, bake
+    from mi_envmap.maps.envmap import EnvMap, bake
 
     env = EnvMap("latlong", panoramas()["sun 0"])
     today = env.radiance_function("bilinear")
@@ -113,9 +113,9 @@ def part_time(runs: int) -> None:
 
 
 def part_error() -> None:
-    from mi_envmap import quadrature
+    from mi_envmap.measure import directions
     from mi_envmap.compare import resolutions
-    from mi_envmap.envmap import EnvMap, bake, bake_check, load_source
+    from mi_envmap.maps.envmap import EnvMap, bake, bake_check, load_source
     from mi_envmap.param import PARAMETERIZATIONS
     from mi_envmap.sweep import demo_settings
 
@@ -130,8 +130,8 @@ def part_error() -> None:
             cells = []
             for name, n in resolutions(list(PARAMETERIZATIONS), res).items():
                 env = bake(source, name, n)
-                cones = quadrature.bright_cones(source) if isinstance(source, EnvMap) else None
-                direction = quadrature.direction_error(env, source, "bilinear", cones=cones)
+                cones = directions.bright_cones(source) if isinstance(source, EnvMap) else None
+                direction = directions.direction_error(env, source, "bilinear", cones=cones)
                 cells.append(f"{bake_check(env, source)['relative_rms']:.2g} / {direction.total.relative:.2g}")
             print(f"| {label} | {res} | " + " | ".join(cells) + " |", flush=True)
 
@@ -142,7 +142,7 @@ def part_py360(runs: int) -> None:
     import numpy as np
     import py360convert
 
-    from mi_envmap.envmap import EnvMap, bake, load_source
+    from mi_envmap.maps.envmap import EnvMap, bake, load_source
 
     panorama = bake(load_source("builtin:test"), "latlong", ROWS, samples=2).texels  # (1, 1024, 2048, 3)
     image = np.ascontiguousarray(panorama[0], dtype=np.float32)
@@ -169,7 +169,7 @@ def part_py360(runs: int) -> None:
     threads = dr.thread_count() if hasattr(dr, "thread_count") else "?"
     print(f"bake: lat-long {2 * ROWS}x{ROWS} -> cube 6x{FACE}^2, "
           f"{threads} threads, median of {runs}")
-    print(f"  ours (mi_envmap.envmap.bake, {SAMPLES * SAMPLES} samples/texel): {t_ours:.4f} s")
+    print(f"  ours (mi_envmap.maps.envmap.bake, {SAMPLES * SAMPLES} samples/texel): {t_ours:.4f} s")
     print(f"  py360convert.e2c (1 bilinear sample/texel):  {t_theirs:.4f} s")
     print(f"  ratio ours / py360convert: {ratio:.3f} (goal <= {GOAL_RATIO})")
     print(f"  our texel samples per second: {rate / 1e6:.0f} M/s (goal >= {GOAL_RATE / 1e6:.0f} M/s)")

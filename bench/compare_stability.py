@@ -7,7 +7,7 @@ For every figure (the headline ones, and the direction-space RMSE): Kendall's ta
 between the two runs' rankings of the configurations, and the largest relative change
 of a configuration's value between the runs, ``max |b - a| / |a|``. A report of schema
 ``mi-envmap-report/2`` (K seed pairs) is ranked by its own rankings, ties and "~ truth"
-included (``mi_envmap.stats.ranking_tau``), and the share of configurations whose two
+included (``mi_envmap.measure.stats.ranking_tau``), and the share of configurations whose two
 intervals overlap is given; a report of schema ``/1`` (one seed pair, mi-envmap 0.1) is
 ranked by its plain values. The issue's measurement: the mirror sphere at ``--res 64
 --spp 16``, emitter mode, ``--seed 0`` against ``--seed 1``.
@@ -20,7 +20,7 @@ import json
 import math
 import sys
 
-from mi_envmap import stats
+from mi_envmap.measure import stats
 
 #: Figures compared, in order: (name in a /2 report, name in a /1 report).
 FIGURES = (("rmse", "rmse"), ("relmse", "relmse"), ("flip", "flip"), ("ciede2000_mean", "ciede2000_mean"),

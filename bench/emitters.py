@@ -98,9 +98,9 @@ def time_blocks(meshes: int, runs: int) -> int:
 
     from compare_cost import write_scene
     from mi_envmap import io
-    from mi_envmap.envmap import bake, load_source
+    from mi_envmap.maps.envmap import bake, load_source
     from mi_envmap.param import get
-    from mi_envmap.scene import load_file
+    from mi_envmap.mitsuba.scene import load_file
 
     with tempfile.TemporaryDirectory(prefix="mi-envmap-bench-blocks-") as tmp:
         tmp = Path(tmp)
@@ -170,11 +170,11 @@ def main(argv=None) -> int:
     import numpy as np
 
     from mi_envmap import io
-    from mi_envmap.envmap import bake
+    from mi_envmap.maps.envmap import bake
     from mi_envmap.param import get
-    from mi_envmap.plugins_registry import register
-    from mi_envmap.scene import load_dict
-    from mi_envmap.envmap import load_source
+    from mi_envmap.mitsuba.registry import register
+    from mi_envmap.mitsuba.scene import load_dict
+    from mi_envmap.maps.envmap import load_source
 
     register()
     tmp = tempfile.mkdtemp(prefix="mi-envmap-bench-")

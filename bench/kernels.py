@@ -65,7 +65,7 @@ def child(plugin: str, budgets: int, size: int, spp: int, renders: int) -> dict:
     import mitsuba as mi
 
     from mi_envmap.param import get
-    from mi_envmap.scene import load_dict
+    from mi_envmap.mitsuba.scene import load_dict
 
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     totals = {"load_kernels": 0, "load_compile_s": 0.0, "render_kernels": 0, "render_compile_s": 0.0}

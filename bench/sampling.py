@@ -2,7 +2,7 @@
 
 Mitsuba's own envmap test (src/emitters/tests/test_envmap.py upstream) bounds the
 sample weights on a sparse map, one texel of 100 x 10 lit, with 102400 samples of
-``mi.PCG32``. The same draws here, through ``mi_envmap.sampling.weight_table``:
+``mi.PCG32``. The same draws here, through ``mi_envmap.measure.sample_weights.weight_table``:
 
 * table 1, the sparse map (``envmap`` on the image itself, each plugin on its bake at
   ``--resolution``): max / min of the luminance of the nonzero weights;
@@ -34,7 +34,7 @@ def main(argv=None) -> int:
     parser.add_argument("--variant", default=None, help="Mitsuba variant (default llvm_ad_rgb)")
     args = parser.parse_args(argv)
     variant = _runtime.set_variant(args.variant)
-    from mi_envmap.sampling import weight_table
+    from mi_envmap.measure.sample_weights import weight_table
 
     print(f"variant {variant}; 102400 samples of mi.PCG32 per emitter")
     sparse = weight_table("sparse", args.resolution)

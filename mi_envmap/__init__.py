@@ -21,14 +21,14 @@ except metadata.PackageNotFoundError:  # a source checkout that is not installed
 
 #: Names resolved on first use, so that importing the package needs no variant.
 _LAZY = {
-    "EnvMap": ("envmap", "EnvMap"),
-    "bake": ("envmap", "bake"),
+    "EnvMap": ("maps.envmap", "EnvMap"),
+    "bake": ("maps.envmap", "bake"),
     "PARAMETERIZATIONS": ("param", "PARAMETERIZATIONS"),
-    "load_source": ("envmap", "load_source"),
-    "register": ("plugins_registry", "register"),
-    "load_file": ("scene", "load_file"),
-    "load_dict": ("scene", "load_dict"),
-    "load_string": ("scene", "load_string"),
+    "load_source": ("maps.envmap", "load_source"),
+    "register": ("mitsuba.registry", "register"),
+    "load_file": ("mitsuba.scene", "load_file"),
+    "load_dict": ("mitsuba.scene", "load_dict"),
+    "load_string": ("mitsuba.scene", "load_string"),
 }
 
 

@@ -40,7 +40,7 @@ compare does not know, or two environments: one line, exit 2 (:func:`scene_envir
 environment by their angle about the *world's* +Y, after the scene's own ``to_world``
 (``R_y(angle) to_world``), the same turn under every frame; seams and the concentrated
 region are found in the environment's frame. The scene's ``<include>``s are expanded for
-editing (:func:`mi_envmap.scene.read_scene_xml`) and its ``<default>``s and ``$``
+editing (:func:`mi_envmap.mitsuba.scene.read_scene_xml`) and its ``<default>``s and ``$``
 parameters resolved as Mitsuba resolves them.
 
 **Seed pairs.** Everything is rendered for K = ``seeds`` independent *seed pairs*: pair k
@@ -49,28 +49,28 @@ numbers), and a second ground truth with a seed of its own (the noise floor); th
 dynamic mode captures its maps anew for every pair, with a third seed, so that the
 pairs stay independent. ``--seed S`` owns the Mitsuba seeds ``S * SEED_BLOCK`` to
 ``(S + 1) * SEED_BLOCK - 1`` (:func:`pair_seeds`): two values of ``--seed`` never share
-a seed. From the K pairs (:mod:`mi_envmap.stats`): ``rmse`` and ``relmse`` are the
+a seed. From the K pairs (:mod:`mi_envmap.measure.stats`): ``rmse`` and ``relmse`` are the
 unbiased squared-bias estimates S (``rmse`` read as ``sqrt(max(S, 0))``, ``relmse`` as
 ``max(S, 0)``, with S itself kept as ``signed``; S <= 0 is ``below_noise``, shown as its
 upper bound), in which the noise cancels in expectation; the aliasing figures likewise
-(:data:`mi_envmap.figures.FIGURES` says how each is estimated); the other image metrics are means over the pairs (noise
+(:data:`mi_envmap.measure.figures.FIGURES` says how each is estimated); the other image metrics are means over the pairs (noise
 included, flagged ``unbiased: false``); every one with its 95 % jackknife interval over
-the pairs and its verdict (:func:`mi_envmap.stats.verdict`: resolved, indistinguishable
+the pairs and its verdict (:func:`mi_envmap.measure.stats.verdict`: resolved, indistinguishable
 from the truth below :data:`INDISTINGUISHABLE` of the truth's RMS, or unresolved). The
 noise floor is the same estimates on (second truth, truth). The
-direction-space error is :func:`mi_envmap.quadrature.direction_error`: no noise, the
+direction-space error is :func:`mi_envmap.measure.directions.direction_error`: no noise, the
 same for every seed; it is the map's against its source in the source's own radiance and
 frame (the scene's scale not applied; its relative figures are the same either way).
 
 **Regions.** Every image estimate is given over all pixels (``total``), over the pixels
 that see a concentrated source (``concentrated``: :func:`concentrated_mask`, from the
-source's cones: a ConcentratedSource's own, :func:`mi_envmap.quadrature.bright_cones`'s
+source's cones: a ConcentratedSource's own, :func:`mi_envmap.measure.directions.bright_cones`'s
 stated rule for a map file) and over the others (``rest``); a region without pixels is
 None (``statistics.regions``: ``"pixels": None, "empty": "no pixels"``); the
 direction-space error likewise, from one partition of its quadrature.
 
 **Rankings.** Per mode, region and headline metric (:data:`HEADLINE`):
-:func:`mi_envmap.stats.rank` over that mode's configurations on the same seed pairs,
+:func:`mi_envmap.measure.stats.rank` over that mode's configurations on the same seed pairs,
 ``A < B`` only where the Holm-corrected paired difference is significant; an unbiased
 estimate whose interval's upper end lies below (:data:`INDISTINGUISHABLE` x the truth's
 RMS)^2 (:func:`verdict_thresholds`) is "indistinguishable from the truth" and not
@@ -105,12 +105,12 @@ ground truth), :func:`compare_configuration` for each (parameterization, mode) c
          "signed": {"value", "low", "high"}, "below_noise": bool}   # the last two: unbiased ones
     D = {"rmse": ..., "relative": ..., "solid_angle": ..., "squared_error": ...,
          "squared_radiance": ...} or None for a region without directions
-         (mi_envmap.quadrature.RegionError; relative = sqrt(squared_error / the sphere's
+         (mi_envmap.measure.directions.RegionError; relative = sqrt(squared_error / the sphere's
          squared radiance), so the parts add in quadrature to the total)
     results["noise_floor"] = {"estimates": {region: {METRIC: E}}}
-    results["rankings"] = {mode: {region: {METRIC: mi_envmap.stats.Ranking.to_dict()}}}
+    results["rankings"] = {mode: {region: {METRIC: mi_envmap.measure.stats.Ranking.to_dict()}}}
 
-METRIC is a name of :data:`mi_envmap.figures.FIGURES`; the headline ones are :data:`HEADLINE`
+METRIC is a name of :data:`mi_envmap.measure.figures.FIGURES`; the headline ones are :data:`HEADLINE`
 (``figures.RANKED``).
 """
 
@@ -131,16 +131,17 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from . import aliasing, heatmap, io, metrics, quadrature, report, stats
+from .measure import aliasing, heatmap, metrics, directions, stats
+from . import io, report
 from . import param as params
-from .camera import camera_rays
+from .mitsuba.camera import camera_rays
 from .errors import InputError, unknown_choice
-from .figures import FIGURES, RANKED, definition, in_scope
+from .measure.figures import FIGURES, RANKED, definition, in_scope
 from .kernels import FILTERS
 from .limits import MAX_RESOLUTION, check_grid, check_render
 from .param.cube import CubeMap
 from .param.latlong import LatLong
-from .scene import read_scene_xml
+from .mitsuba.scene import read_scene_xml
 
 MODES = ("emitter", "reflectmap", "dynamic")
 #: The package's map emitters: plugin name -> parameterization.
@@ -183,7 +184,7 @@ REGIONS = ("total", "concentrated", "rest")
 #: "Indistinguishable from the truth": an unbiased estimate whose interval's upper end lies
 #: below this fraction of the signal (of the truth's RMS over the region; 1 for relmse).
 INDISTINGUISHABLE = 0.01
-#: Interval method and level of every estimate (mi_envmap.stats).
+#: Interval method and level of every estimate (mi_envmap.measure.stats).
 INTERVAL = stats.DEFAULT_METHOD
 LEVEL = stats.DEFAULT_LEVEL
 
@@ -347,7 +348,7 @@ def _sunsky_scale(env: ET.Element, root: ET.Element, scene_path: str) -> float:
 
 def _frame(env: ET.Element, root: ET.Element, scene_path: str) -> np.ndarray:
     """The source's frame in the world (:attr:`SceneEnvironment.frame`)."""
-    from .scene import xml_transform
+    from .mitsuba.scene import xml_transform
     transform = next((c for c in env if c.tag == "transform" and c.get("name") == "to_world"), None)
     try:
         frame = xml_transform(root, transform)[:3, :3]
@@ -413,7 +414,7 @@ def _vector(env: ET.Element, root: ET.Element, name: str) -> np.ndarray:
 def _sunsky_source(env: ET.Element, root: ET.Element, scene_path: str) -> str:
     """``builtin:sunsky?...`` of the scene's sunsky: its sun_direction in the source's frame
     (:attr:`SceneEnvironment.frame`) as elevation and azimuth, its turbidity."""
-    from .sources import SUNSKY_DEFAULTS
+    from .maps.sources import SUNSKY_DEFAULTS
     given = [c.get("name") for c in env if c.get("name") in SUNSKY_MODEL]
     other = [name for name in given if name not in ("sun_direction", "turbidity")]
     if other or "sun_direction" not in given:
@@ -483,7 +484,7 @@ def _string(name, value):
 def ground_truth_environment(spec: str, environment: SceneEnvironment, angle: float = 0.0) -> ET.Element:
     """The environment as its source gives it exactly, in the scene's frame and scale, turned
     by ``angle`` degrees about the world's +Y."""
-    from . import sources
+    from .maps import sources
     if spec.startswith("builtin:sunsky"):
         options = sources.sunsky_options(spec)
         frame = environment.world_frame(angle)
@@ -587,7 +588,7 @@ class _Renderer:
         self._loaded = None  # (XML text, scene)
 
     def load(self, root: ET.Element, spp=None):
-        from .scene import load_xml
+        from .mitsuba.scene import load_xml
         root = _top_level_copy(root)
         sensor = root.find("sensor")
         if sensor is not None:  # the only element edited below the top level
@@ -632,7 +633,7 @@ class _Renderer:
 
     def render(self, root, seeds, spp=None) -> np.ndarray:
         """The scene loaded once and rendered with each seed: (len(seeds), H, W, 3) float32."""
-        from .scene import naming
+        from .errors import naming
         scene = self.load(root, spp)
         out = []
         with naming(self.scene_path):
@@ -646,7 +647,7 @@ class _Renderer:
         differentials), the light transport sampled by the scene's integrator as in
         :meth:`render`, so that its mean is the radiance through the centre and its noise
         is independent across seeds. (len(seeds), H, W, 3) float32."""
-        from .scene import naming
+        from .errors import naming
         scene = self.load(root)
         sensor = scene.sensors()[0]
         ray, (height, width) = camera_rays(sensor, differential=True)
@@ -756,7 +757,7 @@ def concentrated_mask(scene, cones, widening) -> np.ndarray:
 # ----------------------------------------------------------------------------- estimates
 class Pairs:
     """K seed pairs of a configuration (or of the second truths) and their ground truths,
-    (K, H, W, 3) each, with the per-pair pixel maps of :mod:`mi_envmap.metrics` computed
+    (K, H, W, 3) each, with the per-pair pixel maps of :mod:`mi_envmap.measure.metrics` computed
     once (FLIP and CIEDE2000 are the costly ones)."""
 
     def __init__(self, images: np.ndarray, truths: np.ndarray):
@@ -784,11 +785,11 @@ def _psnr_reading(estimate: stats.Estimate) -> stats.Estimate:
     return stats.mapped_reading(estimate, psnr, decreasing=True)
 
 
-#: How an estimate is read for the report, by :data:`mi_envmap.figures.READINGS` name.
+#: How an estimate is read for the report, by :data:`mi_envmap.measure.figures.READINGS` name.
 _READ = {"as_estimated": lambda e: e, "root": stats.rms_reading, "clamped": stats.clamped_reading,
          "psnr": _psnr_reading}
 #: How an image metric's figure is estimated from K seed pairs over the pixels of a mask,
-#: by :data:`mi_envmap.figures.ESTIMATES` name: ``(figure, pairs, mask) -> stats.Summary``.
+#: by :data:`mi_envmap.measure.figures.ESTIMATES` name: ``(figure, pairs, mask) -> stats.Summary``.
 _SUMMARISE = {
     "squared_bias": lambda f, p, m: stats.squared_bias(p.images, p.truths, mask=m),
     "relative_squared_bias": lambda f, p, m: stats.relative_squared_bias(p.images, p.truths, mask=m),
@@ -806,7 +807,7 @@ def _reading(name: str, summary: stats.Summary, threshold: float = math.nan,
     """A summary as the results give it: {value, low, high, kind, unbiased, verdict,
     reason}, and for an unbiased estimate ``signed`` (the squared estimate and its
     interval as estimated, for averaging) and ``below_noise`` (it is <= 0: shown as its
-    upper bound). ``threshold``: of :func:`mi_envmap.stats.verdict`, in the summary's units."""
+    upper bound). ``threshold``: of :func:`mi_envmap.measure.stats.verdict`, in the summary's units."""
     raw = stats.interval(summary, INTERVAL, LEVEL)
     e = _READ[FIGURES[name].reading](raw)
     verdict = stats.verdict(raw, summary.unbiased, threshold,
@@ -1029,18 +1030,18 @@ def resolutions(names, res: int) -> dict[str, int]:
 
 def source_cones(source) -> list:
     """The concentrated light of a loaded source: a ConcentratedSource's cones, or
-    :func:`mi_envmap.quadrature.bright_cones` of a map file."""
-    from .sources import ConcentratedSource
-    return list(source.cones) if isinstance(source, ConcentratedSource) else quadrature.bright_cones(source)
+    :func:`mi_envmap.measure.directions.bright_cones` of a map file."""
+    from .maps.sources import ConcentratedSource
+    return list(source.cones) if isinstance(source, ConcentratedSource) else directions.bright_cones(source)
 
 
 def prepare(settings: Settings) -> Comparison:
     """Every check of a comparison, before the first render: the settings, the scene, the
     source (a map file read whole), the output folder (made by its first file), the
     ground truth's film. Paths are resolved against the working directory once, here."""
-    from . import sources
-    from .envmap import load_source
-    from .plugins_registry import register
+    from .maps import sources
+    from .maps.envmap import load_source
+    from .mitsuba.registry import register
 
     _check_settings(settings)
     register()
@@ -1078,7 +1079,7 @@ def image_regions(c: Comparison, scene) -> dict:
     there), ``rest`` (the others: every pixel where none sees a concentrated source)."""
     width, height = (int(v) for v in scene.sensors()[0].film().crop_size())
     everything = np.ones((height, width), dtype=bool)
-    widening = [SUN_TEXELS * max(quadrature.texel_angle(p, c.resolutions[p], cone.axis) for p in c.settings.params)
+    widening = [SUN_TEXELS * max(directions.texel_angle(p, c.resolutions[p], cone.axis) for p in c.settings.params)
                 for cone in c.cones]
     sun = concentrated_mask(scene, [replace(cone, axis=c.environment.axis_to_world(cone.axis)) for cone in c.cones],
                             widening)
@@ -1136,7 +1137,7 @@ def _statistics(c: Comparison, refs: References) -> dict:
             "concentrated": {**_region_pixels(sun), "sun_texels": SUN_TEXELS,
                              "cones": [{"axis": list(cone.axis), "half_angle_deg": math.degrees(cone.half_angle)}
                                        for cone in c.cones],
-                             "cones_from": "source" if c.spec.startswith("builtin:") else quadrature.concentration_rule()},
+                             "cones_from": "source" if c.spec.startswith("builtin:") else directions.concentration_rule()},
             "rest": _region_pixels(refs.regions["rest"])},
     }
 
@@ -1234,7 +1235,7 @@ def _aliasing_against_truth(centres: np.ndarray, images: np.ndarray, frames: np.
     """Region -> name -> stats.Summary: raster aliasing and its excess (every region), error
     flicker and flicker excess (the whole image) of renders made with the pairs' seeds (a
     configuration's, or the second truths' for the truth's own) against the truth's
-    (their entries in :data:`mi_envmap.figures.FIGURES`); None for a region without pixels."""
+    (their entries in :data:`mi_envmap.measure.figures.FIGURES`); None for a region without pixels."""
     deviation, truth_deviation = centres - images, refs.centres - refs.images
     figures = {region: None if mask is None else
                {"raster_aliasing": stats.squared_bias(centres, images, mask=mask),
@@ -1255,18 +1256,18 @@ def aliasing_figures(renders: Renders, refs: References) -> tuple[dict, np.ndarr
     return figures, np.sqrt(np.maximum(bias, 0.0))
 
 
-def direction_error(c: Comparison, p: str) -> quadrature.QuadratureError:
+def direction_error(c: Comparison, p: str) -> directions.QuadratureError:
     """The map of parameterization ``p`` at the comparison's texel count against its exact
-    source over the sphere (:func:`mi_envmap.quadrature.direction_error`, the cones
+    source over the sphere (:func:`mi_envmap.measure.directions.direction_error`, the cones
     integrated apart; a mipmap filter looks up its finest level); once per parameterization."""
-    from .envmap import bake, bake_check
-    from .sources import ConcentratedSource
+    from .maps.envmap import bake, bake_check
+    from .maps.sources import ConcentratedSource
     if p not in c.directions:
         env = bake(c.source, p, c.resolutions[p])
         c.bake_checks[p] = bake_check(env, c.source)
         lookup = "bilinear" if c.settings.filter == "mipmap" else c.settings.filter
         cones = None if isinstance(c.source, ConcentratedSource) else c.cones
-        c.directions[p] = quadrature.direction_error(env, c.source, lookup, cones=cones)
+        c.directions[p] = directions.direction_error(env, c.source, lookup, cones=cones)
     return c.directions[p]
 
 
@@ -1302,7 +1303,7 @@ def compare_configuration(c: Comparison, refs: References, p: str, mode: str,
     return entry, summaries, renders.seconds
 
 
-def _bake_figures(check: dict, direction: quadrature.QuadratureError) -> dict:
+def _bake_figures(check: dict, direction: directions.QuadratureError) -> dict:
     """The configuration's bake figures (its map against a converged bake of the same grid)
     from its bake check and direction-space error."""
     total = direction.total.relative
@@ -1333,7 +1334,7 @@ def _configuration_images(out: Path, name: str, p: str, n: int, image, bias, fli
 
 
 def rank_configurations(c: Comparison, refs: References, measured: dict) -> dict:
-    """Per mode, region and headline metric, :func:`mi_envmap.stats.rank` over the mode's
+    """Per mode, region and headline metric, :func:`mi_envmap.measure.stats.rank` over the mode's
     configurations (all on the same seed pairs and masks): mode -> region -> metric ->
     Ranking.to_dict(). An unbiased estimate is "indistinguishable from the truth" where its
     interval's upper end lies below :func:`verdict_thresholds`; the pair means are judged
@@ -1412,7 +1413,7 @@ def _error_share(error_map: np.ndarray, mask: np.ndarray) -> float:
 
 def _captured(c: Comparison, truth: ET.Element, shape_id: str, p: str, angle: float, seed: int) -> str:
     """Capture (once per object, parameterization, angle and seed) and return the map's path."""
-    from .capture import capture, remove_shape
+    from .optics.capture import capture, remove_shape
     key = (shape_id, p, angle, seed)
     if key not in c.captures:
         full = c.renderer.load(truth)

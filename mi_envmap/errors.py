@@ -17,6 +17,7 @@ from __future__ import annotations
 import os
 import sys
 import warnings
+from contextlib import contextmanager
 from pathlib import Path
 
 __all__ = ["MiEnvmapError", "SetupError", "InputError", "InputWarning", "warn"]
@@ -61,3 +62,15 @@ def warn(message: str) -> None:
         frame = frame.f_back
         level += 1
     warnings.warn(message, InputWarning, stacklevel=level)
+
+
+@contextmanager
+def naming(path):
+    """Errors of ours raised in the block (a plugin's bad parameter, while the scene loads
+    or renders) name the scene file ``path`` first, as Mitsuba's own errors do."""
+    try:
+        yield
+    except MiEnvmapError as e:
+        if str(e).startswith(f"{path}:"):
+            raise
+        raise type(e)(f"{path}: {e}") from e

@@ -16,7 +16,7 @@ The results structure (a plain dict; :func:`validate_results` checks it) is::
          **FIGURES,
          "images":  {"render": "cube/render.png", "error": "cube/abs_error.png", ...}},
         ...],
-      "rankings": {MODE: {REGION: {NAME: Ranking}}},   # optional (mi_envmap.stats.Ranking.to_dict)
+      "rankings": {MODE: {REGION: {NAME: Ranking}}},   # optional (mi_envmap.measure.stats.Ranking.to_dict)
     }
 
     FIGURES = {"metrics":    {NAME: number, "NAME@mask": number, ...},     # each optional
@@ -34,7 +34,7 @@ they are, ``estimates[REGION][NAME]`` as ``NAME`` for the region ``total`` and
 ``direction_rmse`` and ``direction_rmse_rel`` likewise. ``None`` stands for a region
 without pixels. Image paths are relative to the output folder (the folder the report is
 written to), with ``/`` separators, and must exist there. A name is described by
-``definitions``, else by :data:`mi_envmap.figures.FIGURES` (``name@mask``: over the
+``definitions``, else by :data:`mi_envmap.measure.figures.FIGURES` (``name@mask``: over the
 pixels of a mask), else shown without a unit.
 
 Files (:func:`write_report`):
@@ -127,7 +127,7 @@ def metric_info(name: str, definitions: Mapping | None = None) -> dict[str, str]
     Parameters
     ----------
     name : str
-        A name of ``definitions`` or :data:`mi_envmap.figures.FIGURES`, ``name@mask``
+        A name of ``definitions`` or :data:`mi_envmap.measure.figures.FIGURES`, ``name@mask``
         for a figure over the pixels of a mask or region, or any other name.
     definitions : mapping, optional
         The results' ``definitions`` (name -> description, unit, better): first choice.
@@ -138,7 +138,7 @@ def metric_info(name: str, definitions: Mapping | None = None) -> dict[str, str]
         ``{"description": str, "unit": str, "better": "lower" | "higher"}``; unknown
         names get an empty description and unit and ``"lower"``.
     """
-    from .figures import FIGURES
+    from .measure.figures import FIGURES
 
     base, _, mask = name.partition("@")
     if definitions and base in definitions:
@@ -182,10 +182,10 @@ def _holders(results: Mapping) -> list[Mapping]:
 
 def metric_columns(results: Mapping) -> list[str]:
     """Every figure's name in the results, in report order: the order of
-    ``definitions``, then of :data:`~mi_envmap.figures.FIGURES`, each followed by its
+    ``definitions``, then of :data:`~mi_envmap.measure.figures.FIGURES`, each followed by its
     masked variants, then the
     other names as first seen."""
-    from .figures import FIGURES
+    from .measure.figures import FIGURES
 
     seen: list[str] = []
     for holder in _holders(results):
@@ -784,7 +784,7 @@ def _draw_contact_sheet(png_paths: Sequence[Path], labels: Sequence[str], target
                         columns: int | None, title: str | None) -> None:
     from PIL import Image
 
-    from .heatmap import pyplot
+    from .measure.heatmap import pyplot
 
     plt = pyplot()
     n = len(png_paths)
@@ -1032,7 +1032,7 @@ def _number(x: float, digits: int = 4) -> str:
 
 
 def print_stats_table(stats: Mapping, file=None) -> None:
-    """``{name: TexelStats}`` (mi_envmap.analysis) as a rich table (on stdout unless
+    """``{name: TexelStats}`` (mi_envmap.measure.analysis) as a rich table (on stdout unless
     ``file`` is given)."""
     from rich.console import Console
     from rich.table import Table
@@ -1052,8 +1052,8 @@ def print_stats_table(stats: Mapping, file=None) -> None:
 
 
 def print_lut_tables(normalization: list[dict], albedo: list[dict], file=None) -> None:
-    """The rows of :func:`mi_envmap.lut.normalization_error_table` and
-    :func:`mi_envmap.lut.albedo_error_table` as rich tables (on stdout unless ``file``)."""
+    """The rows of :func:`mi_envmap.optics.lut.normalization_error_table` and
+    :func:`mi_envmap.optics.lut.albedo_error_table` as rich tables (on stdout unless ``file``)."""
     from rich.console import Console
     from rich.table import Table
 

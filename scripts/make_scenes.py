@@ -10,7 +10,7 @@ scenes/meshes/,
 
 all with exact unit vertex normals, triangles counter-clockwise seen from outside,
 binary little-endian PLY written by Mitsuba's ``Mesh.write_ply`` (the spheres are
-mi_envmap.meshes.uv_sphere, the rounded box mi_envmap.texturing.rounded_box, the mesh
+mi_envmap.mitsuba.meshes.uv_sphere, the rounded box mi_envmap.texturing.rounded_box, the mesh
 of scenes/texturing.xml, its uv left out); and the parts of diffuse_blocks.xml in
 scenes/diffuse_blocks/:
 
@@ -97,7 +97,7 @@ def box_arrays(half: float):
 def mesh_arrays(kind: str, options: dict):
     """(vertices, normals, faces) of one entry of :data:`MESHES`."""
     if kind == "uv_sphere":
-        from mi_envmap.meshes import uv_sphere_arrays
+        from mi_envmap.mitsuba.meshes import uv_sphere_arrays
         return uv_sphere_arrays(options["rings"], options["segments"])
     if kind == "torus":
         return torus_arrays(**options)
@@ -171,7 +171,7 @@ def sky_panorama(width: int, height: int, sun_azimuth: float, sun_elevation: flo
     360, v = polar angle / 180): a horizon-to-zenith gradient, a flat ground below, and a sun
     disc of ``sun_radius`` degrees whose share of each texel is counted on ``subsamples``^2
     points (so that its power does not hang on where texel centres fall)."""
-    from mi_envmap.sources import direction_from_angles
+    from mi_envmap.maps.sources import direction_from_angles
     s = (np.arange(subsamples) + 0.5) / subsamples
     u = ((np.arange(width)[:, None] + s[None, :]) / width).ravel()
     v = ((np.arange(height)[:, None] + s[None, :]) / height).ravel()

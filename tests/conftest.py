@@ -153,7 +153,7 @@ def variants_all(request):
     the session's variant (``VARIANT``) is active again after the test."""
     import gc
 
-    from mi_envmap.plugins_registry import register
+    from mi_envmap.mitsuba.registry import register
     gc.collect()  # no plugin object of one variant may live on into another's kernels
     register(request.param)
     try:

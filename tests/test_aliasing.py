@@ -1,4 +1,4 @@
-"""Tests of mi_envmap.aliasing: raster aliasing and temporal flicker on synthetic inputs
+"""Tests of mi_envmap.measure.aliasing: raster aliasing and temporal flicker on synthetic inputs
 whose values are known by hand (a checker against its blur, static and flickering frame
 sequences); the lat-long orientation of the direction-space heatmaps; uniform directions."""
 
@@ -9,7 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from mi_envmap import aliasing as A
+from mi_envmap.maps import sampling
+from mi_envmap.measure import aliasing as A
 from mi_envmap.errors import InputError
 
 
@@ -109,7 +110,7 @@ def test_5_latlong_convention_matches_param(variant):
     np.testing.assert_allclose(uv[:3, 1], [0.5, 0.0, 1.0], atol=1e-15)   # u: any at a pole
     assert uv[0, 0] == 0.5
     np.testing.assert_allclose(uv[3:], [[0.25, 0.5], [0.0, 0.5]], atol=1e-15)
-    d = A.uniform_directions(2000, seed=7)
+    d = sampling.uniform_directions(2000, seed=7)
     theirs = direction_to_latlong(mi.Vector3f(d[:, 0], d[:, 1], d[:, 2]))
     ours = A.directions_to_latlong_uv(d)
     du = np.abs(ours[:, 0] - np.asarray(theirs.x))
@@ -119,9 +120,9 @@ def test_5_latlong_convention_matches_param(variant):
 
 # 6. Uniform directions are unit vectors, reproducible, with no preferred side.
 def test_6_uniform_directions():
-    d = A.uniform_directions(100000, seed=1)
+    d = sampling.uniform_directions(100000, seed=1)
     np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0, rtol=1e-12)
-    np.testing.assert_array_equal(d[:10], A.uniform_directions(10, seed=1))
+    np.testing.assert_array_equal(d[:10], sampling.uniform_directions(10, seed=1))
     assert np.abs(d.mean(axis=0)).max() < 0.01
     np.testing.assert_allclose(np.square(d).mean(axis=0), 1 / 3, atol=0.01)
 
@@ -142,4 +143,4 @@ def test_7_input_errors():
     with pytest.raises(InputError, match="differ in shape"):
         A.error_flicker(np.zeros((3, 4, 4, 3)), np.zeros((2, 4, 4, 3)))
     with pytest.raises(InputError, match="positive integer"):
-        A.uniform_directions(0)
+        sampling.uniform_directions(0)

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from mi_envmap import analysis
+from mi_envmap.measure import analysis
 from mi_envmap.param import PARAMETERIZATIONS, get
 from mi_envmap.param.sphere import SphereMap
 

@@ -1,4 +1,4 @@
-"""What mi_envmap.camera proves: the pixel angle of a perspective camera (none for an
+"""What mi_envmap.mitsuba.camera proves: the pixel angle of a perspective camera (none for an
 orthographic one); one ray through every pixel centre, row by row, top row first, left
 column first (on a film that is not square, so that a transposed grid fails); the first
 hits of those rays."""
@@ -11,7 +11,7 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-from mi_envmap.camera import camera_hits, camera_rays, pixel_angle
+from mi_envmap.mitsuba.camera import camera_hits, camera_rays, pixel_angle
 
 W, H, FOV = 12, 8, 40.0
 

@@ -10,7 +10,7 @@ import pytest
 
 import mi_envmap
 from mi_envmap import io
-from mi_envmap.capture import capture, capture_point
+from mi_envmap.optics.capture import capture, capture_point
 from mi_envmap.errors import InputError
 from mi_envmap.param import PARAMETERIZATIONS
 

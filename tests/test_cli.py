@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mi_envmap import analysis, cli, heatmap
+from mi_envmap.measure import analysis, heatmap
+from mi_envmap import cli
 from mi_envmap.cli import analyze as cli_analyze
 from mi_envmap import io as mio
 from mi_envmap.errors import InputError
@@ -79,7 +80,7 @@ def test_1b_analyze_table_names_every_parameterization(capsys):
     status, out, err = run_cli(capsys, "analyze", "--res", 16, "--params", "cube", "sphere")
     assert status == 0, err
     assert "cube" in out and "sphere" in out and "latlong" not in out
-    from mi_envmap.analysis import analyze
+    from mi_envmap.measure.analysis import analyze
 
     cube = analyze("cube", 16)
     row = next(line for line in out.splitlines() if " cube " in line)
@@ -209,12 +210,12 @@ def test_3b_variant_from_the_environment(capsys, monkeypatch):
 
 
 def test_3c_an_error_inside_a_kernel_is_shown_by_its_cause(capsys, tmp_path, monkeypatch):
-    import mi_envmap.envmap
+    import mi_envmap.maps.envmap
 
     def broken_source(d):
         raise InputError("the source is broken here")
 
-    monkeypatch.setattr(mi_envmap.envmap, "load_source", lambda spec, **kw: broken_source)
+    monkeypatch.setattr(mi_envmap.maps.envmap, "load_source", lambda spec, **kw: broken_source)
     status, _, err = run_cli(capsys, "convert", "builtin:test", tmp_path / "x.exr", "--to", "cube", "--res", 4)
     assert_one_error_line(status, err, "the source is broken here$")
     assert list(tmp_path.iterdir()) == []

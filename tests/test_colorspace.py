@@ -19,10 +19,11 @@ import numpy as np
 import OpenEXR
 import pytest
 
-from mi_envmap import colorspace, io
+from mi_envmap.io import colorspace
+from mi_envmap import io
 from mi_envmap.errors import InputError
-from mi_envmap.plugins_registry import register
-from mi_envmap.scene import load_dict
+from mi_envmap.mitsuba.registry import register
+from mi_envmap.mitsuba.scene import load_dict
 
 #: red x, y, green x, y, blue x, y, white x, y
 CHROMATICITIES = {

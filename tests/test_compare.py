@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from mi_envmap import compare
-from mi_envmap.stats import student_t_quantile
+from mi_envmap.measure.stats import student_t_quantile
 from mi_envmap.cli import main
 from mi_envmap.errors import InputError
 
@@ -267,7 +267,7 @@ def test_7_the_concentrated_region_holds_the_suns_reflection(tmp_path):
     pixels for 4); maps of 8 texels a face spread the sun over their far larger texels, and
     the mask grows with them; the same mask from a cone turned away holds none of the
     sun's pixels (the negative control)."""
-    from mi_envmap.sources import Cone
+    from mi_envmap.maps.sources import Cone
 
     c = compare.prepare(settings(tmp_path, width=48, height=48, res=64))
     scene = c.renderer.load(c.truth())
@@ -332,7 +332,7 @@ def test_9_a_known_added_error_is_recovered_where_the_plain_rmse_is_not(tmp_path
 def _sun_panorama(folder: Path) -> str:
     """builtin:sunsky baked into a 128-row lat-long EXR: a panorama with a sun, as a file."""
     from mi_envmap import io
-    from mi_envmap.envmap import bake, load_source
+    from mi_envmap.maps.envmap import bake, load_source
 
     path = folder / "sunsky_latlong.exr"
     io.write_map(path, "latlong", bake(load_source("builtin:sunsky"), "latlong", 128).texels)
@@ -396,7 +396,7 @@ def test_8_the_truths_aliasing_against_itself_is_zero_within_its_interval(tmp_pa
     cross-seed products) hold 0 within their intervals, in every region. Control: the plain mean over
     pairs of the squared difference of the same deviations, which keeps the noise (as the
     truth's 0.29 on the diffuse LEGO scene did), reads far above that interval's upper end."""
-    from mi_envmap import stats
+    from mi_envmap.measure import stats
 
     scene = tmp_path / "diffuse.xml"
     scene.write_text(Path(MIRROR).read_text().replace("</scene>", DIFFUSE_BALL))
@@ -471,7 +471,7 @@ def _sky_file(folder: Path) -> Path:
     path = folder / "sky.hdr"
     mi.Bitmap(sky.astype(np.float32)).write(str(path))
     from mi_envmap import io
-    from mi_envmap.envmap import bake, load_source
+    from mi_envmap.maps.envmap import bake, load_source
     io.write_map(folder / "sky_equiarea.exr", "equiarea", bake(load_source(str(path)), "equiarea", 32).texels)
     return path
 

@@ -22,11 +22,11 @@ import numpy as np
 import pytest
 
 from mi_envmap import io
-from mi_envmap.envmap import bake
+from mi_envmap.maps.envmap import bake
 from mi_envmap.param import get
 from mi_envmap.param.equiarea import PBRT_TO_WORLD
-from mi_envmap.plugins_registry import register
-from mi_envmap.scene import load_dict
+from mi_envmap.mitsuba.registry import register
+from mi_envmap.mitsuba.scene import load_dict
 
 
 # pbrt-v4's equal-area mapping (Clarberg), float64 and exact trigonometry -------------------

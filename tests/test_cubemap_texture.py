@@ -35,13 +35,13 @@ import numpy as np
 import pytest
 
 from mi_envmap import io, texturing
-from mi_envmap.camera import camera_hits
+from mi_envmap.mitsuba.camera import camera_hits
 from mi_envmap.cli import main
-from mi_envmap.envmap import bake
+from mi_envmap.maps.envmap import bake
 from mi_envmap.errors import InputError
-from mi_envmap.plugins_registry import register, registered_plugins
-from mi_envmap.scene import load_dict, load_file
-from mi_envmap.envmap import load_source
+from mi_envmap.mitsuba.registry import register, registered_plugins
+from mi_envmap.mitsuba.scene import load_dict, load_file
+from mi_envmap.maps.envmap import load_source
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "scenes" / "texturing.xml"

@@ -29,10 +29,10 @@ from urllib.parse import unquote, urlsplit
 
 import pytest
 
-from mi_envmap.plugins_registry import PLUGIN_MODULES, plugin_module
+from mi_envmap.mitsuba.registry import PLUGIN_MODULES, plugin_module
 
 ROOT = Path(__file__).resolve().parents[1]
-PLUGINS = ROOT / "plugins"
+PLUGINS = ROOT / "mi_envmap" / "plugins"
 
 
 def doc_block(module: str) -> str:

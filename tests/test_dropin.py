@@ -24,8 +24,8 @@ import pytest
 from mi_envmap import io
 from mi_envmap.cli import main
 from mi_envmap.errors import InputError, MiEnvmapError, SetupError
-from mi_envmap.plugins_registry import register
-from mi_envmap.scene import load_dict
+from mi_envmap.mitsuba.registry import register
+from mi_envmap.mitsuba.scene import load_dict
 
 
 @pytest.fixture(autouse=True)

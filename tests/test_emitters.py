@@ -28,12 +28,12 @@ import pytest
 from mitsuba.python.chi2 import ChiSquareTest, EmitterAdapter, SphericalDomain
 
 from mi_envmap import io
-from mi_envmap.envmap import bake
+from mi_envmap.maps.envmap import bake
 from mi_envmap.errors import InputError, SetupError
 from mi_envmap.param import PARAMETERIZATIONS, get
-from mi_envmap.plugins_registry import EMITTER_PLUGINS, plugin_module, register
-from mi_envmap.scene import load_dict, load_file
-from mi_envmap.envmap import load_source
+from mi_envmap.mitsuba.registry import EMITTER_PLUGINS, plugin_module, register
+from mi_envmap.mitsuba.scene import load_dict, load_file
+from mi_envmap.maps.envmap import load_source
 
 NAMES = list(PARAMETERIZATIONS)
 ROOT = Path(__file__).resolve().parents[1]
@@ -533,7 +533,7 @@ def test_9_traverse_updates_data_and_scale():
 
 
 def test_9b_scene_file_and_render_file(tmp_path):
-    from mi_envmap.render import render_file
+    from mi_envmap.mitsuba.render import render_file
     xml = ROOT / "scenes" / "emitter_sphere.xml"
     scene = load_file(xml, res=16, spp=4, width=32, height=32)
     env = scene.environment()

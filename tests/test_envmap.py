@@ -9,7 +9,7 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-from mi_envmap.envmap import EnvMap, bake, build_mip_chain
+from mi_envmap.maps.envmap import EnvMap, bake, build_mip_chain
 from mi_envmap.errors import InputError
 from mi_envmap.param import PARAMETERIZATIONS, get
 

@@ -38,13 +38,13 @@ import pytest
 from mitsuba.python.chi2 import ChiSquareTest, EmitterAdapter, SphericalDomain
 
 from mi_envmap import io
-from mi_envmap.envmap import EnvMap, bake
+from mi_envmap.maps.envmap import EnvMap, bake
 from mi_envmap.errors import InputError
 from mi_envmap.param import PARAMETERIZATIONS, get
 from mi_envmap.plugins import envmap_emitter
-from mi_envmap.plugins_registry import register
-from mi_envmap.sampling import sparse_map
-from mi_envmap.scene import load_dict
+from mi_envmap.mitsuba.registry import register
+from mi_envmap.measure.sample_weights import sparse_map
+from mi_envmap.mitsuba.scene import load_dict
 
 NAMES = list(PARAMETERIZATIONS)
 OTHERS = [n for n in NAMES if n != "latlong"]

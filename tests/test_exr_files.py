@@ -26,7 +26,7 @@ import pytest
 
 from mi_envmap import io
 from mi_envmap.errors import InputError, InputWarning
-from mi_envmap.plugins_registry import register
+from mi_envmap.mitsuba.registry import register
 
 #: Compressions Mitsuba 3.9.1's mi.Bitmap decodes.
 MITSUBA_READS = ("NO", "RLE", "ZIPS", "ZIP", "PIZ", "PXR24", "B44", "B44A", "DWAA", "DWAB")

@@ -1,4 +1,4 @@
-"""The one registry of figures (mi_envmap.figures): every figure compare measures is an
+"""The one registry of figures (mi_envmap.measure.figures): every figure compare measures is an
 entry, read the same way by compare, the reports and the sweep; a new image metric is one
 Metric entry, and a figure outside the registry is refused, never dropped."""
 
@@ -10,7 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from mi_envmap import compare, figures, metrics, report, stats
+from mi_envmap import compare, report
+from mi_envmap.measure import figures, metrics, stats
 from mi_envmap.sweep import curves
 
 

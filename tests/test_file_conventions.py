@@ -25,8 +25,8 @@ from mi_envmap import io
 from mi_envmap.errors import InputError, InputWarning
 from mi_envmap.param.equiarea import PBRT_TO_WORLD
 from mi_envmap.param.paraboloid import FACES_CAMERA, HEADER_FACES
-from mi_envmap.plugins_registry import register
-from mi_envmap.scene import load_dict
+from mi_envmap.mitsuba.registry import register
+from mi_envmap.mitsuba.scene import load_dict
 from test_conventions import pbrt_le, pbrt_sphere_to_square, to_vec, unit_directions
 
 

@@ -27,10 +27,12 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from mi_envmap import fit, io, stats
+from mi_envmap.inverse import fit
+from mi_envmap import io
+from mi_envmap.measure import stats
 from mi_envmap import param as params
-from mi_envmap.envmap import EnvMap
-from mi_envmap.quadrature import direction_error
+from mi_envmap.maps.envmap import EnvMap
+from mi_envmap.measure.directions import direction_error
 
 from test_cli import ROOT, assert_one_error_line, run_cli
 

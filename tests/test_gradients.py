@@ -27,11 +27,11 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-from mi_envmap import differentiable
-from mi_envmap.envmap import EnvMap
+from mi_envmap.maps import differentiable
+from mi_envmap.maps.envmap import EnvMap
 from mi_envmap.param import PARAMETERIZATIONS, get
 from mi_envmap.plugins import envmap_emitter
-from mi_envmap.plugins_registry import register
+from mi_envmap.mitsuba.registry import register
 from mi_envmap.polycube import Surface
 from mi_envmap.polycube.tiles import PackedTexture
 from mi_envmap.polycube.voxelize import Voxels

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from mi_envmap import io
-from mi_envmap.envmap import EnvMap, bake
+from mi_envmap.maps.envmap import EnvMap, bake
 
 py360convert = pytest.importorskip("py360convert")
 

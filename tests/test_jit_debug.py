@@ -26,12 +26,12 @@ import numpy as np
 import pytest
 
 from conftest import JIT_DEBUG_ENV, JIT_LOG
-from mi_envmap import reflection
-from mi_envmap.envmap import FILTERS, EnvMap
+from mi_envmap.optics import reflection
+from mi_envmap.maps.envmap import FILTERS, EnvMap
 from mi_envmap.kernels import index_in_range, is_direction
 from mi_envmap.param import PARAMETERIZATIONS
-from mi_envmap.plugins_registry import register
-from mi_envmap.scene import load_dict
+from mi_envmap.mitsuba.registry import register
+from mi_envmap.mitsuba.scene import load_dict
 
 NAMES = list(PARAMETERIZATIONS)
 NAN, INF = math.nan, math.inf

@@ -1,8 +1,9 @@
 """What the package's layout proves: each fact has one home, and arrows point down.
 
-1. every module of ``mi_envmap`` and of ``plugins/`` imports;
+1. every module of ``mi_envmap`` imports;
 2. the import graph of the package (imports inside functions included) has no cycle,
-   and ``mi_envmap.param`` imports nothing of the package but itself and the errors;
+   ``mi_envmap.param`` imports nothing of the package but itself and the errors, and
+   every arrow between the package's folders runs down :data:`LAYERS`;
 3. no module outside ``mi_envmap/param/`` names a parameterization: no string literal
    equal to a registered name or to its plugin name (the registry is the only list);
 4. the version is written once, in pyproject.toml: ``mi_envmap.__version__`` is the
@@ -19,11 +20,11 @@ from pathlib import Path
 import pytest
 
 from mi_envmap.param import PARAMETERIZATIONS
-from mi_envmap.plugins_registry import PLUGIN_MODULES, plugin_module
+from mi_envmap.mitsuba.registry import PLUGIN_MODULES, plugin_module
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "mi_envmap"
-PLUGINS = ROOT / "plugins"
+PLUGINS = PACKAGE / "plugins"
 #: Literals still to move, in modules whose owners switch them to the param facts
 #: (``singular_zone``, ``mitsuba_envmap``, ``param.DEFAULT``, the classes' ``name``):
 #: the test holds them to exactly these, so that none is added and each removal is seen.
@@ -33,17 +34,53 @@ PENDING = {
 }
 
 
+#: The package's folders (and top-level modules), bottom first: a module imports only
+#: from its own folder and from folders of lower layers. ``""`` is ``mi_envmap/__init__``,
+#: which imports only the runtime set-up and the errors eagerly.
+LAYERS = (
+    ("errors", "kernels"),
+    ("param",),
+    ("limits",),
+    ("io",),
+    ("_runtime",),
+    ("",),
+    ("maps",),
+    ("mitsuba",),
+    ("polycube",),
+    ("measure",),
+    ("optics",),
+    ("plugins",),
+    ("report",),
+    ("compare",),
+    ("inverse", "sweep", "texturing"),
+    ("cli",),
+    ("entry",),
+    ("__main__",),
+)
+
+
+def layer_of(module: str) -> int:
+    """The index in :data:`LAYERS` of the folder (or top-level module) of ``module``."""
+    top = module.split(".")[1] if "." in module else ""
+    return next(i for i, names in enumerate(LAYERS) if top in names)
+
+
+def upward_arrows(graph: dict[str, set[str]]) -> list[tuple[str, str]]:
+    """The imports from a module into a folder of its own layer or above, other than its own."""
+    def folder(m):
+        return m.split(".")[1] if "." in m else ""
+    return sorted((m, t) for m, targets in graph.items() for t in targets
+                  if folder(m) != folder(t) and layer_of(t) >= layer_of(m))
+
+
 def module_name(path: Path) -> str:
-    """The dotted name of a source file (``plugins/x.py`` is ``mi_envmap.plugins.x``)."""
-    rel = path.relative_to(ROOT).with_suffix("")
-    parts = list(rel.parts)
-    if parts[0] == "plugins":
-        parts = ["mi_envmap", "plugins", *parts[1:]]
+    """The dotted name of a source file."""
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
 def sources() -> dict[str, Path]:
-    return {module_name(p): p for folder in (PACKAGE, PLUGINS) for p in sorted(folder.rglob("*.py"))}
+    return {module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
 
 
 def imports_of(name: str, path: Path, known) -> set[str]:
@@ -127,11 +164,22 @@ def test_1c_the_registry_lists_every_plugin_module():
 # 2. --------------------------------------------------------------------------------------
 def test_2_the_import_graph_has_no_cycle():
     graph = import_graph()
-    assert "mi_envmap.sources" in graph["mi_envmap.envmap"]  # the parser sees the arrows
+    assert "mi_envmap.maps.sources" in graph["mi_envmap.maps.envmap"]  # the parser sees the arrows
     assert cycles(graph) == []
     # negative control: the arrow sources -> envmap that this package once had is a cycle
-    graph["mi_envmap.sources"] = graph["mi_envmap.sources"] | {"mi_envmap.envmap"}
-    assert ["mi_envmap.envmap", "mi_envmap.sources"] in cycles(graph)
+    graph["mi_envmap.maps.sources"] = graph["mi_envmap.maps.sources"] | {"mi_envmap.maps.envmap"}
+    assert ["mi_envmap.maps.envmap", "mi_envmap.maps.sources"] in cycles(graph)
+
+
+def test_2c_arrows_run_down_the_layers():
+    graph = import_graph()
+    assert {m.split(".")[1] for m in graph if "." in m} <= {n for names in LAYERS for n in names}
+    assert upward_arrows(graph) == []
+    # negative control: a parameterization importing a map, or two folders of one layer
+    graph["mi_envmap.param.base"] = graph["mi_envmap.param.base"] | {"mi_envmap.maps.envmap"}
+    graph["mi_envmap.sweep.cells"] = graph["mi_envmap.sweep.cells"] | {"mi_envmap.texturing.pages"}
+    assert upward_arrows(graph) == [("mi_envmap.param.base", "mi_envmap.maps.envmap"),
+                                    ("mi_envmap.sweep.cells", "mi_envmap.texturing.pages")]
 
 
 def test_2b_parameterizations_depend_on_nothing_above_them():
@@ -152,7 +200,7 @@ def name_literals(path: Path) -> list[str]:
 
 def test_3_no_module_outside_param_names_a_parameterization():
     found = {}
-    for path in [*PACKAGE.rglob("*.py"), *PLUGINS.glob("*.py")]:
+    for path in PACKAGE.rglob("*.py"):
         rel = path.relative_to(ROOT).as_posix()
         if rel.startswith("mi_envmap/param/"):
             continue
@@ -186,7 +234,7 @@ def test_4_the_version_is_written_once_in_pyproject():
     declared = re.search(r'^version = "([^"]+)"$', (ROOT / "pyproject.toml").read_text(encoding="utf-8"), re.M)
     assert mi_envmap.__version__ == metadata.version("mi-envmap") == declared.group(1)
     assert {p.relative_to(ROOT).as_posix(): version_literals(p)
-            for p in [*PACKAGE.rglob("*.py"), *PLUGINS.glob("*.py")] if version_literals(p)} == {}
+            for p in PACKAGE.rglob("*.py") if version_literals(p)} == {}
 
 
 def test_4b_the_check_sees_a_version_literal(tmp_path):

@@ -1,4 +1,4 @@
-"""What the direction look-up tables prove (mi_envmap.lut, ``mi-envmap lut``).
+"""What the direction look-up tables prove (mi_envmap.optics.lut, ``mi-envmap lut``).
 
 1. the encodings round-trip, and a table never stores a negative texel;
 2. the normalization cube map holds exact unit vectors at its texel centres (both
@@ -26,10 +26,10 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-from mi_envmap import lut
-from mi_envmap.aliasing import uniform_directions
+from mi_envmap.optics import lut
+from mi_envmap.maps.sampling import uniform_directions
 from mi_envmap.cli import main
-from mi_envmap.envmap import EnvMap
+from mi_envmap.maps.envmap import EnvMap
 from mi_envmap.errors import InputError
 from mi_envmap.param import PARAMETERIZATIONS
 from mi_envmap.param.base import texel_points

@@ -1,4 +1,4 @@
-"""Tests of mi_envmap.metrics: each metric against hand-computed values, FLIP and
+"""Tests of mi_envmap.measure.metrics: each metric against hand-computed values, FLIP and
 CIEDE2000 against the flip-evaluator and colour-science packages called directly, the
 masked metrics, the per-pixel maps, the registry and the noise floor."""
 
@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from mi_envmap import metrics as M
+from mi_envmap.measure import metrics as M
 from mi_envmap.errors import InputError
 
 

@@ -408,8 +408,8 @@ def test_8_every_parameterization_states_every_fact():
 def stretch_bracket(p, n: int) -> tuple[float, float]:
     """(farthest stretched, nearest unstretched) texel centre from a singular direction
     (rad), over wholly valid texels at N = n; a stretched texel's anisotropy (measured,
-    :func:`mi_envmap.analysis.texel_anisotropy`) exceeds STRETCHED_ANISOTROPY."""
-    from mi_envmap import analysis
+    :func:`mi_envmap.measure.analysis.texel_anisotropy`) exceeds STRETCHED_ANISOTROPY."""
+    from mi_envmap.measure import analysis
     from mi_envmap.param.base import STRETCHED_ANISOTROPY
 
     aniso = analysis.texel_anisotropy(p, n)

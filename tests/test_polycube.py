@@ -1,4 +1,4 @@
-"""What the polycube maps prove (mi_envmap.polycube, plugins/polycube_texture.py).
+"""What the polycube maps prove (mi_envmap.polycube, mi_envmap/plugins/polycube_texture.py).
 
 1. the cells: a sphere at a coarse cell is one cube, a box is its block of cells;
    cubes touching only along an edge or at a vertex are found and repaired into a
@@ -45,11 +45,11 @@ import pytest
 from mi_envmap import io
 from mi_envmap import polycube as pc
 from mi_envmap.errors import InputError
-from mi_envmap.plugins_registry import register
+from mi_envmap.mitsuba.registry import register
 from mi_envmap.polycube import cones, files, mapping, shapes, tiles, untangle
 from mi_envmap.polycube.surface import EDGE_CENTRES
 from mi_envmap.polycube.voxelize import Voxels, nonmanifold_blocks, nonmanifold_edges, repair
-from mi_envmap.scene import load_dict
+from mi_envmap.mitsuba.scene import load_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 MESHES = ROOT / "scenes" / "meshes"
@@ -558,7 +558,7 @@ def _scene(out, **tex):
 @pytest.mark.parametrize("flt", ["bilinear", "mipmap"])
 def test_6b_plugin_renders_what_a_direct_lookup_gives(written, torus_texture, built, flt):
     from mi_envmap import texturing
-    from mi_envmap.camera import camera_hits
+    from mi_envmap.mitsuba.camera import camera_hits
     register()
     out, _ = written
     scene = _scene(out, filter=flt, pixel_angle=0.01)

@@ -1,4 +1,4 @@
-"""Tests of mi_envmap.quadrature: the direction-space error without noise.
+"""Tests of mi_envmap.measure.directions: the direction-space error without noise.
 
 1. No randomness: two calls give the same numbers, bit for bit.
 2. A constant source against the map scaled by (1 + eps): eps^2 mean_c L_c^2 4 pi.
@@ -37,10 +37,13 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-from mi_envmap import aliasing, param as params, quadrature as Q, sources
-from mi_envmap.envmap import EnvMap, bake, load_source
+from mi_envmap.maps import sampling
+from mi_envmap.measure import aliasing, directions as Q
+from mi_envmap import param as params
+from mi_envmap.maps import sources
+from mi_envmap.maps.envmap import EnvMap, bake, load_source
 from mi_envmap.errors import InputError
-from mi_envmap.sources import Cone, ConcentratedSource
+from mi_envmap.maps.sources import Cone, ConcentratedSource
 
 COARSE = dict(grid=256, cone_grid=(32, 64))
 
@@ -106,7 +109,7 @@ def test_3_sun_missing_from_the_map():
     # negative control: today's uniform random directions, 200 000 of them
     monte_carlo = []
     for seed in range(4):
-        d = aliasing.uniform_directions(200_000, seed=seed)
+        d = sampling.uniform_directions(200_000, seed=seed)
         dj = mi.Vector3f(*(mi.Float(d[:, k].astype(np.float32)) for k in range(3)))
         monte_carlo.append(np.square(np.array(src.full(dj)).T - sky).mean() * 4 * math.pi)
     assert max(abs(m / expected - 1.0) for m in monte_carlo) > 0.5
@@ -194,7 +197,7 @@ def test_6_agrees_with_monte_carlo_without_a_sun():
     sky = sources.test_source().smooth
     env = bake(sky, "cube", 16)
     q = Q.direction_error(env, sky, grid=1024)
-    d = aliasing.uniform_directions(1 << 20, seed=6)
+    d = sampling.uniform_directions(1 << 20, seed=6)
     dj = mi.Vector3f(*(mi.Float(d[:, k].astype(np.float32)) for k in range(3)))
     per_direction = np.square(np.array(env.eval(dj)) - np.array(sky(dj))).mean(axis=0)
     mc = per_direction.mean() * 4 * math.pi

@@ -10,11 +10,12 @@ import numpy as np
 import pytest
 
 import mi_envmap
-from mi_envmap import io, meshes
-from mi_envmap.envmap import bake
+from mi_envmap import io
+from mi_envmap.mitsuba import meshes
+from mi_envmap.maps.envmap import bake
 from mi_envmap.errors import InputError
 from mi_envmap.param import PARAMETERIZATIONS
-from mi_envmap.sources import builtin_test_environment
+from mi_envmap.maps.sources import builtin_test_environment
 
 NAMES = list(PARAMETERIZATIONS)
 

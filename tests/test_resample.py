@@ -12,9 +12,9 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-from mi_envmap.envmap import EnvMap, bake
+from mi_envmap.maps.envmap import EnvMap, bake
 from mi_envmap.param import PARAMETERIZATIONS, get
-from mi_envmap.sources import sun_panorama_texels
+from mi_envmap.maps.sources import sun_panorama_texels
 
 NAMES = list(PARAMETERIZATIONS)
 SUN_RADIANCE = 3e4
@@ -23,7 +23,7 @@ SUN_HALF_ANGLE = math.radians(0.25)  # a 0.5-degree sun
 
 def sun_panorama(rows: int, seed: int, sky: float = 1.0) -> tuple[EnvMap, np.ndarray]:
     """A lat-long map of a uniform sky with a 0.5-degree sun of 3e4 at a random direction
-    (:func:`mi_envmap.sources.sun_panorama_texels`); and the sun's axis."""
+    (:func:`mi_envmap.maps.sources.sun_panorama_texels`); and the sun's axis."""
     axis = np.random.default_rng(seed).normal(size=3)
     axis /= np.linalg.norm(axis)
     return EnvMap("latlong", sun_panorama_texels(rows, axis, SUN_RADIANCE, SUN_HALF_ANGLE, sky)), axis
@@ -134,7 +134,7 @@ def sunsky_dict(axis, aperture: float) -> dict:
 def converged_sunsky_power(axis, aperture: float) -> np.ndarray:
     """Its sky baked with 8 x 8 strata into a lat-long map of 256 rows (point samples of the sun-free
     copy), plus its uniform sun: the radiance inside the disc times the disc's solid angle."""
-    from mi_envmap.sources import source_function
+    from mi_envmap.maps.sources import source_function
 
     sky = mi.load_dict({**sunsky_dict(axis, aperture), "sun_scale": 0.0})
     sun = mi.load_dict({**sunsky_dict(axis, aperture), "sky_scale": 0.0})
@@ -155,7 +155,7 @@ def test_7_mitsuba_sunsky_keeps_its_power_at_n8(aperture):
     strata (its sun exact, its sky point-sampled: 4 x 4 strata lose 0.2-0.9 % at its horizon);
     the control, the same emitter point-sampled as a function (how bake took it before), is off
     by far more."""
-    from mi_envmap.sources import source_function
+    from mi_envmap.maps.sources import source_function
 
     axis = np.array([0.3, 0.8, -0.52]) / np.linalg.norm([0.3, 0.8, -0.52])
     emitter = mi.load_dict(sunsky_dict(axis, aperture))
@@ -168,7 +168,7 @@ def test_7_mitsuba_sunsky_keeps_its_power_at_n8(aperture):
 def test_7b_parts_that_do_not_make_the_emitter_are_refused():
     """The check behind the sun kept apart: the parts of another sunsky (turbidity 2, not 4) fail it."""
     from mi_envmap.errors import InputError
-    from mi_envmap.sources import check_sunsky_parts
+    from mi_envmap.maps.sources import check_sunsky_parts
 
     axis = [0.0, 1.0, 0.0]
     emitter = mi.load_dict(sunsky_dict(axis, 0.5358))

@@ -1236,7 +1236,7 @@ def _including_scene(folder: Path) -> Path:
 
 @pytest.mark.parametrize("changed", ["parts/objects.xml", "parts/floor.xml", "parts/bunny.ply", "parts/wood.png"])
 def test_11b_a_cells_key_covers_every_file_the_scene_reaches(tmp_path, changed, monkeypatch):
-    from mi_envmap import scene as mscene
+    from mi_envmap.mitsuba import scene as mscene
     from mi_envmap import sweep
     from mi_envmap.sweep import cells as sweep_cells
 
@@ -1342,7 +1342,7 @@ def _compare_unique(names, option="params"):
 
 
 def _sunsky(**options):
-    from mi_envmap import sources
+    from mi_envmap.maps import sources
 
     sources.check_source("builtin:sunsky?" + "&".join(f"{k}={v}" for k, v in options.items()))
 
@@ -1354,7 +1354,7 @@ def _variant_ok(name):
 
 
 def _xml_ok(bsdf):
-    from mi_envmap.scene import check_scene_xml
+    from mi_envmap.mitsuba.scene import check_scene_xml
 
     check_scene_xml(scene_text(bsdf=bsdf), "control.xml")
 
@@ -1376,7 +1376,7 @@ def test_12a_negative_control_a_nested_scene_the_check_lets_through_reaches_mits
     'render-20000-nested-twosided' reach Mitsuba's parser (whose crash a test process
     cannot survive: only the check's verdict is shown here), and what the check passes
     Mitsuba loads."""
-    from mi_envmap import scene as mscene
+    from mi_envmap.mitsuba import scene as mscene
 
     with pytest.raises(InputError, match="twosided BSDF inside another"):
         mscene.check_scene_xml((home / "scenes" / "nested.xml").read_bytes(), "nested.xml")

@@ -1,4 +1,4 @@
-"""What the samplers of mi_envmap.sampling prove.
+"""What the samplers of mi_envmap.maps.sampling prove.
 
 1. every cell's mass is the exact integral of L D over its valid part: on the disc
    layouts against closed forms (Green's theorem: polynomials times sqrt(1 - x^2)),
@@ -31,11 +31,13 @@ import numpy as np
 import pytest
 from mitsuba.python.chi2 import ChiSquareTest, EmitterAdapter, SphericalDomain
 
-from mi_envmap import io, sampling
+from mi_envmap import io
+from mi_envmap.maps import sampling
+from mi_envmap.measure import sample_weights
 from mi_envmap.param import PARAMETERIZATIONS, get
 from mi_envmap.param.sphere import SphereMap
-from mi_envmap.plugins_registry import register
-from mi_envmap.scene import load_dict
+from mi_envmap.mitsuba.registry import register
+from mi_envmap.mitsuba.scene import load_dict
 
 NAMES = list(PARAMETERIZATIONS)
 CELL_NAMES = [n for n in NAMES if n != "latlong"]
@@ -176,7 +178,7 @@ def test_2_every_sample_lies_on_the_disc(name, n, tmp_path):
     texels = np.ones((*get(name).shape(n), 3), np.float32)
     io.write_map(path, name, texels)
     em = load_dict({"type": f"{name}_envmap", "filename": path})
-    stats = sampling.weight_statistics(em, 100_000)
+    stats = sample_weights.weight_statistics(em, 100_000)
     assert stats.wasted == 0.0
     face, uv, pdf = em.sampler.sample(mi.Point2f(*np.random.default_rng(1).random((2, 100_000), dtype=np.float32)))
     p = get(name)
@@ -231,7 +233,7 @@ def test_3b_stock_chi2_rejects_a_scaled_pdf(name, tmp_path, monkeypatch):
 
 # 4. flat weights --------------------------------------------------------------------------------
 def test_4_weights_are_flat_on_the_sparse_map():
-    table = sampling.weight_table("sparse", 32)
+    table = sample_weights.weight_table("sparse", 32)
     assert set(table) == {"envmap", *(f"{n}_envmap" for n in NAMES)}
     for name, stats in table.items():
         assert stats.spread <= 1.10, (name, stats)
@@ -244,7 +246,7 @@ def test_4b_without_the_jacobian_in_the_density_the_weights_spread(monkeypatch):
     """Negative control: D = 1 (the density follows L alone) lets the weights follow J."""
     real = sampling.density_nodes
     monkeypatch.setattr(sampling, "density_nodes", lambda param, n: np.ones_like(real(param, n)))
-    table = sampling.weight_table("sparse", 32)
+    table = sample_weights.weight_table("sparse", 32)
     for name in ("paraboloid", "cube", "octahedral"):
         assert table[f"{name}_envmap"].spread > 1.10, (name, table[f"{name}_envmap"])
 
@@ -417,7 +419,7 @@ def test_7b_one_kernel_samples_and_looks_up_maps_of_every_size(name):
     """A sampler's sample and eval and an EnvMap's bilinear lookup at N = 32 launch the
     kernels they launch at N = 48: no size is a constant in them. Control: a lookup times
     a new Python float (a constant in the kernel) launches another kernel."""
-    from mi_envmap.envmap import EnvMap
+    from mi_envmap.maps.envmap import EnvMap
 
     rs = np.random.default_rng(5).random((2, 4096), dtype=np.float32)
 

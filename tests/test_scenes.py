@@ -272,8 +272,8 @@ def test_3f_diffuse_blocks_a_tutorial_style_scene():
     referenced BSDF, a ground that fills the view (the camera sees no background), and
     Mitsuba's envmap on a Radiance .hdr, scaled by 0.5 and turned 20 degrees about +Y, which
     compare carries over as that frame and scale."""
-    from mi_envmap.camera import camera_rays
-    from mi_envmap.scene import read_scene_xml
+    from mi_envmap.mitsuba.camera import camera_rays
+    from mi_envmap.mitsuba.scene import read_scene_xml
 
     path = SCENES / "diffuse_blocks.xml"
     root = read_scene_xml(path)

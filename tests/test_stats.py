@@ -1,4 +1,4 @@
-"""Tests of mi_envmap.stats on synthetic seed pairs whose bias is known.
+"""Tests of mi_envmap.measure.stats on synthetic seed pairs whose bias is known.
 
 1. The unbiased squared bias recovers a known added error within its interval where the
    plain MSE is far above it; the relative form likewise, and reusing the product's own
@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 from scipy import stats as scipy_stats
 
-from mi_envmap import stats as S
+from mi_envmap.measure import stats as S
 from mi_envmap.errors import InputError
 
 K = 4

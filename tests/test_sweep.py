@@ -25,10 +25,10 @@ from mi_envmap.io import atomic as io_atomic
 from mi_envmap import sweep
 from mi_envmap.cli import main
 from mi_envmap.errors import InputError
-from mi_envmap.stats import student_t_quantile
+from mi_envmap.measure.stats import student_t_quantile
 from mi_envmap.sweep import cells as sweep_cells
 from mi_envmap.sweep import curves
-from mi_envmap.sweep import report as sweep_report
+from mi_envmap.sweep import pages as sweep_pages
 from mi_envmap.sweep.folder import SweepFolder
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -110,7 +110,7 @@ def test_2_texels_needed_interpolates_in_log_log():
     assert row["value"]["texels"] == pytest.approx(0.03 ** -2)
     assert row["low"]["texels"] == pytest.approx(0.06 ** -2)  # the lower error needs fewer texels
     assert row["high"]["texels"] is None
-    assert sweep_report.needed_cell(row) == "1,111 (278 – not reached (> 1,600))"
+    assert sweep_pages.needed_cell(row) == "1,111 (278 – not reached (> 1,600))"
     with pytest.raises(InputError):
         curves.texels_needed(t[::-1], e, 0.07)
 
@@ -317,7 +317,7 @@ def _pixels_near(png: Path, colour, tolerance=40) -> int:
 def test_8_tiny_sweep_writes_its_report_and_plots(tiny_sweep):
     out, outcome, _ = tiny_sweep
     doc = json.loads((out / "report.json").read_text())
-    assert doc["schema"] == sweep_report.SCHEMA and len(doc["cells"]) == 2
+    assert doc["schema"] == sweep_pages.SCHEMA and len(doc["cells"]) == 2
     assert sorted(outcome.computed) == sorted(c["key"] for c in doc["cells"]) and outcome.cached == []
     reports = {c["key"]: json.loads((out / "cells" / c["key"] / "report.json").read_text()) for c in doc["cells"]}
     res_of = {c["key"]: c["res"] for c in doc["cells"]}
@@ -325,7 +325,7 @@ def test_8_tiny_sweep_writes_its_report_and_plots(tiny_sweep):
     for plot in doc["plots"]:
         png = out / plot["file"]
         assert png.is_file() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-        lines = sweep_report.plot_points(doc, plot)
+        lines = sweep_pages.plot_points(doc, plot)
         assert sorted(lines) == ["cube", "sphere"]
         for param, points in lines.items():
             # each line is the cells' own figures, budget by budget
@@ -338,7 +338,7 @@ def test_8_tiny_sweep_writes_its_report_and_plots(tiny_sweep):
     slopes = [s for s in doc["slopes"] if s["metric"] == "direction_rmse"]
     assert all(s["fit"] is not None for s in slopes)
     rows = (out / "report.csv").read_text().splitlines()
-    assert rows[0].split(",") == list(sweep_report.POINT_FIELDS) and len(rows) == len(doc["points"]) + 1
+    assert rows[0].split(",") == list(sweep_pages.POINT_FIELDS) and len(rows) == len(doc["points"]) + 1
     html = (out / "report.html").read_text()
     for c in doc["cells"]:
         assert f"cells/{c['key']}/report.html" in html and (out / c["report"]).is_file()
@@ -461,11 +461,11 @@ def test_8c_points_below_the_noise_plot_as_upper_bounds(tmp_path):
         doc = {"points": [point(p, r, high / r / k) for k, p in ((1, "cube"), (3, "sphere")) for r in (8, 16)],
                "slopes": []}
         png = tmp_path / f"{name}.png"
-        sweep_report.draw_plot(doc, plot, png)
+        sweep_pages.draw_plot(doc, plot, png)
         drawn[name] = _pixels_near(png, COLOURS["cube"])
-        assert sweep_report.plot_series(doc["points"][:2])[2] == (doc["points"][:2] if high else [])
+        assert sweep_pages.plot_series(doc["points"][:2])[2] == (doc["points"][:2] if high else [])
     assert drawn["bounds"] > drawn["nothing"] + 30, drawn   # the triangles, beyond the legend's line
-    rows = sweep_report.csv_text(doc).splitlines()
+    rows = sweep_pages.csv_text(doc).splitlines()
     assert rows[0].endswith("below_noise,signed") and rows[1].endswith("True,-0.0")
     bounded = [point("cube", 8, 0.3), point("sphere", 8, 0.1)]
-    assert sweep_report.order_text(bounded) == "unresolved {cube < 0.3, sphere < 0.1}"
+    assert sweep_pages.order_text(bounded) == "unresolved {cube < 0.3, sphere < 0.1}"

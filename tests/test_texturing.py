@@ -37,10 +37,10 @@ import pytest
 
 from mi_envmap import io
 from mi_envmap.cli import main
-from mi_envmap.meshes import write_ply
-from mi_envmap.scene import load_file
-from mi_envmap.texturing import bare, measure, report, uv
-from mi_envmap.texturing.surface import sample_surface
+from mi_envmap.mitsuba.meshes import write_ply
+from mi_envmap.mitsuba.scene import load_file
+from mi_envmap.texturing import bare, measure, pages, uv
+from mi_envmap.texturing.shapes import sample_surface
 
 ROOT = Path(__file__).resolve().parents[1]
 MESHES = ROOT / "scenes" / "meshes"
@@ -248,7 +248,7 @@ def test_6_bare_mesh_writes_every_output(torus_run):
         assert (out / f).is_file(), f
     assert set(rows(results)) == {"shape_torus-xatlas", "shape_torus-cube", "shape_torus-polycube"}
     for c in results["configurations"]:
-        assert set(c["metrics"]) == set(report.METRIC_KEYS)
+        assert set(c["metrics"]) == set(pages.METRIC_KEYS)
         assert c["shape"] == "shape_torus"
         for rel in c["images"].values():
             assert (out / rel).is_file(), rel
@@ -295,14 +295,14 @@ def test_6c_seam_jump_map_is_the_excess_step():
     content = np.repeat((0.1 * points[..., :1]), 3, axis=-1)              # a ramp along x
     mask = np.ones((h, w), dtype=bool)
     footprint = np.ones((h, w))
-    assert np.nanmax(report.seam_jump_map(content, content, points, footprint, mask)) == 0.0
+    assert np.nanmax(pages.seam_jump_map(content, content, points, footprint, mask)) == 0.0
     stepped = content.copy()
     stepped[:, 3:] += 0.2                                                 # a seam before column 3
-    m = report.seam_jump_map(stepped, content, points, footprint, mask)
+    m = pages.seam_jump_map(stepped, content, points, footprint, mask)
     assert np.allclose(m[:, 2], np.linalg.norm([0.3] * 3) - np.linalg.norm([0.1] * 3))
     assert np.allclose(np.delete(m, 2, axis=1), 0.0)
     mask[0, 0] = False
-    assert np.isnan(report.seam_jump_map(stepped, content, points, footprint, mask)[0, 0])
+    assert np.isnan(pages.seam_jump_map(stepped, content, points, footprint, mask)[0, 0])
 
 
 # ------------------------------------------------------------- 7 mistakes

@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 from mi_envmap.errors import InputError, MiEnvmapError
-from mi_envmap.scene import load_dict
+from mi_envmap.mitsuba.scene import load_dict
 
 #: A colour whose channels differ (so that upsampling matters), and the map's edge.
 COLOUR, N = (0.9, 0.3, 0.1), 8
@@ -100,7 +100,7 @@ def test_2_reflectmap_and_polycube_texture_in_every_variant(variants_all, tmp_pa
     variant = mi.variant()
     mi.set_variant("llvm_ad_rgb")
     try:
-        from mi_envmap.plugins_registry import register
+        from mi_envmap.mitsuba.registry import register
         register()
         rgb = mirror_ball_image(env_file)
     finally:
@@ -123,7 +123,7 @@ def test_3_map_sensor_captures_the_environment_in_every_variant(variants_all):
 
 
 def test_4_analytic_envmap_in_every_variant(variants_all):
-    from mi_envmap.sources import parse_builtin
+    from mi_envmap.maps.sources import parse_builtin
     if mi.is_spectral:
         with pytest.raises(InputError, match="analytic_envmap: the built-in sources give RGB radiance"):
             load_dict({"type": "analytic_envmap", "source": "builtin:test"})

@@ -1,10 +1,10 @@
-"""Sphinx support for the plugin doc blocks of ``plugins/*.py``, which follow Mitsuba's
+"""Sphinx support for the plugin doc blocks of ``mi_envmap/plugins/*.py``, which follow Mitsuba's
 documentation form: a title with ``:monosp:`name```, a ``.. pluginparameters::`` list
 (name, type, description, and optionally flags), prose, and ``.. tabs::`` with an XML
 and a Python example.
 
 - ``.. pluginparameters::`` becomes a table Parameter | Type | Description | Flags;
-- ``.. plugin-doc:: MODULE`` inserts the docstring of ``plugins/MODULE.py``, read from
+- ``.. plugin-doc:: MODULE`` inserts the docstring of ``mi_envmap/plugins/MODULE.py``, read from
   the source (the plugin classes need a Mitsuba variant to be imported; their doc
   block does not);
 - :data:`RST_PROLOG`: the substitutions ``|string|``, ``|float|``, ... and the role
@@ -20,7 +20,7 @@ from docutils import nodes
 from docutils.parsers.rst import Directive, directives
 from docutils.statemachine import StringList
 
-PLUGINS = Path(__file__).resolve().parents[2] / "plugins"
+PLUGINS = Path(__file__).resolve().parents[2] / "mi_envmap" / "plugins"
 HEADER = ("Parameter", "Type", "Description", "Flags")
 #: Mitsuba's type and flag substitutions, as its documentation writes them.
 SUBSTITUTIONS = {
@@ -35,7 +35,7 @@ RST_PROLOG = ".. role:: monosp(literal)\n\n" + "\n".join(
 
 
 def plugin_docstring(module: str) -> str:
-    """The module docstring of ``plugins/<module>.py``, read without importing it."""
+    """The module docstring of ``mi_envmap/plugins/<module>.py``, read without importing it."""
     path = PLUGINS / f"{module}.py"
     tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
     text = ast.get_docstring(tree, clean=True)

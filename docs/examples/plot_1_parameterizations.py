@@ -15,7 +15,7 @@ import numpy as np
 import mi_envmap
 
 mi_envmap.set_variant("llvm_ad_rgb")
-from mi_envmap.envmap import bake, load_source  # noqa: E402 - after the variant
+from mi_envmap.maps.envmap import bake, load_source  # noqa: E402 - after the variant
 from mi_envmap.io.maps import layouts_for, pack_layout  # noqa: E402
 
 source = load_source("builtin:test")

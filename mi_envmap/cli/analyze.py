@@ -27,7 +27,7 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from ..analysis import run_analysis, stats_json
+    from ..measure.analysis import run_analysis, stats_json
     from ..io import OutputFolder
     from ..report import print_stats_table
 

@@ -32,8 +32,8 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     from .. import io as mio
-    from ..capture import capture, capture_point, check_capture
-    from ..scene import reached_files
+    from ..optics.capture import capture, capture_point, check_capture
+    from ..mitsuba.scene import reached_files
 
     check_capture(args.to, args.res, args.spp, args.method, args.seed)  # before loading the scene
     mio.check_output_path(args.output)

@@ -8,7 +8,7 @@ from .common import add_replace_file, param_names, positive_int, status
 
 def add_parser(sub) -> None:
     from ..kernels import FILTERS
-    from ..sources import BUILTINS
+    from ..maps.sources import BUILTINS
 
     names = param_names()
     sources = "; ".join(f"builtin:{k} ({v})" for k, v in BUILTINS.items())
@@ -38,7 +38,7 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from ..convert import convert
+    from ..maps.convert import convert
 
     env, files, layout = convert(args.input, args.output, args.to, args.res, args.layout, args.samples,
                                  args.filter, args.in_param, args.in_layout, progress=status,
@@ -50,7 +50,7 @@ def run(args) -> int:
     print(f"power (sum of texel radiance x solid angle, RGB): "
           f"{power[0]:.6g} {power[1]:.6g} {power[2]:.6g}")
     if not args.no_bake_check:
-        from ..envmap import bake_check, load_source
+        from ..maps.envmap import bake_check, load_source
 
         source = load_source(args.input, param=args.in_param, layout=args.in_layout)
         with status("checking the bake against a converged one"):

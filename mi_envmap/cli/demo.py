@@ -28,7 +28,7 @@ def run(args) -> int:
 
     from ..report import print_table
     from ..sweep import demo_settings
-    from ..sweep.report import print_summary
+    from ..sweep.pages import print_summary
     from .compare import TABLE_WIDTH
     from .sweep import run_sweep
 

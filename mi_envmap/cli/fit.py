@@ -7,7 +7,7 @@ from .common import add_output_folder, param_names, positive_float, positive_int
 
 
 def add_parser(sub) -> None:
-    from ..fit import INTEGRATORS, Settings
+    from ..inverse.fit import INTEGRATORS, Settings
 
     names = param_names()
     d = Settings(scene="", out="")
@@ -45,7 +45,7 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from .. import fit
+    from ..inverse import fit
 
     settings = fit.Settings(scene=args.scene, out=args.out, params=tuple(args.params), res=args.res, views=args.views,
                             holdout=args.holdout, steps=args.steps, spp=args.spp, ref_spp=args.ref_spp,

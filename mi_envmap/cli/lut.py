@@ -1,4 +1,4 @@
-"""``mi-envmap lut``: the errors of direction look-up tables (:mod:`mi_envmap.lut`): the
+"""``mi-envmap lut``: the errors of direction look-up tables (:mod:`mi_envmap.optics.lut`): the
 normalization cube map against exact normalisation, and BSDF albedo tables against
 direct Monte Carlo."""
 
@@ -30,7 +30,7 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from ..lut import albedo_error_table, normalization_error_table
+    from ..optics.lut import albedo_error_table, normalization_error_table
     from ..report import print_lut_tables
 
     norm = normalization_error_table(args.res, count=args.count, bits=args.bits)

@@ -20,7 +20,7 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from ..render import render_file
+    from ..mitsuba.render import render_file
 
     with status(f"rendering {args.scene}"):
         result = render_file(args.scene, args.output, spp=args.spp, seed=args.seed, params=dict(args.defines),

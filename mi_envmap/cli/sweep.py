@@ -95,7 +95,7 @@ def run_sweep(settings):
 def run(args) -> int:
     from rich.console import Console
 
-    from ..sweep.report import print_summary
+    from ..sweep.pages import print_summary
 
     outcome = run_sweep(settings_from(args))
     print_summary(outcome.report, console=Console(width=100))

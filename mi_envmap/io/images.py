@@ -17,7 +17,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..colorspace import converted_header, exr_to_rec709
+from .colorspace import converted_header, exr_to_rec709
 from ..errors import InputError, warn
 from .atomic import write_atomic
 
@@ -115,7 +115,7 @@ def _has_levels(header: dict) -> bool:
 def _read_exr(path: Path) -> tuple[np.ndarray, dict]:
     """OpenEXR files: OpenEXR's Python module (any compression it knows, scanline or
     tiled, half, float or uint channels, the data window as the image, as ``mi.Bitmap``),
-    then Mitsuba's colour conversion (:func:`~mi_envmap.colorspace.exr_to_rec709`); the
+    then Mitsuba's colour conversion (:func:`~mi_envmap.io.colorspace.exr_to_rec709`); the
     first level of a mip- or rip-mapped file, which that module cannot read, by
     ``mi.Bitmap`` itself."""
     import OpenEXR

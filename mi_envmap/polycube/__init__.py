@@ -155,7 +155,7 @@ class PolycubeResult:
     def file_contents(self) -> dict[str, bytes]:
         """The bytes of ``<stem>_polycube.ply``, ``<stem>_surface.ply``, ``polycube.json``
         and ``report.json`` (see ``files``), by file name."""
-        from ..meshes import ply_bytes
+        from ..mitsuba.meshes import ply_bytes
         stem = Path(self.mesh.path).stem or "mesh"
         m = self.mesh
         vprops = {f"n{c}": m.normals[:, k] for k, c in enumerate("xyz")}

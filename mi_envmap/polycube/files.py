@@ -1,6 +1,6 @@
 """Files of a polycube: the mapped mesh, the polycube surface, the description, the
 packed texture and the report. Every file is written atomically (temporary file
-beside it, then renamed); the PLY files by :func:`mi_envmap.meshes.ply_bytes`.
+beside it, then renamed); the PLY files by :func:`mi_envmap.mitsuba.meshes.ply_bytes`.
 
 * ``<name>_polycube.ply``: the input mesh (merged vertices) with vertex normals, the
   vertex property ``polycube_0 .. polycube_2`` (its polycube point, grid coordinates;

@@ -98,7 +98,7 @@ def normal_points(surface: Surface, g: np.ndarray, normals: np.ndarray) -> np.nd
     """Polycube points (k, 3) of grid points ``g`` along unit ``normals`` (module
     docstring): the nearer surface hit along +n or -n within ``NORMAL_REACH``, else
     the closest point."""
-    from ..meshes import mitsuba_mesh
+    from ..mitsuba.meshes import mitsuba_mesh
     verts, faces = surface.triangles()
     scene = mi.load_dict({"type": "scene", "polycube": mitsuba_mesh(verts, faces)})
     best = np.full(len(g), np.inf)

@@ -94,7 +94,7 @@ def write_shapes(folder) -> list:
     """Write every shape and its atlas into ``folder`` (atomically); the paths."""
     from pathlib import Path
 
-    from ..meshes import write_ply
+    from ..mitsuba.meshes import write_ply
     folder = Path(folder)
     written = []
     for name in SHAPES:

@@ -41,7 +41,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from ..differentiable import by_identity, mip_storage_matrix, with_derivative
+from ..maps.differentiable import by_identity, mip_storage_matrix, with_derivative
 from ..errors import InputError, unknown_choice
 from ..kernels import FILTERS, index_in_range, mip_levels
 from .surface import CORNERS, Surface, preimage_end
@@ -157,7 +157,7 @@ class PackedTexture:
     def attach(self, tensor: "mi.TensorXf") -> None:
         """Make lookups differentiable in ``tensor``, the tiles (n, T, T, 3) a plugin exposes
         (equal in value to ``tiles``): gradients flow through every filter, border texel
-        and mip level into it (see :mod:`mi_envmap.differentiable`)."""
+        and mip level into it (see :mod:`mi_envmap.maps.differentiable`)."""
         shapes = [level.shape[:3] for level in self.levels]
         pad = functools.partial(pad_tiles, self.surface, seamless=self.seamless)
         key = ("polycube", by_identity(self.surface), self.seamless, tuple(shapes))
@@ -348,7 +348,7 @@ def inverse_map(surface: Surface, images: np.ndarray, faces: np.ndarray, square:
     bary : (k, 3) float64
     double : (k,) bool, points that two different mesh points map to
     """
-    from ..meshes import mitsuba_mesh
+    from ..mitsuba.meshes import mitsuba_mesh
     scene = mi.load_dict({"type": "scene", "mapped": mitsuba_mesh(images, faces)})
     x = surface.point(square, st)
     normal = surface.normal[square]

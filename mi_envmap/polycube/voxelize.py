@@ -125,7 +125,7 @@ def occupancy_fractions(mesh: Mesh, origin: np.ndarray, cell_size: float, shape,
     import drjit as dr
     import mitsuba as mi
 
-    from ..meshes import mitsuba_mesh
+    from ..mitsuba.meshes import mitsuba_mesh
 
     nx, ny, nz = shape
     st = (np.arange(samples) + 0.5) / samples

@@ -10,7 +10,7 @@ reports exactly what compare reports; its curves join the cells' figures across 
 * :mod:`.cluster`: the cells on a Dask cluster, bad addresses given up on in bounded time;
 * :mod:`.curves`: the one reader of compare's results (:func:`cell_figures`), the mean
   over environments, slopes, texels needed;
-* :mod:`.report`: report.json/csv/html and the plots.
+* :mod:`.pages`: report.json/csv/html and the plots.
 
 Cells run in this process, in ``jobs`` local worker processes (spawned: each imports
 mi_envmap and sets its Mitsuba variant; each ends when the sweep's process ends, however
@@ -29,7 +29,7 @@ from pathlib import Path
 
 from .. import io
 from ..errors import InputError, MiEnvmapError, warn
-from . import report
+from . import pages
 from .cells import (CELL_RECORD, Cell, CellOutput, SweepSettings, cell_record, check_cells, code_digest, plan, run_cell,
                     stored_cell_fault)
 from .curves import cell_figures, fit_slope, target_errors, texels_needed
@@ -184,7 +184,8 @@ def run(settings: SweepSettings, progress=None) -> Outcome:
     -------
     Outcome
     """
-    from .. import _runtime, sources
+    from .. import _runtime
+    from ..maps import sources
 
     variant = _runtime.set_variant(settings.variant)
     environments, cells = plan(settings, variant)
@@ -220,10 +221,10 @@ def _compute(settings: SweepSettings, folder: SweepFolder, cells, todo, cached, 
             reports = {c.key: json.loads((folder.path / CELLS / c.key / "report.json").read_text(encoding="utf-8"))
                        for c in cells}
             results = {k: v for k, v in settings.as_dict().items() if k not in ("out", "jobs", "scheduler", "force")}
-            doc = report.build(environments, cells, reports, {**results, "variant": variant}, runtime_inputs(variant))
+            doc = pages.build(environments, cells, reports, {**results, "variant": variant}, runtime_inputs(variant))
             run_info = {"out": str(folder.path), "jobs": settings.jobs, "scheduler": settings.scheduler,
                         "computed": list(seconds), "cached": cached, "seconds": seconds, "hosts": hosts}
-            paths = report.write(folder, doc, run_info)
+            paths = pages.write(folder, doc, run_info)
     return Outcome({**doc, "run": run_info}, paths, list(seconds), cached)
 
 

@@ -140,10 +140,10 @@ def code_digest() -> str:
 
 
 def scene_files(scene: str) -> dict[str, str]:
-    """Every file the scene reaches but itself (:func:`mi_envmap.scene.reached_files`:
+    """Every file the scene reaches but itself (:func:`mi_envmap.mitsuba.scene.reached_files`:
     its includes and every file they name, recursively, meshes, textures and maps),
     by path relative to the scene's folder, -> its digest."""
-    from ..scene import reached_files
+    from ..mitsuba.scene import reached_files
 
     base = os.path.dirname(os.path.abspath(scene))
     return {os.path.relpath(path, base): file_digest(path) for path in reached_files(scene)[1:]}
@@ -152,7 +152,7 @@ def scene_files(scene: str) -> dict[str, str]:
 def source_inputs(spec: str) -> dict:
     """What a source contributes to a key: a builtin's specification, or a file's name
     and digest (its name can decide its layout)."""
-    from .. import sources
+    from ..maps import sources
 
     if sources.is_builtin(spec):
         return {"builtin": spec}
@@ -178,8 +178,9 @@ def cell_key(inputs: dict) -> str:
 
 # ------------------------------------------------------------------ plan
 def _environments(s: SweepSettings) -> list[Environment]:
-    from .. import compare, sources
-    from ..scene import read_scene_xml
+    from .. import compare
+    from ..maps import sources
+    from ..mitsuba.scene import read_scene_xml
 
     if not s.scenes:
         raise InputError("sweep: no scene given")

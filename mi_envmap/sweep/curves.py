@@ -19,7 +19,7 @@ from statistics import NormalDist
 import numpy as np
 
 from ..errors import InputError
-from ..figures import CURVES
+from ..measure.figures import CURVES
 
 #: The metrics a sweep draws, fits and tabulates (where a cell has them): the errors
 #: whose entries in the figure registry ask for a curve.
@@ -206,7 +206,7 @@ def fit_slope(texels, values, low=None, high=None, level: float = 0.95) -> Slope
     -------
     SlopeFit
     """
-    from ..stats import student_t_quantile
+    from ..measure.stats import student_t_quantile
 
     t, e = np.asarray(texels, dtype=np.float64), np.asarray(values, dtype=np.float64)
     if t.ndim != 1 or t.shape != e.shape or t.size < 2:

@@ -32,8 +32,8 @@ from .assets import (SCENE_ASSETS, SCENE_SETTINGS, bake_atlas, bake_sphere_latlo
                      pattern, position_pattern, rounded_box, write_scene_assets)
 from .measure import (METHODS, MIP_LEVEL, SEAM_EPS, analyze_shape, eval_texture, seam_jumps, seam_samples,
                       set_pixel_angle, shared_area, texel_density, textured_shapes, used_texels)
-from .report import compare_texturing, lecture_table, print_texturing_table
-from .surface import Method, TexturedShape, sample_surface, take
+from .pages import compare_texturing, lecture_table, print_texturing_table
+from .shapes import Method, TexturedShape, sample_surface, take
 
 __all__ = ["pattern", "position_pattern", "eval_directions", "rounded_box", "bake_atlas",
            "bake_sphere_latlong", "write_scene_assets", "SCENE_ASSETS", "SCENE_SETTINGS", "Method",

@@ -255,8 +255,8 @@ SPHERE_ROTATION = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 def write_scene_assets(folder, fn: Callable = pattern, settings: dict | None = None) -> list[Path]:
     """Write the mesh and the three textures of ``scenes/texturing.xml`` into ``folder``."""
     from .. import io as mio
-    from ..envmap import bake
-    from ..meshes import write_ply
+    from ..maps.envmap import bake
+    from ..mitsuba.meshes import write_ply
     s = {**SCENE_SETTINGS, **(settings or {})}
     folder = Path(folder)
     box = rounded_box(s["half"], s["radius"], chart_res=s["chart_res"], gutter=s["gutter"])

@@ -131,7 +131,7 @@ def bake_uv(vertices: np.ndarray, faces: np.ndarray, texcoords: np.ndarray, fn: 
     """
     from scipy import ndimage
 
-    from ..meshes import mitsuba_mesh
+    from ..mitsuba.meshes import mitsuba_mesh
 
     h, w = shape
     flat = np.concatenate([texcoords.astype(np.float64), np.zeros((len(texcoords), 1))], axis=1)

@@ -241,7 +241,7 @@ def _scene_text(case: MeshCase, name: str, title: str, mesh_file: str, texture_f
 
 
 def _ply(vertices, faces, normals, texcoords=None, comment: str = "") -> bytes:
-    from ..meshes import ply_bytes
+    from ..mitsuba.meshes import ply_bytes
 
     columns = {f"n{c}": normals[:, k] for k, c in enumerate("xyz")}
     if texcoords is not None:
@@ -278,7 +278,7 @@ def _cube_texels(case: MeshCase, resolution: int) -> np.ndarray:
 
     from .. import param
     from ..param.base import texel_points
-    from ..meshes import mitsuba_mesh
+    from ..mitsuba.meshes import mitsuba_mesh
 
     cube = param.get(CubeMap.name)
     centre = 0.5 * (case.mesh.vertices.min(axis=0) + case.mesh.vertices.max(axis=0))

@@ -13,13 +13,13 @@ import numpy as np
 
 import mitsuba as mi
 
-from .surface import SHARE_DISTANCE, Method, TexturedShape, arr, bounds, cast, matrix, sample_surface, vec
+from .shapes import SHARE_DISTANCE, Method, TexturedShape, arr, bounds, cast, matrix, sample_surface, vec
 
 __all__ = ["CubeMapping"]
 
 
 def _plugin():
-    from ..plugins_registry import plugin_module
+    from ..mitsuba.registry import plugin_module
 
     return plugin_module("cubemap_texture")
 
@@ -101,7 +101,7 @@ class CubeMapping(Method):
         return used
 
     def save_usage(self, tx, used, path: Path, title: str) -> list[Path]:
-        from ..heatmap import save_texel_heatmap
+        from ..measure.heatmap import save_texel_heatmap
 
         return save_texel_heatmap(path, tx.texture.env.param, used, title, "1 used, 0 wasted",
                                   vmin=0.0, vmax=1.0, cmap="cividis")

@@ -44,10 +44,10 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from ..camera import pixel_angle
+from ..mitsuba.camera import pixel_angle
 from .cubemap import CubeMapping
 from .polycube import PolycubeMapping
-from .surface import Method, TexturedShape, arr, on_surface, sample_surface
+from .shapes import Method, TexturedShape, arr, on_surface, sample_surface
 from .uv import UVMapping
 
 __all__ = ["METHODS", "method_of", "textured_shapes", "set_pixel_angle", "texel_density",
@@ -91,7 +91,7 @@ def textured_shapes(scene) -> list[TexturedShape]:
 
 def set_pixel_angle(scene, sensor=None) -> float:
     """Give every texture of :data:`METHODS` in ``scene`` that has a ``pixel_angle`` (for
-    its ``mipmap`` footprint) the camera's: :func:`mi_envmap.camera.pixel_angle` of a
+    its ``mipmap`` footprint) the camera's: :func:`mi_envmap.mitsuba.camera.pixel_angle` of a
     perspective sensor (the first one by default). Returns the angle (0 for other
     sensors, which change nothing)."""
     sensor = sensor or (scene.sensors()[0] if scene.sensors() else None)

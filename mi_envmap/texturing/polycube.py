@@ -20,7 +20,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .surface import SHARE_DISTANCE, Method, TexturedShape, arr, bounds, mesh_barycentrics
+from .shapes import SHARE_DISTANCE, Method, TexturedShape, arr, bounds, mesh_barycentrics
 
 __all__ = ["PolycubeMapping", "mapped_mesh"]
 
@@ -29,7 +29,7 @@ _USAGE_STRATA = 2
 
 
 def _plugin():
-    from ..plugins_registry import plugin_module
+    from ..mitsuba.registry import plugin_module
 
     return plugin_module("polycube_texture")
 
@@ -113,7 +113,7 @@ class PolycubeMapping(Method):
         return used.reshape(r.surface.count, size, size)
 
     def save_usage(self, tx, used, path: Path, title: str) -> list[Path]:
-        from ..heatmap import save_heatmap
+        from ..measure.heatmap import save_heatmap
         from ..polycube.tiles import pack_tiles
 
         return save_heatmap(path, pack_tiles(used), title, "1 used, 0 wasted (tiles as packed)",

@@ -21,7 +21,7 @@ import numpy as np
 
 import drjit as dr
 
-from .surface import SHARE_DISTANCE, Method, TexturedShape, arr, bounds, matrix, mesh_barycentrics
+from .shapes import SHARE_DISTANCE, Method, TexturedShape, arr, bounds, matrix, mesh_barycentrics
 
 __all__ = ["UVMapping"]
 
@@ -99,7 +99,7 @@ class UVMapping(Method):
         return used
 
     def save_usage(self, tx, used, path: Path, title: str) -> list[Path]:
-        from ..heatmap import save_heatmap
+        from ..measure.heatmap import save_heatmap
 
         return save_heatmap(path, used, title, "1 used, 0 wasted", vmin=0.0, vmax=1.0, cmap="cividis")
 
@@ -181,7 +181,7 @@ def _uv_overlaps(tx: TexturedShape, si, p: np.ndarray) -> np.ndarray:
     """Points whose uv lies in another triangle's uv too (at a far surface point): rays
     climb through the uv-space triangles, each lifted to its own height (its index),
     and meet every triangle that holds the point's uv in turn."""
-    from ..meshes import mitsuba_mesh
+    from ..mitsuba.meshes import mitsuba_mesh
     from .atlas import uv_barycentrics
 
     if not tx.shape.has_vertex_texcoords():

@@ -1,0 +1,1 @@
+"""Inverse rendering: lighting recovered from images per parameterization."""

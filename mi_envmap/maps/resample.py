@@ -1,0 +1,380 @@
+"""Resampling that keeps power by construction: every source texel's power lands, exactly,
+in the target texels whose strata its footprint meets.
+
+A map file's power is ``sum over texels of radiance x exact texel solid angle``
+(:meth:`~mi_envmap.maps.envmap.EnvMap.power`). :func:`resample_map` is a *conservative gather*:
+
+1. Every target texel is cut into ``samples x samples`` strata; stratum ``j`` has the solid
+   angle ``ω_j`` (the target's analytic Jacobian at its centre times its uv area, 0 off the
+   valid region) and looks the source up at its centre's direction: the taps ``n`` of the
+   source's filter (bilinear: the 4 texels around it with weights ``β_n(j)``; nearest: one).
+2. Pass one: every source texel adds up the solid angle it meets, ``W_n = sum_j β_n(j) ω_j``.
+3. Pass two: stratum ``j`` brings ``sum_n β_n(j) ω_j P_n / W_n`` to its target texel, where
+   ``P_n = L_n Ω_n`` is texel ``n``'s power (``Ω_n`` its exact solid angle). Summed over the
+   strata, texel ``n`` gives away ``P_n`` exactly, shared in proportion to how much of each
+   stratum its footprint (its filter's support) holds.
+   Both passes read the source's padded storage (:meth:`~mi_envmap.maps.envmap.EnvMap.taps`) as
+   it stands: pass one adds into its entries, which then add into the texels they stand for
+   (:func:`padded_owners`); pass two reads ``P_n / W_n`` from every entry, four floats to an
+   entry so that a tap is one packet gather.
+   ``W_n`` adds up in one entry per texel (its *tally*), which the other entries standing
+   for it (borders) join.
+4. A texel that no stratum meets (``W_n = 0``: far smaller than a stratum) puts its power at
+   its centre's direction (:class:`PowerGrid`), onto the rim for a disc's rim texel.
+
+A source level with :data:`LEVEL_TEXELS_PER_STRATUM` texels per stratum or more (a fine
+source into a small target) skips the passes: every texel puts its power at its centre (4.),
+as about three in four of its texels would anyway (its strata's taps meet at most four texels
+each); the bake error against a converged bake stayed the same to two digits
+(``bench/bake.py --part error``), and the time is one kernel over the source's texels.
+
+A target texel's radiance is the power it received over its exact solid angle, so the power
+of the result is the source's to float rounding, whatever ``samples``; as ``samples`` grows
+the result converges to the area-filtered bake of the source's reconstruction (for a smooth
+map, where ``W_n`` tends to ``Ω_n``). The source is read at the coarsest level of its mip
+chain (solid-angle-weighted, so it keeps every texel's power in the coarser texels that cover
+it) that still has :data:`LEVEL_TEXELS_PER_STRATUM` texels per stratum of the bake
+(:func:`source_level`): a bright texel spreads over at most about a quarter of a stratum, and the
+bake's cost follows the target, not the source.
+
+Target texels off the valid region (a disc's corners) hold no power: their directions do
+not exist. What :class:`PowerGrid` splats (step 4, the cones of built-in suns) lands in the
+texel that holds its direction, and a disc's rim texel with less than
+:data:`RECEIVER_FRACTION` of its area on the disc pools with the nearest texel that has
+more, sharing its radiance (a sliver's tiny solid angle would turn one splat into a spike).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import weakref
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+from scipy import ndimage
+
+from ..param.base import Parameterization
+
+__all__ = ["RECEIVER_FRACTION", "REFERENCE_FACTOR", "PowerGrid", "resample_map", "source_level", "padded_owners",
+           "bake_error", "LEVEL_TEXELS_PER_STRATUM"]
+
+#: A target texel with less of its area on the valid region than this pools its power with
+#: the nearest texel that has more.
+RECEIVER_FRACTION = 0.5
+#: The source's mip level read has at least this many texels per stratum of the bake (so
+#: that a bright texel spreads over at most about a quarter of a stratum across; a texel that
+#: no stratum meets lands at its centre).
+LEVEL_TEXELS_PER_STRATUM = 16
+#: How the strata add into the source entries they meet: plain atomics (on the CPU backend
+#: measured faster than a per-thread copy, Expand, or a reduction within a packet, Local).
+_SCATTER_MODE = dr.ReduceMode.Direct
+#: A power grid of at most this many float64 entries adds splats into a copy per thread
+#: (ReduceMode.Expand): at N = 4 the centre splat of 32,768 source texels into 96 texels took
+#: 21 ms of contended atomics (kernel history), a copy per thread far less.
+_EXPAND_ENTRIES = 1 << 20
+#: A bake's passes over the strata run on at least this many lanes where the target has
+#: fewer texels (four of the CPU backend's blocks of 16384 lanes).
+MIN_LANES = 65536
+#: Rec. 709 luminance weights (mi.luminance's).
+_LUMINANCE = np.array([0.212671, 0.715160, 0.072169])
+
+
+def _receiving_slots(p: Parameterization, resolution: int) -> np.ndarray:
+    """Flat texel index -> the flat index of the texel that collects its power: itself where
+    at least RECEIVER_FRACTION of it is valid, else the nearest such texel of its face."""
+    faces, h, w = p.shape(resolution)
+    keep = p.texel_valid_fraction(resolution) >= RECEIVER_FRACTION
+    slot = np.arange(faces * h * w).reshape(faces, h, w)
+    for f in range(faces):
+        if not keep[f].all():
+            rows, cols = ndimage.distance_transform_edt(~keep[f], return_distances=False, return_indices=True)
+            slot[f] = (f * h + rows) * w + cols
+    return slot.ravel()
+
+
+@functools.lru_cache(maxsize=8)
+def _receivers(p: Parameterization, resolution: int) -> tuple:
+    """What every power grid of ``p`` at N shares, made once: the receiving slot of each texel
+    (mi.UInt32, :func:`_receiving_slots`) and the factor (mi.Float64) that turns its slot's
+    power into its radiance (1 / the slot's solid angle; 0 off the valid region)."""
+    omega = p.texel_solid_angles(resolution).ravel()
+    slot = _receiving_slots(p, resolution)
+    slot_omega = np.bincount(slot, weights=omega, minlength=slot.size)
+    per_power = np.where(omega > 0, 1.0 / np.maximum(slot_omega[slot], 1e-300), 0.0)
+    return mi.UInt32(slot.astype(np.uint32)), mi.Float64(per_power)
+
+
+class PowerGrid:
+    """Power (radiance x sr) collected into the texels of ``p`` at face edge N.
+
+    Parameters
+    ----------
+    p : Parameterization
+    resolution : int
+        Face edge N.
+    """
+
+    def __init__(self, p: Parameterization, resolution: int):
+        self.param = p
+        self.shape = p.shape(resolution)
+        self._slot, self._per_power = _receivers(p, resolution)
+        # per texel four float64 (RGB, the fourth unused): one packet scatter adds a colour
+        self._power = dr.zeros(mi.Float64, 4 * dr.width(self._slot))
+
+    def _texel(self, d_map: mi.Vector3f) -> mi.UInt32:
+        face, uv = self.param.direction_to_map(d_map)
+        return self.param.texel_at(face, uv, self.shape[1:])
+
+    def slot_of(self, d_map: mi.Vector3f) -> mi.UInt32:
+        """The receiving texel (flat index) that collects the power of map-frame directions."""
+        return dr.gather(mi.UInt32, self._slot, self._texel(d_map))
+
+    def add_to_slot(self, slot: mi.UInt32, power: mi.Color3f, active=True) -> None:
+        """Add ``power`` (radiance x sr, per channel) to receiving texels ``slot`` (from :meth:`slot_of`)."""
+        # a small grid takes a copy per thread: thousands of splats into a few texels contend
+        mode = dr.ReduceMode.Expand if dr.width(self._power) <= _EXPAND_ENTRIES else _SCATTER_MODE
+        dr.scatter_reduce(dr.ReduceOp.Add, self._power, mi.Vector4d(power.x, power.y, power.z, 0.0), slot, active,
+                          mode=mode)
+
+    def add(self, d_map: mi.Vector3f, power: mi.Color3f, active=True) -> None:
+        """Add ``power`` (radiance x sr, per channel) at unit map-frame directions ``d_map``."""
+        self.add_to_slot(self.slot_of(d_map), power, active)
+
+    def add_per_texel(self, power: mi.Color3f) -> None:
+        """Add ``power`` (one Color3f per texel, storage order) to the texels, pooled as
+        :meth:`add` pools."""
+        self.add_to_slot(self._slot, power)
+
+    def radiance(self) -> np.ndarray:
+        """Texels (faces, H, W, 3) float64: each texel's share of its slot's power over the
+        slot's solid angle; 0 off the valid region. Their sum times the exact texel solid
+        angles is the power added."""
+        value = dr.gather(mi.Vector4d, self._power, self._slot) * self._per_power
+        return value.numpy()[:3].T.reshape(*self.shape, 3)
+
+
+def _rotate(transform, d):
+    return d if transform is None else transform @ d
+
+
+def source_level(env, p: Parameterization, resolution: int, samples: int):
+    """The level of ``env``'s mip chain that a bake into ``p`` at N with ``samples²`` strata
+    per texel reads: the coarsest with at least LEVEL_TEXELS_PER_STRATUM texels per stratum
+    of the bake, as an EnvMap in ``env``'s frame."""
+    strata = p.texel_count(resolution) * samples * samples
+    if env.texel_count <= LEVEL_TEXELS_PER_STRATUM * strata:
+        return env
+    levels = env.mip_chain()
+    chosen = [k for k, level in enumerate(levels) if level.size // 3 >= LEVEL_TEXELS_PER_STRATUM * strata][-1]
+    return env.level_map(chosen)
+
+
+#: What a source's bakes share, once per EnvMap (:class:`_Prepared`).
+_PREPARED = weakref.WeakKeyDictionary()
+
+
+class _Prepared:
+    """What every bake of a source level reads, made once. Per texel: ``power`` (mi.Color3f,
+    ``L_n Ω_n``), ``lit`` (power in some channel), ``centre`` (mi.Vector3f, its centre
+    direction in its map frame, onto the valid region for a disc's rim texel whose centre lies
+    off the disc) and ``tally`` (mi.UInt32: the entry of the padded storage, one past its end,
+    that adds up what every entry standing for the texel met: its own where it stands for it,
+    another that does, or for a texel that none stands for the spare entry past the end, which
+    stays 0). Per entry of the padded storage: ``owner_tally`` (the tally of the texel it
+    stands for, :func:`padded_owners`) and ``entry_power`` (that texel's power); ``extra``:
+    the entries that are not their texel's tally."""
+
+    def __init__(self, env):
+        power = env.texels.reshape(-1, 3).astype(np.float64) * env.solid_angles().reshape(-1, 1)
+        owner = padded_owners(env)
+        p, (faces, h, w) = env.param, env.shape
+        face, row, col = np.unravel_index(np.arange(faces * h * w), (faces, h, w))
+        top, bottom, left, right = p.padding
+        own = (face * (h + top + bottom) + row + top) * (w + left + right) + col + left
+        tally = np.full(faces * h * w, owner.size)  # the spare entry
+        tally[owner] = np.arange(owner.size)
+        tally = np.where(owner[own] == np.arange(own.size), own, tally)
+        owner_tally = tally[owner]
+        self.tally = mi.UInt32(tally.astype(np.uint32))
+        self.owner_tally = mi.UInt32(owner_tally.astype(np.uint32))
+        self.extra = mi.UInt32(np.flatnonzero(owner_tally != np.arange(owner.size)).astype(np.uint32))
+        self.power = mi.Color3f(*(mi.Float(power[:, c].astype(np.float32)) for c in range(3)))
+        self.entry_power = mi.Color3f(*(mi.Float(power[owner, c].astype(np.float32)) for c in range(3)))
+        self.lit = mi.Bool(power.max(axis=1) > 0.0)
+        ub, vb = p.texel_bounds((h, w))
+        f = mi.UInt32(face.astype(np.uint32))
+        uv = mi.Point2f(mi.Float(0.5 * (ub[col] + ub[col + 1])), mi.Float(0.5 * (vb[row] + vb[row + 1])))
+        self.centre = p.map_to_direction(f, p.onto_valid(f, uv))
+        dr.eval(self.tally, self.owner_tally, self.extra, self.power, self.entry_power, self.lit, self.centre)
+
+
+def _prepared(env) -> _Prepared:
+    """:class:`_Prepared` of ``env``, made on its first bake."""
+    if env not in _PREPARED:
+        _PREPARED[env] = _Prepared(env)
+    return _PREPARED[env]
+
+
+def padded_owners(env) -> np.ndarray:
+    """For every entry of ``env``'s padded storage (:meth:`EnvMap.upload`, level 0), the flat
+    index of the texel it stands for: the texel a border copies, or for an entry off the valid
+    region (a disc's corners and border, which hold averages) the nearest valid texel."""
+    faces, h, w = env.shape
+    index = np.broadcast_to(np.arange(faces * h * w, dtype=np.float64).reshape(faces, h, w, 1), (faces, h, w, 3))
+    padded = env.param.pad(np.ascontiguousarray(index))[..., 0]
+    owner = np.clip(np.rint(padded), 0, faces * h * w - 1).astype(np.int64)
+    omega = env.solid_angles().ravel()
+    good = (np.abs(padded - owner) < 1e-6) & (omega[owner] > 0)
+    for f in range(faces):
+        if not good[f].all():
+            rows, cols = ndimage.distance_transform_edt(~good[f], return_distances=False, return_indices=True)
+            owner[f] = owner[f][rows, cols]
+    return owner.ravel()
+
+
+def _over_target_strata(p: Parameterization, resolution: int, samples: int, to_source, per_stratum):
+    """Per target texel (storage order), the sum over its ``samples x samples`` strata of
+    ``per_stratum(d, omega)``: ``d`` the stratum centre's direction in the source's map frame,
+    ``omega`` its solid angle (the Jacobian times the stratum's uv area, 0 off the valid
+    region). ``per_stratum`` returns a Color3f, or None for a pass of side effects only."""
+    faces, h, w = p.shape(resolution)
+    ub, vb = p.texel_bounds((h, w))
+    texels = faces * h * w
+    # a small target splits each texel's rows of strata over several lanes, so that it
+    # fills every thread (the CPU backend gives a thread blocks of lanes)
+    split = min(samples, -(-MIN_LANES // texels))
+    lane = dr.arange(mi.UInt32, texels * split)
+    idx = lane // split
+    face, row, col = idx // (h * w), (idx // w) % h, idx % w
+    u0, du = dr.gather(mi.Float, mi.Float(ub[:-1]), col), dr.gather(mi.Float, mi.Float(np.diff(ub)), col)
+    v0, dv = dr.gather(mi.Float, mi.Float(vb[:-1]), row), dr.gather(mi.Float, mi.Float(np.diff(vb)), row)
+    inv_s = 1.0 / samples
+    cell = du * dv * (inv_s * inv_s)
+
+    def row_of_strata(b, acc):
+        # one symbolic iteration per row of strata, the row itself unrolled
+        v = v0 + (mi.Float(b) + 0.5) * inv_s * dv
+        for a in range(samples):
+            uv = mi.Point2f(u0 + (a + 0.5) * inv_s * du, v)
+            omega = dr.select(p.valid(face, uv), p.jacobian(face, uv), 0.0) * cell
+            value = per_stratum(_rotate(to_source, p.map_to_direction(face, uv)), omega)
+            if value is not None:
+                acc = acc + value
+        return b + split, acc
+
+    _, acc = dr.while_loop(state=(lane - idx * split, dr.zeros(mi.Color3f, dr.width(lane))),
+                           cond=lambda b, acc: b < samples, body=row_of_strata)
+    if split == 1:
+        return acc
+    dr.eval(acc)  # one kernel for the three channels, then their sums per texel
+    return dr.block_sum(acc, split)
+
+
+class _SourceTaps:
+    """What a stratum reads of the source: the entries of its padded storage that its
+    lookup's taps read and their weights."""
+
+    def __init__(self, env, filter: str):
+        self.env, self.filter = env, filter
+
+    def __call__(self, d):
+        face, uv = self.env.param.direction_to_map(d)
+        return self.env.taps(face, uv, self.filter)
+
+
+def resample_map(env, p: Parameterization, resolution: int, samples: int, to_target=None,
+                 filter: str = "bilinear") -> np.ndarray:
+    """The texels of EnvMap ``env`` resampled into ``p`` at face edge N, keeping each source
+    texel's power exactly (module docstring).
+
+    Parameters
+    ----------
+    env : EnvMap
+        The source (any parameterization and grid).
+    p : Parameterization
+    resolution : int
+        Face edge N of the target.
+    samples : int
+        Strata per target texel along each axis (>= 1).
+    to_target : mi.Transform4f, optional
+        Rotation from the source's map frame to the target's (None: the same frame).
+    filter : {'bilinear', 'nearest'}
+        The source's reconstruction, whose taps share out each texel's power (none where
+        the source level is far finer than the strata and every texel lands at its centre).
+
+    Returns
+    -------
+    numpy.ndarray
+        (faces, H, W, 3) float64 radiance, >= 0, 0 off the valid region; its power equals
+        the source's to float rounding.
+    """
+    src = source_level(env, p, resolution, samples)
+    prepared = _prepared(src)
+    grid = PowerGrid(p, resolution)
+    if src.texel_count >= LEVEL_TEXELS_PER_STRATUM * p.texel_count(resolution) * samples * samples:
+        # far finer than the strata: every texel at its centre (module docstring)
+        grid.add(_rotate(to_target, prepared.centre), prepared.power)
+        return grid.radiance()
+    to_source = None if to_target is None else to_target.inverse()
+    taps = _SourceTaps(src, filter)
+    met_entry = dr.zeros(mi.Float, dr.width(prepared.owner_tally) + 1)  # pass one, per padded entry; the spare
+
+    def meet(d, stratum_omega):
+        for index, weight in zip(*taps(d)):
+            dr.scatter_reduce(dr.ReduceOp.Add, met_entry, weight * stratum_omega, index, mode=_SCATTER_MODE)
+
+    _over_target_strata(p, resolution, samples, to_source, meet)
+    # W_n, in texel n's tally: what the other entries standing for it met joins it there
+    extra = dr.gather(mi.Float, met_entry, prepared.extra)
+    dr.eval(extra)
+    dr.scatter_reduce(dr.ReduceOp.Add, met_entry, extra, dr.gather(mi.UInt32, prepared.owner_tally, prepared.extra),
+                      mode=_SCATTER_MODE)
+    # P_n / W_n per padded entry, interleaved four to an entry (the fourth unused), so that a
+    # stratum reads a tap in one packet gather
+    entry_met = dr.gather(mi.Float, met_entry, prepared.owner_tally)
+    per_met = dr.select(entry_met > 0.0, prepared.entry_power / entry_met, 0.0)
+    packed = dr.ravel(mi.Vector4f(per_met.x, per_met.y, per_met.z, 0.0))
+    dr.eval(packed)
+
+    def share(d, stratum_omega):
+        value = dr.zeros(mi.Color3f, dr.width(stratum_omega))
+        for index, weight in zip(*taps(d)):
+            tap = dr.gather(mi.Vector4f, packed, index)
+            value += mi.Color3f(tap.x, tap.y, tap.z) * (weight * stratum_omega)
+        return value
+
+    grid.add_per_texel(_over_target_strata(p, resolution, samples, to_source, share))
+    # a texel that no stratum met puts its power at its centre
+    missed = prepared.lit & (dr.gather(mi.Float, met_entry, prepared.tally) <= 0.0)
+    grid.add(_rotate(to_target, prepared.centre), prepared.power, missed)
+    return grid.radiance()
+
+
+#: The converged bake a bake is checked against has this many times its strata per axis.
+REFERENCE_FACTOR = 4
+
+
+def bake_error(baked, reference) -> dict:
+    """A bake against a converged bake of the same grid (``REFERENCE_FACTOR`` x its strata
+    per axis), texel by texel over the sphere.
+
+    Returns
+    -------
+    dict
+        ``relative_rms``: sqrt(sum Ω |m - r|² / sum Ω |r|²) over texels and channels (the
+        map's direction-space RMS error against the converged one, relative to its RMS
+        radiance); ``max_relative``: the largest |m - r| / r of a texel whose converged
+        luminance is at least 1 % of the map's mean; ``power``: the two maps' relative power
+        difference (RGB, largest).
+    """
+    omega = baked.solid_angles()[..., None]
+    m, r = baked.texels.astype(np.float64), reference.texels.astype(np.float64)
+    relative_rms = math.sqrt(float(np.sum(omega * (m - r) ** 2)) / max(float(np.sum(omega * r ** 2)), 1e-300))
+    lum_r = r @ _LUMINANCE
+    mean = float(np.sum(omega[..., 0] * lum_r)) / (4.0 * math.pi)
+    lit = (lum_r >= 0.01 * mean) & (omega[..., 0] > 0)
+    max_relative = float(np.max(np.abs(m @ _LUMINANCE - lum_r)[lit] / lum_r[lit])) if lit.any() else 0.0
+    power = float(np.max(np.abs(baked.power() / np.maximum(reference.power(), 1e-300) - 1.0)))
+    return {"relative_rms": relative_rms, "max_relative": max_relative, "power": power}
