@@ -316,7 +316,7 @@ def test_9_a_known_added_error_is_recovered_where_the_plain_rmse_is_not(tmp_path
         scale.set("value", repr(1.0 + eps))
         return truth
 
-    monkeypatch.setattr(compare, "configuration_scene", scaled)
+    monkeypatch.setattr(compare.stages, "configuration_scene", scaled)
     s = settings(tmp_path, params=("cube",), modes=("emitter",), spp=1, width=24, height=24)
     outcome = compare.run(s)
     c = compare.prepare(settings(tmp_path, out=str(tmp_path / "mu"), width=24, height=24))
@@ -433,7 +433,7 @@ def test_9_seam_masks_hold_no_hidden_background(tmp_path):
         c = compare.prepare(settings(tmp_path, scene=str(path), out=str(tmp_path / name), params=("cube",),
                                      modes=("emitter",), width=48, height=48))
         scene = c.renderer.load(c.truth())
-        _, shiny, background = compare._environment_directions(scene)
+        _, shiny, background = compare.environment_directions(scene)
         angles = {"cube": math.sqrt(4 * math.pi / (6 * 8 * 8))}
         mask = compare.seam_masks(scene, ("cube",), angles, compare.emitters_visible(c.root))["cube"]
         assert mask.any() and not (mask & ~shiny & ~background).any()

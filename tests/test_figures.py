@@ -74,13 +74,13 @@ def test_2b_readings_follow_the_registry():
     p = pairs()
     mask = np.ones(p.truths.shape[1:3], dtype=bool)
     measured = compare.measure_pairs(p, {"total": mask})["total"]
-    rmse = compare._reading("rmse", measured["rmse"])
+    rmse = compare.reading("rmse", measured["rmse"])
     assert rmse["value"] == pytest.approx(math.sqrt(max(measured["rmse"].value, 0.0)))
-    psnr = compare._reading("psnr", measured["psnr"])
+    psnr = compare.reading("psnr", measured["psnr"])
     assert psnr["value"] == pytest.approx(10 * math.log10(1 / measured["psnr"].value))
     assert psnr["low"] <= psnr["value"] <= psnr["high"]
     with pytest.raises(KeyError):
-        compare._reading("rmse_typo", measured["rmse"])
+        compare.reading("rmse_typo", measured["rmse"])
 
 
 def test_3_reports_describe_every_figure_from_the_registry():
@@ -90,6 +90,6 @@ def test_3_reports_describe_every_figure_from_the_registry():
         info = report.metric_info(name)
         assert info == {"description": f.description, "unit": f.unit, "better": f.better}
     assert report.metric_info("psnr@seam")["better"] == "higher"
-    assert set(compare._definitions()) == set(figures.FIGURES)
+    assert set(compare.figure_definitions()) == set(figures.FIGURES)
     with pytest.raises(ValueError, match="'guess' is none of"):
         figures.Figure("x", "x", "1", estimate="guess")
