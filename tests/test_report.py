@@ -247,7 +247,7 @@ def test_5_atomic_under_failure(results, tmp_path, monkeypatch, failure):
         Path(target).write_bytes(b"\x89PNG half")
         raise failure
 
-    monkeypatch.setattr(R, "_draw_contact_sheet", broken)
+    monkeypatch.setattr(R.writing, "draw_contact_sheet", broken)
     with pytest.raises(type(failure)):
         R.write_report(results, tmp_path)
     for name, content in old.items():
@@ -257,7 +257,7 @@ def test_5_atomic_under_failure(results, tmp_path, monkeypatch, failure):
 
     # a failure in the last file written: none of the others is replaced either
     monkeypatch.undo()
-    real = R._text_writer
+    real = R.writing.text_writer
 
     def failing_writer(text):
         if text.startswith("<!DOCTYPE html>"):
@@ -267,7 +267,7 @@ def test_5_atomic_under_failure(results, tmp_path, monkeypatch, failure):
             return write
         return real(text)
 
-    monkeypatch.setattr(R, "_text_writer", failing_writer)
+    monkeypatch.setattr(R.writing, "text_writer", failing_writer)
     with pytest.raises(OSError, match="no space"):
         R.write_report(results, tmp_path)
     for name, content in old.items():
