@@ -64,21 +64,21 @@ test-fast: venv
 # mip level, capture, compare and sweep (quoted: a test id's [...] is no glob).
 JIT_DEBUG_TESTS := \
 	tests/test_jit_debug.py \
-	tests/test_emitters.py::test_4_weight_is_eval_over_pdf_and_pdf_direction_matches \
-	tests/test_emitters.py::test_5_white_furnace \
-	tests/test_envmap.py::test_3_lookup_at_texel_centres_reproduces_texels \
-	tests/test_envmap.py::test_6b_mipmap_tiny_footprint_is_bilinear_and_huge_is_the_coarsest_level \
-	'tests/test_reflectmap.py::test_2_per_vertex_converges_to_per_pixel_with_tessellation[sphere]' \
-	'tests/test_reflectmap.py::test_1b_lone_mirror_in_every_parameterization_converges[equiarea]' \
-	'tests/test_reflectmap.py::test_3_mipmap_cuts_aliasing_against_bilinear[cube]' \
-	tests/test_reflectmap.py::test_5_view_dependent_sphere_map_follows_the_camera \
-	tests/test_capture.py::test_1_inside_a_glowing_box_the_capture_is_constant \
-	tests/test_capture.py::test_2_the_two_cube_methods_agree \
-	tests/test_cubemap_texture.py::test_3b_mipmap_footprint_is_the_ray_cone_on_a_sphere \
-	tests/test_cubemap_texture.py::test_3c_renders_as_a_bsdf_reflectance \
-	'tests/test_polycube.py::test_6b_plugin_renders_what_a_direct_lookup_gives[mipmap]' \
-	tests/test_compare.py::test_1b_dynamic_mode_captures_from_the_object_for_every_pair \
-	tests/test_sweep.py::test_8_tiny_sweep_writes_its_report_and_plots
+	tests/plugins/test_emitters.py::test_4_weight_is_eval_over_pdf_and_pdf_direction_matches \
+	tests/plugins/test_emitters.py::test_5_white_furnace \
+	tests/maps/test_envmap.py::test_3_lookup_at_texel_centres_reproduces_texels \
+	tests/maps/test_envmap.py::test_6b_mipmap_tiny_footprint_is_bilinear_and_huge_is_the_coarsest_level \
+	'tests/plugins/test_reflectmap.py::test_2_per_vertex_converges_to_per_pixel_with_tessellation[sphere]' \
+	'tests/plugins/test_reflectmap.py::test_1b_lone_mirror_in_every_parameterization_converges[equiarea]' \
+	'tests/plugins/test_reflectmap.py::test_3_mipmap_cuts_aliasing_against_bilinear[cube]' \
+	tests/plugins/test_reflectmap.py::test_5_view_dependent_sphere_map_follows_the_camera \
+	tests/optics/test_capture.py::test_1_inside_a_glowing_box_the_capture_is_constant \
+	tests/optics/test_capture.py::test_2_the_two_cube_methods_agree \
+	tests/plugins/test_cubemap_texture.py::test_3b_mipmap_footprint_is_the_ray_cone_on_a_sphere \
+	tests/plugins/test_cubemap_texture.py::test_3c_renders_as_a_bsdf_reflectance \
+	'tests/polycube/test_polycube.py::test_6b_plugin_renders_what_a_direct_lookup_gives[mipmap]' \
+	tests/compare/test_compare.py::test_1b_dynamic_mode_captures_from_the_object_for_every_pair \
+	tests/sweep/test_sweep.py::test_8_tiny_sweep_writes_its_report_and_plots
 
 test-jit-debug: venv
 	MI_ENVMAP_JIT_DEBUG=1 $(PY) -m pytest -q $(XDIST) $(JIT_DEBUG_TESTS) $(PYTEST_ARGS)
@@ -94,7 +94,7 @@ docs: venv
 	$(PY) -m sphinx -b html -W --keep-going -n -q docs build/docs/html
 	@echo "docs: build/docs/html/index.html"
 
-# --- browser for the report test (tests/test_report.py, slow) ---------------------
+# --- browser for the report test (tests/report/test_report.py, slow) ---------------------
 # Headless Chromium opens report.html; installs Debian's chromium + chromium-driver
 # as root when missing (scripts/ensure-chromium.sh). Run by `make test`.
 .PHONY: chromium

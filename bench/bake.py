@@ -8,7 +8,7 @@ Parts (``--part``, default all but ``py360``):
   random direction, 3 seeds; small windows of 1e3; 200 lamps of 3e3 a texel each) baked into
   every parameterization at N = 4 .. 128 per face (``--big``: 256 and 512 too): the largest
   relative power error (RGB) of each method, per parameterization and N. Power is the sum of
-  texel radiance x exact texel solid angle (``EnvMap.power``, checked in tests/test_param.py).
+  texel radiance x exact texel solid angle (``EnvMap.power``, checked in tests/param/test_param.py).
 * ``time``: the sun panorama into a cube at N = 32, 128, 512: the two methods alternate for
   ``--runs`` rounds after a warm-up; medians and their ratio.
 * ``error``: per parameterization at the demo's budgets (cube-equivalent 8 and 32) on the sun

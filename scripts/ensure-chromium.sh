@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Make sure a headless Chromium is there for the browser test of report.html
-# (tests/test_report.py, marked slow; it skips, saying why, when no browser is found).
+# (tests/report/test_report.py, marked slow; it skips, saying why, when no browser is found).
 #
 #   1. looks for MI_ENVMAP_CHROMIUM, then chromium, chromium-browser, google-chrome on PATH;
 #   2. if there is none and we are root with apt-get: installs Debian's chromium and

@@ -18,7 +18,7 @@ scenes/diffuse_blocks/:
   sky.hdr              its sky: a Radiance .hdr lat-long panorama, 512 x 256, a sky
                        gradient over a dark ground and a sun 1 degree across (:data:`SKY`)
 
-tests/test_scenes.py checks that the committed files hold what this script makes.
+tests/mitsuba/test_scenes.py checks that the committed files hold what this script makes.
 
     .venv/bin/python scripts/make_scenes.py [SCENES_FOLDER]
 """

@@ -163,6 +163,25 @@ def variants_all(request):
         _runtime.set_variant(VARIANT)
 
 
+@pytest.fixture
+def collected():
+    """Every Python object a test left behind collected after it: a live plugin object is
+    compiled into the next render's kernels (a file asks for it with
+    ``pytestmark = pytest.mark.usefixtures("collected")``)."""
+    import gc
+    yield
+    gc.collect()
+
+
+@pytest.fixture
+def registered(collected):
+    """The package's plugins registered in the session's variant for the test, and what the
+    test left behind collected after it (see :func:`collected`)."""
+    from mi_envmap.mitsuba.registry import register
+    register()
+    yield
+
+
 @pytest.fixture(scope="session")
 def variant() -> str:
     """Name of the Mitsuba variant active for the test session."""

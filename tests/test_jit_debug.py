@@ -15,7 +15,6 @@
 
 from __future__ import annotations
 
-import gc
 import math
 import textwrap
 from pathlib import Path
@@ -30,7 +29,6 @@ from mi_envmap.optics import reflection
 from mi_envmap.maps.envmap import FILTERS, EnvMap
 from mi_envmap.kernels import index_in_range, is_direction
 from mi_envmap.param import PARAMETERIZATIONS
-from mi_envmap.mitsuba.registry import register
 from mi_envmap.mitsuba.scene import load_dict
 
 NAMES = list(PARAMETERIZATIONS)
@@ -40,11 +38,7 @@ VECTORS = np.array([[0.0, 0.6, 0.8], [0.0, 0.0, 0.0], [NAN, 0.0, 1.0], [0.0, NAN
                     [0.0, -INF, 0.0]], dtype=np.float32)
 
 
-@pytest.fixture(autouse=True)
-def _registered_and_clean():
-    register()
-    yield
-    gc.collect()
+pytestmark = pytest.mark.usefixtures("registered")
 
 
 def vec(a) -> mi.Vector3f:

@@ -7,7 +7,10 @@
 3. no module outside ``mi_envmap/param/`` names a parameterization: no string literal
    equal to a registered name or to its plugin name (the registry is the only list);
 4. the version is written once, in pyproject.toml: ``mi_envmap.__version__`` is the
-   installed package's metadata, and no source file assigns a version literal.
+   installed package's metadata, and no source file assigns a version literal;
+5. tests/ mirrors the package: each of its folders is a folder of the package, only the
+   tests of the package as a whole sit at its top, and its one conftest.py holds the
+   shared fixtures.
 """
 
 from __future__ import annotations
@@ -242,3 +245,35 @@ def test_4b_the_check_sees_a_version_literal(tmp_path):
     bad = tmp_path / "bad.py"
     bad.write_text('__version__ = "0.2.0"\nfallback = "0+unknown"\n', encoding="utf-8")
     assert version_literals(bad) == ["0.2.0"]
+
+
+# 5. --------------------------------------------------------------------------------------
+#: The test files of the package as a whole, at the top of tests/ (every other one sits in
+#: the folder of the package folder it tests).
+WHOLE_PACKAGE_TESTS = {"test_layout.py", "test_docs.py", "test_jit_debug.py"}
+
+
+def misplaced_tests(tests: Path, package: Path) -> list[str]:
+    """What breaks the mirror: a folder of ``tests`` that is not a folder of ``package``, a
+    test file at the top that is not a whole-package one, a second conftest.py."""
+    folders = {p.name for p in package.iterdir() if (p / "__init__.py").is_file()}
+    bad = [p.name for p in tests.iterdir() if p.is_dir() and p.name != "__pycache__" and p.name not in folders]
+    bad += [p.name for p in tests.glob("test_*.py") if p.name not in WHOLE_PACKAGE_TESTS]
+    bad += [p.relative_to(tests).as_posix() for p in tests.rglob("conftest.py") if p.parent != tests]
+    return sorted(bad)
+
+
+def test_5_tests_mirror_the_package_with_one_conftest():
+    assert misplaced_tests(ROOT / "tests", PACKAGE) == []
+
+
+def test_5b_the_check_sees_a_misplaced_test(tmp_path):
+    """Negative control: a folder the package lacks, a test file left at the top and a
+    second conftest are each reported."""
+    package, tests = tmp_path / "pkg", tmp_path / "tests"
+    (package / "maps").mkdir(parents=True)
+    (package / "maps" / "__init__.py").write_text("")
+    for name in ("maps/test_a.py", "maps/conftest.py", "shapes/test_b.py", "test_c.py", "test_docs.py"):
+        (tests / name).parent.mkdir(parents=True, exist_ok=True)
+        (tests / name).write_text("")
+    assert misplaced_tests(tests, package) == ["maps/conftest.py", "shapes", "test_c.py"]

@@ -17,7 +17,7 @@ values are then in that space, not in Rec. 709. Mitsuba's ``mi.Bitmap`` (its EXR
   place): the result is rounded to float16.
 
 Checked against ``mi.Bitmap`` of files written with Rec. 709, Display P3, Adobe RGB,
-ACES AP0 and AP1 primaries (tests/test_colorspace.py): within 6e-7 of each texel's
+ACES AP0 and AP1 primaries (tests/io/test_colorspace.py): within 6e-7 of each texel's
 largest channel (float files; 2e-6 half), where a Bradford adaptation would put an
 ACES file 9 % off.
 """

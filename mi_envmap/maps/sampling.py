@@ -31,7 +31,7 @@ what Mitsuba's ``envmap`` draws. Every other parameterization uses
   1 / (1 - r) there). A cell wholly on the disc is sampled as any whole cell, from the
   explicit coefficients of its marginal (degree 4) and conditional (degree 4) densities,
   with the few Newton steps of a Jacobian D (1 - r²) that varies by at most 30 % over
-  its corners (float32 round-off, ``tests/test_sampling.py``); the cells next to the rim
+  its corners (float32 round-off, ``tests/maps/test_sampling.py``); the cells next to the rim
   where it varies more (it falls to 0 on the rim) take the rim cells' way, with 6 steps:
   the conditional CDF a quintic, the marginal that of the polynomial through 6 Gauss
   nodes (exact on a whole cell).

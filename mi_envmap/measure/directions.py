@@ -48,7 +48,7 @@ A map file states no cones: :func:`bright_cones` finds them by a stated rule (a 
 at most :data:`CONCENTRATED_HALF_ANGLE` holding at least :data:`CONCENTRATED_SHARE` of
 the power).
 
-Convergence (``tests/test_quadrature.py``): halving every step (``grid`` and
+Convergence (``tests/measure/test_directions.py``): halving every step (``grid`` and
 ``cone_grid``; ``refine`` is relative to the grid) from the defaults changes the total and
 each part by less than 1 % for builtin:test and builtin:sunsky, every parameterization,
 nearest and bilinear. At the defaults a call takes about 1.5 s on 2 cores.

@@ -91,7 +91,7 @@ def disc_valid(uv: mi.Point2f) -> mi.Bool:
 
 
 #: The disc radius (1 at the rim) that :func:`onto_disc` pulls a point back to: float32 uv
-#: of a point at this radius test inside the disc whatever the rounding (tests/test_param.py).
+#: of a point at this radius test inside the disc whatever the rounding (tests/param/test_param.py).
 RIM_RADIUS = 1.0 - 2.0 ** -21
 
 

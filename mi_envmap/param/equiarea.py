@@ -21,7 +21,7 @@ along y, row 0 at v = 0 as here) hold the same texels in another frame: its dire
 :data:`PBRT_TO_WORLD`, a mirror, or with the emitter's ``convention = "pbrt"``, which puts it
 on the right of ``to_world`` (then pbrt's own light transform is the ``to_world``); a
 rotation (such as the usual z-up to y-up turn) shows a mirrored environment
-(tests/test_conventions.py, tests/test_file_conventions.py).
+(tests/param/test_conventions.py, tests/param/test_file_conventions.py).
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ inside the unit disc (radius tan(θ/2), θ from the face's axis); u = (x + 1)/2,
 v = (1 - y)/2. Each face is what a camera at the centre looking along the face's axis
 with +Y up sees, the world to the camera's right on the right (as the cube's faces and
 the lat-long panorama, whose centre is the front face's axis); checked against a
-Mitsuba camera render (tests/test_param.py). Heidrich & Seidel's formulas, (d_x, d_y) /
+Mitsuba camera render (tests/param/test_param.py). Heidrich & Seidel's formulas, (d_x, d_y) /
 (1 + d_z) on the front, give the mirror image of that: the paraboloid reflector
 photographed from outside, as a sphere map is the photograph of a mirror ball. The two
 rims meet on the z = 0 circle.

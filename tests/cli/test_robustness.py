@@ -48,8 +48,8 @@ from mi_envmap import io as mio
 from mi_envmap.io import atomic, images
 from mi_envmap.errors import InputError
 from mi_envmap.sweep.folder import SweepFolder
+from support import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 #: Modification time of every file the user had (2001-09-09), so that a rewrite shows.
 OLD_MTIME_NS = 1_000_000_000 * 10**9
 

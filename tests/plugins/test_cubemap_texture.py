@@ -25,9 +25,7 @@
 
 from __future__ import annotations
 
-import gc
 import json
-from pathlib import Path
 
 import drjit as dr
 import mitsuba as mi
@@ -42,17 +40,13 @@ from mi_envmap.errors import InputError
 from mi_envmap.mitsuba.registry import register, registered_plugins
 from mi_envmap.mitsuba.scene import load_dict, load_file
 from mi_envmap.maps.envmap import load_source
+from support import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "scenes" / "texturing.xml"
 T = mi.ScalarTransform4f
 
 
-@pytest.fixture(autouse=True)
-def _registered_and_clean():
-    register()
-    yield
-    gc.collect()
+pytestmark = pytest.mark.usefixtures("registered")
 
 
 def texture(**kw):

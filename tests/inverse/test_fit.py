@@ -33,8 +33,8 @@ from mi_envmap.measure import stats
 from mi_envmap import param as params
 from mi_envmap.maps.envmap import EnvMap
 from mi_envmap.measure.directions import direction_error
+from support import ROOT, run_cli, assert_one_error_line
 
-from test_cli import ROOT, assert_one_error_line, run_cli
 
 SCENES = ROOT / "scenes"
 #: Steps of the convergence test (its loss falls about 10x in 30 steps at lr 0.2).

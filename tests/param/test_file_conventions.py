@@ -1,7 +1,7 @@
 """Conventions of other tools' files and of older files of ours, through the plugins.
 
 1. ``convention="pbrt"`` on ``equiarea_envmap``: a pbrt-v4 equal-area image (pbrt's
-   mapping as tests/test_conventions.py writes it from pbrt's source) with pbrt's light
+   mapping as tests/param/test_conventions.py writes it from pbrt's source) with pbrt's light
    transform as ``to_world`` returns what pbrt's ``ImageInfiniteLight::Le`` returns in
    pbrt's world; without the convention it does not; other plugins refuse it;
 2. paraboloid files: written now with ``mi_envmap_paraboloid_faces = camera``; a file of
@@ -13,7 +13,6 @@
 
 from __future__ import annotations
 
-import gc
 import warnings
 
 import drjit as dr
@@ -25,16 +24,11 @@ from mi_envmap import io
 from mi_envmap.errors import InputError, InputWarning
 from mi_envmap.param.equiarea import PBRT_TO_WORLD
 from mi_envmap.param.paraboloid import FACES_CAMERA, HEADER_FACES
-from mi_envmap.mitsuba.registry import register
 from mi_envmap.mitsuba.scene import load_dict
 from test_conventions import pbrt_le, pbrt_sphere_to_square, to_vec, unit_directions
 
 
-@pytest.fixture(autouse=True)
-def _plugins():
-    register()
-    yield
-    gc.collect()
+pytestmark = pytest.mark.usefixtures("registered")
 
 
 def radiance(em, w: np.ndarray) -> np.ndarray:

@@ -20,8 +20,8 @@ from mi_envmap import compare
 from mi_envmap.measure.stats import student_t_quantile
 from mi_envmap.cli import main
 from mi_envmap.errors import InputError
+from support import ROOT, screenshot
 
-ROOT = Path(__file__).resolve().parent.parent
 MIRROR = str(ROOT / "scenes" / "mirror_sphere.xml")
 TINY = ["--res", "8", "--spp", "4", "--width", "32", "--height", "32", "--frames", "2",
         "--params", "cube", "sphere", "--modes", "emitter", "reflectmap"]
@@ -238,7 +238,6 @@ def test_6_the_compare_report_opens_in_headless_chromium(tmp_path):
     blank, its tables drawn (the headline tables of each region, the direction-space
     table and the table of every figure: their dark headers), and its renders loaded
     through their relative links (the contact sheet's sky pixels appear on the page)."""
-    from test_report import screenshot
 
     compare.run(settings(tmp_path))
     out = tmp_path / "out"

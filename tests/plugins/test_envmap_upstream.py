@@ -29,7 +29,6 @@ parameterization (N = 32) or on a map of the same idea in its own grid:
 
 from __future__ import annotations
 
-import gc
 
 import drjit as dr
 import mitsuba as mi
@@ -42,7 +41,6 @@ from mi_envmap.maps.envmap import EnvMap, bake
 from mi_envmap.errors import InputError
 from mi_envmap.param import PARAMETERIZATIONS, get
 from mi_envmap.plugins import envmap_emitter
-from mi_envmap.mitsuba.registry import register
 from mi_envmap.measure.sample_weights import sparse_map
 from mi_envmap.mitsuba.scene import load_dict
 
@@ -56,11 +54,7 @@ COUNT = 102400
 WEIGHT_TOL = {"rtol": 1e-3, "atol": 1e-5}
 
 
-@pytest.fixture(autouse=True)
-def _registered_and_clean():
-    register()
-    yield
-    gc.collect()
+pytestmark = pytest.mark.usefixtures("registered")
 
 
 def image_file(tmp_path, image, name="out.exr"):

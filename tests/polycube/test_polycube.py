@@ -33,9 +33,7 @@
 from __future__ import annotations
 
 import functools
-import gc
 import json
-from pathlib import Path
 
 import drjit as dr
 import mitsuba as mi
@@ -50,8 +48,8 @@ from mi_envmap.polycube import cones, files, mapping, shapes, tiles, untangle
 from mi_envmap.polycube.surface import EDGE_CENTRES
 from mi_envmap.polycube.voxelize import Voxels, nonmanifold_blocks, nonmanifold_edges, repair
 from mi_envmap.mitsuba.scene import load_dict
+from support import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 MESHES = ROOT / "scenes" / "meshes"
 #: Cell sizes of the committed shapes (world units; the shapes are about 2 across).
 CELLS = {"torus": 0.2, "bracket": 0.25, "double_torus": 0.2}
@@ -67,10 +65,7 @@ def pattern(p: mi.Point3f) -> mi.Color3f:
                       0.5 + 0.45 * dr.sin(8.0 * p.z + 2.9))
 
 
-@pytest.fixture(autouse=True)
-def _clean():
-    yield
-    gc.collect()
+pytestmark = pytest.mark.usefixtures("collected")
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,6 @@
 
 from __future__ import annotations
 
-import gc
 
 import drjit as dr
 import mitsuba as mi
@@ -24,15 +23,10 @@ import pytest
 from mi_envmap import io
 from mi_envmap.cli import main
 from mi_envmap.errors import InputError, MiEnvmapError, SetupError
-from mi_envmap.mitsuba.registry import register
 from mi_envmap.mitsuba.scene import load_dict
 
 
-@pytest.fixture(autouse=True)
-def _plugins():
-    register()
-    yield
-    gc.collect()
+pytestmark = pytest.mark.usefixtures("registered")
 
 
 # 1. errors as Mitsuba's -------------------------------------------------------------------

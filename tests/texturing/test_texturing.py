@@ -26,7 +26,6 @@ map, on bare meshes (mi_envmap.texturing: bare, atlas, polycube, measure).
 
 from __future__ import annotations
 
-import gc
 import json
 from pathlib import Path
 
@@ -41,12 +40,12 @@ from mi_envmap.mitsuba.meshes import write_ply
 from mi_envmap.mitsuba.scene import load_file
 from mi_envmap.texturing import bare, measure, pages, uv
 from mi_envmap.texturing.shapes import sample_surface
+from support import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 MESHES = ROOT / "scenes" / "meshes"
 TORUS = MESHES / "shape_torus.ply"
 SCENE = ROOT / "scenes" / "texturing.xml"
-#: The polycube core's bound on the torus at cell 0.2 (tests/test_polycube.py: measured
+#: The polycube core's bound on the torus at cell 0.2 (tests/polycube/test_polycube.py: measured
 #: p99/p1 7.6-7.9): p99/p1 rather than max/min, whose extremes sit on a handful of
 #: stretched triangles at the polycube's corners and grow with the number of samples.
 TORUS_DENSITY_P99_OVER_P1 = 10.0
@@ -55,10 +54,7 @@ TEXELS = 3840
 TINY = {"width": "64", "height": "48"}
 
 
-@pytest.fixture(autouse=True)
-def _clean():
-    yield
-    gc.collect()
+pytestmark = pytest.mark.usefixtures("collected")
 
 
 @pytest.fixture(scope="module")

@@ -5,11 +5,9 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,35 +18,10 @@ from mi_envmap.cli import analyze as cli_analyze
 from mi_envmap import io as mio
 from mi_envmap.errors import InputError
 from mi_envmap.param import PARAMETERIZATIONS, get
+from support import run_cli, run_process, assert_one_error_line
 
 NAMES = list(PARAMETERIZATIONS)
-ROOT = Path(__file__).resolve().parents[1]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-
-
-def run_cli(capsys, *argv):
-    """``mi-envmap ARGV`` in this process: (status, stdout, stderr)."""
-    status = cli.main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return status, out, err
-
-
-def run_process(*argv, env=None):
-    """``python -m mi_envmap ARGV`` in a fresh process."""
-    full_env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
-    full_env.update(env or {})
-    return subprocess.run([sys.executable, "-m", "mi_envmap", *map(str, argv)], capture_output=True,
-                          text=True, cwd=ROOT, env=full_env, timeout=120)
-
-
-def assert_one_error_line(status, err, pattern=None):
-    assert status == 2, err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("mi-envmap: error: "), err
-    assert "Traceback" not in err
-    if pattern:
-        assert re.search(pattern, lines[0]), lines[0]
 
 
 # -------------------------------------------------------- 1: analyze

@@ -30,8 +30,8 @@ from mi_envmap.sweep import cells as sweep_cells
 from mi_envmap.sweep import curves
 from mi_envmap.sweep import pages as sweep_pages
 from mi_envmap.sweep.folder import SweepFolder
+from support import ROOT, screenshot
 
-ROOT = Path(__file__).resolve().parent.parent
 MIRROR = str(ROOT / "scenes" / "mirror_sphere.xml")
 #: The tiny sweep: 2 cells of 2 configurations, 8 x 8 pixels, 2 spp.
 TINY = dict(scenes=(MIRROR,), res=(4, 8), params=("cube", "sphere"), modes=("emitter",),
@@ -426,7 +426,6 @@ def test_9b_a_killed_sweep_resumes_where_it_stopped(tmp_path):
 def test_9c_the_sweep_report_opens_in_headless_chromium(tiny_sweep, tmp_path):
     """The sweep's report.html rendered by headless Chromium: its tables drawn, and its
     plots loaded through their relative links (the lines' colours on the page)."""
-    from test_report import screenshot
 
     out = tiny_sweep[0]
     px = screenshot(out / "report.html", tmp_path, 1000, 2400)

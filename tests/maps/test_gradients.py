@@ -19,7 +19,6 @@ the scene's bounds not found.
 
 from __future__ import annotations
 
-import gc
 import warnings
 
 import drjit as dr
@@ -30,8 +29,6 @@ import pytest
 from mi_envmap.maps import differentiable
 from mi_envmap.maps.envmap import EnvMap
 from mi_envmap.param import PARAMETERIZATIONS, get
-from mi_envmap.plugins import envmap_emitter
-from mi_envmap.mitsuba.registry import register
 from mi_envmap.polycube import Surface
 from mi_envmap.polycube.tiles import PackedTexture
 from mi_envmap.polycube.voxelize import Voxels
@@ -44,11 +41,7 @@ SMALL_N = {"sphere": 8, "angular": 8}
 FD_RTOL = 2e-3
 
 
-@pytest.fixture(autouse=True)
-def _registered_and_clean():
-    register()
-    yield
-    gc.collect()
+pytestmark = pytest.mark.usefixtures("registered")
 
 
 def unit_directions(count: int, seed: int = 0) -> mi.Vector3f:

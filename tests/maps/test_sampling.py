@@ -36,18 +36,13 @@ from mi_envmap.maps import sampling
 from mi_envmap.measure import sample_weights
 from mi_envmap.param import PARAMETERIZATIONS, get
 from mi_envmap.param.sphere import SphereMap
-from mi_envmap.mitsuba.registry import register
 from mi_envmap.mitsuba.scene import load_dict
 
 NAMES = list(PARAMETERIZATIONS)
 CELL_NAMES = [n for n in NAMES if n != "latlong"]
 
 
-@pytest.fixture(autouse=True)
-def _registered_and_clean():
-    register()
-    yield
-    gc.collect()
+pytestmark = pytest.mark.usefixtures("registered")
 
 
 def random_texels(name, n, seed=0):

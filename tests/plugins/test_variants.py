@@ -1,5 +1,5 @@
 """The plugins other than the emitters in every variant (the ``variants_all`` fixture of
-tests/conftest.py; the emitters: tests/test_envmap_upstream.py, 11):
+tests/conftest.py; the emitters: tests/plugins/test_envmap_upstream.py, 11):
 
 1. cubemap_texture: the variant's value of the map - RGB; luminance (mono); the spectrum
    of Mitsuba's upsampling at the interaction's wavelengths (spectral), against

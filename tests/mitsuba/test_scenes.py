@@ -18,8 +18,8 @@ import pytest
 
 import mi_envmap
 from mi_envmap import cli, compare
+from support import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 SCENES = ROOT / "scenes"
 MESHES = SCENES / "meshes"
 ALL_SCENES = sorted(SCENES.glob("*.xml"))

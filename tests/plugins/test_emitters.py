@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import gc
 import os
-from pathlib import Path
 
 import drjit as dr
 import mitsuba as mi
@@ -34,19 +33,13 @@ from mi_envmap.param import PARAMETERIZATIONS, get
 from mi_envmap.mitsuba.registry import EMITTER_PLUGINS, plugin_module, register
 from mi_envmap.mitsuba.scene import load_dict, load_file
 from mi_envmap.maps.envmap import load_source
+from support import ROOT
 
 NAMES = list(PARAMETERIZATIONS)
-ROOT = Path(__file__).resolve().parents[1]
 T = mi.ScalarTransform4f
 
 
-@pytest.fixture(autouse=True)
-def _registered_and_clean():
-    """Plugins registered; no emitter left alive after a test (any live emitter is
-    compiled into the next render)."""
-    register()
-    yield
-    gc.collect()
+pytestmark = pytest.mark.usefixtures("registered")
 
 
 def emitter(name, **kw):

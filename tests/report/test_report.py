@@ -9,8 +9,6 @@ import io
 import json
 import math
 import os
-import shutil
-import subprocess
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -20,6 +18,7 @@ import pytest
 from mi_envmap import report as R
 from mi_envmap.errors import InputError
 from mi_envmap.io import write_image
+from support import screenshot
 
 METRIC_NAMES = ["rmse", "relmse", "smape", "psnr", "flip", "ciede2000_mean",
                 "ciede2000_p95", "ciede2000_max"]
@@ -349,39 +348,6 @@ def test_8_print_table(results):
     for word in ("ground truth", "rmse@seam", "(dB)", "0.0015"):
         assert word in out, word
     assert "emitter rmse:" not in out           # no ranking of these figures
-
-
-def _chromium() -> str | None:
-    explicit = os.environ.get("MI_ENVMAP_CHROMIUM")
-    if explicit:
-        return explicit
-    for name in ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable"):
-        found = shutil.which(name)
-        if found:
-            return found
-    return None
-
-
-def screenshot(page: Path, folder: Path, width: int, height: int) -> np.ndarray:
-    """The (height, width, 3) int RGB pixels of ``page`` (an HTML file) as headless
-    Chromium draws it, its profile and screenshot kept in ``folder``; skips the test
-    where no Chromium is installed."""
-    from PIL import Image
-
-    browser = _chromium()
-    if browser is None:
-        pytest.skip("no chromium on PATH (Debian: apt-get install chromium chromium-driver; "
-                    "`make test` installs it via scripts/ensure-chromium.sh)")
-    shot = folder / "shot.png"
-    cmd = [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
-           "--no-first-run", "--disable-background-networking", "--disable-component-update",
-           "--disable-sync", "--hide-scrollbars", f"--user-data-dir={folder / 'profile'}",
-           f"--screenshot={shot}", f"--window-size={width},{height}", page.as_uri()]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    assert shot.is_file(), f"chromium wrote no screenshot (exit {proc.returncode}):\n{proc.stderr[-2000:]}"
-    with Image.open(shot) as im:
-        assert im.size == (width, height)
-        return np.asarray(im.convert("RGB")).astype(int)
 
 
 # 9. report.html in a real browser: headless Chromium renders the page, the screenshot

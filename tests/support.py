@@ -1,0 +1,78 @@
+"""Helpers shared by test files in different folders: the repository's root, the CLI run in
+this process or in a fresh one, the one-line refusal check, and a page drawn by headless
+Chromium. (Fixtures live in conftest.py; this module holds plain functions.)"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mi_envmap import cli
+
+#: The repository's root.
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_cli(capsys, *argv):
+    """``mi-envmap ARGV`` in this process: (status, stdout, stderr)."""
+    status = cli.main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def run_process(*argv, env=None):
+    """``python -m mi_envmap ARGV`` in a fresh process."""
+    full_env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    full_env.update(env or {})
+    return subprocess.run([sys.executable, "-m", "mi_envmap", *map(str, argv)], capture_output=True,
+                          text=True, cwd=ROOT, env=full_env, timeout=120)
+
+
+def assert_one_error_line(status, err, pattern=None):
+    assert status == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("mi-envmap: error: "), err
+    assert "Traceback" not in err
+    if pattern:
+        assert re.search(pattern, lines[0]), lines[0]
+
+
+def chromium() -> str | None:
+    explicit = os.environ.get("MI_ENVMAP_CHROMIUM")
+    if explicit:
+        return explicit
+    for name in ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable"):
+        found = shutil.which(name)
+        if found:
+            return found
+    return None
+
+
+def screenshot(page: Path, folder: Path, width: int, height: int) -> np.ndarray:
+    """The (height, width, 3) int RGB pixels of ``page`` (an HTML file) as headless
+    Chromium draws it, its profile and screenshot kept in ``folder``; skips the test
+    where no Chromium is installed."""
+    from PIL import Image
+
+    browser = chromium()
+    if browser is None:
+        pytest.skip("no chromium on PATH (Debian: apt-get install chromium chromium-driver; "
+                    "`make test` installs it via scripts/ensure-chromium.sh)")
+    shot = folder / "shot.png"
+    cmd = [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+           "--no-first-run", "--disable-background-networking", "--disable-component-update",
+           "--disable-sync", "--hide-scrollbars", f"--user-data-dir={folder / 'profile'}",
+           f"--screenshot={shot}", f"--window-size={width},{height}", page.as_uri()]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert shot.is_file(), f"chromium wrote no screenshot (exit {proc.returncode}):\n{proc.stderr[-2000:]}"
+    with Image.open(shot) as im:
+        assert im.size == (width, height)
+        return np.asarray(im.convert("RGB")).astype(int)
