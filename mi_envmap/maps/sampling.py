@@ -574,32 +574,54 @@ class CellPicker:
 
 
 # --------------------------------------------------------------------- samplers
+def _check_cell_param(param) -> None:
+    """Refuse a parameterization the cell sampler cannot serve (SetupError, one line)."""
+    if tuple(param.padding) != (1, 1, 1, 1):
+        raise SetupError(f"{param.name}: the cell sampler needs a one-texel padding")
+    if param.invalid_region not in (None, "disc"):
+        raise SetupError(f"{param.name}: the cell sampler knows no valid region of kind "
+                         f"{param.invalid_region!r}")
+    if param.jacobian_rim_factor and param.invalid_region != "disc":
+        raise SetupError(f"{param.name}: a rim factor needs the disc as valid region")
+
+
 class CellSampler:
     """Sampling density ``L D / total`` over the cells of every face (module
     docstring). ``eval`` and ``sample`` give densities in uv, per face."""
 
     def __init__(self, param, texels: np.ndarray, mis_compensation: bool = False):
+        _check_cell_param(param)
         self.param = param
-        n = texels.shape[1]
-        if tuple(param.padding) != (1, 1, 1, 1):
-            raise SetupError(f"{param.name}: the cell sampler needs a one-texel padding")
-        if param.invalid_region not in (None, "disc"):
-            raise SetupError(f"{param.name}: the cell sampler knows no valid region of kind "
-                             f"{param.invalid_region!r}")
         #: Whether the faces hold the sphere on their inscribed discs (rim cells, pieces).
         self.disc = param.invalid_region == "disc"
         #: Whether the density carries the Jacobian's factor 1 - r² (every cell sampled
         #: as a rim cell, in its canonical frame).
         self.rim_factor = bool(param.jacobian_rim_factor)
-        if self.rim_factor and not self.disc:
-            raise SetupError(f"{param.name}: a rim factor needs the disc as valid region")
         self.faces = param.face_count
-        self.grid = grid = cell_grid(param, n)
+        self.grid = grid = cell_grid(param, texels.shape[1])
         self.rows, self.cols = grid.shape
         # the same sizes as opaque values for the kernels: one kernel serves every N
         self._rows, self._cols, self._width, self._height = opaque_uint32(self.rows, self.cols, grid.width, grid.height)
-        lum = node_luminance(param, texels, grid)
-        dens = density_nodes(param, n)
+        dens = density_nodes(param, texels.shape[1])
+        lum, pieces = self._luminance_and_pieces(node_luminance(param, texels, grid), dens, mis_compensation)
+        mass = pieces.sum(axis=-1)
+        self._shared_density = dens.shape[0] == 1
+        steep = self._choose_newton_steps(dens)
+        self._lum = mi.Float(lum.astype(np.float32).ravel())
+        self._dens = mi.Float(dens.astype(np.float32).ravel())
+        self._lines_u = mi.Float(grid.lines_u.astype(np.float32))
+        self._lines_v = mi.Float(grid.lines_v.astype(np.float32))
+        self._distr = CellPicker(mass.reshape(self.faces * self.rows, self.cols))
+        self._inv_total = mi.Float(1.0 / self.total)
+        dr.make_opaque(self._lum, self._dens, self._lines_u, self._lines_v, self._inv_total)
+        if self.disc:
+            self._set_pieces(pieces, mass, steep)
+
+    def _luminance_and_pieces(self, lum: np.ndarray, dens: np.ndarray, mis_compensation: bool):
+        """The corner luminances the density follows and their piece masses, after MIS
+        compensation (``self.compensation``) and with a black map sampled by solid angle
+        (``self.black``); sets ``self.total``, the masses' sum (> 0)."""
+        param, grid = self.param, self.grid
         pieces = piece_masses(param, grid, lum, dens)
         #: What MIS compensation subtracted from the corner luminances (0: none).
         self.compensation = 0.0
@@ -618,38 +640,35 @@ class CellSampler:
             pieces = piece_masses(param, grid, lum, dens)
             total = float(pieces.sum())
         self.total = total
-        mass = pieces.sum(axis=-1)
-        self._shared_density = dens.shape[0] == 1
+        return lum, pieces
+
+    def _choose_newton_steps(self, dens: np.ndarray):
+        """Set the Newton steps of the cells' inverses from how much the Jacobian ``dens``
+        varies over a cell; the mask of the cells too steep for the few steps (rim factor
+        only; else False)."""
         if self.rim_factor:
             # whole cells where the Jacobian D (1 - r²) varies by more than the few steps
             # allow (next to the rim) take the rim cells' way, with its steps
-            x, y = 2.0 * grid.lines_u - 1.0, 1.0 - 2.0 * grid.lines_v
+            x, y = 2.0 * self.grid.lines_u - 1.0, 1.0 - 2.0 * self.grid.lines_v
             jac = dens * np.maximum(1.0 - x[None, None, :] ** 2 - y[None, :, None] ** 2, 0.0)
-            jac_ratio = _cell_corner_ratio(jac)
-            steep = ~(jac_ratio <= _FEW_STEPS_DENSITY_RATIO)  # a corner on the rim: inf or nan
             self._steps, self._rim_steps = _FEW_NEWTON_STEPS, _RIM_FACTOR_STEPS
-        else:
-            ratio = float(_cell_corner_ratio(dens).max())
-            # a constant Jacobian (sphere, equal-area) leaves L alone, whose inverses are exact
-            self._steps = (0 if ratio == 1.0 else _FEW_NEWTON_STEPS if ratio <= _FEW_STEPS_DENSITY_RATIO
-                           else _NEWTON_STEPS)
-            self._rim_steps, steep = self._steps, False
-        self._lum = mi.Float(lum.astype(np.float32).ravel())
-        self._dens = mi.Float(dens.astype(np.float32).ravel())
-        self._lines_u = mi.Float(grid.lines_u.astype(np.float32))
-        self._lines_v = mi.Float(grid.lines_v.astype(np.float32))
-        self._distr = CellPicker(mass.reshape(self.faces * self.rows, self.cols))
-        self._inv_total = mi.Float(1.0 / total)
-        dr.make_opaque(self._lum, self._dens, self._lines_u, self._lines_v, self._inv_total)
-        if self.disc:
-            # where each cell's first two pieces end, as fractions of its mass
-            ends = np.cumsum(pieces, axis=-1)[..., :2] / np.maximum(mass, 1e-300)[..., None]
-            ends = ends.astype(np.float32)
-            self._piece_ends = [mi.Float(ends[..., k].ravel()) for k in range(2)]
-            #: cells sampled the rim cells' way: on the rim, or steep (rim factor)
-            long_way = (ends[..., 0] > 0.0) | (ends[..., 1] < 1.0) | np.broadcast_to(steep, mass.shape)
-            self._long_way = mi.Bool(long_way.ravel())
-            dr.make_opaque(*self._piece_ends, self._long_way)
+            return ~(_cell_corner_ratio(jac) <= _FEW_STEPS_DENSITY_RATIO)  # a corner on the rim: inf or nan
+        ratio = float(_cell_corner_ratio(dens).max())
+        # a constant Jacobian (sphere, equal-area) leaves L alone, whose inverses are exact
+        self._steps = (0 if ratio == 1.0 else _FEW_NEWTON_STEPS if ratio <= _FEW_STEPS_DENSITY_RATIO
+                       else _NEWTON_STEPS)
+        self._rim_steps = self._steps
+        return False
+
+    def _set_pieces(self, pieces: np.ndarray, mass: np.ndarray, steep) -> None:
+        """Where each disc cell's first two pieces end, as fractions of its mass, and which
+        cells take the rim cells' way (on the rim, or ``steep``)."""
+        ends = np.cumsum(pieces, axis=-1)[..., :2] / np.maximum(mass, 1e-300)[..., None]
+        ends = ends.astype(np.float32)
+        self._piece_ends = [mi.Float(ends[..., k].ravel()) for k in range(2)]
+        long_way = (ends[..., 0] > 0.0) | (ends[..., 1] < 1.0) | np.broadcast_to(steep, mass.shape)
+        self._long_way = mi.Bool(long_way.ravel())
+        dr.make_opaque(*self._piece_ends, self._long_way)
 
     # ------------------------------------------------------------ cell data
     def _corners(self, face, ci, cj, active):
