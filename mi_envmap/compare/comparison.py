@@ -30,7 +30,7 @@ from .settings import MAX_SEED, MIN_SEEDS, MODES, SEED_BLOCK, Settings
 @dataclass
 class Outcome:
     """What :func:`run` returns: ``results``, the results structure (the
-    "What a caller reads" of :mod:`mi_envmap.compare`, also ``report.json``), and ``paths``
+    "What a caller reads" of ``mi_envmap.compare``, also ``report.json``), and ``paths``
     (``{"report": the report.html}``)."""
 
     results: dict

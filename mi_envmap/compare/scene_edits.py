@@ -69,7 +69,7 @@ _SUNSKY_ZENITH = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 @dataclass(frozen=True)
 class SceneEnvironment:
     """The scene's environment emitter as compare carries it into the ground truth and every
-    configuration ("The scene as written" in :mod:`mi_envmap.compare`): a source lights the scene
+    configuration ("The scene as written" in ``mi_envmap.compare``): a source lights the scene
     through this frame and scale. The default is a scene without an environment."""
 
     #: the emitter's type, None where the scene has none

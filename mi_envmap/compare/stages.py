@@ -299,7 +299,7 @@ def rank_configurations(c: Comparison, refs: References, measured: dict) -> dict
 
 
 def run(settings: Settings, progress=None) -> Outcome:
-    """Run a comparison (see :mod:`mi_envmap.compare`): every stage in turn.
+    """Run a comparison (see ``mi_envmap.compare``): every stage in turn.
     ``progress(step, total, label)`` is called as sets of renders finish."""
     c = prepare(settings)
     total = 3 + settings.frames + len(c.cells) * (2 + settings.frames)

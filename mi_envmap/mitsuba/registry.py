@@ -1,6 +1,6 @@
 """Registration of the package's Mitsuba plugins under the active variant.
 
-:data:`PLUGIN_MODULES` lists the plugin modules of :mod:`mi_envmap.plugins`; each exports one function, ``mitsuba_plugins() -> dict[str,
+:data:`PLUGIN_MODULES` lists the plugin modules of ``mi_envmap.plugins``; each exports one function, ``mitsuba_plugins() -> dict[str,
 tuple[str, type]]``: registered name -> (kind, class), kind one of ``emitter``, ``bsdf``,
 ``sensor``, ``texture``, ``shape``, ``integrator``, ``film``, ``sampler``, ``medium``,
 ``phase``, ``rfilter``, the classes made for the active variant (see
