@@ -151,6 +151,181 @@ def time_blocks(meshes: int, runs: int) -> int:
     return 0
 
 
+def bake_maps(tmp: str):
+    """builtin:sunsky baked into every parameterization at the anchor's texel count, written
+    under ``tmp``: (texel count, resolutions, files, the anchor's lat-long texels, luminance
+    powers). In a function, so that the sunsky emitter is gone before anything is timed:
+    every live emitter is compiled into a render's kernel."""
+    import numpy as np
+
+    from mi_envmap import io
+    from mi_envmap.maps.envmap import bake, load_source
+    from mi_envmap.param import get
+
+    sky = load_source("builtin:sunsky")
+    anchor = bake(sky, "latlong", ANCHOR_ROWS, samples=BAKE_SAMPLES)
+    count = anchor.texel_count
+    res = {name: (ANCHOR_ROWS if name == "latlong" else get(name).resolution_for_texel_count(count))
+           for name in NAMES}
+    files, power = {}, {}
+    lum = np.array([0.212671, 0.715160, 0.072169])
+    for name in NAMES:
+        files[name] = os.path.join(tmp, f"{name}.exr")
+        env = anchor if name == "latlong" else bake(sky, name, res[name], samples=BAKE_SAMPLES)
+        io.write_map(files[name], name, env.texels)
+        power[name] = float(env.power() @ lum)
+    power["envmap"] = power["latlong"]
+    return count, res, files, np.array(anchor.texels[0]), power
+
+
+def relmse(image, ref) -> float:
+    """mean((x - ref)^2 / (ref^2 + 1e-2)) over the pixels and channels."""
+    import numpy as np
+    return float(np.mean((image - ref) ** 2 / (ref ** 2 + 1e-2)))
+
+
+def label(key: str) -> str:
+    return "Mitsuba `envmap`" if key == "envmap" else f"`{key}_envmap`"
+
+
+class SunskyBench:
+    """Parts 1-3 on the gold sphere under builtin:sunsky: the emitters, one render at a
+    time (kernel cache misses counted), the converged references, and the table rows."""
+
+    def __init__(self, args):
+        import drjit as dr
+
+        from mi_envmap.param import get
+        from mi_envmap.mitsuba.registry import register
+
+        register()
+        self.args = args
+        self.texels, self.res, self.files, self.bitmap, self.power = bake_maps(tempfile.mkdtemp(prefix="mi-envmap-bench-"))
+        gc.collect()
+        self.misses: dict[str, int] = {}
+        self.refs: dict = {}
+        dr.set_flag(dr.JitFlag.KernelHistory, True)
+        self.keys = ["envmap", *NAMES]
+        self.rows = {k: {} for k in self.keys}
+        for k in self.keys:
+            self.rows[k]["texels"] = self.texels if k in ("envmap", "latlong") else get(k).texel_count(self.res[k])
+            self.rows[k]["res"] = (f"{2 * ANCHOR_ROWS}x{ANCHOR_ROWS}" if k == "envmap"
+                                   else "x".join(map(str, get(k).shape(self.res[k]))))
+
+    def emitter(self, key, compensation=False) -> dict:
+        import mitsuba as mi
+        if key == "envmap":
+            return {"type": "envmap", "bitmap": mi.Bitmap(self.bitmap), "mis_compensation": compensation}
+        return {"type": f"{key}_envmap", "filename": self.files[key], "mis_compensation": compensation}
+
+    def render(self, key, spp, seed, compensation=False):
+        """One render of the scene under emitter ``key``: (RGB float64 image, seconds)."""
+        import drjit as dr
+        import mitsuba as mi
+        import numpy as np
+
+        from mi_envmap.mitsuba.scene import load_dict
+        scene = load_dict(scene_dict(self.emitter(key, compensation), spp, self.args.size))
+        dr.sync_thread()
+        dr.kernel_history()  # clears it
+        start = time.perf_counter()
+        image = mi.render(scene, spp=spp, seed=seed)
+        dr.eval(image)
+        dr.sync_thread()
+        seconds = time.perf_counter() - start
+        self.misses[key] = self.misses.get(key, 0) + sum(
+            1 for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT and not k.get("cache_hit"))
+        out = np.array(image, dtype=np.float64)[..., :3]
+        del scene, image
+        gc.collect()
+        return out, seconds
+
+    def reference(self, key):
+        if key not in self.refs:
+            self.refs[key] = self.render(key, self.args.ref_spp, 10_000)[0]
+        return self.refs[key]
+
+    def time_part(self) -> None:
+        """Part 1: warm-up, then ``--runs`` rounds taking turns; medians and ratios."""
+        times = {k: [] for k in self.keys}
+        for k in self.keys:
+            self.render(k, TIME_SPP, 0)  # warm-up: kernel compilation
+        self.misses.clear()
+        for r in range(max(1, self.args.runs)):
+            for k in self.keys:
+                times[k].append(self.render(k, TIME_SPP, r + 1)[1])
+        base = statistics.median(times["envmap"])
+        for k in self.keys:
+            self.rows[k]["time"] = statistics.median(times[k])
+            self.rows[k]["time_ratio"] = self.rows[k]["time"] / base
+        # a timed render that compiled a kernel (a cache miss) was not timing the kernel
+        compiled = {k: n for k, n in self.misses.items() if n}
+        print("kernel cache misses in timed renders: "
+              + (", ".join(f"{k} {n}" for k, n in compiled.items()) if compiled else "none"))
+
+    def relmse_part(self) -> None:
+        """Part 2: relMSE at each of QUALITY_SPP, mean over ``--seeds``, and its ratio to envmap's."""
+        import numpy as np
+        for spp in QUALITY_SPP:
+            for k in self.keys:
+                errs = [relmse(self.render(k, spp, 100 + s)[0], self.reference(k))
+                        for s in range(max(1, self.args.seeds))]
+                self.rows[k][f"relmse{spp}"] = float(np.mean(errs))
+            for k in self.keys:
+                self.rows[k][f"relmse{spp}_ratio"] = self.rows[k][f"relmse{spp}"] / self.rows["envmap"][f"relmse{spp}"]
+
+    def mis_part(self) -> None:
+        """Part 3: relMSE without and with MIS compensation, per seed, and their ratio."""
+        import numpy as np
+        print(f"MIS compensation: relMSE at {MIS_SPP} spp, {max(1, self.args.seeds)} seeds, reference "
+              f"{self.args.ref_spp} spp without it")
+        print("| emitter | relMSE without (median) | relMSE with (median) | ratio with/without: median | range |")
+        print("|---|---|---|---|---|")
+        for k in self.keys:
+            pairs = [[relmse(self.render(k, MIS_SPP, 200 + s, c)[0], self.reference(k)) for c in (False, True)]
+                     for s in range(max(1, self.args.seeds))]
+            off, on = np.array(pairs).T
+            ratio = on / off
+            print(f"| {label(k)} | {np.median(off):.4g} | {np.median(on):.4g} | {np.median(ratio):.3f} | "
+                  f"{ratio.min():.3f} .. {ratio.max():.3f} |")
+
+    def print_table(self) -> None:
+        """The table of parts 1 and 2 (the columns measured), then the goals missed."""
+        rows = self.rows
+        header, rule = "| emitter | texels (shape) | power |", "|---|---|---|"
+        if "time" in rows["envmap"]:
+            header += f" time {TIME_SPP} spp (s) | ratio |"
+            rule += "---|---|"
+        for spp in QUALITY_SPP:
+            if f"relmse{spp}" in rows["envmap"]:
+                header += f" relMSE {spp} spp | ratio |"
+                rule += "---|---|"
+        print(header)
+        print(rule)
+        for k in self.keys:
+            line = f"| {label(k)} | {rows[k]['texels']} ({rows[k]['res']}) | {self.power[k] / self.power['envmap']:.3f} |"
+            if "time" in rows[k]:
+                line += f" {rows[k]['time']:.3f} | {rows[k]['time_ratio']:.2f} |"
+            for spp in QUALITY_SPP:
+                if f"relmse{spp}" in rows[k]:
+                    line += f" {rows[k][f'relmse{spp}']:.4g} | {rows[k][f'relmse{spp}_ratio']:.2f} |"
+            print(line)
+        print(f"goals: time ratio <= {GOAL_TIME} (> {DEFECT_TIME} a defect), relMSE ratio <= {GOAL_RELMSE}")
+        missed = self.missed_goals()
+        print("all goals met" if not missed else "missed: " + "; ".join(missed))
+
+    def missed_goals(self) -> list[str]:
+        bad = []
+        for k in NAMES:
+            row = self.rows[k]
+            if row.get("time_ratio", 0.0) > DEFECT_TIME:
+                bad.append(f"{k}_envmap time ratio {row['time_ratio']:.2f} > {DEFECT_TIME}")
+            for spp in QUALITY_SPP:
+                if row.get(f"relmse{spp}_ratio", 0.0) > GOAL_RELMSE:
+                    bad.append(f"{k}_envmap relMSE ratio at {spp} spp {row[f'relmse{spp}_ratio']:.2f} > {GOAL_RELMSE}")
+        return bad
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--runs", type=int, default=5, help="timed rounds (default 5)")
@@ -164,158 +339,18 @@ def main(argv=None) -> int:
     variant = _runtime.set_variant(args.variant)
     if args.part == "blocks":
         return time_blocks(args.meshes, max(1, args.runs))
-
-    import drjit as dr
-    import mitsuba as mi
-    import numpy as np
-
-    from mi_envmap import io
-    from mi_envmap.maps.envmap import bake
-    from mi_envmap.param import get
-    from mi_envmap.mitsuba.registry import register
-    from mi_envmap.mitsuba.scene import load_dict
-    from mi_envmap.maps.envmap import load_source
-
-    register()
-    tmp = tempfile.mkdtemp(prefix="mi-envmap-bench-")
-
-    def prepare():
-        # in a function, so that the sunsky emitter is gone before anything is timed:
-        # every live emitter is compiled into a render's kernel
-        sky = load_source("builtin:sunsky")
-        anchor = bake(sky, "latlong", ANCHOR_ROWS, samples=BAKE_SAMPLES)
-        count = anchor.texel_count
-        res = {name: (ANCHOR_ROWS if name == "latlong" else get(name).resolution_for_texel_count(count))
-               for name in NAMES}
-        files, power = {}, {}
-        lum = np.array([0.212671, 0.715160, 0.072169])
-        for name in NAMES:
-            files[name] = os.path.join(tmp, f"{name}.exr")
-            env = anchor if name == "latlong" else bake(sky, name, res[name], samples=BAKE_SAMPLES)
-            io.write_map(files[name], name, env.texels)
-            power[name] = float(env.power() @ lum)
-        power["envmap"] = power["latlong"]
-        return count, res, files, np.array(anchor.texels[0]), power
-
-    texels, res, files, bitmap, power = prepare()
-    gc.collect()
-
-    def emitter(key, compensation=False):
-        if key == "envmap":
-            return {"type": "envmap", "bitmap": mi.Bitmap(bitmap), "mis_compensation": compensation}
-        return {"type": f"{key}_envmap", "filename": files[key], "mis_compensation": compensation}
-
-    misses: dict[str, int] = {}
-    dr.set_flag(dr.JitFlag.KernelHistory, True)
-
-    def render(key, spp, seed, compensation=False):
-        scene = load_dict(scene_dict(emitter(key, compensation), spp, args.size))
-        dr.sync_thread()
-        dr.kernel_history()  # clears it
-        start = time.perf_counter()
-        image = mi.render(scene, spp=spp, seed=seed)
-        dr.eval(image)
-        dr.sync_thread()
-        seconds = time.perf_counter() - start
-        misses[key] = misses.get(key, 0) + sum(
-            1 for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT and not k.get("cache_hit"))
-        out = np.array(image, dtype=np.float64)[..., :3]
-        del scene, image
-        gc.collect()
-        return out, seconds
-
-    keys = ["envmap", *NAMES]
+    bench = SunskyBench(args)
     print(f"variant {variant}; scene {args.size}x{args.size}, path max_depth 4, rough gold sphere over a "
           f"diffuse floor; builtin:sunsky; anchor Mitsuba envmap {2 * ANCHOR_ROWS}x{ANCHOR_ROWS} "
-          f"({texels} texels)")
-    rows = {k: {} for k in keys}
-    for k in keys:
-        rows[k]["texels"] = texels if k in ("envmap", "latlong") else get(k).texel_count(res[k])
-        rows[k]["res"] = f"{2 * ANCHOR_ROWS}x{ANCHOR_ROWS}" if k == "envmap" else \
-            "x".join(map(str, get(k).shape(res[k])))
-
+          f"({bench.texels} texels)")
     if args.part in ("time", "all"):
-        times = {k: [] for k in keys}
-        for k in keys:
-            render(k, TIME_SPP, 0)  # warm-up: kernel compilation
-        misses.clear()
-        for r in range(max(1, args.runs)):
-            for k in keys:
-                times[k].append(render(k, TIME_SPP, r + 1)[1])
-        base = statistics.median(times["envmap"])
-        for k in keys:
-            med = statistics.median(times[k])
-            rows[k]["time"] = med
-            rows[k]["time_ratio"] = med / base
-        # a timed render that compiled a kernel (a cache miss) was not timing the kernel
-        compiled = {k: n for k, n in misses.items() if n}
-        print("kernel cache misses in timed renders: "
-              + (", ".join(f"{k} {n}" for k, n in compiled.items()) if compiled else "none"))
-
-    def relmse(image, ref):
-        return float(np.mean((image - ref) ** 2 / (ref ** 2 + 1e-2)))
-
-    refs = {}
-
-    def reference(k):
-        if k not in refs:
-            refs[k] = render(k, args.ref_spp, 10_000)[0]
-        return refs[k]
-
+        bench.time_part()
     if args.part in ("relmse", "all"):
-        for spp in QUALITY_SPP:
-            for k in keys:
-                errs = [relmse(render(k, spp, 100 + s)[0], reference(k)) for s in range(max(1, args.seeds))]
-                rows[k][f"relmse{spp}"] = float(np.mean(errs))
-            for k in keys:
-                rows[k][f"relmse{spp}_ratio"] = rows[k][f"relmse{spp}"] / rows["envmap"][f"relmse{spp}"]
-
+        bench.relmse_part()
     if args.part in ("mis", "all"):
-        print(f"MIS compensation: relMSE at {MIS_SPP} spp, {max(1, args.seeds)} seeds, reference "
-              f"{args.ref_spp} spp without it")
-        print("| emitter | relMSE without (median) | relMSE with (median) | ratio with/without: median | range |")
-        print("|---|---|---|---|---|")
-        for k in keys:
-            pairs = [[relmse(render(k, MIS_SPP, 200 + s, c)[0], reference(k)) for c in (False, True)]
-                     for s in range(max(1, args.seeds))]
-            off, on = np.array(pairs).T
-            ratio = on / off
-            name = "Mitsuba `envmap`" if k == "envmap" else f"`{k}_envmap`"
-            print(f"| {name} | {np.median(off):.4g} | {np.median(on):.4g} | {np.median(ratio):.3f} | "
-                  f"{ratio.min():.3f} .. {ratio.max():.3f} |")
-
-    if args.part == "mis":
-        return 0
-    header = "| emitter | texels (shape) | power |"
-    rule = "|---|---|---|"
-    if "time" in rows["envmap"]:
-        header += f" time {TIME_SPP} spp (s) | ratio |"
-        rule += "---|---|"
-    for spp in QUALITY_SPP:
-        if f"relmse{spp}" in rows["envmap"]:
-            header += f" relMSE {spp} spp | ratio |"
-            rule += "---|---|"
-    print(header)
-    print(rule)
-    for k in keys:
-        name = "Mitsuba `envmap`" if k == "envmap" else f"`{k}_envmap`"
-        line = f"| {name} | {rows[k]['texels']} ({rows[k]['res']}) | {power[k] / power['envmap']:.3f} |"
-        if "time" in rows[k]:
-            line += f" {rows[k]['time']:.3f} | {rows[k]['time_ratio']:.2f} |"
-        for spp in QUALITY_SPP:
-            if f"relmse{spp}" in rows[k]:
-                line += f" {rows[k][f'relmse{spp}']:.4g} | {rows[k][f'relmse{spp}_ratio']:.2f} |"
-        print(line)
-    bad = []
-    for k in NAMES:
-        if rows[k].get("time_ratio", 0.0) > DEFECT_TIME:
-            bad.append(f"{k}_envmap time ratio {rows[k]['time_ratio']:.2f} > {DEFECT_TIME}")
-        for spp in QUALITY_SPP:
-            if rows[k].get(f"relmse{spp}_ratio", 0.0) > GOAL_RELMSE:
-                bad.append(f"{k}_envmap relMSE ratio at {spp} spp "
-                           f"{rows[k][f'relmse{spp}_ratio']:.2f} > {GOAL_RELMSE}")
-    print(f"goals: time ratio <= {GOAL_TIME} (> {DEFECT_TIME} a defect), relMSE ratio <= {GOAL_RELMSE}")
-    print("all goals met" if not bad else "missed: " + "; ".join(bad))
+        bench.mis_part()
+    if args.part != "mis":
+        bench.print_table()
     return 0
 
 
