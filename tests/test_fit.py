@@ -17,6 +17,10 @@
 4. Bad input gets one line and exit status 2: steps < 1, a budget a parameterization
    cannot hold, a scene without shapes, a held-out share that leaves no training view;
    4b: an output folder holding a file of the user's is refused and left as it was.
+5. The best map a grid can hold (mi_envmap.measure.projection): of a truth baked into that
+   very grid, that map (error ~0; control: 0.9 x it reads 0.1); 5b: of a finer map file,
+   no worse than the bake (and any other map of the grid worse); 5c: the linear
+   quadrature's errors are direction_error's (total, and the rest outside a sun's cones).
 """
 
 from __future__ import annotations
@@ -31,7 +35,8 @@ from mi_envmap.inverse import fit
 from mi_envmap import io
 from mi_envmap.measure import stats
 from mi_envmap import param as params
-from mi_envmap.maps.envmap import EnvMap
+from mi_envmap.maps.envmap import EnvMap, bake, load_source
+from mi_envmap.measure import projection
 from mi_envmap.measure.directions import direction_error
 
 from test_cli import ROOT, assert_one_error_line, run_cli
@@ -198,3 +203,49 @@ def test_4b_a_folder_holding_the_users_file_is_refused_and_left_as_it_was(capsys
     assert_one_error_line(status, err, "not empty")
     assert [p.name for p in (tmp_path / "out").iterdir()] == ["notes.txt"]
     assert (tmp_path / "out" / "notes.txt").read_text() == "mine"
+
+
+def _random_map(name, n, seed):
+    shape = params.get(name).shape(n) + (3,)
+    return (0.2 + np.random.default_rng(seed).uniform(0.0, 1.0, shape)).astype(np.float32)
+
+
+@pytest.mark.parametrize("name, n", [("cube", 4), ("latlong", 4), ("octahedral", 6)])
+def test_5_the_best_map_of_a_truth_the_grid_holds_is_that_map(name, n):
+    truth = _random_map(name, n, 1)
+    quadrature = projection.linear_quadrature(EnvMap(name, truth), name, n, grid=96, cone_grid=(16, 32))
+    best = quadrature.projection()
+    valid = params.get(name).texel_solid_angles(n) > 0
+    np.testing.assert_allclose(best[valid], truth[valid], rtol=1e-5, atol=1e-6)
+    assert quadrature.relative_errors(best)["total"] < 1e-5
+    assert quadrature.relative_errors(0.9 * truth)["total"] == pytest.approx(0.1, rel=1e-4)  # control
+
+
+@pytest.mark.parametrize("name, n", [("cube", 4), ("latlong", 4), ("sphere", 6)])
+def test_5b_the_best_map_beats_the_bake_of_a_finer_map_file(name, n):
+    source = EnvMap(params.get("cube").name, _random_map("cube", 12, 2))
+    quadrature = projection.linear_quadrature(source, name, n, grid=96, cone_grid=(16, 32))
+    best = quadrature.relative_errors(quadrature.projection())["total"]
+    baked = quadrature.relative_errors(bake(source, name, n, samples=8).texels)["total"]
+    free = quadrature.relative_errors(quadrature.projection(nonnegative=False))["total"]
+    assert 0.05 < best <= baked  # the grid cannot hold this truth; the bake is one of its maps
+    assert free <= best * (1 + 1e-6)  # the bound can only cost
+    other = _random_map(name, n, 3)  # control: any other map of the grid is worse
+    assert quadrature.relative_errors(other)["total"] > best
+
+
+@pytest.mark.parametrize("source", ["builtin:test", "map"])
+def test_5c_the_linear_quadrature_is_direction_errors(source):
+    """relative_errors of a map is direction_error's relative total and the fit's rest
+    figure, on a source with a sun (its cones) and on a map file; control: other texels differ."""
+    truth = load_source(source) if source != "map" else EnvMap("cube", _random_map("cube", 8, 4))
+    texels = _random_map("latlong", 4, 5)
+    quadrature = projection.linear_quadrature(truth, "latlong", 4, grid=64, cone_grid=(16, 32))
+    error = direction_error(EnvMap("latlong", texels), truth, grid=64, cone_grid=(16, 32))
+    region = error.rest if source != "map" else error.total
+    rest = (region.squared_error / region.squared_radiance) ** 0.5
+    got = quadrature.relative_errors(texels)
+    assert got["total"] == pytest.approx(error.total.relative, rel=1e-5)
+    assert got["rest"] == pytest.approx(rest, rel=1e-5)
+    assert quadrature.concentrated.any() == (source != "map")
+    assert quadrature.relative_errors(1.5 * texels)["total"] != pytest.approx(error.total.relative, rel=1e-3)

@@ -36,9 +36,16 @@ Given a Mitsuba scene with an environment:
   :data:`DIRECTION_GRID`), concentrated light included, and ``_rest`` outside the
   concentrated cones, relative to that region's own squared radiance (a sun's few
   texels dominate the total);
-* ``direction_error_bake``: the same against the exact bake of the truth into that grid
-  (:func:`mi_envmap.maps.envmap.bake`, :data:`BAKE_SAMPLES` strata per texel axis): what the
-  fit failed to find, apart from what the grid cannot store;
+* ``direction_error_bake``: the same against the best map the grid can hold, the
+  non-negative least-squares projection of the truth onto the grid's bilinear
+  reconstruction over that very quadrature
+  (:meth:`mi_envmap.measure.projection.LinearQuadrature.projection`; a bake of a map
+  file blurs it: a cube map baked into its own grid is not that map), on the truth's
+  nodes and relative to the best map's squared radiance: what the fit failed to find,
+  apart from what the grid cannot store. Each cell's ``grid`` entry holds that best
+  map's own error against the truth (the floor no fit of the grid goes below) and, for
+  comparison, the exact bake's (:func:`mi_envmap.maps.envmap.bake`, :data:`BAKE_SAMPLES`
+  strata per texel axis);
 * ``seconds_per_step``: the median wall time of a step after the first (which compiles).
 
 :func:`run` writes ``report.json`` (settings, per cell its figures with intervals and
@@ -63,7 +70,7 @@ import mitsuba as mi
 import numpy as np
 
 from .. import compare, io, report
-from ..measure import directions, stats
+from ..measure import directions, projection, stats
 from .. import param as params
 from ..maps.envmap import EnvMap, bake
 from ..errors import InputError, unknown_choice
@@ -139,8 +146,8 @@ class Fit:
     folder: io.OutputFolder
     sensors: list
     integrator: object
-    #: per parameterization, the exact bake of the truth into its grid
-    bakes: dict = field(default_factory=dict)
+    #: per parameterization, the truth's quadrature for its grid and its best map (:func:`best_map`)
+    grids: dict = field(default_factory=dict)
 
     @property
     def heldout(self) -> list[int]:
@@ -376,19 +383,23 @@ def run_fit(fit: Fit, refs: np.ndarray, loaded, p: str, preconditioned: bool, k:
 
 
 # ---------------------------------------------------------------------- figures
-def exact_bake(fit: Fit, p: str) -> EnvMap:
-    """The truth baked into p's grid at the fit's budget (once per parameterization)."""
-    if p not in fit.bakes:
-        fit.bakes[p] = bake(fit.source, p, fit.resolutions[p], samples=BAKE_SAMPLES)
-    return fit.bakes[p]
+def best_map(fit: Fit, p: str) -> tuple[projection.LinearQuadrature, np.ndarray]:
+    """The truth's quadrature for p's grid at the fit's budget and the best map that grid
+    can hold (its non-negative projection), once per parameterization."""
+    if p not in fit.grids:
+        cones = directions.bright_cones(fit.source) if isinstance(fit.source, EnvMap) else None
+        quadrature = projection.linear_quadrature(fit.source, p, fit.resolutions[p], grid=DIRECTION_GRID,
+                                                  cone_grid=DIRECTION_CONE_GRID, cones=cones or None)
+        fit.grids[p] = (quadrature, quadrature.projection())
+    return fit.grids[p]
 
 
-def _direction_error(env: EnvMap, source) -> directions.QuadratureError:
-    """The error of ``env`` over the sphere against ``source`` (a map source's bright cones
-    integrated apart, as compare's)."""
-    cones = directions.bright_cones(source) if isinstance(source, EnvMap) else None
-    return directions.direction_error(env, source, grid=DIRECTION_GRID, cone_grid=DIRECTION_CONE_GRID,
-                                      cones=cones or None)
+def grid_figures(fit: Fit, p: str) -> dict:
+    """What p's grid at the fit's budget can hold: the relative direction errors (total,
+    rest) of its best map and of the exact bake of the truth, against the truth."""
+    quadrature, best = best_map(fit, p)
+    baked = bake(fit.source, p, fit.resolutions[p], samples=BAKE_SAMPLES).texels
+    return {"best": quadrature.relative_errors(best), "bake": quadrature.relative_errors(baked)}
 
 
 def image_error(fit: Fit, refs: np.ndarray, scene, views, k: int) -> float:
@@ -398,13 +409,12 @@ def image_error(fit: Fit, refs: np.ndarray, scene, views, k: int) -> float:
     return float(np.mean([stats.squared_bias(renders[i], refs[v]).value for i, v in enumerate(views)]))
 
 
-def _relative_errors(name: str, error: directions.QuadratureError) -> dict:
-    """``name``: the relative RMS error over the sphere (``RegionError.relative``);
-    ``name_rest``: outside the concentrated cones (the whole sphere where there are none),
-    relative to that region's own squared radiance, which a sun does not swamp."""
-    rest = error.total if error.rest.empty or error.concentrated.empty else error.rest
-    own = math.sqrt(rest.squared_error / rest.squared_radiance) if rest.squared_radiance > 0.0 else math.nan
-    return {name: error.total.relative, f"{name}_rest": own}
+def _relative_errors(name: str, errors: dict) -> dict:
+    """``name``: the relative RMS error over the sphere; ``name_rest``: outside the
+    concentrated cones (the whole sphere where there are none), relative to that region's
+    own squared radiance, which a sun does not swamp
+    (:meth:`~mi_envmap.measure.projection.LinearQuadrature.relative_errors`)."""
+    return {name: errors["total"], f"{name}_rest": errors["rest"]}
 
 
 def fit_figures(fit: Fit, refs: np.ndarray, loaded, p: str, result: dict, k: int) -> dict:
@@ -412,12 +422,12 @@ def fit_figures(fit: Fit, refs: np.ndarray, loaded, p: str, result: dict, k: int
     on the training and held-out views, direction-space errors against the truth and
     against its exact bake, seconds per step."""
     scene, found = loaded
-    recovered = EnvMap(p, result["texels"])
+    quadrature, best = best_map(fit, p)
     later = result["seconds"][1:] or result["seconds"]
     figures = {"image_mse_train": image_error(fit, refs, scene, fit.training, k),
                "image_mse_heldout": image_error(fit, refs, scene, fit.heldout, k),
-               **_relative_errors("direction_error_truth", _direction_error(recovered, fit.source)),
-               **_relative_errors("direction_error_bake", _direction_error(recovered, exact_bake(fit, p))),
+               **_relative_errors("direction_error_truth", quadrature.relative_errors(result["texels"])),
+               **_relative_errors("direction_error_bake", quadrature.relative_errors(result["texels"], best)),
                "seconds_per_step": float(np.median(later))}
     return figures
 
@@ -441,6 +451,7 @@ def run_cell(fit: Fit, refs: list, p: str, preconditioned: bool, progress=None) 
             progress(f"{cell_name(p, preconditioned)}, fit {k + 1}")
     return {"name": cell_name(p, preconditioned), "param": p, "preconditioned": preconditioned,
             "resolution": fit.resolutions[p], "texels": params.get(p).texel_count(fit.resolutions[p]),
+            "grid": grid_figures(fit, p),
             "figures": {f: summarise([x["figures"][f] for x in fits]) for f in FIGURES},
             "losses": [x["losses"] for x in fits], "maps": [x["texels"] for x in fits]}
 
@@ -457,7 +468,10 @@ def results_of(fit: Fit, cells: list, seconds: float) -> dict:
                       "preconditioning": "Adam's update x texel solid angle / mean valid texel solid angle",
                       "interval": "95 % t interval over the K fits (mi_envmap.measure.stats.pair_values)",
                       "direction_grid": DIRECTION_GRID,
-                      "direction_cone_grid": list(DIRECTION_CONE_GRID), "bake_samples": BAKE_SAMPLES},
+                      "direction_cone_grid": list(DIRECTION_CONE_GRID), "bake_samples": BAKE_SAMPLES,
+                      "best_map": "argmin over texels >= 0 of the quadrature's squared error against the truth "
+                                  "(scipy lsq_linear, trf + lsmr, unit-norm columns, tol "
+                                  f"{projection.TOLERANCE:g})"},
             "seconds": seconds,
             "cells": [{k: v for k, v in c.items() if k != "maps"} for c in cells]}
 

@@ -349,7 +349,6 @@ def direction_error(env: EnvMap, source, filter: str = "bilinear", grid: int = D
         The same numbers for every call: no randomness. Every part >= 0 and
         ``concentrated + rest = total`` to rounding (one partition of the nodes).
     """
-    from ..maps.sources import ConcentratedSource
     if not isinstance(env, EnvMap):
         raise InputError(f"direction_error: expected an EnvMap, got {type(env).__name__}")
     if filter not in SOURCE_FILTERS:
@@ -359,13 +358,8 @@ def direction_error(env: EnvMap, source, filter: str = "bilinear", grid: int = D
     rings, sectors = (_positive_int(n, "cone grid") for n in cone_grid)
     refine = _positive_int(refine, "refine")
     height = _positive_int(heatmap_height, "heatmap height")
-    concentrated = isinstance(source, ConcentratedSource)
-    if concentrated and cones is not None:
-        raise InputError("direction_error: a ConcentratedSource brings its own cones; give cones "
-                         "only for another source")
-    cones = list(source.cones) if concentrated else list(cones or [])
+    cones = cones_of(source, cones)
     exact = source_function(source)
-    _check_disjoint(cones)
     acc = _Accumulator(height)
 
     def integrate(region: str, d: mi.Vector3f, weight: np.ndarray) -> None:
@@ -373,16 +367,54 @@ def direction_error(env: EnvMap, source, filter: str = "bilinear", grid: int = D
         dr.eval(looked_up, radiance)
         acc.add(region, d, looked_up, radiance, weight)
 
+    refine = visit_nodes(integrate, env, cones, grid, (rings, sectors), refine)
+    return _quadrature_error(acc, height, grid, (rings, sectors), refine)
+
+
+def visit_nodes(visit, env: EnvMap, cones: list, grid: int, cone_grid: tuple[int, int], refine: int) -> int:
+    """Every node of :func:`direction_error`'s quadrature, in batches.
+
+    Parameters
+    ----------
+    visit : callable
+        ``visit(region, d, weight)``: ``region`` 'rest' or 'concentrated', ``d``
+        (mi.Vector3f) unit world directions, ``weight`` (numpy float64, sr, >= 0) their
+        solid angles; each node in exactly one call.
+    env : EnvMap
+        The map measured: its texel size sets the refined caps around ``cones``.
+    cones : list of Cone
+        Disjoint (checked by the caller).
+    grid, cone_grid, refine : int, (int, int), int
+        As :func:`direction_error` takes them, >= 1.
+
+    Returns
+    -------
+    int
+        The ``refine`` used (capped by :data:`REFINE_BUDGET`).
+    """
     equiarea = params.get(EquiArea.name)
     cell = 4.0 * math.pi / (grid * grid)  # EquiArea.texel_solid_angles: every cell alike
-    near = _integrate_grid(integrate, env, equiarea, grid, cones, cell)
+    near = _integrate_grid(visit, env, equiarea, grid, cones, cell)
     refine = max(1, min(refine, math.isqrt(REFINE_BUDGET // max(near.size, 1))))
-    _integrate_caps(integrate, equiarea, grid, near, refine, cones, cell)
+    _integrate_caps(visit, equiarea, grid, near, refine, cones, cell)
     for cone in cones:
-        d, weight = cone_cells(cone.axis, cone.half_angle, rings, sectors)
-        integrate("concentrated", d, np.full(dr.width(d), weight))
+        d, weight = cone_cells(cone.axis, cone.half_angle, *cone_grid)
+        visit("concentrated", d, np.full(dr.width(d), weight))
+    return refine
 
-    return _quadrature_error(acc, height, grid, (rings, sectors), refine)
+
+def cones_of(source, cones) -> list:
+    """The cones a quadrature integrates apart: a ConcentratedSource's own, else ``cones``
+    (None: none); checked disjoint."""
+    from ..maps.sources import ConcentratedSource
+    if isinstance(source, ConcentratedSource):
+        if cones is not None:
+            raise InputError("direction_error: a ConcentratedSource brings its own cones; give cones "
+                             "only for another source")
+        cones = source.cones
+    cones = list(cones or [])
+    _check_disjoint(cones)
+    return cones
 
 
 def _vector(axis) -> mi.Vector3f:
