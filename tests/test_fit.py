@@ -21,6 +21,9 @@
    very grid, that map (error ~0; control: 0.9 x it reads 0.1); 5b: of a finer map file,
    no worse than the bake (and any other map of the grid worse); 5c: the linear
    quadrature's errors are direction_error's (total, and the rest outside a sun's cones).
+6. Steps to reach a target (inf when never; the cell's value inf then), rankings with ties
+   (6b: cells whose fits do not separate share a group; a cell that never reaches a step
+   target is named apart), and the texels-needed table (6c: the smallest budget below E).
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from mi_envmap.inverse import fit
+from mi_envmap.inverse import fit, fit_results
 from mi_envmap import io
 from mi_envmap.measure import stats
 from mi_envmap import param as params
@@ -53,7 +56,7 @@ def baked_truth_fit(tmp_path_factory):
     folder = tmp_path_factory.mktemp("fit")
     truth = (0.2 + np.random.default_rng(0).uniform(0.0, 1.0, params.get("cube").shape(4) + (3,))).astype(np.float32)
     io.write_map(folder / "truth.exr", "cube", truth)
-    settings = fit.Settings(scene=f"{SCENES}/mirror_sphere.xml", out=str(folder / "out"), params=("cube",), res=4,
+    settings = fit.Settings(scene=f"{SCENES}/mirror_sphere.xml", out=str(folder / "out"), params=("cube",), res=(4,),
                             views=6, holdout=1, steps=STEPS, spp=2, ref_spp=64, eval_spp=4, seeds=2, width=16,
                             height=16, lr=0.2, source=str(folder / "truth.exr"))
     prepared = fit.prepare(settings)
@@ -73,7 +76,7 @@ def _direction_error(texels, truth):
 @pytest.fixture(scope="module")
 def plain_result(baked_truth_fit):
     prepared, refs, _ = baked_truth_fit
-    return fit.run_fit(prepared, refs, fit.fit_scene(prepared, "cube"), "cube", False, 0)
+    return fit.run_fit(prepared, refs, fit.fit_scene(prepared, prepared.cells[0]), prepared.cells[0], 0)
 
 
 def test_1_a_fit_recovers_a_truth_its_grid_holds(baked_truth_fit, plain_result):
@@ -95,7 +98,7 @@ def test_1b_control_a_face_without_steps_is_not_recovered(baked_truth_fit, plain
         return weights
 
     monkeypatch.setattr(fit, "step_weights", face_0_cut)
-    result = fit.run_fit(prepared, refs, fit.fit_scene(prepared, "cube"), "cube", False, 0)
+    result = fit.run_fit(prepared, refs, fit.fit_scene(prepared, prepared.cells[0]), prepared.cells[0], 0)
     start = np.float32(refs[prepared.training].mean())
     assert np.all(result["texels"][0] == start)
     assert _face_errors(result["texels"], truth)[0] > 2.0 * _face_errors(plain_result["texels"], truth)[0]
@@ -131,36 +134,52 @@ def test_2b_held_out_views_are_distinct_spread_and_never_the_scenes_camera(views
 def test_3_cli_writes_every_figure_with_its_interval(capsys, tmp_path):
     out = tmp_path / "out"
     status, stdout, err = run_cli(capsys, "fit", f"{SCENES}/fit_spheres.xml", "--out", out, "--params", "cube",
-                                  "equiarea", "--res", 2, "--views", 2, "--steps", 2, "--seeds", 2, "--width", 8,
-                                  "--height", 6, "--ref-spp", 8, "--eval-spp", 2, "--spp", 1, "--precondition")
+                                  "equiarea", "--res", 2, 3, "--views", 2, "--steps", 2, "--seeds", 2, "--width", 8,
+                                  "--height", 6, "--ref-spp", 8, "--eval-spp", 2, "--spp", 1, "--precondition",
+                                  "--target-error", 10)
     assert status == 0, err
     report = json.loads((out / "report.json").read_text())
     names = [c["name"] for c in report["cells"]]
-    assert names == ["cube", "cube-preconditioned", "equiarea", "equiarea-preconditioned"]
+    assert names == [f"{p}@{r}{pre}" for r in (2, 3) for p in ("cube", "equiarea") for pre in ("", "-preconditioned")]
     for cell in report["cells"]:
         assert set(cell["figures"]) == set(fit.FIGURES)
         assert len(cell["losses"]) == 2 and all(len(curve) == 2 for curve in cell["losses"])
-        for figure in cell["figures"].values():
+        assert len(cell["errors"]) == 2 and all(len(curve) == 2 for curve in cell["errors"])
+        assert cell["figures"]["steps_to_error"]["fits"] == [1.0, 1.0]  # E = 10: reached at once
+        for name, figure in cell["figures"].items():
+            if "inf" in figure["fits"]:
+                assert figure["value"] == figure["high"] == "inf"
+                continue
             again = stats.interval(stats.pair_values(figure["fits"]))
             assert figure["low"] <= figure["value"] <= figure["high"]
             assert (figure["value"], figure["low"], figure["high"]) == pytest.approx(
                 (again.value, again.low, again.high))
         errors = cell["figures"]["image_mse_train"]["fits"]
         assert errors[0] != errors[1]  # control: the fits' seeds differ, so does their error
+        assert cell["grid"]["best"]["total"] <= cell["grid"]["bake"]["total"] + 1e-6
     by_name = {c["name"]: c["figures"] for c in report["cells"]}
     for name in ("image_mse_train", "direction_error_truth", "direction_error_bake"):
-        plain, pre = by_name["equiarea"][name], by_name["equiarea-preconditioned"][name]
+        plain, pre = by_name["equiarea@2"][name], by_name["equiarea@2-preconditioned"][name]
         assert pre["low"] <= plain["value"] <= pre["high"]  # equal area: its step weights are all 1
+    assert set(report["rankings"]) == {"2", "3"}
+    ranked = report["rankings"]["2"]["direction_error_truth"]
+    assert sorted(m for g in ranked["groups"] for m in g["members"]) == sorted(names[:4])
+    table = report["texels_needed"]
+    assert table["target"] == 10 and table["budgets"] == [2, 3] and len(table["rows"]) == 4
+    assert all(row["grid"]["budget"] == 2 for row in table["rows"])  # E = 10: the smallest budget holds it
     rows = (out / "report.csv").read_text().splitlines()
-    assert len(rows) == 1 + 4 * len(fit.FIGURES)
+    assert len(rows) == 1 + 8 * len(fit.FIGURES)
     assert all((out / name).read_bytes().startswith(b"\x89PNG") for name in ("loss_curves.png", "maps.png"))
-    assert "report:" in stdout
+    page = (out / "report.html").read_text()
+    assert "loss_curves.png" in page and "maps.png" in page and "Texels needed" in page
+    assert ranked["text"] in page.replace("&lt;", "<")
+    assert "report:" in stdout and "--res 2, direction_error_truth:" in stdout
 
 
 @pytest.mark.slow
 def test_3b_two_disjoint_seed_sets_agree_within_their_intervals(tmp_path):
     runs = [fit.run(fit.Settings(scene=str(ROOT / "scenes" / "fit_spheres.xml"), out=str(tmp_path / f"seed{seed}"),
-                                 params=("cube", "latlong"), res=2, views=3, steps=6, spp=2, ref_spp=32, eval_spp=4,
+                                 params=("cube", "latlong"), res=(2,), views=3, steps=6, spp=2, ref_spp=32, eval_spp=4,
                                  seeds=3, seed=seed, width=12, height=8))
             for seed in (0, 1)]
     first, second = ({c["name"]: c["figures"] for c in r["cells"]} for r in runs)
@@ -247,5 +266,39 @@ def test_5c_the_linear_quadrature_is_direction_errors(source):
     got = quadrature.relative_errors(texels)
     assert got["total"] == pytest.approx(error.total.relative, rel=1e-5)
     assert got["rest"] == pytest.approx(rest, rel=1e-5)
-    assert quadrature.concentrated.any() == (source != "map")
+    assert quadrature.has_cones == (source != "map")
     assert quadrature.relative_errors(1.5 * texels)["total"] != pytest.approx(error.total.relative, rel=1e-3)
+
+
+def _cell(name, budget, texels, values, best=0.1, preconditioned=False):
+    figures = {f: fit_results.summarise(values) for f in ("direction_error_truth", "steps_to_error")}
+    return {"name": f"{name}@{budget}", "param": name, "budget": budget, "preconditioned": preconditioned,
+            "texels": texels, "figures": figures, "grid": {"best": {"total": best}}}
+
+
+def test_6_steps_to_a_target_and_never():
+    assert fit_results.first_below([1.0, 0.6, 0.4, 0.3], 0.5) == 3.0
+    assert fit_results.first_below([1.0, 0.6], 0.5) == float("inf")  # control: never below
+    finite = fit_results.summarise([3.0, 5.0, 4.0])
+    assert finite["low"] < finite["value"] == 4.0 < finite["high"]
+    never = fit_results.summarise([3.0, float("inf"), 4.0])
+    assert never["value"] == never["high"] == float("inf") and never["low"] == 3.0
+
+
+def test_6b_rankings_tie_what_the_fits_do_not_separate():
+    cells = [_cell("a", 4, 96, [0.10, 0.11, 0.12, 0.11]), _cell("b", 4, 96, [0.30, 0.32, 0.31, 0.33]),
+             _cell("c", 4, 96, [0.28, 0.40, 0.25, 0.36]), _cell("d", 4, 96, [0.2, 0.3, float("inf"), 0.2])]
+    ranking = fit_results.rank_cells(cells, ("direction_error_truth",))["4"]["direction_error_truth"]
+    positions = {m: g for g, group in enumerate(ranking["groups"]) for m in group["members"]}
+    assert positions["a@4"] < positions["b@4"]  # separated: every fit of a below every fit of b
+    assert positions["c@4"] == positions["b@4"]  # control: c's fits do not separate it from b's
+    assert ranking["never"] == ["d@4"] and "d@4" not in positions
+
+
+def test_6c_texels_needed_reads_the_smallest_budget_below_e():
+    cells = [_cell("a", 4, 96, [0.6, 0.62, 0.61], best=0.3), _cell("a", 8, 384, [0.2, 0.22, 0.21], best=0.1),
+             _cell("b", 4, 96, [0.45, 0.9, 0.1], best=0.5), _cell("b", 8, 384, [0.7, 0.72, 0.71], best=0.45)]
+    rows = {r["param"]: r for r in fit_results.texels_needed(cells, 0.4)["rows"]}
+    assert rows["a"]["fit"] == {"budget": 8, "texels": 384} and rows["a"]["grid"] == {"budget": 4, "texels": 96}
+    assert rows["b"]["fit"] is None and rows["b"]["grid"] is None  # control: no budget gets b below 0.4
+    assert rows["b"]["fit_mean"] is None and rows["a"]["fit_mean"]["budget"] == 8

@@ -9,10 +9,10 @@ Given a Mitsuba scene with an environment:
   centre), twice per view with independent seeds at ``ref_spp``, anew for each of the K
   fits; ``holdout`` views, spread over the list (:attr:`Fit.heldout`), are held out of
   the fits for validation;
-* **fits**, one cell per parameterization (and, with ``precondition``, a second one with
-  per-texel steps): the environment replaced by ``<param>_envmap`` at the same stored
-  texel count (:func:`mi_envmap.compare.resolutions`: that of a cube map of ``res``
-  texels per face edge), its ``data`` set to a constant (the training references' mean
+* **fits**, one cell (:class:`Cell`) per budget and parameterization (and, with
+  ``precondition``, a second one with per-texel steps): the environment replaced by
+  ``<param>_envmap`` at the same stored texel count (:func:`mi_envmap.compare.resolutions`:
+  that of a cube map of ``res`` texels per face edge, for each ``res`` of the budgets), its ``data`` set to a constant (the training references' mean
   pixel value), then ``steps`` steps of ``mi.ad.Adam`` through ``integrator`` (``prb``)
   on the mean squared pixel error over the training views at ``spp`` samples, each
   view's gradient accumulated before the step; after each step the texels are clamped to
@@ -46,20 +46,25 @@ Given a Mitsuba scene with an environment:
   map's own error against the truth (the floor no fit of the grid goes below) and, for
   comparison, the exact bake's (:func:`mi_envmap.maps.envmap.bake`, :data:`BAKE_SAMPLES`
   strata per texel axis);
+* ``steps_to_loss``: the first step whose training loss is below ``target_loss`` times
+  the first step's; ``steps_to_error``: the first step after which the map's
+  ``direction_error_truth`` (taken after every step, :meth:`LinearQuadrature.relative_errors
+  <mi_envmap.measure.projection.LinearQuadrature.relative_errors>`) is below
+  ``target_error``; inf where a fit never gets there (:func:`mi_envmap.inverse.fit_results.summarise`);
 * ``seconds_per_step``: the median wall time of a step after the first (which compiles).
 
-:func:`run` writes ``report.json`` (settings, per cell its figures with intervals and
-every fit's values and loss curve), ``report.csv`` (one row per cell and figure),
-``loss_curves.png`` (mean training loss per cell, band: the K fits' range) and
-``maps.png`` (lat-long previews of the truth and of each cell's first recovered map) into
-an :class:`mi_envmap.io.OutputFolder`, atomically.
+Per budget and figure the cells are ranked with ties (:func:`mi_envmap.inverse.fit_results.rank_cells`),
+and the table "texels needed to recover the environment to error E" (E = ``target_error``,
+:func:`mi_envmap.inverse.fit_results.texels_needed`) reads the budgets. :func:`run` writes
+``report.json`` (settings, rules, per cell its figures with intervals and every fit's
+values and curves, the rankings, the table), ``report.csv`` (one row per cell and figure),
+``report.html``, ``loss_curves.png`` (per budget, training loss and direction error per
+step, band: the K fits' range) and ``maps.png`` (lat-long previews of the truth and of
+each cell's first recovered map) into an :class:`mi_envmap.io.OutputFolder`, atomically.
 """
 
 from __future__ import annotations
 
-import csv
-import io as text_io
-import json
 import math
 import os
 import time
@@ -69,7 +74,8 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .. import compare, io, report
+from .. import compare, io
+from . import fit_results
 from ..measure import directions, projection, stats
 from .. import param as params
 from ..maps.envmap import EnvMap, bake
@@ -83,6 +89,9 @@ DIRECTION_GRID = 256
 #: (rings, sectors) of each concentrated cone in that quadrature (compare's default is
 #: 4 x finer along each: a fit's maps are coarse, and the quadrature runs twice per fit).
 DIRECTION_CONE_GRID = (64, 128)
+#: Directions per side of a grid cell near a cone in that quadrature (compare's default is
+#: 8: a fit's coarse maps have caps that cover much of the sphere, 16x the directions).
+DIRECTION_REFINE = 4
 #: Strata per texel axis of the exact bake the recovered maps are measured against.
 BAKE_SAMPLES = 8
 #: The learning rate's floor, as a share of its start (cosine schedule).
@@ -99,7 +108,8 @@ MAX_FITS = SEED_BLOCK // 4 // SEEDS_PER_FIT
 VIEW_FOV = 40.0
 #: The figures of every cell, in report order.
 FIGURES = ("image_mse_train", "image_mse_heldout", "direction_error_truth", "direction_error_truth_rest",
-           "direction_error_bake", "direction_error_bake_rest", "seconds_per_step")
+           "direction_error_bake", "direction_error_bake_rest", "steps_to_loss", "steps_to_error",
+           "seconds_per_step")
 INTEGRATORS = ("prb", "path", "prb_projective", "direct_projective")
 
 
@@ -110,7 +120,7 @@ class Settings:
     scene: str
     out: str
     params: tuple = tuple(params.PARAMETERIZATIONS)
-    res: int = 8
+    res: tuple = (8,)
     views: int = 6
     holdout: int = 1
     steps: int = 50
@@ -120,6 +130,8 @@ class Settings:
     seeds: int = 4
     seed: int = 0
     lr: float = 0.2
+    target_error: float = 0.5
+    target_loss: float = 0.25
     precondition: bool = False
     integrator: str = "prb"
     max_depth: int = 4
@@ -131,6 +143,33 @@ class Settings:
 
     def as_dict(self):
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One cell of a fit: a parameterization at one budget, plain or preconditioned.
+
+    Attributes
+    ----------
+    param : str
+        The parameterization.
+    budget : int
+        The ``--res`` of the budget: the stored-texel count of a cube map of that edge.
+    resolution : int
+        The parameterization's N nearest that budget (:func:`mi_envmap.compare.resolutions`).
+    preconditioned : bool
+        Adam's update scaled per texel (:func:`step_weights`).
+    """
+
+    param: str
+    budget: int
+    resolution: int
+    preconditioned: bool = False
+
+    @property
+    def name(self) -> str:
+        """``param@budget``, with ``-preconditioned`` where it is."""
+        return f"{self.param}@{self.budget}" + ("-preconditioned" if self.preconditioned else "")
 
 
 @dataclass
@@ -146,7 +185,7 @@ class Fit:
     folder: io.OutputFolder
     sensors: list
     integrator: object
-    #: per parameterization, the truth's quadrature for its grid and its best map (:func:`best_map`)
+    #: per (parameterization, N), the truth's quadrature for its grid and its best map (:func:`best_map`)
     grids: dict = field(default_factory=dict)
 
     @property
@@ -161,14 +200,11 @@ class Fit:
         return [i for i in range(len(self.sensors)) if i not in self.heldout]
 
     @property
-    def cells(self) -> list[tuple[str, bool]]:
-        """(parameterization, preconditioned) of every cell."""
-        return [(p, pre) for p in self.settings.params for pre in ((False, True) if self.settings.precondition
-                                                                   else (False,))]
-
-
-def cell_name(p: str, preconditioned: bool) -> str:
-    return f"{p}-preconditioned" if preconditioned else p
+    def cells(self) -> list[Cell]:
+        """Every cell: per budget, per parameterization, plain (then preconditioned)."""
+        s = self.settings
+        return [Cell(p, r, self.resolutions[r][p], pre) for r in s.res for p in s.params
+                for pre in ((False, True) if s.precondition else (False,))]
 
 
 def seeds_of(s: Settings, role: str, k: int, count: int) -> list[int]:
@@ -185,9 +221,10 @@ def check_settings(s: Settings) -> None:
     for p in s.params:
         params.get(p)
     compare.check_unique("params", s.params)
+    compare.check_unique("res", [str(r) for r in s.res])
     if s.integrator not in INTEGRATORS:
         raise InputError(unknown_choice("integrator", s.integrator, INTEGRATORS))
-    for name, v, lo in (("res", s.res, 2), ("views", s.views, 2), ("holdout", s.holdout, 1), ("steps", s.steps, 1),
+    for name, v, lo in (("res", min(s.res), 2), ("views", s.views, 2), ("holdout", s.holdout, 1), ("steps", s.steps, 1),
                         ("spp", s.spp, 1), ("ref-spp", s.ref_spp, 1), ("eval-spp", s.eval_spp, 1),
                         ("seeds", s.seeds, 2), ("max-depth", s.max_depth, 1), ("width", s.width, 1),
                         ("height", s.height, 1), ("seed", s.seed, 0)):
@@ -195,20 +232,28 @@ def check_settings(s: Settings) -> None:
             raise InputError(f"--{name} must be >= {lo}, got {v}")
     if s.holdout >= s.views:
         raise InputError(f"--holdout {s.holdout} leaves no training view of --views {s.views}")
-    if not (math.isfinite(s.lr) and s.lr > 0.0):
-        raise InputError(f"--lr must be a positive number, got {s.lr}")
+    for name, v in (("lr", s.lr), ("target-error", s.target_error), ("target-loss", s.target_loss)):
+        if not (math.isfinite(v) and v > 0.0):
+            raise InputError(f"--{name} must be a positive number, got {v}")
+    for r in s.res:
+        check_budget(s, r)
+
+
+def check_budget(s: Settings, res: int) -> None:
+    """InputError unless every parameterization can hold the budget of ``--res res``
+    (within 2x of it)."""
     if s.seeds > MAX_FITS or s.steps * s.views > SEEDS_PER_FIT or s.seed >= (1 << 32) // SEED_BLOCK:
         raise InputError(f"--seeds must be <= {MAX_FITS}, --steps x --views <= {SEEDS_PER_FIT} and --seed < "
                          f"{(1 << 32) // SEED_BLOCK} (each fit owns a block of Mitsuba seeds), got {s.seeds}, "
                          f"{s.steps} x {s.views} and {s.seed}")
-    budget = params.get(CubeMap.name).texel_count(s.res)
-    for name, n in compare.resolutions(s.params, s.res).items():
+    budget = params.get(CubeMap.name).texel_count(res)
+    for name, n in compare.resolutions(s.params, res).items():
         try:
             check_grid(name, n)
         except InputError as e:
-            raise InputError(f"--res {s.res}: a budget of {budget} texels that {name} cannot hold ({e})") from None
+            raise InputError(f"--res {res}: a budget of {budget} texels that {name} cannot hold ({e})") from None
         if not budget / 2 <= params.get(name).texel_count(n) <= 2 * budget:
-            raise InputError(f"--res {s.res}: {name}'s nearest grid ({n}) stores {params.get(name).texel_count(n)} "
+            raise InputError(f"--res {res}: {name}'s nearest grid ({n}) stores {params.get(name).texel_count(n)} "
                              f"texels, not within 2x of the budget of {budget}")
 
 
@@ -292,8 +337,8 @@ def prepare(settings: Settings) -> Fit:
     integrator = mi.load_dict({"type": settings.integrator, "max_depth": settings.max_depth})
     folder = io.OutputFolder(settings.out, settings.force,  # last: nothing after it can fail
                              inputs=[settings.scene] + ([] if sources.is_builtin(spec) else [spec]))
-    return Fit(settings, root, environment, spec, source, compare.resolutions(settings.params, settings.res),
-               folder, sensors, integrator)
+    resolutions = {r: compare.resolutions(settings.params, r) for r in settings.res}
+    return Fit(settings, root, environment, spec, source, resolutions, folder, sensors, integrator)
 
 
 def _load(fit: Fit, environment_element):
@@ -335,30 +380,32 @@ def step_weights(p: str, resolution: int, preconditioned: bool) -> np.ndarray:
     return (omega / omega[omega > 0].mean()).astype(np.float32)[..., None]
 
 
-def fit_scene(fit: Fit, p: str):
-    """The scene with ``<p>_envmap`` at the fit's budget, and its traversed parameters."""
-    scene = _load(fit, compare.configuration_environment(fit.spec, p, fit.resolutions[p], "bilinear",
+def fit_scene(fit: Fit, cell: Cell):
+    """The scene with the cell's ``<param>_envmap`` at its resolution, and its traversed parameters."""
+    scene = _load(fit, compare.configuration_environment(fit.spec, cell.param, cell.resolution, "bilinear",
                                                          fit.environment))
     return scene, mi.traverse(scene.environment())
 
 
-def run_fit(fit: Fit, refs: np.ndarray, loaded, p: str, preconditioned: bool, k: int) -> dict:
-    """Fit ``k`` of cell (p, preconditioned) to its references ``refs`` in ``loaded``
-    (:func:`fit_scene`'s, its texels set anew): ``{"texels", "losses", "seconds"}`` (final texels (faces, H, W, 3) >= 0,
-    training loss and wall seconds of every step)."""
+def run_fit(fit: Fit, refs: np.ndarray, loaded, cell: Cell, k: int) -> dict:
+    """Fit ``k`` of ``cell`` to its references ``refs`` in ``loaded`` (:func:`fit_scene`'s,
+    its texels set anew): ``{"texels", "losses", "errors", "seconds"}``: the final texels
+    (faces, H, W, 3) >= 0; per step, the training loss (before the step), the map's
+    relative direction error against the truth (after it) and its wall seconds."""
     s = fit.settings
     scene, found = loaded
     start = float(refs[fit.training].mean())
     found["data"] = dr.full(mi.TensorXf, start, found["data"].shape)
     found.update()
-    weights = mi.TensorXf(np.broadcast_to(step_weights(p, fit.resolutions[p], preconditioned),
+    quadrature = best_map(fit, cell.param, cell.resolution)[0]
+    weights = mi.TensorXf(np.broadcast_to(step_weights(cell.param, cell.resolution, cell.preconditioned),
                                           found["data"].shape).copy())
     targets = [mi.TensorXf(refs[v, 0]) for v in fit.training]
     opt = mi.ad.Adam(lr=learning_rate(s, start, 0))
     opt["data"] = found["data"]
     found.update(opt)
     seeds = seeds_of(s, "step", k, s.steps * len(fit.training))
-    losses, seconds = [], []
+    losses, errors, seconds = [], [], []
     for step in range(s.steps):
         began = time.perf_counter()
         opt.set_learning_rate(learning_rate(s, start, step))
@@ -375,30 +422,32 @@ def run_fit(fit: Fit, refs: np.ndarray, loaded, p: str, preconditioned: bool, k:
         found.update(opt)
         losses.append(loss)
         seconds.append(time.perf_counter() - began)
+        errors.append(quadrature.relative_errors(np.array(opt["data"], dtype=np.float64))["total"])
     texels = np.array(found["data"], dtype=np.float32)
     found["data"] = mi.TensorXf(texels)  # detached: the figures' renders record no derivatives
     found.update()
     del opt
-    return {"texels": texels, "losses": losses, "seconds": seconds}
+    return {"texels": texels, "losses": losses, "errors": errors, "seconds": seconds}
 
 
 # ---------------------------------------------------------------------- figures
-def best_map(fit: Fit, p: str) -> tuple[projection.LinearQuadrature, np.ndarray]:
-    """The truth's quadrature for p's grid at the fit's budget and the best map that grid
-    can hold (its non-negative projection), once per parameterization."""
-    if p not in fit.grids:
+def best_map(fit: Fit, p: str, resolution: int) -> tuple[projection.LinearQuadrature, np.ndarray]:
+    """The truth's quadrature for p's grid at ``resolution`` and the best map that grid
+    can hold (its non-negative projection), once per grid."""
+    if (p, resolution) not in fit.grids:
         cones = directions.bright_cones(fit.source) if isinstance(fit.source, EnvMap) else None
-        quadrature = projection.linear_quadrature(fit.source, p, fit.resolutions[p], grid=DIRECTION_GRID,
-                                                  cone_grid=DIRECTION_CONE_GRID, cones=cones or None)
-        fit.grids[p] = (quadrature, quadrature.projection())
-    return fit.grids[p]
+        quadrature = projection.linear_quadrature(fit.source, p, resolution, grid=DIRECTION_GRID,
+                                                  cone_grid=DIRECTION_CONE_GRID, refine=DIRECTION_REFINE,
+                                                  cones=cones or None)
+        fit.grids[p, resolution] = (quadrature, quadrature.projection())
+    return fit.grids[p, resolution]
 
 
-def grid_figures(fit: Fit, p: str) -> dict:
-    """What p's grid at the fit's budget can hold: the relative direction errors (total,
-    rest) of its best map and of the exact bake of the truth, against the truth."""
-    quadrature, best = best_map(fit, p)
-    baked = bake(fit.source, p, fit.resolutions[p], samples=BAKE_SAMPLES).texels
+def grid_figures(fit: Fit, cell: Cell) -> dict:
+    """What the cell's grid can hold: the relative direction errors (total, rest) of its
+    best map and of the exact bake of the truth, against the truth."""
+    quadrature, best = best_map(fit, cell.param, cell.resolution)
+    baked = bake(fit.source, cell.param, cell.resolution, samples=BAKE_SAMPLES).texels
     return {"best": quadrature.relative_errors(best), "bake": quadrature.relative_errors(baked)}
 
 
@@ -417,48 +466,45 @@ def _relative_errors(name: str, errors: dict) -> dict:
     return {name: errors["total"], f"{name}_rest": errors["rest"]}
 
 
-def fit_figures(fit: Fit, refs: np.ndarray, loaded, p: str, result: dict, k: int) -> dict:
+def fit_figures(fit: Fit, refs: np.ndarray, loaded, cell: Cell, result: dict, k: int) -> dict:
     """One fit's figures (:data:`FIGURES`), ``loaded`` holding its final texels: image errors
     on the training and held-out views, direction-space errors against the truth and
-    against its exact bake, seconds per step."""
+    against the best map of the grid, the steps to reach the targets, seconds per step."""
     scene, found = loaded
-    quadrature, best = best_map(fit, p)
+    quadrature, best = best_map(fit, cell.param, cell.resolution)
+    s = fit.settings
     later = result["seconds"][1:] or result["seconds"]
     figures = {"image_mse_train": image_error(fit, refs, scene, fit.training, k),
                "image_mse_heldout": image_error(fit, refs, scene, fit.heldout, k),
                **_relative_errors("direction_error_truth", quadrature.relative_errors(result["texels"])),
                **_relative_errors("direction_error_bake", quadrature.relative_errors(result["texels"], best)),
+               "steps_to_loss": fit_results.first_below(result["losses"], s.target_loss * result["losses"][0]),
+               "steps_to_error": fit_results.first_below(result["errors"], s.target_error),
                "seconds_per_step": float(np.median(later))}
     return figures
 
 
-def summarise(values) -> dict:
-    """The mean of K fits' values of one figure with its 95 % t interval over the fits."""
-    estimate = stats.interval(stats.pair_values(values))
-    return {**estimate.to_dict(), "fits": [float(v) for v in values]}
-
-
-def run_cell(fit: Fit, refs: list, p: str, preconditioned: bool, progress=None) -> dict:
-    """Cell (p, preconditioned): its K fits (fit k to ``refs[k]``), their figures, and the
-    figures' intervals."""
+def run_cell(fit: Fit, refs: list, cell: Cell, progress=None) -> dict:
+    """The cell's K fits (fit k to ``refs[k]``), their figures, and the figures' intervals."""
     fits = []
-    loaded = fit_scene(fit, p)
+    loaded = fit_scene(fit, cell)
     for k in range(fit.settings.seeds):
-        result = run_fit(fit, refs[k], loaded, p, preconditioned, k)
-        fits.append({"losses": result["losses"], "figures": fit_figures(fit, refs[k], loaded, p, result, k),
-                     "texels": result["texels"]})
+        result = run_fit(fit, refs[k], loaded, cell, k)
+        fits.append({**result, "figures": fit_figures(fit, refs[k], loaded, cell, result, k)})
         if progress:
-            progress(f"{cell_name(p, preconditioned)}, fit {k + 1}")
-    return {"name": cell_name(p, preconditioned), "param": p, "preconditioned": preconditioned,
-            "resolution": fit.resolutions[p], "texels": params.get(p).texel_count(fit.resolutions[p]),
-            "grid": grid_figures(fit, p),
-            "figures": {f: summarise([x["figures"][f] for x in fits]) for f in FIGURES},
-            "losses": [x["losses"] for x in fits], "maps": [x["texels"] for x in fits]}
+            progress(f"{cell.name}, fit {k + 1}")
+    return {"name": cell.name, "param": cell.param, "budget": cell.budget,
+            "budget_texels": params.get(CubeMap.name).texel_count(cell.budget),
+            "preconditioned": cell.preconditioned, "resolution": cell.resolution,
+            "texels": params.get(cell.param).texel_count(cell.resolution), "grid": grid_figures(fit, cell),
+            "figures": {f: fit_results.summarise([x["figures"][f] for x in fits]) for f in FIGURES},
+            "losses": [x["losses"] for x in fits], "errors": [x["errors"] for x in fits],
+            "maps": [x["texels"] for x in fits]}
 
 
 def results_of(fit: Fit, cells: list, seconds: float) -> dict:
     """The JSON document: the settings, the views, the stated rules, every cell (without
-    its texels)."""
+    its texels), the rankings per budget and figure, the texels-needed table."""
     s = fit.settings
     return {"command": "fit", "settings": {**s.as_dict(), "source": fit.spec},
             "views": {"training": fit.training, "heldout": fit.heldout},
@@ -467,44 +513,18 @@ def results_of(fit: Fit, cells: list, seconds: float) -> dict:
                       "clamp": "texels >= 0 after every step",
                       "preconditioning": "Adam's update x texel solid angle / mean valid texel solid angle",
                       "interval": "95 % t interval over the K fits (mi_envmap.measure.stats.pair_values)",
+                      "steps_to_loss": f"first step whose training loss is below {s.target_loss:g} x step 1's",
+                      "steps_to_error": f"first step after which direction_error_truth is below {s.target_error:g}",
+                      "never": "inf where a fit never reaches it; the cell's value and upper end then inf",
                       "direction_grid": DIRECTION_GRID,
                       "direction_cone_grid": list(DIRECTION_CONE_GRID), "bake_samples": BAKE_SAMPLES,
+                      "direction_refine": DIRECTION_REFINE,
                       "best_map": "argmin over texels >= 0 of the quadrature's squared error against the truth "
-                                  "(scipy lsq_linear, trf + lsmr, unit-norm columns, tol "
-                                  f"{projection.TOLERANCE:g})"},
+                                  "(its normal equations, Jacobi-scaled, dense Cholesky, scipy nnls)"},
             "seconds": seconds,
-            "cells": [{k: v for k, v in c.items() if k != "maps"} for c in cells]}
-
-
-def _csv_text(results: dict) -> str:
-    out = text_io.StringIO()
-    writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(["cell", "param", "preconditioned", "resolution", "texels", "figure", "value", "low", "high"])
-    for c in results["cells"]:
-        for name in FIGURES:
-            e = c["figures"][name]
-            writer.writerow([c["name"], c["param"], c["preconditioned"], c["resolution"], c["texels"], name,
-                             *(report.csv_value(e[x]) for x in ("value", "low", "high"))])
-    return out.getvalue()
-
-
-def _draw_losses(results: dict, target) -> None:
-    """The mean training loss of every cell per step (log scale), band: the K fits' range."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
-    for c in results["cells"]:
-        losses = np.asarray(c["losses"], dtype=np.float64)
-        steps = np.arange(1, losses.shape[1] + 1)
-        line, = ax.plot(steps, losses.mean(axis=0), label=c["name"])
-        ax.fill_between(steps, losses.min(axis=0), losses.max(axis=0), color=line.get_color(), alpha=0.2)
-    ax.set(xlabel="step", ylabel="training loss (MSE)", yscale="log", title="fits: loss per step (band: K fits)")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(target, format="png")
-    plt.close(fig)
+            "cells": [{k: v for k, v in c.items() if k != "maps"} for c in cells],
+            "rankings": fit_results.rank_cells(cells, FIGURES),
+            "texels_needed": fit_results.texels_needed(cells, s.target_error)}
 
 
 def latlong_previews(fit: Fit, cells: list) -> dict:
@@ -516,36 +536,6 @@ def latlong_previews(fit: Fit, cells: list) -> dict:
     return previews
 
 
-def _draw_maps(previews: dict, target) -> None:
-    """The previews one under the other, at one exposure (the truth's 99th percentile
-    maps to white), sRGB."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    white = max(float(np.percentile(previews["truth"], 99.0)), 1e-6)
-    fig, axes = plt.subplots(len(previews), 1, figsize=(4.0, 2.1 * len(previews)), dpi=110, squeeze=False)
-    for ax, (name, texels) in zip(axes[:, 0], previews.items()):
-        ax.imshow(io.linear_to_srgb(texels / white))
-        ax.set_title(name, fontsize=8)
-        ax.axis("off")
-    fig.tight_layout()
-    fig.savefig(target, format="png")
-    plt.close(fig)
-
-
-def write_outputs(results: dict, previews: dict, out) -> dict:
-    """report.json, report.csv, loss_curves.png and maps.png, all or nothing."""
-    from pathlib import Path
-    out = Path(out)
-    text = json.dumps(report.json_ready(results), indent=1, allow_nan=False) + "\n"
-    jobs = [(out / "report.json", lambda tmp: tmp.write_text(text, encoding="utf-8")),
-            (out / "report.csv", lambda tmp: tmp.write_text(_csv_text(results), encoding="utf-8")),
-            (out / "loss_curves.png", lambda tmp: _draw_losses(results, tmp)),
-            (out / "maps.png", lambda tmp: _draw_maps(previews, tmp))]
-    return dict(zip(("json", "csv", "losses", "maps"), io.write_atomic(jobs)))
-
-
 def run(settings: Settings, progress=None) -> dict:
     """Run a fit (see the module docstring): references, every cell's K fits, the outputs.
     ``progress(label)`` is called after each fit. Returns the results (report.json's)."""
@@ -555,8 +545,8 @@ def run(settings: Settings, progress=None) -> dict:
         refs = render_references(fit)
         if progress:
             progress("references")
-        cells = [run_cell(fit, refs, p, pre, progress) for p, pre in fit.cells]
+        cells = [run_cell(fit, refs, cell, progress) for cell in fit.cells]
         results = results_of(fit, cells, time.perf_counter() - began)
-        written = write_outputs(results, latlong_previews(fit, cells), fit.folder.path)
+        written = fit_results.write_outputs(results, latlong_previews(fit, cells), fit.folder.path, FIGURES)
         results["paths"] = {k: str(v) for k, v in written.items()}
     return results

@@ -9,19 +9,22 @@ the solid angles the nodes stand for) the lookup of texels ``x`` (one channel, f
     E(x) = sum_i a_i (L x - f)_i^2 = || A x - b ||^2,   A = diag(sqrt a) L,  b = sqrt(a) f
 
 per channel, which is that quadrature's squared error of the map ``x`` (times 3: the
-quadrature averages the channels, which cancels in every relative figure), and
+quadrature averages the channels, which cancels in every relative figure). The nodes are
+visited once, batch by batch, and only the normal equations of each region are kept
+(:class:`Gram`: ``A^T A``, sparse, texels x texels; ``A^T b``; ``b^T b``), so that
 
+* :meth:`LinearQuadrature.relative_errors`: a map's relative RMS error over the sphere
+  against the source, or against another map of the grid (the best one), is
+  ``x^T A^T A x - 2 b^T A x + b^T b``: a sparse product over the texels, cheap enough
+  to be taken after every step of a fit;
 * :meth:`LinearQuadrature.projection`: the **best map the grid can hold** of the source,
   ``argmin over x >= 0 of E(x)`` (non-negative: the fits clamp their texels to >= 0, so
-  this is the best a fit can reach; ``nonnegative=False`` drops the bound), solved by
-  :func:`scipy.optimize.lsq_linear` (trust-region reflective with LSMR) on A's columns
-  scaled to unit norm, so that texels of every solid angle (1300x apart on a lat-long
-  grid) converge alike. Texels no node reads (outside a disc layout's valid region) are
-  0. Its error is at most that of every other non-negative map of the grid (the bake of
-  the source among them), to the solver's tolerance :data:`TOLERANCE`.
-* :meth:`LinearQuadrature.relative_errors`: a map's relative RMS error over the sphere
-  against the source, or against another map of the grid (the best one), in one sparse
-  product: cheap enough to be taken at every step of a fit.
+  this is the best a fit can reach; ``nonnegative=False`` drops the bound), from the
+  normal equations scaled to a unit diagonal (texels of every solid angle, 1300x apart
+  on a lat-long grid, alike), a dense Cholesky factor and a non-negative least-squares
+  solve (Lawson-Hanson). Texels no node reads (outside a disc layout's valid region) are 0. Its error
+  is at most that of every other non-negative map of the grid (the bake of the source
+  among them), to rounding.
 
 The nodes are those of ``direction_error`` for a map of this grid (its caps depend on the
 grid's texel size), so ``relative_errors(x)["total"]`` is ``direction_error(EnvMap(param,
@@ -40,16 +43,20 @@ import scipy.sparse as sp
 
 from .. import param as params
 from ..errors import InputError
+from ..limits import check_memory
 from ..kernels import is_direction
 from ..maps.differentiable import sparse_matrix
 from ..maps.envmap import EnvMap
 from ..maps.sources import source_function
 from . import directions
 
-__all__ = ["TOLERANCE", "lookup_matrix", "LinearQuadrature", "linear_quadrature"]
+__all__ = ["NNLS_ITERATIONS", "RIDGE", "lookup_matrix", "Gram", "LinearQuadrature", "linear_quadrature"]
 
-#: Relative change of the cost at which :meth:`LinearQuadrature.projection` stops.
-TOLERANCE = 1e-10
+#: Iterations per texel allowed to the bounded solve of :meth:`LinearQuadrature.projection`.
+NNLS_ITERATIONS = 10
+#: Added to the unit diagonal of the scaled normal equations before their factorisation
+#: (a texel read only in a fixed proportion to another would leave them singular).
+RIDGE = 1e-12
 
 
 def lookup_matrix(env: EnvMap, d: mi.Vector3f) -> sp.csr_matrix:
@@ -84,9 +91,40 @@ def lookup_matrix(env: EnvMap, d: mi.Vector3f) -> sp.csr_matrix:
     return (taps @ pad).tocsr()
 
 
+@dataclass(frozen=True)
+class Gram:
+    """The normal equations of one region's nodes: ``A^T A``, ``A^T b`` and ``b^T b``.
+
+    Attributes
+    ----------
+    normal : scipy.sparse.csr_matrix
+        (texels, texels) ``A^T A``, symmetric, >= 0 definite.
+    moment : numpy.ndarray
+        (texels, 3) ``A^T b``.
+    power : numpy.ndarray
+        (3,) ``b^T b`` per channel: the region's integral of the squared radiance, >= 0.
+    """
+
+    normal: sp.csr_matrix
+    moment: np.ndarray
+    power: np.ndarray
+
+    def __add__(self, other: "Gram") -> "Gram":
+        return Gram(self.normal + other.normal, self.moment + other.moment, self.power + other.power)
+
+    def squared_error(self, x: np.ndarray) -> float:
+        """``||A x - b||^2`` summed over the channels, for flat texels ``x`` (texels, 3); >= 0."""
+        return max(float(np.sum(x * (self.normal @ x)) - 2.0 * np.sum(self.moment * x) + self.power.sum()), 0.0)
+
+    def squared_norm(self, x: np.ndarray) -> float:
+        """``||A x||^2`` summed over the channels: the region's integral of the map's squared radiance."""
+        return max(float(np.sum(x * (self.normal @ x))), 0.0)
+
+
 @dataclass(frozen=True, eq=False)
 class LinearQuadrature:
-    """One source's quadrature for the maps of one grid (module docstring).
+    """One source's quadrature for the maps of one grid, as the normal equations of its
+    two regions (module docstring).
 
     Attributes
     ----------
@@ -94,31 +132,29 @@ class LinearQuadrature:
         The parameterization.
     resolution : int
         Its N.
-    matrix : scipy.sparse.csr_matrix
-        A = diag(sqrt(a)) L: (nodes, texels), float64.
-    target : numpy.ndarray
-        b = sqrt(a) f: (nodes, 3), float64, the source's RGB at the nodes.
-    concentrated : numpy.ndarray
-        (nodes,) bool: the node lies in a cone of concentrated light.
+    rest, concentrated : Gram
+        The nodes outside / inside the concentrated cones (the latter empty, all zeros,
+        for a source without cones).
+    has_cones : bool
+        Whether the source has concentrated cones.
     """
 
     param: str
     resolution: int
-    matrix: sp.csr_matrix
-    target: np.ndarray
-    concentrated: np.ndarray
+    rest: Gram
+    concentrated: Gram
+    has_cones: bool
 
     @property
     def shape(self) -> tuple:
         """(faces, H, W, 3): the texel array of a map of this grid."""
         return params.get(self.param).shape(self.resolution) + (3,)
 
-    def lookups(self, texels) -> np.ndarray:
-        """sqrt(a) times the map's lookups at the nodes: (nodes, 3) for texels (faces, H, W, 3)."""
+    def _flat(self, texels) -> np.ndarray:
         x = np.asarray(texels, dtype=np.float64)
         if x.shape != self.shape:
             raise InputError(f"linear quadrature: expected texels of shape {self.shape}, got {x.shape}")
-        return self.matrix @ x.reshape(-1, 3)
+        return x.reshape(-1, 3)
 
     def relative_errors(self, texels, reference=None) -> dict:
         """The map's relative RMS errors over the sphere.
@@ -138,33 +174,49 @@ class LinearQuadrature:
             the concentrated cones, relative to that region's own squared radiance (the
             whole sphere where there are no cones). Each >= 0; NaN for a black reference.
         """
-        target = self.target if reference is None else self.lookups(reference)
-        residual = np.square(self.lookups(texels) - target).sum(axis=1)
-        signal = np.square(target).sum(axis=1)
-        rest = ~self.concentrated if self.concentrated.any() and not self.concentrated.all() else slice(None)
+        x = self._flat(texels)
+        total = self.rest + self.concentrated
+        rest = self.rest if self.has_cones else total
 
-        def ratio(error: float, power: float) -> float:
+        def ratio(gram: Gram) -> float:
+            if reference is None:
+                error, power = gram.squared_error(x), float(gram.power.sum())
+            else:
+                p = self._flat(reference)
+                error, power = gram.squared_norm(x - p), gram.squared_norm(p)
             return math.sqrt(error / power) if power > 0.0 else math.nan
 
-        return {"total": ratio(residual.sum(), signal.sum()), "rest": ratio(residual[rest].sum(), signal[rest].sum())}
+        return {"total": ratio(total), "rest": ratio(rest)}
 
-    def projection(self, nonnegative: bool = True, tolerance: float = TOLERANCE) -> np.ndarray:
+    def projection(self, nonnegative: bool = True) -> np.ndarray:
         """The texels (faces, H, W, 3), float64, of the best map the grid can hold:
         ``argmin E(x)`` over ``x >= 0`` (all x without ``nonnegative``), per channel; 0
-        where no node reads a texel (module docstring)."""
-        from scipy.optimize import lsq_linear
+        where no node reads a texel.
 
-        norms = np.sqrt(np.asarray(self.matrix.multiply(self.matrix).sum(axis=0)).ravel())
-        read = norms > 0.0
-        scaled = (self.matrix[:, read] @ sp.diags(1.0 / norms[read])).tocsr()
-        bounds = (0.0, np.inf) if nonnegative else (-np.inf, np.inf)
+        The normal equations of the texels some node reads, scaled to a unit diagonal
+        (Jacobi: texels of every solid angle alike), are factored ``R^T R`` (dense
+        Cholesky); then ``E`` is ``||R x - y||^2`` up to a constant, which
+        :func:`scipy.optimize.nnls` (Lawson-Hanson's active set, exact for this small
+        dense problem) minimises under the bound, or a triangular solve without it.
+        """
+        from scipy.linalg import cholesky, solve_triangular
+        from scipy.optimize import nnls
+
+        gram = self.rest + self.concentrated
+        diagonal = gram.normal.diagonal()
+        read = diagonal > 0.0
+        count = int(read.sum())
+        check_memory(3.0 * 8.0 * count * count, f"the best map of a {self.param} grid of {count} texels")
+        scale = 1.0 / np.sqrt(diagonal[read])
+        normal = gram.normal[read][:, read].toarray() * scale[:, None] * scale[None, :]
+        factor = cholesky(normal + RIDGE * np.eye(count), lower=False)
+        y = solve_triangular(factor, gram.moment[read] * scale[:, None], trans="T")
         texels = np.zeros((read.size, 3))
         for c in range(3):
-            solved = lsq_linear(scaled, self.target[:, c], bounds=bounds, lsq_solver="lsmr", tol=tolerance)
-            texels[read, c] = solved.x / norms[read]
-        if nonnegative:
-            texels = np.maximum(texels, 0.0)
-        return texels.reshape(self.shape)
+            solved = nnls(factor, y[:, c], maxiter=NNLS_ITERATIONS * count)[0] if nonnegative else \
+                solve_triangular(factor, y[:, c])
+            texels[read, c] = solved * scale
+        return np.maximum(texels, 0.0).reshape(self.shape) if nonnegative else texels.reshape(self.shape)
 
 
 def linear_quadrature(source, param: str, resolution: int, grid: int = directions.DEFAULT_GRID,
@@ -187,7 +239,8 @@ def linear_quadrature(source, param: str, resolution: int, grid: int = direction
     Returns
     -------
     LinearQuadrature
-        Its nodes of positive weight only.
+        The normal equations of its two regions, accumulated batch by batch (the nodes
+        are not kept).
     """
     for what, n in (("grid", grid), ("cone grid", cone_grid[0]), ("cone grid", cone_grid[1]), ("refine", refine)):
         if isinstance(n, bool) or int(n) != n or n < 1:
@@ -195,7 +248,9 @@ def linear_quadrature(source, param: str, resolution: int, grid: int = direction
     name = params.get(param).name
     empty = EnvMap(name, np.zeros(params.get(name).shape(resolution) + (3,), dtype=np.float32))
     exact = source_function(source)
-    rows, targets, regions = [], [], []
+    count = int(np.prod(empty.shape))
+    zero = Gram(sp.csr_matrix((count, count)), np.zeros((count, 3)), np.zeros(3))
+    grams = {"rest": zero, "concentrated": zero}
 
     def visit(region: str, d: mi.Vector3f, weight: np.ndarray) -> None:
         keep = weight > 0.0
@@ -203,11 +258,10 @@ def linear_quadrature(source, param: str, resolution: int, grid: int = direction
             return
         root = np.sqrt(weight[keep])
         kept = mi.Vector3f(*(mi.Float(np.array(c, dtype=np.float32)[keep]) for c in d))
-        rows.append(sp.diags(root) @ lookup_matrix(empty, kept))
-        targets.append(root[:, None] * np.array(exact(kept), dtype=np.float64).T)
-        regions.append(np.full(root.size, region == "concentrated"))
+        a = (sp.diags(root) @ lookup_matrix(empty, kept)).tocsr()
+        b = root[:, None] * np.array(exact(kept), dtype=np.float64).T
+        grams[region] = grams[region] + Gram((a.T @ a).tocsr(), a.T @ b, np.square(b).sum(axis=0))
 
-    directions.visit_nodes(visit, empty, directions.cones_of(source, cones), int(grid),
-                           (int(cone_grid[0]), int(cone_grid[1])), int(refine))
-    return LinearQuadrature(name, int(resolution), sp.vstack(rows, format="csr"), np.concatenate(targets),
-                            np.concatenate(regions))
+    cones = directions.cones_of(source, cones)
+    directions.visit_nodes(visit, empty, cones, int(grid), (int(cone_grid[0]), int(cone_grid[1])), int(refine))
+    return LinearQuadrature(name, int(resolution), grams["rest"], grams["concentrated"], bool(cones))
