@@ -24,6 +24,8 @@
 6. Steps to reach a target (inf when never; the cell's value inf then), rankings with ties
    (6b: cells whose fits do not separate share a group; a cell that never reaches a step
    target is named apart), and the texels-needed table (6c: the smallest budget below E).
+7. Preconditioning (Adam's update x solid angle / mean): lat-long's preconditioned fit
+   parts from its plain one (control), equal-area's is the same fit.
 """
 
 from __future__ import annotations
@@ -302,3 +304,31 @@ def test_6c_texels_needed_reads_the_smallest_budget_below_e():
     assert rows["a"]["fit"] == {"budget": 8, "texels": 384} and rows["a"]["grid"] == {"budget": 4, "texels": 96}
     assert rows["b"]["fit"] is None and rows["b"]["grid"] is None  # control: no budget gets b below 0.4
     assert rows["b"]["fit_mean"] is None and rows["a"]["fit_mean"]["budget"] == 8
+
+
+@pytest.fixture(scope="module")
+def two_grid_fit(tmp_path_factory):
+    """A prepared fit of the mirror sphere at one budget on the lat-long and the equal-area
+    grids (truth builtin:test), with fit 0's references."""
+    folder = tmp_path_factory.mktemp("fit2")
+    settings = fit.Settings(scene=f"{SCENES}/mirror_sphere.xml", out=str(folder / "out"), params=("latlong", "equiarea"),
+                            res=(3,), views=4, holdout=1, steps=6, spp=2, ref_spp=16, eval_spp=2, seeds=2, width=12,
+                            height=12, source="builtin:test")
+    prepared = fit.prepare(settings)
+    with prepared.folder:
+        refs = fit.render_references(prepared)[0]
+    return prepared, refs
+
+
+@pytest.mark.parametrize("name, differ", [("latlong", True), ("equiarea", False)])
+def test_7_preconditioned_and_plain_differ_on_latlong_and_agree_on_equal_area(two_grid_fit, name, differ):
+    """Preconditioning scales Adam's update per texel by its solid angle over the mean: on
+    lat-long (solid angles unequal) the fits part, on equal-area (all alike) they are the
+    same fit; the control is the lat-long case."""
+    prepared, refs = two_grid_fit
+    n = prepared.resolutions[3][name]
+    plain, pre = fit.Cell(name, 3, n, False), fit.Cell(name, 3, n, True)
+    results = [fit.run_fit(prepared, refs, fit.fit_scene(prepared, c), c, 0)["texels"] for c in (plain, pre)]
+    valid = params.get(name).texel_solid_angles(n) > 0
+    change = np.abs(results[1] - results[0])[valid].max() / np.abs(results[0][valid]).max()
+    assert (change > 0.05) if differ else (change < 1e-3), change

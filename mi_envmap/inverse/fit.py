@@ -18,10 +18,12 @@ Given a Mitsuba scene with an environment:
   view's gradient accumulated before the step; after each step the texels are clamped to
   >= 0. Learning rate at step t of S: ``lr * start * (FLOOR + (1 - FLOOR) * (1 + cos(pi
   t / S)) / 2)`` (:func:`learning_rate`; ``start`` the constant, so ``lr`` is relative
-  to the radiance). Preconditioned: Adam's update of each texel is scaled by its solid
-  angle over the mean solid angle of the valid texels (:func:`step_weights`), so that a
-  texel moves by its share of the sphere instead of by the same radiance step as every
-  other. K = ``seeds`` independent fits per cell, fit k with the same render seeds in
+  to the radiance). Preconditioned: Adam's *update* of each texel is scaled by its solid
+  angle over the mean solid angle of the valid texels (:func:`step_weights`). Adam divides
+  each texel's gradient by its running RMS, so the gradient's own solid-angle scale (a
+  texel's share of every pixel) is gone and scaling the gradient would change nothing;
+  scaling the update puts back the solid-angle scale plain gradient descent has, at the
+  same mean step (equal-area maps: the plain fit). K = ``seeds`` independent fits per cell, fit k with the same render seeds in
   every cell (common random numbers).
 
 **Figures** per fit, then their mean over the K fits with a 95 % t interval
@@ -511,7 +513,8 @@ def results_of(fit: Fit, cells: list, seconds: float) -> dict:
             "rules": {"start": "constant: the training references' mean pixel value",
                       "schedule": f"lr * start * ({FLOOR} + {1 - FLOOR} * (1 + cos(pi t / S)) / 2)",
                       "clamp": "texels >= 0 after every step",
-                      "preconditioning": "Adam's update x texel solid angle / mean valid texel solid angle",
+                      "preconditioning": "Adam's update (not its gradient, whose scale Adam removes) x texel "
+                                         "solid angle / mean valid texel solid angle, then the clamp",
                       "interval": "95 % t interval over the K fits (mi_envmap.measure.stats.pair_values)",
                       "steps_to_loss": f"first step whose training loss is below {s.target_loss:g} x step 1's",
                       "steps_to_error": f"first step after which direction_error_truth is below {s.target_error:g}",
