@@ -21,6 +21,7 @@
    very grid, that map (error ~0; control: 0.9 x it reads 0.1); 5b: of a finer map file,
    no worse than the bake (and any other map of the grid worse); 5c: the linear
    quadrature's errors are direction_error's (total, and the rest outside a sun's cones).
+   5d: with a sun, the best map of the rest is best outside the cones, not over the sphere.
 6. Steps to reach a target (inf when never; the cell's value inf then), rankings with ties
    (6b: cells whose fits do not separate share a group; a cell that never reaches a step
    target is named apart), and the texels-needed table (6c: the smallest budget below E).
@@ -189,7 +190,8 @@ def test_3b_two_disjoint_seed_sets_agree_within_their_intervals(tmp_path):
         for name in set(fit.FIGURES) - {"seconds_per_step"}:  # wall time is the machine's, not the fit's
             a, b = figures[name], second[cell][name]
             assert a["low"] <= b["high"] and b["low"] <= a["high"], (cell, name, a, b)
-            assert a["fits"] != b["fits"]  # control: the seed sets are disjoint, the fits differ
+            if not name.startswith("steps_to"):  # step counts are integers, often alike
+                assert a["fits"] != b["fits"]  # control: the seed sets are disjoint, the fits differ
 
 
 def _no_shapes_scene(tmp_path):
@@ -207,6 +209,7 @@ def _no_shapes_scene(tmp_path):
     (["--steps", "0"], "--steps"),
     (["--res", "100000", "--params", "latlong"], "latlong cannot hold"),
     (["--views", "2", "--holdout", "2"], "no training view"),
+    (["--res", "4", "2", "4"], "--res: 4 given twice"),
     ("no shapes", "no shapes"),
 ])
 def test_4_bad_input_is_one_line_and_status_2(capsys, tmp_path, case, pattern):
@@ -273,9 +276,9 @@ def test_5c_the_linear_quadrature_is_direction_errors(source):
 
 
 def _cell(name, budget, texels, values, best=0.1, preconditioned=False):
-    figures = {f: fit_results.summarise(values) for f in ("direction_error_truth", "steps_to_error")}
+    figures = {f: fit_results.summarise(values) for f in ("direction_error_truth", "direction_error_truth_rest")}
     return {"name": f"{name}@{budget}", "param": name, "budget": budget, "preconditioned": preconditioned,
-            "texels": texels, "figures": figures, "grid": {"best": {"total": best}}}
+            "texels": texels, "figures": figures, "grid": {"best": {"total": best, "rest": best}}}
 
 
 def test_6_steps_to_a_target_and_never():
@@ -332,3 +335,12 @@ def test_7_preconditioned_and_plain_differ_on_latlong_and_agree_on_equal_area(tw
     valid = params.get(name).texel_solid_angles(n) > 0
     change = np.abs(results[1] - results[0])[valid].max() / np.abs(results[0][valid]).max()
     assert (change > 0.05) if differ else (change < 1e-3), change
+
+
+def test_5d_the_best_map_of_the_rest_is_best_outside_the_sun():
+    """With a sun, the projection over the rest beats the sphere's best map on the rest
+    figure, and loses to it over the sphere (each is best for its own region)."""
+    quadrature = projection.linear_quadrature(load_source("builtin:test"), "cube", 4, grid=64, cone_grid=(16, 32))
+    whole, rest = (quadrature.relative_errors(quadrature.projection(region=r)) for r in ("total", "rest"))
+    assert rest["rest"] < 0.9 * whole["rest"]
+    assert whole["total"] < rest["total"]

@@ -44,19 +44,22 @@ Given a Mitsuba scene with an environment:
   (:meth:`mi_envmap.measure.projection.LinearQuadrature.projection`; a bake of a map
   file blurs it: a cube map baked into its own grid is not that map), on the truth's
   nodes and relative to the best map's squared radiance: what the fit failed to find,
-  apart from what the grid cannot store. Each cell's ``grid`` entry holds that best
+  apart from what the grid cannot store; ``_rest`` against the best map for the rest
+  (the projection over the nodes outside the cones only: the sphere's best map spreads
+  a sun's power into the texels around it). Each cell's ``grid`` entry holds that best
   map's own error against the truth (the floor no fit of the grid goes below) and, for
   comparison, the exact bake's (:func:`mi_envmap.maps.envmap.bake`, :data:`BAKE_SAMPLES`
   strata per texel axis);
 * ``steps_to_loss``: the first step whose training loss is below ``target_loss`` times
   the first step's; ``steps_to_error``: the first step after which the map's
-  ``direction_error_truth`` (taken after every step, :meth:`LinearQuadrature.relative_errors
+  ``direction_error_truth_rest`` (concentrated light apart; taken after every step, :meth:`LinearQuadrature.relative_errors
   <mi_envmap.measure.projection.LinearQuadrature.relative_errors>`) is below
   ``target_error``; inf where a fit never gets there (:func:`mi_envmap.inverse.fit_results.summarise`);
 * ``seconds_per_step``: the median wall time of a step after the first (which compiles).
 
 Per budget and figure the cells are ranked with ties (:func:`mi_envmap.inverse.fit_results.rank_cells`),
 and the table "texels needed to recover the environment to error E" (E = ``target_error``,
+on ``direction_error_truth_rest``: a sun of a few texels is no grid's to hold at these budgets;
 :func:`mi_envmap.inverse.fit_results.texels_needed`) reads the budgets. :func:`run` writes
 ``report.json`` (settings, rules, per cell its figures with intervals and every fit's
 values and curves, the rankings, the table), ``report.csv`` (one row per cell and figure),
@@ -142,6 +145,9 @@ class Settings:
     source: str | None = None
     force: bool = False
     variant: str | None = None
+
+    def __post_init__(self):
+        self.res = (self.res,) if isinstance(self.res, int) else tuple(self.res)  # one budget, or several
 
     def as_dict(self):
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
@@ -393,7 +399,7 @@ def run_fit(fit: Fit, refs: np.ndarray, loaded, cell: Cell, k: int) -> dict:
     """Fit ``k`` of ``cell`` to its references ``refs`` in ``loaded`` (:func:`fit_scene`'s,
     its texels set anew): ``{"texels", "losses", "errors", "seconds"}``: the final texels
     (faces, H, W, 3) >= 0; per step, the training loss (before the step), the map's
-    relative direction error against the truth (after it) and its wall seconds."""
+    ``direction_error_truth_rest`` (after it: concentrated light apart) and its wall seconds."""
     s = fit.settings
     scene, found = loaded
     start = float(refs[fit.training].mean())
@@ -424,7 +430,7 @@ def run_fit(fit: Fit, refs: np.ndarray, loaded, cell: Cell, k: int) -> dict:
         found.update(opt)
         losses.append(loss)
         seconds.append(time.perf_counter() - began)
-        errors.append(quadrature.relative_errors(np.array(opt["data"], dtype=np.float64))["total"])
+        errors.append(quadrature.relative_errors(np.array(opt["data"], dtype=np.float64))["rest"])
     texels = np.array(found["data"], dtype=np.float32)
     found["data"] = mi.TensorXf(texels)  # detached: the figures' renders record no derivatives
     found.update()
@@ -433,15 +439,16 @@ def run_fit(fit: Fit, refs: np.ndarray, loaded, cell: Cell, k: int) -> dict:
 
 
 # ---------------------------------------------------------------------- figures
-def best_map(fit: Fit, p: str, resolution: int) -> tuple[projection.LinearQuadrature, np.ndarray]:
-    """The truth's quadrature for p's grid at ``resolution`` and the best map that grid
-    can hold (its non-negative projection), once per grid."""
+def best_map(fit: Fit, p: str, resolution: int) -> tuple[projection.LinearQuadrature, dict]:
+    """The truth's quadrature for p's grid at ``resolution`` and the best maps that grid
+    can hold (its non-negative projections: region 'total' -> texels over the sphere,
+    'rest' outside the concentrated cones), once per grid."""
     if (p, resolution) not in fit.grids:
         cones = directions.bright_cones(fit.source) if isinstance(fit.source, EnvMap) else None
         quadrature = projection.linear_quadrature(fit.source, p, resolution, grid=DIRECTION_GRID,
                                                   cone_grid=DIRECTION_CONE_GRID, refine=DIRECTION_REFINE,
                                                   cones=cones or None)
-        fit.grids[p, resolution] = (quadrature, quadrature.projection())
+        fit.grids[p, resolution] = (quadrature, {r: quadrature.projection(region=r) for r in ("total", "rest")})
     return fit.grids[p, resolution]
 
 
@@ -450,7 +457,8 @@ def grid_figures(fit: Fit, cell: Cell) -> dict:
     best map and of the exact bake of the truth, against the truth."""
     quadrature, best = best_map(fit, cell.param, cell.resolution)
     baked = bake(fit.source, cell.param, cell.resolution, samples=BAKE_SAMPLES).texels
-    return {"best": quadrature.relative_errors(best), "bake": quadrature.relative_errors(baked)}
+    return {"best": {r: quadrature.relative_errors(best[r])[r] for r in best},
+            "bake": quadrature.relative_errors(baked)}
 
 
 def image_error(fit: Fit, refs: np.ndarray, scene, views, k: int) -> float:
@@ -479,7 +487,8 @@ def fit_figures(fit: Fit, refs: np.ndarray, loaded, cell: Cell, result: dict, k:
     figures = {"image_mse_train": image_error(fit, refs, scene, fit.training, k),
                "image_mse_heldout": image_error(fit, refs, scene, fit.heldout, k),
                **_relative_errors("direction_error_truth", quadrature.relative_errors(result["texels"])),
-               **_relative_errors("direction_error_bake", quadrature.relative_errors(result["texels"], best)),
+               "direction_error_bake": quadrature.relative_errors(result["texels"], best["total"])["total"],
+               "direction_error_bake_rest": quadrature.relative_errors(result["texels"], best["rest"])["rest"],
                "steps_to_loss": fit_results.first_below(result["losses"], s.target_loss * result["losses"][0]),
                "steps_to_error": fit_results.first_below(result["errors"], s.target_error),
                "seconds_per_step": float(np.median(later))}
@@ -517,7 +526,8 @@ def results_of(fit: Fit, cells: list, seconds: float) -> dict:
                                          "solid angle / mean valid texel solid angle, then the clamp",
                       "interval": "95 % t interval over the K fits (mi_envmap.measure.stats.pair_values)",
                       "steps_to_loss": f"first step whose training loss is below {s.target_loss:g} x step 1's",
-                      "steps_to_error": f"first step after which direction_error_truth is below {s.target_error:g}",
+                      "steps_to_error": f"first step after which direction_error_truth_rest is below "
+                                        f"{s.target_error:g}",
                       "never": "inf where a fit never reaches it; the cell's value and upper end then inf",
                       "direction_grid": DIRECTION_GRID,
                       "direction_cone_grid": list(DIRECTION_CONE_GRID), "bake_samples": BAKE_SAMPLES,

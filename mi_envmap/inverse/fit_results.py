@@ -17,9 +17,10 @@ against fit.
   Holm's correction), as compare ranks its configurations; cells with a fit that never
   reached a step target are left out of that figure's ranking and named after it.
 * :func:`texels_needed`: per parameterization (and preconditioning), the smallest budget
-  of the run whose ``direction_error_truth`` interval lies wholly below the target E, the
+  of the run whose ``direction_error_truth_rest`` (concentrated light apart: a sun of a
+  few texels is no coarse grid's to hold) interval lies wholly below the target E, the
   smallest whose mean does, and the smallest whose grid can hold the truth to E at all
-  (its best map's error below E).
+  (its best map's error outside the cones below E).
 """
 
 from __future__ import annotations
@@ -114,8 +115,8 @@ def texels_needed(cells: list, target: float) -> dict:
     rows = []
     for key in dict.fromkeys((c["param"], c["preconditioned"]) for c in cells):
         mine = sorted((c for c in cells if (c["param"], c["preconditioned"]) == key), key=lambda c: c["texels"])
-        error = [dict(budget=c["budget"], texels=c["texels"], e=c["figures"]["direction_error_truth"],
-                      best=c["grid"]["best"]["total"]) for c in mine]
+        error = [dict(budget=c["budget"], texels=c["texels"], e=c["figures"]["direction_error_truth_rest"],
+                      best=c["grid"]["best"]["rest"]) for c in mine]
         rows.append({"param": key[0], "preconditioned": key[1],
                      "fit": _first(error, lambda r: r["e"]["high"] < target),
                      "fit_mean": _first(error, lambda r: r["e"]["value"] < target),
@@ -278,16 +279,19 @@ def _texels_needed_html(table: dict) -> str:
     rows = "".join(f"<tr><td class='row'>{html.escape(r['param'])}{' preconditioned' if r['preconditioned'] else ''}"
                    f"</td>{entry(r['fit'])}{entry(r['fit_mean'])}{entry(r['grid'])}</tr>" for r in table["rows"])
     return (f"<h2>Texels needed to recover the environment to error E = {_short(table['target'])}</h2>"
-            "<p>The smallest budget of this run (stored texels) at which the fits' direction_error_truth lies "
-            "below E: its whole 95 % interval, its mean only; and at which the grid can hold the truth to E at "
-            "all (its best map's error). '&gt;': no budget of the run.</p>"
+            "<p>The smallest budget of this run (stored texels) at which the fits' direction_error_truth_rest "
+            "(concentrated light apart) lies below E: its whole 95 % interval, its mean only; and at which the "
+            "grid can hold the truth to E at all (its best map's error outside the cones). '&gt;': no budget of "
+            "the run.</p>"
             "<table><tr><th class='row'>parameterization</th><th>fits (interval)</th><th>fits (mean)</th>"
             f"<th>best map of the grid</th></tr>{rows}</table>")
 
 
 def _grid_table(results: dict) -> str:
-    rows = "".join(f"<tr><td class='row'>{html.escape(c['name'])}</td><td>{_short(c['grid']['best']['total'])}</td>"
-                   f"<td>{_short(c['grid']['bake']['total'])}</td></tr>" for c in results["cells"])
+    rows = "".join(f"<tr><td class='row'>{html.escape(c['name'])}</td>"
+                   + "".join(f"<td>{_short(c['grid'][m][r])}</td>" for m in ("best", "bake") for r in ("total", "rest"))
+                   + "</tr>" for c in results["cells"])
     return ("<h2>What each grid can hold</h2><p>Relative direction error against the truth of the grid's best "
             "map (the non-negative least-squares projection: no fit of the grid goes below it) and of the exact "
-            "bake.</p><table><tr><th class='row'>cell</th><th>best map</th><th>bake</th></tr>" f"{rows}</table>")
+            "bake, over the sphere and outside the concentrated cones.</p><table><tr><th class='row'>cell</th>"
+            "<th>best map</th><th>best map, rest</th><th>bake</th><th>bake, rest</th></tr>" f"{rows}</table>")

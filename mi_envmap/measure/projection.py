@@ -18,7 +18,7 @@ visited once, batch by batch, and only the normal equations of each region are k
   ``x^T A^T A x - 2 b^T A x + b^T b``: a sparse product over the texels, cheap enough
   to be taken after every step of a fit;
 * :meth:`LinearQuadrature.projection`: the **best map the grid can hold** of the source,
-  ``argmin over x >= 0 of E(x)`` (non-negative: the fits clamp their texels to >= 0, so
+  ``argmin over x >= 0 of E(x)`` (over the sphere, or over the rest only) (non-negative: the fits clamp their texels to >= 0, so
   this is the best a fit can reach; ``nonnegative=False`` drops the bound), from the
   normal equations scaled to a unit diagonal (texels of every solid angle, 1300x apart
   on a lat-long grid, alike), a dense Cholesky factor and a non-negative least-squares
@@ -42,7 +42,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .. import param as params
-from ..errors import InputError
+from ..errors import InputError, unknown_choice
 from ..limits import check_memory
 from ..kernels import is_direction
 from ..maps.differentiable import sparse_matrix
@@ -188,10 +188,14 @@ class LinearQuadrature:
 
         return {"total": ratio(total), "rest": ratio(rest)}
 
-    def projection(self, nonnegative: bool = True) -> np.ndarray:
+    def projection(self, nonnegative: bool = True, region: str = "total") -> np.ndarray:
         """The texels (faces, H, W, 3), float64, of the best map the grid can hold:
         ``argmin E(x)`` over ``x >= 0`` (all x without ``nonnegative``), per channel; 0
-        where no node reads a texel.
+        where no node of the region reads a texel. ``region`` 'total' (the whole sphere)
+        or 'rest' (outside the concentrated cones: the best map for the ``rest``
+        figure, which the total's best map is not where a sun's power, spread by the
+        bilinear lookup, leaks into the texels around it; the whole sphere where there
+        are no cones).
 
         The normal equations of the texels some node reads, scaled to a unit diagonal
         (Jacobi: texels of every solid angle alike), are factored ``R^T R`` (dense
@@ -202,7 +206,9 @@ class LinearQuadrature:
         from scipy.linalg import cholesky, solve_triangular
         from scipy.optimize import nnls
 
-        gram = self.rest + self.concentrated
+        if region not in ("total", "rest"):
+            raise InputError(unknown_choice("projection region", region, ("total", "rest")))
+        gram = self.rest if region == "rest" and self.has_cones else self.rest + self.concentrated
         diagonal = gram.normal.diagonal()
         read = diagonal > 0.0
         count = int(read.sum())
