@@ -146,15 +146,15 @@ def _pyplot():
 
 
 def draw_curves(results: dict, target) -> None:
-    """loss_curves.png: per budget (columns), the mean training loss and the mean relative
-    direction error against the truth of every cell per step (rows; log scale), band:
-    the K fits' range."""
+    """loss_curves.png: per budget (columns), the mean training loss and the mean
+    ``direction_error_truth_rest`` of every cell per step (rows; log scale), band: the K
+    fits' range (min to max)."""
     plt = _pyplot()
     budgets = list(dict.fromkeys(c["budget"] for c in results["cells"]))
     fig, axes = plt.subplots(2, len(budgets), figsize=(6.5 * len(budgets), 8), dpi=100, squeeze=False)
     for col, budget in enumerate(budgets):
         for row, (key, label) in enumerate((("losses", "training loss (MSE)"),
-                                            ("errors", "direction error vs truth (relative)"))):
+                                            ("errors", "direction_error_truth_rest"))):
             ax = axes[row, col]
             for c in (c for c in results["cells"] if c["budget"] == budget):
                 curves = np.asarray(c[key], dtype=np.float64)
