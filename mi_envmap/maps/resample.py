@@ -27,6 +27,14 @@ source into a small target) skips the passes: every texel puts its power at its 
 as about three in four of its texels would anyway (its strata's taps meet at most four texels
 each); the bake error against a converged bake stayed the same to two digits
 (``bench/bake.py --part error``), and the time is one kernel over the source's texels.
+One with :data:`PUSH_TEXELS_PER_STRATUM` texels per stratum or more, into a target without a
+disc, is pushed (:mod:`mi_envmap.maps.push`: each texel, or 2 x 2 block of texels that agree,
+puts its power into the texels its footprint overlaps, in one kernel): the passes would read
+each of its texels twice and meet fewer than half of them (cube N = 32 from a 1024 x 512
+panorama: 39 % of its texels met no stratum). Against a converged bake the push's error is
+smaller (relative RMS on four panoramas at cube N = 32: 1.2e-3 to 2.5e-2, the passes' 1.5e-2
+to 1.9e-1); near a disc's rim, where the map's Jacobian changes fast, it was not (angular,
+paraboloid at N = 64), so discs keep the passes.
 
 A target texel's radiance is the power it received over its exact solid angle, so the power
 of the result is the source's to float rounding, whatever ``samples``; as ``samples`` grows
@@ -55,10 +63,13 @@ import mitsuba as mi
 import numpy as np
 from scipy import ndimage
 
+from ..kernels import opaque_uint32
 from ..param.base import Parameterization
+from .area_filter import texel_boxes
+from .push import carriers_of, push
 
 __all__ = ["RECEIVER_FRACTION", "REFERENCE_FACTOR", "PowerGrid", "resample_map", "source_level", "padded_owners",
-           "bake_error", "LEVEL_TEXELS_PER_STRATUM"]
+           "bake_error", "LEVEL_TEXELS_PER_STRATUM", "PUSH_TEXELS_PER_STRATUM"]
 
 #: A target texel with less of its area on the valid region than this pools its power with
 #: the nearest texel that has more.
@@ -67,6 +78,9 @@ RECEIVER_FRACTION = 0.5
 #: that a bright texel spreads over at most about a quarter of a stratum across; a texel that
 #: no stratum meets lands at its centre).
 LEVEL_TEXELS_PER_STRATUM = 16
+#: A source level with at least this many texels per stratum of the bake (and fewer than
+#: LEVEL_TEXELS_PER_STRATUM) is pushed into a target without a disc (module docstring).
+PUSH_TEXELS_PER_STRATUM = 4
 #: How the strata add into the source entries they meet: plain atomics (on the CPU backend
 #: measured faster than a per-thread copy, Expand, or a reduction within a packet, Local).
 _SCATTER_MODE = dr.ReduceMode.Direct
@@ -120,12 +134,17 @@ class PowerGrid:
         self.param = p
         self.shape = p.shape(resolution)
         self._slot, self._per_power = _receivers(p, resolution)
+        self._jit_shape = opaque_uint32(*self.shape[1:])  # one splat kernel for every size
         # per texel four float64 (RGB, the fourth unused): one packet scatter adds a colour
         self._power = dr.zeros(mi.Float64, 4 * dr.width(self._slot))
 
     def _texel(self, d_map: mi.Vector3f) -> mi.UInt32:
         face, uv = self.param.direction_to_map(d_map)
-        return self.param.texel_at(face, uv, self.shape[1:])
+        return self.param.texel_at(face, uv, self._jit_shape)
+
+    def slot_of_map(self, face: mi.UInt32, uv: mi.Point2f) -> mi.UInt32:
+        """The receiving texel (flat index) that collects the power at map coordinates (face, uv)."""
+        return dr.gather(mi.UInt32, self._slot, self.param.texel_at(face, uv, self._jit_shape))
 
     def slot_of(self, d_map: mi.Vector3f) -> mi.UInt32:
         """The receiving texel (flat index) that collects the power of map-frame directions."""
@@ -239,33 +258,27 @@ def _over_target_strata(p: Parameterization, resolution: int, samples: int, to_s
     ``per_stratum(d, omega)``: ``d`` the stratum centre's direction in the source's map frame,
     ``omega`` its solid angle (the Jacobian times the stratum's uv area, 0 off the valid
     region). ``per_stratum`` returns a Color3f, or None for a pass of side effects only."""
-    faces, h, w = p.shape(resolution)
-    ub, vb = p.texel_bounds((h, w))
-    texels = faces * h * w
-    # a small target splits each texel's rows of strata over several lanes, so that it
-    # fills every thread (the CPU backend gives a thread blocks of lanes)
-    split = min(samples, -(-MIN_LANES // texels))
+    texels = p.texel_count(resolution)
+    # a small target splits each texel's strata over several lanes, so that it fills every
+    # thread (the CPU backend gives a thread blocks of lanes); sizes are opaque and one
+    # stratum is traced, so that one kernel serves every grid and its tracing is short
+    split = min(samples * samples, -(-MIN_LANES // texels))
+    jit_s, jit_strata, jit_split = opaque_uint32(samples, samples * samples, split)
     lane = dr.arange(mi.UInt32, texels * split)
-    idx = lane // split
-    face, row, col = idx // (h * w), (idx // w) % h, idx % w
-    u0, du = dr.gather(mi.Float, mi.Float(ub[:-1]), col), dr.gather(mi.Float, mi.Float(np.diff(ub)), col)
-    v0, dv = dr.gather(mi.Float, mi.Float(vb[:-1]), row), dr.gather(mi.Float, mi.Float(np.diff(vb)), row)
-    inv_s = 1.0 / samples
-    cell = du * dv * (inv_s * inv_s)
+    idx = lane // jit_split
+    face, (u0, du), (v0, dv) = texel_boxes(p, resolution, idx)
+    inv_s = dr.rcp(mi.Float(jit_s))
+    cell = du * dv * dr.square(inv_s)
 
-    def row_of_strata(b, acc):
-        # one symbolic iteration per row of strata, the row itself unrolled
-        v = v0 + (mi.Float(b) + 0.5) * inv_s * dv
-        for a in range(samples):
-            uv = mi.Point2f(u0 + (a + 0.5) * inv_s * du, v)
-            omega = dr.select(p.valid(face, uv), p.jacobian(face, uv), 0.0) * cell
-            value = per_stratum(_rotate(to_source, p.map_to_direction(face, uv)), omega)
-            if value is not None:
-                acc = acc + value
-        return b + split, acc
+    def stratum(k, acc):
+        b = k // jit_s
+        uv = mi.Point2f(u0 + (mi.Float(k - b * jit_s) + 0.5) * inv_s * du, v0 + (mi.Float(b) + 0.5) * inv_s * dv)
+        omega = dr.select(p.valid(face, uv), p.jacobian(face, uv), 0.0) * cell
+        value = per_stratum(_rotate(to_source, p.map_to_direction(face, uv)), omega)
+        return k + jit_split, (acc if value is None else acc + value)
 
-    _, acc = dr.while_loop(state=(lane - idx * split, dr.zeros(mi.Color3f, dr.width(lane))),
-                           cond=lambda b, acc: b < samples, body=row_of_strata)
+    _, acc = dr.while_loop(state=(lane - idx * jit_split, dr.zeros(mi.Color3f, dr.width(lane))),
+                           cond=lambda k, acc: k < jit_strata, body=stratum)
     if split == 1:
         return acc
     dr.eval(acc)  # one kernel for the three channels, then their sums per texel
@@ -311,12 +324,24 @@ def resample_map(env, p: Parameterization, resolution: int, samples: int, to_tar
         the source's to float rounding.
     """
     src = source_level(env, p, resolution, samples)
-    prepared = _prepared(src)
     grid = PowerGrid(p, resolution)
-    if src.texel_count >= LEVEL_TEXELS_PER_STRATUM * p.texel_count(resolution) * samples * samples:
+    strata = p.texel_count(resolution) * samples * samples
+    if src.texel_count >= LEVEL_TEXELS_PER_STRATUM * strata:
         # far finer than the strata: every texel at its centre (module docstring)
+        prepared = _prepared(src)
         grid.add(_rotate(to_target, prepared.centre), prepared.power)
         return grid.radiance()
+    if src.texel_count >= PUSH_TEXELS_PER_STRATUM * strata and p.invalid_region is None:
+        push(grid, carriers_of(src), p, resolution, to_target, filter)
+    else:
+        _pull(grid, src, resolution, samples, to_target, filter)
+    return grid.radiance()
+
+
+def _pull(grid: PowerGrid, src, resolution: int, samples: int, to_target, filter: str) -> None:
+    """Steps 1-4 of the module docstring: EnvMap ``src``'s power into ``grid`` over the strata."""
+    p = grid.param
+    prepared = _prepared(src)
     to_source = None if to_target is None else to_target.inverse()
     taps = _SourceTaps(src, filter)
     met_entry = dr.zeros(mi.Float, dr.width(prepared.owner_tally) + 1)  # pass one, per padded entry; the spare
@@ -345,11 +370,13 @@ def resample_map(env, p: Parameterization, resolution: int, samples: int, to_tar
             value += mi.Color3f(tap.x, tap.y, tap.z) * (weight * stratum_omega)
         return value
 
+    # a texel that no stratum met puts its power at its centre; only those are splatted (a
+    # share of the texels that falls from 39 % at cube N = 32 to 2 % at 256)
+    missed = dr.compress(prepared.lit & (dr.gather(mi.Float, met_entry, prepared.tally) <= 0.0))
     grid.add_per_texel(_over_target_strata(p, resolution, samples, to_source, share))
-    # a texel that no stratum met puts its power at its centre
-    missed = prepared.lit & (dr.gather(mi.Float, met_entry, prepared.tally) <= 0.0)
-    grid.add(_rotate(to_target, prepared.centre), prepared.power, missed)
-    return grid.radiance()
+    if dr.width(missed) > 0:  # (Dr.Jit aborts on some operations over empty arrays)
+        grid.add(_rotate(to_target, dr.gather(mi.Vector3f, prepared.centre, missed)),
+                 dr.gather(mi.Color3f, prepared.power, missed))
 
 
 #: The converged bake a bake is checked against has this many times its strata per axis.
