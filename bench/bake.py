@@ -1,5 +1,6 @@
 """Bake benchmark: the power-keeping bake of map files (mi_envmap.maps.resample) against today's
-point-sampled bake (4 x 4 bilinear lookups per texel, ``bake(env.radiance_function(...))``),
+point-sampled bake (4 x 4 bilinear lookups per texel, ``bake(env.radiance_function(...),
+refine=False)``),
 and ours against py360convert.
 
 Parts (``--part``, default all but ``py360``):
@@ -88,7 +89,7 @@ def part_power(big: bool) -> None:
                 start = time.perf_counter()
                 worst[0] = max(worst[0], float(np.abs(bake(env, name, n).power() / env.power() - 1).max()))
                 seconds = time.perf_counter() - start
-                old = bake(env.radiance_function("bilinear"), name, n)
+                old = bake(env.radiance_function("bilinear"), name, n, refine=False)
                 worst[1] = max(worst[1], float(np.abs(old.power() / env.power() - 1).max()))
             cells.append(f"{worst[0]:.1e} ({worst[1]:.1e})" + (f" {seconds:.1f}s" if n > 128 else ""))
         print(name.ljust(11) + "".join(c.rjust(22) for c in cells), flush=True)
@@ -101,12 +102,12 @@ def part_time(runs: int) -> None:
     today = env.radiance_function("bilinear")
     print(f"time: the sun panorama 1024 x 512 -> cube, median of {runs} (s)")
     for n in TIME_BUDGETS:
-        bake(env, "cube", n), bake(today, "cube", n)  # warm-up: compiles the kernels
+        bake(env, "cube", n), bake(today, "cube", n, refine=False)  # warm-up: compiles the kernels
         times = {"new": [], "today": []}
         for _ in range(runs):
             for label, source in (("new", env), ("today", today)):
                 start = time.perf_counter()
-                bake(source, "cube", n)
+                bake(source, "cube", n, refine=False)
                 times[label].append(time.perf_counter() - start)
         new, old = statistics.median(times["new"]), statistics.median(times["today"])
         print(f"  cube N={n}: new {new:.3f}  today {old:.3f}  ratio {new / old:.2f}", flush=True)

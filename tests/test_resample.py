@@ -30,8 +30,8 @@ def sun_panorama(rows: int, seed: int, sky: float = 1.0) -> tuple[EnvMap, np.nda
 
 
 def today(env: EnvMap, name: str, n: int, samples: int = 4) -> EnvMap:
-    """The bake before this module: point samples of the bilinear lookup."""
-    return bake(env.radiance_function("bilinear"), name, n, samples=samples)
+    """The bake before this module: point samples of the bilinear lookup (unrefined)."""
+    return bake(env.radiance_function("bilinear"), name, n, samples=samples, refine=False)
 
 
 def relative_power_error(baked: EnvMap, source: EnvMap) -> float:
@@ -131,21 +131,27 @@ def sunsky_dict(axis, aperture: float) -> dict:
             "albedo": {"type": "rgb", "value": [0.2, 0.3, 0.4]}}
 
 
-def converged_sunsky_power(axis, aperture: float) -> np.ndarray:
-    """Its sky baked with 8 x 8 strata into a lat-long map of 256 rows (point samples of the sun-free
-    copy), plus its uniform sun: the radiance inside the disc times the disc's solid angle."""
+def converged_power(sky, sun, axis, half_angle: float) -> np.ndarray:
+    """The sky baked with 8 x 8 strata into a lat-long map of 256 rows (refined where steep),
+    plus the uniform sun: the radiance inside its disc (of ``half_angle`` about ``axis``) times
+    the disc's solid angle."""
     from mi_envmap.maps.sources import source_function
 
-    sky = mi.load_dict({**sunsky_dict(axis, aperture), "sun_scale": 0.0})
-    sun = mi.load_dict({**sunsky_dict(axis, aperture), "sky_scale": 0.0})
-    half = math.radians(aperture / 2.0)
-    r = 0.9 * half * np.sqrt((np.arange(64) + 0.5) / 64)  # rings of equal area, off the rim
+    r = 0.9 * half_angle * np.sqrt((np.arange(64) + 0.5) / 64)  # rings of equal area, off the rim
     phi = 2.0 * math.pi * (np.arange(64) + 0.5) / 64
     radius, angle = (a.ravel() for a in np.meshgrid(r, phi))
     local = np.stack([np.sin(radius) * np.cos(angle), np.sin(radius) * np.sin(angle), np.cos(radius)])
     frame = mi.Frame3f(mi.Vector3f(*(float(c) for c in axis)))
     inside = np.array(source_function(sun)(frame.to_world(mi.Vector3f(*local.astype(np.float32))))).mean(axis=1)
-    return bake(source_function(sky), "latlong", 256, samples=8).power() + inside * 4 * math.pi * math.sin(half / 2) ** 2
+    disc = 4 * math.pi * math.sin(half_angle / 2) ** 2
+    return bake(source_function(sky), "latlong", 256, samples=8).power() + inside * disc
+
+
+def converged_sunsky_power(axis, aperture: float) -> np.ndarray:
+    """:func:`converged_power` of the sunsky of :func:`sunsky_dict`."""
+    sky = mi.load_dict({**sunsky_dict(axis, aperture), "sun_scale": 0.0})
+    sun = mi.load_dict({**sunsky_dict(axis, aperture), "sky_scale": 0.0})
+    return converged_power(sky, sun, axis, math.radians(aperture / 2.0))
 
 
 @pytest.mark.slow  # its sky's 16 x 16 strata compile for minutes on a loaded machine
@@ -162,7 +168,8 @@ def test_7_mitsuba_sunsky_keeps_its_power_at_n8(aperture):
     converged = converged_sunsky_power(axis, aperture)
     for name in ("cube", "latlong"):
         assert float(np.abs(bake(emitter, name, 8, samples=16).power() / converged - 1).max()) < 1e-3, name
-    assert float(np.abs(bake(source_function(emitter), "cube", 8, samples=16).power() / converged - 1).max()) > 1e-2
+    before = bake(source_function(emitter), "cube", 8, samples=16, refine=False)
+    assert float(np.abs(before.power() / converged - 1).max()) > 1e-2
 
 
 def test_7b_parts_that_do_not_make_the_emitter_are_refused():
@@ -177,3 +184,73 @@ def test_7b_parts_that_do_not_make_the_emitter_are_refused():
     check_sunsky_parts(emitter, parts[0], parts[1], axis, math.radians(0.5358 / 2))
     with pytest.raises(InputError, match="cannot be kept apart"):
         check_sunsky_parts(emitter, parts[2], parts[1], axis, math.radians(0.5358 / 2))
+
+
+# 8. a sunsky's sky, refined where it is steep, keeps its power at every budget ----------------
+SKY_BUDGETS = (4, 8, 16, 32, 64)
+SKY_NAMES = ("cube", "latlong", "sphere")
+
+
+def sunsky_sources() -> dict:
+    """A turned Mitsuba sunsky emitter and builtin:sunsky, with their converged powers."""
+    from mi_envmap.maps.envmap import load_source
+
+    axis = np.array([0.3, 0.8, -0.52]) / np.linalg.norm([0.3, 0.8, -0.52])
+    builtin = load_source("builtin:sunsky")
+    (cone,) = builtin.cones
+    return {"emitter": (mi.load_dict(sunsky_dict(axis, 0.5358)), converged_sunsky_power(axis, 0.5358)),
+            "builtin": (builtin, converged_power(builtin.smooth, cone.radiance, cone.axis, cone.disc_half_angle))}
+
+
+@pytest.mark.slow  # about 30 bakes of a sunsky, and their converged powers
+def test_8_sunsky_sky_keeps_its_power_with_refinement():
+    """With the default 4 x 4 strata, refined where the sky is steep (its horizon, around its
+    sun), a Mitsuba sunsky and builtin:sunsky keep their power within 0.1 % of the converged
+    power at N = 4 .. 64 in cube, lat-long and sphere maps (their suns exact); the control, the
+    same bakes unrefined, is off by more (4 % in a sphere map at N = 4)."""
+    worst_plain = 0.0
+    for label, (source, converged) in sunsky_sources().items():
+        for name in SKY_NAMES:
+            for n in SKY_BUDGETS:
+                error = float(np.abs(bake(source, name, n).power() / converged - 1).max())
+                assert error < 1e-3, (label, name, n, error)
+                plain = bake(source, name, n, refine=False)
+                worst_plain = max(worst_plain, float(np.abs(plain.power() / converged - 1).max()))
+    assert worst_plain > 1e-3
+
+
+def test_8b_refinement_bakes_again_only_where_radiance_is_steep():
+    """A constant function is not refined (the refined bake equals the plain one exactly); a
+    step (0 below the horizon, 1 above) is refined in the texels it crosses only, and its power
+    comes nearer the exact 2π."""
+    def constant(d):
+        return mi.Color3f(1.0, 2.0, 3.0)
+
+    def step(d):
+        return dr.select(d.y > 0.3, mi.Color3f(1.0), mi.Color3f(0.0))
+
+    assert np.array_equal(bake(constant, "cube", 8).texels, bake(constant, "cube", 8, refine=False).texels)
+    exact = 2.0 * math.pi * (1.0 - 0.3)
+    refined, plain = bake(step, "cube", 8), bake(step, "cube", 8, refine=False)
+    changed = np.any(refined.texels != plain.texels, axis=-1)
+    assert 0 < changed.sum() < 0.5 * changed.size
+    assert abs(refined.power()[0] / exact - 1) < 0.25 * abs(plain.power()[0] / exact - 1)
+
+
+# 9. a source finer than the strata is pushed, and a constant map stays constant ----------------
+def test_9_pushed_constant_map_stays_constant(monkeypatch):
+    """A constant 1024 x 512 panorama into a cube at N = 32 (five texels per stratum: pushed,
+    mi_envmap.maps.push) holds 1 to 1 % RMS over its texels, its power exact; the control, the
+    same bake over the strata (the push switched off), is 3.5 % RMS off."""
+    from mi_envmap.maps import resample
+
+    source = EnvMap("latlong", np.ones((1, 512, 1024, 3), np.float32))
+
+    def rms():
+        baked = bake(source, "cube", 32)
+        assert relative_power_error(baked, source) < 1e-5
+        return float(np.sqrt(np.mean((baked.texels - 1.0) ** 2)))
+
+    assert rms() < 1e-2
+    monkeypatch.setattr(resample, "PUSH_TEXELS_PER_STRATUM", math.inf)
+    assert rms() > 1e-2

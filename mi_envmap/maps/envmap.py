@@ -31,6 +31,7 @@ from ..errors import InputError, SetupError, unknown_choice
 from ..kernels import FILTERS, SOURCE_FILTERS, index_in_range, is_direction, mip_levels, opaque_uint32
 from ..param.base import Parameterization, dilate_invalid
 from ..param.latlong import LatLong
+from .area_filter import refined
 from .resample import PowerGrid, resample_map
 from .sources import DISC_SAMPLED, ConcentratedSource, MapSource, is_builtin, parse_builtin, scalar_transform, source_function, sunsky_of_emitter
 
@@ -324,7 +325,7 @@ def load_source(spec, param: str | None = None, layout: str | None = None):
 
 # -------------------------------------------------------------------- bake
 def bake(source, param: Union[str, Parameterization], resolution: int, samples: int = 4,
-         to_world=None, filter: str = "bilinear") -> EnvMap:
+         to_world=None, filter: str = "bilinear", refine: bool = True) -> EnvMap:
     """Resample ``source`` into ``param`` at ``resolution``, area-filtered.
 
     * An EnvMap (a map file in any parameterization and layout; a Mitsuba ``envmap``
@@ -335,7 +336,8 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
       averages ``samples x samples`` stratified samples over its area (the centres of a
       regular grid of strata), weighted by the Jacobian and the valid-region mask; with
       ``samples`` = 1 a texel holds the source's value at its centre (0 off the valid
-      region). A ConcentratedSource's cones (suns, far smaller than a texel) are integrated
+      region); with ``refine``, texels where it varies steeply are baked again with more strata
+      (:mod:`mi_envmap.maps.area_filter`). A ConcentratedSource's cones (suns, far smaller than a texel) are integrated
       exactly instead: 64 x 64 stratified directions over each cone, each carrying its share
       of the cone's power into the texel it falls in (see :func:`splat_cones`). A Mitsuba ``sunsky`` emitter
       is such a source (:func:`mi_envmap.maps.sources.sunsky_of_emitter`); any other Mitsuba emitter
@@ -355,6 +357,9 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
         The new map's frame.
     filter : {'bilinear', 'nearest'}
         How an EnvMap source is looked up (the shape of the radiance inside its texels).
+    refine : bool
+        For a source that is not an EnvMap: bake again with more strata the texels where its
+        radiance varies steeply (False: the plain ``samples x samples`` point samples).
 
     Returns
     -------
@@ -378,7 +383,10 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
     value, weight = _area_filter(p, radiance, resolution, samples, _jit_rotation(frame))
     dr.eval(value, weight)  # one kernel for all outputs
     # channel by channel: converting the Color3f at once compiles a kernel for each size
-    texels = np.stack([np.array(c) for c in value], axis=-1).astype(np.float32).reshape(faces, h, w, 3)
+    texels = np.stack([np.array(c, dtype=np.float64) for c in value], axis=-1)
+    if refine:
+        texels = refined(p, radiance, resolution, samples, _jit_rotation(frame), texels)
+    texels = texels.astype(np.float32).reshape(faces, h, w, 3)
     if p.invalid_region is not None:
         # a rim texel that holds a sliver of the disc but none of the samples takes its
         # neighbours' value rather than black; texels off the disc stay 0
