@@ -1,7 +1,8 @@
 """What the power-keeping resampling of map files proves: a sun at a random sub-texel
 position keeps its power in every parameterization (today's point-sampled bake, the control,
 does not), a smooth map agrees with the converged area-filtered bake, a round trip keeps the
-power, a disc's corners get none and its rim slivers no spikes, every index stays in range."""
+power, a disc's corners get none and its rim slivers no spikes, every index stays in range; a
+sunsky's sky, refined where it is steep, keeps its power; a pushed constant map stays constant."""
 
 from __future__ import annotations
 
