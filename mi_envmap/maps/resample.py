@@ -86,7 +86,9 @@ PUSH_TEXELS_PER_STRATUM = 4
 _SCATTER_MODE = dr.ReduceMode.Direct
 #: A power grid of at most this many float64 entries adds splats into a copy per thread
 #: (ReduceMode.Expand): at N = 4 the centre splat of 32,768 source texels into 96 texels took
-#: 21 ms of contended atomics (kernel history), a copy per thread far less.
+#: 21 ms of contended atomics (kernel history), a copy per thread far less. (A splat still
+#: compiles once per grid size, its texel lookup's sizes opaque: the kernel history's hashes
+#: differ per size, Expand's copies the likely cause; Local was 1.7-6 x slower at cube N = 8-64.)
 _EXPAND_ENTRIES = 1 << 20
 #: A bake's passes over the strata run on at least this many lanes where the target has
 #: fewer texels (four of the CPU backend's blocks of 16384 lanes).
