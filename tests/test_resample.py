@@ -111,13 +111,22 @@ def test_5_rotated_frames_keep_the_power():
 @pytest.mark.slow
 def test_6_indices_in_range_under_jit_debug():
     """Dr.Jit's debug mode checks every index: a bake of every parameterization into others
-    reports none out of range; the control, an out-of-range gather, is reported."""
+    reports none out of range, nor a pushed bake (rotated, both filters) nor a refined one; the
+    control, an out-of-range gather, is reported."""
     env, _ = sun_panorama(32, seed=2)
+    fine, _ = sun_panorama(128, seed=2)  # five texels per stratum at cube N = 8: pushed
+
+    def horizon(d):
+        return dr.select(d.y > 0.2, mi.Color3f(1.0), mi.Color3f(0.1))  # refined where it steps
+
     dr.set_flag(dr.JitFlag.Debug, True)
     try:
         for name in NAMES:
             baked = bake(env, name, 6)
             dr.eval(bake(baked, "sphere", 5).texels.sum(), bake(baked, "latlong", 7, filter="nearest").texels.sum())
+        for filter in ("bilinear", "nearest"):
+            bake(fine, "cube", 8, filter=filter, to_world=mi.ScalarTransform4f().rotate([1, 2, 0], 25))
+        bake(horizon, "sphere", 5), bake(horizon, "cube", 6)
         with pytest.raises(RuntimeError, match="out-of-bounds"):
             dr.eval(dr.gather(mi.Float, mi.Float([1.0, 2.0]), mi.UInt32(5)))
     finally:

@@ -86,9 +86,9 @@ PUSH_TEXELS_PER_STRATUM = 4
 _SCATTER_MODE = dr.ReduceMode.Direct
 #: A power grid of at most this many float64 entries adds splats into a copy per thread
 #: (ReduceMode.Expand): at N = 4 the centre splat of 32,768 source texels into 96 texels took
-#: 21 ms of contended atomics (kernel history), a copy per thread far less. (A splat still
-#: compiles once per grid size, its texel lookup's sizes opaque: the kernel history's hashes
-#: differ per size, Expand's copies the likely cause; Local was 1.7-6 x slower at cube N = 8-64.)
+#: 21 ms of contended atomics (kernel history), a copy per thread far less. (A splat compiles
+#: once per grid size: with the texel lookup's sizes opaque the kernel history's hashes still
+#: differed per size, Expand's copies the likely cause; Local was 1.7-6 x slower at N = 8-64.)
 _EXPAND_ENTRIES = 1 << 20
 #: A bake's passes over the strata run on at least this many lanes where the target has
 #: fewer texels (four of the CPU backend's blocks of 16384 lanes).
@@ -136,17 +136,16 @@ class PowerGrid:
         self.param = p
         self.shape = p.shape(resolution)
         self._slot, self._per_power = _receivers(p, resolution)
-        self._jit_shape = opaque_uint32(*self.shape[1:])  # one splat kernel for every size
         # per texel four float64 (RGB, the fourth unused): one packet scatter adds a colour
         self._power = dr.zeros(mi.Float64, 4 * dr.width(self._slot))
 
     def _texel(self, d_map: mi.Vector3f) -> mi.UInt32:
         face, uv = self.param.direction_to_map(d_map)
-        return self.param.texel_at(face, uv, self._jit_shape)
+        return self.param.texel_at(face, uv, self.shape[1:])
 
     def slot_of_map(self, face: mi.UInt32, uv: mi.Point2f) -> mi.UInt32:
         """The receiving texel (flat index) that collects the power at map coordinates (face, uv)."""
-        return dr.gather(mi.UInt32, self._slot, self.param.texel_at(face, uv, self._jit_shape))
+        return dr.gather(mi.UInt32, self._slot, self.param.texel_at(face, uv, self.shape[1:]))
 
     def slot_of(self, d_map: mi.Vector3f) -> mi.UInt32:
         """The receiving texel (flat index) that collects the power of map-frame directions."""
