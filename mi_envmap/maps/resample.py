@@ -28,10 +28,11 @@ as about three in four of its texels would anyway (its strata's taps meet at mos
 each); the bake error against a converged bake stayed the same to two digits
 (``bench/bake.py --part error``), and the time is one kernel over the source's texels.
 One with :data:`PUSH_TEXELS_PER_STRATUM` texels per stratum or more, into a target without a
-disc, is pushed (:mod:`mi_envmap.maps.push`: each texel, or 2 x 2 block of texels that agree,
+disc, is pushed where it has at most :data:`PUSH_CARRIERS_PER_STRATUM` carriers per stratum
+(:mod:`mi_envmap.maps.push`: each texel, or 2 x 2 block of texels that agree,
 puts its power into the texels its footprint overlaps, in one kernel): the passes would read
-each of its texels twice and meet fewer than half of them (cube N = 32 from a 1024 x 512
-panorama: 39 % of its texels met no stratum). Against a converged bake the push's error is
+each of its texels twice and leave many unmet (cube N = 32 from a 1024 x 512 panorama: 39 %
+of its texels met no stratum). A source with detail everywhere (few blocks) keeps the passes. Against a converged bake the push's error is
 smaller (relative RMS on four panoramas at cube N = 32: 1.2e-3 to 2.5e-2, the passes' 1.5e-2
 to 1.9e-1); near a disc's rim, where the map's Jacobian changes fast, it was not (angular,
 paraboloid at N = 64), so discs keep the passes.
@@ -69,7 +70,8 @@ from .area_filter import texel_boxes
 from .push import carriers_of, push
 
 __all__ = ["RECEIVER_FRACTION", "REFERENCE_FACTOR", "PowerGrid", "resample_map", "source_level", "padded_owners",
-           "bake_error", "LEVEL_TEXELS_PER_STRATUM", "PUSH_TEXELS_PER_STRATUM"]
+           "bake_error", "LEVEL_TEXELS_PER_STRATUM", "PUSH_TEXELS_PER_STRATUM",
+           "PUSH_CARRIERS_PER_STRATUM"]
 
 #: A target texel with less of its area on the valid region than this pools its power with
 #: the nearest texel that has more.
@@ -79,8 +81,12 @@ RECEIVER_FRACTION = 0.5
 #: no stratum meets lands at its centre).
 LEVEL_TEXELS_PER_STRATUM = 16
 #: A source level with at least this many texels per stratum of the bake (and fewer than
-#: LEVEL_TEXELS_PER_STRATUM) is pushed into a target without a disc (module docstring).
+#: LEVEL_TEXELS_PER_STRATUM) is pushed into a target without a disc (module docstring)...
 PUSH_TEXELS_PER_STRATUM = 4
+#: ... where it has at most this many carriers per stratum (a carrier costs about a third of a
+#: stratum's two passes: texel by texel the push took 3.05 x the point-sampled bake at cube
+#: N = 32, 5.3 carriers per stratum, the passes 2.3 x, with 2 x 2 blocks, 1.3 per stratum, 0.94 x).
+PUSH_CARRIERS_PER_STRATUM = 3
 #: How the strata add into the source entries they meet: plain atomics (on the CPU backend
 #: measured faster than a per-thread copy, Expand, or a reduction within a packet, Local).
 _SCATTER_MODE = dr.ReduceMode.Direct
@@ -337,7 +343,8 @@ def resample_map(env, p: Parameterization, resolution: int, samples: int, to_tar
         prepared = _prepared(src)
         grid.add(_rotate(to_target, prepared.centre), prepared.power)
         return grid.radiance()
-    if src.texel_count >= PUSH_TEXELS_PER_STRATUM * strata and p.invalid_region is None:
+    pushed = src.texel_count >= PUSH_TEXELS_PER_STRATUM * strata and p.invalid_region is None
+    if pushed and carriers_of(src).count <= PUSH_CARRIERS_PER_STRATUM * strata:
         push(grid, carriers_of(src), p, resolution, to_target, filter)
     else:
         _pull(grid, src, resolution, samples, to_target, filter)
