@@ -56,6 +56,7 @@ __all__ = [
     "is_plugin_variant",
     "PACKAGE_VARIANTS",
     "PLUGIN_VARIANTS",
+    "SCALAR_TWINS",
     "describe",
 ]
 
@@ -239,9 +240,11 @@ def check_llvm() -> tuple[int, int, int]:
 #: arrays, its measures RGB).
 PACKAGE_VARIANTS = "JIT RGB variant (llvm_ad_rgb, llvm_rgb, cuda_ad_rgb, cuda_rgb)"
 #: The variants the plugins run in, for messages.
-PLUGIN_VARIANTS = ("JIT variant (llvm_* or cuda_*: rgb, mono, spectral, polarized; scalar variants hand "
-                   "plugins one ray at a time as Python floats, which the package's whole-array code "
-                   "cannot take)")
+PLUGIN_VARIANTS = ("JIT variant (llvm_* or cuda_*: rgb, mono, spectral, polarized) or a scalar variant "
+                   "whose llvm_ad_* twin of the same colour model this Mitsuba build has")
+#: Scalar variant -> the JIT variant that runs the plugins' code for it (same colour model).
+SCALAR_TWINS = {f"scalar_{mode}": f"llvm_ad_{mode}" for mode in
+                ("rgb", "mono", "spectral", "rgb_polarized", "mono_polarized", "spectral_polarized")}
 
 
 def is_package_variant(name: str) -> bool:
@@ -253,7 +256,12 @@ def is_package_variant(name: str) -> bool:
 
 def is_plugin_variant(name: str) -> bool:
     """Whether the package's Mitsuba plugins run in the variant ``name``: a JIT (llvm or
-    cuda) variant, RGB, monochrome or spectral, polarized or not."""
+    cuda) variant, RGB, monochrome or spectral, polarized or not, or a scalar one whose
+    twin (:data:`SCALAR_TWINS`) this Mitsuba build has (the plugins then run their JIT code
+    there, one call at a time: :mod:`mi_envmap.mitsuba.twin`)."""
+    if name in SCALAR_TWINS:
+        import mitsuba as mi
+        return SCALAR_TWINS[name] in mi.variants()
     return name.split("_")[0] in ("llvm", "cuda")
 
 
@@ -296,7 +304,7 @@ def set_variant(name: str | None = None, plugins_only: bool = False) -> str:
         needs = f"mi_envmap's plugins need a {PLUGIN_VARIANTS}" if plugins_only else \
             f"mi_envmap needs a {PACKAGE_VARIANTS}"
         raise InputError(f"Mitsuba variant {name!r}: {needs}")
-    if name.startswith("llvm_"):
+    if name.startswith("llvm_") or (plugins_only and name in SCALAR_TWINS):
         check_llvm()
     elif name.startswith("cuda_"):
         import drjit as dr

@@ -37,6 +37,7 @@ import mitsuba as mi
 import numpy as np
 
 from .. import param as params
+from . import twin
 from .._runtime import PLUGIN_VARIANTS, is_plugin_variant
 from ..errors import InputError, MiEnvmapError, SetupError, unknown_choice
 from ..io.validation import nonfinite_texels
@@ -57,7 +58,8 @@ _classes: dict[tuple, type] = {}
 
 
 def check_variant() -> str:
-    """The active variant, if the plugins can run in it (any JIT variant)."""
+    """The active variant, if the plugins can run in it (any JIT variant, or a scalar one
+    whose JIT twin this Mitsuba build has: see :mod:`mi_envmap.mitsuba.twin`)."""
     variant = mi.variant()
     if variant is None:
         raise SetupError("no Mitsuba variant is active: call mi_envmap.set_variant() first")
@@ -116,6 +118,11 @@ def plugin_class(impl: type, kind: str, name: str | None = None, **attributes) -
     variant = check_variant()
     name = name or impl.__name__.removesuffix("Impl")
     key = (variant, impl, name)
+    if key not in _classes and twin.twin_of(variant):
+        # a scalar variant: the class forwards each call to the plugin made under the twin
+        with twin.in_twin(switch=True):
+            jit_class = plugin_class(impl, kind, name, **attributes)
+        _classes[key] = twin.twin_class(kind, getattr(mi, _BASES[kind]), name, jit_class, impl, attributes)
     if key not in _classes:
         base = getattr(mi, _BASES[kind])
         table = {}
