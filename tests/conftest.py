@@ -133,7 +133,7 @@ def jit_reports():
 
 
 #: The variants the plugin tests run in, as Mitsuba's own conftest runs its ``variants_all``
-#: (the JIT ones: scalar variants are refused, see mi_envmap._runtime.PACKAGE_VARIANTS);
+#: (the JIT ones; the scalar ones: :data:`SCALAR_VARIANTS`, one call per ray);
 #: those of this Mitsuba build, the CUDA ones skipped without a CUDA device.
 PLUGIN_VARIANTS = ("llvm_ad_rgb", "llvm_ad_mono", "llvm_ad_spectral", "llvm_ad_mono_polarized",
                    "llvm_ad_spectral_polarized", "cuda_ad_rgb", "cuda_ad_mono", "cuda_ad_spectral")
@@ -151,13 +151,33 @@ def _variant_params():
 def variants_all(request):
     """Each variant of :data:`PLUGIN_VARIANTS` in turn, active with the plugins registered;
     the session's variant (``VARIANT``) is active again after the test."""
+    yield from _in_variant(request.param)
+
+
+#: The scalar variants the plugin tests run in (each plugin runs its JIT code in the llvm_ad_*
+#: twin of the same colour model: mi_envmap.mitsuba.twin), those of this Mitsuba build.
+SCALAR_VARIANTS = ("scalar_rgb", "scalar_spectral", "scalar_mono", "scalar_spectral_polarized")
+
+
+def _scalar_params():
+    import mitsuba as mi
+    return [v for v in SCALAR_VARIANTS if v in mi.variants()]
+
+
+@pytest.fixture(params=_scalar_params())
+def variants_scalar(request):
+    """Each variant of :data:`SCALAR_VARIANTS` in turn, as :func:`variants_all` does."""
+    yield from _in_variant(request.param)
+
+
+def _in_variant(name):
     import gc
 
     from mi_envmap.mitsuba.registry import register
     gc.collect()  # no plugin object of one variant may live on into another's kernels
-    register(request.param)
+    register(name)
     try:
-        yield request.param
+        yield name
     finally:
         gc.collect()
         _runtime.set_variant(VARIANT)

@@ -45,6 +45,7 @@ from mi_envmap.plugins import envmap_emitter
 from mi_envmap.mitsuba.registry import register
 from mi_envmap.measure.sample_weights import sparse_map
 from mi_envmap.mitsuba.scene import load_dict
+from mi_envmap.mitsuba.twin import in_twin
 
 NAMES = list(PARAMETERIZATIONS)
 OTHERS = [n for n in NAMES if n != "latlong"]
@@ -79,7 +80,8 @@ def plugin_on(name, tmp_path, image, **props):
     lat-long, its bake at BAKE_N (area filter) for the others."""
     if name == "latlong":
         return load_dict({"type": "latlong_envmap", "filename": image_file(tmp_path, image), **props})
-    texels = bake(EnvMap("latlong", image[None]), name, BAKE_N).texels
+    with in_twin():  # the bake is JIT code: in a scalar variant, that of its twin
+        texels = bake(EnvMap("latlong", image[None]), name, BAKE_N).texels
     path = str(tmp_path / f"{name}.exr")
     io.write_map(path, name, texels)
     return load_dict({"type": f"{name}_envmap", "filename": path, **props})
@@ -552,6 +554,122 @@ def test_11e_a_tiny_render_is_envmaps_in_every_variant(variants_all, integrator,
                            "ball": {"type": "sphere", "bsdf": {"type": "diffuse"},
                                     "to_world": mi.ScalarTransform4f().translate([0, 0, 4])}})
         return np.array(mi.render(scene, spp=16, seed=2), dtype=np.float64)
+
+    ours, ref = render("latlong_envmap"), render("envmap")
+    if integrator == "path":
+        assert np.allclose(ours, ref, rtol=1e-3, atol=1e-4)
+    else:
+        assert abs(ours.mean() / ref.mean() - 1.0) < 0.03
+
+
+# 12. scalar variants -------------------------------------------------------------------------------
+#: Lanes of the scalar checks (one Python call each).
+SCALAR_COUNT = 48
+
+
+def scalar_points(count=SCALAR_COUNT, seed=7):
+    """``count`` sample points in [0, 1)² as scalar mi.Point2f (fixed by ``seed``)."""
+    rng = np.random.default_rng(seed)
+    return [mi.Point2f(*map(float, rng.random(2, dtype=np.float32))) for _ in range(count)]
+
+
+def scalar_interaction(seed=3):
+    """A scalar interaction at the origin; wavelengths in 360 .. 830 nm in spectral variants."""
+    it = mi.SurfaceInteraction3f()
+    if mi.is_spectral:
+        rng = np.random.default_rng(seed)
+        it.wavelengths = mi.UnpolarizedSpectrum(*map(float, rng.uniform(360.0, 830.0, dr.size_v(mi.UnpolarizedSpectrum))))
+    return it
+
+
+def scalar_values(value) -> np.ndarray:
+    """The channels of a scalar variant's Spectrum (its unpolarized part when polarized)."""
+    return np.array(mi.unpolarized_spectrum(value) if mi.is_polarized else value, dtype=np.float64).ravel()
+
+
+def scalar_eval(emitter, d, it):
+    si = mi.SurfaceInteraction3f(it)
+    si.wi = -d
+    return scalar_values(emitter.eval(si))
+
+
+@pytest.mark.parametrize("image", ["sparse", "smooth"])
+def test_12_latlong_is_envmap_sample_for_sample_in_scalar_variants(variants_scalar, image, tmp_path):
+    """Test 11 one call at a time, in the scalar variants (the plugin runs its JIT code in
+    the llvm_ad_* twin of the same colour model)."""
+    picture = sparse_map() if image == "sparse" else smooth_panorama()
+    ours, ref = plugin_on("latlong", tmp_path, picture), envmap_of(picture)
+    assert type(ours.sample_direction(scalar_interaction(), mi.Point2f(0.5, 0.5))[0]) is mi.DirectionSample3f
+    points = scalar_points()
+    for sample, sample2 in zip(points, points[::-1]):
+        it = scalar_interaction()
+        (ds, w), (ds_m, w_m) = ours.sample_direction(it, sample), ref.sample_direction(it, sample)
+        assert np.allclose(np.array(ds.d), np.array(ds_m.d), atol=1e-4)
+        assert np.isclose(ds.pdf, ds_m.pdf, rtol=5e-3) and ds.emitter is ours
+        assert np.allclose(scalar_values(w), scalar_values(w_m), rtol=5e-3, atol=1e-6)
+        assert np.allclose(scalar_eval(ours, ds_m.d, it), scalar_eval(ref, ds_m.d, it), rtol=1e-3, atol=1e-6)
+        assert np.isclose(ours.pdf_direction(it, ds_m), ref.pdf_direction(it, ds_m), rtol=1e-3, atol=1e-6)
+        (ray, w_ray), (ray_m, w_ray_m) = (e.sample_ray(0.0, sample2.x, sample2, sample) for e in (ours, ref))
+        assert np.allclose(np.array(ray.d), np.array(ray_m.d), atol=1e-4)
+        assert np.array_equal(np.array(ray.wavelengths), np.array(ray_m.wavelengths))
+        radius = envmap_emitter.DEFAULT_BSPHERE_RADIUS
+        assert np.allclose(scalar_values(w_ray) / radius ** 2, scalar_values(w_ray_m), rtol=5e-3, atol=1e-6)
+
+
+def test_12b_upstream_04_and_05_in_scalar_variants(variants_scalar, tmp_path):
+    emitter = plugin_on("latlong", tmp_path, np.zeros((191, 23, 3), np.float32))
+    params = mi.traverse(emitter)
+    assert type(params["data"]) is mi.TensorXf  # the scalar variant's tensor
+    params["data"] = mi.TensorXf(np.ones(tuple(params["data"].shape), np.float32))
+    params["scale"] = 2.0
+    params.update()
+    assert np.all(np.array(mi.traverse(emitter)["data"]) == 1.0)
+    ones, it = envmap_of(np.ones((191, 23, 3), np.float32)), scalar_interaction()
+    for point in scalar_points(8):
+        d = mi.warp.square_to_uniform_sphere(point)
+        assert np.allclose(scalar_eval(emitter, d, it), 2.0 * scalar_eval(ones, d, it), rtol=1e-5)
+    # upstream 05: in scalar variants Mitsuba's SceneParameters itself refuses a tensor of
+    # another shape (its no-op check compares the values), for envmap as for ours
+    for node in (emitter, ones):
+        with pytest.raises(RuntimeError, match="incompatible shapes"):
+            mi.traverse(node)["data"] = mi.TensorXf(np.ones((1, 191, 23, 4), np.float32))
+    assert np.allclose(scalar_eval(emitter, mi.Vector3f(0, 1, 0), it), 2.0 * scalar_eval(ones, mi.Vector3f(0, 1, 0), it))
+
+
+@pytest.mark.parametrize("name", [n if n == "cube" else pytest.param(n, marks=pytest.mark.slow) for n in OTHERS])
+def test_12c_every_emitter_agrees_with_envmap_in_scalar_variants(variants_scalar, name, tmp_path):
+    """Test 11d at 64 directions and 512 samples, one call each (the bounds of 11d; the
+    integral within 4 combined standard errors plus 0.2 %)."""
+    if mi.variant() != "scalar_rgb" and name not in ("cube", "octahedral"):
+        pytest.skip("the other spectral checks are test 11d's (the same code, in the twin variant)")
+    picture = smooth_panorama(32, 64)
+    ours, ref = plugin_on(name, tmp_path, picture), envmap_of(picture)
+    it = scalar_interaction()
+    dirs = [mi.warp.square_to_uniform_sphere(p) for p in scalar_points(64)]
+    value = np.array([scalar_eval(ours, d, it) for d in dirs])
+    expected = np.array([scalar_eval(ref, d, it) for d in dirs])
+    error = np.abs(value - expected) / expected.mean()
+    tail = 0.10 if name == "sphere" else 0.05
+    assert np.median(error) < 0.01 and np.percentile(error, 98) < tail, (np.median(error), np.percentile(error, 98))
+    points = scalar_points(512, seed=11)
+    ours_w, ref_w = (np.array([scalar_values(e.sample_direction(it, p)[1]) for p in points]) for e in (ours, ref))
+    error = np.sqrt((ours_w.var(axis=0) + ref_w.var(axis=0)) / len(points))
+    assert np.all(np.abs(ours_w.mean(axis=0) - ref_w.mean(axis=0)) <= 4 * error + 2e-3 * ref_w.mean(axis=0))
+
+
+@pytest.mark.parametrize("integrator", ["path", "ptracer"])
+def test_12d_a_tiny_render_is_envmaps_in_scalar_variants(variants_scalar, integrator, tmp_path):
+    """Test 11e at 8 x 8 pixels and 4 spp: the same image to float round-off (path: the
+    same samples in both renders), the same mean within 3 % (ptracer)."""
+    path = image_file(tmp_path, smooth_panorama())
+
+    def render(emitter):
+        scene = load_dict({"type": "scene", "integrator": {"type": integrator},
+                           "sensor": {"type": "perspective", "film": {"type": "hdrfilm", "width": 8, "height": 8}},
+                           "light": {"type": emitter, "filename": path},
+                           "ball": {"type": "sphere", "bsdf": {"type": "diffuse"},
+                                    "to_world": mi.ScalarTransform4f().translate([0, 0, 4])}})
+        return np.array(mi.render(scene, spp=4, seed=2), dtype=np.float64)
 
     ours, ref = render("latlong_envmap"), render("envmap")
     if integrator == "path":

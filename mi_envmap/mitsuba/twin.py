@@ -129,68 +129,83 @@ def _is_pointer(cls) -> bool:
     return isinstance(cls, type) and (issubclass(cls, mi.Object) or cls.__name__.endswith("Ptr"))
 
 
-def to_jit(value, jit):
-    """A scalar value (Python number, scalar Dr.Jit array, Mitsuba struct) as the width-1
-    opaque value of the same type in the module ``jit`` (e.g. ``mitsuba.llvm_ad_rgb``);
-    object fields (``si.shape``) are left empty. Anything else is returned as it is."""
-    if isinstance(value, bool):
-        out = jit.Bool(value)
-    elif isinstance(value, int):
-        out = jit.UInt32(value)
-    elif isinstance(value, float):
-        out = jit.Float(value)
-    else:
-        target = getattr(jit, type(value).__name__, None)
-        fields = getattr(target, "DRJIT_STRUCT", None)
-        if fields is not None:
-            out = dr.zeros(target, 1)
-            for name, cls in fields.items():
-                if not _is_pointer(cls):
-                    setattr(out, name, to_jit(getattr(value, name), jit))
-            return out
-        if target is None or not dr.is_array_v(value):
-            return value
-        out = target(value)
+def _type_map(source, target) -> dict:
+    """Class of the variant module ``source`` -> the class of the same name in ``target``
+    (one map per pair, made once): by the names under which the modules expose them, not
+    by the classes' own names (a class shared by variants is named after the variant that
+    bound it first: scalar_rgb's mi.Point2f is 'ScalarPoint2f' once llvm_ad_rgb is loaded)."""
+    key = (id(source), id(target))  # the variant modules are all named "mitsuba"
+    if key not in _type_maps:
+        table = {}
+        for name in dir(source):
+            cls, other = getattr(source, name), getattr(target, name, None)
+            if isinstance(cls, type) and isinstance(other, type) and not name.startswith("Scalar"):
+                table.setdefault(cls, other)
+        table.update({float: target.Float, int: target.UInt32, bool: target.Bool} if source.Float is float else {})
+        _type_maps[key] = table
+    return _type_maps[key]
+
+
+_type_maps: dict = {}
+
+
+def to_jit(value, scalar, jit, cls=None):
+    """A value of the scalar variant module ``scalar`` (Python number, scalar Dr.Jit array,
+    Mitsuba struct) as the width-1 opaque value of the same type in the module ``jit``
+    (e.g. ``mitsuba.llvm_ad_rgb``; ``cls``: the JIT type wanted); object fields
+    (``si.shape``) are left empty. Anything else is returned as it is."""
+    cls = cls or _type_map(scalar, jit).get(type(value))
+    fields = getattr(cls, "DRJIT_STRUCT", None)
+    if fields is not None:
+        out = dr.zeros(cls, 1)
+        for name, field in fields.items():
+            if not _is_pointer(field):
+                setattr(out, name, to_jit(getattr(value, name), scalar, jit, field))
+        return out
+    if cls is None or not dr.is_array_v(cls):
+        return value
+    out = cls(value)
     dr.make_opaque(out)
     return out
 
 
-def to_scalar(value, scalar, owner, cls=None):
-    """A width-1 JIT result as the scalar value of the same type in the module ``scalar``
-    (``cls``: the type wanted, by default the one of the same name); an emitter field is
-    ``owner`` (the object Mitsuba sees), other object fields stay empty."""
-    cls = cls or getattr(scalar, type(value).__name__, None)
+def to_scalar(value, jit, scalar, owner, cls=None):
+    """A width-1 value of the JIT variant module ``jit`` as the scalar value of the same
+    type in the module ``scalar`` (``cls``: the type wanted); an emitter field is ``owner``
+    (the object Mitsuba sees), other object fields stay empty."""
+    cls = cls or _type_map(jit, scalar).get(type(value))
     if cls is None:
         return value
     fields = getattr(cls, "DRJIT_STRUCT", None)
     if fields is None and hasattr(type(value), "DRJIT_STRUCT"):
-        # a scalar struct that does not list its fields (mi.Ray3f): the JIT one's names
-        fields = {name: None for name in type(value).DRJIT_STRUCT}
+        # a scalar struct that does not list its fields (mi.Ray3f): its defaults' types
+        blank = cls()
+        fields = {name: type(getattr(blank, name)) for name in type(value).DRJIT_STRUCT}
     if fields is not None:
         out = cls()
         for name, field in fields.items():
-            if field is not None and _is_pointer(field):
+            if _is_pointer(field):
                 if field.__name__.startswith("Emitter") and isinstance(owner, mi.Emitter):
                     setattr(out, name, owner)
                 continue
-            setattr(out, name, to_scalar(getattr(value, name), scalar, owner, field))
+            setattr(out, name, to_scalar(getattr(value, name), jit, scalar, owner, field))
         return out
     if cls in (float, int, bool):
-        cls = getattr(scalar, type(value).__name__, cls)  # the struct says int for a mask
+        cls = _type_map(jit, scalar).get(type(value), cls)  # the struct says int for a mask
         return cls(np.array(value).ravel()[0]) if dr.width(value) else cls()
     if isinstance(value, cls) or not dr.is_array_v(cls):
         return value
     if dr.size_v(cls) == 0:
         return cls()
-    return cls(np.array(value)[..., 0])
+    return cls(np.ascontiguousarray(np.array(value)[..., 0]))
 
 
-def _results(value, scalar, owner):
+def _results(value, jit, scalar, owner):
     """A forwarded call's result(s), evaluated in one kernel, as scalar values."""
     dr.eval(value)
     if isinstance(value, tuple):
-        return tuple(to_scalar(v, scalar, owner) for v in value)
-    return to_scalar(value, scalar, owner)
+        return tuple(to_scalar(v, jit, scalar, owner) for v in value)
+    return to_scalar(value, jit, scalar, owner)
 
 
 # ---------------------------------------------------------------- parameters
@@ -220,9 +235,9 @@ def _forwarder(method: str):
         scalar = self.MI_ENVMAP_SCALAR
         jit = getattr(mi, twin_of(mi.variant()))
         with in_twin():
-            args = [to_jit(a, jit) for a in args]
-            kwargs = {k: to_jit(v, jit) for k, v in kwargs.items()}
-            return _results(getattr(self.twin, method)(*args, **kwargs), scalar, self)
+            args = [to_jit(a, scalar, jit) for a in args]
+            kwargs = {k: to_jit(v, scalar, jit) for k, v in kwargs.items()}
+            return _results(getattr(self.twin, method)(*args, **kwargs), jit, scalar, self)
     forward.__name__ = method
     return forward
 
