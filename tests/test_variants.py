@@ -142,6 +142,71 @@ def test_4_analytic_envmap_in_every_variant(variants_all):
     gc.collect()
 
 
+# 6. scalar variants ---------------------------------------------------------------------------------
+def scalar_interaction(seed=5):
+    rng = np.random.default_rng(seed)
+    si = mi.SurfaceInteraction3f()
+    si.p = mi.Point3f(*map(float, rng.normal(size=3)))
+    if mi.is_spectral:
+        si.wavelengths = mi.UnpolarizedSpectrum(*map(float, rng.uniform(400, 700, dr.size_v(mi.UnpolarizedSpectrum))))
+    return si
+
+
+def test_6_cubemap_texture_in_scalar_variants(variants_scalar):
+    """Test 1 one call at a time (the texture runs its JIT code in the llvm_ad_* twin)."""
+    texture, rgb = constant_texture(), np.float32(COLOUR)
+    for seed in range(4):
+        si = scalar_interaction(seed)
+        value = np.array(texture.eval(si), dtype=np.float64).ravel()
+        if mi.is_spectral:
+            expected = np.array(upsampled(COLOUR, si.wavelengths)).ravel()
+        elif mi.is_monochromatic:
+            expected = np.full(value.shape, np.dot(rgb, [0.212671, 0.715160, 0.072169]))
+        else:
+            expected = rgb
+        assert np.allclose(value, expected, rtol=1e-5), (value, expected)
+        assert np.allclose(np.array(texture.eval_3(si)), rgb, rtol=1e-6)
+        assert np.isclose(texture.eval_1(si), np.dot(rgb, [0.212671, 0.715160, 0.072169]), rtol=1e-5)
+    assert isinstance(texture.mean(), float)
+    del texture
+    gc.collect()
+
+
+def test_6b_map_sensor_and_analytic_envmap_in_scalar_variants(variants_scalar):
+    """Test 3 at 32 spp (within 3 %) and test 4 at 16 directions, in the scalar variants."""
+    scene = load_dict({"type": "scene", "integrator": {"type": "path"},
+                       "sensor": {"type": "map_sensor", "parameterization": "cube", "resolution": 2,
+                                  "film": {"type": "hdrfilm", "width": 12, "height": 2, "rfilter": {"type": "box"}}},
+                       "light": {"type": "constant", "radiance": {"type": "rgb", "value": list(COLOUR)}}})
+    image = np.array(mi.render(scene, spp=32, seed=3), dtype=np.float64)
+    assert np.allclose(image.reshape(-1, 3).mean(axis=0), COLOUR, rtol=0.03)
+    if mi.is_spectral:
+        return  # test 4 (spectral: see test_4)
+    from mi_envmap.maps.sources import parse_builtin
+    from mi_envmap.mitsuba.twin import in_twin
+    emitter = load_dict({"type": "analytic_envmap", "source": "builtin:test", "resolution": 16})
+    source = parse_builtin("builtin:test")
+    for u in np.linspace(0.03, 0.97, 16):
+        d = mi.warp.square_to_uniform_sphere(mi.Point2f(float(u), float(1 - u)))
+        si = mi.SurfaceInteraction3f()
+        si.wi = -d
+        with in_twin():  # the source is JIT code
+            import mitsuba
+            rgb = np.array(getattr(source, "full", source)(mitsuba.llvm_ad_rgb.Vector3f(d))).ravel()
+        assert np.allclose(np.array(emitter.eval(si)).ravel(), rgb, rtol=1e-5, atol=1e-6)
+    del emitter
+    gc.collect()
+
+
+def test_6c_reflectmap_and_polycube_texture_refuse_scalar_variants_with_the_reason(variants_scalar, tmp_path):
+    env_file = str(tmp_path / "env.exr")
+    mi.Bitmap(np.ones((8, 16, 3), np.float32)).write(env_file)
+    with pytest.raises(MiEnvmapError, match=f"reflectmap: {mi.variant()} is not supported: the lookup reads the shape"):
+        mirror_ball_image(env_file)
+    with pytest.raises(InputError, match=f"polycube_texture: {mi.variant()} is not supported: the lookup reads"):
+        load_dict({"type": "polycube_texture", "polycube": "a.obj", "filename": "b.exr"})
+
+
 def test_5_the_session_variant_is_active_again_after_the_variant_tests(variant):
     """Runs after the tests above (file order): variants_all gave the session's variant back."""
     assert mi.variant() == variant

@@ -36,7 +36,7 @@ import numpy as np
 
 from .._runtime import SCALAR_TWINS
 
-__all__ = ["TWINS", "twin_of", "in_twin", "twin_class", "FORWARDED", "is_twin"]
+__all__ = ["TWINS", "twin_of", "in_twin", "twin_class", "FORWARDED", "is_twin", "scalar_caller", "to_jit", "to_scalar"]
 
 #: Scalar variant -> the JIT variant whose plugin code it runs (same colour model).
 TWINS = SCALAR_TWINS
@@ -114,9 +114,11 @@ def in_twin(switch: bool = False):
             scope["mi"] = namespace
         if switch:
             mi.set_variant(twin)
+        _caller.append(outer)
         try:
             yield
         finally:
+            _caller.pop()
             if switch:
                 mi.set_variant(outer)
             for scope in scopes:
@@ -252,7 +254,11 @@ class TwinBase:
     def __init__(self, props):
         self.MI_BASE.__init__(self, props)
         with in_twin(switch=True):
-            twin = self.MI_ENVMAP_TWIN(props)
+            copy = _twin_properties(props)
+            twin = self.MI_ENVMAP_TWIN(copy)
+        for key in copy.keys():
+            if copy.was_queried(key):
+                props.mark_queried(key)  # Mitsuba's check for unused parameters reads these
         self.twin = twin
         for flag in ("m_flags", "m_components"):
             if hasattr(twin, flag):
@@ -292,6 +298,30 @@ class TwinBase:
 
     def __repr__(self):
         return self.to_string()
+
+
+def _twin_properties(props):
+    """``props`` for the twin (under the twin variant): the scalar objects it holds dropped,
+    but a film, which becomes an ``hdrfilm`` of the same size (a sensor's film size is its
+    own: Mitsuba's sensor base reads it)."""
+    out = mi.Properties(props)
+    for key in list(out.keys()):
+        value = out[key]
+        if isinstance(value, mi.Object):
+            del out[key]
+            if type(value).__name__.endswith("Film") or key == "film":
+                width, height = (int(c) for c in value.size())
+                out[key] = mi.load_dict({"type": "hdrfilm", "width": width, "height": height})
+    return out
+
+
+def scalar_caller() -> str | None:
+    """The scalar variant whose twin runs the code calling this (None outside a forwarded
+    call): for a plugin that cannot run that way to say so."""
+    return _caller[-1] if _caller else None
+
+
+_caller: list[str] = []
 
 
 def twin_class(kind: str, base, name: str, twin: type, impl: type, attributes: dict) -> type:

@@ -110,6 +110,7 @@ import numpy as np
 
 from mi_envmap.maps import spectra
 from mi_envmap.kernels import FILTERS
+from mi_envmap.mitsuba.twin import scalar_caller
 from mi_envmap.mitsuba.toolkit import TextureImpl, check_parameters, check_texels, fail, get_bool, get_enum, get_string, is_plugin, plugin_class, resolve_path, within
 
 PLUGIN = "polycube_texture"
@@ -133,6 +134,10 @@ class PolycubeTextureImpl(TextureImpl):
         from mi_envmap import io
         from mi_envmap.polycube import files, tiles
         check_parameters(PLUGIN, props, PARAMETERS)
+        if scalar_caller():
+            raise fail(PLUGIN, f"{scalar_caller()} is not supported: the lookup reads the polycube "
+                               "coordinate attribute of the shape the ray hit, which a scalar variant's call "
+                               "does not carry over to the JIT twin the plugins run in; use a JIT variant")
         if mi.is_spectral:
             raise fail(PLUGIN, "spectral variants are not supported yet: its tiles are looked up in RGB, "
                                "and Mitsuba's spectral upsampling needs the coefficients of each texel; "

@@ -148,6 +148,7 @@ from mi_envmap.mitsuba.camera import pixel_angle
 from mi_envmap.maps.envmap import EnvMap
 from mi_envmap.kernels import FILTERS
 from mi_envmap.kernels import index_in_range
+from mi_envmap.mitsuba.twin import scalar_caller
 from mi_envmap.mitsuba.toolkit import PluginImpl, check_texels, fail, get_bool, get_enum, get_float, get_transform, is_plugin, map_from_properties, plugin_class, recorded
 
 PLUGIN = "reflectmap"
@@ -164,6 +165,10 @@ class ReflectMapImpl(PluginImpl):
     PLUGIN = PLUGIN
 
     def configure(self, props: mi.Properties):
+        if scalar_caller():
+            _fail(f"{scalar_caller()} is not supported: the lookup reads the shape the ray hit (its "
+                  "curvature and the scene it belongs to), which a scalar variant's call does not carry "
+                  "over to the JIT twin the plugins run in; use a JIT variant (llvm_ad_rgb ...)")
         if mi.is_spectral:
             _fail("spectral variants are not supported yet: the mapped radiance and the conductor's "
                   "albedo are looked up in RGB; use an RGB or mono variant (polarized or not)")
