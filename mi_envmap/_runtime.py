@@ -249,9 +249,9 @@ SCALAR_TWINS = {f"scalar_{mode}": f"llvm_ad_{mode}" for mode in
 
 def is_package_variant(name: str) -> bool:
     """Whether mi_envmap's commands run in the Mitsuba variant ``name``: a JIT (llvm or
-    cuda) RGB variant, not polarized. Scalar variants hand plugins one ray at a time as
-    Python floats, which the package's whole-array code cannot take."""
-    return is_plugin_variant(name) and name.endswith("_rgb")
+    cuda) RGB variant, not polarized (their measures work on whole arrays of RGB; only the
+    plugins run in scalar variants, through their JIT twins)."""
+    return name.split("_")[0] in ("llvm", "cuda") and name.endswith("_rgb")
 
 
 def is_plugin_variant(name: str) -> bool:

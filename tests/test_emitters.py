@@ -119,13 +119,18 @@ def test_1_register_six_plugins_once_per_variant():
             assert item in text, (item, text)
 
 
-def test_1b_register_refuses_a_scalar_variant():
+def test_1b_register_in_a_scalar_variant_makes_classes_that_forward_to_the_jit_twin():
+    from mi_envmap.mitsuba import twin
     current = mi.variant()
     try:
         mi.set_variant("scalar_rgb")
-        with pytest.raises(SetupError, match="need a JIT variant.*scalar variants hand plugins one ray.*scalar_rgb"):
-            register()
+        assert register() == EMITTER_PLUGINS
+        em = load_dict({"type": "cube_envmap", "source": "builtin:test", "resolution": 4})
+        assert twin.is_twin(em) and type(em.twin).__name__ == type(em).__name__
+        assert isinstance(em, mi.Emitter) and "cube_envmap" in str(em)
+        del em
     finally:
+        gc.collect()
         mi.set_variant(current)
     assert register() == EMITTER_PLUGINS
 
