@@ -29,7 +29,7 @@ from mitsuba.python.chi2 import ChiSquareTest, EmitterAdapter, SphericalDomain
 
 from mi_envmap import io
 from mi_envmap.maps.envmap import bake
-from mi_envmap.errors import InputError, SetupError
+from mi_envmap.errors import InputError
 from mi_envmap.param import PARAMETERIZATIONS, get
 from mi_envmap.mitsuba.registry import EMITTER_PLUGINS, plugin_module, register
 from mi_envmap.mitsuba.scene import load_dict, load_file

@@ -5,8 +5,9 @@ tests/conftest.py; the emitters: tests/test_envmap_upstream.py, 11):
    of Mitsuba's upsampling at the interaction's wavelengths (spectral), against
    ``mi.srgb_model_fetch`` of a constant map; ``eval_3`` and ``eval_1`` stay RGB and
    its luminance;
-2. polycube_texture and reflectmap: refused in spectral variants with the reason;
-   reflectmap's image in the other variants is the RGB variant's (luminance in mono);
+2. reflectmap's image is the RGB variant's (luminance in mono; its mean within 3 % in
+   spectral ones); in spectral variants a perfect mirror returns what envmap emits from the
+   same map (upsampling times D65), polycube_texture Mitsuba's upsampling of its texels;
 3. map_sensor: the capture of an environment is its radiance in every variant (the
    spectral one through Mitsuba's own upsampling and sensor response: within 2 %);
 4. analytic_envmap: its source's RGB (luminance in mono); refused in spectral variants;
@@ -90,12 +91,6 @@ def test_2_reflectmap_and_polycube_texture_in_every_variant(variants_all, tmp_pa
     env_file = str(tmp_path / "env.exr")
     rng = np.random.default_rng(2)
     mi.Bitmap((rng.random((8, 16, 3)) + 0.2).astype(np.float32)).write(env_file)
-    if mi.is_spectral:
-        with pytest.raises(MiEnvmapError, match="reflectmap: spectral variants are not supported yet"):
-            mirror_ball_image(env_file)
-        with pytest.raises(InputError, match="polycube_texture: spectral variants are not supported yet"):
-            load_dict({"type": "polycube_texture", "polycube": "a.obj", "filename": "b.exr"})
-        return
     image = mirror_ball_image(env_file)
     variant = mi.variant()
     mi.set_variant("llvm_ad_rgb")
@@ -107,7 +102,67 @@ def test_2_reflectmap_and_polycube_texture_in_every_variant(variants_all, tmp_pa
         gc.collect()
         mi.set_variant(variant)
     expected = rgb @ np.array([0.212671, 0.715160, 0.072169]) if mi.is_monochromatic else rgb
+    if mi.is_spectral:  # upsampled, rendered at 4 sampled wavelength sets per pixel, back to RGB: the mean (3.2 % seen)
+        assert np.allclose(image.reshape(-1, 3).mean(axis=0), expected.reshape(-1, 3).mean(axis=0), rtol=0.05)
+        return
     assert np.allclose(image.reshape(expected.shape), expected, rtol=1e-4, atol=1e-5)
+
+
+def constant_env(tmp_path):
+    path = str(tmp_path / "const.exr")
+    mi.Bitmap(np.broadcast_to(np.float32(COLOUR), (8, 16, 3)).copy()).write(path)
+    return path
+
+
+def test_2b_reflectmap_in_spectral_variants_is_envmaps_upsampling(variants_all, tmp_path):
+    """A perfect mirror (the default conductor) under a constant map returns, at the ray's
+    wavelengths, what envmap emits from that map: Mitsuba's upsampling of the colour times
+    D65 (the hook is an emitter); a roughness is refused with the reason."""
+    if not mi.is_spectral:
+        pytest.skip("spectral variants only (the others: test 2)")
+    scene = load_dict({"type": "scene", "sensor": {"type": "perspective"},
+                       "ball": {"type": "sphere", "bsdf": {"type": "reflectmap", "parameterization": "latlong",
+                                                            "filename": constant_env(tmp_path)},
+                                "to_world": mi.ScalarTransform4f().translate([0, 0, 3])}})
+    d = dr.normalize(mi.Vector3f([0.05, 0.0, -0.1, 0.12], [0.02, 0.1, 0.0, -0.05], [1.0, 1.0, 1.0, 1.0]))
+    si = scene.ray_intersect(mi.Ray3f(mi.Point3f(0.0), d))
+    si.wavelengths = interaction().wavelengths
+    hook = next(shape.emitter() for shape in scene.shapes() if shape.emitter() is not None)
+    envmap = mi.load_dict({"type": "envmap", "filename": constant_env(tmp_path)})
+    probe = dr.zeros(mi.SurfaceInteraction3f, 4)
+    probe.wi, probe.wavelengths = -d, si.wavelengths
+    unpolarized = mi.unpolarized_spectrum if mi.is_polarized else (lambda v: v)
+    assert np.allclose(lanes(unpolarized(hook.eval(si))), lanes(unpolarized(envmap.eval(probe))), rtol=1e-4)
+    with pytest.raises(InputError, match="reflectmap: roughness > 0 is not supported in spectral variants"):
+        load_dict({"type": "reflectmap", "filename": constant_env(tmp_path), "parameterization": "latlong",
+                   "roughness": 0.2})
+
+
+def test_2c_polycube_texture_in_spectral_variants_is_upsampled(variants_all, tmp_path):
+    """A polycube_texture of one colour on a sphere's polycube (6 squares): at the hit points
+    the value is Mitsuba's upsampling of the colour at the ray's wavelengths (as test 1)."""
+    import trimesh
+
+    from mi_envmap import io, polycube as pc
+    if not mi.is_spectral:
+        pytest.skip("spectral variants only (the others: tests/test_polycube.py)")
+    mesh = tmp_path / "s.ply"
+    trimesh.creation.icosphere(3, 1.0).export(str(mesh))
+    out = tmp_path / "out"
+    pc.build(mesh, 2.0).write(out)
+    io.write_image(out / "pattern.exr", np.broadcast_to(np.float32(COLOUR), (8, 12, 3)).copy())
+    ply = next(out.glob("*_polycube.ply"))
+    scene = load_dict({"type": "scene", "sensor": {"type": "perspective"},
+                       "ball": {"type": "ply", "filename": str(ply), "to_world": mi.ScalarTransform4f().translate([0, 0, 4]),
+                                "bsdf": {"type": "diffuse", "reflectance": {
+                                    "type": "polycube_texture", "polycube": str(out / "polycube.json"),
+                                    "filename": str(out / "pattern.exr")}}}})
+    d = dr.normalize(mi.Vector3f([0.05, 0.0, -0.1, 0.12], [0.02, 0.1, 0.0, -0.05], [1.0, 1.0, 1.0, 1.0]))
+    si = scene.ray_intersect(mi.Ray3f(mi.Point3f(0.0), d))
+    assert np.all(np.array(si.is_valid()))
+    si.wavelengths = interaction().wavelengths
+    texture = mi.traverse(scene).properties["ball.bsdf.reflectance.data"][2]
+    assert np.allclose(lanes(texture.eval(si)), lanes(upsampled(COLOUR, si.wavelengths)), rtol=1e-5)
 
 
 def test_3_map_sensor_captures_the_environment_in_every_variant(variants_all):

@@ -249,10 +249,10 @@ class EnvMap(MapSource):
         return dr.lerp(self._filtered(face, uv, "bilinear", lo, wavelengths),
                        self._filtered(face, uv, "bilinear", hi, wavelengths), t)
 
-    def eval(self, d_world: mi.Vector3f, filter: str = "bilinear", footprint=None) -> mi.Color3f:
+    def eval(self, d_world: mi.Vector3f, filter: str = "bilinear", footprint=None, wavelengths=None) -> mi.Color3f:
         """Radiance arriving from world-space directions ``d_world`` (see :meth:`lookup`)."""
         d = d_world if self._world_to_map is None else self._world_to_map @ d_world
-        return self.lookup(d, filter, footprint)
+        return self.lookup(d, filter, footprint, wavelengths)
 
     def radiance_function(self, filter: str = "bilinear") -> Callable[[mi.Vector3f], mi.Color3f]:
         """:meth:`eval` with ``filter`` (nearest or bilinear), as the source of a bake."""

@@ -95,7 +95,7 @@ def vertex_reflections(mesh, prim, eye: mi.Point3f, active=True):
     return reflections, positions
 
 
-def per_vertex_lookup(env, frame, reflections, bary, filter="bilinear", active=True):
+def per_vertex_lookup(env, frame, reflections, bary, filter="bilinear", active=True, wavelengths=None):
     """The fixed-function lookup: texture coordinates made at the vertices, interpolated
     linearly across the triangle in map space, then looked up (0 where not ``active``).
 
@@ -107,18 +107,19 @@ def per_vertex_lookup(env, frame, reflections, bary, filter="bilinear", active=T
     straddle a seam or the sphere map's rim gets the wrong texels.
 
     A triangle that makes no texture coordinate - a zero vertex normal (its reflection
-    vector is NaN) or zero area (NaN barycentrics) - looks up 0.
+    vector is NaN) or zero area (NaN barycentrics) - looks up 0. With ``wavelengths``: the
+    variant's spectrum there (see ``EnvMap.lookup_map``).
     """
     if frame is not None:
         reflections = [frame @ r for r in reflections]
     if env.param.perspective_faces:
         r = bary.x * reflections[0] + bary.y * reflections[1] + bary.z * reflections[2]
-        return dr.select(active, env.lookup(dr.normalize(r), filter), 0.0)
+        return dr.select(active, env.lookup(dr.normalize(r), filter, wavelengths=wavelengths), 0.0)
     coords = [env.param.direction_to_map(r) for r in reflections]
     face = coords[0][0]
     uv = bary.x * coords[0][1] + bary.y * coords[1][1] + bary.z * coords[2][1]
     known = is_direction(reflections[0]) & is_direction(reflections[1]) & is_direction(reflections[2])
-    return env.lookup_map(face, dr.clip(uv, 0.0, 1.0), filter, active=active & known)
+    return env.lookup_map(face, dr.clip(uv, 0.0, 1.0), filter, active=active & known, wavelengths=wavelengths)
 
 
 # ------------------------------------------------------------------ glossy prefiltering

@@ -98,8 +98,10 @@ texture and a ``scene.xml`` that uses this plugin.
                                      "filename": "torus_pattern.exr", "filter": "bilinear"}},
         })
 
-Register it with ``mi_envmap.register()``; a JIT RGB or mono variant (polarized or not;
-spectral ones are refused: its tiles are looked up in RGB).
+Register it with ``mi_envmap.register()``; any JIT variant, polarized or not (spectral: each
+texel upsampled as Mitsuba's ``envmap`` upsamples it, at the ray's wavelengths, without its
+D65; mono: the luminance). Scalar variants are refused (the lookup reads the shape's polycube
+coordinate attribute, which their JIT twin does not get).
 """
 
 from __future__ import annotations
@@ -108,7 +110,6 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from mi_envmap.maps import spectra
 from mi_envmap.kernels import FILTERS
 from mi_envmap.mitsuba.twin import scalar_caller
 from mi_envmap.mitsuba.toolkit import TextureImpl, check_parameters, check_texels, fail, get_bool, get_enum, get_string, is_plugin, plugin_class, resolve_path, within
@@ -138,10 +139,6 @@ class PolycubeTextureImpl(TextureImpl):
             raise fail(PLUGIN, f"{scalar_caller()} is not supported: the lookup reads the polycube "
                                "coordinate attribute of the shape the ray hit, which a scalar variant's call "
                                "does not carry over to the JIT twin the plugins run in; use a JIT variant")
-        if mi.is_spectral:
-            raise fail(PLUGIN, "spectral variants are not supported yet: its tiles are looked up in RGB, "
-                               "and Mitsuba's spectral upsampling needs the coefficients of each texel; "
-                               "use an RGB or mono variant")
         self._filter = get_enum(PLUGIN, props, "filter", FILTERS, default="bilinear")
         self._seamless = get_bool(PLUGIN, props, "seamless", True)
         self.set_pixel_angle(props.get("pixel_angle", 0.0))
@@ -195,8 +192,7 @@ class PolycubeTextureImpl(TextureImpl):
     # ------------------------------------------------------- evaluation
     def eval_color(self, si, active, wavelengths):
         texels = self.footprint_texels(si) if self._filter == "mipmap" else None
-        value, valid = self._texture.lookup_point(self.texcoord(si), self._filter, texels)
-        value = value if wavelengths is None else spectra.from_rgb(value)
+        value, valid = self._texture.lookup_point(self.texcoord(si), self._filter, texels, wavelengths=wavelengths)
         return dr.select(active & valid, value, 0.0)
 
     def to_string(self):

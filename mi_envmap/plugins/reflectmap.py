@@ -132,8 +132,11 @@ coordinate (a zero vertex normal, or zero area: NaN barycentrics).
         })
         image = mi.render(scene, spp=16)
 
-Variants: any JIT RGB or mono variant, polarized or not (mono: the luminance of the RGB
-result); spectral variants are refused, as the mapped radiance and the albedo table are RGB.
+Variants: any JIT variant, polarized or not: RGB; mono (the luminance of the RGB result);
+spectral (the map's texels upsampled as ``envmap`` upsamples them, evaluated at the ray's
+wavelengths, times the conductor's spectral reflectance there; ``roughness`` > 0 is refused,
+its albedo table being RGB). Scalar variants are refused (the lookup reads the shape the ray
+hit, which the scalar variants' JIT twin does not get).
 """
 
 from __future__ import annotations
@@ -148,6 +151,7 @@ from mi_envmap.mitsuba.camera import pixel_angle
 from mi_envmap.maps.envmap import EnvMap
 from mi_envmap.kernels import FILTERS
 from mi_envmap.kernels import index_in_range
+from mi_envmap.maps import spectra
 from mi_envmap.mitsuba.twin import scalar_caller
 from mi_envmap.mitsuba.toolkit import PluginImpl, check_texels, fail, get_bool, get_enum, get_float, get_transform, is_plugin, map_from_properties, plugin_class, recorded
 
@@ -169,15 +173,15 @@ class ReflectMapImpl(PluginImpl):
             _fail(f"{scalar_caller()} is not supported: the lookup reads the shape the ray hit (its "
                   "curvature and the scene it belongs to), which a scalar variant's call does not carry "
                   "over to the JIT twin the plugins run in; use a JIT variant (llvm_ad_rgb ...)")
-        if mi.is_spectral:
-            _fail("spectral variants are not supported yet: the mapped radiance and the conductor's "
-                  "albedo are looked up in RGB; use an RGB or mono variant (polarized or not)")
         self._data = None
         self.filter = get_enum(PLUGIN, props, "filter", FILTERS, default="bilinear")
         self.texgen = get_enum(PLUGIN, props, "texgen", reflection.TEXGEN_MODES)
         self.roughness = get_float(PLUGIN, props, "roughness", 0.0)
         if not 0.0 <= self.roughness <= 1.0:
             _fail(f"roughness must lie in [0, 1], got {self.roughness}")
+        if self.roughness > 0.0 and mi.is_spectral:
+            _fail("roughness > 0 is not supported in spectral variants yet: the rough conductor's "
+                  "albedo table is made in RGB; use roughness 0 or an RGB or mono variant")
         self.view_dependent = get_bool(PLUGIN, props, "view_dependent", False)
         conductor = {"type": "conductor"}
         for key in _CONDUCTOR_KEYS:
@@ -260,8 +264,14 @@ class ReflectMapImpl(PluginImpl):
             self._spread = pixel_angle(sensor)
 
     # ------------------------------------------------------------------ radiance
-    def radiance(self, si: mi.SurfaceInteraction3f, active: mi.Bool) -> mi.Color3f:
-        """Reflection-mapped radiance leaving ``si`` towards ``si.wi``."""
+    def radiance(self, si: mi.SurfaceInteraction3f, active: mi.Bool, wavelengths=None) -> mi.Color3f:
+        """Reflection-mapped radiance leaving ``si`` towards ``si.wi``: linear RGB, or with
+        ``wavelengths`` (``si.wavelengths``) the variant's unpolarized spectrum (spectral: the
+        map upsampled as ``envmap`` does, times the conductor's spectral reflectance at
+        them; mono: the luminance of the RGB)."""
+        if wavelengths is not None and not mi.is_spectral:
+            return spectra.from_rgb(self.radiance(si, active))
+        spectral = wavelengths
         wi = si.to_world(si.wi)
         n = si.sh_frame.n
         active = active & (mi.Frame3f.cos_theta(si.wi) > 0.0)
@@ -272,17 +282,17 @@ class ReflectMapImpl(PluginImpl):
             def per_vertex(mesh, on_mesh):
                 reflections, pos = reflection.vertex_reflections(mesh, si.prim_index, self._eye, on_mesh)
                 bary = reflection.barycentrics(si.p, *pos)
-                return reflection.per_vertex_lookup(self.env, frame, reflections, bary, lookup, on_mesh)
+                return reflection.per_vertex_lookup(self.env, frame, reflections, bary, lookup, on_mesh, spectral)
 
             value = self._per_shape(si, active, per_vertex)
         else:
             r = reflection.reflect(wi, n)
             if frame is not None:
                 r = frame @ r
-                value = self._lookup_map_frame(r, si, active)
+                value = self._lookup_map_frame(r, si, active, spectral)
             else:
-                value = self._lookup(r, si, active)
-        return dr.select(active, self._reflectance(si, active) * value, 0.0)
+                value = self._lookup(r, si, active, spectral)
+        return dr.select(active, self._reflectance(si, active, spectral is not None) * value, 0.0)
 
     def _per_shape(self, si, active, function):
         """``function(shape, mask)`` evaluated for the shape each lane hit (one pass per shape
@@ -306,15 +316,15 @@ class ReflectMapImpl(PluginImpl):
         angle = reflection.reflected_cone_angle(mi.Float(self._spread), si.t, curvature)
         return reflection.cone_solid_angle(angle)
 
-    def _lookup(self, r_world, si, active):
+    def _lookup(self, r_world, si, active, wavelengths=None):
         if self.roughness > 0.0:
             return self._glossy(r_world)
         footprint = self._footprint(si, active) if self.filter == "mipmap" else None
-        return self.env.eval(r_world, self.filter, footprint)
+        return self.env.eval(r_world, self.filter, footprint, wavelengths)
 
-    def _lookup_map_frame(self, r_map, si, active):
+    def _lookup_map_frame(self, r_map, si, active, wavelengths=None):
         footprint = self._footprint(si, active) if self.filter == "mipmap" else None
-        return self.env.lookup(r_map, self.filter, footprint)
+        return self.env.lookup(r_map, self.filter, footprint, wavelengths)
 
     def _glossy_levels(self):
         """The prefiltered levels that bracket the roughness, with their blend weights."""
@@ -340,11 +350,15 @@ class ReflectMapImpl(PluginImpl):
             self._levels[alpha] = reflection.prefilter_ggx(self.env, alpha)
         return self._levels[alpha]
 
-    def _reflectance(self, si, active):
+    def _reflectance(self, si, active, spectral=False):
+        """The conductor's reflectance at ``si``: RGB, or (``spectral``) the spectral
+        variant's at ``si.wavelengths``."""
         if self._albedo is None:
             ctx = mi.BSDFContext()
             _, weight = self._conductor.sample(ctx, si, 0.0, mi.Point2f(0.5), active)
             weight = mi.unpolarized_spectrum(weight) if mi.is_polarized else weight
+            if spectral:
+                return weight
             # mono variants: the conductor's one channel for all three
             return mi.Color3f(weight.x) if mi.is_monochromatic else mi.Color3f(weight)
         # the table runs uniformly in the angle of incidence, denser where E(μ) changes fast

@@ -76,10 +76,15 @@ class ReflectMapHookImpl(PluginImpl):
             raise fail(PLUGIN, "parameter 'bsdf' must reference a reflectmap BSDF")
         self.bsdf = bsdf
         self.m_flags = mi.EmitterFlags.Surface
+        spectra.prepare()  # the D65 texture, now (not inside a traced call)
 
     def eval(self, si, active=True):
-        # the map's RGB in the variant: luminance in mono variants, unpolarized
-        return spectra.emitted(spectra.from_rgb(self.bsdf.radiance(si, active)))
+        # the map in the variant's colour model (spectral: upsampled at si.wavelengths, times
+        # D65 as envmap's emission), unpolarized
+        value = self.bsdf.radiance(si, active, si.wavelengths)
+        if mi.is_spectral:
+            value = value * spectra.whitepoint(si.wavelengths, active)
+        return spectra.emitted(value)
 
     # never sampled as a light: zero pdf and weight everywhere
     def sample_direction(self, it, sample, active=True):

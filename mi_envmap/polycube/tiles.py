@@ -41,6 +41,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from ..maps import spectra
 from ..maps.differentiable import by_identity, mip_storage_matrix, with_derivative
 from ..errors import InputError, unknown_choice
 from ..kernels import FILTERS, index_in_range, mip_levels
@@ -151,6 +152,9 @@ class PackedTexture:
         offsets = np.cumsum([0] + [p.size // p.shape[-1] for p in padded])[:-1]
         self._offsets = [int(o) for o in offsets]
         self._data = mi.Float(np.concatenate([p.ravel() for p in padded]))
+        # spectral variants: envmap's upsampling coefficients of the same padded texels
+        self._coefficients = (mi.Float(spectra.upsampling_coefficients(
+            np.concatenate([p.reshape(-1, 3) for p in padded])).ravel()) if mi.is_spectral else None)
         self._tab_offset = mi.UInt32(offsets.astype(np.uint32))
         self._tab_size = mi.UInt32(np.array(self._sizes, dtype=np.uint32))
 
@@ -195,14 +199,17 @@ class PackedTexture:
             return self._sizes[level], self._offsets[level]
         return dr.gather(mi.UInt32, self._tab_size, level), dr.gather(mi.UInt32, self._tab_offset, level)
 
-    def _nearest(self, square, st, level=0):
+    def _nearest(self, square, st, level=0, wavelengths=None):
         size, offset = self._dims(level)
         p = size + 2
         x = index_in_range(st.x * size, size) + 1
         y = index_in_range(st.y * size, size) + 1
-        return dr.gather(mi.Color3f, self._data, offset + (square * p + y) * p + x)
+        index = offset + (square * p + y) * p + x
+        if wavelengths is not None:
+            return spectra.upsampled_spectrum(self._coefficients, [index], [mi.Float(1.0)], wavelengths)
+        return dr.gather(mi.Color3f, self._data, index)
 
-    def _bilinear(self, square, st, level=0):
+    def _bilinear(self, square, st, level=0, wavelengths=None):
         size, offset = self._dims(level)
         p = size + 2
         fx, fy = st.x * size + 0.5, st.y * size + 0.5
@@ -210,6 +217,10 @@ class PackedTexture:
         y0 = dr.clip(dr.floor(fy), 0.0, mi.Float(size))
         ax, ay = fx - x0, fy - y0
         i00 = offset + (square * p + index_in_range(y0, size + 1)) * p + index_in_range(x0, size + 1)
+        if wavelengths is not None:
+            return spectra.upsampled_spectrum(
+                self._coefficients, [i00, i00 + 1, i00 + p, i00 + p + 1],
+                [(1.0 - ax) * (1.0 - ay), ax * (1.0 - ay), (1.0 - ax) * ay, ax * ay], wavelengths)
         v00 = dr.gather(mi.Color3f, self._data, i00)
         v10 = dr.gather(mi.Color3f, self._data, i00 + 1)
         v01 = dr.gather(mi.Color3f, self._data, i00 + p)
@@ -217,7 +228,7 @@ class PackedTexture:
         return dr.lerp(dr.lerp(v00, v10, ax), dr.lerp(v01, v11, ax), ay)
 
     def lookup(self, square: mi.UInt32, st: mi.Point2f, filter: str = "bilinear",
-               texels=None, level: int | None = None) -> mi.Color3f:
+               texels=None, level: int | None = None, wavelengths=None) -> mi.Color3f:
         """Texture values at local coordinates ``st`` in [0, 1]² of ``square`` (0 .. count - 1).
 
         Parameters
@@ -230,11 +241,17 @@ class PackedTexture:
             Read this mip level (bilinear, or nearest for ``filter='nearest'``)
             instead; 0 .. log2(T).
 
+        wavelengths : optional
+            The rays' wavelengths: return the variant's spectrum (spectral: each tap's
+            texel upsampled as Mitsuba's ``envmap`` upsamples it, see
+            :mod:`mi_envmap.maps.spectra`; mono: the luminance).
+
         Returns
         -------
         mi.Color3f
-            The values; 0 for a square out of range or a NaN or infinite ``st`` (every
-            texel index is in range whatever the inputs).
+            The values (linear RGB, or the variant's spectrum with ``wavelengths``); 0 for
+            a square out of range or a NaN or infinite ``st`` (every texel index is in
+            range whatever the inputs).
         """
         if filter not in FILTERS:
             raise InputError(unknown_choice("filter", filter, FILTERS))
@@ -245,26 +262,29 @@ class PackedTexture:
         count = self.tiles.shape[0]
         known = (square < count) & dr.isfinite(st.x) & dr.isfinite(st.y)
         square = dr.minimum(square, count - 1)
+        spectral = wavelengths if mi.is_spectral else None
         if filter == "nearest":
-            value = self._nearest(square, st, level or 0)
+            value = self._nearest(square, st, level or 0, spectral)
         elif filter == "bilinear" or level is not None:
-            value = self._bilinear(square, st, level or 0)
+            value = self._bilinear(square, st, level or 0, spectral)
         else:
-            value = self._trilinear(square, st, texels)
+            value = self._trilinear(square, st, texels, spectral)
+        if wavelengths is not None and spectral is None:
+            value = spectra.from_rgb(value)
         return dr.select(known, value, 0.0)
 
-    def _trilinear(self, square, st, texels):
+    def _trilinear(self, square, st, texels, wavelengths=None):
         """The mip-mapped lookup at level 1/2 log2(texels)."""
         lod = 0.5 * dr.log2(dr.maximum(mi.Float(texels), 1e-20))
         lo, hi, t = mip_levels(lod, len(self._sizes))  # a NaN footprint reads level 0
-        return dr.lerp(self._bilinear(square, st, lo), self._bilinear(square, st, hi), t)
+        return dr.lerp(self._bilinear(square, st, lo, wavelengths), self._bilinear(square, st, hi, wavelengths), t)
 
     def lookup_point(self, q: mi.Point3f, filter: str = "bilinear", texels=None,
-                     level: int | None = None):
+                     level: int | None = None, wavelengths=None):
         """Texture values at polycube coordinates ``q`` (grid units, projected onto the
-        surface first) and the projection's validity mask."""
+        surface first) and the projection's validity mask (``wavelengths``: see :meth:`lookup`)."""
         square, st, valid = self.surface.project(q)
-        return dr.select(valid, self.lookup(square, st, filter, texels, level), 0.0), valid
+        return dr.select(valid, self.lookup(square, st, filter, texels, level, wavelengths), 0.0), valid
 
 
 # ---------------------------------------------------------------------- baking
