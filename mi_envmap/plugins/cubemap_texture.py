@@ -117,7 +117,7 @@ of any texel.
 Register it with ``mi_envmap.register()`` (it is found through the module's
 ``mitsuba_plugins``) or load scenes with ``mi_envmap.load_file``; any JIT variant
 (spectral: the texels upsampled as ``envmap`` does, without its D65; mono: the
-luminance; ``eval_3`` stays RGB).
+luminance; ``eval_3`` stays RGB), or a scalar one (through its JIT twin, one call at a time).
 
 .. tabs::
 

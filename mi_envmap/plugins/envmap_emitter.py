@@ -129,8 +129,10 @@ are envmap's, its ``ds.dist`` is ``2 max(R, |p|)``.
 Register the plugins with ``mi_envmap.register()`` after choosing a JIT variant: RGB,
 mono (the luminance), spectral (RGB texels upsampled as ``envmap`` does: Mitsuba's sRGB
 model per texel at the sampled wavelengths, times D65; sampled on ``srgb_model_mean`` x
-scale) or polarized (unpolarized emission). ``analytic_envmap`` refuses spectral
-variants; scalar variants are not supported.
+scale) or polarized (unpolarized emission); or a scalar variant (``scalar_rgb``,
+``scalar_spectral``, ...), where the same code runs in its JIT twin of the same colour model,
+one call at a time (slow: milliseconds a call; ``mi_envmap.mitsuba.twin``).
+``analytic_envmap`` refuses spectral variants.
 
 .. tabs::
 

@@ -71,8 +71,9 @@ capture`` uses it for every parameterization.
             "film": {"type": "hdrfilm", "width": 384, "height": 64, "rfilter": {"type": "box"}},
         })
 
-Variants: any JIT variant; in spectral ones the wavelengths are drawn as Mitsuba's own
-sensors draw them (``mi.sample_rgb_spectrum``).
+Variants: any JIT variant, or a scalar one (through its JIT twin, one call at a time); in
+spectral ones the wavelengths are drawn as Mitsuba's own sensors draw them
+(``mi.sample_rgb_spectrum``).
 """
 
 from __future__ import annotations
