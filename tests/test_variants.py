@@ -10,7 +10,8 @@ tests/conftest.py; the emitters: tests/test_envmap_upstream.py, 11):
    same map (upsampling times D65), polycube_texture Mitsuba's upsampling of its texels;
 3. map_sensor: the capture of an environment is its radiance in every variant (the
    spectral one through Mitsuba's own upsampling and sensor response: within 2 %);
-4. analytic_envmap: its source's RGB (luminance in mono); refused in spectral variants;
+4. analytic_envmap: its source's RGB (luminance in mono); in spectral variants what envmap
+   emits from a map of the source's colour in each direction;
 5. the session's variant is active again afterwards.
 """
 
@@ -179,11 +180,9 @@ def test_3_map_sensor_captures_the_environment_in_every_variant(variants_all):
 
 def test_4_analytic_envmap_in_every_variant(variants_all):
     from mi_envmap.maps.sources import parse_builtin
-    if mi.is_spectral:
-        with pytest.raises(InputError, match="analytic_envmap: the built-in sources give RGB radiance"):
-            load_dict({"type": "analytic_envmap", "source": "builtin:test"})
-        return
     emitter = load_dict({"type": "analytic_envmap", "source": "builtin:test", "resolution": 16})
+    if mi.is_spectral:
+        return analytic_spectra_are_envmaps(emitter)
     d = mi.warp.square_to_uniform_sphere(mi.Point2f(np.linspace(0.01, 0.99, 64), np.linspace(0.99, 0.01, 64)))
     si = dr.zeros(mi.SurfaceInteraction3f, 64)
     si.wi = -d
@@ -260,6 +259,27 @@ def test_6c_reflectmap_and_polycube_texture_refuse_scalar_variants_with_the_reas
         mirror_ball_image(env_file)
     with pytest.raises(InputError, match=f"polycube_texture: {mi.variant()} is not supported: the lookup reads"):
         load_dict({"type": "polycube_texture", "polycube": "a.obj", "filename": "b.exr"})
+
+
+def analytic_spectra_are_envmaps(emitter, count=16):
+    """In spectral variants, each direction's value is what envmap emits from a map of the
+    source's colour there (its upsampling times D65): within 0.2 % of the mean of the
+    spectrum (the coefficients come from a table, see the plugin's doc block)."""
+    from mi_envmap.maps.sources import parse_builtin
+    d = mi.warp.square_to_uniform_sphere(mi.Point2f(np.linspace(0.01, 0.99, count), np.linspace(0.99, 0.01, count)))
+    si = interaction(count)
+    si.wi = -d
+    unpolarized = mi.unpolarized_spectrum if mi.is_polarized else (lambda v: v)
+    value = lanes(unpolarized(emitter.eval(si)))
+    source = parse_builtin("builtin:test")
+    rgb = lanes(getattr(source, "full", source)(d))
+    for k in range(count):
+        envmap = mi.load_dict({"type": "envmap", "bitmap": mi.Bitmap(np.broadcast_to(rgb[k].astype(np.float32), (3, 2, 3)).copy())})
+        probe = dr.zeros(mi.SurfaceInteraction3f, 1)
+        probe.wi = mi.Vector3f(0.0, 0.0, 1.0)
+        probe.wavelengths = type(si.wavelengths)(*[float(np.array(c)[k]) for c in si.wavelengths])
+        expected = lanes(unpolarized(envmap.eval(probe)))[0]
+        assert np.allclose(value[k], expected, rtol=0, atol=2e-3 * expected.mean()), (k, value[k], expected)
 
 
 def test_5_the_session_variant_is_active_again_after_the_variant_tests(variant):

@@ -12,6 +12,9 @@ variant, exactly as Mitsuba's ``envmap`` does it:
   multiplies by the D65 white point (:func:`whitepoint`). Sampling weighs texels by
   ``srgb_model_mean(coefficients) s`` (:func:`sampled_luminance`).
 * Polarized variants: the same emission, unpolarized (:func:`emitted`).
+* Colours made per lane (``analytic_envmap``'s source): :func:`upsampled_rgb`, Mitsuba's
+  coefficients looked up in :func:`upsampling_table` (``mi.srgb_model_fetch`` takes one
+  scalar colour at a time).
 
 Everything here runs in the active variant; a JIT variant is assumed for the lookups.
 """
@@ -22,7 +25,9 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-__all__ = ["upsampling_coefficients", "sampled_luminance", "upsampled_spectrum", "whitepoint",
+from ..kernels import index_in_range
+
+__all__ = ["upsampling_coefficients", "upsampling_table", "upsampled_rgb", "TABLE_STEPS", "sampled_luminance", "upsampled_spectrum", "whitepoint",
            "emitted", "from_rgb", "no_wavelengths", "prepare", "sample_wavelengths", "sensor_wavelengths"]
 
 #: Columns of the bitmap through which :func:`upsampling_coefficients` hands texels to envmap.
@@ -92,6 +97,59 @@ def upsampled_spectrum(coefficients: "mi.Float", indices, weights, wavelengths) 
         spectrum += mi.srgb_model_eval(mi.Color3f(texel.x, texel.y, texel.z), wavelengths) * weight
         scale += texel.w * weight
     return spectrum * scale
+
+
+#: Steps of :func:`upsampling_table` along each ratio of a smaller channel to the largest.
+TABLE_STEPS = 128
+
+
+def upsampling_table(steps: int = TABLE_STEPS) -> "mi.Float":
+    """Mitsuba's upsampling coefficients (:func:`upsampling_coefficients`, made by envmap) of
+    every colour whose largest channel is ``c`` and whose next two channels, ``(c + 1) % 3``
+    and ``(c + 2) % 3``, are ``a`` and ``b`` times it, on a ``(steps + 1)²`` grid of ``(a, b)``
+    in [0, 1]² (the coefficients do not depend on the colour's scale).
+
+    Returns
+    -------
+    mi.Float
+        Flat storage of 3 x (steps + 1) x (steps + 1) x 3 coefficients, for
+        :func:`upsampled_rgb`.
+    """
+    a, b = np.meshgrid(np.linspace(0.0, 1.0, steps + 1), np.linspace(0.0, 1.0, steps + 1), indexing="ij")
+    blocks = []
+    for c in range(3):
+        rgb = np.empty((steps + 1, steps + 1, 3), dtype=np.float32)
+        rgb[..., c], rgb[..., (c + 1) % 3], rgb[..., (c + 2) % 3] = 1.0, a, b
+        blocks.append(upsampling_coefficients(rgb)[..., :3])
+    return mi.Float(np.ascontiguousarray(np.stack(blocks), dtype=np.float32).ravel())
+
+
+def upsampled_rgb(table: "mi.Float", rgb: "mi.Color3f", wavelengths) -> "mi.UnpolarizedSpectrum":
+    """Linear RGB values (>= 0, one per lane) as spectra at ``wavelengths``, as envmap
+    upsamples a texel of that colour (no white point): the model's coefficients of the
+    colour, bilinear in :func:`upsampling_table`'s grid, times ``s = 2 max(rgb)``.
+
+    Parameters
+    ----------
+    table : mi.Float
+        :func:`upsampling_table`'s storage.
+    rgb : mi.Color3f
+    wavelengths : mi.Spectrum
+    """
+    steps = int(round((dr.width(table) // 9) ** 0.5)) - 1
+    m = dr.maximum(dr.maximum(rgb.x, rgb.y), rgb.z)
+    c = dr.select(rgb.x >= m, mi.UInt32(0), dr.select(rgb.y >= m, mi.UInt32(1), mi.UInt32(2)))
+    inv = dr.select(m > 0.0, dr.rcp(dr.maximum(m, 1e-30)), 0.0)
+    a = dr.select(c == 0, rgb.y, dr.select(c == 1, rgb.z, rgb.x)) * inv * steps
+    b = dr.select(c == 0, rgb.z, dr.select(c == 1, rgb.x, rgb.y)) * inv * steps
+    i, j = index_in_range(a, steps), index_in_range(b, steps)
+    fa, fb = dr.clip(a - mi.Float(i), 0.0, 1.0), dr.clip(b - mi.Float(j), 0.0, 1.0)
+    row = (c * (steps + 1) + i) * (steps + 1) + j
+    coeff = (dr.gather(mi.Color3f, table, row) * ((1.0 - fa) * (1.0 - fb))
+             + dr.gather(mi.Color3f, table, row + steps + 1) * (fa * (1.0 - fb))
+             + dr.gather(mi.Color3f, table, row + 1) * ((1.0 - fa) * fb)
+             + dr.gather(mi.Color3f, table, row + steps + 2) * (fa * fb))
+    return mi.srgb_model_eval(coeff, wavelengths) * (2.0 * m)
 
 
 def whitepoint(wavelengths, active=True) -> "mi.UnpolarizedSpectrum":

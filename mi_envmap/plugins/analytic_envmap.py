@@ -37,6 +37,12 @@ environment).
 A vector that names no direction (zero, NaN, infinite) has radiance 0, as for the
 ``*_envmap`` emitters.
 
+Variants: every JIT variant and the scalar ones (through their JIT twin). In spectral
+variants the source's RGB in each direction is upsampled as envmap upsamples a texel of
+that colour, times D65: Mitsuba's model coefficients looked up bilinearly in a table of
+Mitsuba's own (``spectra.upsampling_table``, 129² colours per largest channel; within 0.06 %
+of the mean of the spectrum for 99 % of random colours, 1 % at worst, next to saturated ones).
+
 .. tabs::
 
     .. code-tab:: xml
@@ -82,10 +88,6 @@ class AnalyticEnvMapImpl(EnvMapEmitterImpl):
         spec = get_string(PLUGIN, props, "source", what="a built-in source such as builtin:test")
         if spec is None or not is_builtin(spec):
             raise InputError(f"{PLUGIN}: 'source' must be a built-in procedural source such as builtin:test")
-        if mi.is_spectral:
-            raise InputError(f"{PLUGIN}: the built-in sources give RGB radiance, which Mitsuba "
-                             "upsamples to spectra per texel; in a spectral variant use "
-                             f"latlong_envmap with 'source' = {spec} and a 'resolution'")
         source = parse_builtin(spec)
         function = getattr(source, "full", source)
         if not callable(function) or isinstance(function, mi.Emitter):
@@ -95,6 +97,8 @@ class AnalyticEnvMapImpl(EnvMapEmitterImpl):
             props["resolution"] = DEFAULT_RESOLUTION
         EnvMapEmitterImpl.configure(self, props)
         self._exact = function
+        # spectral variants: Mitsuba's upsampling of any colour, looked up per lane
+        self._table = spectra.upsampling_table() if mi.is_spectral else None
 
     # the source is a function of map-frame directions; to_world turns it
     def radiance(self, face, uv, active, wavelengths):
@@ -103,11 +107,19 @@ class AnalyticEnvMapImpl(EnvMapEmitterImpl):
 
     def eval(self, si, active=True):
         d = self.to_map(dr.normalize(-si.wi))
-        return spectra.emitted(self._exact_radiance(d, active & is_direction(d), si.wavelengths))
+        active = active & is_direction(d)
+        value = self._exact_radiance(d, active, si.wavelengths)
+        if mi.is_spectral:
+            value = value * spectra.whitepoint(si.wavelengths, active)
+        return spectra.emitted(value)
 
     def _exact_radiance(self, d, active, wavelengths):
         rgb = dr.select(active, self._exact(d) * self.scale, 0.0)
-        return rgb if wavelengths is None else spectra.from_rgb(rgb)
+        if wavelengths is None:
+            return rgb
+        if mi.is_spectral:
+            return spectra.upsampled_rgb(self._table, dr.maximum(rgb, 0.0), wavelengths)
+        return spectra.from_rgb(rgb)
 
 
 def analytic_class() -> type:

@@ -132,7 +132,6 @@ model per texel at the sampled wavelengths, times D65; sampled on ``srgb_model_m
 scale) or polarized (unpolarized emission); or a scalar variant (``scalar_rgb``,
 ``scalar_spectral``, ...), where the same code runs in its JIT twin of the same colour model,
 one call at a time (slow: milliseconds a call; ``mi_envmap.mitsuba.twin``).
-``analytic_envmap`` refuses spectral variants.
 
 .. tabs::
 
