@@ -9,12 +9,16 @@ holds the very same plugin built under the JIT twin variant of the same colour m
 ...) and forwards each call to it: the arguments become width-1 JIT values (opaque, so that
 one kernel serves every call), the results scalar values again, field by field, the
 ``emitter`` of a sample being the scalar object itself. The plugin code is the same in every
-variant; nothing of it knows which.
+variant (:func:`scalar_caller` only lets the plugins that cannot run this way say so).
 
-The twin variant is active only inside a forwarded call (:func:`in_twin`), which holds one
-lock: Mitsuba's render threads call the plugins one at a time (Python runs one thread at a
-time anyway), and other Python code running meanwhile in another thread would see the twin
-variant as the active one (Mitsuba's variant is global).
+During a forwarded call (:func:`in_twin`) every module of the package sees the twin's
+``mitsuba`` as its ``mi``, without switching Mitsuba's own (global) variant, whose switch
+reloads Mitsuba's Python modules (~0.13 s each way): that happens only when a plugin is
+built, traversed or updated, where Mitsuba's loaders must build the twin's objects. One lock
+makes the calls run one at a time (Mitsuba's render threads call Python plugins through the
+one interpreter lock anyway); code of the package running meanwhile in another thread
+would see the twin's ``mitsuba`` too. A call costs 2-6 ms (a kernel launch and the
+conversions), so scalar renders with these plugins are slow: 1.5-6 s for 8 x 8 pixels at 4 spp.
 
 Parameters (``mi.traverse``) are the twin's, as scalar values: ``data`` a scalar
 ``mi.TensorXf``, ``to_world`` a ``mi.ScalarTransform4f``; ``parameters_changed`` hands the
