@@ -25,6 +25,11 @@ parameterization (N = 32) or on a map of the same idea in its own grid:
     envmap sample for sample (directions, pdfs, weights, radiance at the sampled wavelengths,
     sample_ray's wavelengths); upstream's test04 and test05 (envmap's sentence); every other
     emitter agrees with envmap on the same panorama, point by point and in its integral.
+12. the scalar variants (``variants_scalar``: scalar_rgb, scalar_spectral,
+    scalar_spectral_polarized; the plugin runs its JIT code in the llvm_ad_* twin): 11 one
+    call at a time on 48 samples, upstream 04 (05: Mitsuba's SceneParameters itself refuses a
+    scalar tensor of another shape, for envmap too), 11d on 64 directions and 512 samples
+    (cube only unless slow tests run), 11e at 8 x 8 pixels and 4 spp.
 """
 
 from __future__ import annotations
@@ -477,15 +482,17 @@ def test_11_latlong_is_envmap_sample_for_sample_in_every_variant(variants_all, i
     assert np.allclose(spectrum_values(ours.eval(si)), spectrum_values(ref.eval(si)), rtol=1e-3, atol=1e-6)
     assert np.allclose(np.array(ours.pdf_direction(it, ds_m)), np.array(ref.pdf_direction(it, ds_m)),
                        rtol=1e-3, atol=1e-6)
-    # light tracing: the same wavelengths from the same sample; weights R^2 times envmap's
-    # (ours assumes R = 1e6 until set_scene, envmap the unit sphere: see test_02c)
-    wavelength_sample = sample2.x
-    ray, w_ray = ours.sample_ray(0.0, wavelength_sample, sample2, sample)
-    ray_m, w_ray_m = ref.sample_ray(0.0, wavelength_sample, sample2, sample)
+    rays_match(ours, ref, sample, sample2, spectrum_values)
+
+
+def rays_match(ours, ref, sample, sample2, values):
+    """Light tracing: the same wavelengths from the same sample; weights R^2 times envmap's
+    (ours assumes R = 1e6 until set_scene, envmap the unit sphere: see test_02c)."""
+    (ray, w_ray), (ray_m, w_ray_m) = (e.sample_ray(0.0, sample2.x, sample2, sample) for e in (ours, ref))
     assert np.allclose(np.array(ray.d), np.array(ray_m.d), atol=1e-4)
     assert np.array_equal(np.array(ray.wavelengths), np.array(ray_m.wavelengths))
     radius = envmap_emitter.DEFAULT_BSPHERE_RADIUS
-    assert np.allclose(spectrum_values(w_ray) / radius ** 2, spectrum_values(w_ray_m), rtol=5e-3, atol=1e-6)
+    assert np.allclose(values(w_ray) / radius ** 2, values(w_ray_m), rtol=5e-3, atol=1e-6)
 
 
 def test_11b_upstream_04_parameters_changed_in_every_variant(variants_all, tmp_path):
@@ -540,22 +547,23 @@ def test_11d_every_emitter_agrees_with_envmap_in_every_variant(variants_all, nam
     assert np.all(np.abs(ours_w.mean(axis=0) - ref_w.mean(axis=0)) <= 4 * error + 2e-3 * ref_w.mean(axis=0))
 
 
+def ball_render(integrator, emitter, path, size, spp):
+    """A diffuse ball under ``emitter`` on the map file ``path``: size x size pixels, seed 2."""
+    scene = load_dict({"type": "scene", "integrator": {"type": integrator},
+                       "sensor": {"type": "perspective", "film": {"type": "hdrfilm", "width": size, "height": size}},
+                       "light": {"type": emitter, "filename": path},
+                       "ball": {"type": "sphere", "bsdf": {"type": "diffuse"},
+                                "to_world": mi.ScalarTransform4f().translate([0, 0, 4])}})
+    return np.array(mi.render(scene, spp=spp, seed=2), dtype=np.float64)
+
+
 @pytest.mark.parametrize("integrator", ["path", "ptracer"])
 def test_11e_a_tiny_render_is_envmaps_in_every_variant(variants_all, integrator, tmp_path):
     """latlong_envmap and envmap on one file, a diffuse ball, the same seed: the same image
     to float round-off (path), within the noise of 16 x 16 pixels at 16 spp (ptracer, whose
     paths start on the bounding sphere: ours after set_scene, which the package's loader calls)."""
     path = image_file(tmp_path, smooth_panorama())
-
-    def render(emitter):
-        scene = load_dict({"type": "scene", "integrator": {"type": integrator},
-                           "sensor": {"type": "perspective", "film": {"type": "hdrfilm", "width": 16, "height": 16}},
-                           "light": {"type": emitter, "filename": path},
-                           "ball": {"type": "sphere", "bsdf": {"type": "diffuse"},
-                                    "to_world": mi.ScalarTransform4f().translate([0, 0, 4])}})
-        return np.array(mi.render(scene, spp=16, seed=2), dtype=np.float64)
-
-    ours, ref = render("latlong_envmap"), render("envmap")
+    ours, ref = (ball_render(integrator, emitter, path, 16, 16) for emitter in ("latlong_envmap", "envmap"))
     if integrator == "path":
         assert np.allclose(ours, ref, rtol=1e-3, atol=1e-4)
     else:
@@ -609,11 +617,7 @@ def test_12_latlong_is_envmap_sample_for_sample_in_scalar_variants(variants_scal
         assert np.allclose(scalar_values(w), scalar_values(w_m), rtol=5e-3, atol=1e-6)
         assert np.allclose(scalar_eval(ours, ds_m.d, it), scalar_eval(ref, ds_m.d, it), rtol=1e-3, atol=1e-6)
         assert np.isclose(ours.pdf_direction(it, ds_m), ref.pdf_direction(it, ds_m), rtol=1e-3, atol=1e-6)
-        (ray, w_ray), (ray_m, w_ray_m) = (e.sample_ray(0.0, sample2.x, sample2, sample) for e in (ours, ref))
-        assert np.allclose(np.array(ray.d), np.array(ray_m.d), atol=1e-4)
-        assert np.array_equal(np.array(ray.wavelengths), np.array(ray_m.wavelengths))
-        radius = envmap_emitter.DEFAULT_BSPHERE_RADIUS
-        assert np.allclose(scalar_values(w_ray) / radius ** 2, scalar_values(w_ray_m), rtol=5e-3, atol=1e-6)
+        rays_match(ours, ref, sample, sample2, scalar_values)
 
 
 def test_12b_upstream_04_and_05_in_scalar_variants(variants_scalar, tmp_path):
@@ -662,16 +666,7 @@ def test_12d_a_tiny_render_is_envmaps_in_scalar_variants(variants_scalar, integr
     """Test 11e at 8 x 8 pixels and 4 spp: the same image to float round-off (path: the
     same samples in both renders), the same mean within 3 % (ptracer)."""
     path = image_file(tmp_path, smooth_panorama())
-
-    def render(emitter):
-        scene = load_dict({"type": "scene", "integrator": {"type": integrator},
-                           "sensor": {"type": "perspective", "film": {"type": "hdrfilm", "width": 8, "height": 8}},
-                           "light": {"type": emitter, "filename": path},
-                           "ball": {"type": "sphere", "bsdf": {"type": "diffuse"},
-                                    "to_world": mi.ScalarTransform4f().translate([0, 0, 4])}})
-        return np.array(mi.render(scene, spp=4, seed=2), dtype=np.float64)
-
-    ours, ref = render("latlong_envmap"), render("envmap")
+    ours, ref = (ball_render(integrator, emitter, path, 8, 4) for emitter in ("latlong_envmap", "envmap"))
     if integrator == "path":
         assert np.allclose(ours, ref, rtol=1e-3, atol=1e-4)
     else:

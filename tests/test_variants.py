@@ -166,12 +166,17 @@ def test_2c_polycube_texture_in_spectral_variants_is_upsampled(variants_all, tmp
     assert np.allclose(lanes(texture.eval(si)), lanes(upsampled(COLOUR, si.wavelengths)), rtol=1e-5)
 
 
-def test_3_map_sensor_captures_the_environment_in_every_variant(variants_all):
+def capture(spp):
+    """map_sensor's capture (cube, N = 2) of a constant environment of COLOUR."""
     scene = load_dict({"type": "scene", "integrator": {"type": "path"},
                        "sensor": {"type": "map_sensor", "parameterization": "cube", "resolution": 2,
                                   "film": {"type": "hdrfilm", "width": 12, "height": 2, "rfilter": {"type": "box"}}},
                        "light": {"type": "constant", "radiance": {"type": "rgb", "value": list(COLOUR)}}})
-    image = np.array(mi.render(scene, spp=256, seed=3), dtype=np.float64)
+    return np.array(mi.render(scene, spp=spp, seed=3), dtype=np.float64)
+
+
+def test_3_map_sensor_captures_the_environment_in_every_variant(variants_all):
+    image = capture(256)
     rgb = np.array(COLOUR)
     expected = rgb @ np.array([0.212671, 0.715160, 0.072169]) if mi.is_monochromatic else rgb
     # spectral: Mitsuba's upsampling, wavelength sampling and sensor response give RGB back
@@ -228,12 +233,7 @@ def test_6_cubemap_texture_in_scalar_variants(variants_scalar):
 
 def test_6b_map_sensor_and_analytic_envmap_in_scalar_variants(variants_scalar):
     """Test 3 at 32 spp (within 3 %) and test 4 at 16 directions, in the scalar variants."""
-    scene = load_dict({"type": "scene", "integrator": {"type": "path"},
-                       "sensor": {"type": "map_sensor", "parameterization": "cube", "resolution": 2,
-                                  "film": {"type": "hdrfilm", "width": 12, "height": 2, "rfilter": {"type": "box"}}},
-                       "light": {"type": "constant", "radiance": {"type": "rgb", "value": list(COLOUR)}}})
-    image = np.array(mi.render(scene, spp=32, seed=3), dtype=np.float64)
-    assert np.allclose(image.reshape(-1, 3).mean(axis=0), COLOUR, rtol=0.03)
+    assert np.allclose(capture(32).reshape(-1, 3).mean(axis=0), COLOUR, rtol=0.03)
     if mi.is_spectral:
         return  # test 4 (spectral: see test_4)
     from mi_envmap.maps.sources import parse_builtin
