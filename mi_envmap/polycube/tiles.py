@@ -244,7 +244,7 @@ class PackedTexture:
         wavelengths : optional
             The rays' wavelengths: return the variant's spectrum (spectral: each tap's
             texel upsampled as Mitsuba's ``envmap`` upsamples it, see
-            :mod:`mi_envmap.maps.spectra`; mono: the luminance).
+            ``mi_envmap.maps.spectra``; mono: the luminance).
 
         Returns
         -------
