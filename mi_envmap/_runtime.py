@@ -258,7 +258,7 @@ def is_plugin_variant(name: str) -> bool:
     """Whether the package's Mitsuba plugins run in the variant ``name``: a JIT (llvm or
     cuda) variant, RGB, monochrome or spectral, polarized or not, or a scalar one whose
     twin (:data:`SCALAR_TWINS`) this Mitsuba build has (the plugins then run their JIT code
-    there, one call at a time: :mod:`mi_envmap.mitsuba.twin`)."""
+    there, one call at a time: ``mi_envmap.mitsuba.twin``)."""
     if name in SCALAR_TWINS:
         import mitsuba as mi
         return SCALAR_TWINS[name] in mi.variants()

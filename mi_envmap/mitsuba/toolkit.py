@@ -59,7 +59,7 @@ _classes: dict[tuple, type] = {}
 
 def check_variant() -> str:
     """The active variant, if the plugins can run in it (any JIT variant, or a scalar one
-    whose JIT twin this Mitsuba build has: see :mod:`mi_envmap.mitsuba.twin`)."""
+    whose JIT twin this Mitsuba build has: see ``mi_envmap.mitsuba.twin``)."""
     variant = mi.variant()
     if variant is None:
         raise SetupError("no Mitsuba variant is active: call mi_envmap.set_variant() first")
