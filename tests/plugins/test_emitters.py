@@ -28,7 +28,7 @@ from mitsuba.python.chi2 import ChiSquareTest, EmitterAdapter, SphericalDomain
 
 from mi_envmap import io
 from mi_envmap.maps.envmap import bake
-from mi_envmap.errors import InputError, SetupError
+from mi_envmap.errors import InputError
 from mi_envmap.param import PARAMETERIZATIONS, get
 from mi_envmap.mitsuba.registry import EMITTER_PLUGINS, plugin_module, register
 from mi_envmap.mitsuba.scene import load_dict, load_file
@@ -112,13 +112,18 @@ def test_1_register_six_plugins_once_per_variant():
             assert item in text, (item, text)
 
 
-def test_1b_register_refuses_a_scalar_variant():
+def test_1b_register_in_a_scalar_variant_makes_classes_that_forward_to_the_jit_twin():
+    from mi_envmap.mitsuba import twin
     current = mi.variant()
     try:
         mi.set_variant("scalar_rgb")
-        with pytest.raises(SetupError, match="need a JIT variant.*scalar variants hand plugins one ray.*scalar_rgb"):
-            register()
+        assert register() == EMITTER_PLUGINS
+        em = load_dict({"type": "cube_envmap", "source": "builtin:test", "resolution": 4})
+        assert twin.is_twin(em) and type(em.twin).__name__ == type(em).__name__
+        assert isinstance(em, mi.Emitter) and "cube_envmap" in str(em)
+        del em
     finally:
+        gc.collect()
         mi.set_variant(current)
     assert register() == EMITTER_PLUGINS
 
