@@ -86,10 +86,10 @@ def bare_renders(settings) -> tuple[float, float]:
                  for k in range(s.frames)]
     seconds = cpu = 0.0
     for root, spp, job_seeds in jobs:
-        scene = c.renderer.load(root, spp)
+        scene = c.renderer.load(root)
         for seed in job_seeds:
             start, begin = time.perf_counter(), time.process_time()
-            dr.eval(mi.render(scene, seed=seed))
+            dr.eval(mi.render(scene, seed=seed, spp=spp))
             dr.sync_thread()
             seconds += time.perf_counter() - start
             cpu += time.process_time() - begin

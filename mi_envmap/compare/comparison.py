@@ -220,7 +220,7 @@ def prepare(settings: Settings) -> Comparison:
                              inputs=[settings.scene] + ([] if sources.is_builtin(spec) else [spec]))
     try:
         comparison = Comparison(settings, root, spec, source, source_cones(source),
-                                Renderer(settings.scene, settings), folder, resolutions(settings.params, settings.res),
+                                Renderer(settings.scene, settings, root), folder, resolutions(settings.params, settings.res),
                                 environment=environment)
         _check_renders(comparison.renderer.load(comparison.truth()), settings)
     except BaseException:

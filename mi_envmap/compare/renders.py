@@ -14,7 +14,8 @@ import numpy as np
 from .. import param as params
 from ..mitsuba.camera import camera_rays
 from ..errors import InputError
-from .scene_edits import SceneEnvironment, substitute_parameters, top_level_copy, xml_element, xml_property
+from .scene_edits import (
+    SceneEnvironment, environment_elements, substitute_parameters, top_level_copy, xml_element, xml_property)
 from .settings import SEAM_TEXELS, Settings
 
 
@@ -24,14 +25,25 @@ class Renderer:
     The last scene loaded is kept and given again for the same XML (a truth's pair, floor
     and pixel-centre renders and its masks, a configuration's pairs and pixel centres), and
     dropped before another loads: Dr.Jit compiles every live emitter into a render's
-    kernel, so no two are alive at once. :meth:`release` drops it."""
+    kernel, so no two are alive at once. An XML that differs from the kept scene's only in
+    its environment's ``to_world`` (a flicker frame) turns the kept scene's environment
+    through ``mi.traverse`` instead of loading it again: the same scene, its frame an
+    opaque value (one kernel for every frame). The sample count is not in the XML: each
+    render gives its own to ``mi.render``. :meth:`release` drops the scene.
 
-    def __init__(self, scene_path: str, settings: Settings):
+    ``base``, the scene's XML as read, names the top-level elements that the edited scenes
+    share with it unchanged (:func:`top_level_copy`): they are never serialized again to
+    tell two scenes apart."""
+
+    def __init__(self, scene_path: str, settings: Settings, base: ET.Element | None = None):
         self.scene_path = scene_path
         self.settings = settings
-        self._loaded = None  # (XML text, scene)
+        self._shared = {id(e): (k, e) for k, e in enumerate(base if base is not None else ())}
+        self._loaded = None  # (XML key, its key without the environment's to_world, scene)
 
-    def load(self, root: ET.Element, spp=None):
+    def load(self, root: ET.Element):
+        """The scene of ``root``, its film at the settings' size, its sampler at the
+        settings' samples: the kept one where it is the same or turned."""
         from ..mitsuba.scene import load_xml
         root = top_level_copy(root)
         sensor = root.find("sensor")
@@ -39,19 +51,51 @@ class Renderer:
             root[list(root).index(sensor)] = copy.deepcopy(sensor)
         if root.find("integrator") is None:
             root.insert(0, xml_element("integrator", {"type": "path"}))
-        self._set_film(root, spp)
-        key = ET.tostring(root, encoding="unicode")
-        if self._loaded is None or self._loaded[0] != key:
+        self._set_film(root)
+        key, unturned, frame = self._keys(root)
+        if self._loaded is not None and self._loaded[0] != key and unturned is not None \
+                and self._loaded[1] == unturned and _turn(self._loaded[2], frame):
+            self._loaded = (key, unturned, self._loaded[2])
+        elif self._loaded is None or self._loaded[0] != key:
             self.release()
-            self._loaded = (key, load_xml(root, self.scene_path))
-        return self._loaded[1]
+            self._loaded = (key, unturned, load_xml(root, self.scene_path))
+        return self._loaded[2]
+
+    def _keys(self, root: ET.Element):
+        """What tells two scenes apart: the XML (its shared elements by their place in the
+        base), the same without the environment's ``to_world`` (None where the environment
+        cannot be turned: none, or a ``convention`` beside its frame) and that frame's
+        (4, 4) matrix."""
+        envs = environment_elements(root)
+        env = envs[0] if len(envs) == 1 else None
+        transform = None if env is None else next(
+            (e for e in env if e.tag == "transform" and e.get("name") == "to_world"), None)
+        if transform is not None and xml_property(env, "convention") is not None:
+            transform = None
+        parts, rest = [repr(sorted(root.attrib.items()))], []
+        for child in root:
+            shared = self._shared.get(id(child))
+            if shared is not None and shared[1] is child:
+                parts.append(shared[0])
+                rest.append(shared[0])
+                continue
+            parts.append(ET.tostring(child, encoding="unicode"))
+            if child is env and transform is not None:
+                bare = top_level_copy(env)
+                bare.remove(transform)
+                rest.append(ET.tostring(bare, encoding="unicode"))
+            else:
+                rest.append(parts[-1])
+        if transform is None:
+            return tuple(parts), None, None
+        return tuple(parts), tuple(rest), _transform_matrix(root, transform)
 
     def release(self) -> None:
         """Drop the scene kept for the next load."""
         self._loaded = None
         gc.collect()
 
-    def _set_film(self, root, spp):
+    def _set_film(self, root):
         sensor = root.find("sensor")
         if sensor is None:
             raise InputError(f"{self.settings.scene}: the scene has no sensor")
@@ -73,16 +117,17 @@ class Renderer:
             if c.tag == "sampler":
                 sensor.remove(c)
         sensor.append(xml_element("sampler", {"type": "independent"}, [
-            xml_element("integer", {"name": "sample_count", "value": spp or self.settings.spp})]))
+            xml_element("integer", {"name": "sample_count", "value": self.settings.spp})]))
 
     def render(self, root, seeds, spp=None) -> np.ndarray:
-        """The scene loaded once and rendered with each seed: (len(seeds), H, W, 3) float32."""
+        """The scene loaded once and rendered with each seed at ``spp`` samples (default
+        the settings'): (len(seeds), H, W, 3) float32."""
         from ..errors import naming
-        scene = self.load(root, spp)
+        scene = self.load(root)
         out = []
         with naming(self.scene_path):
             for seed in seeds:
-                out.append(np.array(mi.render(scene, seed=seed), dtype=np.float32)[..., :3])
+                out.append(np.array(mi.render(scene, seed=seed, spp=spp or 0), dtype=np.float32)[..., :3])
         return np.stack(out)
 
     def render_centres(self, root, seeds) -> np.ndarray:
@@ -107,6 +152,34 @@ class Renderer:
                 samples = np.array(radiance, dtype=np.float64)[:3].T
                 out.append(samples.reshape(height, width, spp, 3).mean(axis=2).astype(np.float32))
         return np.stack(out)
+
+
+def _transform_matrix(root: ET.Element, transform: ET.Element) -> np.ndarray:
+    """(4, 4) float64 matrix of a ``<transform>``: its one ``<matrix>`` read directly,
+    any other through Mitsuba's parser (:func:`mi_envmap.mitsuba.scene.xml_transform`)."""
+    from ..mitsuba.scene import xml_transform
+    children = list(transform)
+    value = children[0].get("value", "$") if len(children) == 1 and children[0].tag == "matrix" else "$"
+    if "$" not in value:
+        numbers = value.replace(",", " ").split()
+        if len(numbers) == 16:
+            return np.array([float(v) for v in numbers], dtype=np.float64).reshape(4, 4)
+    return xml_transform(root, transform)
+
+
+def _turn(scene, matrix: np.ndarray) -> bool:
+    """Give the loaded ``scene``'s environment the frame ``matrix`` (4 x 4) through
+    ``mi.traverse``, the matrix and its inverse rounded from float64 as Mitsuba's parser
+    rounds them; False (nothing changed) where the environment has no ``to_world`` there."""
+    env = scene.environment()
+    parameters = mi.traverse(env) if env is not None else None
+    if parameters is None or "to_world" not in parameters.keys():
+        return False
+    inverse = np.linalg.inv(matrix).T
+    parameters["to_world"] = mi.Transform4f(mi.ScalarTransform4f(mi.ScalarMatrix4f(matrix.astype(np.float32)),
+                                                                 mi.ScalarMatrix4f(inverse.astype(np.float32))))
+    parameters.update()
+    return True
 
 
 def environment_directions(scene) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

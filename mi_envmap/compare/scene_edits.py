@@ -29,7 +29,8 @@ def xml_property(element: ET.Element, name: str):
     return None
 
 
-def _environment_elements(root: ET.Element) -> list[ET.Element]:
+def environment_elements(root: ET.Element) -> list[ET.Element]:
+    """The environment emitters at the top of a scene (:data:`ENVIRONMENT_TYPES`)."""
     return [e for e in root if e.tag == "emitter" and e.get("type") in ENVIRONMENT_TYPES]
 
 
@@ -48,7 +49,7 @@ def check_one_environment(root: ET.Element, scene_path: str) -> None:
     if unknown:
         raise InputError(f"{scene_path}: compare does not know the emitter type {unknown[0]!r}; it knows the "
                          f"environments {', '.join(sorted(ENVIRONMENT_TYPES))} and {', '.join(OTHER_EMITTER_TYPES)}")
-    envs = _environment_elements(root)
+    envs = environment_elements(root)
     if len(envs) > 1:
         kinds = ", ".join(repr(e.get("type")) for e in envs)
         raise InputError(f"{scene_path}: the scene has {len(envs)} environment emitters ({kinds}); "
@@ -173,7 +174,7 @@ def scene_environment(root: ET.Element, scene_path: str) -> SceneEnvironment:
         (:data:`ENVIRONMENT_PARAMETERS`), or a frame or scale it cannot use.
     """
     check_one_environment(root, scene_path)
-    envs = _environment_elements(root)
+    envs = environment_elements(root)
     if not envs:
         return SceneEnvironment()
     env = envs[0]
@@ -224,7 +225,7 @@ def scene_source(root: ET.Element, scene_path: str) -> str:
     """The source specification of the scene's environment: its map file or ``source``, or
     ``builtin:sunsky?...`` for a sunsky (:func:`_sunsky_source`)."""
     check_one_environment(root, scene_path)
-    envs = _environment_elements(root)
+    envs = environment_elements(root)
     if not envs:
         raise InputError(f"{scene_path}: the scene has no environment emitter; give --source")
     env = envs[0]
@@ -243,7 +244,7 @@ def scene_source(root: ET.Element, scene_path: str) -> str:
 def check_scene_map(root: ET.Element, scene_path: str, spec: str) -> None:
     """InputError where the scene's own map file reads otherwise than its emitter reads it: compare
     reads a source by its header or size alone (its ``layout`` and parameterization unseen)."""
-    envs = _environment_elements(root)
+    envs = environment_elements(root)
     kind = envs[0].get("type") if envs else None
     if kind not in MAP_PLUGINS and kind != "envmap" or spec.startswith("builtin:"):
         return
@@ -318,7 +319,7 @@ def replace_environment(root: ET.Element, env: ET.Element, environment: SceneEnv
     out = top_level_copy(root)
     if environment.id is not None:
         env.set("id", environment.id)
-    old = _environment_elements(out)
+    old = environment_elements(out)
     index = list(out).index(old[0]) if old else len(out)
     for e in old:
         out.remove(e)
