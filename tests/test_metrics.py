@@ -125,7 +125,7 @@ def test_7b_flip_threads_wait_passively(user_policy, seen):
     env["OMP_DISPLAY_ENV"] = "TRUE"
     if user_policy:
         env["OMP_WAIT_POLICY"] = user_policy
-    code = ("import numpy as np; from mi_envmap import metrics as M; "
+    code = ("import numpy as np; from mi_envmap.measure import metrics as M; "
             "a = np.ones((8, 8, 3)); print(M.flip_map(1.5 * a, a).max() > 0)")
     proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]

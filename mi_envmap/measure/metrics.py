@@ -26,8 +26,9 @@ of this project show), and ``T(x) = sRGB(D(x))`` its sRGB encoding (IEC 61966-2-
 ``12.92 v`` for ``v <= 0.0031308``, else ``1.055 v^(1/2.4) - 0.055``). PSNR is taken
 on ``T`` with peak 1 and is ``+inf`` for identical images. CIEDE2000 converts ``D``
 (display-linear sRGB primaries, D65 white) to CIE XYZ and then to CIE L*a*b* with the
-D65 white point, L* in [0, 100] (colour-science), and takes ``colour.delta_E(...,
-method='CIE 2000')`` per pixel.
+D65 white point, L* in [0, 100], and takes CIEDE2000 (Sharma, Wu and Dalal 2005) per
+pixel: colour-science's ``XYZ_to_Lab`` and ``delta_E(..., method='CIE 2000')``, computed
+here in numpy (the same numbers to rounding, without colour-science's seconds of import).
 
 **HDR-FLIP** is NVIDIA's FLIP (Andersson et al. 2020, 2021) from the
 ``flip-evaluator`` package, HDR mode, reference ``b`` and test ``a``: FLIP's own
@@ -336,25 +337,65 @@ def ciede2000_map(image: ArrayLike, reference: ArrayLike,
         (H, W), ``dE00(Lab(D(a)), Lab(D(b)))`` in [0, ~100+), where ``Lab`` is
         colour-science's ``XYZ_to_Lab(RGB_to_XYZ(D, 'sRGB'), D65)`` (no sRGB
         decoding: ``D`` is linear) and ``dE00`` is ``colour.delta_E(..., method='CIE
-        2000')``.
+        2000')``, both computed in numpy (:func:`_delta_e00`).
     """
     a, b = _pair(image, reference)
     return _delta_e00(display_linear(a, exposure), display_linear(b, exposure))
 
 
-def _lab(display: np.ndarray) -> np.ndarray:
-    import colour
+#: sRGB (IEC 61966-2-1) linear RGB -> CIE XYZ, the standard's four-digit matrix (colour-science's
+#: ``RGB_COLOURSPACES['sRGB'].matrix_RGB_to_XYZ``), and its D65 white point (CIE 1931 2 degree xy).
+SRGB_TO_XYZ = np.array([[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722], [0.0193, 0.1192, 0.9505]])
+D65_XY = (0.3127, 0.3290)
 
-    space = colour.RGB_COLOURSPACES["sRGB"]
-    xyz = colour.RGB_to_XYZ(display, space, apply_cctf_decoding=False)
-    return colour.XYZ_to_Lab(xyz, space.whitepoint)
+
+def _lab(display: np.ndarray) -> np.ndarray:
+    """(..., 3) display-linear sRGB -> CIE 1976 L*a*b* with the D65 white (CIE 15:2004:
+    ``f(t) = t^(1/3)`` above ``(6/29)^3``, else ``t (29/6)^2 / 3 + 4/29``)."""
+    x, y = D65_XY
+    white = np.array([x / y, 1.0, (1.0 - x - y) / y])
+    t = (np.asarray(display, dtype=np.float64) @ SRGB_TO_XYZ.T) / white
+    f = np.where(t > (6.0 / 29.0) ** 3, np.cbrt(t), t * (841.0 / 108.0) + 16.0 / 116.0)
+    return np.stack([116.0 * f[..., 1] - 16.0, 500.0 * (f[..., 0] - f[..., 1]), 200.0 * (f[..., 1] - f[..., 2])],
+                    axis=-1)
+
+
+def _hue_terms(h1: np.ndarray, h2: np.ndarray, chroma_product: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """CIEDE2000's hue difference dh' and mean hue h' (degrees) of hues in [0, 360), the
+    shorter way round (Sharma, Wu and Dalal 2005, eqs. 10 and 14); 0 and h1 + h2 where a
+    chroma is 0."""
+    d = h2 - h1
+    dh = np.where(d > 180.0, d - 360.0, np.where(d < -180.0, d + 360.0, d))
+    total = h1 + h2
+    mean = np.where(np.abs(d) <= 180.0, 0.5 * total,
+                    np.where(total < 360.0, 0.5 * (total + 360.0), 0.5 * (total - 360.0)))
+    zero = chroma_product == 0.0
+    return np.where(zero, 0.0, dh), np.where(zero, total, mean)
 
 
 def _delta_e00(display_a: np.ndarray, display_b: np.ndarray) -> np.ndarray:
-    import colour
-
-    return np.asarray(colour.delta_E(_lab(display_a), _lab(display_b), method="CIE 2000"),
-                      dtype=np.float64)
+    """CIEDE2000 (kL = kC = kH = 1; Sharma, Wu and Dalal 2005, eqs. 1-22) between the
+    L*a*b* of two display images: (...,) float64, equal to colour-science's
+    ``delta_E(..., method='CIE 2000')`` to rounding (tests/test_metrics.py 9)."""
+    (l1, a1, b1), (l2, a2, b2) = (np.moveaxis(_lab(d), -1, 0) for d in (display_a, display_b))
+    c7 = (0.5 * (np.hypot(a1, b1) + np.hypot(a2, b2))) ** 7
+    g = 0.5 * (1.0 - np.sqrt(c7 / (c7 + 25.0 ** 7)))
+    a1, a2 = (1.0 + g) * a1, (1.0 + g) * a2
+    c1, c2 = np.hypot(a1, b1), np.hypot(a2, b2)
+    h1, h2 = (np.degrees(np.arctan2(b, a)) % 360.0 for a, b in ((a1, b1), (a2, b2)))
+    dh, h = _hue_terms(h1, h2, c1 * c2)
+    dl, dc = l2 - l1, c2 - c1
+    d_big_h = 2.0 * np.sqrt(c1 * c2) * np.sin(np.radians(0.5 * dh))
+    lm, cm = 0.5 * (l1 + l2), 0.5 * (c1 + c2)
+    t = (1.0 - 0.17 * np.cos(np.radians(h - 30.0)) + 0.24 * np.cos(np.radians(2.0 * h))
+         + 0.32 * np.cos(np.radians(3.0 * h + 6.0)) - 0.20 * np.cos(np.radians(4.0 * h - 63.0)))
+    dtheta = 30.0 * np.exp(-(((h - 275.0) / 25.0) ** 2))
+    rc = 2.0 * np.sqrt(cm ** 7 / (cm ** 7 + 25.0 ** 7))
+    sl = 1.0 + 0.015 * (lm - 50.0) ** 2 / np.sqrt(20.0 + (lm - 50.0) ** 2)
+    sc, sh = 1.0 + 0.045 * cm, 1.0 + 0.015 * cm * t
+    rt = -np.sin(np.radians(2.0 * dtheta)) * rc
+    terms = (dl / sl) ** 2 + (dc / sc) ** 2 + (d_big_h / sh) ** 2 + rt * (dc / sc) * (d_big_h / sh)
+    return np.sqrt(np.maximum(terms, 0.0))
 
 
 # -------------------------------------------------------------- reductions
