@@ -288,6 +288,36 @@ def test_4d_log_colour_bar_labels_are_plain_text():
     assert all("$" not in plain(x) for x in np.geomspace(1e-5, 1e5, 23))
 
 
+def test_4e_a_reused_heatmap_figure_draws_what_a_new_one_draws(tmp_path):
+    """Heatmaps of one kind (shape, scale, colour map, bar arrows) are drawn on one kept
+    figure (heatmap._figure); each draws the pixels that a new figure draws: every case
+    drawn after the others of its kind (labels, other titles, ranges, arrows before it)
+    equals the same case drawn first on a new figure. Control: another title differs."""
+    from PIL import Image
+
+    rng = np.random.default_rng(3)
+    v = rng.random((24, 30)) ** 4
+    cases = [dict(values2d=v, title="log a", units="radiance", log=True, vmin=1e-4),
+             dict(values2d=7.0 * v, title="log b", units="sr", log=True, vmin=1e-4, labels=[(5.0, 6.0, "+X")]),
+             dict(values2d=np.where(v > 0.8, np.inf, v), title="inf", units="u", mask=v > 0.05),
+             dict(values2d=3.0 * v, title="linear", units="FLIP", vmin=0.0, vmax=1.0),
+             dict(values2d=v + 1.0, title="auto range", units="u", labels=[(2.0, 2.0, "-Z")])]
+
+    def drawn(name, case):
+        heatmap.save_heatmap(tmp_path / name, exr=False, **case)
+        with Image.open(tmp_path / name) as im:
+            return np.asarray(im).copy()
+
+    fresh = []
+    for k, case in enumerate(cases):
+        heatmap._figures.clear()
+        fresh.append(drawn(f"fresh{k}.png", case))
+    for k, case in reversed(list(enumerate(cases + cases))):
+        k %= len(cases)
+        np.testing.assert_array_equal(drawn(f"kept{k}.png", cases[k]), fresh[k], err_msg=cases[k]["title"])
+    assert not np.array_equal(drawn("other.png", {**cases[0], "title": "log c"}), fresh[0])
+
+
 def test_4b_texel_layout_follows_the_file_layout():
     n = 4
     p = get("cube")

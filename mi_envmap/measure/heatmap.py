@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import io as _bytes_io
 import os
+import threading
+from collections import OrderedDict
 from pathlib import Path
 from typing import Sequence, Union
 
@@ -91,7 +93,19 @@ def _plain_log_formatter(inner):
         def __call__(self, x, pos=None):
             return _plain_log_label(inner(x, pos))
 
-    return PlainLogFormatter()
+    formatter = PlainLogFormatter()
+    formatter.plain_log = True
+    return formatter
+
+
+def _plain_log_ticks(bar) -> None:
+    """The log colour bar's tick formatters wrapped in :func:`_plain_log_formatter`, where
+    matplotlib has (re)set them."""
+    axis = bar.ax.yaxis
+    for get, put in ((axis.get_major_formatter, axis.set_major_formatter),
+                     (axis.get_minor_formatter, axis.set_minor_formatter)):
+        if not getattr(get(), "plain_log", False):
+            put(_plain_log_formatter(get()))
 
 
 def _figure_boxes(h: int, w: int) -> tuple[tuple[float, float], tuple, tuple]:
@@ -114,18 +128,45 @@ def _figure_boxes(h: int, w: int) -> tuple[tuple[float, float], tuple, tuple]:
     return (FIGURE_WIDTH, fig_h), image_box, bar_box
 
 
-def _render_png(values: np.ndarray, show: np.ndarray, title: str, units: str, log: bool,
-                vmin, vmax, cmap: str, labels, dpi: int) -> bytes:
-    """The figure as PNG bytes: a matplotlib Figure of its own (no pyplot state), laid
-    out by :func:`_figure_boxes`."""
+#: Most figures kept for reuse (:func:`_figure`), the least recently used dropped first.
+_KEPT_FIGURES = 8
+_figures: "OrderedDict[tuple, tuple]" = OrderedDict()
+_figures_lock = threading.Lock()
+
+
+def _figure(shape: tuple[int, int], log: bool, cmap: str, extend: str, dpi: int) -> tuple:
+    """(figure, image axes, image, colour bar) of a heatmap of ``shape`` pixels: a
+    matplotlib Figure of its own (no pyplot state) laid out by :func:`_figure_boxes`, made
+    once per shape, scale, colour map, colour-bar arrows and resolution and then reused
+    (its axes, ticks and bar built again took most of a heatmap's time). Every heatmap
+    sets all that it shows on it (:func:`_render_png`), so a reused figure draws what a
+    new one draws."""
+    key = (tuple(shape), log, cmap, extend, dpi)
+    if key in _figures:
+        _figures.move_to_end(key)
+        return _figures[key]
     pyplot()  # the Agg backend
     from matplotlib import colormaps, colors
     from matplotlib.figure import Figure
 
-    finite = show & np.isfinite(values)
-    over = show & np.isposinf(values)
-    if log:
-        finite &= values > 0.0
+    size, image_box, bar_box = _figure_boxes(*shape)
+    fig = Figure(figsize=size, dpi=dpi)
+    ax = fig.add_axes(image_box)
+    norm = colors.LogNorm(vmin=1.0, vmax=10.0) if log else colors.Normalize(vmin=0.0, vmax=1.0)
+    colour_map = colormaps[cmap].with_extremes(bad=BAD_COLOUR, over=OVER_COLOUR)
+    image = ax.imshow(np.ma.masked_all(shape), cmap=colour_map, norm=norm, interpolation="nearest")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    bar = fig.colorbar(image, cax=fig.add_axes(bar_box), extend=extend)
+    _figures[key] = (fig, ax, image, bar)
+    while len(_figures) > _KEPT_FIGURES:
+        _figures.popitem(last=False)
+    return _figures[key]
+
+
+def _colour_range(values: np.ndarray, finite: np.ndarray, log: bool, vmin, vmax) -> tuple[float, float]:
+    """The colour range: ``vmin``/``vmax`` where given, else that of the shown values,
+    widened around its middle where it is flat (:data:`FLAT_RANGE`)."""
     shown = values[finite]
     lo = float(vmin) if vmin is not None else (float(shown.min()) if shown.size else (1.0 if log else 0.0))
     hi = float(vmax) if vmax is not None else (float(shown.max()) if shown.size else lo + 1.0)
@@ -133,33 +174,38 @@ def _render_png(values: np.ndarray, show: np.ndarray, title: str, units: str, lo
         mid = 0.5 * (lo + hi)
         lo, hi = (mid / 1.01, mid * 1.01) if log else (mid - max(abs(mid) * 0.01, 1e-12),
                                                       mid + max(abs(mid) * 0.01, 1e-12))
-    norm = colors.LogNorm(vmin=lo, vmax=hi) if log else colors.Normalize(vmin=lo, vmax=hi)
-    colour_map = colormaps[cmap].with_extremes(bad=BAD_COLOUR, over=OVER_COLOUR)
+    return lo, hi
+
+
+def _render_png(values: np.ndarray, show: np.ndarray, title: str, units: str, log: bool,
+                vmin, vmax, cmap: str, labels, dpi: int) -> bytes:
+    """The figure as PNG bytes, drawn on :func:`_figure`'s figure for its kind."""
+    finite = show & np.isfinite(values)
+    over = show & np.isposinf(values)
+    if log:
+        finite &= values > 0.0
+    lo, hi = _colour_range(values, finite, log, vmin, vmax)
     data = np.where(finite, values, np.nan)
     data = np.where(over, np.inf, data)
     masked = np.ma.masked_where(~(finite | over), data)
-
-    size, image_box, bar_box = _figure_boxes(*values.shape)
-    fig = Figure(figsize=size, dpi=dpi)
-    ax = fig.add_axes(image_box)
-    image = ax.imshow(masked, cmap=colour_map, norm=norm, interpolation="nearest")
-    ax.set_title(title)
-    ax.set_xticks([])
-    ax.set_yticks([])
-    for (y, x, text) in labels:
-        ax.text(x, y, text, color="white", ha="center", va="center", fontsize=9,
-                bbox=dict(facecolor="black", alpha=0.45, linewidth=0, pad=1.5))
     below, above = (finite & (values < lo)).any(), over.any() | (finite & (values > hi)).any()
     extend = {(False, False): "neither", (True, False): "min", (False, True): "max",
               (True, True): "both"}[(bool(below), bool(above))]
-    bar = fig.colorbar(image, cax=fig.add_axes(bar_box), extend=extend)
-    if log:
-        axis = bar.ax.yaxis
-        axis.set_major_formatter(_plain_log_formatter(axis.get_major_formatter()))
-        axis.set_minor_formatter(_plain_log_formatter(axis.get_minor_formatter()))
-    bar.set_label(units)
-    buffer = _bytes_io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=dpi)
+    with _figures_lock:
+        fig, ax, image, bar = _figure(values.shape, log, cmap, extend, dpi)
+        image.set_data(masked)
+        image.set_clim(lo, hi)
+        if log:
+            _plain_log_ticks(bar)
+        ax.set_title(title)
+        for text in list(ax.texts):
+            text.remove()
+        for (y, x, text) in labels:
+            ax.text(x, y, text, color="white", ha="center", va="center", fontsize=9,
+                    bbox=dict(facecolor="black", alpha=0.45, linewidth=0, pad=1.5))
+        bar.set_label(units)
+        buffer = _bytes_io.BytesIO()
+        fig.savefig(buffer, format="png", dpi=dpi)
     return buffer.getvalue()
 
 
