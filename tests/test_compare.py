@@ -586,6 +586,41 @@ def test_11c_every_configuration_keeps_the_frame_and_scale(tmp_path):
         assert abs(old - truth) > 0.2 * truth, (mode, old, truth)
 
 
+@pytest.mark.parametrize("kind", list(_ENVIRONMENTS))
+def test_11f_a_turned_frame_renders_what_its_scene_loaded_renders(tmp_path, kind):
+    """A flicker frame, an XML that differs from the kept scene's only in its environment's
+    to_world, turns the kept scene through mi.traverse (the same scene object; sunsky, whose
+    sun direction turns with it, loads again): the truth and a cube configuration at 10 and
+    25 degrees render what the same XML loaded anew renders, with the same seed and the
+    frames' spp (equal for our emitters; for Mitsuba's envmap, whose loaded frame is a
+    literal of the kernel and the turned one an opaque value, as close as test 11's scene as
+    written: float32 rounding, and the odd path it sends another way). Control:
+    the unturned scene renders otherwise."""
+    from mi_envmap.compare.renders import Renderer
+    path = _turned_scene(tmp_path, kind)
+    c = compare.prepare(compare.Settings(scene=str(path), out=str(tmp_path / "out"), spp=8, res=8,
+                                         params=("cube",), modes=("emitter",)))
+    seed = compare.pair_seeds(c.settings)[0]
+    for name, make in (("truth", c.truth), ("cube", lambda a: compare.configuration_scene(c, "cube", "emitter", a))):
+        kept = c.renderer.load(make(0.0))
+        unturned = c.renderer.render(make(0.0), [seed], spp=4)[0]
+        for angle in (10.0, 25.0):
+            turned = c.renderer.render(make(angle), [seed], spp=4)[0]
+            assert (c.renderer.load(make(angle)) is kept) == (kind != "sunsky" or name != "truth"), (name, angle)
+            fresh = Renderer(str(path), c.settings)
+            loaded = fresh.render(make(angle), [seed], spp=4)[0]
+            fresh.release()
+            kept = c.renderer.load(make(angle))
+            if name != "truth" or kind in ("analytic", "pbrt"):
+                np.testing.assert_array_equal(turned, loaded, err_msg=f"{name} at {angle}")
+            else:  # as test 11: a path that rounding sends another way is another sample
+                close = np.abs(turned - loaded) <= 1e-3 * np.abs(loaded) + 1e-6
+                assert close.mean() > 0.99 and turned.mean() == pytest.approx(loaded.mean(), rel=1e-4), angle
+            assert np.abs(unturned - loaded).max() > 1e-3 * loaded.max(), (name, angle)
+    c.renderer.release()
+    c.folder.release()
+
+
 @pytest.mark.parametrize("kind, frame, extra, message", [
     ("envmap", '<float name="sampling_weight" value="2"/>', {}, "cannot carry the envmap environment's "
      "'sampling_weight' over"),
