@@ -238,9 +238,10 @@ def _cone_solid_angle(half_angle: float) -> float:
     return 4.0 * math.pi * math.sin(0.5 * half_angle) ** 2
 
 
-def _mean_square(x: mi.Color3f) -> np.ndarray:
+def _mean_square(x: mi.Color3f) -> mi.Float:
+    """The mean over the channels of the square, in Dr.Jit (evaluated by the caller)."""
     sq = dr.square(x)
-    return np.array((sq[0] + sq[1] + sq[2]) / 3.0, dtype=np.float64)
+    return (sq[0] + sq[1] + sq[2]) / 3.0
 
 
 class _Accumulator:
@@ -254,21 +255,23 @@ class _Accumulator:
         self.bins = np.zeros(2 * height * height)       # error integral per bin
         self.bin_solid_angle = np.zeros(2 * height * height)
 
-    def bin_of(self, d: mi.Vector3f) -> np.ndarray:
+    def bin_of(self, d: mi.Vector3f) -> mi.UInt32:
         """The lat-long bin of each direction (the lat-long parameterization's uv, which is
         aliasing.directions_to_latlong_uv's), in Dr.Jit: these are millions."""
         _, uv = params.get(LatLong.name).direction_to_map(d)
         width = 2 * self.height
         col = index_in_range(uv.x * width, width)
         row = index_in_range(uv.y * self.height, self.height)
-        return np.array(row * width + col, dtype=np.int64)
+        return row * width + col
 
     def add(self, region: str, d: mi.Vector3f, looked_up: mi.Color3f, exact: mi.Color3f, weight: np.ndarray):
         """Nodes ``d`` of ``region`` with their weights (sr, >= 0)."""
-        error = _mean_square(looked_up - exact) * weight
-        bins = self.bin_of(d)
+        squared_error, squared_radiance, bins = _mean_square(looked_up - exact), _mean_square(exact), self.bin_of(d)
+        dr.eval(squared_error, squared_radiance, bins)  # one kernel for the three
+        error = np.array(squared_error, dtype=np.float64) * weight
+        bins = np.array(bins, dtype=np.int64)
         self.sums[region, "error"] += float(np.sum(error))
-        self.sums[region, "radiance"] += float(np.sum(_mean_square(exact) * weight))
+        self.sums[region, "radiance"] += float(np.sum(np.array(squared_radiance, dtype=np.float64) * weight))
         self.sums[region, "solid_angle"] += float(np.sum(weight))
         self.bins += np.bincount(bins, weights=error, minlength=self.bins.size)
         self.bin_solid_angle += np.bincount(bins, weights=weight, minlength=self.bins.size)
@@ -369,9 +372,7 @@ def direction_error(env: EnvMap, source, filter: str = "bilinear", grid: int = D
     acc = _Accumulator(height)
 
     def integrate(region: str, d: mi.Vector3f, weight: np.ndarray) -> None:
-        looked_up, radiance = env.eval(d, filter), exact(d)
-        dr.eval(looked_up, radiance)
-        acc.add(region, d, looked_up, radiance, weight)
+        acc.add(region, d, env.eval(d, filter), exact(d), weight)
 
     equiarea = params.get(EquiArea.name)
     cell = 4.0 * math.pi / (grid * grid)  # EquiArea.texel_solid_angles: every cell alike
