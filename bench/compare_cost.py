@@ -7,8 +7,9 @@ diffuse floor under Mitsuba's ``envmap`` on a Radiance ``.hdr`` panorama
 about +Y: ``scenes/diffuse_blocks.xml`` with its 36 boxes replaced.
 
 1. ``compare.run`` in emitter mode, timed whole (its stages from its progress calls).
-2. In the same process, after it: the bare renders it needs, each scene loaded untimed
-   and then timed as plain ``mi.render`` calls: the truth's K pair seeds, K floor seeds
+2. In the same process, after it: the bare renders it needs, each scene made untimed
+   by compare's renderer (loaded, or a flicker frame turned from the scene before it)
+   and then timed as plain ``mi.render`` calls at their spp: the truth's K pair seeds, K floor seeds
    and the frames (K + K seeds each, at the frames' spp); per configuration its K pair
    seeds, the K pixel-centre renders (timed as K more renders at the same spp) and the
    frames (K seeds each).
