@@ -7,8 +7,9 @@ diffuse floor under Mitsuba's ``envmap`` on a Radiance ``.hdr`` panorama
 about +Y: ``scenes/diffuse_blocks.xml`` with its 36 boxes replaced.
 
 1. ``compare.run`` in emitter mode, timed whole (its stages from its progress calls).
-2. In the same process, after it: the bare renders it needs, each scene loaded untimed
-   and then timed as plain ``mi.render`` calls: the truth's K pair seeds, K floor seeds
+2. In the same process, after it: the bare renders it needs, each scene made untimed
+   by compare's renderer (loaded, or a flicker frame turned from the scene before it)
+   and then timed as plain ``mi.render`` calls at their spp: the truth's K pair seeds, K floor seeds
    and the frames (K + K seeds each, at the frames' spp); per configuration its K pair
    seeds, the K pixel-centre renders (timed as K more renders at the same spp) and the
    frames (K seeds each).
@@ -86,10 +87,10 @@ def bare_renders(settings) -> tuple[float, float]:
                  for k in range(s.frames)]
     seconds = cpu = 0.0
     for root, spp, job_seeds in jobs:
-        scene = c.renderer.load(root, spp)
+        scene = c.renderer.load(root)
         for seed in job_seeds:
             start, begin = time.perf_counter(), time.process_time()
-            dr.eval(mi.render(scene, seed=seed))
+            dr.eval(mi.render(scene, seed=seed, spp=spp))
             dr.sync_thread()
             seconds += time.perf_counter() - start
             cpu += time.process_time() - begin
