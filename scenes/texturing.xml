@@ -13,7 +13,7 @@
 
     Assets: scenes/texturing/, written by scripts/make_texturing_scene.py.
     Measure:   mi-envmap compare-texturing scenes/texturing.xml, option out: a folder
-    Load in Python with mi_envmap.scene.load_file (registers cubemap_texture).
+    Load in Python with mi_envmap.mitsuba.scene.load_file (registers cubemap_texture).
     Parameters (-D NAME=VALUE): spp, width, height; filter (of the cube maps: nearest,
     bilinear, mipmap) and seamless (false: each cube face filtered alone, clamped to
     its own edge, as before seamless cube-map filtering).
