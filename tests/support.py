@@ -1,6 +1,6 @@
 """Helpers shared by test files in different folders: the repository's root, the CLI run in
-this process or in a fresh one, the one-line refusal check, and a page drawn by headless
-Chromium. (Fixtures live in conftest.py; this module holds plain functions.)"""
+this process or in a fresh one, the one-line refusal check, a page drawn by headless Chromium,
+and the Dr.Jit kernels a call launches. (Fixtures live in conftest.py; this module holds plain functions.)"""
 
 from __future__ import annotations
 
@@ -76,3 +76,18 @@ def screenshot(page: Path, folder: Path, width: int, height: int) -> np.ndarray:
     with Image.open(shot) as im:
         assert im.size == (width, height)
         return np.asarray(im.convert("RGB")).astype(int)
+
+
+def launched_kernels(run) -> set:
+    """Hashes of the JIT kernels that ``run()`` launches (Dr.Jit's kernel history)."""
+    import drjit as dr
+    flag = dr.flag(dr.JitFlag.KernelHistory)
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        dr.eval()
+        dr.kernel_history()  # clears it
+        dr.eval(run())
+        dr.sync_thread()
+        return {k["hash"] for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT}
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, flag)

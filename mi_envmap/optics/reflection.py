@@ -156,35 +156,47 @@ def prefilter_ggx(env, alpha: float, resolution: int | None = None, samples: int
             a /= 2.0
         resolution = max(8, resolution + (resolution % 2))
     env.mip_chain()
-    a2 = alpha * alpha
-    count = int(samples)
+    env.upload(spectra_too=False)  # before the loop below: no upload inside a traced loop
+    half_x, half_y, half_z, footprints = _ggx_samples(alpha, int(samples))
 
     def convolved(r):
         n = dr.normalize(r)
         frame = mi.Frame3f(n)
-        acc = dr.zeros(mi.Color3f, dr.width(r))
-        wsum = dr.zeros(mi.Float, dr.width(r))
-        for k in range(count):
-            # Hammersley point k of count, GGX half-vector around n
-            u1 = (k + 0.5) / count
-            u2 = _radical_inverse(k)
-            cos2 = (1.0 - u1) / (1.0 + (a2 - 1.0) * u1)
-            cos_h, sin_h = math.sqrt(cos2), math.sqrt(max(0.0, 1.0 - cos2))
-            phi = 2.0 * math.pi * u2
-            h = frame.to_world(mi.Vector3f(sin_h * math.cos(phi), sin_h * math.sin(phi), cos_h))
+        width = dr.width(r)
+
+        def body(k, acc, wsum):
+            h = frame.to_world(mi.Vector3f(*(dr.gather(mi.Float, c, k) for c in (half_x, half_y, half_z))))
             l = 2.0 * dr.dot(n, h) * h - n
-            n_dot_l = dr.dot(n, l)
-            # pdf(l) = D(h) / 4 when n = v; the sample stands for 1 / (count pdf) sr
-            d = a2 / (math.pi * (cos2 * (a2 - 1.0) + 1.0) ** 2)
-            footprint = mi.Float(4.0 / (count * d))
-            value = env.eval(dr.normalize(l), "mipmap", footprint)
-            w = dr.maximum(n_dot_l, 0.0)
-            acc += value * w
-            wsum += w
+            value = env.eval(dr.normalize(l), "mipmap", dr.gather(mi.Float, footprints, k))
+            w = dr.maximum(dr.dot(n, l), 0.0)
+            return k + 1, acc + value * w, wsum + w
+
+        state = (dr.zeros(mi.UInt32, width), dr.zeros(mi.Color3f, width), dr.zeros(mi.Float, width))
+        _, acc, wsum = dr.while_loop(state, lambda k, acc, wsum: k < dr.width(footprints), body,
+                                     labels=("k", "acc", "wsum"), label="prefilter_ggx")
         return acc * dr.rcp(dr.maximum(wsum, 1e-20))
 
     # one sample per texel: the convolution is the filter
     return bake(convolved, env.param, resolution, samples=1, to_world=env.to_world)
+
+
+def _ggx_samples(alpha: float, count: int) -> tuple[mi.Float, mi.Float, mi.Float, mi.Float]:
+    """The ``count`` GGX half-vector samples of roughness ``alpha`` around +Z (a Hammersley
+    set), as arrays a kernel reads, so that one kernel serves every roughness: the half
+    vectors' x, y, z and the solid angle (sr) each sample stands for, 1 / (count pdf(l))
+    with pdf(l) = D(h) / 4 when n = v. Domain: alpha in (0, 1], count >= 1; range: unit
+    half vectors with z > 0, footprints > 0."""
+    a2 = alpha * alpha
+    columns = [[], [], [], []]
+    for k in range(count):
+        u1 = (k + 0.5) / count
+        cos2 = (1.0 - u1) / (1.0 + (a2 - 1.0) * u1)
+        cos_h, sin_h = math.sqrt(cos2), math.sqrt(max(0.0, 1.0 - cos2))
+        phi = 2.0 * math.pi * _radical_inverse(k)
+        d = a2 / (math.pi * (cos2 * (a2 - 1.0) + 1.0) ** 2)
+        for column, value in zip(columns, (sin_h * math.cos(phi), sin_h * math.sin(phi), cos_h, 4.0 / (count * d))):
+            column.append(value)
+    return tuple(mi.Float(column) for column in columns)
 
 
 def _radical_inverse(k: int) -> float:

@@ -37,6 +37,7 @@ from mi_envmap.measure import sample_weights
 from mi_envmap.param import PARAMETERIZATIONS, get
 from mi_envmap.param.sphere import SphereMap
 from mi_envmap.mitsuba.scene import load_dict
+from support import launched_kernels
 
 NAMES = list(PARAMETERIZATIONS)
 CELL_NAMES = [n for n in NAMES if n != "latlong"]
@@ -374,21 +375,6 @@ def test_6c_a_constant_map_is_not_compensated():
 
 
 # 7. one kernel for every size ------------------------------------------------------------------------
-def launched_kernels(run) -> set:
-    """Hashes of the JIT kernels that ``run()`` launches (Dr.Jit's kernel history)."""
-    import drjit as dr
-    flag = dr.flag(dr.JitFlag.KernelHistory)
-    dr.set_flag(dr.JitFlag.KernelHistory, True)
-    try:
-        dr.eval()
-        dr.kernel_history()  # clears it
-        dr.eval(run())
-        dr.sync_thread()
-        return {k["hash"] for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT}
-    finally:
-        dr.set_flag(dr.JitFlag.KernelHistory, flag)
-
-
 def test_7_cell_picker_picks_what_discrete_distribution_2d_picks():
     """The same cell for 100,000 random samples (rows and columns without mass included),
     never one without mass; the reused sample within 1e-3 (float32 CDFs summed in another
