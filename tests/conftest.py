@@ -186,3 +186,15 @@ def registered(collected):
 def variant() -> str:
     """Name of the Mitsuba variant active for the test session."""
     return VARIANT
+
+
+def pytest_collection_finish(session):
+    """What importing and collecting the tests made (some 150,000 objects the collector
+    tracks: modules, classes, test items) frozen out of Python's garbage collector: every
+    later full collection - ``collected``'s after each test, compare's after each scene
+    it drops - then scans only what the tests made since, where it scanned all of them
+    (0.25 s a call at load 7). Nothing a test makes is frozen, so its plugin objects are
+    collected as before; the frozen ones are alive for the whole session anyway."""
+    import gc
+    gc.collect()
+    gc.freeze()
