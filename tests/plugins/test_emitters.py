@@ -294,28 +294,36 @@ def rmse(a, b):
     return float(np.sqrt(np.mean((a - b) ** 2)))
 
 
+@pytest.fixture(scope="module")
+def lit_by_envmap(tmp_path_factory):
+    """Test 6's source and reference: builtin:test baked to a lat-long map of 512 rows, its
+    file, and Mitsuba's envmap on those texels rendered at 256 spp with seed 1 (the
+    reference) and seed 2 (a second one: the noise floor is their RMSE), once for every
+    parameterization's test."""
+    lat = bake(load_source("builtin:test"), "latlong", 512, samples=4)
+    src = write(tmp_path_factory.mktemp("agreement"), "latlong", lat.texels, "source.exr")
+    anchor = {"type": "envmap", "bitmap": mi.Bitmap(lat.texels[0])}
+    ref = render_with(anchor, 256, 1)
+    return src, ref, rmse(ref, render_with(anchor, 256, 2))
+
+
 @pytest.mark.slow
-def test_6_error_falls_with_resolution_and_meets_the_noise_floor(tmp_path):
+@pytest.mark.parametrize("name", NAMES)
+def test_6_error_falls_with_resolution_and_meets_the_noise_floor(lit_by_envmap, name):
     """A lat-long map (builtin:test at 512 rows) lit by Mitsuba's envmap: the reference
     (256 spp, seed 1) and a second one (seed 2) give the noise floor. Each of ours,
     baked from that map at 64 .. 512, renders with the reference's seed (common random
     numbers: camera, BSDF and Russian-roulette samples coincide), so the error shows
     the map's resolution: it must fall at every step and end within 2x the floor.
-    Seen: 2.2-3.3 floors at 64, 0.15-0.52 at 512."""
-    lat = bake(load_source("builtin:test"), "latlong", 512, samples=4)
-    src = write(tmp_path, "latlong", lat.texels, "source.exr")
-    anchor = {"type": "envmap", "bitmap": mi.Bitmap(lat.texels[0])}
-    ref = render_with(anchor, 256, 1)
-    floor = rmse(ref, render_with(anchor, 256, 2))
-    report = {}
-    for name in NAMES:
-        errors = [rmse(render_with({"type": f"{name}_envmap", "source": src, "resolution": n}, 256, 1), ref)
-                  for n in (64, 128, 256, 512)]
-        report[name] = [round(e / floor, 3) for e in errors]
-    for name, ratios in report.items():
-        assert all(a > b for a, b in zip(ratios, ratios[1:])), report
-        assert ratios[-1] < 2.0, report
-        assert ratios[0] > 1.0, report  # the test can see a coarse map
+    Seen: 2.2-3.3 floors at 64, 0.15-0.52 at 512. (One test per parameterization, so
+    that test processes share them out.)"""
+    src, ref, floor = lit_by_envmap
+    errors = [rmse(render_with({"type": f"{name}_envmap", "source": src, "resolution": n}, 256, 1), ref)
+              for n in (64, 128, 256, 512)]
+    ratios = [round(e / floor, 3) for e in errors]
+    assert all(a > b for a, b in zip(ratios, ratios[1:])), ratios
+    assert ratios[-1] < 2.0, ratios
+    assert ratios[0] > 1.0, ratios  # the test can see a coarse map
 
 
 @pytest.mark.parametrize("rows", [16, 64])
