@@ -7,6 +7,7 @@ kernel cache)."""
 from __future__ import annotations
 
 import math
+import os
 
 import drjit as dr
 import mitsuba as mi
@@ -60,6 +61,8 @@ def test_1_the_loop_sums_what_the_unrolled_samples_sum(name, alpha):
     assert not np.allclose(looped.texels, unrolled_prefilter(env, 2 * alpha, 8, n), rtol=1e-2, atol=1e-3)
 
 
+@pytest.mark.skipif(os.environ.get("MI_ENVMAP_JIT_DEBUG") == "1",
+                    reason="Dr.Jit's debug mode writes each array's size into its bounds checks")
 def test_2_one_kernel_for_every_roughness_and_size():
     """The prefilter at alpha 0.02 on a cube map of 8² per face launches the kernels it
     launches at alpha 0.3 on 16²: neither is a constant in them. Control: another sample
