@@ -358,8 +358,9 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
     filter : {'bilinear', 'nearest'}
         How an EnvMap source is looked up (the shape of the radiance inside its texels).
     refine : bool
-        For a source that is not an EnvMap: bake again with more strata the texels where its
-        radiance varies steeply (False: the plain ``samples x samples`` point samples).
+        For a source that is not an EnvMap and ``samples`` > 1: bake again with more strata
+        the texels where its radiance varies steeply (False: the plain ``samples x samples``
+        point samples; ``samples`` = 1 is always each texel's centre value).
 
     Returns
     -------
@@ -384,7 +385,7 @@ def bake(source, param: Union[str, Parameterization], resolution: int, samples: 
     dr.eval(value, weight)  # one kernel for all outputs
     # channel by channel: converting the Color3f at once compiles a kernel for each size
     texels = np.stack([np.array(c, dtype=np.float64) for c in value], axis=-1)
-    if refine:
+    if refine and samples > 1:  # one sample: the value at the texel's centre, as asked
         texels = refined(p, radiance, resolution, samples, _jit_rotation(frame), texels)
     texels = texels.astype(np.float32).reshape(faces, h, w, 3)
     if p.invalid_region is not None:
