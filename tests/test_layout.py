@@ -55,6 +55,7 @@ LAYERS = (
     ("plugins",),
     ("report",),
     ("compare",),
+    ("jobs",),
     ("inverse", "sweep", "texturing"),
     ("cli",),
     ("entry",),

@@ -109,6 +109,31 @@ def add_output_folder(parser: argparse.ArgumentParser, help: str, required: bool
                         "(and nothing else: a folder that holds other files is refused)")
 
 
+def add_cached_folder(parser: argparse.ArgumentParser, command: str, required: bool = True,
+                      default: str | None = None) -> None:
+    """``--out DIR`` and ``--force`` of a command whose folder is its cache (a sweep's, a
+    fit's): the output folder rules of every command, with a rerun into an earlier run's
+    folder of the same command resuming."""
+    parser.add_argument("--out", required=required, default=default, metavar="DIR",
+                        help=f"output folder: empty, or an earlier {command}'s, which is resumed (its "
+                             "complete cells kept)" + (f" (default {default})" if default else ""))
+    parser.add_argument("--force", action="store_true", help="start over: remove every file of an "
+                        "earlier run in DIR, cells included (a folder that holds other files is refused)")
+
+
+def add_workers(parser: argparse.ArgumentParser, default_jobs: int, what: str) -> None:
+    """``--jobs N`` and ``--scheduler ADDRESS``: where the units of work (``what``) run, the
+    same in every command that runs them in parallel (:mod:`mi_envmap.jobs`)."""
+    from ..jobs.cluster import SCHEDULER_TIMEOUT
+
+    parser.add_argument("--jobs", type=positive_int, default=default_jobs, metavar="N",
+                        help=f"{what} at a time, each in a local worker process (default {default_jobs}"
+                        + (": in this process)" if default_jobs == 1 else ")"))
+    parser.add_argument("--scheduler", metavar="ADDRESS", help=f"run the {what} on the Dask cluster of this "
+                        "scheduler (e.g. tcp://10.0.0.5:8786); given up on if it does not answer as one "
+                        f"within {SCHEDULER_TIMEOUT:g} s, or is lost for as long mid-run")
+
+
 def add_replace_file(parser: argparse.ArgumentParser) -> None:
     """``--force`` of a command that writes one file (see io.check_replaceable), the same
     in each of them."""

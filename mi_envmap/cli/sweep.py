@@ -5,23 +5,18 @@ from __future__ import annotations
 
 import sys
 
-from .common import param_names, positive_int
+from .common import add_cached_folder, add_workers, param_names, positive_int
 
 
 def add_sweep_folder(parser, required: bool = True, default: str | None = None) -> None:
-    """``--out DIR`` and ``--force`` of a sweep, whose folder is its cache: the output
-    folder rules of every command, with a rerun into an earlier sweep's folder resuming."""
-    parser.add_argument("--out", required=required, default=default, metavar="DIR",
-                        help="output folder: empty, or an earlier sweep's, which is resumed (its "
-                             "complete cells kept)" + (f" (default {default})" if default else ""))
-    parser.add_argument("--force", action="store_true", help="start over: remove every file of an "
-                        "earlier run in DIR, cells included (a folder that holds other files is refused)")
+    """``--out DIR`` and ``--force`` of a sweep (:func:`.common.add_cached_folder`)."""
+    add_cached_folder(parser, "sweep", required, default)
 
 
 def add_parser(sub) -> None:
     from ..compare import MODES, Settings
     from ..kernels import FILTERS
-    from ..sweep import SCHEDULER_TIMEOUT, SweepSettings
+    from ..sweep import SweepSettings
 
     names = param_names()
     compare_defaults, defaults = Settings(scene="", out=""), SweepSettings(scenes=(), out="")
@@ -57,11 +52,7 @@ def add_parser(sub) -> None:
     p.add_argument("--frames", type=positive_int, default=compare_defaults.frames, metavar="K",
                    help=f"frames of the rotating environment for the flicker measure "
                         f"(default {compare_defaults.frames})")
-    p.add_argument("--jobs", type=positive_int, default=defaults.jobs, metavar="N",
-                   help="cells at a time, each in a local worker process (default 1: in this process)")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="run the cells on the Dask cluster of this "
-                   "scheduler (e.g. tcp://10.0.0.5:8786); given up on if it does not answer as one "
-                   f"within {SCHEDULER_TIMEOUT:g} s, or is lost for as long mid-sweep")
+    add_workers(p, defaults.jobs, "cells")
     p.set_defaults(func=run)
 
 

@@ -7,7 +7,7 @@ reports exactly what compare reports; its curves join the cells' figures across 
 
 * :mod:`.cells`: the cells, their content-hash keys, computing one (:func:`run_cell`);
 * :mod:`.folder`: the output folder, which is also the cache (resume, ``--force``);
-* :mod:`.cluster`: the cells on a Dask cluster, bad addresses given up on in bounded time;
+* :mod:`mi_envmap.jobs`: the cache and the workers (local processes, a Dask cluster);
 * :mod:`.curves`: the one reader of compare's results (:func:`cell_figures`), the mean
   over environments, slopes, texels needed;
 * :mod:`.pages`: report.json/csv/html and the plots.
@@ -23,26 +23,21 @@ or nothing, its record last: a sweep killed at any point resumes where it stoppe
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .. import io
-from ..errors import InputError, MiEnvmapError, warn
+from ..errors import InputError, warn
 from . import pages
-from .cells import (CELL_RECORD, Cell, CellOutput, SweepSettings, cell_record, check_cells, code_digest, plan, run_cell,
-                    stored_cell_fault)
+from ..jobs.cluster import SCHEDULER_TIMEOUT, client_of
+from ..jobs.folder import store
+from ..jobs.pool import end_with_parent, outputs
+from .cells import Cell, CellOutput, SweepSettings, cell_record, check_cells, plan, run_cell, stored_cell_fault
 from .curves import cell_figures, fit_slope, target_errors, texels_needed
-from .cluster import SCHEDULER_TIMEOUT, client_of, run_on_cluster
 from .folder import CELLS, SweepFolder
 
 __all__ = ["SweepSettings", "Outcome", "run", "run_cell", "cell_figures", "fit_slope", "texels_needed",
            "target_errors", "demo_settings", "end_with_parent", "SCHEDULER_TIMEOUT", "DEMO_SCENE"]
 
-#: Seconds between two looks of a local worker at whether its parent still lives.
-PARENT_POLL = 0.5
-#: ``prctl`` option that has Linux signal a process when its parent ends (linux/prctl.h).
-PR_SET_PDEATHSIG = 1
 #: The demo's scene, in the repository's scenes/ folder.
 DEMO_SCENE = Path(__file__).resolve().parents[2] / "scenes" / "mirror_sphere.xml"
 
@@ -57,89 +52,10 @@ class Outcome:
     cached: list[str] = field(default_factory=list)
 
 
-# ------------------------------------------------------------- executors
-def _serial(cells):
-    for cell in cells:
-        yield run_cell(cell)
-
-
-def end_with_parent(parent: int) -> None:
-    """Initializer of a local worker process: it ends when ``parent`` (the sweep's
-    process, which started it) ends, however that ends, SIGKILL included.
-
-    On Linux the kernel kills it then (``prctl(PR_SET_PDEATHSIG, SIGKILL)``); everywhere,
-    a thread that finds it re-parented ends it within :data:`PARENT_POLL` s. Ctrl-C is
-    left to the parent, which stops its workers itself. A worker holds nothing to clean
-    up: its cell's files lie in a folder of the parent's, which the parent removes."""
-    import ctypes
-    import signal
-    import sys
-    import threading
-    import time
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    if sys.platform.startswith("linux"):
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-
-    def watch():
-        while os.getppid() == parent:
-            time.sleep(PARENT_POLL)
-        os._exit(1)
-
-    if os.getppid() != parent:  # it ended before the line above took effect
-        os._exit(1)
-    threading.Thread(target=watch, name="mi-envmap parent watch", daemon=True).start()
-
-
-def _local_pool(cells, jobs: int):
-    """Cells in ``jobs`` spawned worker processes (:func:`end_with_parent`), as they
-    finish; the cells' temporary folders in one of this process, removed at the end."""
-    import multiprocessing
-    import shutil
-    import tempfile
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    scratch = tempfile.mkdtemp(prefix="mi-envmap-sweep-")
-    earlier = set(multiprocessing.active_children())
-    pool = ProcessPoolExecutor(max_workers=min(jobs, len(cells)), mp_context=multiprocessing.get_context("spawn"),
-                               initializer=end_with_parent, initargs=(os.getpid(),))
-    try:
-        futures = [pool.submit(run_cell, cell, scratch) for cell in cells]
-        for future in as_completed(futures):
-            yield future.result()
-    except BaseException:
-        # the pool's workers: ProcessPoolExecutor has no public way to stop them before Python 3.14
-        running = [p for p in multiprocessing.active_children() if p not in earlier]
-        pool.shutdown(wait=False, cancel_futures=True)
-        for process in running:
-            process.kill()  # it holds nothing to clean up (see end_with_parent)
-        raise
-    finally:
-        pool.shutdown(wait=True)
-        shutil.rmtree(scratch, ignore_errors=True)
-
-
 # ------------------------------------------------------------------ run
-def _bytes(data: bytes):
-    def write(tmp):
-        tmp.write_bytes(data)
-
-    return write
-
-
 def _store(folder: SweepFolder, cell: Cell, output: CellOutput) -> None:
-    """A computed cell's files into its folder, all or nothing, its record last (what
-    marks it complete); files an interrupted earlier try left there go first."""
-    if output.code != code_digest():
-        raise MiEnvmapError(f"cell {cell.key} was computed on {output.host} by other mi-envmap code "
-                            "than this one: install the same version on every worker")
-    folder.begin()
-    where = folder.path / CELLS / cell.key
-    names = [f"{CELLS}/{cell.key}/{rel}" for rel in output.files]
-    folder.remove(sorted(folder.listed_under(f"{CELLS}/{cell.key}") - set(names)))
-    record = cell_record(cell, output.files)
-    io.write_atomic([(where / rel, _bytes(data)) for rel, data in output.files.items()]
-                    + [(where / CELL_RECORD, lambda tmp: tmp.write_text(record, encoding="utf-8"))])
+    """A computed cell's files into its folder (:func:`mi_envmap.jobs.folder.store`)."""
+    store(folder, cell.key, output.files, cell_record(cell, output.files), output.code, output.host)
 
 
 def _verified(folder: SweepFolder, cells) -> set[str]:
@@ -156,17 +72,6 @@ def _verified(folder: SweepFolder, cells) -> set[str]:
             warn(f"{where}: {fault}; computing the cell ({cell.environment.name}, res {cell.res}, "
                  f"{cell.filter}) again")
     return intact
-
-
-def _outputs(todo, settings: SweepSettings, client):
-    """The computed cells, as they finish, from where the settings say they run."""
-    if not todo:
-        return iter(())
-    if client is not None:
-        return run_on_cluster(todo, client, settings.scheduler, run_cell)
-    if settings.jobs > 1:
-        return _local_pool(todo, settings.jobs)
-    return _serial(todo)
 
 
 def run(settings: SweepSettings, progress=None) -> Outcome:
@@ -213,7 +118,7 @@ def _compute(settings: SweepSettings, folder: SweepFolder, cells, todo, cached, 
             if progress:
                 progress(done, len(cells), by_key[key], None)
         with folder:
-            for output in _outputs(todo, settings, client):
+            for output in outputs(todo, run_cell, settings.jobs, settings.scheduler, client):
                 _store(folder, by_key[output.key], output)
                 seconds[output.key], hosts[output.key] = round(output.seconds, 3), output.host
                 if progress:

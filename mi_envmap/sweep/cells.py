@@ -13,11 +13,7 @@ resuming and running in parallel rest on.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import importlib.util
-import json
 import os
-import re
 import tempfile
 import threading
 import time
@@ -25,14 +21,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import InputError, MiEnvmapError, warn
+from ..jobs.folder import CELL_RECORD, record_text, stored_fault  # noqa: F401 - the sweep's names too
+from ..jobs.pool import CellOutput  # noqa: F401 - the sweep's name too
+from ..jobs.keys import cell_key, code_digest, file_digest, is_key, runtime_inputs, scene_files, source_inputs  # noqa: F401 - the sweep's names too
 
 #: Bumped when what a cell folder holds, or how its key is made, changes (2: the
 #: record holds its files' checksums; the key covers every file the scene reaches).
 CELL_FORMAT = 2
-#: The file that marks a cell folder complete (written last, all or nothing).
-CELL_RECORD = "cell.json"
-#: Hex digits of the key that name a cell folder (80 bits).
-KEY_DIGITS = 20
 #: Compare settings that are not part of a cell's key: where it writes, how it may
 #: replace files, and the variant (in the key's runtime part).
 _NOT_IN_KEY = ("scene", "source", "out", "force", "variant")
@@ -103,77 +98,6 @@ class Cell:
     filter: str
     compare: dict
     inputs: dict = field(repr=False)
-
-
-# ------------------------------------------------------------------ digests
-def file_digest(path) -> str:
-    """SHA-256 of a file's bytes (hex)."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
-def _package_folders() -> list[Path]:
-    folders = []
-    for name in ("mi_envmap", "mi_envmap.plugins"):
-        spec = importlib.util.find_spec(name)
-        folders += [Path(p) for p in (spec.submodule_search_locations or [])]
-    return folders
-
-
-_code_digest: list[str] = []
-
-
-def code_digest() -> str:
-    """SHA-256 of this installation's Python sources (``mi_envmap`` and its plugins):
-    results computed by other code are other results, whatever the version says."""
-    if not _code_digest:
-        h = hashlib.sha256()
-        for folder in _package_folders():
-            for path in sorted(folder.rglob("*.py")):
-                h.update(path.relative_to(folder).as_posix().encode() + b"\0")
-                h.update(path.read_bytes() + b"\0")
-        _code_digest.append(h.hexdigest())
-    return _code_digest[0]
-
-
-def scene_files(scene: str) -> dict[str, str]:
-    """Every file the scene reaches but itself (:func:`mi_envmap.mitsuba.scene.reached_files`:
-    its includes and every file they name, recursively, meshes, textures and maps),
-    by path relative to the scene's folder, -> its digest."""
-    from ..mitsuba.scene import reached_files
-
-    base = os.path.dirname(os.path.abspath(scene))
-    return {os.path.relpath(path, base): file_digest(path) for path in reached_files(scene)[1:]}
-
-
-def source_inputs(spec: str) -> dict:
-    """What a source contributes to a key: a builtin's specification, or a file's name
-    and digest (its name can decide its layout)."""
-    from ..maps import sources
-
-    if sources.is_builtin(spec):
-        return {"builtin": spec}
-    return {"file": os.path.basename(spec), "sha256": file_digest(spec)}
-
-
-def runtime_inputs(variant: str) -> dict:
-    """The versions a result depends on."""
-    import drjit as dr
-    import mitsuba as mi
-
-    from .. import __version__
-
-    return {"mi_envmap": __version__, "code": code_digest(), "mitsuba": mi.__version__,
-            "drjit": dr.__version__, "variant": variant}
-
-
-def cell_key(inputs: dict) -> str:
-    """The key of a cell: SHA-256 of its inputs as canonical JSON, first :data:`KEY_DIGITS`."""
-    text = json.dumps(inputs, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
-    return hashlib.sha256(text.encode()).hexdigest()[:KEY_DIGITS]
 
 
 # ------------------------------------------------------------------ plan
@@ -311,18 +235,6 @@ def check_cells(cells) -> None:
 
 
 # ------------------------------------------------------------------ work
-@dataclass(frozen=True)
-class CellOutput:
-    """What computing a cell returns: its files and how it went."""
-
-    key: str
-    #: path relative to the cell folder -> content
-    files: dict
-    seconds: float
-    code: str
-    host: str
-
-
 #: One cell at a time per process: a Dask worker with several threads runs tasks side by
 #: side, and a Mitsuba scene render is not to share its process.
 _ONE_CELL = threading.Lock()
@@ -364,34 +276,12 @@ def run_cell(cell: Cell, scratch: str | None = None) -> CellOutput:
 
 
 def cell_record(cell: Cell, files: dict) -> str:
-    """The text of a complete cell's :data:`CELL_RECORD`: its key, what it hashes, and
-    the SHA-256 of each of its ``files`` (path relative to the cell folder -> bytes),
-    which :func:`stored_cell_fault` checks before the cell is reused."""
-    checksums = {rel: hashlib.sha256(data).hexdigest() for rel, data in files.items()}
-    return json.dumps({"key": cell.key, "environment": cell.environment.name, "res": cell.res,
-                       "filter": cell.filter, "inputs": cell.inputs, "sha256": checksums},
-                      indent=1, sort_keys=True) + "\n"
+    """The text of a complete cell's record (:func:`mi_envmap.jobs.folder.record_text`)."""
+    return record_text(cell.key, {"environment": cell.environment.name, "res": cell.res, "filter": cell.filter,
+                                  "inputs": cell.inputs}, files)
 
 
 def stored_cell_fault(cell: Cell, folder: Path) -> str | None:
-    """Why the cell stored in ``folder`` cannot be reused, or None: its record must be
-    readable and name its key, and every file it lists must be there with the bytes
-    whose checksum it holds (a report edited by hand, truncated or removed is not)."""
-    try:
-        record = json.loads((folder / CELL_RECORD).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return f"its record {CELL_RECORD} is missing or unreadable"
-    checksums = record.get("sha256") if isinstance(record, dict) else None
-    if not isinstance(checksums, dict) or record.get("key") != cell.key or "report.json" not in checksums:
-        return f"its record {CELL_RECORD} is not this cell's"
-    for rel, digest in sorted(checksums.items()):
-        path = folder / rel
-        if not path.is_file():
-            return f"{rel} is missing"
-        if file_digest(path) != digest:
-            return f"{rel} does not match its checksum (edited or truncated)"
-    return None
-
-
-def is_key(name: str) -> bool:
-    return re.fullmatch(f"[0-9a-f]{{{KEY_DIGITS}}}", name) is not None
+    """Why the cell stored in ``folder`` cannot be reused, or None
+    (:func:`mi_envmap.jobs.folder.stored_fault`)."""
+    return stored_fault(cell.key, folder)

@@ -1,130 +1,17 @@
-"""The output folder of a sweep: an :class:`mi_envmap.io.OutputFolder` (a
-manifest of what mi-envmap wrote there, listed before it appears; nothing else is ever
-replaced or removed), with one addition: a sweep's folder is also its cache, so a rerun
-into the folder of an earlier sweep resumes it.
-
-* Missing or empty: a new sweep.
-* An earlier sweep's folder (its manifest says ``"command": "sweep"``): without
-  ``--force`` the sweep resumes, keeping every complete cell (of any settings: cells
-  are named by their content); with ``--force`` it starts over, removing every file
-  the earlier sweep wrote, its cells included.
-* Another mi-envmap run's folder (a compare's): refused without ``--force``, its files
-  replaced with it.
-* Anything else: refused, ``--force`` or not, naming a file that mi-envmap did not
-  write, or a symbolic link. The temporaries a killed sweep left in its private
-  subfolder (named in its manifest) go when the next run starts.
-
-The manifest lists every file of the folder, cells included, in the format every
-:class:`~mi_envmap.io.OutputFolder` reads, so that any mi-envmap command with
-``--force`` may replace a sweep's folder too.
-"""
+"""The output folder of a sweep: a :class:`mi_envmap.jobs.folder.CellFolder` whose
+manifest says ``"command": "sweep"`` (a rerun into it resumes the sweep)."""
 
 from __future__ import annotations
 
-import json
-import os
-from pathlib import Path
+from ..jobs.folder import CELLS, CellFolder
 
-from .. import io
-from ..errors import InputError
-from .cells import CELL_RECORD, is_key
+__all__ = ["COMMAND", "CELLS", "SweepFolder"]
 
 #: What the manifest says of a sweep's folder.
 COMMAND = "sweep"
-#: Where the cells lie in the folder.
-CELLS = "cells"
 
 
-class SweepFolder(io.OutputFolder):
-    """A sweep's output folder (see the module docstring).
-
-    Making one checks the folder and decides what the run does there (:attr:`mode`:
-    ``'new'``, ``'resume'`` or ``'replace'``); nothing is created or removed until the
-    first file is written into it while it is active (``with folder:``).
-
-    Parameters
-    ----------
-    path : str or path-like
-    force : bool
-        ``--force``: start over in an earlier run's folder.
-    inputs : sequence of path-like
-        The input files (scenes, map files): the folder must not hold any.
-    """
+class SweepFolder(CellFolder):
+    """A sweep's output folder (:class:`mi_envmap.jobs.folder.CellFolder`)."""
 
     command = COMMAND
-
-    def __init__(self, path, force: bool = False, inputs=()):
-        self.start_over = bool(force)
-        # the base's rules with force: a file, an input inside, a link, a file not listed are refused
-        super().__init__(path, True, inputs)
-        try:
-            self.mode = self._mode()
-        except BaseException:
-            self.release()
-            raise
-
-    def _mode(self) -> str:
-        if not any(rel != io.RUN_MANIFEST for rel in self._contents(self._earlier_run()[1])):
-            return "new"
-        try:
-            command = json.loads(self.manifest.read_text(encoding="utf-8")).get("command")
-        except OSError:  # no manifest: the base refused the folder unless it is empty
-            command = None
-        if self.start_over:
-            return "replace"
-        if command != COMMAND:
-            raise InputError(f"{self.given}: the output folder is not empty and holds no earlier sweep; "
-                             "use --force to replace the files of an earlier mi-envmap run there "
-                             "(and nothing else)")
-        return "resume"
-
-    def complete_cells(self) -> set[str]:
-        """Keys of the cells an earlier sweep completed here (resume only): those whose
-        record, written last, its manifest lists (whether each is still intact is
-        :func:`mi_envmap.sweep.cells.stored_cell_fault`'s to say)."""
-        if self.mode != "resume":
-            return set()
-        keys = set()
-        for rel in self._earlier_run()[0]:
-            parts = Path(rel).parts
-            if len(parts) == 3 and parts[0] == CELLS and parts[2] == CELL_RECORD and is_key(parts[1]):
-                keys.add(parts[1])
-        return keys
-
-    # ------------------------------------------------------------- writing
-    def begin(self) -> None:
-        """Start the run now, if it has not started (the first write starts it too):
-        before :meth:`remove`, which works on this run's list of files."""
-        if not self.started:
-            self._start()
-
-    def _start(self) -> None:
-        """Start the run: as the base (remove the earlier run's files) unless resuming,
-        which keeps them and removes only the earlier run's temporaries."""
-        if self.mode != "resume":
-            super()._start()
-            return
-        self._begin(self.check())
-
-    def _unlink(self, rel: str) -> None:
-        """Remove a file and the folders it leaves empty (never the folder itself, which
-        holds the manifest)."""
-        self._remove_file(rel)
-        try:
-            os.removedirs((self.path / rel).parent)
-        except OSError:
-            pass  # not empty
-
-    def remove(self, rels) -> None:
-        """Remove files this run lists (and the folders they leave empty)."""
-        rels = [rel for rel in rels if rel in self.files]
-        for rel in rels:
-            self._unlink(rel)
-        if rels:
-            self.files.difference_update(rels)
-            self._write_manifest()
-
-    def listed_under(self, prefix: str) -> set[str]:
-        """The files this run lists under the folder ``prefix`` (relative)."""
-        start = prefix.rstrip("/") + "/"
-        return {rel for rel in self.files if rel.startswith(start)}

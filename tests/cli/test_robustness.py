@@ -1520,7 +1520,7 @@ def test_13b_a_scheduler_lost_mid_sweep_is_one_line(monkeypatch):
     from distributed.client import FutureCancelledError
 
     from mi_envmap.errors import MiEnvmapError
-    from mi_envmap.sweep import cluster
+    from mi_envmap.jobs import cluster
 
     class LostFuture:
         def result(self):

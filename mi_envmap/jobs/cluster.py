@@ -1,4 +1,4 @@
-"""The cells of a sweep on a Dask cluster (``--scheduler ADDRESS``), given up on within
+"""Units of work (a sweep's cells, a fit's) on a Dask cluster (``--scheduler ADDRESS``), given up on within
 :data:`SCHEDULER_TIMEOUT` seconds whatever the address turns out to be.
 
 Dask's own client does not bound every wait: its connection handshake reads without a
