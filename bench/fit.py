@@ -85,7 +85,7 @@ def main() -> None:
     args = parser.parse_args()
     _runtime.set_variant()
     from mi_envmap import param as params
-    from mi_envmap.inverse import fit
+    from mi_envmap.inverse import fit, fit_cells
     from mi_envmap.param.cube import CubeMap
 
     out = args.out or os.path.join(tempfile.mkdtemp(prefix="bench-fit-"), "out")
@@ -96,7 +96,7 @@ def main() -> None:
                             target_error=args.target_error)
     load = os.getloadavg()[0]
     began = time.perf_counter()
-    results = fit.run(settings, progress=lambda label: print(f"  {time.perf_counter() - began:6.0f} s  {label}",
+    results = fit_cells.run(settings, progress=lambda label: print(f"  {time.perf_counter() - began:6.0f} s  {label}",
                                                              file=sys.stderr, flush=True))
     seconds = time.perf_counter() - began
     print(f"fit of {settings.scene} under builtin:test: {len(settings.params)} parameterizations x budgets "

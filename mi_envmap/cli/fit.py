@@ -3,7 +3,7 @@ parameterization and texel budget, with intervals over independent fits."""
 
 from __future__ import annotations
 
-from .common import add_output_folder, param_names, positive_float, positive_int, progress_bar
+from .common import add_cached_folder, add_workers, param_names, positive_float, positive_int, progress_bar
 
 
 def add_parser(sub) -> None:
@@ -18,7 +18,7 @@ def add_parser(sub) -> None:
                        "constant map, for each --res, with Adam through the integrator, --seeds times; write report.json/csv, "
                        "loss_curves.png and maps.png with every figure's 95 % interval over the fits.")
     p.add_argument("scene", metavar="SCENE.xml")
-    add_output_folder(p, "output folder")
+    add_cached_folder(p, "fit")
     p.add_argument("--params", nargs="+", choices=names, default=list(d.params), metavar="P",
                    help=f"parameterizations (default all: {', '.join(names)})")
     p.add_argument("--source", metavar="SRC", help="the true environment (default: the scene's): a map file, "
@@ -48,11 +48,12 @@ def add_parser(sub) -> None:
     p.add_argument("--precondition", action="store_true", help="also fit every parameterization with each "
                    "texel's step scaled by its solid angle (both reported)")
     p.add_argument("--integrator", choices=INTEGRATORS, default=d.integrator, help=f"default {d.integrator}")
+    add_workers(p, d.jobs, "fits")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from ..inverse import fit
+    from ..inverse import fit, fit_cells
 
     settings = fit.Settings(scene=args.scene, out=args.out, params=tuple(args.params), res=tuple(args.res), views=args.views,
                             holdout=args.holdout, steps=args.steps, spp=args.spp, ref_spp=args.ref_spp,
@@ -60,11 +61,11 @@ def run(args) -> int:
                             target_error=args.target_error, target_loss=args.target_loss,
                             precondition=args.precondition, integrator=args.integrator, max_depth=args.max_depth,
                             width=args.width, height=args.height, source=args.source, force=args.force,
-                            variant=args.variant)
+                            variant=args.variant, jobs=args.jobs, scheduler=args.scheduler)
     with progress_bar() as bar:
-        task = bar.add_task("references", total=1 + len(settings.res) * len(settings.params)
+        task = bar.add_task("fits", total=len(settings.res) * len(settings.params)
                             * (1 + settings.precondition) * settings.seeds)
-        results = fit.run(settings, progress=lambda label: bar.update(task, advance=1, description=label))
+        results = fit_cells.run(settings, progress=lambda label: bar.update(task, advance=1, description=label))
     for c in results["cells"]:
         print(c["name"], " ".join(f"{name} {e['value']:.3g} [{e['low']:.3g}, {e['high']:.3g}]"
                                   for name, e in c["figures"].items()))

@@ -65,7 +65,12 @@ on ``direction_error_truth_rest``: a sun of a few texels is no grid's to hold at
 values and curves, the rankings, the table), ``report.csv`` (one row per cell and figure),
 ``report.html``, ``loss_curves.png`` (per budget, training loss and direction error per
 step, band: the K fits' range) and ``maps.png`` (lat-long previews of the truth and of
-each cell's first recovered map) into an :class:`mi_envmap.io.OutputFolder`, atomically.
+each cell's first recovered map) into a :class:`FitFolder`,
+atomically. Each fit (a cell and k) is a unit of work (:mod:`mi_envmap.inverse.fit_cells`):
+cached under ``DIR/cells/`` (a rerun into the folder reuses what it finished) and run in
+this process, in ``jobs`` local worker processes or on the Dask cluster of ``scheduler``,
+with the same figures wherever it runs (its seeds are fit k's); :func:`mi_envmap.inverse.fit_cells.run`
+runs a fit.
 """
 
 from __future__ import annotations
@@ -79,7 +84,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .. import compare, io
+from .. import compare
 from . import fit_results
 from ..measure import directions, projection, stats
 from .. import param as params
@@ -88,6 +93,7 @@ from ..errors import InputError, unknown_choice
 from ..param.cube import CubeMap
 from ..param.latlong import LatLong
 from ..limits import check_grid
+from ..jobs.folder import CellFolder
 
 #: Equal-area cells per side of the direction-space quadrature of every recovered map.
 DIRECTION_GRID = 256
@@ -118,6 +124,13 @@ FIGURES = ("image_mse_train", "image_mse_heldout", "direction_error_truth", "dir
 INTEGRATORS = ("prb", "path", "prb_projective", "direct_projective")
 
 
+class FitFolder(CellFolder):
+    """A fit's output folder: its manifest says ``"command": "fit"``; a rerun into it
+    resumes (:class:`mi_envmap.jobs.folder.CellFolder`)."""
+
+    command = "fit"
+
+
 @dataclass
 class Settings:
     """Every setting of a fit (the CLI's options)."""
@@ -145,6 +158,8 @@ class Settings:
     source: str | None = None
     force: bool = False
     variant: str | None = None
+    jobs: int = 1
+    scheduler: str | None = None
 
     def __post_init__(self):
         self.res = (self.res,) if isinstance(self.res, int) else tuple(self.res)  # one budget, or several
@@ -190,7 +205,7 @@ class Fit:
     spec: str
     source: object
     resolutions: dict
-    folder: io.OutputFolder
+    folder: object
     sensors: list
     integrator: object
     #: per (parameterization, N), the truth's quadrature for its grid and its best map (:func:`best_map`)
@@ -322,9 +337,10 @@ def views_of(scene, s: Settings) -> list:
     return sensors
 
 
-def prepare(settings: Settings) -> Fit:
-    """Every check of a fit, before the first render: the settings, the scene, the source,
-    the views, the output folder. Paths are resolved against the working directory here."""
+def load(settings: Settings, folder=None) -> Fit:
+    """Every check of a fit but its output folder's, and what it loads: the settings, the
+    scene, the source, the views; ``folder`` the output folder if there is one (a
+    worker's fit has none). Paths are resolved against the working directory here."""
     from ..maps import sources
     from ..maps.envmap import load_source
     from ..mitsuba.registry import register
@@ -343,10 +359,19 @@ def prepare(settings: Settings) -> Fit:
                                                  environment), settings.scene)
     sensors = views_of(scene, settings)
     integrator = mi.load_dict({"type": settings.integrator, "max_depth": settings.max_depth})
-    folder = io.OutputFolder(settings.out, settings.force,  # last: nothing after it can fail
-                             inputs=[settings.scene] + ([] if sources.is_builtin(spec) else [spec]))
     resolutions = {r: compare.resolutions(settings.params, r) for r in settings.res}
     return Fit(settings, root, environment, spec, source, resolutions, folder, sensors, integrator)
+
+
+def prepare(settings: Settings) -> Fit:
+    """Every check of a fit, before the first render (:func:`load`), then its output folder
+    (:class:`FitFolder`: an earlier fit's folder is resumed)."""
+    from ..maps import sources
+
+    fit = load(settings)
+    fit.folder = FitFolder(settings.out, settings.force,  # last: nothing after it can fail
+                           inputs=[settings.scene] + ([] if sources.is_builtin(fit.spec) else [fit.spec]))
+    return fit
 
 
 def _load(fit: Fit, environment_element):
@@ -361,13 +386,13 @@ def render_views(fit: Fit, scene, views, seeds, spp: int) -> np.ndarray:
                      for v in views])
 
 
-def render_references(fit: Fit) -> list:
-    """Per fit k, its references: the truth from every view, two independent seeds each,
+def render_references(fit: Fit, ks=None) -> list:
+    """Per fit k (of ``ks``, default every fit), its references: the truth from every view, two independent seeds each,
     (V, 2, H, W, 3). Each fit has its own, so that the K fits are independent replicates
     of the whole measurement and their interval holds the references' noise too."""
     scene = _load(fit, compare.ground_truth_environment(fit.spec, fit.environment))
     return [render_views(fit, scene, range(len(fit.sensors)), seeds_of(fit.settings, "reference", k, 2),
-                         fit.settings.ref_spp) for k in range(fit.settings.seeds)]
+                         fit.settings.ref_spp) for k in (range(fit.settings.seeds) if ks is None else ks)]
 
 
 # -------------------------------------------------------------------------- fits
@@ -495,24 +520,6 @@ def fit_figures(fit: Fit, refs: np.ndarray, loaded, cell: Cell, result: dict, k:
     return figures
 
 
-def run_cell(fit: Fit, refs: list, cell: Cell, progress=None) -> dict:
-    """The cell's K fits (fit k to ``refs[k]``), their figures, and the figures' intervals."""
-    fits = []
-    loaded = fit_scene(fit, cell)
-    for k in range(fit.settings.seeds):
-        result = run_fit(fit, refs[k], loaded, cell, k)
-        fits.append({**result, "figures": fit_figures(fit, refs[k], loaded, cell, result, k)})
-        if progress:
-            progress(f"{cell.name}, fit {k + 1}")
-    return {"name": cell.name, "param": cell.param, "budget": cell.budget,
-            "budget_texels": params.get(CubeMap.name).texel_count(cell.budget),
-            "preconditioned": cell.preconditioned, "resolution": cell.resolution,
-            "texels": params.get(cell.param).texel_count(cell.resolution), "grid": grid_figures(fit, cell),
-            "figures": {f: fit_results.summarise([x["figures"][f] for x in fits]) for f in FIGURES},
-            "losses": [x["losses"] for x in fits], "errors": [x["errors"] for x in fits],
-            "maps": [x["texels"] for x in fits]}
-
-
 def results_of(fit: Fit, cells: list, seconds: float) -> dict:
     """The JSON document: the settings, the views, the stated rules, every cell (without
     its texels), the rankings per budget and figure, the texels-needed table."""
@@ -547,19 +554,3 @@ def latlong_previews(fit: Fit, cells: list) -> dict:
     for c in cells:
         previews[c["name"]] = bake(EnvMap(c["param"], c["maps"][0]), LatLong.name, PREVIEW_ROWS).texels[0]
     return previews
-
-
-def run(settings: Settings, progress=None) -> dict:
-    """Run a fit (see the module docstring): references, every cell's K fits, the outputs.
-    ``progress(label)`` is called after each fit. Returns the results (report.json's)."""
-    began = time.perf_counter()
-    fit = prepare(settings)
-    with fit.folder:
-        refs = render_references(fit)
-        if progress:
-            progress("references")
-        cells = [run_cell(fit, refs, cell, progress) for cell in fit.cells]
-        results = results_of(fit, cells, time.perf_counter() - began)
-        written = fit_results.write_outputs(results, latlong_previews(fit, cells), fit.folder.path, FIGURES)
-        results["paths"] = {k: str(v) for k, v in written.items()}
-    return results

@@ -1,7 +1,7 @@
 """What ``mi-envmap fit`` makes of its cells: intervals, rankings with ties, steps to reach a
 target, the texels needed to reach one, and the files it writes.
 
-A *cell* here is the dict :func:`mi_envmap.inverse.fit.run_cell` returns: its ``name``,
+A *cell* here is the dict :func:`mi_envmap.inverse.fit_cells.run` makes of its K fits: its ``name``,
 ``param``, ``budget`` (``--res``), ``preconditioned``, ``texels`` (stored), ``grid`` (the
 errors of the best map its grid can hold), ``figures`` (name -> :func:`summarise` of its K
 fits), ``losses`` and ``errors`` (per fit, per step). Fit k of every cell uses the same

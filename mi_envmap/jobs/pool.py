@@ -8,9 +8,10 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 
-from .cluster import run_on_cluster
+from ..errors import InputError
+from .cluster import check_address, run_on_cluster
 
-__all__ = ["CellOutput", "PARENT_POLL", "end_with_parent", "local_pool", "serial", "outputs"]
+__all__ = ["CellOutput", "PARENT_POLL", "end_with_parent", "local_pool", "serial", "outputs", "check_workers"]
 
 #: Seconds between two looks of a local worker at whether its parent still lives.
 PARENT_POLL = 0.5
@@ -28,6 +29,18 @@ class CellOutput:
     seconds: float
     code: str
     host: str
+
+
+def check_workers(jobs: int, scheduler: str | None, what: str) -> None:
+    """InputError (one line) for ``--jobs`` below 1, both ``--jobs`` and ``--scheduler``,
+    or a scheduler address Dask cannot read (:func:`.cluster.check_address`); ``what``
+    names the units (``'cells'``, ``'fits'``)."""
+    if jobs < 1:
+        raise InputError(f"--jobs must be >= 1, got {jobs}")
+    if jobs > 1 and scheduler:
+        raise InputError(f"--jobs and --scheduler: choose one (the scheduler's workers run the {what})")
+    if scheduler:
+        check_address(scheduler)
 
 
 def serial(cells, work):

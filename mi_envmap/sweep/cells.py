@@ -22,7 +22,7 @@ from pathlib import Path
 
 from ..errors import InputError, MiEnvmapError, warn
 from ..jobs.folder import CELL_RECORD, record_text, stored_fault  # noqa: F401 - the sweep's names too
-from ..jobs.pool import CellOutput  # noqa: F401 - the sweep's name too
+from ..jobs.pool import CellOutput, check_workers  # noqa: F401 - CellOutput: the sweep's name too
 from ..jobs.keys import cell_key, code_digest, file_digest, is_key, runtime_inputs, scene_files, source_inputs  # noqa: F401 - the sweep's names too
 
 #: Bumped when what a cell folder holds, or how its key is made, changes (2: the
@@ -200,13 +200,7 @@ def plan(s: SweepSettings, variant: str) -> tuple[list[Environment], list[Cell]]
     res = check_resolutions(s.res, params)
     if not s.filters or len(set(s.filters)) != len(s.filters):
         raise InputError("--filters: give each filter once")
-    if s.jobs < 1:
-        raise InputError(f"--jobs must be >= 1, got {s.jobs}")
-    if s.jobs > 1 and s.scheduler:
-        raise InputError("--jobs and --scheduler: choose one (the scheduler's workers run the cells)")
-    if s.scheduler:
-        from .cluster import check_address
-        check_address(s.scheduler)
+    check_workers(s.jobs, s.scheduler, "cells")
     environments = _environments(s)
     runtime = runtime_inputs(variant)
     cells = []

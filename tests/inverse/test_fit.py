@@ -37,7 +37,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from mi_envmap.inverse import fit, fit_results
+from mi_envmap.inverse import fit, fit_cells, fit_results
 from mi_envmap import io
 from mi_envmap.measure import stats
 from mi_envmap import param as params
@@ -181,7 +181,7 @@ def test_3_cli_writes_every_figure_with_its_interval(capsys, tmp_path):
 
 @pytest.mark.slow
 def test_3b_two_disjoint_seed_sets_agree_within_their_intervals(tmp_path):
-    runs = [fit.run(fit.Settings(scene=str(ROOT / "scenes" / "fit_spheres.xml"), out=str(tmp_path / f"seed{seed}"),
+    runs = [fit_cells.run(fit.Settings(scene=str(ROOT / "scenes" / "fit_spheres.xml"), out=str(tmp_path / f"seed{seed}"),
                                  params=("cube", "latlong"), res=(2,), views=3, steps=6, spp=2, ref_spp=32, eval_spp=4,
                                  seeds=3, seed=seed, width=12, height=8))
             for seed in (0, 1)]
@@ -224,7 +224,7 @@ def test_4b_a_folder_holding_the_users_file_is_refused_and_left_as_it_was(capsys
     (tmp_path / "out").mkdir()
     (tmp_path / "out" / "notes.txt").write_text("mine")
     status, _, err = run_cli(capsys, "fit", ROOT / "scenes" / "fit_spheres.xml", "--out", tmp_path / "out")
-    assert_one_error_line(status, err, "not empty")
+    assert_one_error_line(status, err, "notes.txt, which mi-envmap did not write")
     assert [p.name for p in (tmp_path / "out").iterdir()] == ["notes.txt"]
     assert (tmp_path / "out" / "notes.txt").read_text() == "mine"
 
@@ -344,3 +344,83 @@ def test_5d_the_best_map_of_the_rest_is_best_outside_the_sun():
     whole, rest = (quadrature.relative_errors(quadrature.projection(region=r)) for r in ("total", "rest"))
     assert rest["rest"] < 0.9 * whole["rest"]
     assert whole["total"] < rest["total"]
+
+
+# 8. the fits as cached units of work (mi_envmap.jobs), wherever they run -----------------------
+def _tiny(out, **kw):
+    base = dict(scene=str(SCENES / "fit_spheres.xml"), out=str(out), params=("cube", "equiarea"), res=(2,), views=2,
+                steps=2, spp=1, ref_spp=8, eval_spp=2, seeds=2, width=8, height=6)
+    return fit.Settings(**{**base, **kw})
+
+
+def _figures(results) -> dict:
+    """Every cell's figures and curves but wall times (the machine's, not the fit's)."""
+    return {c["name"]: ({f: v for f, v in c["figures"].items() if f != "seconds_per_step"}, c["losses"],
+                        c["errors"], c["grid"]) for c in results["cells"]}
+
+
+@pytest.fixture(scope="module")
+def serial_fit(tmp_path_factory):
+    out = tmp_path_factory.mktemp("serial") / "out"
+    return out, fit_cells.run(_tiny(out))
+
+
+def test_8_a_rerun_reuses_every_fit_and_more_fits_add_only_theirs(serial_fit, tmp_path):
+    out, serial = serial_fit
+    assert len(serial["run"]["computed"]) == 4 and serial["run"]["cached"] == []
+    again = fit_cells.run(_tiny(out))  # the same folder: resumed, nothing computed
+    assert again["run"]["computed"] == [] and sorted(again["run"]["cached"]) == sorted(serial["run"]["computed"])
+    assert _figures(again) == _figures(serial)
+    more = fit_cells.run(_tiny(out, seeds=3))  # fit k is the same whatever K: only k = 2 is new
+    assert len(more["run"]["computed"]) == 2 and len(more["run"]["cached"]) == 4
+    for cell in more["cells"]:
+        assert cell["losses"][:2] == _figures(serial)[cell["name"]][1]
+    other = fit_cells.run(_tiny(tmp_path / "seed", seed=1))  # control: other seeds, other figures
+    assert _figures(other) != _figures(serial)
+
+
+@pytest.mark.slow
+def test_8a_two_local_jobs_give_the_serial_figures_bit_for_bit(serial_fit, tmp_path):
+    out, serial = serial_fit
+    jobs = fit_cells.run(_tiny(tmp_path / "jobs", jobs=2))
+    assert _figures(jobs) == _figures(serial)
+    assert all((tmp_path / "jobs" / "cells" / key / "texels.npy").read_bytes()
+               == (out / "cells" / key / "texels.npy").read_bytes() for key in serial["run"]["computed"])
+
+
+@pytest.mark.slow
+def test_8b_a_dask_cluster_gives_the_serial_figures(serial_fit, tmp_path):
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                      host="127.0.0.1") as cluster:
+        dask_run = fit_cells.run(_tiny(tmp_path / "dask", scheduler=cluster.scheduler_address))
+    assert len(dask_run["run"]["computed"]) == 4
+    assert _figures(dask_run) == _figures(serial_fit[1])
+
+
+def test_8c_a_damaged_cell_is_computed_again(serial_fit, tmp_path):
+    import shutil
+
+    out = tmp_path / "copy"
+    shutil.copytree(serial_fit[0], out)
+    key = serial_fit[1]["run"]["computed"][0]
+    (out / "cells" / key / "texels.npy").write_bytes(b"edited")
+    with pytest.warns(UserWarning, match="does not match its checksum"):
+        again = fit_cells.run(_tiny(out))
+    assert again["run"]["computed"] == [key]
+    assert _figures(again) == _figures(serial_fit[1])
+
+
+@pytest.mark.parametrize("extra, pattern", [
+    (["--jobs", "0"], "must be >= 1"),
+    (["--jobs", "2", "--scheduler", "tcp://127.0.0.1:9"], "choose one"),
+    (["--scheduler", "nonsense://x"], "not a scheduler address"),
+    (["--scheduler", "tcp://127.0.0.1:9"], "no Dask scheduler answered"),
+])
+def test_8d_bad_workers_are_one_line_and_status_2(capsys, tmp_path, extra, pattern):
+    status, _, err = run_cli(capsys, "fit", SCENES / "fit_spheres.xml", "--out", tmp_path / "out", "--params", "cube",
+                             "--res", 2, "--views", 2, "--steps", 1, "--seeds", 2, "--width", 4, "--height", 4,
+                             "--ref-spp", 2, "--eval-spp", 1, "--spp", 1, *extra)
+    assert_one_error_line(status, err, pattern)
+    assert not (tmp_path / "out" / "cells").exists()

@@ -26,6 +26,7 @@ from mi_envmap import sweep
 from mi_envmap.cli import main
 from mi_envmap.errors import InputError
 from mi_envmap.measure.stats import student_t_quantile
+from mi_envmap.jobs import keys as job_keys
 from mi_envmap.sweep import cells as sweep_cells
 from mi_envmap.sweep import curves
 from mi_envmap.sweep import pages as sweep_pages
@@ -204,7 +205,7 @@ def test_5_cell_keys_follow_the_content(tmp_path):
 def test_5b_the_code_digest_is_part_of_the_key(tmp_path, monkeypatch):
     base = tiny(tmp_path / "out")
     keys = _keys(base)
-    monkeypatch.setattr(sweep_cells, "_code_digest", ["0" * 64])
+    monkeypatch.setattr(job_keys, "_code_digest", ["0" * 64])
     assert not set(_keys(base)) & set(keys)
 
 
