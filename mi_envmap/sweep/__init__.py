@@ -14,7 +14,7 @@ reports exactly what compare reports; its curves join the cells' figures across 
 
 Cells run in this process, in ``jobs`` local worker processes (spawned: each imports
 mi_envmap and sets its Mitsuba variant; each ends when the sweep's process ends, however
-it ends: :func:`end_with_parent`), or on a Dask cluster (``scheduler``); each
+it ends: :func:`mi_envmap.jobs.pool.end_with_parent`), or on a Dask cluster (``scheduler``); each
 cell's seeds are fixed by its settings, so the three give the same results bit for bit.
 A cell's files come back to this process and are written into ``DIR/cells/KEY/`` all
 or nothing, its record last: a sweep killed at any point resumes where it stopped.
@@ -30,13 +30,13 @@ from ..errors import InputError, warn
 from . import pages
 from ..jobs.cluster import SCHEDULER_TIMEOUT, client_of
 from ..jobs.folder import store
-from ..jobs.pool import end_with_parent, outputs
+from ..jobs.pool import outputs
 from .cells import Cell, CellOutput, SweepSettings, cell_record, check_cells, plan, run_cell, stored_cell_fault
 from .curves import cell_figures, fit_slope, target_errors, texels_needed
 from .folder import CELLS, SweepFolder
 
 __all__ = ["SweepSettings", "Outcome", "run", "run_cell", "cell_figures", "fit_slope", "texels_needed",
-           "target_errors", "demo_settings", "end_with_parent", "SCHEDULER_TIMEOUT", "DEMO_SCENE"]
+           "target_errors", "demo_settings", "SCHEDULER_TIMEOUT", "DEMO_SCENE"]
 
 #: The demo's scene, in the repository's scenes/ folder.
 DEMO_SCENE = Path(__file__).resolve().parents[2] / "scenes" / "mirror_sphere.xml"

@@ -48,6 +48,7 @@ from mi_envmap import io as mio
 from mi_envmap.io import atomic, images
 from mi_envmap.errors import InputError
 from mi_envmap.sweep.folder import SweepFolder
+from mi_envmap.jobs import pool
 from support import ROOT
 
 #: Modification time of every file the user had (2001-09-09), so that a rewrite shows.
@@ -1054,7 +1055,7 @@ def _ended(pids, timeout: float = 30.0) -> bool:
 
 
 def _ignores_ctrl_c(pid: int) -> bool:
-    """Whether process ``pid`` ignores SIGINT (what :func:`mi_envmap.sweep.end_with_parent`
+    """Whether process ``pid`` ignores SIGINT (what :func:`mi_envmap.jobs.pool.end_with_parent`
     does first)."""
     try:
         status = (Path("/proc") / str(pid) / "status").read_text()
@@ -1101,7 +1102,7 @@ def test_10f_a_sweeps_workers_end_with_it_however_it_ends(home, signum):
 
 BOUND_WORKER = """
 import concurrent.futures, multiprocessing, os, sys, time
-from mi_envmap.sweep import end_with_parent
+from mi_envmap.jobs.pool import end_with_parent
 if __name__ == "__main__":
     bound = dict(initializer=end_with_parent, initargs=(os.getpid(),)) if sys.argv[1] == "bound" else {}
     pool = concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"), **bound)
@@ -1115,7 +1116,7 @@ if __name__ == "__main__":
 @pytest.mark.parametrize("how", ["bound", "unbound"])
 def test_10g_a_worker_ends_when_its_parent_is_killed_and_without_end_with_parent_it_does_not(how):
     """The mechanism of test 10f, and its negative control: a spawned worker outlives its
-    parent's SIGKILL unless it ran :func:`mi_envmap.sweep.end_with_parent`."""
+    parent's SIGKILL unless it ran :func:`mi_envmap.jobs.pool.end_with_parent`."""
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
     parent = subprocess.Popen([sys.executable, "-c", BOUND_WORKER, how], env=env, stdout=subprocess.PIPE, text=True)
     worker = None
@@ -1126,7 +1127,7 @@ def test_10g_a_worker_ends_when_its_parent_is_killed_and_without_end_with_parent
         if how == "bound":
             assert _ended([worker], timeout=10.0)
         else:
-            time.sleep(2 * sweep.PARENT_POLL)
+            time.sleep(2 * pool.PARENT_POLL)
             assert _alive(worker), "the control: an unbound worker outlives its parent"
     finally:
         parent.kill()
