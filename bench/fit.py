@@ -82,6 +82,7 @@ def main() -> None:
     parser.add_argument("--target-error", type=float, default=0.6,
                         help="E of steps-to-reach and of the texels-needed table (default 0.6: demo fits reach "
                         "0.55-0.65, chosen after a first run so that the table is not empty)")
+    parser.add_argument("--jobs", type=int, default=1, help="fits at a time in local worker processes (default 1)")
     args = parser.parse_args()
     _runtime.set_variant()
     from mi_envmap import param as params
@@ -93,7 +94,7 @@ def main() -> None:
                             params=tuple(params.PARAMETERIZATIONS), res=tuple(args.res), views=args.views,
                             steps=args.steps, spp=args.spp, ref_spp=args.ref_spp, eval_spp=args.eval_spp,
                             seeds=args.seeds, width=args.width, height=args.height, source="builtin:test",
-                            target_error=args.target_error)
+                            target_error=args.target_error, jobs=args.jobs)
     load = os.getloadavg()[0]
     began = time.perf_counter()
     results = fit_cells.run(settings, progress=lambda label: print(f"  {time.perf_counter() - began:6.0f} s  {label}",

@@ -5,7 +5,8 @@ at one budget, plain or preconditioned) and fit index k.
 A unit's results depend on the unit alone: its references are fit k's (seeds
 :func:`mi_envmap.inverse.fit.seeds_of` of k), its steps and evaluation renders fit k's,
 whatever the order or the worker, so ``--jobs N``, ``--scheduler ADDRESS`` and one
-process give the same figures. A worker renders fit k's references once per process and
+process give the same figures, to float32 rounding (the gradient's sums are atomic adds
+in any order: one process twice differs as much). A worker renders fit k's references once per process and
 keeps them (:data:`KEPT`) for the other cells of that k it runs. Each unit's files
 (``report.json``: its curves and figures; ``texels.npy``: its recovered map) are stored
 under ``DIR/cells/KEY/`` (:class:`mi_envmap.inverse.fit.FitFolder`), KEY the hash of everything they depend

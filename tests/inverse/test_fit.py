@@ -359,6 +359,24 @@ def _figures(results) -> dict:
                         c["errors"], c["grid"]) for c in results["cells"]}
 
 
+def _numbers(tree) -> list:
+    if isinstance(tree, dict):
+        return [x for k in sorted(tree) for x in [k, *_numbers(tree[k])]]
+    if isinstance(tree, (list, tuple)):
+        return [x for v in tree for x in _numbers(v)]
+    return [tree]
+
+
+def _assert_same_fits(a, b) -> None:
+    """The figures and curves of two runs agree to float32 rounding: the gradient's sums
+    are atomic adds of threads in any order (the same run twice differs by ~1e-9
+    relative on 16 x 12 images after 6 steps; bit for bit on the tiny ones here)."""
+    x, y = _numbers(_figures(a)), _numbers(_figures(b))
+    assert [v for v in x if isinstance(v, str)] == [v for v in y if isinstance(v, str)]
+    np.testing.assert_allclose([float(v) for v in x if not isinstance(v, str)],
+                               [float(v) for v in y if not isinstance(v, str)], rtol=1e-6, atol=1e-9)
+
+
 @pytest.fixture(scope="module")
 def serial_fit(tmp_path_factory):
     out = tmp_path_factory.mktemp("serial") / "out"
@@ -376,16 +394,19 @@ def test_8_a_rerun_reuses_every_fit_and_more_fits_add_only_theirs(serial_fit, tm
     for cell in more["cells"]:
         assert cell["losses"][:2] == _figures(serial)[cell["name"]][1]
     other = fit_cells.run(_tiny(tmp_path / "seed", seed=1))  # control: other seeds, other figures
-    assert _figures(other) != _figures(serial)
+    with pytest.raises(AssertionError):
+        _assert_same_fits(other, serial)
 
 
 @pytest.mark.slow
-def test_8a_two_local_jobs_give_the_serial_figures_bit_for_bit(serial_fit, tmp_path):
+def test_8a_two_local_jobs_give_the_serial_figures(serial_fit, tmp_path):
     out, serial = serial_fit
     jobs = fit_cells.run(_tiny(tmp_path / "jobs", jobs=2))
-    assert _figures(jobs) == _figures(serial)
-    assert all((tmp_path / "jobs" / "cells" / key / "texels.npy").read_bytes()
-               == (out / "cells" / key / "texels.npy").read_bytes() for key in serial["run"]["computed"])
+    assert sorted(jobs["run"]["computed"]) == sorted(serial["run"]["computed"])
+    _assert_same_fits(jobs, serial)
+    for key in serial["run"]["computed"]:
+        np.testing.assert_allclose(np.load(tmp_path / "jobs" / "cells" / key / "texels.npy"),
+                                   np.load(out / "cells" / key / "texels.npy"), rtol=1e-6, atol=1e-9)
 
 
 @pytest.mark.slow
@@ -396,7 +417,7 @@ def test_8b_a_dask_cluster_gives_the_serial_figures(serial_fit, tmp_path):
                       host="127.0.0.1") as cluster:
         dask_run = fit_cells.run(_tiny(tmp_path / "dask", scheduler=cluster.scheduler_address))
     assert len(dask_run["run"]["computed"]) == 4
-    assert _figures(dask_run) == _figures(serial_fit[1])
+    _assert_same_fits(dask_run, serial_fit[1])
 
 
 def test_8c_a_damaged_cell_is_computed_again(serial_fit, tmp_path):
@@ -409,7 +430,7 @@ def test_8c_a_damaged_cell_is_computed_again(serial_fit, tmp_path):
     with pytest.warns(UserWarning, match="does not match its checksum"):
         again = fit_cells.run(_tiny(out))
     assert again["run"]["computed"] == [key]
-    assert _figures(again) == _figures(serial_fit[1])
+    _assert_same_fits(again, serial_fit[1])
 
 
 @pytest.mark.parametrize("extra, pattern", [
