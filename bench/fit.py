@@ -82,10 +82,11 @@ def main() -> None:
     parser.add_argument("--target-error", type=float, default=0.6,
                         help="E of steps-to-reach and of the texels-needed table (default 0.6: demo fits reach "
                         "0.55-0.65, chosen after a first run so that the table is not empty)")
+    parser.add_argument("--jobs", type=int, default=1, help="fits at a time in local worker processes (default 1)")
     args = parser.parse_args()
     _runtime.set_variant()
     from mi_envmap import param as params
-    from mi_envmap.inverse import fit
+    from mi_envmap.inverse import fit, fit_cells
     from mi_envmap.param.cube import CubeMap
 
     out = args.out or os.path.join(tempfile.mkdtemp(prefix="bench-fit-"), "out")
@@ -93,10 +94,10 @@ def main() -> None:
                             params=tuple(params.PARAMETERIZATIONS), res=tuple(args.res), views=args.views,
                             steps=args.steps, spp=args.spp, ref_spp=args.ref_spp, eval_spp=args.eval_spp,
                             seeds=args.seeds, width=args.width, height=args.height, source="builtin:test",
-                            target_error=args.target_error)
+                            target_error=args.target_error, jobs=args.jobs)
     load = os.getloadavg()[0]
     began = time.perf_counter()
-    results = fit.run(settings, progress=lambda label: print(f"  {time.perf_counter() - began:6.0f} s  {label}",
+    results = fit_cells.run(settings, progress=lambda label: print(f"  {time.perf_counter() - began:6.0f} s  {label}",
                                                              file=sys.stderr, flush=True))
     seconds = time.perf_counter() - began
     print(f"fit of {settings.scene} under builtin:test: {len(settings.params)} parameterizations x budgets "
