@@ -30,4 +30,12 @@ def main() -> None:
     for signum in _STARTING:  # until the command line's own handlers replace these
         signal.signal(signum, _stop_while_starting)
     from .cli import main as cli_main
-    sys.exit(cli_main())
+    status = cli_main()
+    if status in [code for _, code in _STARTING.values()]:
+        # stopped: end now, not after the kernels Dr.Jit has queued (the interpreter's
+        # shutdown waits for them: 16 s for one launched kernel here); the one line is
+        # out and every file being written is already removed
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+    sys.exit(status)
