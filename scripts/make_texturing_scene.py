@@ -7,7 +7,8 @@
   pattern_cube.exr         the cube map of the same content (6 x 32², horizontal cross)
 
 All from mi_envmap.texturing.pattern, a smooth colour function of the direction from
-the object's centre, area-filtered (4 x 4 samples per texel).
+the object's centre, area-filtered (4 x 4 samples per texel; the cube map refined with
+more where the colour varies steeply, as every bake of a function is).
 
     .venv/bin/python scripts/make_texturing_scene.py [FOLDER]
 """
