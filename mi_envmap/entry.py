@@ -32,9 +32,12 @@ def main() -> None:
     from .cli import main as cli_main
     status = cli_main()
     if status in [code for _, code in _STARTING.values()]:
-        # stopped: end now, not after the kernels Dr.Jit has queued (the interpreter's
-        # shutdown waits for them: 16 s for one launched kernel here); the one line is
-        # out and every file being written is already removed
+        # stopped: end now, not after the kernels Dr.Jit has queued (its exit handler waits
+        # for them: 16 s for one launched kernel here); the one line is out and every file
+        # being written is already removed. multiprocessing's own exit handler still runs
+        # (it ends the sweep's workers and frees their semaphores).
+        if "multiprocessing.util" in sys.modules:
+            sys.modules["multiprocessing.util"]._exit_function()
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(status)
