@@ -30,8 +30,8 @@ from ..errors import InputError, warn
 from . import pages
 from ..jobs.cluster import SCHEDULER_TIMEOUT, client_of
 from ..jobs.folder import store
-from ..jobs.pool import outputs
-from .cells import Cell, CellOutput, SweepSettings, cell_record, check_cells, plan, run_cell, stored_cell_fault
+from ..jobs.pool import CellOutput, outputs
+from .cells import Cell, SweepSettings, cell_record, check_cells, plan, run_cell, stored_cell_fault
 from .curves import cell_figures, fit_slope, target_errors, texels_needed
 from .folder import CELLS, SweepFolder
 

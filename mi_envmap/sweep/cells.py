@@ -21,9 +21,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import InputError, MiEnvmapError, warn
-from ..jobs.folder import CELL_RECORD, record_text, stored_fault  # noqa: F401 - the sweep's names too
-from ..jobs.pool import CellOutput, check_workers  # noqa: F401 - CellOutput: the sweep's name too
-from ..jobs.keys import cell_key, code_digest, file_digest, is_key, runtime_inputs, scene_files, source_inputs  # noqa: F401 - the sweep's names too
+from ..jobs.folder import record_text, stored_fault
+from ..jobs.pool import CellOutput, check_workers
+from ..jobs.keys import cell_key, code_digest, file_digest, runtime_inputs, scene_files, source_inputs
 
 #: Bumped when what a cell folder holds, or how its key is made, changes (2: the
 #: record holds its files' checksums; the key covers every file the scene reaches).

@@ -271,7 +271,6 @@ def test_1b2_analyze_force_replaces_its_own_heatmaps(home, capfd):
 
 
 def test_1c_demo_force_replaces_only_the_demos_files(home, capfd, monkeypatch):
-    from mi_envmap import sweep
 
     real_settings = sweep.demo_settings
 
@@ -1197,7 +1196,6 @@ def test_11_an_altered_cell_is_computed_again_with_one_warning(swept, tmp_path, 
 def test_11a_negative_control_without_the_check_the_edited_cell_is_reused(swept, tmp_path, capfd, monkeypatch):
     """The check of test 8 is what catches the edit: with it off, the edited figures are
     reused as they are (what the sweep did before)."""
-    from mi_envmap import sweep
 
     out = tmp_path / "sweep"
     shutil.copytree(swept, out)
@@ -1238,7 +1236,7 @@ def _including_scene(folder: Path) -> Path:
 @pytest.mark.parametrize("changed", ["parts/objects.xml", "parts/floor.xml", "parts/bunny.ply", "parts/wood.png"])
 def test_11b_a_cells_key_covers_every_file_the_scene_reaches(tmp_path, changed, monkeypatch):
     from mi_envmap.mitsuba import scene as mscene
-    from mi_envmap import sweep
+    from mi_envmap.jobs import keys as jobs_keys
     from mi_envmap.sweep import cells as sweep_cells
 
     scene = _including_scene(tmp_path)
@@ -1246,7 +1244,7 @@ def test_11b_a_cells_key_covers_every_file_the_scene_reaches(tmp_path, changed, 
                                    params=("cube",), modes=("emitter",))
     keys = lambda: [c.key for c in sweep_cells.plan(settings, "llvm_ad_rgb")[1]]  # noqa: E731
     before = keys()
-    assert sorted(sweep_cells.scene_files(str(scene))) == ["parts/bunny.ply", "parts/floor.xml",
+    assert sorted(jobs_keys.scene_files(str(scene))) == ["parts/bunny.ply", "parts/floor.xml",
                                                            "parts/objects.xml", "parts/wood.png"]
     target = tmp_path / changed
     target.write_bytes(target.read_bytes() + b" ")
@@ -1481,7 +1479,6 @@ SCHEDULERS = [
 def test_13_a_bad_scheduler_is_one_line_within_its_timeout(home, capfd, monkeypatch, address, pattern):
     import socket
 
-    from mi_envmap import sweep
 
     real_lookup = socket.getaddrinfo
 
@@ -1564,7 +1561,6 @@ def test_13c_a_scheduler_killed_mid_sweep_is_one_line_within_its_timeout(home):
     first cell is in: one line, status 2, within the client's reconnection timeout (it
     was 26 lines of tracebacks and status 1); the cells done are kept. The control: the
     kill came in the middle (one cell done, not all)."""
-    from mi_envmap import sweep
 
     address = f"tcp://127.0.0.1:{_free_port()}"
     bin_dir = Path(sys.executable).parent

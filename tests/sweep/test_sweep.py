@@ -27,6 +27,7 @@ from mi_envmap.cli import main
 from mi_envmap.errors import InputError
 from mi_envmap.measure.stats import student_t_quantile
 from mi_envmap.jobs import keys as job_keys
+from mi_envmap.jobs import keys as jobs_keys
 from mi_envmap.sweep import cells as sweep_cells
 from mi_envmap.sweep import curves
 from mi_envmap.sweep import pages as sweep_pages
@@ -185,7 +186,7 @@ def test_5_cell_keys_follow_the_content(tmp_path):
     scene = _scene_with_map(tmp_path / "a")
     base = dict(scenes=(str(scene),), out=str(tmp_path / "out"), res=(4, 8), params=("cube",), modes=("emitter",))
     keys = _keys(sweep.SweepSettings(**base))
-    assert len(set(keys)) == 2 and all(sweep_cells.is_key(k) for k in keys)
+    assert len(set(keys)) == 2 and all(jobs_keys.is_key(k) for k in keys)
     # where it is written and how it is run are no part of the content
     assert _keys(sweep.SweepSettings(**{**base, "out": str(tmp_path / "x"), "jobs": 3, "force": True})) == keys
     # a setting, a budget, the scene's bytes, the bytes of the map file it names
@@ -199,7 +200,7 @@ def test_5_cell_keys_follow_the_content(tmp_path):
     assert len({keys[0], changed_scene[0], changed_map[0]}) == 3
     inputs = sweep_cells.plan(sweep.SweepSettings(**base), "llvm_ad_rgb")[1][0].inputs
     assert "sky.exr" in inputs["scene"]["files"] and inputs["source"]["file"] == "sky.exr"
-    assert inputs["runtime"]["code"] == sweep_cells.code_digest()
+    assert inputs["runtime"]["code"] == jobs_keys.code_digest()
 
 
 def test_5b_the_code_digest_is_part_of_the_key(tmp_path, monkeypatch):
