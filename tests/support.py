@@ -5,6 +5,7 @@ and the Dr.Jit kernels a call launches. (Fixtures live in conftest.py; this modu
 from __future__ import annotations
 
 import os
+import pickle
 import re
 import shutil
 import subprocess
@@ -33,6 +34,44 @@ def run_process(*argv, env=None):
     full_env.update(env or {})
     return subprocess.run([sys.executable, "-m", "mi_envmap", *map(str, argv)], capture_output=True,
                           text=True, cwd=ROOT, env=full_env, timeout=120)
+
+
+#: The script of :func:`in_fresh_process`: argv = test module, function, variant, pickled
+#: arguments, result file.
+_FRESH_SCRIPT = """
+import importlib.util, pickle, sys
+from mi_envmap.mitsuba.registry import register
+path, function, variant, arguments, result = sys.argv[1:]
+register(variant)
+sys.path[:0] = [str(__import__("pathlib").Path(path).parents[1])]  # tests/: support
+spec = importlib.util.spec_from_file_location("fresh_test_module", path)
+module = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(module)
+with open(arguments, "rb") as f:
+    value = getattr(module, function)(*pickle.load(f))
+with open(result, "wb") as f:
+    pickle.dump(value, f)
+"""
+
+
+def in_fresh_process(module_file, function: str, variant: str, *args, tmp_path: Path):
+    """``function(*args)`` of the test module ``module_file`` in a fresh Python under
+    ``variant`` (the package's plugins registered); the arguments and the result pickled.
+
+    For renders in a scalar variant. Once Dr.Jit's kernel history has been on in a
+    process (the kernel-count tests turn it on), Dr.Jit keeps the thread pool's task
+    profiling on for good; every kernel is then queued, a render thread that waits for
+    one inside a Python plugin's call runs another image block meanwhile (nanothread's
+    waits help), that block calls the same plugin method again, and nanobind refuses
+    the nested call ("tried to call a pure virtual function")."""
+    arguments, result = tmp_path / "fresh_arguments.pkl", tmp_path / "fresh_result.pkl"
+    arguments.write_bytes(pickle.dumps(args))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.run([sys.executable, "-c", _FRESH_SCRIPT, str(module_file), function, variant,
+                           str(arguments), str(result)], capture_output=True, text=True, cwd=ROOT,
+                          env=env, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    return pickle.loads(result.read_bytes())
 
 
 def assert_one_error_line(status, err, pattern=None):

@@ -49,6 +49,7 @@ from mi_envmap.plugins import envmap_emitter
 from mi_envmap.measure.sample_weights import sparse_map
 from mi_envmap.mitsuba.scene import load_dict
 from mi_envmap.mitsuba.twin import in_twin
+from support import in_fresh_process
 
 NAMES = list(PARAMETERIZATIONS)
 OTHERS = [n for n in NAMES if n != "latlong"]
@@ -541,6 +542,11 @@ def test_11d_every_emitter_agrees_with_envmap_in_every_variant(variants_all, nam
     assert np.all(np.abs(ours_w.mean(axis=0) - ref_w.mean(axis=0)) <= 4 * error + 2e-3 * ref_w.mean(axis=0))
 
 
+def ball_renders(integrator, path):
+    """Test 12d's two renders (8 x 8 pixels, 4 spp): under latlong_envmap, under envmap."""
+    return tuple(ball_render(integrator, emitter, path, 8, 4) for emitter in ("latlong_envmap", "envmap"))
+
+
 def ball_render(integrator, emitter, path, size, spp):
     """A diffuse ball under ``emitter`` on the map file ``path``: size x size pixels, seed 2."""
     scene = load_dict({"type": "scene", "integrator": {"type": integrator},
@@ -660,7 +666,8 @@ def test_12d_a_tiny_render_is_envmaps_in_scalar_variants(variants_scalar, integr
     """Test 11e at 8 x 8 pixels and 4 spp: the same image to float round-off (path: the
     same samples in both renders), the same mean within 3 % (ptracer)."""
     path = image_file(tmp_path, smooth_panorama())
-    ours, ref = (ball_render(integrator, emitter, path, 8, 4) for emitter in ("latlong_envmap", "envmap"))
+    # in a fresh process: a scalar render fails where Dr.Jit's kernel history was on before
+    ours, ref = in_fresh_process(__file__, "ball_renders", variants_scalar, integrator, path, tmp_path=tmp_path)
     if integrator == "path":
         assert np.allclose(ours, ref, rtol=1e-3, atol=1e-4)
     else:

@@ -26,6 +26,7 @@ import pytest
 
 from mi_envmap.errors import InputError, MiEnvmapError
 from mi_envmap.mitsuba.scene import load_dict
+from support import in_fresh_process
 
 #: A colour whose channels differ (so that upsampling matters), and the map's edge.
 COLOUR, N = (0.9, 0.3, 0.1), 8
@@ -231,9 +232,11 @@ def test_6_cubemap_texture_in_scalar_variants(variants_scalar):
     gc.collect()
 
 
-def test_6b_map_sensor_and_analytic_envmap_in_scalar_variants(variants_scalar):
-    """Test 3 at 32 spp (within 3 %) and test 4 at 16 directions, in the scalar variants."""
-    assert np.allclose(capture(32).reshape(-1, 3).mean(axis=0), COLOUR, rtol=0.03)
+def test_6b_map_sensor_and_analytic_envmap_in_scalar_variants(variants_scalar, tmp_path):
+    """Test 3 at 32 spp (within 3 %; rendered in a fresh process, see
+    :func:`support.in_fresh_process`) and test 4 at 16 directions, in the scalar variants."""
+    image = in_fresh_process(__file__, "capture", variants_scalar, 32, tmp_path=tmp_path)
+    assert np.allclose(image.reshape(-1, 3).mean(axis=0), COLOUR, rtol=0.03)
     if mi.is_spectral:
         return  # test 4 (spectral: see test_4)
     from mi_envmap.maps.sources import parse_builtin
