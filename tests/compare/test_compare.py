@@ -591,8 +591,8 @@ def test_11f_a_turned_frame_renders_what_its_scene_loaded_renders(tmp_path, kind
     to_world, turns the kept scene through mi.traverse (the same scene object; sunsky, whose
     sun direction turns with it, loads again): the truth and a cube configuration at 10 and
     25 degrees render what the same XML loaded anew renders, with the same seed and the
-    frames' spp (equal for our emitters; for Mitsuba's envmap, whose loaded frame is a
-    literal of the kernel and the turned one an opaque value, as close as test 11's scene as
+    frames' spp (equal for our emitters, but for the float32 rounding of a bake from a map
+    file done again; for Mitsuba's envmap, whose loaded frame is a literal of the kernel and the turned one an opaque value, as close as test 11's scene as
     written: float32 rounding, and the odd path it sends another way). Control:
     the unturned scene renders otherwise."""
     from mi_envmap.compare.renders import Renderer
@@ -610,7 +610,11 @@ def test_11f_a_turned_frame_renders_what_its_scene_loaded_renders(tmp_path, kind
             loaded = fresh.render(make(angle), [seed], spp=4)[0]
             fresh.release()
             kept = c.renderer.load(make(angle))
-            if name != "truth" or kind in ("analytic", "pbrt"):
+            if name == "cube" and kind in ("envmap", "pbrt"):
+                # baked again from the map file: the bake's float64 atomic sums add in an order
+                # that varies, and a texel may round to another float32 (7e-7 relative seen)
+                np.testing.assert_allclose(turned, loaded, rtol=2e-6, atol=0, err_msg=f"{name} at {angle}")
+            elif name != "truth" or kind in ("analytic", "pbrt"):
                 np.testing.assert_array_equal(turned, loaded, err_msg=f"{name} at {angle}")
             else:  # as test 11: a path that rounding sends another way is another sample
                 close = np.abs(turned - loaded) <= 1e-3 * np.abs(loaded) + 1e-6
