@@ -1393,7 +1393,10 @@ def test_12b_a_utf16_scene_renders_as_its_utf8_twin(home, capfd):
     for name in ("scene", "utf16"):
         status, _, err = run(capfd, "render", f"scenes/{name}.xml", "-o", f"{name}.exr", "--spp", "1")
         assert status == 0, err
-    assert np.array_equal(mio.read_image(home / "utf16.exr"), mio.read_image(home / "scene.exr"))
+    # each render bakes the scene's map file anew, whose float64 atomic sums add in an order
+    # that varies: a texel may round to another float32
+    np.testing.assert_allclose(mio.read_image(home / "utf16.exr"), mio.read_image(home / "scene.exr"),
+                               rtol=2e-6, atol=0)
     # bytes that are no UTF-16 after its mark: one line
     (home / "scenes" / "bad16.xml").write_bytes(b"\xff\xfe<\x00s\x00\x00\xd8")
     status, _, err = run(capfd, "render", "scenes/bad16.xml", "-o", "bad.exr")
