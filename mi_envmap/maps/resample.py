@@ -357,21 +357,24 @@ def _pull(grid: PowerGrid, src, resolution: int, samples: int, to_target, filter
     prepared = _prepared(src)
     to_source = None if to_target is None else to_target.inverse()
     taps = _SourceTaps(src, filter)
-    met_entry = dr.zeros(mi.Float, dr.width(prepared.owner_tally) + 1)  # pass one, per padded entry; the spare
+    # pass one, per padded entry (the spare last): float64, so that the atomic sums' varying
+    # order stays below float32 rounding and a bake gives the same texels each time
+    met_entry = dr.zeros(mi.Float64, dr.width(prepared.owner_tally) + 1)
 
     def meet(d, stratum_omega):
         for index, weight in zip(*taps(d)):
-            dr.scatter_reduce(dr.ReduceOp.Add, met_entry, weight * stratum_omega, index, mode=_SCATTER_MODE)
+            dr.scatter_reduce(dr.ReduceOp.Add, met_entry, mi.Float64(weight * stratum_omega), index,
+                              mode=_SCATTER_MODE)
 
     _over_target_strata(p, resolution, samples, to_source, meet)
     # W_n, in texel n's tally: what the other entries standing for it met joins it there
-    extra = dr.gather(mi.Float, met_entry, prepared.extra)
+    extra = dr.gather(mi.Float64, met_entry, prepared.extra)
     dr.eval(extra)
     dr.scatter_reduce(dr.ReduceOp.Add, met_entry, extra, dr.gather(mi.UInt32, prepared.owner_tally, prepared.extra),
                       mode=_SCATTER_MODE)
     # P_n / W_n per padded entry, interleaved four to an entry (the fourth unused), so that a
     # stratum reads a tap in one packet gather
-    entry_met = dr.gather(mi.Float, met_entry, prepared.owner_tally)
+    entry_met = mi.Float(dr.gather(mi.Float64, met_entry, prepared.owner_tally))
     per_met = dr.select(entry_met > 0.0, prepared.entry_power / entry_met, 0.0)
     packed = dr.ravel(mi.Vector4f(per_met.x, per_met.y, per_met.z, 0.0))
     dr.eval(packed)
@@ -385,7 +388,7 @@ def _pull(grid: PowerGrid, src, resolution: int, samples: int, to_target, filter
 
     # a texel that no stratum met puts its power at its centre; only those are splatted (a
     # share of the texels that falls from 39 % at cube N = 32 to 2 % at 256)
-    missed = dr.compress(prepared.lit & (dr.gather(mi.Float, met_entry, prepared.tally) <= 0.0))
+    missed = dr.compress(prepared.lit & (dr.gather(mi.Float64, met_entry, prepared.tally) <= 0.0))
     grid.add_per_texel(_over_target_strata(p, resolution, samples, to_source, share))
     if dr.width(missed) > 0:  # (Dr.Jit aborts on some operations over empty arrays)
         grid.add(_rotate(to_target, dr.gather(mi.Vector3f, prepared.centre, missed)),
