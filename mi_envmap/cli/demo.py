@@ -10,7 +10,7 @@ from pathlib import Path
 
 
 def add_parser(sub) -> None:
-    from .sweep import add_sweep_folder
+    from .common import add_cached_folder
 
     p = sub.add_parser("demo", help="the main job on a built-in scene: compare every "
                        "parameterization under builtin:test at two texel budgets",
@@ -19,7 +19,7 @@ def add_parser(sub) -> None:
                                    "texel budgets of cube maps of 8 and 32 texels per face edge. Prints "
                                    "compare's table at 32, the slopes and the texels needed, and the "
                                    "reports.")
-    add_sweep_folder(p, required=False, default="out/demo")
+    add_cached_folder(p, "sweep", required=False, default="out/demo")
     p.set_defaults(func=run)
 
 

@@ -8,11 +8,6 @@ import sys
 from .common import add_cached_folder, add_workers, param_names, positive_int
 
 
-def add_sweep_folder(parser, required: bool = True, default: str | None = None) -> None:
-    """``--out DIR`` and ``--force`` of a sweep (:func:`.common.add_cached_folder`)."""
-    add_cached_folder(parser, "sweep", required, default)
-
-
 def add_parser(sub) -> None:
     from ..compare import MODES, Settings
     from ..kernels import FILTERS
@@ -29,7 +24,7 @@ def add_parser(sub) -> None:
                        "against the stored texel count, the fitted slopes, the texels needed to reach "
                        "an error, report.json/csv/html.")
     p.add_argument("scenes", nargs="+", metavar="SCENE.xml")
-    add_sweep_folder(p)
+    add_cached_folder(p, "sweep")
     p.add_argument("--res", nargs="+", type=positive_int, default=list(defaults.res), metavar="N",
                    help="texel budgets: those of cube maps of N x N per face, at least two "
                         f"(default {' '.join(map(str, defaults.res))})")

@@ -205,7 +205,7 @@ class Fit:
     spec: str
     source: object
     resolutions: dict
-    folder: object
+    folder: FitFolder | None  # None in a worker
     sensors: list
     integrator: object
     #: per (parameterization, N), the truth's quadrature for its grid and its best map (:func:`best_map`)
