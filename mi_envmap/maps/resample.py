@@ -99,6 +99,8 @@ _EXPAND_ENTRIES = 1 << 20
 #: A bake's passes over the strata run on at least this many lanes where the target has
 #: fewer texels (four of the CPU backend's blocks of 16384 lanes).
 MIN_LANES = 65536
+#: No entry of a padded storage: what a lane of pass one has pending before its first stratum.
+_NO_ENTRY = 0xFFFFFFFF
 #: Rec. 709 luminance weights (mi.luminance's).
 _LUMINANCE = np.array([0.212671, 0.715160, 0.072169])
 
@@ -260,11 +262,19 @@ def padded_owners(env) -> np.ndarray:
     return owner.ravel()
 
 
-def _over_target_strata(p: Parameterization, resolution: int, samples: int, to_source, per_stratum):
-    """Per target texel (storage order), the sum over its ``samples x samples`` strata of
-    ``per_stratum(d, omega)``: ``d`` the stratum centre's direction in the source's map frame,
+def _fold_over_target_strata(p: Parameterization, resolution: int, samples: int, to_source, step, state):
+    """Fold ``state = step(state, d, omega)`` over the ``samples x samples`` strata of every
+    target texel, in order: ``d`` the stratum centre's direction in the source's map frame,
     ``omega`` its solid angle (the Jacobian times the stratum's uv area, 0 off the valid
-    region). ``per_stratum`` returns a Color3f, or None for a pass of side effects only."""
+    region). ``state`` holds one lane per texel, or ``split`` lanes per texel for a small
+    target: lane ``k`` folds the rows of strata ``k % split, k % split + split, ...`` of texel
+    ``k // split``.
+
+    Returns
+    -------
+    tuple
+        The final ``state`` (of ``texels x split`` lanes) and ``split``.
+    """
     texels = p.texel_count(resolution)
     # a small target splits each texel's rows of strata over several lanes, so that it
     # fills every thread (the CPU backend gives a thread blocks of lanes); the grid's sizes
@@ -278,19 +288,26 @@ def _over_target_strata(p: Parameterization, resolution: int, samples: int, to_s
     inv_s = 1.0 / samples
     cell = du * dv * (inv_s * inv_s)
 
-    def row_of_strata(b, acc):
+    def row_of_strata(b, state):
         # one symbolic iteration per row of strata, the row itself unrolled
         v = v0 + (mi.Float(b) + 0.5) * inv_s * dv
         for a in range(samples):
             uv = mi.Point2f(u0 + (a + 0.5) * inv_s * du, v)
             omega = dr.select(p.valid(face, uv), p.jacobian(face, uv), 0.0) * cell
-            value = per_stratum(_rotate(to_source, p.map_to_direction(face, uv)), omega)
-            if value is not None:
-                acc = acc + value
-        return b + jit_split, acc
+            state = step(state, _rotate(to_source, p.map_to_direction(face, uv)), omega)
+        return b + jit_split, state
 
-    _, acc = dr.while_loop(state=(lane - idx * jit_split, dr.zeros(mi.Color3f, dr.width(lane))),
-                           cond=lambda b, acc: b < samples, body=row_of_strata)
+    _, state = dr.while_loop(state=(lane - idx * jit_split, state(dr.width(lane))),
+                             cond=lambda b, state: b < samples, body=row_of_strata)
+    return state, split
+
+
+def _over_target_strata(p: Parameterization, resolution: int, samples: int, to_source, per_stratum):
+    """Per target texel (storage order), the sum over its ``samples x samples`` strata of the
+    Color3f ``per_stratum(d, omega)`` (:func:`_fold_over_target_strata`)."""
+    acc, split = _fold_over_target_strata(p, resolution, samples, to_source,
+                                          lambda acc, d, omega: acc + per_stratum(d, omega),
+                                          lambda width: dr.zeros(mi.Color3f, width))
     if split == 1:
         return acc
     dr.eval(acc)  # one kernel for the three channels, then their sums per texel
@@ -361,12 +378,27 @@ def _pull(grid: PowerGrid, src, resolution: int, samples: int, to_target, filter
     # order stays below float32 rounding and a bake gives the same texels each time
     met_entry = dr.zeros(mi.Float64, dr.width(prepared.owner_tally) + 1)
 
-    def meet(d, stratum_omega):
-        for index, weight in zip(*taps(d)):
-            dr.scatter_reduce(dr.ReduceOp.Add, met_entry, mi.Float64(weight * stratum_omega), index,
-                              mode=_SCATTER_MODE)
+    def add_pending(pending, active):
+        indices, weights = pending
+        for index, weight in zip(indices, weights):
+            dr.scatter_reduce(dr.ReduceOp.Add, met_entry, weight, index, active, mode=_SCATTER_MODE)
 
-    _over_target_strata(p, resolution, samples, to_source, meet)
+    def meet(pending, d, stratum_omega):
+        # a lane's strata that read the same entries add up in the lane and meet them in one
+        # atomic each (a fine target's strata mostly do: the atomics were pass one's cost)
+        indices, weights = taps(d)
+        same = indices[0] == pending[0][0]
+        add_pending(pending, ~same & (pending[0][0] != _NO_ENTRY))
+        return (tuple(indices),
+                tuple(dr.select(same, old, 0.0) + mi.Float64(w * stratum_omega) for old, w in zip(pending[1], weights)))
+
+    def nothing_pending(width):
+        count = 1 if filter == "nearest" else 4
+        return (tuple(dr.full(mi.UInt32, _NO_ENTRY, width) for _ in range(count)),
+                tuple(dr.zeros(mi.Float64, width) for _ in range(count)))
+
+    pending, _ = _fold_over_target_strata(p, resolution, samples, to_source, meet, nothing_pending)
+    add_pending(pending, pending[0][0] != _NO_ENTRY)
     # W_n, in texel n's tally: what the other entries standing for it met joins it there
     extra = dr.gather(mi.Float64, met_entry, prepared.extra)
     dr.eval(extra)
