@@ -130,7 +130,7 @@ def add_workers(parser: argparse.ArgumentParser, default_jobs: int, what: str) -
                         help=f"{what} at a time, each in a local worker process (default {default_jobs}"
                         + (": in this process)" if default_jobs == 1 else ")"))
     parser.add_argument("--scheduler", metavar="ADDRESS", help=f"run the {what} on the Dask cluster of this "
-                        "scheduler (e.g. tcp://10.0.0.5:8786); given up on if it does not answer as one "
+                        "scheduler (e.g. tcp://127.0.0.1:8786); given up on if it does not answer as one "
                         f"within {SCHEDULER_TIMEOUT:g} s, or is lost for as long mid-run")
 
 
