@@ -57,6 +57,7 @@ from __future__ import annotations
 
 import functools
 import math
+import operator
 import weakref
 
 import drjit as dr
@@ -378,27 +379,30 @@ def _pull(grid: PowerGrid, src, resolution: int, samples: int, to_target, filter
     # order stays below float32 rounding and a bake gives the same texels each time
     met_entry = dr.zeros(mi.Float64, dr.width(prepared.owner_tally) + 1)
 
-    def add_pending(pending, active):
-        indices, weights = pending
-        for index, weight in zip(indices, weights):
-            dr.scatter_reduce(dr.ReduceOp.Add, met_entry, weight, index, active, mode=_SCATTER_MODE)
-
     def meet(pending, d, stratum_omega):
-        # a lane's strata that read the same entries add up in the lane and meet them in one
-        # atomic each (a fine target's strata mostly do: the atomics were pass one's cost)
+        # what a lane's strata add to an entry stays in the lane while its next stratum reads
+        # that entry too, and meets it in one atomic when it no longer does (neighbouring
+        # strata share taps: the atomics were pass one's cost)
         indices, weights = taps(d)
-        same = indices[0] == pending[0][0]
-        add_pending(pending, ~same & (pending[0][0] != _NO_ENTRY))
-        return (tuple(indices),
-                tuple(dr.select(same, old, 0.0) + mi.Float64(w * stratum_omega) for old, w in zip(pending[1], weights)))
+        held_at, held = pending
+        for entry, weight in zip(held_at, held):
+            read_again = functools.reduce(operator.or_, (entry == index for index in indices))
+            dr.scatter_reduce(dr.ReduceOp.Add, met_entry, weight, entry, ~read_again & (entry != _NO_ENTRY),
+                              mode=_SCATTER_MODE)
+        carried = [mi.Float64(w * stratum_omega) for w in weights]
+        for k, index in enumerate(indices):
+            for entry, weight in zip(held_at, held):
+                carried[k] += dr.select(entry == index, weight, 0.0)
+        return tuple(indices), tuple(carried)
 
     def nothing_pending(width):
         count = 1 if filter == "nearest" else 4
         return (tuple(dr.full(mi.UInt32, _NO_ENTRY, width) for _ in range(count)),
                 tuple(dr.zeros(mi.Float64, width) for _ in range(count)))
 
-    pending, _ = _fold_over_target_strata(p, resolution, samples, to_source, meet, nothing_pending)
-    add_pending(pending, pending[0][0] != _NO_ENTRY)
+    (held_at, held), _ = _fold_over_target_strata(p, resolution, samples, to_source, meet, nothing_pending)
+    for entry, weight in zip(held_at, held):
+        dr.scatter_reduce(dr.ReduceOp.Add, met_entry, weight, entry, entry != _NO_ENTRY, mode=_SCATTER_MODE)
     # W_n, in texel n's tally: what the other entries standing for it met joins it there
     extra = dr.gather(mi.Float64, met_entry, prepared.extra)
     dr.eval(extra)
