@@ -48,9 +48,13 @@ class EnvMap(MapSource):
         Linear RGB radiance, shape ``param.shape(N)`` + (3,), finite and >= 0.
     to_world : mitsuba.ScalarTransform4f, optional
         Map frame to world frame (a rotation), as Mitsuba emitters take it.
+    coefficients : numpy.ndarray, optional
+        Spectral variants: the same texels as plugins store them, (faces, H, W, 4)
+        coefficients and scale (:func:`mi_envmap.maps.spectra.stored`), which spectral
+        lookups read; by default those of ``texels``.
     """
 
-    def __init__(self, param: Union[str, Parameterization], texels: np.ndarray, to_world=None):
+    def __init__(self, param: Union[str, Parameterization], texels: np.ndarray, to_world=None, coefficients=None):
         self.param = params.resolve(param)
         texels = np.ascontiguousarray(texels, dtype=np.float32)
         if texels.ndim != 4 or texels.shape[-1] != 3:
@@ -72,7 +76,8 @@ class EnvMap(MapSource):
         self._level_maps = {}  # level -> EnvMap, for bakes that read a coarser level
         self._data = None  # padded Dr.Jit storage, made on the first lookup
         self._tensor = None  # the exposed texels the storage's derivative follows (attach)
-        self._coefficients = None  # spectral variants: upsampling coefficients, made by upload()
+        self._stored = coefficients  # spectral variants: the texels' coefficients and scales (F, H, W, 4)
+        self._coefficients = None  # spectral variants: their padded storage, made by upload()
 
     # ----------------------------------------------------------- properties
     @property
@@ -109,12 +114,21 @@ class EnvMap(MapSource):
         return self._level_maps[level]
 
     # -------------------------------------------------------------- storage
+    @property
+    def coefficients(self) -> np.ndarray:
+        """Spectral variants: the texels' upsampling coefficients and scales, (faces, H, W, 4)
+        (:func:`mi_envmap.maps.spectra.stored`; made on first use unless given)."""
+        if self._stored is None:
+            self._stored = spectra.stored(self.texels)
+        return self._stored
+
     def attach(self, tensor: "mi.TensorXf") -> None:
-        """Make lookups differentiable in ``tensor``, the texels (faces, H, W, 3) a plugin
-        exposes (equal in value to ``texels``): gradients of the looked-up radiance flow
-        through every filter, seam, pad texel and mip level into it (see
-        :mod:`mi_envmap.maps.differentiable`). Nothing changes while it is not attached to the
-        AD graph."""
+        """Make lookups differentiable in ``tensor``, the texels a plugin exposes (equal in
+        value to ``texels``, (faces, H, W, 3), or in spectral variants to
+        :attr:`coefficients`, (faces, H, W, 4), which spectral lookups read): gradients of
+        the looked-up radiance flow through every filter, seam, pad texel and mip level
+        into it (see :mod:`mi_envmap.maps.differentiable`). Nothing changes while it is not
+        attached to the AD graph."""
         self._tensor = tensor
         self._data = None
 
@@ -125,23 +139,24 @@ class EnvMap(MapSource):
     def upload(self, spectra_too: bool = True):
         """Pad every level and put them, one after the other, into one flat Dr.Jit array:
         done by the first lookup, or here beforehand, outside any traced call (plugins).
-        In spectral variants, with ``spectra_too``, also the upsampling coefficients of the
-        same texels (:mod:`mi_envmap.maps.spectra`: Mitsuba's envmap makes them, so never
-        inside a traced call; a spectral lookup needs them)."""
+        In spectral variants, with ``spectra_too``, also the storage of :attr:`coefficients`,
+        padded and mip-mapped the same way (Mitsuba's envmap makes the coefficients, so
+        never inside a traced call; a spectral lookup needs them): linear in them, so that
+        their derivative is exact and a write of the same coefficients renders the same;
+        the pads that mix texels and the coarser levels therefore average coefficients and
+        scales where RGB storage averages RGB. The attached tensor (:meth:`attach`) carries
+        the derivative of this storage in spectral variants, of the RGB one otherwise."""
         levels = self._levels
         padded = [self.param.pad(level) for level in levels]
         self._level_shape = [lvl.shape[1:3] for lvl in levels]
         self._padded_shape = [p.shape[1:3] for p in padded]
         offsets = np.cumsum([0] + [p.size // 3 for p in padded])[:-1]
         self._level_offset = [int(o) for o in offsets]
-        self._data = mi.Float(np.concatenate([p.ravel() for p in padded]))
-        if self._tensor is not None:
-            key = (type(self.param), self.shape, len(levels))
-            self._data = with_derivative(self._data, self._tensor, key, self._storage_matrix)
-        # spectral variants: envmap's upsampling coefficients of the same padded texels
-        self._coefficients = (mi.Float(spectra.upsampling_coefficients(
-            np.concatenate([p.reshape(-1, 3) for p in padded])).ravel())
-            if spectra_too and mi.is_spectral else None)
+        self._data = self._flat_storage(padded, not mi.is_spectral)
+        self._coefficients = None
+        if spectra_too and mi.is_spectral:
+            chain = build_mip_chain(self.param, self.coefficients) if self._mip_built else [self.coefficients]
+            self._coefficients = self._flat_storage([self.param.pad(level) for level in chain], True)
         # per-level tables, gathered by the per-lane level of mip-mapped lookups
         self._tab_offset = mi.UInt32(offsets.astype(np.uint32))
         self._tab_h = mi.UInt32(np.array([s[0] for s in self._level_shape], dtype=np.uint32))
@@ -150,6 +165,15 @@ class EnvMap(MapSource):
         self._dims = [opaque_uint32(h, w, hp, wp, offset) for (h, w), (hp, wp), offset
                       in zip(self._level_shape, self._padded_shape, self._level_offset)]
         (self._level_count,) = opaque_uint32(len(levels))
+
+    def _flat_storage(self, padded: list, differentiable: bool) -> "mi.Float":
+        """Padded levels one after the other as a flat Dr.Jit array, with the derivative of
+        the attached tensor where ``differentiable``."""
+        storage = mi.Float(np.concatenate([p.ravel() for p in padded]))
+        if self._tensor is None or not differentiable:
+            return storage
+        key = (type(self.param), self.shape, len(self._levels))
+        return with_derivative(storage, self._tensor, key, self._storage_matrix)
 
     def _level_dims(self, level):
         """(h, w, padded h, padded w, offset) of a level: ints, or per-lane arrays."""

@@ -6,7 +6,9 @@ variant, exactly as Mitsuba's ``envmap`` does it:
 * RGB variants: the bilinear RGB.
 * Monochrome variants: the luminance of the bilinear RGB (= the bilinear luminance).
 * Spectral variants: each texel holds the coefficients of Mitsuba's sRGB upsampling
-  model of ``rgb / s`` and the scale ``s = 2 max(rgb)`` (:func:`upsampling_coefficients`);
+  model of ``rgb / s`` and the scale ``s = 2 max(rgb)`` (:func:`upsampling_coefficients`),
+  and these 4 channels are what a plugin exposes as ``data`` (:func:`stored`), as envmap
+  does: gradients land in them; :func:`rgb_of_coefficients` gives the RGB back;
   a lookup evaluates the model at the ray's wavelengths at every tap and interpolates the
   spectra and the scales apart, ``(sum w_i S_i(lambda)) (sum w_i s_i)``; an emitter
   multiplies by the D65 white point (:func:`whitepoint`). Sampling weighs texels by
@@ -27,7 +29,7 @@ import numpy as np
 
 from ..kernels import index_in_range
 
-__all__ = ["upsampling_coefficients", "upsampling_table", "upsampled_rgb", "TABLE_STEPS", "sampled_luminance", "upsampled_spectrum", "whitepoint",
+__all__ = ["upsampling_coefficients", "stored", "stored_channels", "rgb_of_coefficients", "upsampling_table", "upsampled_rgb", "TABLE_STEPS", "sampled_luminance", "upsampled_spectrum", "whitepoint",
            "emitted", "from_rgb", "no_wavelengths", "prepare", "sample_wavelengths", "sensor_wavelengths"]
 
 #: Columns of the bitmap through which :func:`upsampling_coefficients` hands texels to envmap.
@@ -57,13 +59,82 @@ def upsampling_coefficients(rgb: np.ndarray) -> np.ndarray:
     return data[:, 1:_ROW + 1].reshape(-1, 4)[:len(flat)].reshape(*np.shape(rgb)[:-1], 4)
 
 
-def sampled_luminance(rgb: np.ndarray) -> np.ndarray:
-    """What importance sampling weighs a texel by, in the active variant, as envmap.
+def stored_channels() -> int:
+    """Channels of a texel as plugins store and expose it in the active variant: 4 in
+    spectral variants (:func:`stored`), 3 (linear RGB) in the others."""
+    return 4 if mi.is_spectral else 3
+
+
+def stored(rgb: np.ndarray) -> np.ndarray:
+    """Texels as plugins store and expose them (``data``) in the active variant.
 
     Parameters
     ----------
     rgb : np.ndarray
-        (..., 3) float32 linear RGB texels, >= 0.
+        (..., 3) float32 linear RGB, >= 0 and finite.
+
+    Returns
+    -------
+    np.ndarray
+        ``rgb`` itself (RGB and monochrome variants), or (spectral)
+        :func:`upsampling_coefficients` of it, (..., 4) float32: what Mitsuba's envmap
+        stores and exposes, so that gradients land where they land in envmap's ``data``.
+    """
+    return upsampling_coefficients(rgb) if mi.is_spectral else np.asarray(rgb, dtype=np.float32)
+
+
+#: Wavelengths (nm) and step of :func:`rgb_of_coefficients`' quadrature (that of the CIE tables).
+_QUADRATURE = np.arange(360.0, 830.0 + 2.5, 5.0), 5.0
+#: Texels per block of :func:`rgb_of_coefficients` (bounds its host memory).
+_BLOCK = 1 << 16
+
+
+def rgb_of_coefficients(coefficients: np.ndarray) -> np.ndarray:
+    """Linear RGB of stored spectral texels: ``s`` times the sRGB of the model's spectrum
+    lit by D65, the colour whose :func:`upsampling_coefficients` they are (to the model's
+    fit: within 2e-3 of the largest channel on random colours).
+
+    Parameters
+    ----------
+    coefficients : np.ndarray
+        (..., 4) float32, finite, as :func:`upsampling_coefficients` makes them.
+
+    Returns
+    -------
+    np.ndarray
+        (..., 3) float32 linear RGB (a channel may dip slightly below 0 for saturated
+        colours, as the model's fit does).
+    """
+    flat = np.asarray(coefficients, dtype=np.float64).reshape(-1, 4)
+    lam, step = _QUADRATURE
+    weights = _lit_colour_matching(lam) * step             # (L, 3): D65 x the colour matching functions
+    weights /= weights[:, 1].sum()                         # Y of D65 itself is 1
+    # Mitsuba's XYZ -> linear sRGB matrix, its columns the images of the unit vectors
+    to_srgb = np.array(mi.xyz_to_srgb(mi.Color3f([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0])), dtype=np.float64)
+    out = np.empty((len(flat), 3))
+    for start in range(0, len(flat), _BLOCK):
+        c = flat[start:start + _BLOCK]
+        x = (c[:, :1] * lam + c[:, 1:2]) * lam + c[:, 2:3]   # Mitsuba's srgb_model_eval
+        model = 0.5 + 0.5 * x / np.sqrt(1.0 + x * x)
+        out[start:start + _BLOCK] = (model @ weights) @ to_srgb.T * c[:, 3:4]
+    return out.astype(np.float32).reshape(*np.shape(coefficients)[:-1], 3)
+
+
+def _lit_colour_matching(lam: np.ndarray) -> np.ndarray:
+    """(L, 3) float64: Mitsuba's D65 (scale 1) times its CIE 1931 colour matching functions at ``lam`` (nm)."""
+    wavelengths = mi.Float(lam.astype(np.float32))
+    d65 = whitepoint(mi.UnpolarizedSpectrum(wavelengths))[0]
+    return np.array(mi.cie1931_xyz(wavelengths) * d65, dtype=np.float64).T
+
+
+def sampled_luminance(texels: np.ndarray) -> np.ndarray:
+    """What importance sampling weighs a texel by, in the active variant, as envmap.
+
+    Parameters
+    ----------
+    texels : np.ndarray
+        (..., C) float32 texels as :func:`stored` makes them: (..., 3) linear RGB, >= 0,
+        or (spectral) (..., 4) coefficients and scale.
 
     Returns
     -------
@@ -72,10 +143,10 @@ def sampled_luminance(rgb: np.ndarray) -> np.ndarray:
         of RGB), or (..., 1) float32 ``srgb_model_mean(coefficients) s`` (spectral).
     """
     if not mi.is_spectral:
-        return rgb
-    coeff = upsampling_coefficients(rgb).reshape(-1, 4)
+        return texels
+    coeff = np.asarray(texels, dtype=np.float32).reshape(-1, 4)
     mean = mi.srgb_model_mean(mi.Color3f(coeff[:, 0], coeff[:, 1], coeff[:, 2])) * mi.Float(coeff[:, 3])
-    return np.array(mean, dtype=np.float32).reshape(*np.shape(rgb)[:-1], 1)
+    return np.array(mean, dtype=np.float32).reshape(*np.shape(texels)[:-1], 1)
 
 
 def upsampled_spectrum(coefficients: "mi.Float", indices, weights, wavelengths) -> "mi.UnpolarizedSpectrum":

@@ -47,7 +47,7 @@ from ..param.base import Parameterization
 __all__ = ["PluginImpl", "TextureImpl", "plugin_class", "is_plugin", "check_variant", "fail",
            "recorded", "within", "in_parameter", "pop_plugin_error", "check_parameters", "get_int", "get_float", "get_bool",
            "get_string", "get_enum", "get_transform", "get_map_transform", "get_point", "get_resolution", "resolve_path",
-           "check_texels", "MapProperties", "map_from_properties", "MAP_PARAMETERS", "SAMPLING_PARAMETERS",
+           "check_texels", "check_data", "MapProperties", "map_from_properties", "MAP_PARAMETERS", "SAMPLING_PARAMETERS",
            "get_sampling"]
 
 
@@ -321,32 +321,62 @@ def resolve_path(path: str) -> str:
 
 
 # -------------------------------------------------------------------- texels
-def check_texels(plugin: str, texels: np.ndarray, what: str, param: Parameterization | None = None) -> np.ndarray:
-    """The one check of texels handed to a plugin: float32 (F, H, W, 3) of ``param``'s
-    shape and an accepted resolution (when ``param`` is given), no NaN or infinite value;
-    negative values are clamped to 0. InputError naming plugin and ``what`` otherwise."""
+#: What a texel's channels hold, by their count (:func:`check_texels`).
+_CHANNELS = {3: "linear RGB, in RGB and mono variants",
+             4: "in spectral variants, as envmap's: per texel the sRGB model's 3 coefficients and its "
+                "scale, which mi_envmap.maps.spectra.stored(rgb) makes from RGB"}
+
+
+def check_texels(plugin: str, texels: np.ndarray, what: str, param: Parameterization | None = None,
+                 channels: int = 3) -> np.ndarray:
+    """The one check of texels handed to a plugin: float32 (F, H, W, ``channels``) of
+    ``param``'s shape and an accepted resolution (when ``param`` is given), no NaN or
+    infinite value; negative values are clamped to 0 (with 4 channels, spectral texels
+    as :func:`mi_envmap.maps.spectra.stored` makes them, the scale only: coefficients may
+    be negative). InputError naming plugin and ``what`` otherwise."""
     texels = np.asarray(texels, dtype=np.float32)
     # the sentences of Mitsuba's envmap where a user would compare them
     if texels.ndim != 4:
         raise fail(plugin, f"{what}: Environment map data has dimension {texels.ndim}, expected 4 "
                            f"(shape {param.shape_text() if param else '(count, H, W, 3)'})")
-    if texels.shape[-1] != 3:
-        raise fail(plugin, f"{what}: Environment map data has {texels.shape[-1]} channels, expected 3 "
-                           "(linear RGB, in every variant)")
+    if texels.shape[-1] != channels:
+        raise fail(plugin, f"{what}: Environment map data has {texels.shape[-1]} channels, expected {channels} "
+                           f"({_CHANNELS[channels]})")
     if param is not None:
         n = param.resolution_of(texels.shape[:3])
-        if n is None or texels.shape[-1] != 3:
+        if n is None:
             raise fail(plugin, f"{what} must have shape {param.shape_text()} for {param.name}, got {texels.shape}")
         with within(plugin, what):
             param.check_resolution(n)
-    elif texels.ndim != 4 or texels.shape[-1] != 3:
-        raise fail(plugin, f"{what} must have shape (count, H, W, 3), got {texels.shape}")
     found = nonfinite_texels(texels)
     if found is not None:
         count, (f, r, c) = found
         raise fail(plugin, f"{what} holds {count} NaN or infinite texel(s), the first at "
                            f"(face {f}, row {r}, col {c})")
-    return np.ascontiguousarray(np.maximum(texels, 0.0))
+    clamped = np.maximum(texels, 0.0) if channels == 3 else np.concatenate(
+        [texels[..., :3], np.maximum(texels[..., 3:], 0.0)], axis=-1)
+    return np.ascontiguousarray(clamped)
+
+
+def check_data(plugin: str, data: "mi.TensorXf", what: str, param: Parameterization | None = None):
+    """A plugin's ``data``, as written through ``mi.traverse``, checked by
+    :func:`check_texels` with the active variant's channels
+    (:func:`mi_envmap.maps.spectra.stored_channels`).
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        The linear RGB texels (F, H, W, 3) and the texels as stored: in RGB and mono
+        variants the same array; in spectral ones the checked coefficients and scales
+        (F, H, W, 4) and their RGB (:func:`mi_envmap.maps.spectra.rgb_of_coefficients`,
+        clamped at 0), for what is not spectral (power, mean, RGB lookups).
+    """
+    from ..maps import spectra
+    stored = check_texels(plugin, np.array(data, dtype=np.float32).reshape(tuple(data.shape)), what, param,
+                          spectra.stored_channels())
+    if not mi.is_spectral:
+        return stored, stored
+    return np.maximum(spectra.rgb_of_coefficients(stored), 0.0), stored
 
 
 # ---------------------------------------------------------------------- maps
@@ -518,9 +548,11 @@ class TextureImpl(PluginImpl):
 
     A subclass implements ``configure``, ``eval_color(si, active, wavelengths)`` (linear
     RGB when ``wavelengths`` is None, else the variant's spectrum at them: see
-    ``mi_envmap.maps.spectra``) and ``rebuild(texels)`` and keeps its texels in
-    ``self._data`` (mi.TensorXf), differentiable: ``rebuild`` attaches its lookups to it
-    (gradients of ``eval`` reach the texels).
+    ``mi_envmap.maps.spectra``) and ``rebuild(texels, stored)`` (RGB texels and the same
+    texels as stored, :func:`mi_envmap.maps.spectra.stored`) and keeps its stored texels in
+    ``self._data`` (mi.TensorXf; spectral variants: coefficients and scales, as envmap's),
+    differentiable: ``rebuild`` attaches its lookups to it (gradients of ``eval`` reach
+    the texels).
     """
 
     #: Grazing views: the cosine below which the footprint stops growing.
@@ -581,8 +613,7 @@ class TextureImpl(PluginImpl):
     def parameters_changed(self, keys=None):
         keys = list(keys or [])
         if not keys or "data" in keys:
-            data = self._data
-            self.rebuild(np.array(data, dtype=np.float32).reshape(tuple(data.shape)))
+            self.rebuild(*check_data(self.PLUGIN, self._data, "parameter 'data'"))
         if not keys or "pixel_angle" in keys:
             self._check_pixel_angle(self.pixel_angle)
             # in place: mi.traverse holds this very object for the next update

@@ -154,6 +154,7 @@ import mitsuba as mi
 import numpy as np
 
 from mi_envmap import param as params
+from mi_envmap.maps import spectra
 from mi_envmap.maps.envmap import EnvMap
 from mi_envmap.kernels import FILTERS
 from mi_envmap.mitsuba.toolkit import MAP_PARAMETERS, TextureImpl, check_parameters, check_texels, fail, get_bool, get_enum, get_point, get_transform, is_plugin, map_from_properties, plugin_class
@@ -216,8 +217,9 @@ class CubeMapTextureImpl(TextureImpl):
         self._center = mi.Point3f(self._center_object)
         self._center_world = mi.Point3f(to_world @ self._center_object)
         dr.make_opaque(self._to_object, self._center, self._center_world)
-        self._data = mi.TensorXf(np.ascontiguousarray(texels, dtype=np.float32))
-        self.rebuild(texels)
+        stored = spectra.stored(texels)
+        self._data = mi.TensorXf(stored)
+        self.rebuild(texels, stored)
 
     def make_inert(self):
         self._origin = ("source", "<failed to load>")
@@ -226,11 +228,13 @@ class CubeMapTextureImpl(TextureImpl):
         self._finish(p, np.zeros((*p.shape(p.smallest_resolution()), 3), np.float32), COORDINATES[0],
                      "bilinear", (0.0, 0.0, 0.0), mi.ScalarTransform4f())
 
-    def rebuild(self, texels: np.ndarray):
-        """The EnvMap (padded storage, mip chain for ``mipmap``) from texels (F, H, W, 3);
+    def rebuild(self, texels: np.ndarray, stored: np.ndarray):
+        """The EnvMap (padded storage, mip chain for ``mipmap``) from texels (F, H, W, 3)
+        and the same texels as ``data`` stores them (:func:`mi_envmap.maps.spectra.stored`);
         used by the constructor and by ``parameters_changed``."""
         texels = check_texels(PLUGIN, texels, "the map's texels", self._param)
-        env = EnvMap(self._param if self._seamless else face_clamped(self._param), texels)
+        env = EnvMap(self._param if self._seamless else face_clamped(self._param), texels,
+                     coefficients=stored if mi.is_spectral else None)
         env.attach(self._data)  # gradients of eval reach the exposed texels
         if self._filter == "mipmap":
             env.mip_chain()

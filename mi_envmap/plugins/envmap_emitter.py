@@ -184,7 +184,7 @@ from mi_envmap.maps import spectra
 from mi_envmap.maps.envmap import EnvMap
 from mi_envmap.errors import warn
 from mi_envmap.kernels import SOURCE_FILTERS, is_direction
-from mi_envmap.mitsuba.toolkit import MAP_PARAMETERS, SAMPLING_PARAMETERS, PluginImpl, check_parameters, check_texels, get_enum, get_float, get_map_transform, get_sampling, get_transform, is_plugin, map_from_properties, plugin_class, recorded
+from mi_envmap.mitsuba.toolkit import MAP_PARAMETERS, SAMPLING_PARAMETERS, PluginImpl, check_data, check_parameters, get_enum, get_float, get_map_transform, get_sampling, get_transform, is_plugin, map_from_properties, plugin_class, recorded
 from mi_envmap.maps.sampling import make_sampler
 from mi_envmap.maps.sources import scalar_transform
 
@@ -240,8 +240,9 @@ class EnvMapEmitterImpl(PluginImpl):
         self._warned_bounds = False
         self.m_flags = mi.EmitterFlags.Infinite | mi.EmitterFlags.SpatiallyVarying
         spectra.prepare()
-        self._data = mi.TensorXf(texels)
-        self._rebuild(texels)
+        stored = spectra.stored(texels)
+        self._data = mi.TensorXf(stored)
+        self._rebuild(texels, stored)
 
     def make_inert(self):
         """A black map at the smallest resolution, the default bounding sphere."""
@@ -253,14 +254,16 @@ class EnvMapEmitterImpl(PluginImpl):
         self._sampling = {}
         self._finish(np.zeros((*self.param.shape(self.param.smallest_resolution()), 3), dtype=np.float32), 0.0)
 
-    def _rebuild(self, texels: np.ndarray):
-        """Radiance storage and sampling distribution from texels (F, H, W, 3); used by
-        the constructor and by ``parameters_changed``."""
-        env = EnvMap(self.param, texels, to_world=self._to_world)
+    def _rebuild(self, texels: np.ndarray, stored: np.ndarray):
+        """Radiance storage and sampling distribution from texels (F, H, W, 3) and the same
+        texels as ``data`` stores them (:func:`mi_envmap.maps.spectra.stored`); used by the
+        constructor and by ``parameters_changed``."""
+        env = EnvMap(self.param, texels, to_world=self._to_world, coefficients=stored if mi.is_spectral else None)
         env.attach(self._data)  # gradients of the radiance reach the exposed texels
         env.upload()
         self._env = env
-        self._sampler = make_sampler(self.param, spectra.sampled_luminance(texels), **self._sampling)
+        # from detached values, as envmap: the luminance of RGB, or srgb_model_mean x scale
+        self._sampler = make_sampler(self.param, spectra.sampled_luminance(stored), **self._sampling)
         self._resolution = int(texels.shape[1])
         # map frame <-> world frame, as opaque JIT transforms (None: identity)
         lin = np.array(self._to_world.matrix, dtype=np.float64)
@@ -305,13 +308,12 @@ class EnvMapEmitterImpl(PluginImpl):
                 frame = {"to_world": scalar_transform(self._to_world_param)}
                 self._to_world = get_transform(self.PLUGIN, frame, "to_world")
             texels = self._env.texels
+            stored = self._env.coefficients if mi.is_spectral else texels
         if not keys or "data" in keys:
-            data = self._data
-            texels = np.array(data, dtype=np.float32).reshape(tuple(data.shape))
             with recorded():
-                texels = check_texels(self.PLUGIN, texels, "parameter 'data'", self.param)
+                texels, stored = check_data(self.PLUGIN, self._data, "parameter 'data'", self.param)
         if texels is not None:
-            self._rebuild(texels)
+            self._rebuild(texels, stored)
         if not keys or "scale" in keys:
             # in place: mi.traverse holds this very object for the next update
             dr.make_opaque(self.scale)

@@ -111,6 +111,7 @@ import mitsuba as mi
 import numpy as np
 
 from mi_envmap.kernels import FILTERS
+from mi_envmap.maps import spectra
 from mi_envmap.mitsuba.twin import scalar_caller
 from mi_envmap.mitsuba.toolkit import TextureImpl, check_parameters, check_texels, fail, get_bool, get_enum, get_string, is_plugin, plugin_class, resolve_path, within
 
@@ -152,18 +153,21 @@ class PolycubeTextureImpl(TextureImpl):
         self._scale_attribute = get_string(PLUGIN, props, "scale_attribute", "face_polycube_scale",
                                            what="an attribute name")
         self._origin = (str(props["polycube"]), str(props["filename"]))
-        self._data = mi.TensorXf(np.ascontiguousarray(texels, dtype=np.float32))
-        self.rebuild(texels)
+        stored = spectra.stored(check_texels(PLUGIN, texels, "the tiles"))  # upsampled if spectral: checked first
+        self._data = mi.TensorXf(stored)
+        self.rebuild(texels, stored)
 
-    def rebuild(self, texels: np.ndarray):
-        """The packed texture (padded tiles, mip chain) from tiles (n, T, T, 3); used by the
+    def rebuild(self, texels: np.ndarray, stored: np.ndarray):
+        """The packed texture (padded tiles, mip chain) from tiles (n, T, T, 3) and the same
+        tiles as ``data`` stores them (:func:`mi_envmap.maps.spectra.stored`); used by the
         constructor and by ``parameters_changed``."""
         from mi_envmap.polycube.tiles import PackedTexture
         texels = np.asarray(texels, dtype=np.float32)
         if texels.ndim != 4 or texels.shape[0] != self._surface.count:
             raise fail(PLUGIN, f"data must have shape ({self._surface.count}, T, T, 3), got {texels.shape}")
         texels = check_texels(PLUGIN, texels, "the tiles")
-        self._texture = PackedTexture(self._surface, texels, self._seamless)
+        self._texture = PackedTexture(self._surface, texels, self._seamless,
+                                      coefficients=stored if mi.is_spectral else None)
         self._texture.attach(self._data)  # gradients of eval reach the exposed tiles
         # the squares have equal areas: the mean over the surface is the mean of the texels
         self.set_texel_summary(texels.reshape(-1, texels.shape[-1]).mean(axis=0),

@@ -153,7 +153,7 @@ from mi_envmap.kernels import FILTERS
 from mi_envmap.kernels import index_in_range
 from mi_envmap.maps import spectra
 from mi_envmap.mitsuba.twin import scalar_caller
-from mi_envmap.mitsuba.toolkit import PluginImpl, check_texels, fail, get_bool, get_enum, get_float, get_transform, is_plugin, map_from_properties, plugin_class, recorded
+from mi_envmap.mitsuba.toolkit import PluginImpl, check_data, fail, get_bool, get_enum, get_float, get_transform, is_plugin, map_from_properties, plugin_class, recorded
 
 PLUGIN = "reflectmap"
 _CONDUCTOR_KEYS = ("material", "eta", "k", "specular_reflectance")
@@ -210,17 +210,19 @@ class ReflectMapImpl(PluginImpl):
                 _fail(f"'{key}' is for a map of its own; the scene's environment keeps its own")
         scale = get_float(PLUGIN, props, "scale", 1.0, minimum=0.0, why="a negative scale makes negative radiance")
         # its own map's texels (scale applied), exposed as 'data'; None for the scene's map
-        self._data = None if found is None else mi.TensorXf(found.texels * np.float32(scale))
-        self.env = None if found is None else self._own_map(found.param, np.array(self._data),
+        texels = None if found is None else found.texels * np.float32(scale)
+        self._data = None if found is None else mi.TensorXf(spectra.stored(texels))
+        self.env = None if found is None else self._own_map(found.param, texels, np.array(self._data),
                                                             get_transform(PLUGIN, props, "to_world"))
         self._check_map()
         flags = mi.BSDFFlags.DeltaReflection | mi.BSDFFlags.FrontSide
         self.m_components = [flags]
         self.m_flags = flags
 
-    def _own_map(self, param, texels, to_world) -> EnvMap:
-        """The BSDF's own map, its lookups differentiable in ``data``."""
-        env = EnvMap(param, texels, to_world=to_world)
+    def _own_map(self, param, texels, stored, to_world) -> EnvMap:
+        """The BSDF's own map of texels (F, H, W, 3), stored in ``data`` as ``stored``
+        (:func:`mi_envmap.maps.spectra.stored`), its lookups differentiable in ``data``."""
+        env = EnvMap(param, texels, to_world=to_world, coefficients=stored if mi.is_spectral else None)
         env.attach(self._data)
         return env
 
@@ -389,11 +391,9 @@ class ReflectMapImpl(PluginImpl):
 
     def parameters_changed(self, keys=None):
         if self._data is not None and (not keys or "data" in keys):
-            data = self._data
-            texels = np.array(data, dtype=np.float32).reshape(tuple(data.shape))
             with recorded():
-                texels = check_texels(PLUGIN, texels, "parameter 'data'", self.env.param)
-            self.env = self._own_map(self.env.param, texels, self.env.to_world)
+                texels, stored = check_data(PLUGIN, self._data, "parameter 'data'", self.env.param)
+            self.env = self._own_map(self.env.param, texels, stored, self.env.to_world)
             self._levels = {}
             self._check_map()
 

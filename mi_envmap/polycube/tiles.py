@@ -133,9 +133,15 @@ class PackedTexture:
         (n, T, T, 3) linear RGB, n = ``surface.count``, T a power of two.
     seamless : bool
         Border filling of the padded copies (module docstring).
+    coefficients : numpy.ndarray, optional
+        Spectral variants: the same tiles as plugins store them, (n, T, T, 4) coefficients
+        and scales (:func:`mi_envmap.maps.spectra.stored`; by default those of ``tiles``),
+        padded and mip-mapped as the RGB tiles are (linear in them, as their derivative:
+        the corners and coarser levels mix coefficients and scales), read by spectral
+        lookups.
     """
 
-    def __init__(self, surface: Surface, tiles: np.ndarray, seamless: bool = True):
+    def __init__(self, surface: Surface, tiles: np.ndarray, seamless: bool = True, coefficients=None):
         tiles = np.ascontiguousarray(tiles, dtype=np.float32)
         if tiles.ndim != 4 or tiles.shape[0] != surface.count or tiles.shape[1] != tiles.shape[2]:
             raise InputError(f"polycube texture: tiles must have shape ({surface.count}, T, T, C), "
@@ -152,21 +158,29 @@ class PackedTexture:
         offsets = np.cumsum([0] + [p.size // p.shape[-1] for p in padded])[:-1]
         self._offsets = [int(o) for o in offsets]
         self._data = mi.Float(np.concatenate([p.ravel() for p in padded]))
-        # spectral variants: envmap's upsampling coefficients of the same padded texels
-        self._coefficients = (mi.Float(spectra.upsampling_coefficients(
-            np.concatenate([p.reshape(-1, 3) for p in padded])).ravel()) if mi.is_spectral else None)
+        # spectral variants: envmap's upsampling coefficients of the same tiles, padded alike
+        self._coefficients = None
+        if mi.is_spectral:
+            stored = spectra.stored(tiles) if coefficients is None else coefficients
+            self._coefficients = mi.Float(np.concatenate(
+                [pad_tiles(surface, level, seamless).ravel() for level in mip_chain(stored)]))
         self._tab_offset = mi.UInt32(offsets.astype(np.uint32))
         self._tab_size = mi.UInt32(np.array(self._sizes, dtype=np.uint32))
 
     def attach(self, tensor: "mi.TensorXf") -> None:
-        """Make lookups differentiable in ``tensor``, the tiles (n, T, T, 3) a plugin exposes
-        (equal in value to ``tiles``): gradients flow through every filter, border texel
-        and mip level into it (see :mod:`mi_envmap.maps.differentiable`)."""
+        """Make lookups differentiable in ``tensor``, the tiles a plugin exposes (equal in
+        value to ``tiles``, (n, T, T, 3), or in spectral variants to their coefficients and
+        scales, (n, T, T, 4), which spectral lookups read): gradients flow through every
+        filter, border texel and mip level into it (see
+        :mod:`mi_envmap.maps.differentiable`)."""
         shapes = [level.shape[:3] for level in self.levels]
         pad = functools.partial(pad_tiles, self.surface, seamless=self.seamless)
         key = ("polycube", by_identity(self.surface), self.seamless, tuple(shapes))
-        self._data = with_derivative(self._data, tensor, key,
-                                     lambda: mip_storage_matrix(shapes, pad, downsample_tiles))
+        matrix = lambda: mip_storage_matrix(shapes, pad, downsample_tiles)  # noqa: E731
+        if mi.is_spectral:
+            self._coefficients = with_derivative(self._coefficients, tensor, key, matrix)
+        else:
+            self._data = with_derivative(self._data, tensor, key, matrix)
 
     @property
     def tile_size(self) -> int:

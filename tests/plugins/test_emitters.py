@@ -436,7 +436,7 @@ def test_7c_nan_texels_in_a_file_and_in_data(tmp_path):
                             "at (face 0, row 2, col 4)")
     params["data"] = mi.TensorXf(np.ones((1, 8, 16, 4), np.float32))
     with pytest.raises(InputError, match=r"^latlong_envmap: parameter 'data': Environment map data has 4 channels, "
-                                         r"expected 3 \(linear RGB, in every variant\)$"):
+                                         r"expected 3 \(linear RGB, in RGB and mono variants\)$"):
         params.update()
 
 

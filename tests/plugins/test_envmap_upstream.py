@@ -18,12 +18,14 @@ parameterization (N = 32) or on a map of the same idea in its own grid:
 06. pixel shift: a ramp reads back its texel-centre coordinate, no shift;
 07. seam continuity: across the phi seam (lat-long) and every seam of the others;
 08. pole clamp: the poles read their own rows (no wrap to the other pole);
-09. (data gradients: our ``data`` is not differentiable, documented);
+09. (data gradients: tests/maps/test_gradients.py, in RGB and spectral variants);
 10. pad_to: envmap pads a 1 x 2 image to 2 x 3 with black; ours refuses it with one line
     that says so (padding with black would be another map than the file's).
 11. every variant (the ``variants_all`` fixture: rgb, mono, spectral, polarized): lat-long is
     envmap sample for sample (directions, pdfs, weights, radiance at the sampled wavelengths,
-    sample_ray's wavelengths); upstream's test04 and test05 (envmap's sentence); every other
+    sample_ray's wavelengths); upstream's test04 and test05 (``data`` of envmap's channels,
+    4 coefficients and scale in spectral variants; the other count refused with envmap's
+    sentence); every other
     emitter agrees with envmap on the same panorama, point by point and in its integral.
 12. the scalar variants (``variants_scalar``: scalar_rgb, scalar_spectral,
     scalar_spectral_polarized; the plugin runs its JIT code in the llvm_ad_* twin): 11 one
@@ -73,6 +75,17 @@ def image_file(tmp_path, image, name="out.exr"):
 
 def envmap_of(image):
     return mi.load_dict({"type": "envmap", "bitmap": mi.Bitmap(np.ascontiguousarray(image, dtype=np.float32))})
+
+
+def envmap_of_ones(h, w):
+    """envmap whose ``data`` (h, 1 + w + 1, C) was written all ones, as upstream's test 04
+    writes it: radiance 1 in RGB and mono variants, coefficients and scales of 1 in
+    spectral ones (what the same write into our ``data`` must render)."""
+    ref = envmap_of(np.zeros((h, w, 3), np.float32))
+    params = mi.traverse(ref)
+    params["data"] = mi.TensorXf(np.ones(tuple(params["data"].shape), np.float32))
+    params.update()
+    return ref
 
 
 def plugin_on(name, tmp_path, image, **props):
@@ -498,23 +511,26 @@ def test_11b_upstream_04_parameters_changed_in_every_variant(variants_all, tmp_p
     assert np.all(np.array(mi.traverse(emitter)["data"]) == 1.0)
     si = variant_interaction(256)
     si.wi = -mi.warp.square_to_uniform_sphere(variant_samples(256)[0])
-    ones = envmap_of(np.ones((191, 23, 3), np.float32))
+    ones = envmap_of_ones(191, 23)
     assert np.allclose(spectrum_values(emitter.eval(si)), spectrum_values(ones.eval(si)), rtol=1e-5)
 
 
-def test_11c_upstream_05_four_channels_refused_with_envmaps_sentence(variants_all):
+def test_11c_upstream_05_other_channel_counts_refused_with_envmaps_sentence(variants_all):
+    """envmap's data holds 3 channels (RGB, mono) or 4 (spectral: coefficients and scale):
+    ours too, and the other count is refused with envmap's sentence."""
+    expected, wrong = (4, 3) if mi.is_spectral else (3, 4)
     emitter = load_dict({"type": "latlong_envmap", "source": "builtin:test", "resolution": 8})
     params = mi.traverse(emitter)
-    params["data"] = mi.TensorXf(np.ones((*tuple(params["data"].shape)[:3], 4), np.float32))
-    with pytest.raises(InputError, match=r"^latlong_envmap: parameter 'data': Environment map data has 4 "
-                                         r"channels, expected 3 \(linear RGB, in every variant\)$"):
+    assert tuple(params["data"].shape) == (1, 8, 16, expected)
+    params["data"] = mi.TensorXf(np.ones((*tuple(params["data"].shape)[:3], wrong), np.float32))
+    with pytest.raises(InputError, match=rf"^latlong_envmap: parameter 'data': Environment map data has {wrong} "
+                                         rf"channels, expected {expected} \("):
         params.update()
-    if not mi.is_spectral:  # envmap's own text (in spectral variants it expects 4 coefficients)
-        ref = envmap_of(np.zeros((8, 16, 3), np.float32))
-        ref_params = mi.traverse(ref)
-        ref_params["data"] = mi.TensorXf(np.ones((8, 18, 4), np.float32))
-        with pytest.raises(RuntimeError, match="Environment map data has 4 channels, expected 3"):
-            ref_params.update()
+    ref = envmap_of(np.zeros((8, 16, 3), np.float32))
+    ref_params = mi.traverse(ref)
+    ref_params["data"] = mi.TensorXf(np.ones((8, 18, wrong), np.float32))
+    with pytest.raises(RuntimeError, match=f"Environment map data has {wrong} channels, expected {expected}"):
+        ref_params.update()
 
 
 @pytest.mark.parametrize("name", OTHERS)
@@ -628,15 +644,16 @@ def test_12b_upstream_04_and_05_in_scalar_variants(variants_scalar, tmp_path):
     params["scale"] = 2.0
     params.update()
     assert np.all(np.array(mi.traverse(emitter)["data"]) == 1.0)
-    ones, it = envmap_of(np.ones((191, 23, 3), np.float32)), scalar_interaction()
+    ones, it = envmap_of_ones(191, 23), scalar_interaction()
     for point in scalar_points(8):
         d = mi.warp.square_to_uniform_sphere(point)
         assert np.allclose(scalar_eval(emitter, d, it), 2.0 * scalar_eval(ones, d, it), rtol=1e-5)
     # upstream 05: in scalar variants Mitsuba's SceneParameters itself refuses a tensor of
     # another shape (its no-op check compares the values), for envmap as for ours
+    wrong = 3 if mi.is_spectral else 4  # the other channel count (spectral data: coefficients and scale)
     for node in (emitter, ones):
         with pytest.raises(RuntimeError, match="incompatible shapes"):
-            mi.traverse(node)["data"] = mi.TensorXf(np.ones((1, 191, 23, 4), np.float32))
+            mi.traverse(node)["data"] = mi.TensorXf(np.ones((1, 191, 23, wrong), np.float32))
     assert np.allclose(scalar_eval(emitter, mi.Vector3f(0, 1, 0), it), 2.0 * scalar_eval(ones, mi.Vector3f(0, 1, 0), it))
 
 

@@ -3,8 +3,9 @@ tests/conftest.py; the emitters: tests/plugins/test_envmap_upstream.py, 11):
 
 1. cubemap_texture: the variant's value of the map - RGB; luminance (mono); the spectrum
    of Mitsuba's upsampling at the interaction's wavelengths (spectral), against
-   ``mi.srgb_model_fetch`` of a constant map; ``eval_3`` and ``eval_1`` stay RGB and
-   its luminance;
+   ``mi.srgb_model_fetch`` of a constant map written into ``data`` (spectral: its
+   coefficients and scale, as envmap's); ``eval_3`` and ``eval_1`` stay RGB and its
+   luminance (spectral: those of the written spectra, within 2e-3);
 2. reflectmap's image is the RGB variant's (luminance in mono; its mean within 3 % in
    spectral ones); in spectral variants a perfect mirror returns what envmap emits from the
    same map (upsampling times D65), polycube_texture Mitsuba's upsampling of its texels;
@@ -25,6 +26,7 @@ import numpy as np
 import pytest
 
 from mi_envmap.errors import InputError, MiEnvmapError
+from mi_envmap.maps import spectra
 from mi_envmap.mitsuba.scene import load_dict
 from support import in_fresh_process
 
@@ -36,9 +38,16 @@ def constant_texture():
     texels = np.broadcast_to(np.float32(COLOUR), (6, N, N, 3)).copy()
     texture = load_dict({"type": "cubemap_texture", "source": "builtin:test", "resolution": N})
     params = mi.traverse(texture)
-    params["data"] = mi.TensorXf(texels)
+    params["data"] = mi.TensorXf(spectra.stored(texels))  # spectral: coefficients and scales, as envmap's
     params.update()
     return texture
+
+
+def rgb_tolerance() -> dict:
+    """How close the RGB of the written texture comes back: exactly, but in spectral
+    variants ``data`` holds coefficients and the RGB is their spectra's
+    (``spectra.rgb_of_coefficients``, within 2e-3 of the largest channel)."""
+    return {"rtol": 0.0, "atol": 2e-3 * max(COLOUR)} if mi.is_spectral else {"rtol": 1e-6}
 
 
 def interaction(count=4, seed=5):
@@ -74,8 +83,9 @@ def test_1_cubemap_texture_in_every_variant(variants_all):
     else:
         expected = np.broadcast_to(rgb, value.shape)
     assert np.allclose(value, expected, rtol=1e-5)
-    assert np.allclose(lanes(texture.eval_3(si)), rgb, rtol=1e-6)
-    assert np.allclose(np.array(texture.eval_1(si)), np.dot(rgb, [0.212671, 0.715160, 0.072169]), rtol=1e-5)
+    assert np.allclose(lanes(texture.eval_3(si)), rgb, **rgb_tolerance())
+    assert np.allclose(np.array(texture.eval_1(si)), np.dot(rgb, [0.212671, 0.715160, 0.072169]), rtol=1e-5,
+                       atol=rgb_tolerance().get("atol", 0.0))
     del texture
     gc.collect()
 
@@ -225,8 +235,9 @@ def test_6_cubemap_texture_in_scalar_variants(variants_scalar):
         else:
             expected = rgb
         assert np.allclose(value, expected, rtol=1e-5), (value, expected)
-        assert np.allclose(np.array(texture.eval_3(si)), rgb, rtol=1e-6)
-        assert np.isclose(texture.eval_1(si), np.dot(rgb, [0.212671, 0.715160, 0.072169]), rtol=1e-5)
+        assert np.allclose(np.array(texture.eval_3(si)), rgb, **rgb_tolerance())
+        assert np.isclose(texture.eval_1(si), np.dot(rgb, [0.212671, 0.715160, 0.072169]), rtol=1e-5,
+                          atol=rgb_tolerance().get("atol", 0.0))
     assert isinstance(texture.mean(), float)
     del texture
     gc.collect()
