@@ -80,9 +80,11 @@ Cube-map surface texture (:monosp:`cubemap_texture`)
 
  * - data
    - |tensor|
-   - The texels (faces, H, W, 3), linear RGB, in the map's parameterization. Writing
-     it through ``mi.traverse`` rebuilds the storage (``parameters_changed``); gradients
-     flow through every filter, seam, pad texel and mip level into it.
+   - The texels (faces, H, W, 3), linear RGB, in the map's parameterization (spectral
+     variants: (faces, H, W, 4), their coefficients and scales as the emitters' ``data``
+     holds them there, as ``envmap``'s). Writing it through ``mi.traverse`` rebuilds the
+     storage (``parameters_changed``); gradients flow through every filter, seam, pad
+     texel and mip level into it.
      (Default: from the map)
    - |exposed|, |differentiable|, |discontinuous|
 

@@ -79,14 +79,20 @@ Environment emitters (:monosp:`<name>_envmap`)
    - |tensor|
    - The texels, a tensor of shape (faces, H, W, 3): linear RGB in the plugin's
      parameterization (``param.shape(N)``: lat-long (1, H, W, 3), any H >= 3 and
-     W >= 2, cube (6, N, N, 3), ...). Writing it through ``mi.traverse`` rebuilds the
+     W >= 2, cube (6, N, N, 3), ...). In spectral variants, as ``envmap``'s there,
+     (faces, H, W, 4): each texel's sRGB-model coefficients of rgb / s and its scale
+     s = 2 max(rgb) (``mi_envmap.maps.spectra.stored``), the coefficients ``envmap`` holds
+     for the same texels; a 3-channel tensor is refused there, as ``envmap`` refuses it.
+     Writing it through ``mi.traverse`` rebuilds the
      padded storage and the sampling distribution (``parameters_changed``); N (lat-long:
      H and W) may change, the face count may not.
      Bad data (another shape, NaN or infinite texels) raises an InputError and the
      emitter keeps rendering its previous map. Differentiable as ``envmap``'s: the
      gradient of the radiance flows through the lookup (nearest or bilinear, the seams,
-     folds, padding and disc rims) into these texels, while the sampling distribution
-     is rebuilt from their detached values (negative texels are read and sampled as 0).
+     folds, padding and disc rims) into these texels (in spectral variants into the
+     coefficients and scales, as in ``envmap``), while the sampling distribution is
+     rebuilt from their detached values (negative texels, or scales, are read and
+     sampled as 0).
    - |exposed|, |differentiable|, |discontinuous|
 
 One emitter per parameterization of ``mi_envmap.param.PARAMETERIZATIONS``, named by its

@@ -44,8 +44,10 @@ Polycube-map surface texture (:monosp:`polycube_texture`)
 
  * - data
    - |tensor|
-   - The tiles, (squares, T, T, 3); gradients flow through the borders, corners and mip
-     levels into them. (Default: from ``filename``)
+   - The tiles, (squares, T, T, 3) (spectral variants: (squares, T, T, 4), their
+     coefficients and scales as the emitters' ``data`` holds them there, as ``envmap``'s);
+     gradients flow through the borders, corners and mip levels into them. (Default: from
+     ``filename``)
    - |exposed|, |differentiable|, |discontinuous|
 
 A texture on a mesh of any genus through its polycube map (Tarini et al.,

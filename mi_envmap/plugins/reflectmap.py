@@ -78,8 +78,10 @@ Reflection-mapped conductor (:monosp:`reflectmap`)
 
  * - data
    - |tensor|
-   - For a map of its own only: its texels (faces, H, W, 3) times ``scale``; gradients
-     flow through every filter, seam and mip level into them (roughness 0; a rough
+   - For a map of its own only: its texels (faces, H, W, 3) times ``scale`` (spectral
+     variants: (faces, H, W, 4), their coefficients and scales as the emitters' ``data``
+     holds them there, as ``envmap``'s); gradients flow through every filter, seam and mip
+     level into them (roughness 0; a rough
      lookup reads prefiltered copies, rebuilt on update but not differentiated). With
      the scene's map, the emitter's ``data`` takes the gradients.
    - |exposed|, |differentiable|, |discontinuous|
