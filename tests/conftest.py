@@ -154,6 +154,12 @@ def variants_all(request):
     yield from _in_variant(request.param)
 
 
+@pytest.fixture(params=[p for p in _variant_params() if "spectral" in p.values[0]])
+def variants_spectral(request):
+    """The spectral variants of :data:`PLUGIN_VARIANTS` in turn, as :func:`variants_all` runs them."""
+    yield from _in_variant(request.param)
+
+
 #: The scalar variants the plugin tests run in (each plugin runs its JIT code in the llvm_ad_*
 #: twin of the same colour model: mi_envmap.mitsuba.twin), those of this Mitsuba build.
 SCALAR_VARIANTS = ("scalar_rgb", "scalar_spectral", "scalar_mono", "scalar_spectral_polarized")

@@ -1,7 +1,7 @@
 """Texels in the active Mitsuba variant's colour model: RGB, monochrome or spectral.
 
-The package keeps every map as linear RGB texels. What a plugin returns depends on the
-variant, exactly as Mitsuba's ``envmap`` does it:
+The package reads and bakes every map as linear RGB texels. What a plugin stores, exposes
+and returns depends on the variant, exactly as Mitsuba's ``envmap`` does it:
 
 * RGB variants: the bilinear RGB.
 * Monochrome variants: the luminance of the bilinear RGB (= the bilinear luminance).

@@ -12,9 +12,14 @@
 5. ``to_world`` is exposed as ``envmap``'s and an update turns the map.
 6. ``ptracer`` on a scene loaded by ``mi.load_dict`` or ``mi.load_string``: the mean equals
    ``envmap``'s within noise; without the scene's bounds it is black, and a warning says so once.
+7. Spectral variants (``variants_spectral``): ``data`` is envmap's coefficients and scales,
+   flagged as envmap's; latlong_envmap's data gradient equals envmap's (a probe of lookups,
+   and ``prb``'s render); every emitter, ``cubemap_texture``, ``reflectmap`` and the polycube
+   tiles agree with finite differences in a texel's scale and constant coefficient at
+   interior, edge, rim texels and mip levels.
 
-Each check's control makes it fail: the lookups detached, the padding's derivative dropped,
-the scene's bounds not found.
+Each check's control makes it fail: the lookups detached (in spectral variants too), the
+padding's derivative dropped, the scene's bounds not found.
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-from mi_envmap.maps import differentiable
+from mi_envmap.maps import differentiable, spectra
 from mi_envmap.maps.envmap import EnvMap
 from mi_envmap.param import PARAMETERIZATIONS, get
 from mi_envmap.polycube import Surface
@@ -61,10 +66,12 @@ def emitter_probe(emitter, count: int = 512):
     return lambda: dr.sum(dr.sum(emitter.eval(si) * weights))
 
 
-def ad_and_fd(obj, probe, texels_to_check):
+def ad_and_fd(obj, probe, texels_to_check, channel: int = 0, step: float = 0.25, central: bool = False):
     """(AD gradient, FD gradient) of ``probe()`` at the given texels (face, row, col) of
-    ``obj``'s ``data``, channel 0. FD is a forward difference: the probe is linear in the
-    texels, and a backward step could clamp a texel at 0."""
+    ``obj``'s ``data``, channel ``channel``. FD is a forward difference where the probe is
+    linear in that channel (RGB texels, a spectral texel's scale; a backward step could
+    clamp a texel at 0), a central one (``central``) where it is not (a spectral texel's
+    coefficients, which the sigmoid model bends)."""
     params = mi.traverse(obj)
     base = np.array(params["data"])
     leaf = mi.TensorXf(base)
@@ -79,13 +86,15 @@ def ad_and_fd(obj, probe, texels_to_check):
         params.update()
         return float(dr.slice(probe()))
 
-    at_base, step = value(base), 0.25
-    fd = []
-    for index in texels_to_check:
-        moved = base.copy()
-        moved[(*index, 0)] += step
-        fd.append((value(moved) - at_base) / step)
-    return np.array([grad[(*i, 0)] for i in texels_to_check]), np.array(fd)
+    def moved(index, by):
+        texels = base.copy()
+        texels[(*index, channel)] += by
+        return value(texels)
+
+    at_base = None if central else value(base)
+    fd = [(moved(i, step) - (moved(i, -step) if central else at_base)) / (2 * step if central else step)
+          for i in texels_to_check]
+    return np.array([grad[(*i, channel)] for i in texels_to_check]), np.array(fd)
 
 
 def categories(param, shape):
@@ -116,12 +125,14 @@ def small_emitter(name):
     return mi.load_dict({"type": get(name).plugin_name, "source": "builtin:test", "resolution": n})
 
 
-def check_fd(obj, probe, param):
+def check_fd(obj, probe, param, channel: int = 0, rtol: float = FD_RTOL, **fd):
+    """:func:`ad_and_fd` at a few texels of every kind (:func:`categories`) of ``channel``:
+    (AD, FD, agreement within ``rtol`` + 1e-4, the texels picked by kind)."""
     shape = tuple(np.array(mi.traverse(obj)["data"]).shape[:3])
     kinds = categories(param, shape)
     picked = {k: pick(v) for k, v in kinds.items()}
-    ad, fd = ad_and_fd(obj, probe, [i for v in picked.values() for i in v])
-    ok = np.abs(ad - fd) <= FD_RTOL * np.abs(fd) + 1e-4
+    ad, fd = ad_and_fd(obj, probe, [i for v in picked.values() for i in v], channel, **fd)
+    ok = np.abs(ad - fd) <= rtol * np.abs(fd) + 1e-4
     return ad, fd, ok, picked
 
 
@@ -244,10 +255,15 @@ def test_2d_reflectmaps_own_map_is_differentiable(flt):
     assert ok.all(), (picked, ad, fd)
 
 
-def test_2e_polycube_tiles_gradient_through_borders_corners_and_levels():
+def _two_cubes() -> Surface:
+    """The polycube of two cubes side by side: 10 squares, corners of 3 and 4 squares."""
     solid = np.zeros((4, 3, 3), dtype=bool)
-    solid[1:3, 1, 1] = True  # two cubes side by side: 10 squares, corners of 3 and 4 squares
-    surface = Surface.from_voxels(Voxels(solid, solid.astype(float), np.zeros(3), 1.0, {}))
+    solid[1:3, 1, 1] = True
+    return Surface.from_voxels(Voxels(solid, solid.astype(float), np.zeros(3), 1.0, {}))
+
+
+def test_2e_polycube_tiles_gradient_through_borders_corners_and_levels():
+    surface = _two_cubes()
     tiles = np.random.default_rng(3).uniform(0.2, 1.0, (surface.count, 4, 4, 3)).astype(np.float32)
     rng = np.random.default_rng(4)
     square = mi.UInt32(rng.integers(0, surface.count, 2048).astype(np.uint32))
@@ -454,3 +470,163 @@ def test_6b_without_the_scenes_bounds_light_paths_miss_and_a_warning_says_so():
     scene = _scene({"type": "latlong_envmap", "bitmap": mi.Bitmap(_map_image())}, "ptracer", size=24)
     scene.environment()._scene_set = True
     assert float(np.mean(mi.render(scene, spp=32, seed=0))) < 1e-3
+
+
+# ---------------------------------------------------------------- 7 spectral variants
+#: Central-difference step and agreement for a spectral texel's constant coefficient (the
+#: sigmoid model bends the probe: the step's O(h²) error and float32 round-off, 1.3e-3 seen).
+COEFF_STEP, COEFF_RTOL = 0.05, 1e-2
+#: Channels of a spectral texel: the sRGB model's constant coefficient and the scale.
+CONSTANT, SCALE = 2, 3
+
+
+def spectral_interaction(count: int, seed: int = 6):
+    """Interactions at ``count`` fixed directions (``-wi``, ``p`` and ``n`` along them), at
+    random visible wavelengths."""
+    si = _surface_interaction(unit_directions(count))
+    si.wi = -unit_directions(count)
+    rng = np.random.default_rng(seed)
+    si.wavelengths = type(si.wavelengths)(*[mi.Float(rng.uniform(400, 700, count).astype(np.float32))
+                                            for _ in range(dr.size_v(si.wavelengths))])
+    return si
+
+
+def spectral_probe(evaluate, count: int = 512):
+    """A weighted sum over wavelengths and lanes of ``evaluate(si)`` at
+    :func:`spectral_interaction` (unpolarized part in polarized variants)."""
+    si = spectral_interaction(count)
+    rng = np.random.default_rng(1)
+    weights = mi.UnpolarizedSpectrum(*[mi.Float(rng.uniform(0.5, 1.5, count).astype(np.float32))
+                                       for _ in range(dr.size_v(mi.UnpolarizedSpectrum))])
+    return lambda: dr.sum(dr.sum(mi.unpolarized_spectrum(evaluate(si)) * weights))
+
+
+def check_spectral_fd(obj, probe, param):
+    """:func:`check_fd` on a spectral texel's scale (the lookup is linear in it) and its
+    constant coefficient (central differences); the scale's and the coefficient's (AD, FD,
+    ok, picked)."""
+    return (check_fd(obj, probe, param, SCALE),
+            check_fd(obj, probe, param, CONSTANT, COEFF_RTOL, step=COEFF_STEP, central=True))
+
+
+def _data_gradient(emitter, probe):
+    params = mi.traverse(emitter)
+    leaf = mi.TensorXf(params["data"])
+    dr.enable_grad(leaf)
+    params["data"] = leaf
+    params.update()
+    dr.backward(probe())
+    return np.array(dr.grad(leaf))
+
+
+def test_7_spectral_latlong_data_is_envmaps_coefficients_and_its_gradient_envmaps(variants_spectral, monkeypatch):
+    w, h = 8, 6
+    img = np.random.default_rng(0).uniform(0.1, 1.0, (h, w, 3)).astype(np.float32)
+    ours, stock = (mi.load_dict({"type": kind, "bitmap": mi.Bitmap(img)}) for kind in ("latlong_envmap", "envmap"))
+    ours_params, stock_params = mi.traverse(ours), mi.traverse(stock)
+    assert ours_params.flags("data") == stock_params.flags("data")
+    assert np.array_equal(np.array(ours_params["data"])[0], np.array(stock_params["data"])[:, 1:-1])
+    rng = np.random.default_rng(2)
+    u, v = rng.uniform(size=256), rng.uniform(size=256)
+    u[:2] = 0.999, 0.001  # both sides of the seam
+    weights = mi.Float(rng.uniform(size=256).astype(np.float32))
+    wavelengths = mi.UnpolarizedSpectrum(*[mi.Float(rng.uniform(400, 700, 256).astype(np.float32))
+                                           for _ in range(dr.size_v(mi.UnpolarizedSpectrum))])
+
+    def probe_of(emitter):
+        def probe():
+            si = dr.zeros(mi.SurfaceInteraction3f, 256)
+            si.wi = _latlong_eval_directions(u, v)
+            si.wavelengths = wavelengths
+            return dr.sum(dr.sum(mi.unpolarized_spectrum(emitter.eval(si))) * weights)
+        return probe
+
+    grads = [_data_gradient(e, probe_of(e)) for e in (ours, stock)]
+    assert grads[0].shape == (1, h, w, 4) and grads[1].shape == (h, w + 2, 4)
+    scale = np.abs(grads[1]).max(axis=(0, 1))  # per channel: the coefficients' differ by orders
+    error = np.abs(grads[0][0] - grads[1][:, 1:-1]).max(axis=(0, 1)) / scale
+    assert np.all(error <= 5e-5), error  # float32 round-off: 4.9e-6 seen
+    assert np.all(np.abs(grads[0][0, :, [0, w - 1]]).max(axis=(0, 1)) > 0.0)  # the seam's texels, every channel
+    # control: lookups detached from the coefficients (as they were) give no gradient
+    monkeypatch.setattr(EnvMap, "attach", lambda self, tensor: None)
+    detached = mi.load_dict({"type": "latlong_envmap", "bitmap": mi.Bitmap(img)})
+    with pytest.raises(RuntimeError):
+        _data_gradient(detached, probe_of(detached))
+
+
+def _latlong_eval_directions(u, v):
+    phi, theta = u * 2 * np.pi, v * np.pi
+    d = np.stack([np.sin(phi) * np.sin(theta), np.cos(theta), -np.cos(phi) * np.sin(theta)], axis=1)
+    return mi.Vector3f((-d).T.astype(np.float32))
+
+
+def test_7b_spectral_render_gradient_is_envmaps(variants_spectral):
+    """Upstream's test09 in a render: ``path``'s gradient of the image mean in the data of
+    latlong_envmap and of envmap on the same map, at the same seed (``path``: Mitsuba's
+    ``prb`` does not run in polarized variants)."""
+    bitmap = mi.Bitmap(_map_image())
+    ours = _mean_gradient(_scene({"type": "latlong_envmap", "bitmap": bitmap}, "path", 8), spp=4)[0]
+    stock = _mean_gradient(_scene({"type": "envmap", "bitmap": bitmap}, "path", 8), spp=4)[:, 1:-1]
+    scale = np.abs(stock).max(axis=(0, 1))
+    assert np.all(scale > 0.0)
+    assert np.all(np.abs(ours - stock) <= 1e-5 * scale), np.abs(ours - stock).max(axis=(0, 1)) / scale  # 3.6e-7 seen
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_7c_spectral_emitters_texel_gradient_is_the_finite_difference(variants_spectral, name):
+    emitter = small_emitter(name)
+    assert np.array(mi.traverse(emitter)["data"]).shape[-1] == 4
+    for ad, fd, ok, picked in check_spectral_fd(emitter, spectral_probe(emitter.eval), get(name)):
+        assert ok.all(), (picked, ad, fd)
+        assert np.abs(fd).min() > 0.0
+
+
+@pytest.mark.parametrize("name, flt, t", [("cube", "bilinear", 0.0), ("cube", "mipmap", 2.0)])
+def test_7d_spectral_cubemap_texture_and_reflectmap_gradients_are_finite_differences(variants_spectral, name, flt, t):
+    tex = mi.load_dict({"type": "cubemap_texture", "parameterization": name, "source": "builtin:test",
+                        "resolution": 4, "filter": flt, "pixel_angle": 0.3, "coordinate": "normal"})
+    bsdf = mi.load_dict({"type": "reflectmap", "parameterization": name, "source": "builtin:test",
+                         "resolution": 4, "filter": flt})
+
+    def at_distance(evaluate):
+        def with_t(si):
+            si.t = mi.Float(t)
+            si.wi = mi.Vector3f(0.3, 0.2, 0.93)  # in front of the mirror (local frame), as test 2d
+            return evaluate(si)
+        return with_t
+
+    for obj, evaluate in ((tex, tex.eval), (bsdf, lambda si: bsdf.radiance(si, mi.Bool(True), si.wavelengths))):
+        for ad, fd, ok, picked in check_spectral_fd(obj, spectral_probe(at_distance(evaluate)), get(name)):
+            assert ok.all(), (type(obj).__name__, picked, ad, fd)
+            assert np.abs(fd).min() > 0.0
+
+
+def test_7e_spectral_polycube_tiles_gradient_through_borders_corners_and_levels(variants_spectral):
+    surface = _two_cubes()
+    tiles = np.random.default_rng(3).uniform(0.2, 1.0, (surface.count, 4, 4, 3)).astype(np.float32)
+    stored = spectra.stored(tiles)
+    rng = np.random.default_rng(4)
+    square = mi.UInt32(rng.integers(0, surface.count, 2048).astype(np.uint32))
+    st = mi.Point2f(rng.uniform(size=(2, 2048)).astype(np.float32))
+    footprint = mi.Float(rng.uniform(0.5, 16.0, 2048).astype(np.float32))
+    si = spectral_interaction(2048)
+
+    def probe_of(coefficients):
+        texture = PackedTexture(surface, tiles, coefficients=np.array(coefficients))
+        texture.attach(coefficients)
+        value = texture.lookup(square, st, "mipmap", footprint, wavelengths=si.wavelengths)
+        return dr.sum(dr.sum(value))
+
+    leaf = mi.TensorXf(stored)
+    dr.enable_grad(leaf)
+    dr.backward(probe_of(leaf))
+    grad = np.array(dr.grad(leaf))
+    value = lambda texels: float(dr.slice(probe_of(mi.TensorXf(texels))))  # noqa: E731
+    for index in [(0, 0, 0), (0, 3, 3), (1, 1, 2), (surface.count - 1, 0, 3), (2, 3, 0)]:
+        for channel, step in ((SCALE, 0.25), (CONSTANT, COEFF_STEP)):
+            up, down = stored.copy(), stored.copy()
+            up[(*index, channel)] += step
+            down[(*index, channel)] -= step
+            fd = (value(up) - value(down)) / (2 * step)
+            rtol = FD_RTOL if channel == SCALE else COEFF_RTOL
+            assert fd != 0.0 and abs(grad[(*index, channel)] - fd) <= rtol * abs(fd) + 1e-4, (index, channel, grad[(*index, channel)], fd)
