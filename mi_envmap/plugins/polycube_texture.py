@@ -67,7 +67,7 @@ surface; times the face attribute (polycube cell areas per unit of mesh area, as
 mesh is stored: a scaling ``to_world`` of the shape is not accounted for) and T², the
 level-0 texels that one lookup stands for.
 
-Register it with ``mi_envmap.register()``; the variant must be a JIT RGB one. ``mi-envmap
+Register it with ``mi_envmap.register()`` (variants: below). ``mi-envmap
 polycube MESH --out DIR`` writes the mesh with its coordinates (``MESH_polycube.ply``)
 and ``polycube.json``; ``mi-envmap compare-texturing MESH --out DIR`` also writes a
 texture and a ``scene.xml`` that uses this plugin.
