@@ -305,7 +305,7 @@ def test_05_an_update_with_four_channels_is_refused(name):
     shape = tuple(params["data"].shape)
     params["data"] = mi.TensorXf(np.ones((*shape[:3], 4), np.float32))
     with pytest.raises(InputError, match=rf"^{name}_envmap: parameter 'data': Environment map data has 4 "
-                                         r"channels, expected 3 \(linear RGB, in every variant\)$"):
+                                         r"channels, expected 3 \(linear RGB, in RGB and mono variants\)$"):
         params.update()
     assert np.array_equal(red(emitter, d), before)  # the previous map stays
 
