@@ -7,7 +7,7 @@ the same texels; the other parameterizations ``builtin:test`` at an equal texel 
 ours, the storage's derivative matrix), then ``--runs`` timed renders of ``mi.render`` +
 ``dr.backward`` of the image mean; the median and its ratio to ``envmap`` are printed.
 
-    python bench/gradients.py [--runs 3] [--size 128] [--spp 16] [--rows 64]
+    python bench/gradients.py [--runs 3] [--size 128] [--spp 16] [--rows 64] [--variant V]
 """
 
 from __future__ import annotations
@@ -59,8 +59,10 @@ def main() -> None:
     parser.add_argument("--size", type=int, default=128, help="image edge in pixels (default 128)")
     parser.add_argument("--spp", type=int, default=16, help="samples per pixel (default 16)")
     parser.add_argument("--rows", type=int, default=64, help="rows of the lat-long map (default 64)")
+    parser.add_argument("--variant", default=None,
+                        help="any JIT variant the plugins run in (default MI_ENVMAP_VARIANT, else llvm_ad_rgb)")
     args = parser.parse_args()
-    _runtime.set_variant()
+    variant = _runtime.set_variant(args.variant, plugins_only=True)
     import mitsuba as mi
     import numpy as np
     import mi_envmap
@@ -82,7 +84,7 @@ def main() -> None:
         del scene
         gc.collect()
     anchor = times["Mitsuba `envmap`"]
-    print(f"prb max_depth 3, {args.size}x{args.size}, {args.spp} spp, map {2 * args.rows}x{args.rows} texels; "
+    print(f"{variant}, prb max_depth 3, {args.size}x{args.size}, {args.spp} spp, map {2 * args.rows}x{args.rows} texels; "
           f"median of {args.runs} (render + backward)")
     print("| emitter | time (s) | ratio |\n|---|---|---|")
     for label, t in times.items():
