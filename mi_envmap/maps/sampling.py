@@ -506,19 +506,62 @@ def _linear_inverse(a, b, extent, fraction):
 
 
 # --------------------------------------------------------------- picking a cell
-def _first_above(cdf, start, count, x, active):
-    """Per lane, the first index i in ``start .. start + count - 1`` with ``cdf[i] > x``
-    (``start + count`` where there is none), ``cdf`` non-decreasing there: a binary search
-    whose bounds are arrays, so that its kernel does not depend on the sizes."""
+#: Buckets of a guide table per entry of the CDF it guides, and the relative margin of a
+#: bucket's bounds (float32 rounding of the kernel's bucket is below 1.2e-7 relative).
+_GUIDE_BUCKETS_PER_ENTRY, _GUIDE_MARGIN = 1, 1e-6
+
+
+def _first_above(cdf, start, end, x, active):
+    """Per lane, the first index i in ``start .. end - 1`` with ``cdf[i] > x`` (``end``
+    where there is none), ``cdf`` non-decreasing there: a binary search whose bounds are
+    arrays, so that its kernel does not depend on the sizes."""
 
     def halve(lo, hi):
         mid = (lo + hi) >> 1
         right = dr.gather(mi.Float, cdf, mid, active) <= x
         return dr.select(right, mid + 1, lo), dr.select(right, hi, mid)
 
-    lo, hi = dr.while_loop(state=(mi.UInt32(start), mi.UInt32(start + count)),
+    lo, hi = dr.while_loop(state=(mi.UInt32(start), mi.UInt32(end)),
                            cond=lambda lo, hi: active & (lo < hi), body=halve, label="cell search")
     return lo
+
+
+def _guide_table(cdf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Guide tables of the rows of a (rows, n) float32 array, non-decreasing along each
+    row (the cutpoint method of Chen and Asau, 1974): with K = n buckets per row and the
+    row's scale s = K / total (0 for a row without mass), a lane whose x falls in bucket
+    k = floor(x s) finds the first index above x in ``lo_k .. hi_k`` of that row, so
+    that its binary search takes one or two steps where it took log2(n) (see
+    :func:`_guided_first_above`). Returns the (rows, K, 2) uint32 bounds (lo, hi) and
+    the (rows,) float32 scales."""
+    rows, n = cdf.shape
+    buckets = n * _GUIDE_BUCKETS_PER_ENTRY
+    total = cdf[:, -1]
+    with np.errstate(divide="ignore"):
+        scale = np.where(total > 0.0, np.float32(buckets) / total, np.float32(0.0)).astype(np.float32)
+    # each entry in bucket units; lo_k counts the entries <= k (1 - m), hi_k those <= (k + 1) (1 + m)
+    units = cdf.astype(np.float64) * scale.astype(np.float64)[:, None]
+    first = np.clip(np.ceil(units / (1.0 - _GUIDE_MARGIN)), 0, buckets).astype(np.int64)
+    last = np.clip(np.ceil(units / (1.0 + _GUIDE_MARGIN)) - 1.0, 0, buckets).astype(np.int64)
+    offset = np.arange(rows, dtype=np.int64)[:, None] * (buckets + 1)
+
+    def counts(bucket):
+        found = np.bincount((offset + bucket).ravel(), minlength=rows * (buckets + 1))
+        return np.cumsum(found.reshape(rows, buckets + 1), axis=1)[:, :buckets]
+
+    lo, hi = counts(first), counts(last)
+    hi[:, -1] = n  # an x at or above the top of its range (rounding): none found
+    return np.stack([lo, hi], axis=-1).astype(np.uint32), scale
+
+
+def _guided_first_above(cdf, guide, scale, buckets, row, start, x, active):
+    """:func:`_first_above` over row ``row`` of a CDF (``start``, its first entry in
+    ``cdf``) through that row's guide table (:func:`_guide_table`; ``scale`` the row's)."""
+    at = 2 * (row * buckets + index_in_range(x * scale, buckets))
+    # two scalar gathers: Dr.Jit makes a Vector2u gather a packet one for some table sizes
+    # only, which would give maps of other sizes another kernel
+    lo, hi = (dr.gather(mi.UInt32, guide, at + k, active) for k in (0, 1))
+    return _first_above(cdf, start + lo, start + hi, x, active)
 
 
 def _last_rises(cdf: np.ndarray) -> np.ndarray:
@@ -532,7 +575,9 @@ def _last_rises(cdf: np.ndarray) -> np.ndarray:
 class CellPicker:
     """Picks a cell of a (rows, columns) grid of masses in proportion to its mass, as
     ``mi.DiscreteDistribution2D.sample`` does, but with the grid's sizes as opaque values:
-    Mitsuba's compiles them into the kernel as constants, one kernel per map size."""
+    Mitsuba's compiles them into the kernel as constants, one kernel per map size. Its
+    searches start from guide tables (:func:`_guide_table`): the same cell, in a step or
+    two per search."""
 
     def __init__(self, mass: np.ndarray):
         mass = np.asarray(mass, dtype=np.float64)
@@ -542,13 +587,20 @@ class CellPicker:
         # where a sample at the top of a range finds nothing above it: the last row (the
         # last column of each row) whose range is not empty
         last_row, last_col = _last_rises(row_cdf[None])[0], _last_rises(cdf)
+        row_guide, row_scale = _guide_table(row_cdf[None])
+        col_guide, col_scale = _guide_table(cdf)
         self._row_cdf = mi.Float(row_cdf)
         self._cdf = mi.Float(cdf.ravel())
         self._total = mi.Float(float(row_cdf[-1]))
-        dr.make_opaque(self._row_cdf, self._cdf, self._total)
+        self._row_scale = mi.Float(float(row_scale[0]))
+        self._col_scale = mi.Float(col_scale)
+        dr.make_opaque(self._row_cdf, self._cdf, self._total, self._row_scale, self._col_scale)
         self._last_col = mi.UInt32(last_col)
-        dr.make_opaque(self._last_col)
+        self._row_guide = mi.UInt32(row_guide.ravel())
+        self._col_guide = mi.UInt32(col_guide.ravel())
+        dr.make_opaque(self._last_col, self._row_guide, self._col_guide)
         self._rows, self._cols, self._last_row = opaque_uint32(rows, cols, int(last_row))
+        self._row_buckets, self._col_buckets = opaque_uint32(row_guide.shape[1], col_guide.shape[1])
 
     @staticmethod
     def _reuse(cdf, index, start, x, active):
@@ -562,11 +614,14 @@ class CellPicker:
         """Uniform ``sample`` -> (cell (column, row), None, the sample reused in [0, 1)²):
         the row from ``sample.y``, the column in it from ``sample.x``."""
         y = sample.y * self._total
-        row = dr.minimum(_first_above(self._row_cdf, 0, self._rows, y, active), self._last_row)
+        row = dr.minimum(_guided_first_above(self._row_cdf, self._row_guide, self._row_scale, self._row_buckets,
+                                             mi.UInt32(0), mi.UInt32(0), y, active), self._last_row)
         start = row * self._cols
         row_total = dr.gather(mi.Float, self._cdf, start + self._cols - 1, active)
         x = sample.x * row_total
-        index = dr.minimum(_first_above(self._cdf, start, self._cols, x, active),
+        scale = dr.gather(mi.Float, self._col_scale, row, active)
+        index = dr.minimum(_guided_first_above(self._cdf, self._col_guide, scale, self._col_buckets, row, start, x,
+                                               active),
                            start + dr.gather(mi.UInt32, self._last_col, row, active))
         reused = mi.Point2f(self._reuse(self._cdf, index, start, x, active),
                             self._reuse(self._row_cdf, row, 0, y, active))
