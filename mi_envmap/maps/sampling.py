@@ -751,17 +751,28 @@ class CellSampler:
         return dr.minimum(index, cells - 1)
 
     # ---------------------------------------------------------------- eval
-    def eval(self, face, uv: mi.Point2f, active=True) -> mi.Float:
+    def eval(self, face, uv: mi.Point2f, active=True, near=None) -> mi.Float:
         """Density in uv of :meth:`sample` at (face, uv), face in 0 .. F - 1 and uv in
-        [0, 1]^2; 0 off the valid region, for another face and where uv is NaN or infinite."""
+        [0, 1]^2; 0 off the valid region, for another face and where uv is NaN or infinite.
+        ``near`` (:meth:`sample_direction`'s): a cell's (face, ci, cj, corners, bounds),
+        whose values lanes inside that very cell take instead of gathering them again."""
         active = active & (face < self.faces) & dr.isfinite(uv.x) & dr.isfinite(uv.y)
         g = self.grid
         ci = self._cell_index(uv.x, self._width, g.extra_u, self._cols)
         cj = self._cell_index(uv.y, self._height, g.extra_v, self._rows)
-        u0, u1, v0, v1 = self._cell_bounds(ci, cj, active)
+        if near is None:
+            bounds = self._cell_bounds(ci, cj, active)
+            lum, dens = self._corners(face, ci, cj, active)
+        else:
+            near_face, near_ci, near_cj, (near_lum, near_dens), near_bounds = near
+            same = (face == near_face) & (ci == near_ci) & (cj == near_cj)
+            other = active & ~same
+            bounds = [dr.select(same, a, b) for a, b in zip(near_bounds, self._cell_bounds(ci, cj, other))]
+            lum, dens = ([dr.select(same, a, b) for a, b in zip(mine, gathered)]
+                         for mine, gathered in zip((near_lum, near_dens), self._corners(face, ci, cj, other)))
+        u0, u1, v0, v1 = bounds
         s = dr.clip((uv.x - u0) / (u1 - u0), 0.0, 1.0)
         t = dr.clip((uv.y - v0) / (v1 - v0), 0.0, 1.0)
-        lum, dens = self._corners(face, ci, cj, active)
 
         def bilinear(c):
             return dr.lerp(dr.lerp(c[0], c[1], s), dr.lerp(c[2], c[3], s), t)
@@ -776,6 +787,18 @@ class CellSampler:
     # -------------------------------------------------------------- sample
     def sample(self, sample: mi.Point2f, active=True):
         """Uniform ``sample`` -> (face, uv, density in uv); uv always valid."""
+        return self._sample(sample, active)[:3]
+
+    def sample_direction(self, sample: mi.Point2f, active=True):
+        """As :meth:`LatLongSampler.sample_direction`; the density at the direction's
+        (face, uv) comes from the sampled cell's values wherever that point lies in the
+        same cell (all lanes but those ~1e-7 from a cell edge): :meth:`eval`'s, bit for bit."""
+        face, uv, value, near = self._sample(sample, active)
+        d, found_face, found_uv = _direction_of(self.param, face, uv)
+        return found_face, found_uv, d, self.eval(found_face, found_uv, active & (value > 0.0), near)
+
+    def _sample(self, sample: mi.Point2f, active):
+        """:meth:`sample` and the sampled cell's (face, ci, cj, corners, bounds)."""
         cell, _, rs = self._distr.sample(sample, active)
         # lanes that a symbolic call masks read its opaque values as 0: no division by 0
         face = cell.y // dr.maximum(self._rows, 1)
@@ -796,7 +819,7 @@ class CellSampler:
         uv = mi.Point2f(dr.fma(s, u1 - u0, u0), dr.fma(t, v1 - v0, v0))
         if self.disc:
             uv = onto_disc(uv)  # where float32 rounding put it a hair outside
-        return face, uv, value * self._inv_total
+        return face, uv, value * self._inv_total, (face, ci, cj, (lum, dens), (u0, u1, v0, v1))
 
     def _local_rim(self, u0, u1, v0, v1):
         """The rim factor's geometry in a cell's local (s, t), for maps of
@@ -897,6 +920,18 @@ class LatLongSampler:
         uv = mi.Point2f(uv.x + self.half_texel, uv.y)
         return dr.zeros(mi.UInt32, dr.width(uv)), uv, pdf
 
+    def sample_direction(self, sample: mi.Point2f, active=True):
+        """What an emitter samples: uniform ``sample`` -> (face, uv, unit map direction,
+        density in uv). face, uv and the density are those of the direction, as an
+        emitter's ``eval`` and ``pdf_direction`` find them (``param.direction_to_map`` of
+        it, then :meth:`eval` there), not of the sampled point that float32 round-off puts
+        ~1e-7 away from it: where the bilinear density is steep that moves it by up to 3e-3
+        relative, and upstream's check weight == eval / pdf_direction (1e-3) would see it.
+        The density is 0 where the sampled one is."""
+        face, uv, pdf = self.sample(sample, active)
+        d, found_face, found_uv = _direction_of(self.param, face, uv)
+        return found_face, found_uv, d, self.eval(found_face, found_uv, active & (pdf > 0.0))
+
     def eval(self, face, uv: mi.Point2f, active=True) -> mi.Float:
         """Density in uv at uv in [0, 1]^2 (u wraps); 0 where uv is NaN or infinite."""
         known = dr.isfinite(uv.x) & dr.isfinite(uv.y)
@@ -904,6 +939,13 @@ class LatLongSampler:
         u = dr.select(known, u - dr.floor(u), 0.0)
         v = dr.select(known, dr.clip(uv.y, 0.0, 1.0), 0.0)
         return dr.select(known, self._warp.eval(mi.Point2f(u, v), active=active & known), 0.0)
+
+
+def _direction_of(param, face, uv):
+    """(unit map direction, and its face and uv) of sampled map coordinates ``(face, uv)``."""
+    d = param.map_to_direction(face, uv)
+    found_face, found_uv = param.direction_to_map(d)
+    return d, found_face, found_uv
 
 
 def make_sampler(param, texels: np.ndarray, mis_compensation: bool = False):

@@ -365,25 +365,21 @@ class EnvMapEmitterImpl(PluginImpl):
     def eval_direction(self, it, ds, active=True):
         return self._emission(*self._map_coordinates(ds.d, active), it.wavelengths)
 
-    def _pdf_map(self, face, uv, active):
-        """Density in solid angle of the sampling at map coordinates ``(face, uv)``."""
-        pdf_uv = self._sampler.eval(face, uv, active)
+    def _solid_angle_pdf(self, face, uv, pdf_uv, active):
+        """The sampling density ``pdf_uv`` in uv at map coordinates ``(face, uv)`` in solid angle."""
         jac = self.param.jacobian(face, uv)
         return dr.select(active & (jac > 0.0), pdf_uv / jac, 0.0)
 
     def pdf_direction(self, it, ds, active=True):
-        return self._pdf_map(*self._map_coordinates(ds.d, active))
+        face, uv, active = self._map_coordinates(ds.d, active)
+        return self._solid_angle_pdf(face, uv, self._sampler.eval(face, uv, active), active)
 
     def _sample_map(self, sample, active):
-        """(face, uv, unit map direction, pdf in solid angle, active) of sampled directions.
-        face, uv and pdf are those of the direction, as ``eval`` and ``pdf_direction`` find
-        them, not of the sampled point that float32 round-off puts ~1e-7 away from it:
-        where the bilinear density is steep that moves it by up to 3e-3 relative, and
-        upstream's check weight == eval / pdf_direction (1e-3) would see it."""
-        face, uv, pdf_uv = self._sampler.sample(sample, active)
-        d_map = self.param.map_to_direction(face, uv)
-        face, uv = self.param.direction_to_map(d_map)
-        pdf = self._pdf_map(face, uv, active & (pdf_uv > 0.0))
+        """(face, uv, unit map direction, pdf in solid angle, active) of sampled directions:
+        face, uv and pdf those of the direction, as ``eval`` and ``pdf_direction`` find them
+        (the sampler's ``sample_direction``)."""
+        face, uv, d_map, pdf_uv = self._sampler.sample_direction(sample, active)
+        pdf = self._solid_angle_pdf(face, uv, pdf_uv, active)
         return face, uv, d_map, pdf, active & (pdf > 0.0)
 
     def sample_direction(self, it, sample, active=True):
