@@ -506,19 +506,62 @@ def _linear_inverse(a, b, extent, fraction):
 
 
 # --------------------------------------------------------------- picking a cell
-def _first_above(cdf, start, count, x, active):
-    """Per lane, the first index i in ``start .. start + count - 1`` with ``cdf[i] > x``
-    (``start + count`` where there is none), ``cdf`` non-decreasing there: a binary search
-    whose bounds are arrays, so that its kernel does not depend on the sizes."""
+#: Buckets of a guide table per entry of the CDF it guides, and the relative margin of a
+#: bucket's bounds (float32 rounding of the kernel's bucket is below 1.2e-7 relative).
+_GUIDE_BUCKETS_PER_ENTRY, _GUIDE_MARGIN = 1, 1e-6
+
+
+def _first_above(cdf, start, end, x, active):
+    """Per lane, the first index i in ``start .. end - 1`` with ``cdf[i] > x`` (``end``
+    where there is none), ``cdf`` non-decreasing there: a binary search whose bounds are
+    arrays, so that its kernel does not depend on the sizes."""
 
     def halve(lo, hi):
         mid = (lo + hi) >> 1
         right = dr.gather(mi.Float, cdf, mid, active) <= x
         return dr.select(right, mid + 1, lo), dr.select(right, hi, mid)
 
-    lo, hi = dr.while_loop(state=(mi.UInt32(start), mi.UInt32(start + count)),
+    lo, hi = dr.while_loop(state=(mi.UInt32(start), mi.UInt32(end)),
                            cond=lambda lo, hi: active & (lo < hi), body=halve, label="cell search")
     return lo
+
+
+def _guide_table(cdf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Guide tables of the rows of a (rows, n) float32 array, non-decreasing along each
+    row (the cutpoint method of Chen and Asau, 1974): with K = n buckets per row and the
+    row's scale s = K / total (0 for a row without mass), a lane whose x falls in bucket
+    k = floor(x s) finds the first index above x in ``lo_k .. hi_k`` of that row, so
+    that its binary search takes one or two steps where it took log2(n) (see
+    :func:`_guided_first_above`). Returns the (rows, K, 2) uint32 bounds (lo, hi) and
+    the (rows,) float32 scales."""
+    rows, n = cdf.shape
+    buckets = n * _GUIDE_BUCKETS_PER_ENTRY
+    total = cdf[:, -1]
+    with np.errstate(divide="ignore"):
+        scale = np.where(total > 0.0, np.float32(buckets) / total, np.float32(0.0)).astype(np.float32)
+    # each entry in bucket units; lo_k counts the entries <= k (1 - m), hi_k those <= (k + 1) (1 + m)
+    units = cdf.astype(np.float64) * scale.astype(np.float64)[:, None]
+    first = np.clip(np.ceil(units / (1.0 - _GUIDE_MARGIN)), 0, buckets).astype(np.int64)
+    last = np.clip(np.ceil(units / (1.0 + _GUIDE_MARGIN)) - 1.0, 0, buckets).astype(np.int64)
+    offset = np.arange(rows, dtype=np.int64)[:, None] * (buckets + 1)
+
+    def counts(bucket):
+        found = np.bincount((offset + bucket).ravel(), minlength=rows * (buckets + 1))
+        return np.cumsum(found.reshape(rows, buckets + 1), axis=1)[:, :buckets]
+
+    lo, hi = counts(first), counts(last)
+    hi[:, -1] = n  # an x at or above the top of its range (rounding): none found
+    return np.stack([lo, hi], axis=-1).astype(np.uint32), scale
+
+
+def _guided_first_above(cdf, guide, scale, buckets, row, start, x, active):
+    """:func:`_first_above` over row ``row`` of a CDF (``start``, its first entry in
+    ``cdf``) through that row's guide table (:func:`_guide_table`; ``scale`` the row's)."""
+    at = 2 * (row * buckets + index_in_range(x * scale, buckets))
+    # two scalar gathers: Dr.Jit makes a Vector2u gather a packet one for some table sizes
+    # only, which would give maps of other sizes another kernel
+    lo, hi = (dr.gather(mi.UInt32, guide, at + k, active) for k in (0, 1))
+    return _first_above(cdf, start + lo, start + hi, x, active)
 
 
 def _last_rises(cdf: np.ndarray) -> np.ndarray:
@@ -532,7 +575,9 @@ def _last_rises(cdf: np.ndarray) -> np.ndarray:
 class CellPicker:
     """Picks a cell of a (rows, columns) grid of masses in proportion to its mass, as
     ``mi.DiscreteDistribution2D.sample`` does, but with the grid's sizes as opaque values:
-    Mitsuba's compiles them into the kernel as constants, one kernel per map size."""
+    Mitsuba's compiles them into the kernel as constants, one kernel per map size. Its
+    searches start from guide tables (:func:`_guide_table`): the same cell, in a step or
+    two per search."""
 
     def __init__(self, mass: np.ndarray):
         mass = np.asarray(mass, dtype=np.float64)
@@ -542,13 +587,20 @@ class CellPicker:
         # where a sample at the top of a range finds nothing above it: the last row (the
         # last column of each row) whose range is not empty
         last_row, last_col = _last_rises(row_cdf[None])[0], _last_rises(cdf)
+        row_guide, row_scale = _guide_table(row_cdf[None])
+        col_guide, col_scale = _guide_table(cdf)
         self._row_cdf = mi.Float(row_cdf)
         self._cdf = mi.Float(cdf.ravel())
         self._total = mi.Float(float(row_cdf[-1]))
-        dr.make_opaque(self._row_cdf, self._cdf, self._total)
+        self._row_scale = mi.Float(float(row_scale[0]))
+        self._col_scale = mi.Float(col_scale)
+        dr.make_opaque(self._row_cdf, self._cdf, self._total, self._row_scale, self._col_scale)
         self._last_col = mi.UInt32(last_col)
-        dr.make_opaque(self._last_col)
+        self._row_guide = mi.UInt32(row_guide.ravel())
+        self._col_guide = mi.UInt32(col_guide.ravel())
+        dr.make_opaque(self._last_col, self._row_guide, self._col_guide)
         self._rows, self._cols, self._last_row = opaque_uint32(rows, cols, int(last_row))
+        self._row_buckets, self._col_buckets = opaque_uint32(row_guide.shape[1], col_guide.shape[1])
 
     @staticmethod
     def _reuse(cdf, index, start, x, active):
@@ -562,11 +614,14 @@ class CellPicker:
         """Uniform ``sample`` -> (cell (column, row), None, the sample reused in [0, 1)²):
         the row from ``sample.y``, the column in it from ``sample.x``."""
         y = sample.y * self._total
-        row = dr.minimum(_first_above(self._row_cdf, 0, self._rows, y, active), self._last_row)
+        row = dr.minimum(_guided_first_above(self._row_cdf, self._row_guide, self._row_scale, self._row_buckets,
+                                             mi.UInt32(0), mi.UInt32(0), y, active), self._last_row)
         start = row * self._cols
         row_total = dr.gather(mi.Float, self._cdf, start + self._cols - 1, active)
         x = sample.x * row_total
-        index = dr.minimum(_first_above(self._cdf, start, self._cols, x, active),
+        scale = dr.gather(mi.Float, self._col_scale, row, active)
+        index = dr.minimum(_guided_first_above(self._cdf, self._col_guide, scale, self._col_buckets, row, start, x,
+                                               active),
                            start + dr.gather(mi.UInt32, self._last_col, row, active))
         reused = mi.Point2f(self._reuse(self._cdf, index, start, x, active),
                             self._reuse(self._row_cdf, row, 0, y, active))
@@ -696,17 +751,28 @@ class CellSampler:
         return dr.minimum(index, cells - 1)
 
     # ---------------------------------------------------------------- eval
-    def eval(self, face, uv: mi.Point2f, active=True) -> mi.Float:
+    def eval(self, face, uv: mi.Point2f, active=True, near=None) -> mi.Float:
         """Density in uv of :meth:`sample` at (face, uv), face in 0 .. F - 1 and uv in
-        [0, 1]^2; 0 off the valid region, for another face and where uv is NaN or infinite."""
+        [0, 1]^2; 0 off the valid region, for another face and where uv is NaN or infinite.
+        ``near`` (:meth:`sample_direction`'s): a cell's (face, ci, cj, corners, bounds),
+        whose values lanes inside that very cell take instead of gathering them again."""
         active = active & (face < self.faces) & dr.isfinite(uv.x) & dr.isfinite(uv.y)
         g = self.grid
         ci = self._cell_index(uv.x, self._width, g.extra_u, self._cols)
         cj = self._cell_index(uv.y, self._height, g.extra_v, self._rows)
-        u0, u1, v0, v1 = self._cell_bounds(ci, cj, active)
+        if near is None:
+            bounds = self._cell_bounds(ci, cj, active)
+            lum, dens = self._corners(face, ci, cj, active)
+        else:
+            near_face, near_ci, near_cj, (near_lum, near_dens), near_bounds = near
+            same = (face == near_face) & (ci == near_ci) & (cj == near_cj)
+            other = active & ~same
+            bounds = [dr.select(same, a, b) for a, b in zip(near_bounds, self._cell_bounds(ci, cj, other))]
+            lum, dens = ([dr.select(same, a, b) for a, b in zip(mine, gathered)]
+                         for mine, gathered in zip((near_lum, near_dens), self._corners(face, ci, cj, other)))
+        u0, u1, v0, v1 = bounds
         s = dr.clip((uv.x - u0) / (u1 - u0), 0.0, 1.0)
         t = dr.clip((uv.y - v0) / (v1 - v0), 0.0, 1.0)
-        lum, dens = self._corners(face, ci, cj, active)
 
         def bilinear(c):
             return dr.lerp(dr.lerp(c[0], c[1], s), dr.lerp(c[2], c[3], s), t)
@@ -721,6 +787,18 @@ class CellSampler:
     # -------------------------------------------------------------- sample
     def sample(self, sample: mi.Point2f, active=True):
         """Uniform ``sample`` -> (face, uv, density in uv); uv always valid."""
+        return self._sample(sample, active)[:3]
+
+    def sample_direction(self, sample: mi.Point2f, active=True):
+        """As :meth:`LatLongSampler.sample_direction`; the density at the direction's
+        (face, uv) comes from the sampled cell's values wherever that point lies in the
+        same cell (all lanes but those ~1e-7 from a cell edge): :meth:`eval`'s, bit for bit."""
+        face, uv, value, near = self._sample(sample, active)
+        d, found_face, found_uv = _direction_of(self.param, face, uv)
+        return found_face, found_uv, d, self.eval(found_face, found_uv, active & (value > 0.0), near)
+
+    def _sample(self, sample: mi.Point2f, active):
+        """:meth:`sample` and the sampled cell's (face, ci, cj, corners, bounds)."""
         cell, _, rs = self._distr.sample(sample, active)
         # lanes that a symbolic call masks read its opaque values as 0: no division by 0
         face = cell.y // dr.maximum(self._rows, 1)
@@ -741,7 +819,7 @@ class CellSampler:
         uv = mi.Point2f(dr.fma(s, u1 - u0, u0), dr.fma(t, v1 - v0, v0))
         if self.disc:
             uv = onto_disc(uv)  # where float32 rounding put it a hair outside
-        return face, uv, value * self._inv_total
+        return face, uv, value * self._inv_total, (face, ci, cj, (lum, dens), (u0, u1, v0, v1))
 
     def _local_rim(self, u0, u1, v0, v1):
         """The rim factor's geometry in a cell's local (s, t), for maps of
@@ -842,6 +920,18 @@ class LatLongSampler:
         uv = mi.Point2f(uv.x + self.half_texel, uv.y)
         return dr.zeros(mi.UInt32, dr.width(uv)), uv, pdf
 
+    def sample_direction(self, sample: mi.Point2f, active=True):
+        """What an emitter samples: uniform ``sample`` -> (face, uv, unit map direction,
+        density in uv). face, uv and the density are those of the direction, as an
+        emitter's ``eval`` and ``pdf_direction`` find them (``param.direction_to_map`` of
+        it, then :meth:`eval` there), not of the sampled point that float32 round-off puts
+        ~1e-7 away from it: where the bilinear density is steep that moves it by up to 3e-3
+        relative, and upstream's check weight == eval / pdf_direction (1e-3) would see it.
+        The density is 0 where the sampled one is."""
+        face, uv, pdf = self.sample(sample, active)
+        d, found_face, found_uv = _direction_of(self.param, face, uv)
+        return found_face, found_uv, d, self.eval(found_face, found_uv, active & (pdf > 0.0))
+
     def eval(self, face, uv: mi.Point2f, active=True) -> mi.Float:
         """Density in uv at uv in [0, 1]^2 (u wraps); 0 where uv is NaN or infinite."""
         known = dr.isfinite(uv.x) & dr.isfinite(uv.y)
@@ -849,6 +939,13 @@ class LatLongSampler:
         u = dr.select(known, u - dr.floor(u), 0.0)
         v = dr.select(known, dr.clip(uv.y, 0.0, 1.0), 0.0)
         return dr.select(known, self._warp.eval(mi.Point2f(u, v), active=active & known), 0.0)
+
+
+def _direction_of(param, face, uv):
+    """(unit map direction, and its face and uv) of sampled map coordinates ``(face, uv)``."""
+    d = param.map_to_direction(face, uv)
+    found_face, found_uv = param.direction_to_map(d)
+    return d, found_face, found_uv
 
 
 def make_sampler(param, texels: np.ndarray, mis_compensation: bool = False):
