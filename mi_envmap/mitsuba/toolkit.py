@@ -338,14 +338,15 @@ def check_texels(plugin: str, texels: np.ndarray, what: str, param: Parameteriza
     # the sentences of Mitsuba's envmap where a user would compare them
     if texels.ndim != 4:
         raise fail(plugin, f"{what}: Environment map data has dimension {texels.ndim}, expected 4 "
-                           f"(shape {param.shape_text() if param else '(count, H, W, 3)'})")
+                           f"(shape {param.shape_text(channels) if param else f'(count, H, W, {channels})'})")
     if texels.shape[-1] != channels:
         raise fail(plugin, f"{what}: Environment map data has {texels.shape[-1]} channels, expected {channels} "
                            f"({_CHANNELS[channels]})")
     if param is not None:
         n = param.resolution_of(texels.shape[:3])
         if n is None:
-            raise fail(plugin, f"{what} must have shape {param.shape_text()} for {param.name}, got {texels.shape}")
+            raise fail(plugin, f"{what} must have shape {param.shape_text(channels)} for {param.name}, "
+                               f"got {texels.shape}")
         with within(plugin, what):
             param.check_resolution(n)
     found = nonfinite_texels(texels)

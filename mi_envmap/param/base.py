@@ -182,11 +182,11 @@ class Parameterization:
         """Shape ``(faces, height, width)`` of the texel array at resolution N."""
         return (self.face_count, *self.face_shape(resolution))
 
-    def shape_text(self) -> str:
-        """The texel array's shape in terms of N, e.g. ``(1, N, 2N, 3)``."""
+    def shape_text(self, channels: int = 3) -> str:
+        """The texel array's shape in terms of N, e.g. ``(1, N, 2N, 3)`` (``channels``: its last axis)."""
         faces, h, w = self.shape(1)
         term = lambda k: "N" if k == 1 else f"{k}N"  # noqa: E731 - a two-line helper
-        return f"({faces}, {term(h)}, {term(w)}, 3)"
+        return f"({faces}, {term(h)}, {term(w)}, {channels})"
 
     def resolution_of(self, shape) -> int | None:
         """The face edge N of a texel array of shape ``(faces, H, W)``, or None when this

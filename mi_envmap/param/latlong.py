@@ -89,8 +89,8 @@ class LatLong(Parameterization):
         return (f"W x H, any from {self.min_columns} x {self.min_resolution} (without a header only "
                 "2N x N is taken for lat-long)")
 
-    def shape_text(self):
-        return f"(1, H, W, 3) (H >= {self.min_resolution} rows, W >= {self.min_columns} columns)"
+    def shape_text(self, channels: int = 3):
+        return f"(1, H, W, {channels}) (H >= {self.min_resolution} rows, W >= {self.min_columns} columns)"
 
     def direction_to_map(self, d):
         return dr.zeros(mi.UInt32, dr.width(d)), direction_to_latlong(d)

@@ -517,7 +517,8 @@ def test_11b_upstream_04_parameters_changed_in_every_variant(variants_all, tmp_p
 
 def test_11c_upstream_05_other_channel_counts_refused_with_envmaps_sentence(variants_all):
     """envmap's data holds 3 channels (RGB, mono) or 4 (spectral: coefficients and scale):
-    ours too, and the other count is refused with envmap's sentence."""
+    ours too, and the other count is refused with envmap's sentence; a wrong shape is
+    refused with the shape of the variant's channels."""
     expected, wrong = (4, 3) if mi.is_spectral else (3, 4)
     emitter = load_dict({"type": "latlong_envmap", "source": "builtin:test", "resolution": 8})
     params = mi.traverse(emitter)
@@ -531,6 +532,11 @@ def test_11c_upstream_05_other_channel_counts_refused_with_envmaps_sentence(vari
     ref_params["data"] = mi.TensorXf(np.ones((8, 18, wrong), np.float32))
     with pytest.raises(RuntimeError, match=f"Environment map data has {wrong} channels, expected {expected}"):
         ref_params.update()
+    cube = mi.traverse(load_dict({"type": "cube_envmap", "source": "builtin:test", "resolution": 8}))
+    cube["data"] = mi.TensorXf(np.ones((5, 8, 8, expected), np.float32))
+    with pytest.raises(InputError, match=rf"^cube_envmap: parameter 'data' must have shape \(6, N, N, {expected}\) "
+                                         r"for cube, got \(5, 8, 8, " + str(expected) + r"\)$"):
+        cube.update()
 
 
 @pytest.mark.parametrize("name", OTHERS)
