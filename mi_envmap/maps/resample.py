@@ -97,9 +97,14 @@ _SCATTER_MODE = dr.ReduceMode.Direct
 #: once per grid size: with the texel lookup's sizes opaque the kernel history's hashes still
 #: differed per size, Expand's copies the likely cause; Local was 1.7-6 x slower at N = 8-64.)
 _EXPAND_ENTRIES = 1 << 20
-#: A bake's passes over the strata run on at least this many lanes where the target has
-#: fewer texels (four of the CPU backend's blocks of 16384 lanes).
-MIN_LANES = 65536
+#: A bake's passes over the strata run on at least this many lanes per CPU thread where the
+#: target has fewer texels (the LLVM backend cuts a launch of up to 32768 lanes per thread into
+#: one block per thread, so a few packets each fill every thread; each further lane per texel
+#: costs: a stratum's atomics of pass one merge only within a lane. Cube N = 16-128, random
+#: 2:1 sources, 2 threads: 1 lane per texel took 0.92-1.04 x the time of 2, 0.79-1.00 x of 4).
+MIN_LANES_PER_THREAD = 1024
+#: ... and on the CUDA backend this many in all (not measured: no GPU was at hand).
+MIN_LANES_CUDA = 65536
 #: No entry of a padded storage: what a lane of pass one has pending before its first stratum.
 _NO_ENTRY = 0xFFFFFFFF
 #: Rec. 709 luminance weights (mi.luminance's).
@@ -278,10 +283,13 @@ def _fold_over_target_strata(p: Parameterization, resolution: int, samples: int,
     """
     texels = p.texel_count(resolution)
     # a small target splits each texel's rows of strata over several lanes, so that it
-    # fills every thread (the CPU backend gives a thread blocks of lanes); the grid's sizes
-    # are opaque (one kernel for every N; a row of strata unrolled, as measured faster than
-    # one stratum per symbolic iteration: 1.5 against 1.7-2.1 x the point-sampled bake at N = 64-256)
-    split = min(samples, -(-MIN_LANES // texels))
+    # fills every thread; the grid's sizes are opaque (one kernel for every N; a row of strata
+    # unrolled, as measured faster than one stratum per symbolic iteration: 1.5 against 1.7-2.1 x
+    # the point-sampled bake at N = 64-256). The split divides samples: 3 lanes to 4 rows ran
+    # two rows in every packet, half its lanes idle in the second.
+    lanes = MIN_LANES_CUDA if dr.backend_v(mi.Float) == dr.JitBackend.CUDA else MIN_LANES_PER_THREAD * dr.thread_count()
+    wanted = -(-lanes // texels)
+    split = next(k for k in range(1, samples + 1) if samples % k == 0 and (k >= wanted or k == samples))
     (jit_split,) = opaque_uint32(split)
     lane = dr.arange(mi.UInt32, texels * split)
     idx = lane // jit_split
