@@ -29,6 +29,7 @@ from __future__ import annotations
 import collections
 import contextlib
 import math
+import os
 import threading
 from dataclasses import dataclass
 
@@ -513,14 +514,37 @@ def _mismatch(what: str, fixed: bool, resample: bool):
         raise InputError(f"{what} holds a {other.name} map{layout}, not a {e.asked} map; {remedy}{how}") from None
 
 
+#: How many bakes of sources :func:`_bake_source` keeps (a scene loaded again, as compare
+#: loads each configuration's and each capture's, bakes its source once).
+BAKES_KEPT = 8
+_BAKES: collections.OrderedDict = collections.OrderedDict()
+_BAKES_LOCK = threading.Lock()
+
+
 def _bake_source(plugin: str, spec: str, target: Parameterization, resolution: int, samples: int) -> np.ndarray:
-    """The texels of ``spec`` baked into ``target`` at ``resolution``."""
+    """The texels of ``spec`` baked into ``target`` at ``resolution`` (read-only: the same
+    array for the same bake, a file's while its size and modification time stay)."""
     from ..maps.envmap import bake, load_source
     from ..maps.sources import is_builtin
 
     with in_parameter(plugin, "source"):
-        source = load_source(spec if is_builtin(spec) else resolve_path(spec))
-        return bake(source, target, resolution, samples=samples).texels
+        path = spec if is_builtin(spec) else resolve_path(spec)
+        try:
+            stamp = None if is_builtin(spec) else (os.stat(path).st_mtime_ns, os.stat(path).st_size)
+        except OSError:  # load_source says what is wrong with the path
+            return bake(load_source(path), target, resolution, samples=samples).texels
+        key = (mi.variant(), path, stamp, target.name, resolution, samples)
+        with _BAKES_LOCK:
+            if key in _BAKES:
+                _BAKES.move_to_end(key)
+                return _BAKES[key]
+        texels = bake(load_source(path), target, resolution, samples=samples).texels
+        texels.flags.writeable = False
+        with _BAKES_LOCK:
+            _BAKES[key] = texels
+            while len(_BAKES) > BAKES_KEPT:
+                _BAKES.popitem(last=False)
+        return texels
 
 
 # ------------------------------------------------------------------ sampling

@@ -589,3 +589,26 @@ def test_9d_a_new_scale_does_not_recompile_the_render(tmp_path):
         dr.set_flag(dr.JitFlag.KernelHistory, False)
     assert np.allclose(second, 2.5 * first, rtol=1e-4)
     assert not compiled
+
+
+def test_9e_a_source_is_baked_once_per_file_state(tmp_path, monkeypatch):
+    """A scene loaded again (compare loads every configuration's and every capture's) bakes
+    its ``source`` once: the second emitter reads the first's texels; a source file written
+    anew between the loads is baked anew (control: its new texels reach the emitter)."""
+    from mi_envmap.mitsuba import toolkit
+    import mi_envmap.maps.envmap as envmap_module
+
+    baked = []
+    monkeypatch.setattr(envmap_module, "bake", lambda *a, **kw: baked.append(a) or bake(*a, **kw))
+    monkeypatch.setattr(toolkit, "_BAKES", type(toolkit._BAKES)())
+    first, second = (radiance(emitter("cube", source="builtin:test", resolution=8), mi.Vector3f(0.0, 0.0, 1.0))
+                     for _ in range(2))
+    assert len(baked) == 1 and np.array_equal(first, second)
+    path = tmp_path / "source.exr"
+    for value, count in ((1.0, 2), (3.0, 3)):
+        io.write_map(path, "latlong", np.full((1, 16, 32, 3), value, np.float32))
+        os.utime(path, ns=(int(value) * 10**9, int(value) * 10**9))  # a new time, however fast the writes
+        looked_up = radiance(emitter("cube", source=str(path), resolution=8), mi.Vector3f(0.0, 0.0, 1.0))
+        assert len(baked) == count and np.allclose(looked_up, value, rtol=1e-3)
+    radiance(emitter("cube", source=str(path), resolution=8), mi.Vector3f(0.0, 0.0, 1.0))
+    assert len(baked) == 3
