@@ -27,15 +27,21 @@ source into a small target) skips the passes: every texel puts its power at its 
 as about three in four of its texels would anyway (its strata's taps meet at most four texels
 each); the bake error against a converged bake stayed the same to two digits
 (``bench/bake.py --part error``), and the time is one kernel over the source's texels.
-One with :data:`PUSH_TEXELS_PER_STRATUM` texels per stratum or more, into a target without a
-disc, is pushed where it has at most :data:`PUSH_CARRIERS_PER_STRATUM` carriers per stratum
-(:mod:`mi_envmap.maps.push`: each texel, or 2 x 2 block of texels that agree,
-puts its power into the texels its footprint overlaps, in one kernel): the passes would read
-each of its texels twice and leave many unmet (cube N = 32 from a 1024 x 512 panorama: 39 %
-of its texels met no stratum). A source with detail everywhere (few blocks) keeps the passes. Against a converged bake the push's error is
-smaller (relative RMS on four panoramas at cube N = 32: 1.2e-3 to 2.5e-2, the passes' 1.5e-2
-to 1.9e-1); near a disc's rim, where the map's Jacobian changes fast, it was not (angular,
-paraboloid at N = 64), so discs keep the passes.
+One with more than :data:`PUSH_TEXELS_PER_STRATUM` texels per stratum, into a target without a
+disc (:data:`PUSH_TEXELS_PER_STRATUM_FOLDED` into a folded one), is pushed where it has at most
+:data:`PUSH_CARRIERS_PER_STRATUM` carriers per stratum (:mod:`mi_envmap.maps.push`: each texel,
+or 2 x 2 block of texels that agree, puts its power into the texels its footprint overlaps):
+the passes would read each of its texels twice and leave many unmet (cube N = 32 from a
+1024 x 512 panorama: 39 % of its texels met no stratum). A source with detail everywhere (few
+blocks) keeps the passes. Against a converged bake the push's error is smaller: relative RMS
+on the five panoramas of ``bench/bake.py`` and builtin:test at cube N = 64 (1.3 texels per
+stratum), 8.7e-4 to 2.4e-2 against the passes' 8.6e-3 to 1.0e-1 (a 20 % noise panorama,
+every texel a carrier: 1.7e-3 against 1.6e-2, and faster); lat-long N = 100, 1.1e-3 to
+1.0e-2 against 2.0e-2 to 1.3e-1. Into the folded octahedral maps at 1-4 texels per stratum
+single texels came out up to 10 x too bright next to small bright windows and lamps (the
+passes: at most 2.2 x), so those keep the passes there. Near a disc's rim, where the map's
+Jacobian changes fast, the push was not better (angular, paraboloid at N = 64), so discs
+keep the passes.
 
 A target texel's radiance is the power it received over its exact solid angle, so the power
 of the result is the source's to float rounding, whatever ``samples``; as ``samples`` grows
@@ -72,7 +78,7 @@ from .push import carriers_of, push
 
 __all__ = ["RECEIVER_FRACTION", "REFERENCE_FACTOR", "PowerGrid", "resample_map", "source_level", "padded_owners",
            "bake_error", "LEVEL_TEXELS_PER_STRATUM", "PUSH_TEXELS_PER_STRATUM",
-           "PUSH_CARRIERS_PER_STRATUM"]
+           "PUSH_TEXELS_PER_STRATUM_FOLDED", "PUSH_CARRIERS_PER_STRATUM"]
 
 #: A target texel with less of its area on the valid region than this pools its power with
 #: the nearest texel that has more.
@@ -81,9 +87,12 @@ RECEIVER_FRACTION = 0.5
 #: that a bright texel spreads over at most about a quarter of a stratum across; a texel that
 #: no stratum meets lands at its centre).
 LEVEL_TEXELS_PER_STRATUM = 16
-#: A source level with at least this many texels per stratum of the bake (and fewer than
-#: LEVEL_TEXELS_PER_STRATUM) is pushed into a target without a disc (module docstring)...
-PUSH_TEXELS_PER_STRATUM = 4
+#: A source level with more than this many texels per stratum of the bake (and fewer than
+#: LEVEL_TEXELS_PER_STRATUM) is pushed into a target without a disc (module docstring), or
+#: with more than PUSH_TEXELS_PER_STRATUM_FOLDED into a folded one, where every footprint
+#: fits (:func:`mi_envmap.maps.push.push`; else the passes)...
+PUSH_TEXELS_PER_STRATUM = 1
+PUSH_TEXELS_PER_STRATUM_FOLDED = 4
 #: ... where it has at most this many carriers per stratum (a carrier costs about a third of a
 #: stratum's two passes: texel by texel the push took 3.05 x the point-sampled bake at cube
 #: N = 32, 5.3 carriers per stratum, the passes 2.3 x, with 2 x 2 blocks, 1.3 per stratum, 0.94 x).
@@ -369,10 +378,11 @@ def resample_map(env, p: Parameterization, resolution: int, samples: int, to_tar
         prepared = _prepared(src)
         grid.add(_rotate(to_target, prepared.centre), prepared.power)
         return grid.radiance()
-    pushed = src.texel_count >= PUSH_TEXELS_PER_STRATUM * strata and p.invalid_region is None
-    if pushed and carriers_of(src).count <= PUSH_CARRIERS_PER_STRATUM * strata:
-        push(grid, carriers_of(src), p, resolution, to_target, filter)
-    else:
+    per_stratum = PUSH_TEXELS_PER_STRATUM_FOLDED if p.folded else PUSH_TEXELS_PER_STRATUM
+    pushed = src.texel_count > per_stratum * strata and p.invalid_region is None
+    if not (pushed and carriers_of(src).count <= PUSH_CARRIERS_PER_STRATUM * strata
+            and push(grid, carriers_of(src), p, resolution, to_target, filter)):
+        grid = PowerGrid(p, resolution)  # (a push that gave up holds part of the power)
         _pull(grid, src, resolution, samples, to_target, filter)
     return grid.radiance()
 

@@ -147,6 +147,7 @@ class AngularMap(DiscMap):
                                           1e-6, 1.0))
     conventions = {}
     kink_lines = ((), ())
+    folded = False
     min_mip_resolution = 1
     padding = (1, 1, 1, 1)
 

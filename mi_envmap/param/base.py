@@ -37,7 +37,7 @@ STRETCHED_ANISOTROPY = 16.0
 #: class or the family class it derives from) and none inherits a value that hides it.
 STATED_FACTS = ("invalid_region", "mitsuba_envmap", "perspective_faces", "follows_viewer",
                 "singular_directions", "singular_zone", "conventions", "jacobian_rim_factor",
-                "kink_lines", "min_mip_resolution", "padding")
+                "kink_lines", "folded", "min_mip_resolution", "padding")
 
 
 def unstated_facts(cls: type) -> list[str]:
@@ -253,6 +253,12 @@ class Parameterization:
     #: ``(u values, v values)`` of the lines inside a face along which the Jacobian
     #: has a kink (the sampler splits its cells there).
     kink_lines: tuple[tuple[float, ...], tuple[float, ...]]
+
+    #: Whether the map folds the sphere over its square (the octahedral layouts: its border
+    #: folds onto itself and its inner diamond's edges run diagonally through texels), so that
+    #: a footprint mapped by the Jacobian on one side of a fold lands wrong on the other (the
+    #: bake pushes only sources far finer than such a target: :mod:`mi_envmap.maps.resample`).
+    folded: bool
 
     def valid(self, face: mi.UInt32, uv: mi.Point2f) -> mi.Bool:
         """Mask of the texture coordinates that belong to the sphere's image."""

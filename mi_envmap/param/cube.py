@@ -129,6 +129,7 @@ class CubeMap(Parameterization):
     jacobian_rim_factor = False
     conventions = {}
     kink_lines = ((), ())
+    folded = False
     min_mip_resolution = 1
     padding = (1, 1, 1, 1)
 

@@ -84,6 +84,7 @@ class EquiArea(Parameterization):
     singular_zone = 0.0
     jacobian_rim_factor = False
     kink_lines = ((), ())
+    folded = True
     min_mip_resolution = 1
     padding = (1, 1, 1, 1)
 

@@ -71,6 +71,7 @@ class LatLong(Parameterization):
     conventions = {}
     jacobian_rim_factor = False
     kink_lines = ((), ())
+    folded = False
     # one copy of column 0 on the right; rows sit on the poles and need no border
     padding = (0, 0, 0, 1)
 

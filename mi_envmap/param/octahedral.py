@@ -144,6 +144,7 @@ class Octahedral(Parameterization):
     # |P| has a kink where the octahedron's edges cross the square's axes (and along
     # the inner diamond, which runs diagonally through texels and is not split)
     kink_lines = ((0.5,), (0.5,))
+    folded = True
     invalid_region = None
     perspective_faces = False
     mitsuba_envmap = False

@@ -87,6 +87,7 @@ class DualParaboloid(DiscMap):
     perspective_faces = False
     conventions = {}
     kink_lines = ((), ())
+    folded = False
     min_mip_resolution = 1
     padding = (1, 1, 1, 1)
 

@@ -81,6 +81,7 @@ class SphereMap(DiscMap):
     conventions = {}
     jacobian_rim_factor = False  # equal-area: dω/dA = 4 up to the rim
     kink_lines = ((), ())
+    folded = False
     min_mip_resolution = 1
     padding = (1, 1, 1, 1)
 

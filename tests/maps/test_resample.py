@@ -264,3 +264,59 @@ def test_9_pushed_constant_map_stays_constant(monkeypatch):
     assert rms() < 1e-2
     monkeypatch.setattr(resample, "PUSH_TEXELS_PER_STRATUM", math.inf)
     assert rms() > 1e-2
+
+
+def _spy_push(monkeypatch) -> list:
+    """Record what every push of the bakes returns (True: pushed; False: gave up)."""
+    from mi_envmap.maps import push, resample
+
+    outcomes = []
+
+    def spied(*args, **kwargs):
+        outcomes.append(push.push(*args, **kwargs))
+        return outcomes[-1]
+
+    monkeypatch.setattr(resample, "push", spied)
+    return outcomes
+
+
+@pytest.mark.parametrize("axis, tolerance", [((1.0, 0.02, 0.03), 6e-3),  # a face's middle
+                                             ((1.0, 1.0, 0.3), 1.1e-2),  # across the +X / +Y edge
+                                             ((1.0, 0.03, 1.0), 1.1e-2)])  # across the +X / +Z edge
+def test_9b_a_disc_across_a_cube_face_edge_is_pushed_as_the_converged_bake(monkeypatch, axis, tolerance):
+    """A 3-degree disc of 200 on a sky of 1 (1024 x 512) into a cube at N = 64 (1.3 texels
+    per stratum: pushed, in a face's middle and across two face edges) lies within
+    ``tolerance`` relative RMS of the converged bake (16 x 16 strata over the passes), its
+    power exact. Measured 3.8e-3, 8.7e-3, 3.4e-3 (the passes at 4 x 4 strata: 2.6e-2,
+    1.2e-2, 1.5e-2); when a neighbour across a face edge was looked up a whole cell over on
+    the face's plane, 5.5e-2 across both edges (a like disc, before the fix)."""
+    from mi_envmap.maps import resample
+
+    direction = np.asarray(axis) / np.linalg.norm(axis)
+    source = EnvMap("latlong", sun_panorama_texels(512, direction, 200.0, math.radians(1.5), 1.0))
+    outcomes = _spy_push(monkeypatch)
+    pushed = bake(source, "cube", 64)
+    assert outcomes == [True] and relative_power_error(pushed, source) < 1e-5
+    with monkeypatch.context() as m:
+        m.setattr(resample, "PUSH_TEXELS_PER_STRATUM", math.inf)
+        converged = bake(source, "cube", 64, samples=16)
+    assert resample.bake_error(pushed, converged)["relative_rms"] < tolerance
+
+
+def test_9c_a_push_whose_footprints_do_not_fit_gives_way_to_the_passes(monkeypatch):
+    """A smooth cube map (N = 48) into lat-long at N = 16 has 1.7 texels per stratum, but next
+    to the poles its texels are wider than a lat-long texel: the push gives up and the bake is
+    the passes' to the bit (their pole rows within 5 % of a converged bake; pushed anyway, with
+    the footprints cut to a cell, 57 % off there)."""
+    from mi_envmap.maps import resample
+
+    source = bake(smooth, "cube", 48, samples=4)
+    outcomes = _spy_push(monkeypatch)
+    baked = bake(source, "latlong", 16)
+    assert outcomes == [False]
+    with monkeypatch.context() as m:
+        m.setattr(resample, "PUSH_TEXELS_PER_STRATUM", math.inf)
+        assert np.array_equal(bake(source, "latlong", 16).texels, baked.texels)
+    converged = today(source, "latlong", 16, samples=32)
+    poles = np.abs(baked.texels / converged.texels - 1.0)[0, [0, -1]]
+    assert poles.max() < 0.05, poles.max()
