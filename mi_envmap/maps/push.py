@@ -44,7 +44,8 @@ import numpy as np
 from ..kernels import is_direction, opaque_uint32
 from ..param.base import Parameterization
 
-__all__ = ["CARRIER_TOLERANCE", "MAX_HALF_WIDTH", "NARROW_HALF_WIDTH", "EDGE_STEP", "Carriers", "carriers_of", "push"]
+__all__ = ["CARRIER_TOLERANCE", "MAX_HALF_WIDTH", "NARROW_HALF_WIDTH", "MAX_CUT_SHARE", "EDGE_STEP", "Carriers",
+           "carriers_of", "push"]
 
 #: A 2 x 2 block is one carrier where each texel's radiance is within this share of the block's.
 CARRIER_TOLERANCE = 0.02
@@ -54,6 +55,12 @@ MAX_HALF_WIDTH = 1.0
 #: A footprint at most this many cells wide (half-width) along both cell axes leaves its cell
 #: on the nearer side only (four texels, the first kernel); a wider one is pushed into nine.
 NARROW_HALF_WIDTH = 0.5
+#: The push gives way where carriers wider than MAX_HALF_WIDTH hold more than this share of
+#: the power (:func:`push`). Where they held less (octahedral and equiarea at N = 64 from the
+#: sun panorama: 32 and 56 carriers at the -Y pole's corners, 3.4e-4 of the power), the bakes
+#: were those of the push before the limit (footprints cut to half a cell); a smooth cube map
+#: into lat-long at N = 16, 3 % of the power next to the poles, was 57 % off there pushed.
+MAX_CUT_SHARE = 1e-3
 #: A neighbour cell is looked up this many cells across the carrier's cell edge.
 EDGE_STEP = 1e-3
 
@@ -180,14 +187,17 @@ def push(grid, carriers: Carriers, p: Parameterization, resolution: int, to_targ
     Returns
     -------
     bool
-        False where a carrier with power has a footprint wider than MAX_HALF_WIDTH cells (a
-        source texel wider than a target texel: next to a lat-long target's poles, or at 1
-        source texel per target texel), which the push cannot share out: ``grid`` then holds
-        part of the power, to be discarded.
+        False where the carriers whose footprints are wider than MAX_HALF_WIDTH cells (source
+        texels wider than a target texel: next to a lat-long target's poles, or at 1 source
+        texel per target texel) hold more than MAX_CUT_SHARE of the power (luminance), which
+        the push cannot share out as the source spreads it: ``grid`` then holds part of the
+        power, to be discarded. Fewer are pushed with their footprints cut to MAX_HALF_WIDTH
+        (a folded map's corners, the -Y pole: octahedral, equiarea).
     """
     wide, too_wide = _push(grid, carriers, None, p, resolution, to_target, filter)
     dr.eval(wide, too_wide)
-    if dr.count(too_wide)[0] > 0:
+    brightness = mi.luminance(carriers.power)
+    if dr.sum(dr.select(too_wide, brightness, 0.0))[0] > MAX_CUT_SHARE * dr.sum(brightness)[0]:
         return False
     chosen = dr.compress(wide)
     if dr.width(chosen) > 0:  # (Dr.Jit aborts on some operations over empty arrays)
