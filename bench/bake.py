@@ -10,15 +10,15 @@ Parts (``--part``, default all but ``py360``):
   every parameterization at N = 4 .. 128 per face (``--big``: 256 and 512 too): the largest
   relative power error (RGB) of each method, per parameterization and N. Power is the sum of
   texel radiance x exact texel solid angle (``EnvMap.power``, checked in tests/param/test_param.py).
-* ``time``: the sun panorama into a cube at N = 32, 128, 512: the two methods alternate for
-  ``--runs`` rounds after a warm-up; medians and their ratio.
+* ``time``: the sun panorama into a cube (``--params``: those parameterizations) at N = 4 ..
+  512: the two methods alternate for ``--runs`` rounds after a warm-up; medians and their ratio.
 * ``error``: per parameterization at the demo's budgets (cube-equivalent 8 and 32) on the sun
   panorama and builtin:test: the bake's error (its map against a converged bake of the same
   grid, mi_envmap.maps.envmap.bake_check) next to the parameterization's direction-space error
   (mi_envmap.measure.directions.direction_error), both relative RMS over the sphere.
 * ``py360``: lat-long 2048 x 1024 -> cube 6 x 512^2, ours against py360convert.e2c.
 
-    python bench/bake.py [--part power time error py360] [--runs 5] [--big]
+    python bench/bake.py [--part power time error py360] [--runs 5] [--big] [--params cube ...]
 """
 
 from __future__ import annotations
@@ -95,22 +95,23 @@ def part_power(big: bool) -> None:
         print(name.ljust(11) + "".join(c.rjust(22) for c in cells), flush=True)
 
 
-def part_time(runs: int) -> None:
+def part_time(runs: int, names: list) -> None:
     from mi_envmap.maps.envmap import EnvMap, bake
 
     env = EnvMap("latlong", panoramas()["sun 0"])
     today = env.radiance_function("bilinear")
-    print(f"time: the sun panorama 1024 x 512 -> cube, median of {runs} (s)")
-    for n in TIME_BUDGETS:
-        bake(env, "cube", n), bake(today, "cube", n, refine=False)  # warm-up: compiles the kernels
-        times = {"new": [], "today": []}
-        for _ in range(runs):
-            for label, source in (("new", env), ("today", today)):
-                start = time.perf_counter()
-                bake(source, "cube", n, refine=False)
-                times[label].append(time.perf_counter() - start)
-        new, old = statistics.median(times["new"]), statistics.median(times["today"])
-        print(f"  cube N={n}: new {new:.3f}  today {old:.3f}  ratio {new / old:.2f}", flush=True)
+    for name in names:
+        print(f"time: the sun panorama 1024 x 512 -> {name}, median of {runs} (s)")
+        for n in TIME_BUDGETS:
+            bake(env, name, n), bake(today, name, n, refine=False)  # warm-up: compiles the kernels
+            times = {"new": [], "today": []}
+            for _ in range(runs):
+                for label, source in (("new", env), ("today", today)):
+                    start = time.perf_counter()
+                    bake(source, name, n, refine=False)
+                    times[label].append(time.perf_counter() - start)
+            new, old = statistics.median(times["new"]), statistics.median(times["today"])
+            print(f"  {name} N={n}: new {new:.3f}  today {old:.3f}  ratio {new / old:.2f}", flush=True)
 
 
 def part_error() -> None:
@@ -183,12 +184,20 @@ def main(argv=None) -> int:
     parser.add_argument("--runs", type=int, default=5, help="timed rounds (>= 3; default 5)")
     parser.add_argument("--big", action="store_true", help="power at N = 256 and 512 too")
     parser.add_argument("--variant", default=None, help="Mitsuba variant (default llvm_ad_rgb)")
+    parser.add_argument("--params", nargs="+", default=["cube"], metavar="NAME",
+                        help="the time part's targets (default cube; 'all': every parameterization)")
     args = parser.parse_args(argv)
     variant = _runtime.set_variant(args.variant)
     print(f"variant {variant}")
     runs = max(3, args.runs)
+    from mi_envmap.param import PARAMETERIZATIONS
+
+    names = list(PARAMETERIZATIONS) if args.params == ["all"] else args.params
+    unknown = sorted(set(names) - set(PARAMETERIZATIONS))
+    if unknown:
+        parser.error(f"unknown parameterization {unknown[0]!r}; choose from {', '.join(PARAMETERIZATIONS)} or all")
     for part in args.part:
-        {"power": lambda: part_power(args.big), "time": lambda: part_time(runs), "error": part_error,
+        {"power": lambda: part_power(args.big), "time": lambda: part_time(runs, names), "error": part_error,
          "py360": lambda: part_py360(runs)}[part]()
     return 0
 
