@@ -257,7 +257,7 @@ class Parameterization:
     #: Whether the map folds the sphere over its square (the octahedral layouts: its border
     #: folds onto itself and its inner diamond's edges run diagonally through texels), so that
     #: a footprint mapped by the Jacobian on one side of a fold lands wrong on the other (the
-    #: bake pushes only sources far finer than such a target: :mod:`mi_envmap.maps.resample`).
+    #: bake pushes only sources far finer than such a target: ``mi_envmap.maps.resample``).
     folded: bool
 
     def valid(self, face: mi.UInt32, uv: mi.Point2f) -> mi.Bool:
