@@ -191,17 +191,19 @@ def push(grid, carriers: Carriers, p: Parameterization, resolution: int, to_targ
         texels wider than a target texel: next to a lat-long target's poles, or at 1 source
         texel per target texel) hold more than MAX_CUT_SHARE of the power (luminance), which
         the push cannot share out as the source spreads it: ``grid`` then holds part of the
-        power, to be discarded. Fewer are pushed with their footprints cut to MAX_HALF_WIDTH
-        (a folded map's corners, the -Y pole: octahedral, equiarea).
+        power, to be discarded. Fewer are pushed with their footprints cut to MAX_HALF_WIDTH.
+        A folded target's footprints are all cut to NARROW_HALF_WIDTH (the widest there are
+        the finite differences across a fold, at the -Y pole's corners: 4-10 cells).
     """
     wide, too_wide = _push(grid, carriers, None, p, resolution, to_target, filter)
     dr.eval(wide, too_wide)
+    chosen = dr.compress(wide)  # (the too wide are among them)
+    if dr.width(chosen) == 0:  # (Dr.Jit aborts on some operations over empty arrays)
+        return True
     brightness = mi.luminance(carriers.power)
     if dr.sum(dr.select(too_wide, brightness, 0.0))[0] > MAX_CUT_SHARE * dr.sum(brightness)[0]:
         return False
-    chosen = dr.compress(wide)
-    if dr.width(chosen) > 0:  # (Dr.Jit aborts on some operations over empty arrays)
-        _push(grid, carriers, chosen, p, resolution, to_target, filter)
+    _push(grid, carriers, chosen, p, resolution, to_target, filter)
     return True
 
 
@@ -240,8 +242,11 @@ def _push(grid, carriers: Carriers, chosen, p: Parameterization, resolution: int
         return dr.select(dr.isfinite(h), h, 0.0)
 
     h_x, h_y = extent(x1, x2), extent(y1, y2)
-    too_wide = (dr.maximum(h_x, h_y) * foot_of > MAX_HALF_WIDTH) & (dr.max(power) > 0.0)
-    foot_x, foot_y = dr.minimum(h_x * foot_of, MAX_HALF_WIDTH), dr.minimum(h_y * foot_of, MAX_HALF_WIDTH)
+    # a folded target's footprints are cut at half a cell: its widest are artefacts of the
+    # finite differences across a fold (at the -Y pole's corners), not wide texels
+    limit = NARROW_HALF_WIDTH if p.folded else MAX_HALF_WIDTH
+    too_wide = (dr.maximum(h_x, h_y) * foot_of > limit) & (dr.max(power) > 0.0) & (not p.folded)
+    foot_x, foot_y = dr.minimum(h_x * foot_of, limit), dr.minimum(h_y * foot_of, limit)
     top_x, top_y = dr.minimum(h_x * top_of, foot_x), dr.minimum(h_y * top_of, foot_y)
     narrow = (foot_x <= NARROW_HALF_WIDTH) & (foot_y <= NARROW_HALF_WIDTH)
     active = narrow if chosen is None else mi.Bool(True)
