@@ -256,11 +256,12 @@ def _push(grid, carriers: Carriers, chosen, p: Parameterization, resolution: int
     def along(frac, before, after):
         # (share, step in cells to just across that edge; None: the cell itself) per cell
         # that the footprint meets along one axis
+        back, ahead = -(frac + EDGE_STEP), 1.0 - frac + EDGE_STEP
         if chosen is not None:  # wide: before, in and after the cell
-            return ((before, -(frac + EDGE_STEP)), (1.0 - before - after, None), (after, 1.0 - frac + EDGE_STEP))
+            return ((before, back), (1.0 - before - after, None), (after, ahead))
         later = frac > 0.5  # narrow: the nearer side only
         nearer = dr.select(later, after, before)
-        return ((1.0 - nearer, None), (nearer, dr.select(later, 1.0 - frac + EDGE_STEP, -(frac + EDGE_STEP))))
+        return ((1.0 - nearer, None), (nearer, dr.select(later, ahead, back)))
 
     def neighbour(q, share):
         # in the face: the texel there; off it: the texel of its direction; none: the centre's

@@ -89,8 +89,8 @@ RECEIVER_FRACTION = 0.5
 LEVEL_TEXELS_PER_STRATUM = 16
 #: A source level with more than this many texels per stratum of the bake (and fewer than
 #: LEVEL_TEXELS_PER_STRATUM) is pushed into a target without a disc (module docstring), or
-#: with more than PUSH_TEXELS_PER_STRATUM_FOLDED into a folded one, where every footprint
-#: fits (:func:`mi_envmap.maps.push.push`; else the passes)...
+#: with more than PUSH_TEXELS_PER_STRATUM_FOLDED into a folded one, unless footprints too wide
+#: for the push hold a share of the power (:func:`mi_envmap.maps.push.push`: then the passes)...
 PUSH_TEXELS_PER_STRATUM = 1
 PUSH_TEXELS_PER_STRATUM_FOLDED = 4
 #: ... where it has at most this many carriers per stratum (a carrier costs about a third of a
@@ -110,7 +110,7 @@ _EXPAND_ENTRIES = 1 << 20
 #: target has fewer texels (the LLVM backend cuts a launch of up to 32768 lanes per thread into
 #: one block per thread, so a few packets each fill every thread; each further lane per texel
 #: costs: a stratum's atomics of pass one merge only within a lane. Cube N = 16-128, random
-#: 2:1 sources, 2 threads: 1 lane per texel took 0.92-1.04 x the time of 2, 0.79-1.00 x of 4).
+#: 2:1 sources, 2 threads: 1 lane per texel took 0.90-1.04 x the time of 2, 0.79-0.99 x of 4).
 MIN_LANES_PER_THREAD = 1024
 #: ... and on the CUDA backend this many in all (not measured: no GPU was at hand).
 MIN_LANES_CUDA = 65536
@@ -380,10 +380,11 @@ def resample_map(env, p: Parameterization, resolution: int, samples: int, to_tar
         return grid.radiance()
     per_stratum = PUSH_TEXELS_PER_STRATUM_FOLDED if p.folded else PUSH_TEXELS_PER_STRATUM
     pushed = src.texel_count > per_stratum * strata and p.invalid_region is None
-    if not (pushed and carriers_of(src).count <= PUSH_CARRIERS_PER_STRATUM * strata
-            and push(grid, carriers_of(src), p, resolution, to_target, filter)):
-        grid = PowerGrid(p, resolution)  # (a push that gave up holds part of the power)
-        _pull(grid, src, resolution, samples, to_target, filter)
+    if pushed and carriers_of(src).count <= PUSH_CARRIERS_PER_STRATUM * strata:
+        if push(grid, carriers_of(src), p, resolution, to_target, filter):
+            return grid.radiance()
+        grid = PowerGrid(p, resolution)  # a push that gave up holds part of the power
+    _pull(grid, src, resolution, samples, to_target, filter)
     return grid.radiance()
 
 

@@ -530,9 +530,10 @@ def _bake_source(plugin: str, spec: str, target: Parameterization, resolution: i
     with in_parameter(plugin, "source"):
         path = spec if is_builtin(spec) else resolve_path(spec)
         try:
-            stamp = None if is_builtin(spec) else (os.stat(path).st_mtime_ns, os.stat(path).st_size)
+            found = None if is_builtin(spec) else os.stat(path)
         except OSError:  # load_source says what is wrong with the path
             return bake(load_source(path), target, resolution, samples=samples).texels
+        stamp = None if found is None else (found.st_mtime_ns, found.st_size)
         key = (mi.variant(), path, stamp, target.name, resolution, samples)
         with _BAKES_LOCK:
             if key in _BAKES:

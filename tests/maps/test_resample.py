@@ -289,7 +289,7 @@ def test_9b_a_disc_across_a_cube_face_edge_is_pushed_as_the_converged_bake(monke
     ``tolerance`` relative RMS of the converged bake (16 x 16 strata over the passes), its
     power exact. Measured 3.8e-3, 8.7e-3, 3.4e-3 (the passes at 4 x 4 strata: 2.6e-2,
     1.2e-2, 1.5e-2); when a neighbour across a face edge was looked up a whole cell over on
-    the face's plane, 5.5e-2 across both edges (a like disc, before the fix)."""
+    the face's plane, 5.5e-2 and 5.1e-2 across the edges (a like disc, before the fix)."""
     from mi_envmap.maps import resample
 
     direction = np.asarray(axis) / np.linalg.norm(axis)
